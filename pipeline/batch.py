@@ -38,6 +38,7 @@ import numpy as np
 from tqdm import tqdm
 from tqdm.contrib.logging import logging_redirect_tqdm
 
+from pipeline.units import STANDARD_GRAVITY
 from pipeline import __version__
 from pipeline.config import RunConfig, read_toml
 from pipeline.errors import UnloaderError, read_input_bytes
@@ -592,7 +593,7 @@ def cohort_curves(report: BatchReport) -> dict[str, np.ndarray]:
         contact = read_stage(path, "contact", ContactResult)
         unloading = read_stage(path, "unloading", UnloadingResult)
         case = unloading.chosen or unloading.medial_minimum
-        bw = summary.mass_kg * 9.80665
+        bw = summary.mass_kg * STANDARD_GRAVITY
         for key, values in (("mcf", contact.MCF), ("lcf", contact.LCF), ("mcf_after", case.MCF), ("lcf_after", case.LCF)):
             curves[key].append(normalise_to_gait_cycle(contact.time, values / bw, events)[1])
     out = {key: np.array(values) for key, values in curves.items()}

@@ -25,8 +25,7 @@ from scipy.integrate import solve_ivp
 
 from pipeline.errors import UnloaderError
 from pipeline.params import param, quantity
-
-G = 9.80665  # m/s², standard gravity (as in the shipped .osim models), for body weights
+from pipeline.units import STANDARD_GRAVITY as G  # m/s², for body weights
 
 _SOURCE_K1 = (
     "calibrated effective Hertz stiffness of a thin cartilage layer: cartilage approach of "

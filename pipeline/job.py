@@ -17,6 +17,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from pipeline.units import STANDARD_GRAVITY
 from pipeline import __version__
 from pipeline.config import RunConfig, config_to_toml
 from pipeline.errors import UnloaderError
@@ -346,7 +347,7 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
     contact, unloading = outputs.stages["contact"], outputs.stages["unloading"]
     sweep = outputs.stages["control_sweep"]
     case = unloading.chosen or unloading.medial_minimum
-    body_weight = spec.mass * 9.80665
+    body_weight = spec.mass * STANDARD_GRAVITY
     return TrialSummary(
         subject=spec.subject,
         trial=spec.trial,
@@ -409,7 +410,7 @@ class RunOutcome:
 
 def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict]) -> str:
     lines = [
-        f"trial {spec.subject}/{spec.trial}  ({spec.mass:g} kg, BW = {spec.mass * 9.80665:.1f} N)",
+        f"trial {spec.subject}/{spec.trial}  ({spec.mass:g} kg, BW = {spec.mass * STANDARD_GRAVITY:.1f} N)",
         "",
         "                      before        after",
         f"peak MCF        {row.peak_mcf_n:8.0f} N ({row.peak_mcf_bw:4.2f} BW)  {row.peak_mcf_after_n:8.0f} N ({row.peak_mcf_after_bw:4.2f} BW)",

@@ -16,6 +16,7 @@ matplotlib.use("Agg")  # no display: figures go to files
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from pipeline.units import STANDARD_GRAVITY
 from pipeline.files import publish, temporary_beside  # noqa: E402
 from pipeline.ingest import normalise_to_gait_cycle  # noqa: E402
 
@@ -82,7 +83,7 @@ def penetration(events, contact, unloading, out: Path) -> Path:
 
 def compartment_forces(events, contact, unloading, out: Path) -> Path:
     """Medial and lateral contact forces per case, in body weights."""
-    bw = unloading.body_mass * 9.80665
+    bw = unloading.body_mass * STANDARD_GRAVITY
     fig, (ax1, ax2) = _axes("Compartment contact forces", "", nrows=2)
     for name, case in unloading.cases.items():
         colour, style = _CASE_STYLE.get(name, ("gray", "-"))

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.units import STANDARD_GRAVITY
 from pipeline.config import RunConfig
 from pipeline.files import atomic_write_text
 
@@ -61,7 +62,7 @@ def figure8(stages: dict, out: Path) -> Path:
     from pipeline.plots import _CASE_STYLE, _save
 
     events, contact, unloading = stages["ingest"].events, stages["contact"], stages["unloading"]
-    bw = unloading.body_mass * 9.80665
+    bw = unloading.body_mass * STANDARD_GRAVITY
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     panels = [
         (axes[0, 0], "(a) medial penetration δ [mm]", lambda c: c.delta_M * 1e3),

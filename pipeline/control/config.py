@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from pipeline.errors import UnloaderError
 from pipeline.params import param
+from pipeline.units import STANDARD_GRAVITY
 
 PAPER = "unloader-brace paper"
 
@@ -103,7 +104,7 @@ class ControlConfig:
         False, "", "include the femur's weight as an inverted pendulum in the frontal DOF (plant and controller)",
         "off: Eq. 10 has no gravity term; the body weight above the femur is carried by the joint loads of the unloading stage",
     )
-    gravity_m_s2: float = param(9.81, "m/s²", "gravitational acceleration, used when include_gravity", "")
+    gravity_m_s2: float = param(STANDARD_GRAVITY, "m/s²", "gravitational acceleration, used when include_gravity", "")
     max_error_deg: float = param(
         0.10, "deg", "acceptance: max |e| over the simulation",
         "0.43° of KAA changes the medial force by ~600 N (paper sec. 4): 0.1° ≈ 140 N ≈ 0.2 BW",

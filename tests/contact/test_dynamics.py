@@ -7,7 +7,7 @@ import numpy as np
 from pipeline.contact import ContactConfig, penetration_dynamic, penetration_from_force
 
 CFG = ContactConfig()
-BW = 72.6 * 9.81
+BW = 72.6 * 9.80665
 
 
 def gait_like_load(t, stride=1.1):

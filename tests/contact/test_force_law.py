@@ -84,7 +84,7 @@ def test_healthy_knee_penetrates_less_than_the_oa_knee_only_in_bone_contact():
 
 def test_default_depths_match_the_papers_order_of_magnitude():
     """2-4 BW (72.6 kg) on one compartment: fractions of a mm, bone contact for the OA knee."""
-    bw = 72.6 * 9.81
+    bw = 72.6 * 9.80665
     d = penetration_from_force(np.array([2.0, 3.0, 4.0]) * bw, CFG)
     assert np.all((d > 0.5e-3) & (d < 1.0e-3))
     assert np.all(healthy_penetration(np.array([2.0, 4.0]) * bw, CFG) < 1.5e-3)
