@@ -98,6 +98,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from pipeline.config import load_config
 
     config = load_config(args.config)
+    if args.stride_time is not None:  # a stated stride time for trials with one heel strike
+        config = config.replace("gait", stride_time_s=args.stride_time)
     trial = _own_trial(args) or args.trial
     _output_dir(args.output)
     outcome = job.run_trial(trial, config, args.output, plots=not args.no_plots, html=not args.no_html)
@@ -251,6 +253,10 @@ def build_parser() -> argparse.ArgumentParser:
     own.add_argument("--inverse-dynamics", type=Path, default=None, help="OpenSim ID .sto, kept for comparison")
     own.add_argument("--subject", default=None, help="subject name [default: the kinematics' folder]")
     own.add_argument("--name", default=None, help="trial name [default: the kinematics' file name]")
+    run.add_argument(
+        "--stride-time", type=float, default=None, metavar="S",
+        help="stride time of the braced foot, s, for a trial with one heel strike of it ([gait] stride_time_s)",
+    )
     run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     run.add_argument("--no-html", action="store_true", help="skip the standalone playback page")
 

@@ -58,6 +58,7 @@ def run_id(
         height=None,
         model_coordinates=dict(zip(kmodel.coordinate_names, kmodel.rotational.tolist())),
         gait=config.gait,
+        window=(start, end),  # the GRF must cover the analysed window only
     )
     settings = config.dynamics
     if cutoff_hz is not None:

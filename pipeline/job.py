@@ -84,6 +84,7 @@ class TrialSummary:
     correction_deg: float = float("nan")
     required_torque_nm: float = float("nan")
     elapsed_s: float = float("nan")
+    gait_cycle_source: str = ""  # how the gait cycle was found (pipeline.gait_events.CYCLE_SOURCES)
 
     @classmethod
     def failure(cls, spec: TrialSpec, message: str) -> "TrialSummary":
@@ -207,6 +208,7 @@ def _load_trial(spec: TrialSpec, config: RunConfig, kmodel):
         muscle_forces=spec.muscle_forces,
         model_coordinates=dict(zip(kmodel.coordinate_names, kmodel.rotational.tolist())),
         gait=config.gait,  # config_for set its side to the spec's
+        window=(config.dynamics.start_time, config.dynamics.end_time),  # the GRF must cover only this
     )
 
 
@@ -292,6 +294,13 @@ def _check_cycle_coverage(spec: TrialSpec, config: RunConfig, trial, time) -> fl
     return covered
 
 
+def _analysed_time(trial, config: RunConfig) -> np.ndarray:
+    """The kinematics' time stamps inside the configured analysis window (the dynamics stage's)."""
+    t = np.asarray(trial.time)
+    inside = (t >= config.dynamics.start_time - 1e-9) & (t <= config.dynamics.end_time + 1e-9)
+    return t[inside] if inside.any() else t
+
+
 def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     """Run ingest → model → dynamics → contact → unloading → control on one trial."""
     from pipeline.control import control_stage, torque_sweep
@@ -307,11 +316,14 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     _check_braced_side(spec, kmodel)
     trial = _load_trial(spec, config, kmodel)
     _check_knee_coordinates(spec, kmodel, trial)
+    coverage = _check_cycle_coverage(spec, config, trial, _analysed_time(trial, config))  # before the costly stages
     dynamics = inverse_dynamics(trial, kmodel, config.dynamics)
     contact = _contact(spec, config, kmodel, trial, dynamics)
-    angle, angle_source = adduction_angle_for_trial(trial, contact.time, side=spec.side)
+    events = trial.events  # always a complete cycle (pipeline.gait_events), even with one heel strike
+    angle, angle_source = adduction_angle_for_trial(
+        trial, contact.time, side=spec.side, heel_strike=events.heel_strike, stride_time=events.stride_time
+    )
     unloading = unloading_stage(contact, angle, config.unloading, body_mass=spec.mass, adduction_source=angle_source)
-    coverage = _check_cycle_coverage(spec, config, trial, contact.time)
     inputs = _control_inputs(spec, config, kmodel, trial, dynamics, unloading)
     cycle = {k: v for k, v in inputs.items() if k not in ("time", "theta_des")}
     control = control_stage(inputs["time"], inputs["theta_des"], config.control, **cycle)
@@ -329,6 +341,9 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
         "adduction_source": angle_source,
         "unloading_message": unloading.message,
         "cycle_coverage_pct": coverage,
+        "gait_cycle_source": events.cycle_source,
+        "gait_cycle_anchor": events.cycle_anchor,
+        "gait_cycle_s": [float(events.cycle_start), float(events.cycle_end)],
     }
     stages = {
         "ingest": trial,
@@ -366,6 +381,7 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         correction_deg=case.peak_separation_deg,
         required_torque_nm=float(sweep.smallest_t_max_nm),
         elapsed_s=elapsed_s,
+        gait_cycle_source=outputs.stages["ingest"].events.cycle_source,
     )
 
 

@@ -69,15 +69,38 @@ class ExternalLoad:
 
 @dataclass
 class GaitEvents:
-    """Heel strikes and toe offs (s) of the tracked foot, detected on the vertical GRF."""
+    """Heel strikes and toe offs (s) of the tracked foot, detected on the vertical GRF, and its gait cycle.
+
+    The cycle (``cycle_start``-``cycle_end``) is always complete when any source found it
+    (``cycle_source``: see :mod:`pipeline.gait_events`), so that ``heel_strike`` and
+    ``stride_time`` are defined even for a trial with a single heel strike of the foot.
+    """
 
     side: str  # "r" or "l"
     heel_strikes: np.ndarray = quantity("s", "heel strikes of the tracked foot")
     toe_offs: np.ndarray = quantity("s", "toe offs of the tracked foot")
     threshold_n: float = quantity("N", "the vertical-force threshold used")
     cycle_start: float = float("nan")  # s, start (heel strike) of the gait cycle used for normalisation
-    cycle_end: float = float("nan")  # s, its end (next heel strike, or the fallback, see cycle_rule)
-    cycle_rule: str = ""  # how the cycle was chosen: "stride", "contralateral stride" or "window"
+    cycle_end: float = float("nan")  # s, its end (next heel strike, or the estimate, see cycle_rule)
+    cycle_rule: str = ""  # the cycle's source: pipeline.gait_events.CYCLE_SOURCES
+    cycle_anchor: str = "heel strike"  # what placed cycle_start: "heel strike", "toe off", ...
+    other_heel_strikes: np.ndarray = field(default_factory=lambda: np.array([]))  # s, the other foot's
+    other_toe_offs: np.ndarray = field(default_factory=lambda: np.array([]))  # s, the other foot's
+
+    @property
+    def cycle_source(self) -> str:
+        """How the cycle was found (``"stride"``, ``"contralateral stride"``, ``"event ratios"``, ...)."""
+        return self.cycle_rule
+
+    @property
+    def heel_strike(self) -> float:
+        """Start of the gait cycle (s): the braced heel strike it begins with."""
+        return float(self.cycle_start)
+
+    @property
+    def stride_time(self) -> float:
+        """Duration of the gait cycle (s)."""
+        return float(self.cycle_end - self.cycle_start)
 
 
 @dataclass

@@ -26,3 +26,11 @@ def pytest_addoption(parser):
 @pytest.fixture
 def update_golden(request) -> bool:
     return bool(request.config.getoption("--update-golden"))
+
+
+@pytest.fixture(scope="session")
+def osim():
+    """The ``opensim`` module (tests/_opensim.py: skipped without it unless UNLOADER_REQUIRE_OPENSIM=1)."""
+    from _opensim import require_opensim
+
+    return require_opensim()

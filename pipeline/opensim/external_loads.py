@@ -4,7 +4,8 @@ An ``ExternalForce`` names the body it acts on (``applied_to_body``), the frames
 point are expressed in, and three column-name prefixes into the GRF storage file: the force
 ``<force_identifier>x|y|z`` (N), the point of application ``<point_identifier>x|y|z`` (m) and
 the free torque ``<torque_identifier>x|y|z`` (N·m). The storage file is the ExternalLoads'
-``<datafile>``, relative to the xml file. Both dialects are read: OpenSim 3 (``Version
+``<datafile>``, relative to the xml file's folder as OpenSim resolves it (Windows backslashes
+read as separators). Both dialects are read: OpenSim 3 (``Version
 20302``, ``isDisabled``, ``data_source_name``, spaces around values) and OpenSim 4
 (``appliesForce``).
 
@@ -22,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import UnloaderError
-from pipeline.opensim.setup_files import XmlNode, opensim_element, read_xml
+from pipeline.opensim.setup_files import XmlNode, opensim_element, read_xml, resolve_path
 from pipeline.opensim.storage import read_storage
 from pipeline.trial import ExternalLoad, Table
 
@@ -72,7 +73,7 @@ def _datafile(loads: XmlNode, xml_path: Path) -> Path | None:
     text = loads.value("datafile") or ""
     if not text or text == "Unassigned":
         return None
-    return xml_path.parent / text
+    return resolve_path(text, xml_path.parent)
 
 
 def _grf_table(loads: XmlNode, xml_path: Path, data: Table | str | os.PathLike | None) -> Table:
@@ -102,8 +103,12 @@ def _read_datafile(loads: XmlNode, xml_path: Path, *, min_rows: int) -> Table:
     if datafile is None:
         raise UnloaderError("no <datafile> names the GRF storage file", file=xml_path, line=loads.line_of("datafile"))
     if not datafile.is_file():
+        beside = xml_path.parent / datafile.name
+        hint = f"; a file of that name is beside the xml: write <datafile>{datafile.name}</datafile>" if beside.is_file() else ""
         raise UnloaderError(
-            f"<datafile> {datafile.name!r} not found (looked for {datafile})", file=xml_path, line=loads.line_of("datafile")
+            f"<datafile> {datafile.name!r} not found (looked for {datafile}, relative to the xml's folder{hint})",
+            file=xml_path,
+            line=loads.line_of("datafile"),
         )
     # GRF files hold no angles, whatever inDegrees says
     return read_storage(datafile, rotational=(), min_rows=min_rows)

@@ -2,7 +2,8 @@
 
 OpenSim 3 (``Version="20302"``) writes values with spaces around them (``<model_file> a.osim
 </model_file>``), OpenSim 4 (``Version="40000"``) without; both are read the same way.
-Paths in a setup file are relative to the setup file's directory, as OpenSim resolves them.
+Paths in a setup file are relative to the setup file's directory, as OpenSim resolves them;
+Windows separators (``data\\walk_grf.mot``) are read as ``/`` (:func:`resolve_path`).
 """
 
 from __future__ import annotations
@@ -102,6 +103,20 @@ def opensim_element(root: XmlNode, tag: str, path: Path) -> XmlNode:
     return node
 
 
+def resolve_path(text: str, relative_to: Path) -> Path:
+    """A path written in an OpenSim XML file, resolved as OpenSim resolves it: relative to
+    ``relative_to`` (the XML file's folder) unless absolute. Backslashes (files written on
+    Windows, where OpenSim accepts them) are taken as separators.
+
+    Example
+    -------
+    >>> resolve_path("..\\\\grf\\\\walk_grf.mot", Path("/data/trial1")).as_posix()
+    '/data/grf/walk_grf.mot'
+    """
+    text = text.strip().replace("\\", "/")
+    return Path(os.path.normpath(relative_to / text))
+
+
 def parse_float(node: XmlNode, tag: str, path: Path, default: float | None = None) -> float | None:
     """Child ``tag`` as one float; ``default`` when absent or empty."""
     text = node.value(tag)
@@ -185,16 +200,16 @@ def read_id_setup(path: str | os.PathLike) -> IdSetup:
     tool = opensim_element(read_xml(path), "InverseDynamicsTool", path)
     base = path.resolve().parent
     input_text = tool.value("input_directory") or ""
-    input_directory = Path(os.path.normpath(base / input_text)) if input_text else None
+    input_directory = resolve_path(input_text, base) if input_text else None
     inputs = input_directory or base
 
     def resolved(tag: str, relative_to: Path) -> Path | None:
         text = tool.value(tag) or ""
         if not text or text == "Unassigned":
             return None
-        return Path(os.path.normpath(relative_to / text))
+        return resolve_path(text, relative_to)
 
-    results_directory = Path(os.path.normpath(base / (tool.value("results_directory") or ".")))
+    results_directory = resolve_path(tool.value("results_directory") or ".", base)
     cutoff = parse_float(tool, "lowpass_cutoff_frequency_for_coordinates", path, default=-1.0)
     return IdSetup(
         setup_file=path,

@@ -3,9 +3,9 @@
 An OpenSim storage file is a header, a line ``endheader``, a line of column names whose first
 is ``time``, and one row of numbers per time step. What this reader accepts:
 
-* header versions 1 and 2+ (``version=1`` ... ``version=3`` with ``DataType``/``OpenSimVersion``),
-  with or without ``nRows``/``nColumns``/``inDegrees``, written ``key=value`` or ``key value``;
-  a free-text first line (the storage's name) and free-text comment lines;
+* header versions 0-1 (legacy) and 2+ (``version=3`` with ``DataType``/``OpenSimVersion``),
+  written ``key=value`` or ``key value``; a free-text first line (the storage's name) and
+  free-text comment lines;
 * tab-, comma- or space-separated columns, cells padded with spaces, trailing empty fields
   (as in files exported from spreadsheets);
 * column names that are plain coordinate names or OpenSim 4 component paths, normalised by
@@ -18,6 +18,21 @@ Units. Inside the package everything is SI. When a file declares ``inDegrees=yes
 moments in N·m, points in m). Which columns are rotational is decided either by the caller
 (``rotational=`` the set of rotational coordinate names, which the model knows) or, by
 default, by :func:`is_rotational_name`.
+
+What OpenSim 4.6 does, and so this reader (``OpenSim/Common/Storage.cpp``, the reader of the
+InverseDynamicsTool; checked against ``opensim.Storage`` in ``tests/ingest/test_against_opensim.py``):
+
+* ``inDegrees``: as the header says; without an ``inDegrees`` line, radians, except in a
+  ``.mot`` file without a ``version`` line (a SIMM motion), which OpenSim always reads in
+  degrees (even with ``inDegrees=no``). :func:`units_note` says which rule applied.
+* version 2 and later (read by OpenSim's STOFileAdapter): ``nRows`` and ``nColumns`` are
+  ignored; the column line and the rows decide.
+* versions 0 and 1 (OpenSim's legacy reader, which reads ``nRows`` rows of ``nColumns``
+  numbers): a header with neither ``nRows`` nor ``nColumns`` is refused (OpenSim: "Failed to
+  parse headers"), and so are a missing ``nColumns`` (OpenSim crashes), a missing ``nRows``
+  (OpenSim reads no row), an ``nColumns`` that disagrees with the column line and an ``nRows``
+  below the number of rows (OpenSim would misread or drop rows); an ``nRows`` above it is
+  tolerated (OpenSim reads the rows there are).
 
 Every problem in a file raises :class:`~pipeline.errors.UnloaderError` naming the file, the
 line and (for a cell) the column number; nothing else escapes for a malformed file.
@@ -153,7 +168,7 @@ def read_storage(
     declares ``inDegrees=yes``. ``min_rows``: fewer data rows is an error.
 
     Raises UnloaderError (file, line, column) for: a missing file, no ``endheader``, a bad
-    header value, header ``nRows``/``nColumns`` that disagree with the data, a first column
+    header value, legacy header counts OpenSim would misread (module docstring), a first column
     not named ``time``, empty or duplicated column names, a row with the wrong number of
     cells, a non-numeric or non-finite cell, time not strictly increasing, too few rows.
 
@@ -184,7 +199,7 @@ def read_storage(
         )
     time = values[:, 0].copy()
     _check_time_increasing(time, row_lines, path)
-    in_degrees = _in_degrees(header)
+    in_degrees = opensim_in_degrees(header, path)
     columns = names[1:]
     if rotational is None:  # the default rule sees the raw names (paths outside /jointset)
         mask = [is_rotational_name(raw) for raw in raw_names[1:]]
@@ -307,10 +322,44 @@ def _check_header_values(header: dict[str, str], key_lines: dict[str, int], path
         )
 
 
-def _in_degrees(header: dict[str, str]) -> bool:
-    """What ``inDegrees`` declares; absent means radians (``no``)."""
+def header_version(header: dict[str, str]) -> int:
+    """The storage format version of a header (0 when there is no ``version`` line)."""
+    value = _header_value(header, "version")
+    return int(value) if value is not None else 0
+
+
+def opensim_in_degrees(header: dict[str, str], path: Path | None) -> bool:
+    """Whether OpenSim 4.6 reads the file's angles as degrees (see the module docstring).
+
+    Example
+    -------
+    >>> opensim_in_degrees({"nRows": "3"}, Path("walk.mot")), opensim_in_degrees({"version": "1"}, Path("walk.mot"))
+    (True, False)
+    """
+    if path is not None and ".mot" in path.name.lower() and header_version(header) < 1:
+        return True  # OpenSim: "Motion files from SIMM are in degrees"
     value = _header_value(header, "inDegrees")
     return value is not None and value.lower() in ("yes", "true")
+
+
+def units_note(table: Table) -> str:
+    """How the angles' unit of a read storage file was decided, in words (for ``unloader inspect``).
+
+    Example
+    -------
+    >>> from pipeline.paths import shipped_file
+    >>> units_note(read_storage(shipped_file("datasets", "subject01/subject01_walk1_ik.mot")))
+    'file declares inDegrees=yes'
+    """
+    value = _header_value(table.header, "inDegrees")
+    simm = table.path is not None and ".mot" in table.path.name.lower() and header_version(table.header) < 1
+    if value is None:
+        unit = "degrees" if table.in_degrees else "radians"
+        why = " (a .mot without a version line)" if simm else ""
+        return f"no inDegrees line: taken as {unit}, as OpenSim does{why}"
+    if simm and value.lower() in ("no", "false"):
+        return "file declares inDegrees=no, but OpenSim reads a .mot without a version line in degrees: taken as degrees"
+    return f"file declares inDegrees={'yes' if table.in_degrees else 'no'}"
 
 
 def _column_line_index(lines: list[str], end: int, path: Path) -> int:
@@ -433,20 +482,45 @@ def _number(cell: str, path: Path, line: int, column: int, name: str) -> float:
 def _check_counts(
     header: dict[str, str], key_lines: dict[str, int], n_rows: int, n_columns: int, path: Path, column_line: int
 ) -> None:
+    """The legacy (version 0/1) header counts OpenSim's reader relies on; later versions ignore them."""
+    if header_version(header) >= 2:
+        return  # OpenSim's STOFileAdapter ignores nRows and nColumns
     declared_rows = _header_value(header, "nRows")
-    if declared_rows is not None and int(declared_rows) != n_rows:
+    declared_columns = _header_value(header, "nColumns")
+    legacy = "a version 0/1 header (OpenSim's legacy reader)"
+    if declared_rows is None and declared_columns is None:
         raise UnloaderError(
-            f"header declares nRows={declared_rows} but the file has {n_rows} data row(s)",
+            f"no nRows and no nColumns in {legacy}: OpenSim 4.6 refuses it (add nRows=N and nColumns=M, time "
+            "included, or version=3)",
+            file=path,
+            line=column_line - 1,
+        )
+    if declared_columns is None:
+        raise UnloaderError(
+            f"no nColumns in {legacy}: OpenSim 4.6 cannot read it (add nColumns={n_columns}, time included)",
             file=path,
             line=key_lines["nrows"],
         )
-    declared_columns = _header_value(header, "nColumns")
-    if declared_columns is not None and int(declared_columns) != n_columns:
+    if declared_rows is None:
         raise UnloaderError(
-            f"header declares nColumns={declared_columns} but line {column_line} names "
-            f"{n_columns} column(s) (time included)",
+            f"no nRows in {legacy}: OpenSim 4.6 would read no row (add nRows={n_rows})",
             file=path,
             line=key_lines["ncolumns"],
+        )
+    if int(declared_columns) != n_columns:
+        raise UnloaderError(
+            f"header declares nColumns={declared_columns} but line {column_line} names "
+            f"{n_columns} column(s) (time included): OpenSim 4.6 reads nColumns numbers per row and "
+            f"would misread this version 0/1 file (write nColumns={n_columns}, or version=3)",
+            file=path,
+            line=key_lines["ncolumns"],
+        )
+    if int(declared_rows) < n_rows:
+        raise UnloaderError(
+            f"header declares nRows={declared_rows} but the file has {n_rows} data row(s): OpenSim 4.6 would "
+            f"read only the first {declared_rows} (write nRows={n_rows})",
+            file=path,
+            line=key_lines["nrows"],
         )
 
 

@@ -1,5 +1,5 @@
-"""Conformance with OpenSim itself (skipped when the ``opensim`` package is not installed):
-OpenSim 4.x reads the shipped files to the same numbers, and reads back what we write."""
+"""Conformance with OpenSim itself (tests/_opensim.py: skipped without the ``opensim`` package,
+required in CI): OpenSim 4.6 reads the shipped files to the same numbers, and reads back what we write."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ import pytest
 from pipeline.opensim.storage import read_storage, write_storage
 from pipeline.paths import data_dir, shipped_file
 
-osim = pytest.importorskip("opensim")
+from _opensim import require_opensim
+
+osim = require_opensim()
 
 SHIPPED_STORAGE = sorted(p for p in data_dir("datasets").rglob("*") if p.suffix in (".mot", ".sto"))
 

@@ -27,8 +27,11 @@ def test_shipped_storage_reads_with_its_declared_counts(path):
     table = read_storage(path, min_rows=4)
     header = {k.lower(): v for k, v in table.header.items()}
     assert "nrows" in header and "ncolumns" in header, "shipped files declare their counts"
-    assert table.data.shape == (int(header["nrows"]), int(header["ncolumns"]) - 1)
     assert len(table.time) == int(header["nrows"])
+    if int(header.get("version", "0")) <= 1:  # OpenSim's legacy reader relies on nColumns
+        assert table.data.shape[1] == int(header["ncolumns"]) - 1
+    else:  # version 2+: OpenSim ignores nColumns (Rajagopal's coordinates.sto says 40 for 32)
+        assert table.data.shape[1] == len(table.raw_columns)
 
 
 @pytest.mark.parametrize(

@@ -115,8 +115,21 @@ def test_grf_not_covering_the_kinematics():
     assert "0-0.3 s" in str(error) and "0-0.4 s" in str(error) and "valid_v1.mot" in str(error)
 
 
-def test_coordinates_the_model_does_not_have():
-    error = error_of(kinematics="unknown_coordinate.mot", model_coordinates=["pelvis_tx", "knee_angle_r"])
+def test_coordinates_the_model_does_not_have_are_ignored_with_one_warning(caplog):
+    with caplog.at_level("WARNING", logger="pipeline.ingest"):
+        trial = mini(kinematics="unknown_coordinate.mot", model_coordinates=["pelvis_tx", "knee_angle_r"])
+    assert trial.coordinate_names == ["pelvis_tx", "knee_angle_r"]
+    warnings = [r for r in caplog.records if "not coordinates of the model" in r.getMessage()]
+    assert len(warnings) == 1 and "brace_angle_r" in warnings[0].getMessage()
+
+
+def test_the_strict_coordinate_check_still_names_the_column():
+    from pipeline.ingest import check_model_coordinates
+    from pipeline.opensim.storage import read_storage
+
+    with pytest.raises(UnloaderError) as info:
+        check_model_coordinates(read_storage(DATA / "unknown_coordinate.mot"), ["pelvis_tx", "knee_angle_r"])
+    error = info.value
     assert Path(error.file).name == "unknown_coordinate.mot" and error.line == 7 and error.column == 4
     assert "brace_angle_r" in str(error)
 

@@ -47,8 +47,9 @@ def storage_texts(draw):
     header = []
     if draw(st.booleans()):
         header.append(draw(st.sampled_from(["Coordinates", "walk_grf.mot", "COMAK Model Values", "My trial, take 3"])))
-    entries = [("version", draw(st.sampled_from(["1", "2", "3"])))]
-    if draw(st.booleans()):
+    version = draw(st.sampled_from(["1", "2", "3"]))
+    entries = [("version", version)]
+    if version == "1" or draw(st.booleans()):  # OpenSim's legacy reader (version 0/1) needs the counts
         entries += [("nRows", str(len(time))), ("nColumns", str(len(columns) + 1))]
     if draw(st.booleans()):
         entries.append(("inDegrees", "no"))

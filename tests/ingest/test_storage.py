@@ -84,7 +84,7 @@ def test_state_paths_are_normalised_and_speeds_converted():
 
 
 def test_header_without_counts_and_radians_is_accepted():
-    table = read_storage(DATA / "valid_no_counts.sto")
+    table = read_storage(DATA / "valid_no_counts.sto")  # version 3: OpenSim ignores the counts
     assert table.in_degrees is False
     np.testing.assert_array_equal(table.column("knee_angle_r"), [0.1, 0.2, 0.3, 0.4])
 
@@ -167,16 +167,21 @@ def test_missing_endheader():
     assert "endheader" in str(error) and error.line == 12  # end of file: the whole file was scanned
 
 
-def test_nrows_disagreeing_with_data():
-    error = error_of("nrows_mismatch.mot")
-    assert_where(error, "nrows_mismatch.mot", 3)
-    assert "nRows=6" in str(error) and "5 data row" in str(error)
+def test_nrows_above_the_rows_is_tolerated_as_opensim_does():
+    table = read_storage(DATA / "nrows_mismatch.mot")  # nRows=6, 5 rows: OpenSim reads the 5
+    np.testing.assert_array_equal(table.column("pelvis_tx"), PELVIS_TX_M)
+
+
+def test_nrows_below_the_rows_is_refused():
+    error = error_of("nrows_below_rows.mot")
+    assert_where(error, "nrows_below_rows.mot", 3)
+    assert "nRows=4" in str(error) and "5 data row" in str(error) and "only the first 4" in str(error)
 
 
 def test_ncolumns_disagreeing_with_column_names():
-    error = error_of("ncolumns_mismatch.sto")
+    error = error_of("ncolumns_mismatch.sto")  # version 1: OpenSim would misread it
     assert_where(error, "ncolumns_mismatch.sto", 4)
-    assert "nColumns=4" in str(error)
+    assert "nColumns=4" in str(error) and "misread" in str(error)
 
 
 def test_non_numeric_cell():

@@ -40,7 +40,23 @@ FIXTURES: dict[str, str] = {
         + [r + "\t90.0" for r in GOOD_ROWS]
     )
     + "\n",
-    "valid_no_counts.sto": "\n".join(["version=1", "inDegrees=no", "endheader", "time\tknee_angle_r"] + ["0\t0.1", "0.01\t0.2", "0.02\t0.3", "0.03\t0.4"]) + "\n",
+    "valid_no_counts.sto": "\n".join(["version=3", "inDegrees=no", "endheader", "time\tknee_angle_r"] + ["0\t0.1", "0.01\t0.2", "0.02\t0.3", "0.03\t0.4"]) + "\n",
+    # ---- what OpenSim 4.6's Storage does with header inconsistencies (tests/ingest/test_opensim_cases.py)
+    "legacy_no_counts.sto": "\n".join(["version=1", "inDegrees=no", "endheader", "time\tknee_angle_r"] + ["0\t0.1", "0.01\t0.2", "0.02\t0.3", "0.03\t0.4"]) + "\n",  # line 3 (column line 4)
+    "legacy_no_ncolumns.mot": mot(GOOD_ROWS, ["Coordinates", "version=1", "nRows=5", "inDegrees=yes", "endheader"]),  # line 3
+    "legacy_no_nrows.mot": mot(GOOD_ROWS, ["Coordinates", "version=1", "nColumns=3", "inDegrees=yes", "endheader"]),  # line 3
+    "nrows_below_rows.mot": mot(GOOD_ROWS, ["Coordinates", "version=1", "nRows=4", "nColumns=3", "inDegrees=yes", "endheader"]),  # line 3
+    "ncolumns_mismatch_v3.sto": mot(GOOD_ROWS, ["Coordinates", "inDegrees=yes", "nColumns=40", "nRows=5", "DataType=double", "version=3", "endheader"]),
+    "no_indegrees_no_version.mot": mot(GOOD_ROWS, ["Coordinates", "nRows=5", "nColumns=3", "endheader"]),  # degrees (SIMM .mot)
+    "no_indegrees_no_version.sto": mot(GOOD_ROWS, ["Coordinates", "nRows=5", "nColumns=3", "endheader"]),  # radians
+    "no_indegrees_v1.mot": mot(["0.0\t0.50\t0.1", "0.1\t0.55\t0.2", "0.2\t0.60\t0.3", "0.3\t0.65\t0.4", "0.4\t0.70\t0.5"],
+                               ["Coordinates", "version=1", "nRows=5", "nColumns=3", "endheader"]),  # radians
+    "indegrees_no_without_version.mot": mot(GOOD_ROWS, ["Coordinates", "nRows=5", "nColumns=3", "inDegrees=no", "endheader"]),  # degrees all the same
+    "extra_columns.mot": mot(
+        [r + f"\t{0.1 * i:.1f}\t{5.0 * i:.1f}" for i, r in enumerate(GOOD_ROWS)],
+        ["Coordinates", "version=1", "nRows=5", "nColumns=5", "inDegrees=yes", "endheader"],
+        columns="time\tpelvis_tx\tknee_angle_r\tRASI_x\tarm_flex_r",
+    ),
     # ---- malformed storage files (problem at the line noted)
     "missing_endheader.mot": "\n".join(["Coordinates", "version=1", "nRows=5", "nColumns=3", "inDegrees=yes", "time\tpelvis_tx\tknee_angle_r"] + GOOD_ROWS) + "\n",
     "nrows_mismatch.mot": mot(GOOD_ROWS, ["Coordinates", "version=1", "nRows=6", "nColumns=3", "inDegrees=yes", "endheader"]),  # line 3
@@ -131,6 +147,7 @@ def write_all() -> None:
     left = stance(time, 0.55, 1.15)
     (HERE / "mini_grf.mot").write_text(grf_text(time, right, left))
     (HERE / "mini_grf.xml").write_text(external_loads_xml("mini_grf.mot"))
+    (HERE / "backslash_grf.xml").write_text(external_loads_xml("..\\data\\mini_grf.mot"))  # written on Windows
     short = time <= 0.3  # ends before the kinematics do (0.4 s)
     (HERE / "short_grf.mot").write_text(grf_text(time[short], right[short], left[short]))
     (HERE / "short_grf.xml").write_text(external_loads_xml("short_grf.mot"))

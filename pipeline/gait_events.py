@@ -1,0 +1,505 @@
+"""Gait events and the gait cycle of the braced foot, from the ground reaction forces and the kinematics.
+
+Gait events
+    OpenSim's ground frame has Y up, so the vertical GRF of a foot is the sum of the ``y``
+    force components of every ExternalForce applied to a body of that side (``calcn_r``,
+    ``toes_r``, ... for ``side="r"``). The foot is in contact while that force exceeds
+    ``threshold_n`` (20 N). Hysteresis in time: contact gaps shorter than ``min_gap_s`` are
+    bridged and contacts shorter than ``min_contact_s`` dropped, so noise around the threshold
+    creates no events. Heel strike and toe off are the threshold crossings, interpolated
+    linearly between samples. A contact already under way at the start of the GRF record is
+    not a heel strike (and one still under way at its end not a toe off).
+
+Gait cycle (for :func:`normalise_to_gait_cycle` and every later stage), from what the trial has,
+in this order of preference (``GaitEvents.cycle_source`` says which one was used):
+
+    1. ``"stride"``: two heel strikes of the braced foot; of several strides, the one
+       overlapping the analysed window the most.
+    2. ``"contralateral stride"``: one heel strike of the braced foot, and the other foot's
+       stride time (median time between its heel strikes); left and right stride times of
+       steady walking agree within a few percent.
+    3. ``"stride_time"``: ``[gait] stride_time_s`` / ``unloader run --stride-time`` when given.
+       A stated stride time is used over the estimates below (the user knows the trial), never
+       over a measured stride of the braced foot (a warning when the two differ by > 10 %).
+    4. ``"event ratios"``: the braced heel strike, and the braced foot's toe off and/or the
+       other foot's events, placed at their usual phase of the cycle (Whittle, *Gait
+       Analysis: an introduction*, 4th ed. 2007, Fig. 2.2: opposite toe off 12 %, opposite
+       initial contact 50 %, toe off 62 %; Perry & Burnfield 2010 give 10 / 50 / 60 %). The
+       stride time is the least-squares fit ``t_event - t_hs = phase * T`` over those events.
+    5. ``"periodicity"``: the period of the kinematics (autocorrelation of the hip and knee
+       angles over the trial), when the trial lasts at least 1.5 periods.
+    6. ``"window"``: none of these: the analysed window itself (not a gait cycle; a warning).
+
+    When the braced foot has no heel strike, the cycle's start is placed from another event
+    (its toe off at 62 %, else the other foot's heel strike at 50 %), else at the window's
+    start; ``GaitEvents.cycle_anchor`` says which. Percentages the kinematics do not cover are
+    NaN, never extrapolated.
+
+    Shipped trials: subject01 walk1 (IK 0.4-1.6 s, GRF 0-2.5 s) has right heel strikes at
+    0.618 s and 1.852 s, a true stride of which the kinematics cover 0-79 % (stance, toe off at
+    64 %, and early swing); lenhart2015 overground 17 has one right heel strike (1.263 s) on
+    force plate 2 and uses the left stride (plates 1 and 3), giving 1.263-2.310 s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import os
+
+import numpy as np
+
+from pipeline.errors import UnloaderError
+from pipeline.params import param
+from pipeline.trial import ExternalLoad, GaitEvents, Table
+
+log = logging.getLogger(__name__)
+
+#: Usual phases (fraction of the cycle from the braced heel strike) of the other gait events
+#: (Whittle 2007, Fig. 2.2): opposite toe off, opposite heel strike, toe off.
+OPPOSITE_TOE_OFF_PHASE = 0.12
+OPPOSITE_HEEL_STRIKE_PHASE = 0.50
+TOE_OFF_PHASE = 0.62
+
+CYCLE_SOURCES = ("stride", "contralateral stride", "stride_time", "event ratios", "periodicity", "window")
+
+
+@dataclasses.dataclass(frozen=True)
+class GaitEventConfig:
+    """Ingest: gait-event detection on the vertical GRF, the gait cycle and input-validation thresholds."""
+
+    side: str = param("r", "", "foot/knee whose gait events are detected (the braced side): 'r' or 'l'")
+    threshold_n: float = param(
+        20.0,
+        "N",
+        "vertical GRF above which the foot is in contact (heel strike / toe off are its crossings)",
+        "issue #2 default; force-plate contact thresholds of 10-50 N are common practice",
+    )
+    min_contact_s: float = param(0.1, "s", "contacts shorter than this are noise, not stance (walking stance ~0.6 s)")
+    min_gap_s: float = param(0.05, "s", "contact gaps shorter than this are bridged (noise around the threshold)")
+    min_rows: int = param(4, "", "fewest time steps a kinematics/GRF/output file may have")
+    max_abs_angle_rad: float = param(
+        2 * math.pi,
+        "rad",
+        "with inDegrees=no, a rotational coordinate beyond this is taken to be in degrees (an error)",
+    )
+    min_peak_angle_deg: float = param(
+        5.0,
+        "deg",
+        "with inDegrees=yes, if no rotational coordinate ever exceeds this the file is taken to be in "
+        "radians (an error): walking flexes the knee ~60 deg, while radian values stay below ~1.5",
+    )
+    stride_time_s: float = param(
+        0.0,
+        "s",
+        "stride time of the braced foot when the trial has one heel strike of it (0: not stated; "
+        "then estimated from the other events or the kinematics' periodicity)",
+    )
+    min_stride_s: float = param(0.5, "s", "shortest plausible stride time (running ~0.7 s) for the estimates")
+    max_stride_s: float = param(2.5, "s", "longest plausible stride time (slow walking ~1.6 s) for the estimates")
+
+    def __post_init__(self) -> None:
+        if self.side not in ("r", "l"):
+            raise UnloaderError(f"[gait] side must be 'r' or 'l', not {self.side!r}")
+        for name in ("threshold_n", "min_contact_s", "min_gap_s", "max_abs_angle_rad", "min_peak_angle_deg",
+                     "stride_time_s", "min_stride_s", "max_stride_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise UnloaderError(f"[gait] {name} must be a finite non-negative number, not {value!r}")
+        if not (isinstance(self.min_rows, int) and self.min_rows >= 2):
+            raise UnloaderError(f"[gait] min_rows must be an integer >= 2, not {self.min_rows!r}")
+        if not self.min_stride_s < self.max_stride_s:
+            raise UnloaderError(f"[gait] min_stride_s ({self.min_stride_s:g}) must be below max_stride_s ({self.max_stride_s:g})")
+
+
+# --------------------------------------------------------------------------- events on the GRF
+
+
+def contact_intervals(
+    time: np.ndarray,
+    vertical_force: np.ndarray,
+    threshold_n: float,
+    *,
+    min_contact_s: float = 0.1,
+    min_gap_s: float = 0.05,
+) -> list[tuple[int, int]]:
+    """Index ranges ``(first, last)`` (inclusive) where ``vertical_force`` (N) exceeds ``threshold_n``.
+
+    Gaps shorter than ``min_gap_s`` are bridged, then contacts shorter than ``min_contact_s``
+    dropped (s), except a contact cut by the start or end of the record (it may be longer).
+
+    Example
+    -------
+    >>> t = np.arange(10) * 0.1
+    >>> contact_intervals(t, np.array([0, 50, 60, 0, 70, 80, 90, 0, 0, 0.0]), 20.0)
+    [(1, 2), (4, 6)]
+    """
+    on = np.asarray(vertical_force) > threshold_n
+    edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
+    runs = list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1))
+    merged: list[tuple[int, int]] = []
+    for first, last in runs:
+        if merged and time[first] - time[merged[-1][1]] < min_gap_s:
+            merged[-1] = (merged[-1][0], last)
+        else:
+            merged.append((first, last))
+    last = len(on) - 1
+    # a contact cut by the start or end of the record is kept whatever its length
+    return [(int(a), int(b)) for a, b in merged if time[b] - time[a] >= min_contact_s or a == 0 or b == last]
+
+
+def _crossing(time: np.ndarray, force: np.ndarray, below: int, above: int, threshold: float) -> float:
+    """Time (s) at which ``force`` crosses ``threshold`` between two neighbouring samples."""
+    f0, f1 = force[below], force[above]
+    if f1 == f0:
+        return float(time[above])
+    fraction = (threshold - f0) / (f1 - f0)
+    return float(time[below] + fraction * (time[above] - time[below]))
+
+
+def foot_events(time: np.ndarray, vertical_force: np.ndarray, gait: GaitEventConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Heel strikes and toe offs (s) of one foot from its vertical GRF (N).
+
+    Example
+    -------
+    >>> t = np.arange(8) * 0.1
+    >>> hs, to = foot_events(t, np.array([0, 0, 100, 300, 300, 100, 0, 0.0]), GaitEventConfig())
+    >>> [round(float(x), 4) for x in hs], [round(float(x), 4) for x in to]
+    ([0.12], [0.58])
+    """
+    force = np.asarray(vertical_force, dtype=float)
+    intervals = contact_intervals(
+        time, force, gait.threshold_n, min_contact_s=gait.min_contact_s, min_gap_s=gait.min_gap_s
+    )
+    last = len(force) - 1
+    strikes = [_crossing(time, force, a - 1, a, gait.threshold_n) for a, _ in intervals if a > 0]
+    offs = [_crossing(time, force, b + 1, b, gait.threshold_n) for _, b in intervals if b < last]
+    return np.array(strikes), np.array(offs)
+
+
+def side_of_body(body: str) -> str | None:
+    """``"r"``/``"l"`` from an OpenSim body name's suffix (``calcn_r`` -> ``"r"``), else None.
+
+    Example
+    -------
+    >>> side_of_body("calcn_l"), side_of_body("platform")
+    ('l', None)
+    """
+    lowered = body.lower()
+    for side in ("r", "l"):
+        if lowered.endswith("_" + side):
+            return side
+    return None
+
+
+def vertical_grf(loads: list[ExternalLoad], side: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """Time (s) and summed vertical force (N, ground Y) of the loads on ``side``'s bodies (None if none).
+
+    Raises UnloaderError when such a force is not expressed in ground (its vertical part
+    would need the body's orientation).
+    """
+    chosen = [load for load in loads if side_of_body(load.body) == side]
+    if not chosen:
+        return None
+    for load in chosen:
+        if load.force_expressed_in != "ground":
+            raise UnloaderError(
+                f"ExternalForce {load.name!r} is expressed in {load.force_expressed_in!r}: gait events "
+                "need ground reaction forces expressed in ground"
+            )
+    return chosen[0].time, np.sum([load.force[:, 1] for load in chosen], axis=0)
+
+
+def detect_gait_events(
+    loads: list[ExternalLoad],
+    gait: GaitEventConfig = GaitEventConfig(),
+    *,
+    window: tuple[float, float] | None = None,
+    xml_path: str | os.PathLike | None = None,
+    kinematics: Table | None = None,
+) -> GaitEvents:
+    """Heel strikes, toe offs and the gait cycle of ``gait.side`` from the external loads.
+
+    ``window``: the analysed time range (s), to choose the cycle (see the module docstring);
+    None uses the whole GRF record. ``kinematics``: the trial's coordinates, for the
+    periodicity rule. ``xml_path`` only names the file in errors.
+
+    Example
+    -------
+    >>> from pipeline.opensim.external_loads import read_external_loads
+    >>> from pipeline.paths import shipped_file
+    >>> loads = read_external_loads(shipped_file("datasets", "subject01/subject01_walk1_grf.xml"))
+    >>> events = detect_gait_events(loads, window=(0.4, 1.6))
+    >>> events.cycle_source, round(events.cycle_start, 3), round(events.cycle_end, 3)
+    ('stride', 0.618, 1.852)
+    """
+    tracked = vertical_grf(loads, gait.side)
+    if tracked is None:
+        bodies = ", ".join(sorted({load.body for load in loads})) or "none"
+        raise UnloaderError(
+            f"no ExternalForce acts on a body of side {gait.side!r} (bodies: {bodies}); "
+            "set [gait] side or fix applied_to_body",
+            file=xml_path,
+        )
+    time, force = tracked
+    strikes, offs = foot_events(time, force, gait)
+    other = vertical_grf(loads, "l" if gait.side == "r" else "r")
+    other_strikes, other_offs = foot_events(other[0], other[1], gait) if other is not None else (np.array([]), np.array([]))
+    if window is None:
+        window = (float(time[0]), float(time[-1]))
+    cycle = build_gait_cycle(
+        FootEvents(strikes, offs), FootEvents(other_strikes, other_offs), window, gait, kinematics=kinematics
+    )
+    return GaitEvents(
+        side=gait.side,
+        heel_strikes=strikes,
+        toe_offs=offs,
+        threshold_n=gait.threshold_n,
+        cycle_start=cycle.start,
+        cycle_end=cycle.end,
+        cycle_rule=cycle.source,
+        cycle_anchor=cycle.anchor,
+        other_heel_strikes=other_strikes,
+        other_toe_offs=other_offs,
+    )
+
+
+# --------------------------------------------------------------------------- the gait cycle
+
+
+@dataclasses.dataclass(frozen=True)
+class FootEvents:
+    """Heel strikes and toe offs (s) of one foot."""
+
+    heel_strikes: np.ndarray
+    toe_offs: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class GaitCycle:
+    """One gait cycle (s) and how it was found (:data:`CYCLE_SOURCES`, anchor of its start)."""
+
+    start: float
+    end: float
+    source: str
+    anchor: str = "heel strike"
+
+    @property
+    def stride_time(self) -> float:
+        return self.end - self.start
+
+
+def build_gait_cycle(
+    braced: FootEvents,
+    other: FootEvents,
+    window: tuple[float, float],
+    gait: GaitEventConfig = GaitEventConfig(),
+    *,
+    kinematics: Table | None = None,
+) -> GaitCycle:
+    """The gait cycle of the braced foot by the rules of the module docstring.
+
+    Example
+    -------
+    >>> none = np.array([])
+    >>> build_gait_cycle(FootEvents(np.array([1.0]), np.array([1.62])), FootEvents(none, none), (0.9, 2.1))
+    GaitCycle(start=1.0, end=2.0, source='event ratios', anchor='heel strike')
+    """
+    a, b = window
+    overlap = lambda start, end: min(end, b) - max(start, a)  # noqa: E731 - a one-line score
+    strikes = np.asarray(braced.heel_strikes, dtype=float)
+    strides = [(float(s), float(e)) for s, e in zip(strikes[:-1], strikes[1:])]
+    if strides:
+        start, end = max(strides, key=lambda c: overlap(*c))
+        _warn_if_stated_differs(end - start, gait)
+        return GaitCycle(start, end, "stride")
+    other_strikes = np.asarray(other.heel_strikes, dtype=float)
+    anchors = [float(h) for h in strikes]
+    if len(anchors) and len(other_strikes) >= 2 and not gait.stride_time_s:
+        duration = float(np.median(np.diff(other_strikes)))
+        if gait.min_stride_s <= duration <= gait.max_stride_s:
+            start = max(anchors, key=lambda h: overlap(h, h + duration))
+            return GaitCycle(start, start + duration, "contralateral stride")
+    if gait.stride_time_s:
+        return _anchored(gait.stride_time_s, "stride_time", braced, other, window)
+    if len(anchors):
+        fits = [(h, _stride_from_event_ratios(h, braced, other, gait)) for h in anchors]
+        fits = [(h, t) for h, t in fits if t is not None]
+        if fits:
+            start, duration = max(fits, key=lambda f: overlap(f[0], f[0] + f[1]))
+            return GaitCycle(start, start + duration, "event ratios")
+    period = None if kinematics is None else kinematics_period(kinematics, gait)
+    if period is not None:
+        return _anchored(period, "periodicity", braced, other, window)
+    log.warning(
+        "no gait cycle found (braced heel strikes %s, no stride time): the analysed window %.3f-%.3f s "
+        "stands for the cycle; give --stride-time or [gait] stride_time_s",
+        strikes.round(3).tolist(), a, b,
+    )
+    return GaitCycle(float(a), float(b), "window", "window start")
+
+
+def _warn_if_stated_differs(measured: float, gait: GaitEventConfig) -> None:
+    if gait.stride_time_s and abs(measured - gait.stride_time_s) > 0.1 * measured:
+        log.warning(
+            "the braced foot's measured stride (%.3f s) is used, not the stated stride_time_s = %.3f s",
+            measured, gait.stride_time_s,
+        )
+
+
+def _anchored(duration: float, source: str, braced: FootEvents, other: FootEvents, window) -> GaitCycle:
+    """A cycle of ``duration`` s whose start is a braced heel strike, else placed from another event."""
+    a, b = window
+    overlap = lambda start: min(start + duration, b) - max(start, a)  # noqa: E731
+    candidates = [(float(h), "heel strike") for h in braced.heel_strikes]
+    if not candidates:
+        candidates = [(float(t) - TOE_OFF_PHASE * duration, "toe off") for t in braced.toe_offs]
+    if not candidates:
+        candidates = [(float(h) - OPPOSITE_HEEL_STRIKE_PHASE * duration, "contralateral heel strike") for h in other.heel_strikes]
+    if not candidates:
+        return GaitCycle(float(a), float(a) + duration, source, "window start")
+    start, anchor = max(candidates, key=lambda c: overlap(c[0]))
+    return GaitCycle(start, start + duration, source, anchor)
+
+
+def _stride_from_event_ratios(heel_strike: float, braced: FootEvents, other: FootEvents, gait: GaitEventConfig) -> float | None:
+    """Least-squares stride time (s) from the events around ``heel_strike`` at their usual phases.
+
+    Used: the braced foot's next toe off (62 %), the other foot's next heel strike (50 %) and
+    toe off (12 %), and its previous heel strike (-50 %), each only if it gives a plausible
+    stride on its own. At least one event at 50 % or 62 % is needed: the 12 % toe off alone
+    is too close to the heel strike to scale to a whole cycle.
+    """
+    lo, hi = gait.min_stride_s, gait.max_stride_s
+    pairs: list[tuple[float, float]] = []  # (phase, time after the heel strike)
+
+    def nearest(times, phase: float) -> None:
+        # the event whose implied stride is plausible and closest to the phase's window
+        for t in sorted(np.asarray(times, dtype=float), key=lambda t: abs(t - heel_strike)):
+            d = t - heel_strike
+            if d * phase > 0 and lo <= d / phase <= hi:
+                pairs.append((phase, d))
+                return
+
+    nearest(braced.toe_offs, TOE_OFF_PHASE)
+    nearest(other.heel_strikes, OPPOSITE_HEEL_STRIKE_PHASE)
+    nearest(other.heel_strikes, -OPPOSITE_HEEL_STRIKE_PHASE)
+    if not pairs:
+        return None
+    nearest(other.toe_offs, OPPOSITE_TOE_OFF_PHASE)
+    phases, delays = np.array(pairs).T
+    return float(phases @ delays / (phases @ phases))
+
+
+def kinematics_period(kinematics: Table, gait: GaitEventConfig = GaitEventConfig()) -> float | None:
+    """The stride period (s) of the hip and knee angles, by autocorrelation; None when not periodic.
+
+    Each rotational ``hip``/``knee`` column moving more than 5 deg is resampled uniformly and
+    centred; the Pearson correlation of the signal with itself shifted by a lag is averaged
+    over those columns, for lags between ``min_stride_s`` and ``max_stride_s`` that leave at
+    least a third of the trial overlapping. The period is the lag of the largest correlation
+    (refined by a parabola through its neighbours), kept when that correlation is >= 0.8.
+
+    Example
+    -------
+    >>> t = np.arange(0, 3.0, 0.01)
+    >>> table = Table(t, ["knee_angle_r"], np.deg2rad(30 * np.sin(2 * np.pi * t / 1.1))[:, None], False, rotational=[True])
+    >>> round(kinematics_period(table), 3)
+    1.1
+    """
+    time = np.asarray(kinematics.time, dtype=float)
+    if len(time) < 8 or len(kinematics.rotational) != len(kinematics.columns):
+        return None
+    names = [c for c, rot in zip(kinematics.columns, kinematics.rotational)
+             if rot and not c.endswith("_speed") and ("hip" in c.lower() or "knee" in c.lower())]
+    columns = [kinematics.column(c) for c in names]
+    columns = [x for x in columns if np.ptp(x) > math.radians(5.0)]
+    if not columns:
+        return None
+    dt = float(np.median(np.diff(time)))
+    grid = np.arange(time[0], time[-1] + dt / 2, dt)
+    signals = [np.interp(grid, time, x) for x in columns]
+    signals = [x - x.mean() for x in signals]
+    n = len(grid)
+    lags = np.arange(max(1, int(gait.min_stride_s / dt)), min(int(gait.max_stride_s / dt), (2 * n) // 3) + 1)
+    if len(lags) < 3:
+        return None
+    score = np.array([np.mean([_pearson(x[:-k], x[k:]) for x in signals]) for k in lags])
+    best = int(np.argmax(score))
+    if score[best] < 0.8 or best in (0, len(lags) - 1):
+        return None
+    y0, y1, y2 = score[best - 1 : best + 2]
+    shift = 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2) if (y0 - 2 * y1 + y2) != 0 else 0.0
+    return float((lags[best] + shift) * dt)
+
+
+def _pearson(x: np.ndarray, y: np.ndarray) -> float:
+    x, y = x - x.mean(), y - y.mean()
+    denominator = math.sqrt(float(x @ x) * float(y @ y))
+    return float(x @ y) / denominator if denominator > 0 else 0.0
+
+
+def gait_cycle(
+    heel_strikes: np.ndarray, other_heel_strikes: np.ndarray, window: tuple[float, float]
+) -> tuple[float, float, str]:
+    """``(start, end, source)`` of the gait cycle (s) from heel strikes alone (rules 1, 2 and 6).
+
+    Example
+    -------
+    >>> gait_cycle(np.array([0.618, 1.853]), np.array([1.247, 2.46]), (0.4, 1.6))
+    (0.618, 1.853, 'stride')
+    >>> gait_cycle(np.array([1.263]), np.array([0.741, 1.7885]), (1.21, 2.32))[2]
+    'contralateral stride'
+    """
+    none = np.array([])
+    cycle = build_gait_cycle(FootEvents(np.asarray(heel_strikes), none), FootEvents(np.asarray(other_heel_strikes), none), window)
+    return cycle.start, cycle.end, cycle.source
+
+
+def normalise_to_gait_cycle(
+    time: np.ndarray, values: np.ndarray, events: GaitEvents, n: int = 101
+) -> tuple[np.ndarray, np.ndarray]:
+    """Resample ``values`` (sampled at ``time``, s) on 0-100 % of the gait cycle of ``events``.
+
+    Returns ``(percent, resampled)``: ``percent`` (n,) from 0 to 100, ``resampled`` (n, ...)
+    by linear interpolation; percentages outside ``time`` are NaN (no extrapolation). The
+    cycle is ``events.cycle_start``-``events.cycle_end`` (see ``events.cycle_source``).
+
+    Example
+    -------
+    >>> ev = GaitEvents("r", np.array([1.0, 2.0]), np.array([1.6]), 20.0, 1.0, 2.0, "stride")
+    >>> pct, v = normalise_to_gait_cycle(np.array([1.0, 1.5]), np.array([0.0, 5.0]), ev, n=5)
+    >>> pct.tolist(), v.tolist()[:3], bool(np.isnan(v[3]))
+    ([0.0, 25.0, 50.0, 75.0, 100.0], [0.0, 2.5, 5.0], True)
+    """
+    if n < 2:
+        raise ValueError("n must be at least 2")
+    start, end = events.cycle_start, events.cycle_end
+    if not (math.isfinite(start) and math.isfinite(end) and end > start):
+        raise ValueError(f"events carry no gait cycle (start {start}, end {end})")
+    time = np.asarray(time, dtype=float)
+    values = np.asarray(values, dtype=float)
+    if values.shape[0] != time.shape[0]:
+        raise ValueError(f"values have {values.shape[0]} rows, time has {time.shape[0]}")
+    percent = np.linspace(0.0, 100.0, n)
+    query = start + percent / 100.0 * (end - start)
+    flat = values.reshape(len(time), -1)
+    out = np.column_stack([np.interp(query, time, flat[:, j], left=np.nan, right=np.nan) for j in range(flat.shape[1])])
+    return percent, out.reshape((n,) + values.shape[1:])
+
+
+def cycle_coverage(time: np.ndarray, events: GaitEvents) -> tuple[float, float]:
+    """The part of the gait cycle (%, from-to) that samples at ``time`` (s) cover.
+
+    Example
+    -------
+    >>> ev = GaitEvents("r", np.array([1.0, 2.0]), np.array([]), 20.0, 1.0, 2.0, "stride")
+    >>> cycle_coverage(np.array([0.5, 1.8]), ev)
+    (0.0, 80.0)
+    """
+    start, end = events.cycle_start, events.cycle_end
+    span = end - start
+    lo = (max(float(time[0]), start) - start) / span * 100.0
+    hi = (min(float(time[-1]), end) - start) / span * 100.0
+    return round(lo, 6), round(max(hi, lo), 6)

@@ -1,0 +1,30 @@
+"""The ``opensim`` package for tests that compare with OpenSim 4.6 itself.
+
+Skipped when the package is missing, except where ``UNLOADER_REQUIRE_OPENSIM=1`` (CI sets it in
+``.ci/run``): there a missing ``opensim`` fails the test, so the comparisons cannot silently stop
+running. Use ``osim = require_opensim()`` at module level, or the ``osim`` fixture.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+
+import pytest
+
+REQUIRE_ENV = "UNLOADER_REQUIRE_OPENSIM"
+
+
+def opensim_required() -> bool:
+    """Whether a missing ``opensim`` package is a failure here (``UNLOADER_REQUIRE_OPENSIM=1``)."""
+    return os.environ.get(REQUIRE_ENV, "") not in ("", "0")
+
+
+def require_opensim():
+    """The imported ``opensim`` module; skip (or fail, when required) without it."""
+    try:
+        return importlib.import_module("opensim")
+    except ImportError as exc:
+        if opensim_required():
+            pytest.fail(f"{REQUIRE_ENV}=1 but the opensim package cannot be imported: {exc}", pytrace=False)
+        pytest.skip("the opensim package is not installed (pip install '.[opensim]')", allow_module_level=True)
