@@ -1,0 +1,201 @@
+"""Each header/file case of issue #11 item 4, read as OpenSim 4.6's own Storage reads it.
+
+``opensim.Storage`` is the reader of OpenSim's InverseDynamicsTool (``Storage(coordinates_file)``):
+where it reads a file, we read the same numbers in the same unit; where it refuses or misreads
+one, we refuse it with one line naming the file, the line and the fix. Requires the ``opensim``
+package (tests/_opensim.py: skipped without it, required in CI).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from _opensim import require_opensim
+from pipeline.describe import describe
+from pipeline.errors import UnloaderError
+from pipeline.ingest import GaitEventConfig, load_trial
+from pipeline.opensim.external_loads import read_external_loads
+from pipeline.opensim.storage import read_storage, units_note
+from pipeline.paths import data_dir
+
+osim = require_opensim()
+
+DATA = Path(__file__).resolve().parent / "data"
+DATASETS = data_dir("datasets")
+THIRD_PARTY = sorted(
+    p for folder in ("rajagopal_walk", "walk_armless", "gait2392", "subject01", "lenhart2015")
+    for p in (DATASETS / folder).iterdir() if p.suffix in (".mot", ".sto")
+)
+FILE_NUMBERS = ()  # read_storage(rotational=()): the numbers as written, no unit conversion
+
+
+def opensim_storage(path: Path):
+    """(time, data, labels, in_degrees) as opensim.Storage reads ``path``."""
+    storage = osim.Storage(str(path))
+    rows = [storage.getStateVector(i) for i in range(storage.getSize())]
+    time = np.array([r.getTime() for r in rows])
+    data = np.array([[r.getData().get(j) for j in range(r.getSize())] for r in rows])
+    labels = [storage.getColumnLabels().get(j) for j in range(storage.getColumnLabels().size())]
+    return time, data, labels, storage.isInDegrees()
+
+
+def assert_reads_like_opensim(path: Path):
+    ours = read_storage(path, rotational=FILE_NUMBERS)
+    time, data, labels, in_degrees = opensim_storage(path)
+    assert ours.in_degrees == in_degrees, units_note(ours)
+    assert labels[1:] == ours.raw_columns
+    np.testing.assert_array_equal(ours.time, time)
+    np.testing.assert_array_equal(ours.data, data.reshape(ours.data.shape))
+    return ours
+
+
+# --------------------------------------------------------------------------- shipped and third-party files
+
+
+@pytest.mark.parametrize("path", THIRD_PARTY, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_shipped_and_third_party_files_read_like_opensim_storage(path):
+    assert_reads_like_opensim(path)
+
+
+def test_the_third_party_files_cover_the_families():
+    assert {p.parent.name for p in THIRD_PARTY} == {"rajagopal_walk", "walk_armless", "gait2392", "subject01", "lenhart2015"}
+
+
+# --------------------------------------------------------------------------- inDegrees
+
+
+@pytest.mark.parametrize(
+    ("name", "degrees", "note"),
+    [
+        ("no_indegrees_no_version.mot", True, "no inDegrees line: taken as degrees, as OpenSim does"),
+        ("no_indegrees_no_version.sto", False, "no inDegrees line: taken as radians, as OpenSim does"),
+        ("no_indegrees_v1.mot", False, "no inDegrees line: taken as radians, as OpenSim does"),
+        ("indegrees_no_without_version.mot", True, "OpenSim reads a .mot without a version line in degrees"),
+        ("valid_v1.mot", True, "file declares inDegrees=yes"),
+    ],
+)
+def test_in_degrees_is_decided_as_opensim_decides(name, degrees, note):
+    ours = assert_reads_like_opensim(DATA / name)
+    assert ours.in_degrees is degrees and note in units_note(ours)
+    converted = read_storage(DATA / name)
+    scale = np.pi / 180 if degrees else 1.0
+    np.testing.assert_allclose(converted.column("knee_angle_r"), ours.column("knee_angle_r") * scale, rtol=1e-15)
+
+
+def test_inspect_says_how_a_missing_in_degrees_was_taken():
+    text = describe(DATA / "no_indegrees_no_version.mot")
+    assert "no inDegrees line: taken as degrees, as OpenSim does" in text
+    assert "declares inDegrees" not in text
+
+
+# --------------------------------------------------------------------------- nRows / nColumns
+
+
+@pytest.mark.parametrize("name", ["ncolumns_mismatch_v3.sto", "nrows_mismatch.mot"])
+def test_count_inconsistencies_opensim_tolerates_are_tolerated(name):
+    ours = assert_reads_like_opensim(DATA / name)
+    assert ours.data.shape == (5, 2)
+
+
+def test_rajagopal_coordinates_with_a_wrong_ncolumns_read_like_opensim():
+    path = DATASETS / "rajagopal_walk" / "coordinates.sto"
+    ours = assert_reads_like_opensim(path)
+    assert ours.header["nColumns"] == "40" and ours.data.shape[1] == 31
+
+
+@pytest.mark.parametrize(
+    ("name", "line", "words"),
+    [
+        ("ncolumns_mismatch.sto", 4, "misread"),
+        ("nrows_below_rows.mot", 3, "only the first 4"),
+        ("legacy_no_nrows.mot", 3, "would read no row"),
+    ],
+)
+def test_legacy_counts_opensim_misreads_are_refused(name, line, words):
+    with pytest.raises(UnloaderError) as info:
+        read_storage(DATA / name)
+    assert info.value.line == line and words in str(info.value) and "\n" not in str(info.value)
+    time, _, _, _ = opensim_storage(DATA / name)
+    written = read_storage(DATA / "valid_v1.mot").time  # the same five rows, correctly counted
+    assert len(time) != len(written) or not np.array_equal(time, written)  # OpenSim gets them wrong
+
+
+@pytest.mark.parametrize(("name", "line"), [("legacy_no_counts.sto", 3), ("legacy_no_ncolumns.mot", 3)])
+def test_legacy_headers_opensim_refuses_are_refused(name, line):
+    with pytest.raises(UnloaderError) as info:
+        read_storage(DATA / name)
+    assert info.value.line == line and "OpenSim 4.6" in str(info.value)
+    with pytest.raises(Exception):
+        osim.Storage(str(DATA / name))
+
+
+# --------------------------------------------------------------------------- columns, paths, windows
+
+
+def test_columns_the_model_lacks_are_ignored_with_one_warning(caplog):
+    with caplog.at_level(logging.WARNING, logger="pipeline.ingest"):
+        trial = load_trial(DATA / "extra_columns.mot", DATA / "mini_grf.xml", mass=70.0, height=1.75,
+                           model_coordinates={"pelvis_tx": False, "knee_angle_r": True})
+    assert trial.coordinate_names == ["pelvis_tx", "knee_angle_r"]
+    messages = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(messages) == 1 and "RASI_x" in messages[0] and "arm_flex_r" in messages[0]
+
+
+def test_arm_columns_of_the_armless_subject_are_ignored(caplog):
+    armless = DATASETS / "walk_armless"
+    model = osim.Model(str(armless / "subject_walk_armless_18musc.osim"))
+    coordinates = {c.getName(): c.getMotionType() == 1 for c in model.getCoordinateSet()}  # 1: Rotational
+    with caplog.at_level(logging.WARNING, logger="pipeline.ingest"):
+        trial = load_trial(armless / "subject_walk_armless_coordinates.mot", armless / "subject_walk_armless_external_loads.xml",
+                           mass=75.0, height=1.8, model_coordinates=coordinates)
+    ignored = [r.getMessage() for r in caplog.records if "not coordinates of the model" in r.getMessage()]
+    assert len(ignored) == 1 and "arm_flex_r" in ignored[0]
+    assert set(trial.coordinate_names) <= set(coordinates)
+
+
+def test_datafile_with_windows_backslashes_is_resolved_from_the_xml_folder():
+    ours = read_external_loads(DATA / "backslash_grf.xml")
+    plain = read_external_loads(DATA / "mini_grf.xml")
+    assert [l.name for l in ours] == [l.name for l in plain]
+    np.testing.assert_array_equal(ours[0].force, plain[0].force)
+
+
+def test_ik_longer_than_the_grf_needs_only_the_analysed_window_covered():
+    d = DATASETS / "gait2392"  # IK 0.5-4.0 s, GRF 0-2.5 s, the setup's time_range 0.5-1.6 s
+    with pytest.raises(UnloaderError) as info:
+        load_trial(d / "subject01_walk1_ik.mot", d / "subject01_walk1_grf.xml", mass=72.6, height=1.8)
+    assert info.value.file.endswith("subject01_walk1_grf.mot") and "--start/--end" in str(info.value)
+    trial = load_trial(d / "subject01_walk1_ik.mot", d / "subject01_walk1_grf.xml", mass=72.6, height=1.8, window=(0.5, 1.6))
+    assert trial.time[-1] == 4.0 and trial.events.cycle_source == "stride"
+
+
+def _write_pair(tmp_path: Path, kinematics_start: float) -> tuple[Path, Path]:
+    t = kinematics_start + np.arange(11) * 0.01
+    rows = "\n".join(f"{float(x)!r}\t{10.0 + i}" for i, x in enumerate(t))
+    (tmp_path / "ik.mot").write_text(f"ik\nversion=1\nnRows=11\nnColumns=2\ninDegrees=yes\nendheader\ntime\tknee_angle_r\n{rows}\n")
+    g = np.arange(201) * 0.001  # 1 kHz, from 0 s
+    force = np.where((g > 0.02) & (g < 0.18), 700.0, 0.0)
+    grf_rows = "\n".join(f"{float(x)!r}\t0\t{float(f)!r}\t0\t0\t0\t0\t0\t0\t0" for x, f in zip(g, force))
+    cols = "time\tground_force_vx\tground_force_vy\tground_force_vz\tground_force_px\tground_force_py\tground_force_pz\tground_torque_x\tground_torque_y\tground_torque_z"
+    (tmp_path / "grf.mot").write_text(f"grf\nversion=1\nnRows=201\nnColumns=10\ninDegrees=no\nendheader\n{cols}\n{grf_rows}\n")
+    xml = (DATA / "mini_grf.xml").read_text().replace("mini_grf.mot", "grf.mot")
+    xml = xml[: xml.index('<ExternalForce name="left">')] + xml[xml.index("</objects>"):]
+    (tmp_path / "grf.xml").write_text(xml)
+    return tmp_path / "ik.mot", tmp_path / "grf.xml"
+
+
+def test_a_window_starting_a_fraction_of_a_sample_early_passes_the_grf_check(tmp_path):
+    ik, xml = _write_pair(tmp_path, -2e-6)  # OpenSim's padded 6 Hz window on a GRF from 0 s
+    trial = load_trial(ik, xml, mass=70.0, height=1.75, gait=GaitEventConfig(stride_time_s=1.0))
+    assert trial.time[0] == -2e-6
+
+
+def test_a_window_starting_a_sample_early_is_refused(tmp_path):
+    ik, xml = _write_pair(tmp_path, -0.001)  # a whole GRF sample before the record
+    with pytest.raises(UnloaderError) as info:
+        load_trial(ik, xml, mass=70.0, height=1.75)
+    assert info.value.file.endswith("grf.mot") and "covers 0-0.2 s" in str(info.value)
