@@ -205,7 +205,9 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
                 f"(force in {load.force_expressed_in!r}, point in {load.point_expressed_in!r})"
             )
         lt = np.asarray(load.time, dtype=float)
-        tol = 1e-6
+        # a fraction of a GRF sample (the spline is held at its end value there): OpenSim's padded
+        # window may start microseconds before a GRF record that starts with the kinematics
+        tol = max(1e-6, 0.1 * float(np.median(np.diff(lt)))) if len(lt) > 1 else 1e-6
         if time[0] < lt[0] - tol or time[-1] > lt[-1] + tol:
             raise UnloaderError(
                 f"external load {load.name!r} covers {lt[0]:g}–{lt[-1]:g} s, "

@@ -9,6 +9,7 @@ package (tests/_opensim.py: skipped without it, required in CI).
 from __future__ import annotations
 
 import logging
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -199,3 +200,25 @@ def test_a_window_starting_a_sample_early_is_refused(tmp_path):
     with pytest.raises(UnloaderError) as info:
         load_trial(ik, xml, mass=70.0, height=1.75)
     assert info.value.file.endswith("grf.mot") and "covers 0-0.2 s" in str(info.value)
+
+
+def test_the_padded_analysis_window_does_not_trip_the_grf_coverage_in_the_dynamics(tmp_path):
+    """OpenSim's padded 6 Hz processing puts the first analysed time 7e-7 s before the first IK
+    sample; a GRF record starting 2 µs after it (a plate clock's rounding) is covered within a
+    tenth of a GRF sample, in ingest and in the dynamics stage alike."""
+    from pipeline.dynamics import DynamicsConfig, inverse_dynamics
+    from pipeline.model import load_model
+    from pipeline.opensim.storage import write_storage
+
+    d = DATASETS / "gait2392"
+    grf = read_storage(d / "subject01_walk1_grf.mot", rotational=())
+    keep = grf.time >= 0.5
+    grf.time, grf.data = grf.time[keep] + 2e-6, grf.data[keep]
+    write_storage(tmp_path / "subject01_walk1_grf.mot", grf)
+    shutil.copy(d / "subject01_walk1_grf.xml", tmp_path)
+    trial = load_trial(d / "subject01_walk1_ik.mot", tmp_path / "subject01_walk1_grf.xml", mass=72.6, height=1.8,
+                       window=(0.5, 1.6))
+    result = inverse_dynamics(trial, load_model(str(d / "subject01_gait2392.osim"), brace=False, geometry=False),
+                              DynamicsConfig(start_time=0.5, end_time=1.6))
+    assert result.time[0] < grf.time[0] - 2e-6  # the analysed window starts before the GRF record
+    assert np.isfinite(result.generalized_forces).all()
