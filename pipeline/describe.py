@@ -10,7 +10,7 @@ import numpy as np
 from pipeline.gait_events import GaitEventConfig, detect_gait_events, foot_events, vertical_grf
 from pipeline.opensim.external_loads import external_loads_datafile, read_external_loads
 from pipeline.opensim.setup_files import opensim_element, read_id_setup, read_xml
-from pipeline.opensim.storage import read_storage, units_note
+from pipeline.opensim.storage import header_version, read_storage, units_note
 from pipeline.trial import Table
 
 
@@ -86,6 +86,12 @@ def _describe_table(table: Table, kind: str) -> list[str]:
         )
     else:
         lines.append(f"  units: {declared}; no angle columns: values as written, SI (N, N·m, m)")
+    declared_columns = table.header.get("nColumns")
+    if declared_columns is not None and int(declared_columns) != len(table.columns) + 1:
+        lines.append(
+            f"  header: nColumns={declared_columns} ignored (version {header_version(table.header)}: OpenSim reads "
+            f"the column line, {len(table.columns) + 1} columns)"
+        )
     shown = ", ".join(table.columns[:8]) + (", ..." if len(table.columns) > 8 else "")
     lines.append(f"  columns: {shown}")
     return lines

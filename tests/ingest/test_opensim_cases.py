@@ -222,3 +222,8 @@ def test_the_padded_analysis_window_does_not_trip_the_grf_coverage_in_the_dynami
                               DynamicsConfig(start_time=0.5, end_time=1.6))
     assert result.time[0] < grf.time[0] - 2e-6  # the analysed window starts before the GRF record
     assert np.isfinite(result.generalized_forces).all()
+
+
+def test_inspect_says_a_wrong_ncolumns_is_ignored_as_opensim_ignores_it():
+    text = describe(DATASETS / "rajagopal_walk" / "coordinates.sto")
+    assert "nColumns=40 ignored (version 3" in text and "32 columns" in text
