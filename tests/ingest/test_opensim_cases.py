@@ -227,3 +227,28 @@ def test_the_padded_analysis_window_does_not_trip_the_grf_coverage_in_the_dynami
 def test_inspect_says_a_wrong_ncolumns_is_ignored_as_opensim_ignores_it():
     text = describe(DATASETS / "rajagopal_walk" / "coordinates.sto")
     assert "nColumns=40 ignored (version 3" in text and "32 columns" in text
+
+
+def test_a_setup_with_backslash_paths_and_ik_longer_than_the_grf_gives_opensims_id(tmp_path):
+    """gait2392's own setup (time_range 0.4-1.6 s; IK 0.5-4.0 s, GRF 0-2.5 s) with its paths
+    written the Windows way, relative to the setup's folder: `unloader id --setup` runs, and its
+    generalized forces match OpenSim 4.6's run of the same setup (subject01_walk1_id_opensim46.sto)
+    within 1e-4 % of each column's peak."""
+    from pipeline.cli import main
+
+    d = DATASETS / "gait2392"
+    trial, setup_dir = tmp_path / "trial", tmp_path / "setup"
+    shutil.copytree(d, trial)
+    setup_dir.mkdir()
+    text = (d / "subject01_Setup_InverseDynamics.xml").read_text()
+    text = text.replace(" subject01_simbody.osim ", r" ..\trial\subject01_gait2392.osim ")
+    text = text.replace(" subject01_walk1_grf.xml ", r" ..\trial\subject01_walk1_grf.xml ")
+    text = text.replace(" subject01_walk1_ik.mot ", r" ..\trial\subject01_walk1_ik.mot ")
+    (setup_dir / "setup.xml").write_text(text)
+    assert main(["-q", "id", "--setup", str(setup_dir / "setup.xml"), "-o", str(tmp_path / "id.sto")]) == 0
+    ours = read_storage(tmp_path / "id.sto", rotational=())
+    theirs = read_storage(d / "subject01_walk1_id_opensim46.sto", rotational=())
+    np.testing.assert_allclose(ours.time, theirs.time, rtol=0, atol=1e-9)
+    reference = theirs.data[:, [theirs.columns.index(c) for c in ours.columns]]
+    error = np.abs(ours.data - reference).max(axis=0) / np.abs(reference).max(axis=0)
+    assert error.max() < 1e-6, ours.columns[int(np.argmax(error))]
