@@ -307,7 +307,10 @@ def build_gait_cycle(
     GaitCycle(start=1.0, end=2.0, source='event ratios', anchor='heel strike')
     """
     a, b = window
-    overlap = lambda start, end: min(end, b) - max(start, a)  # noqa: E731 - a one-line score
+
+    def overlap(start: float, end: float) -> float:
+        return min(end, b) - max(start, a)
+
     strikes = np.asarray(braced.heel_strikes, dtype=float)
     strides = [(float(s), float(e)) for s, e in zip(strikes[:-1], strikes[1:])]
     if strides:
@@ -351,7 +354,10 @@ def _warn_if_stated_differs(measured: float, gait: GaitEventConfig) -> None:
 def _anchored(duration: float, source: str, braced: FootEvents, other: FootEvents, window) -> GaitCycle:
     """A cycle of ``duration`` s whose start is a braced heel strike, else placed from another event."""
     a, b = window
-    overlap = lambda start: min(start + duration, b) - max(start, a)  # noqa: E731
+
+    def overlap(start: float) -> float:
+        return min(start + duration, b) - max(start, a)
+
     candidates = [(float(h), "heel strike") for h in braced.heel_strikes]
     if not candidates:
         candidates = [(float(t) - TOE_OFF_PHASE * duration, "toe off") for t in braced.toe_offs]
@@ -395,8 +401,8 @@ def _stride_from_event_ratios(heel_strike: float, braced: FootEvents, other: Foo
 def kinematics_period(kinematics: Table, gait: GaitEventConfig = GaitEventConfig()) -> float | None:
     """The stride period (s) of the hip and knee angles, by autocorrelation; None when not periodic.
 
-    Each rotational ``hip``/``knee`` column moving more than 5 deg is resampled uniformly and
-    centred; the Pearson correlation of the signal with itself shifted by a lag is averaged
+    Each rotational ``hip``/``knee`` column moving more than 5 deg is resampled uniformly (at
+    most 200 Hz) and centred; the Pearson correlation of the signal with itself shifted by a lag is averaged
     over those columns, for lags between ``min_stride_s`` and ``max_stride_s`` that leave at
     least a third of the trial overlapping. The period is the lag of the largest correlation
     (refined by a parabola through its neighbours), kept when that correlation is >= 0.8.
@@ -417,7 +423,7 @@ def kinematics_period(kinematics: Table, gait: GaitEventConfig = GaitEventConfig
     columns = [x for x in columns if np.ptp(x) > math.radians(5.0)]
     if not columns:
         return None
-    dt = float(np.median(np.diff(time)))
+    dt = max(float(np.median(np.diff(time))), 0.005)  # 200 Hz is plenty (the parabola refines the lag)
     grid = np.arange(time[0], time[-1] + dt / 2, dt)
     signals = [np.interp(grid, time, x) for x in columns]
     signals = [x - x.mean() for x in signals]
