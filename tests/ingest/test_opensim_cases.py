@@ -252,3 +252,30 @@ def test_a_setup_with_backslash_paths_and_ik_longer_than_the_grf_gives_opensims_
     reference = theirs.data[:, [theirs.columns.index(c) for c in ours.columns]]
     error = np.abs(ours.data - reference).max(axis=0) / np.abs(reference).max(axis=0)
     assert error.max() < 1e-6, ours.columns[int(np.argmax(error))]
+
+
+EXTERNAL_LOADS = sorted(
+    p for folder in ("rajagopal_walk", "walk_armless", "gait2392", "subject01", "lenhart2015")
+    for p in (DATASETS / folder).glob("*.xml") if "<ExternalLoads" in p.read_text()
+)
+
+
+@pytest.mark.parametrize("xml", EXTERNAL_LOADS + [DATA / "mini_grf.xml"], ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_external_loads_read_like_opensim(xml):
+    """The enabled forces, their bodies, frames and columns, and the data file, as opensim.ExternalLoads reads them."""
+    from pipeline.opensim.external_loads import external_loads_datafile
+
+    theirs = osim.ExternalLoads(str(xml), True)
+    enabled = [theirs.get(i) for i in range(theirs.getSize()) if theirs.get(i).get_appliesForce()]
+    ours = read_external_loads(xml)
+    assert [l.name for l in ours] == [f.getName() for f in enabled]
+    assert [l.body for l in ours] == [f.get_applied_to_body() for f in enabled]
+    assert [l.force_expressed_in for l in ours] == [f.get_force_expressed_in_body() for f in enabled]
+    assert [l.point_expressed_in for l in ours] == [f.get_point_expressed_in_body() for f in enabled]
+    # OpenSim opens the data file from the xml's folder
+    assert external_loads_datafile(xml).resolve() == (xml.parent / theirs.getDataFileName().strip()).resolve()
+    time, data, labels, _ = opensim_storage(external_loads_datafile(xml))
+    for load, force in zip(ours, enabled):
+        columns = [labels.index(force.get_force_identifier() + axis) - 1 for axis in "xyz"]
+        np.testing.assert_array_equal(load.force, data[:, columns])
+        np.testing.assert_array_equal(load.time, time)
