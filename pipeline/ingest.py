@@ -47,6 +47,13 @@ from pipeline.trial import Table, Trial
 
 log = logging.getLogger(__name__)
 
+__all__ = [  # this module's own, and the names other code imports from here (re-exported)
+    "GaitEventConfig", "analysed_window", "check_angle_units", "check_covers", "check_model_coordinates",
+    "contact_intervals", "cycle_coverage", "describe", "detect_gait_events", "drop_unknown_columns", "foot_events",
+    "gait_cycle", "kinematics_period", "load_trial", "normalise_to_gait_cycle", "side_of_body", "storage_kind",
+    "unknown_columns", "vertical_grf",
+]
+
 #: Time tolerance (s) when comparing time ranges of different files (float rounding in files).
 TIME_TOLERANCE_S = 1e-6
 
