@@ -24,6 +24,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from pipeline.errors import UnloaderError
+from pipeline.knee_compression import CompressionConfig, compression_from_dynamics
 from pipeline.params import param, quantity
 from pipeline.units import STANDARD_GRAVITY as G  # m/s², for body weights
 
@@ -77,8 +78,9 @@ class ContactConfig:
     )
     intercondylar_distance_m: float = param(0.040, "m", "distance between the medial and lateral contact points", "Lerner et al. 2015")
     medial_arm_fraction: float = param(0.5, "", "share of the intercondylar distance on the medial side", "Lerner et al. 2015 (equal split)")
-    arms: str = param("fixed", "", "'fixed' (intercondylar distance) or 'mesh' (per frame from the MR-derived "
-                      "femur and tibia meshes, pipeline.contact_arms)")
+    arms: str = param("auto", "", "'auto' (mesh arms when the model carries knee meshes, else fixed), 'fixed' "
+                      "(intercondylar distance) or 'mesh' (per frame from the MR-derived femur and tibia meshes, "
+                      "pipeline.contact_arms)", "docs/compressive_force.md, evidence table")
     mesh_point: str = param(
         "patch", "", "mesh arms: 'patch' (area-weighted centre of the plateau within mesh_band_m of first "
         "touch) or 'closest' (coal closest points; jumpy frame to frame)", "pipeline/contact_arms.py",
@@ -95,12 +97,26 @@ class ContactConfig:
         "Schipplein & Andriacchi 1991; Winby et al. 2009 (4-5 cm)",
     )
     penetration: str = param("quasi_static", "", "'quasi_static' (invert Eq. 2) or 'dynamic' (femur axial forward dynamics)")
+    axial_source: str = param(
+        "joint_reaction", "", "F_axial: 'joint_reaction' (the trial's OpenSim JointReaction file when it has "
+        "one, else the estimate) or 'estimate' (always the muscle-group estimate from the RNEA moments)",
+        "docs/compressive_force.md",
+    )
+    estimate: str = param(
+        "muscle_groups", "", "the no-JointReaction F_axial: 'muscle_groups' (gastrocnemius, hamstrings, rectus "
+        "femoris, vasti from the hip, knee and ankle moments: pipeline.knee_compression) or 'single_muscle' "
+        "(|F_inter| + |M_flex|/r_quad, the earlier estimate)", "docs/compressive_force.md",
+    )
+    compression: CompressionConfig = param(
+        CompressionConfig(), "", "moment arms and shares of the muscle-group estimate", "pipeline/knee_compression.py"
+    )
     moment_source: str = param(
-        "joint_reaction",
+        "net",
         "",
-        "M_add when the trial has a JointReaction file: 'joint_reaction' (its frontal moment, muscles "
-        "included) or 'net' (the RNEA net knee adduction moment)",
-        "METHOD.md, Medial/lateral distribution",
+        "M_add when the trial has a JointReaction file: 'net' (the RNEA net knee adduction moment) or "
+        "'joint_reaction' (its frontal moment mx: with a 1-DOF knee it is the constraint moment, muscles' "
+        "frontal moments included, 71 N·m against a 15 N·m net KAM on subject01)",
+        "docs/compressive_force.md, evidence table",
     )
 
     def __post_init__(self):
@@ -114,8 +130,12 @@ class ContactConfig:
             raise UnloaderError(f"contact.oa_fraction must be in [0, 1), not {self.oa_fraction}")
         if not 0 < self.medial_arm_fraction < 1:
             raise UnloaderError(f"contact.medial_arm_fraction must be in (0, 1), not {self.medial_arm_fraction}")
-        if self.arms not in ("fixed", "mesh"):
-            raise UnloaderError(f"contact.arms must be 'fixed' or 'mesh', not {self.arms!r}")
+        if self.arms not in ("fixed", "mesh", "auto"):
+            raise UnloaderError(f"contact.arms must be 'auto', 'fixed' or 'mesh', not {self.arms!r}")
+        if self.axial_source not in ("joint_reaction", "estimate"):
+            raise UnloaderError(f"contact.axial_source must be 'joint_reaction' or 'estimate', not {self.axial_source!r}")
+        if self.estimate not in ("muscle_groups", "single_muscle"):
+            raise UnloaderError(f"contact.estimate must be 'muscle_groups' or 'single_muscle', not {self.estimate!r}")
         if self.penetration not in ("quasi_static", "dynamic"):
             raise UnloaderError(f"contact.penetration must be 'quasi_static' or 'dynamic', not {self.penetration!r}")
         if self.mesh_point not in ("patch", "closest"):
@@ -225,19 +245,42 @@ def healthy_penetration(force, cfg: ContactConfig) -> np.ndarray:
 # --------------------------------------------------------------------------- distribution
 
 
-def distribute(F_axial, M_add, r_MA, r_LA) -> tuple[np.ndarray, np.ndarray]:
-    """Medial and lateral contact forces, N, by frontal force and moment balance.
+@dataclass
+class FrontalBalance:
+    """Frontal-plane balance of one knee load: the contact forces and the soft-tissue tension, per frame.
 
-    ``F_med + F_lat = F_axial`` and ``F_med r_MA − F_lat r_LA = M_add`` (adduction moment
-    loads the medial side), so ``F_med = (F_axial r_LA + M_add)/(r_MA + r_LA)``. A negative
-    compartment force is condylar lift-off: clamped at zero, the whole load goes to the other
-    side. Arms in m, scalars or per-frame arrays.
+    ``tissue_force`` N: tension of the collateral soft tissue that carries the frontal moment
+    the condyles cannot (> 0 lateral structures, < 0 medial ones; 0 when both condyles touch);
+    ``tissue_moment`` N·m (same sign convention as M_add): its moment about the knee point, so
+    that ``medial r_MA − lateral r_LA + tissue_moment = M_add`` holds on every frame.
+    """
+
+    medial: np.ndarray
+    lateral: np.ndarray
+    tissue_force: np.ndarray
+    tissue_moment: np.ndarray
+
+
+def frontal_balance(F_axial, M_add, r_MA, r_LA, r_tissue_medial=None, r_tissue_lateral=None) -> FrontalBalance:
+    """Medial and lateral contact forces, N, and the soft-tissue tension at condylar lift-off.
+
+    Both condyles in contact: ``F_med + F_lat = F_axial`` and ``F_med r_MA − F_lat r_LA = M_add``
+    (an adduction moment loads the medial side), so ``F_med = (F_axial r_LA + M_add)/(r_MA + r_LA)``.
+    When that would make one compartment negative, the condyle lifts off and the moment it
+    cannot carry is balanced by the opposite collateral soft tissue in tension (Schipplein &
+    Andriacchi 1991, J Orthop Res 9:113): lateral lift-off (``M_add > F_axial r_MA``) stretches
+    the lateral structures (LCL, iliotibial band, posterolateral capsule) at arm ``r_tissue_lateral``
+    (default ``r_LA``), whose tension T pulls the femur onto the medial condyle, so
+    ``F_med = F_axial + T`` and ``F_med r_MA + T r_T = M_add``: ``T = (M_add − F_axial r_MA)/(r_MA + r_T)``.
+    Medial lift-off mirrors it with the medial structures. With no compression
+    (``F_axial ≤ 0``, a distracted knee) both forces are 0 and the tissue carries all of
+    ``M_add``. Arms in m (scalars or per frame), forces in N.
 
     Example
     -------
-    >>> medial, lateral = distribute(2000.0, 10.0, 0.02, 0.02)  # 10 N·m shifts 10/0.04 = 250 N
-    >>> float(medial), float(lateral)
-    (1250.0, 750.0)
+    >>> b = frontal_balance(1000.0, 30.0, 0.02, 0.02)  # 30 N·m > 1000 N × 20 mm: lateral lift-off
+    >>> float(b.medial), float(b.lateral), float(b.tissue_force), float(b.tissue_moment)
+    (1250.0, 0.0, 250.0, 5.0)
     """
     F = np.asarray(F_axial, dtype=float)
     M = np.asarray(M_add, dtype=float)
@@ -245,10 +288,40 @@ def distribute(F_axial, M_add, r_MA, r_LA) -> tuple[np.ndarray, np.ndarray]:
     r_l = np.asarray(r_LA, dtype=float)
     if np.any(r_m <= 0) or np.any(r_l <= 0):
         raise UnloaderError("contact arms r_MA, r_LA must be positive")
+    r_tm = r_m if r_tissue_medial is None else np.asarray(r_tissue_medial, dtype=float)
+    r_tl = r_l if r_tissue_lateral is None else np.asarray(r_tissue_lateral, dtype=float)
+    if np.any(r_tm <= 0) or np.any(r_tl <= 0):
+        raise UnloaderError("soft-tissue arms must be positive")
+    F, M, r_m, r_l, r_tm, r_tl = np.broadcast_arrays(F, M, r_m, r_l, r_tm, r_tl)
+    compressed = F > 0
     medial = (F * r_l + M) / (r_m + r_l)
-    medial = np.clip(medial, 0.0, np.maximum(F, 0.0))
-    lateral = np.maximum(F, 0.0) - medial
-    return medial, lateral
+    lateral = F - medial
+    tension_lat = np.where(compressed & (lateral < 0), (M - F * r_m) / (r_m + r_tl), 0.0)
+    tension_med = np.where(compressed & (medial < 0), (-M - F * r_l) / (r_l + r_tm), 0.0)
+    medial = np.where(lateral < 0, F + tension_lat, np.where(medial < 0, 0.0, medial))
+    lateral = np.where(tension_med > 0, F + tension_med, np.maximum(lateral, 0.0))
+    medial = np.where(compressed, medial, 0.0)
+    lateral = np.where(compressed, lateral, 0.0)
+    tissue_force = tension_lat - tension_med
+    tissue_moment = M - (medial * r_m - lateral * r_l)  # = T r_T at lift-off, M when distracted, 0 otherwise
+    return FrontalBalance(medial, lateral, tissue_force, tissue_moment)
+
+
+def distribute(F_axial, M_add, r_MA, r_LA) -> tuple[np.ndarray, np.ndarray]:
+    """Medial and lateral contact forces, N, by frontal force and moment balance (:func:`frontal_balance`).
+
+    ``F_med + F_lat = F_axial`` and ``F_med r_MA − F_lat r_LA = M_add`` while both condyles touch;
+    at lift-off the collateral soft tissue carries the rest of the moment and the loaded
+    compartment takes its tension on top of ``F_axial``. Arms in m, scalars or per-frame arrays.
+
+    Example
+    -------
+    >>> medial, lateral = distribute(2000.0, 10.0, 0.02, 0.02)  # 10 N·m shifts 10/0.04 = 250 N
+    >>> float(medial), float(lateral)
+    (1250.0, 750.0)
+    """
+    balance = frontal_balance(F_axial, M_add, r_MA, r_LA)
+    return balance.medial, balance.lateral
 
 
 def arms_from_contact_points(medial_point, lateral_point, knee_point, ml_axis) -> tuple[np.ndarray, np.ndarray]:
@@ -288,16 +361,36 @@ class KneeLoads:
     sources: dict[str, str]
 
 
-def knee_loads_from_joint_reaction(table, side: str = "r") -> KneeLoads:
+def frontal_moment_sign(side: str) -> float:
+    """Sign s with ``M_add = s · mx`` for an OpenSim knee reaction moment on the tibia, in the tibia frame.
+
+    OpenSim's tibia frame: X anterior, Y proximal, Z to the subject's right (lateral for a right
+    knee, medial for a left one). A positive X moment on the right tibia turns its distal end
+    medially (toward −Z): the reaction that resists an external adduction moment is negative,
+    so s = −1. Mirroring the leg in the sagittal plane (Z → −Z) flips the X component of a
+    moment, so the left knee has s = +1.
+
+    Example
+    -------
+    >>> frontal_moment_sign("r"), frontal_moment_sign("l")
+    (-1.0, 1.0)
+    """
+    if side not in ("r", "l"):
+        raise UnloaderError(f"side must be 'r' or 'l', not {side!r}")
+    return -1.0 if side == "r" else 1.0
+
+
+def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | None = None, tibia_body: str | None = None) -> KneeLoads:
     """F_axial and M_add from an OpenSim JointReaction table (knee reaction on the tibia, in the tibia).
 
-    OpenSim's tibia frame: X anterior, Y up (proximal), Z to the right. The femur pushes the
-    tibia down, so the compressive force is ``F_axial = −fy``. The frontal-plane moment is
-    the component about X. A positive X moment on the right tibia turns its distal end
-    medially (toward −Z), so the reaction moment that resists an external adduction moment is
-    negative: ``M_add = −mx`` for the right knee and ``+mx`` for the left (Z points medially
-    there). Check: subject01 walk1 peaks at fy = −3125 N, mx = −71 N·m at 1.2 s (late stance,
-    adduction). ``table`` has ``time``, ``columns`` and ``column(name)`` (a ``pipeline.trial.Table``).
+    Columns ``<joint>_on_<tibia>_in_<tibia>_fy`` and ``..._mx``, with the joint and child body
+    from the model (``kmodel.knee``: ``knee_r``/``tibia_r``, ``walker_knee_l``/``tibia_l``, ...;
+    default ``knee_<side>``, ``tibia_<side>``). The femur pushes the tibia down, so the
+    compressive force is ``F_axial = −fy``; ``M_add = s·mx`` with s from :func:`frontal_moment_sign`.
+    Check: subject01 walk1 peaks at fy = −3125 N, mx = −71 N·m at 1.2 s (late stance,
+    adduction). A table expressed in ground (``..._in_ground_``) is refused with the fix: its
+    components need the tibia's orientation, which JointReaction gives directly with
+    ``express_in_frame = child``. ``table`` has ``time``, ``columns`` and ``column(name)``.
 
     Example
     -------
@@ -309,16 +402,29 @@ def knee_loads_from_joint_reaction(table, side: str = "r") -> KneeLoads:
     >>> float(loads.F_axial[0]), float(loads.M_add[0])
     (3000.0, 60.0)
     """
-    if side not in ("r", "l"):
-        raise UnloaderError(f"side must be 'r' or 'l', not {side!r}")
-    prefix = f"knee_{side}_on_tibia_{side}_in_tibia_{side}_"
-    missing = [prefix + c for c in ("fy", "mx") if prefix + c not in table.columns]
-    if missing:
-        raise UnloaderError(f"joint reaction table lacks {', '.join(missing)}", file=getattr(table, "path", None))
+    sign = frontal_moment_sign(side)
+    joint = joint_name or f"knee_{side}"
+    body = tibia_body or f"tibia_{side}"
+    prefix = f"{joint}_on_{body}_in_{body}_"
+    wanted = [prefix + c for c in ("fy", "mx")]
+    file = getattr(table, "path", None)
+    if not all(c in table.columns for c in wanted):
+        in_ground = f"{joint}_on_{body}_in_ground_fy"
+        if in_ground in table.columns:
+            raise UnloaderError(
+                f"joint reaction table expresses {joint} in ground ({in_ground}); the contact stage needs it in "
+                f"the tibia: re-run JointReaction with express_in_frame = child (columns {', '.join(wanted)})",
+                file=file,
+            )
+        knee_like = [c for c in table.columns if c.endswith("_fy") and "knee" in c.lower()]
+        raise UnloaderError(
+            f"joint reaction table lacks {', '.join(c for c in wanted if c not in table.columns)} (the model's "
+            f"knee joint {joint!r} on child body {body!r}); knee columns present: {', '.join(knee_like) or 'none'}",
+            file=file,
+        )
     F_axial = -np.asarray(table.column(prefix + "fy"), dtype=float)
-    mx = np.asarray(table.column(prefix + "mx"), dtype=float)
-    M_add = -mx if side == "r" else mx
-    source = f"OpenSim JointReaction {prefix}fy (F_axial = -fy), {prefix}mx (M_add = {'-' if side == 'r' else '+'}mx)"
+    M_add = sign * np.asarray(table.column(prefix + "mx"), dtype=float)
+    source = f"OpenSim JointReaction {prefix}fy (F_axial = -fy), {prefix}mx (M_add = {'-' if sign < 0 else '+'}mx)"
     return KneeLoads(np.asarray(table.time, dtype=float), F_axial, M_add, {"F_axial": source, "M_add": source})
 
 
@@ -347,18 +453,23 @@ def knee_loads_from_trial(
     intersegmental_axial_force=None,
     knee_flexion_moment=None,
     knee_adduction_moment=None,
-    moment_source: str = "joint_reaction",
+    moment_source: str | None = None,
+    dynamics=None,
+    joint_name: str | None = None,
+    tibia_body: str | None = None,
 ) -> KneeLoads:
     """The knee's F_axial (N) and M_add (N·m) for the contact stage, recording their source.
 
-    Preference: the trial's OpenSim JointReaction table (muscle forces included). Otherwise
-    the dynamics stage's RNEA outputs on ``time``: the muscle-equivalent estimate
-    (:func:`muscle_equivalent_axial_force`) and the net knee adduction moment
-    ``knee_adduction_moment`` (external adduction positive, i.e. it loads the medial side).
-    ``moment_source = "net"`` keeps the JointReaction axial force but takes M_add from
-    ``knee_adduction_moment`` (interpolated from ``time`` onto the table's time): the
-    JointReaction frontal moment also carries the muscles' frontal moments, which a reduced
-    muscle set can exaggerate.
+    F_axial: the trial's OpenSim JointReaction table when it has one and
+    ``cfg.axial_source == 'joint_reaction'`` (columns of the model's knee ``joint_name`` on
+    ``tibia_body``); otherwise the muscle-group estimate of :mod:`pipeline.knee_compression`
+    from ``dynamics`` (a DynamicsResult: hip, knee and ankle moments), or without ``dynamics``
+    the single-muscle estimate :func:`muscle_equivalent_axial_force` from
+    ``intersegmental_axial_force`` and ``knee_flexion_moment``.
+    M_add: the net knee adduction moment (RNEA, external adduction +) unless
+    ``moment_source == 'joint_reaction'`` and a JointReaction table gives its frontal moment
+    (``moment_source`` defaults to ``cfg.moment_source``). Everything is on the JointReaction
+    time when its force is used, else on ``time`` (``dynamics.time``).
 
     Example
     -------
@@ -368,28 +479,48 @@ def knee_loads_from_trial(
     ([1700.0, 700.0], 'muscle-equivalent estimate')
     """
     cfg = cfg or ContactConfig()
+    moment_source = moment_source or cfg.moment_source
     if moment_source not in ("joint_reaction", "net"):
         raise UnloaderError(f"moment_source must be 'joint_reaction' or 'net', not {moment_source!r}")
+    if dynamics is not None:
+        time = dynamics.time if time is None else time
+        knee_adduction_moment = dynamics.kam if knee_adduction_moment is None else knee_adduction_moment
     table = getattr(trial, "joint_reaction", None) if trial is not None else None
-    if table is not None:
-        loads = knee_loads_from_joint_reaction(table, side)
+    if table is not None and (cfg.axial_source == "joint_reaction" or moment_source == "joint_reaction"):
+        jr = knee_loads_from_joint_reaction(table, side, joint_name, tibia_body)
+    else:
+        jr = None
+    if jr is not None and cfg.axial_source == "joint_reaction":
+        loads = jr
         if moment_source == "net":
             if time is None or knee_adduction_moment is None:
                 raise UnloaderError("moment_source = 'net' needs time and knee_adduction_moment")
             loads.M_add = np.interp(loads.time, np.asarray(time, dtype=float), np.asarray(knee_adduction_moment, dtype=float))
             loads.sources["M_add"] = "RNEA net knee adduction moment (interpolated onto the JointReaction time)"
         return loads
-    if time is None or intersegmental_axial_force is None or knee_flexion_moment is None or knee_adduction_moment is None:
+    if time is None or knee_adduction_moment is None:
         raise UnloaderError(
-            "no JointReaction table: give time, intersegmental_axial_force, knee_flexion_moment "
-            "and knee_adduction_moment from the dynamics stage"
+            "no JointReaction table: give the dynamics stage's result (dynamics=) or time, "
+            "intersegmental_axial_force, knee_flexion_moment and knee_adduction_moment"
         )
-    F_axial = muscle_equivalent_axial_force(intersegmental_axial_force, knee_flexion_moment, cfg.r_quad_m)
-    sources = {
-        "F_axial": f"muscle-equivalent estimate: |F_inter,axial| + |M_flex|/r_quad, r_quad = {cfg.r_quad_m} m",
-        "M_add": "RNEA net knee adduction moment",
-    }
-    return KneeLoads(np.asarray(time, dtype=float), F_axial, np.asarray(knee_adduction_moment, dtype=float), sources)
+    t = np.asarray(time, dtype=float)
+    if dynamics is not None and cfg.estimate == "muscle_groups":
+        forces, axial = compression_from_dynamics(dynamics, side, cfg.compression)
+        F_axial = forces.F_axial
+    else:
+        if dynamics is not None:
+            intersegmental_axial_force = -np.asarray(dynamics.f_knee_tibia)[:, 1]
+            knee_flexion_moment = dynamics.kfm
+        if intersegmental_axial_force is None or knee_flexion_moment is None:
+            raise UnloaderError("the single-muscle estimate needs intersegmental_axial_force and knee_flexion_moment")
+        F_axial = muscle_equivalent_axial_force(intersegmental_axial_force, knee_flexion_moment, cfg.r_quad_m)
+        axial = f"muscle-equivalent estimate: |F_inter,axial| + |M_flex|/r_quad, r_quad = {cfg.r_quad_m} m"
+    M_add = np.asarray(knee_adduction_moment, dtype=float)
+    sources = {"F_axial": axial, "M_add": "RNEA net knee adduction moment"}
+    if jr is not None and moment_source == "joint_reaction":
+        M_add = np.interp(t, jr.time, jr.M_add)
+        sources["M_add"] = jr.sources["M_add"] + " (interpolated onto the dynamics time)"
+    return KneeLoads(t, np.asarray(F_axial, dtype=float), M_add, sources)
 
 
 # --------------------------------------------------------------------------- penetration dynamics
@@ -460,6 +591,12 @@ class ContactResult:
     delta_H: np.ndarray = quantity("m", "healthy knee under MCF")
     bone_contact_medial: np.ndarray = quantity("", "flag per frame")
     bone_contact_lateral: np.ndarray = quantity("", "flag per frame")
+    tissue_force: np.ndarray = quantity(
+        "N", "collateral soft-tissue tension at condylar lift-off (+ lateral structures, − medial); 0 otherwise"
+    )
+    tissue_moment: np.ndarray = quantity(
+        "N·m", "frontal moment carried by that tissue (+ like M_add): MCF r_MA − LCF r_LA + tissue_moment = M_add"
+    )
     sources: dict[str, str] = field(default_factory=dict)
     config: ContactConfig = field(default_factory=ContactConfig)
 
@@ -511,7 +648,8 @@ def contact_stage(
             )
     r_m = np.broadcast_to(np.asarray(cfg.r_MA if r_MA is None else r_MA, dtype=float), t.shape).copy()
     r_l = np.broadcast_to(np.asarray(cfg.r_LA if r_LA is None else r_LA, dtype=float), t.shape).copy()
-    mcf, lcf = distribute(F, M, r_m, r_l)
+    balance = frontal_balance(F, M, r_m, r_l)
+    mcf, lcf = balance.medial, balance.lateral
     if cfg.penetration == "dynamic":
         d_m = penetration_dynamic(t, mcf, cfg, cfg.h_s1)
         d_l = penetration_dynamic(t, lcf, cfg, cfg.h_lateral)
@@ -533,6 +671,8 @@ def contact_stage(
         delta_H=healthy_penetration(mcf, cfg),
         bone_contact_medial=d_m > cfg.h_s1,
         bone_contact_lateral=d_l > cfg.h_lateral,
+        tissue_force=balance.tissue_force,
+        tissue_moment=balance.tissue_moment,
         sources=all_sources,
         config=cfg,
     )

@@ -474,6 +474,36 @@ def mesh_arms_for_dynamics(kmodel, dynamics, **kwargs) -> ContactArms:
     return mesh_contact_arms(kmodel, q, time=dynamics.time, **kwargs)
 
 
+def has_knee_meshes(kmodel) -> bool:
+    """True when the model was loaded with geometry and carries femur and tibia subchondral surfaces."""
+    from pipeline.model.meshes import _collision_mesh
+
+    try:
+        _collision_mesh(kmodel, "femur_subchondral")
+        _collision_mesh(kmodel, "tibia_subchondral")
+    except UnloaderError:
+        return False
+    return True
+
+
+def arms_for_run(kmodel, dynamics, loads, cfg) -> dict:
+    """Keyword arguments of :func:`pipeline.contact.contact_stage` for ``cfg.arms`` (r_MA, r_LA, sources).
+
+    ``'mesh'``: per-frame mesh arms (an error without knee meshes); ``'auto'``: mesh arms when the
+    model carries knee meshes, else the fixed split (the source line says which and why);
+    ``'fixed'``: the fixed split.
+    """
+    sources = dict(loads.sources)
+    use_mesh = cfg.arms == "mesh" or (cfg.arms == "auto" and has_knee_meshes(kmodel))
+    if not use_mesh:
+        if cfg.arms == "auto":
+            sources["arms"] = (f"fixed intercondylar split {cfg.intercondylar_distance_m * 1e3:g} mm "
+                               f"(model {getattr(kmodel, 'name', '')!r} has no knee meshes)")
+        return {"sources": sources}
+    mesh = mesh_arms_for_dynamics(kmodel, dynamics, point=cfg.mesh_point, band_m=cfg.mesh_band_m)
+    return mesh.contact_inputs(loads.time, sources)
+
+
 # --------------------------------------------------------------------------- comparison
 
 

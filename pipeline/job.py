@@ -213,22 +213,17 @@ def _load_trial(spec: TrialSpec, config: RunConfig, kmodel):
 def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
     """Contact: the knee's axial force and frontal moment, the arms, the compartment loads."""
     from pipeline.contact import contact_stage, knee_loads_from_trial
-    from pipeline.contact_arms import mesh_arms_for_dynamics
+    from pipeline.contact_arms import arms_for_run
 
     loads = knee_loads_from_trial(
         trial,
-        time=dynamics.time,
         side=spec.side,
         cfg=config.contact,
-        intersegmental_axial_force=dynamics.f_knee_tibia[:, 1],
-        knee_flexion_moment=dynamics.kfm,
-        knee_adduction_moment=dynamics.kam,
-        moment_source=config.contact.moment_source,
+        dynamics=dynamics,
+        joint_name=getattr(kmodel.knee, "joint_name", f"knee_{spec.side}"),
+        tibia_body=kmodel.knee.tibia_body,
     )
-    arms = {"sources": loads.sources}
-    if config.contact.arms == "mesh":
-        mesh = mesh_arms_for_dynamics(kmodel, dynamics, point=config.contact.mesh_point, band_m=config.contact.mesh_band_m)
-        arms = mesh.contact_inputs(loads.time, loads.sources)
+    arms = arms_for_run(kmodel, dynamics, loads, config.contact)
     return contact_stage(loads.time, loads.F_axial, loads.M_add, config.contact, **arms)
 
 
@@ -302,7 +297,7 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     from pipeline.unloading import adduction_angle_for_trial, unloading_stage
 
     config = config_for(spec, config)  # idempotent: callers may have applied it already
-    kmodel = load_model(spec.model, geometry=config.contact.arms == "mesh")
+    kmodel = load_model(spec.model, geometry=config.contact.arms in ("mesh", "auto"))
     log.info("%s/%s: model %s (%d coordinates)", spec.subject, spec.trial, kmodel.name, len(kmodel.coordinate_names))
     _check_braced_side(spec, kmodel)
     trial = _load_trial(spec, config, kmodel)

@@ -1,0 +1,184 @@
+"""Compressive tibiofemoral force from the leg's joint moments: a muscle-group estimate (IK + GRF only).
+
+Physics. The knee's compressive force is the net (intersegmental) axial force plus the
+axial pull of every muscle that crosses the knee (muscles run roughly along the tibia, so
+their full force is counted, as in Schipplein & Andriacchi 1991 and Winby et al. 2009). The
+muscle forces are found from the inverse-dynamics (RNEA) moments of the whole leg, one muscle
+group at a time, biarticular groups first because a moment at the hip or ankle reveals them:
+
+1. **Gastrocnemius** — its share ``gastroc_share`` of the internal plantarflexor moment
+   ``M_pf`` over the Achilles-tendon arm: ``F_gas = s_gas max(M_pf, 0)/r_ach``. It crosses the
+   knee and flexes it with arm ``r_gas_knee``: this is what makes the second (late-stance) peak,
+   which the knee flexion moment alone does not reveal.
+2. **Hamstrings** — their share of the internal hip extensor moment: ``F_ham = s_ham max(M_he, 0)/r_ham_hip``;
+   they flex the knee with arm ``r_ham_knee``.
+3. **Rectus femoris** — its share of the internal hip flexor moment: ``F_rf = s_rf max(M_hf, 0)/r_rf_hip``;
+   it extends the knee through the patellar tendon (arm ``r_pt``).
+4. **Knee balance** — the uniarticular muscles supply what the biarticular ones leave of the
+   internal knee extensor moment ``M_ke``: residual ``R = M_ke − (F_rf r_pt − F_ham r_ham_knee − F_gas r_gas_knee)``;
+   vasti ``F_vas = max(R, 0)/r_pt``, short-head biceps (with the other flexors) ``max(−R, 0)/r_ham_knee``.
+5. **Co-contraction** — antagonists add a moment ``c |M_ke|`` each way (extensors and flexors),
+   i.e. ``c |M_ke| (1/r_pt + 1/r_ham_knee)`` of extra compression. Inverse-dynamics-based
+   estimates (and static optimisation) predict none; EMG shows some. Default ``c = 0``.
+
+Sign conventions (SI: N, N·m): ``M_ke`` is the dynamics stage's ``kfm`` (+ = internal
+extensor moment); the hip flexion and ankle coordinates' generalized forces are taken from
+the OpenSim ID column names (``hip_flexion_r_moment``, ``hip_flex_r_moment``;
+``ankle_angle_r_moment``, ``ankle_flex_r_moment``), + = hip flexor, + = ankle dorsiflexor, as
+in every OpenSim gait model (Gait2354/2392, Rajagopal, Lenhart). The intersegmental axial force
+is ``−fy`` of the femur's force on the tibia in the tibia frame (Y proximal), so swing-phase
+distraction counts negative.
+
+Parameters and their literature sources are the :class:`CompressionConfig` fields; the
+evidence that chose them is in docs/compressive_force.md.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import UnloaderError
+from pipeline.params import param
+
+
+@dataclass(frozen=True)
+class CompressionConfig:
+    """Moment arms (m) and shares of the muscle-group estimate, each with its source.
+
+    Example
+    -------
+    >>> cfg = CompressionConfig()
+    >>> cfg.r_pt_m, cfg.gastroc_share
+    (0.045, 0.35)
+    """
+
+    r_pt_m: float = param(
+        0.045, "m", "knee extensor (patellar-tendon) moment arm about the tibiofemoral contact",
+        "Herzog & Read 1993 J Anat 182:213 (quadriceps 4-5 cm over 0-60° flexion); Schipplein & Andriacchi 1991",
+    )
+    r_ham_knee_m: float = param(
+        0.030, "m", "hamstrings' knee flexion moment arm",
+        "Herzog & Read 1993; Buford et al. 1997 IEEE TRE 5:367 (hamstrings 2-4 cm in 0-60° flexion)",
+    )
+    r_ham_hip_m: float = param(
+        0.065, "m", "hamstrings' hip extension moment arm", "Németh & Ohlsén 1985 J Biomech 18:129 (5.5-7.5 cm)",
+    )
+    hamstring_share: float = param(
+        0.5, "", "hamstrings' share of the internal hip extensor moment",
+        "Ward et al. 2009 Clin Orthop 467:1074 PCSA: hamstrings 34.6 cm² of 89 cm² with gluteus maximus "
+        "and adductor magnus; with their larger extension arm ≈ 0.5",
+    )
+    r_rf_hip_m: float = param(
+        0.045, "m", "rectus femoris' hip flexion moment arm", "Németh & Ohlsén 1985; Arnold et al. 2000 (3.5-5 cm)",
+    )
+    rectus_share: float = param(
+        0.3, "", "rectus femoris' share of the internal hip flexor moment",
+        "Ward et al. 2009 PCSA: rectus femoris 13.5 cm² of ≈ 45 cm² with iliacus and psoas",
+    )
+    r_achilles_m: float = param(
+        0.050, "m", "Achilles-tendon (plantarflexor) moment arm", "Maganaris et al. 1998 J Physiol 510:977 (≈ 5 cm in walking ankle angles)",
+    )
+    gastroc_share: float = param(
+        0.35, "", "gastrocnemius' share of the internal plantarflexor moment",
+        "Ward et al. 2009 PCSA: medial + lateral gastrocnemius 30.8 cm² of 82.6 cm² triceps surae (37 %); "
+        "the other plantarflexors' small arms leave the triceps most of the moment",
+    )
+    r_gas_knee_m: float = param(
+        0.020, "m", "gastrocnemius' knee flexion moment arm", "Buford et al. 1997; Spoor et al. 1990 (1.5-2.5 cm near extension)",
+    )
+    cocontraction: float = param(
+        0.0, "", "antagonist co-contraction: extra moment, as a fraction of |M_ke|, produced by both knee "
+        "extensors and flexors", "0 = minimal-effort (as static optimisation); EMG co-contraction indices in "
+        "healthy gait are 0.1-0.3 (e.g. Hubley-Kozey et al. 2009), larger in knee OA",
+    )
+
+    def __post_init__(self):
+        for name in ("r_pt_m", "r_ham_knee_m", "r_ham_hip_m", "r_rf_hip_m", "r_achilles_m", "r_gas_knee_m"):
+            if not getattr(self, name) > 0:
+                raise UnloaderError(f"contact.compression.{name} must be positive, not {getattr(self, name)}")
+        for name in ("hamstring_share", "rectus_share", "gastroc_share"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise UnloaderError(f"contact.compression.{name} must be in [0, 1], not {getattr(self, name)}")
+        if not self.cocontraction >= 0:
+            raise UnloaderError(f"contact.compression.cocontraction must be >= 0, not {self.cocontraction}")
+
+
+@dataclass
+class MuscleGroupForces:
+    """Knee-crossing muscle-group forces (N, per frame) and the compressive force they make."""
+
+    F_axial: np.ndarray  # N, compressive tibiofemoral force
+    intersegmental: np.ndarray  # N, net axial force (compressive +)
+    gastrocnemius: np.ndarray
+    hamstrings: np.ndarray
+    rectus_femoris: np.ndarray
+    vasti: np.ndarray
+    knee_flexors: np.ndarray  # uniarticular flexors (short-head biceps, ...)
+    cocontraction: np.ndarray
+
+
+def muscle_group_forces(intersegmental_axial, M_knee_ext, M_hip_flex, M_ankle_dorsi, cfg: CompressionConfig | None = None) -> MuscleGroupForces:
+    """The muscle-group estimate of the compressive knee force, N (module docstring, steps 1-5).
+
+    ``intersegmental_axial`` N (compressive +), internal moments N·m: ``M_knee_ext`` (+ extensor),
+    ``M_hip_flex`` (+ flexor), ``M_ankle_dorsi`` (+ dorsiflexor). Per-frame arrays or scalars.
+
+    Example
+    -------
+    >>> f = muscle_group_forces(700.0, 0.0, 0.0, -100.0)  # push-off: plantarflexor 100 N·m, knee balanced
+    >>> round(float(f.gastrocnemius)), round(float(f.knee_flexors)), round(float(f.vasti))
+    (700, 0, 311)
+    >>> round(float(f.F_axial))  # 700 + 700 (gastrocnemius) + 311 (vasti balance its 14 N·m of knee flexion)
+    1711
+    """
+    cfg = cfg or CompressionConfig()
+    f_inter = np.asarray(intersegmental_axial, dtype=float)
+    m_ke = np.asarray(M_knee_ext, dtype=float)
+    m_hf = np.asarray(M_hip_flex, dtype=float)
+    m_pf = -np.asarray(M_ankle_dorsi, dtype=float)
+    gas = cfg.gastroc_share * np.maximum(m_pf, 0.0) / cfg.r_achilles_m
+    ham = cfg.hamstring_share * np.maximum(-m_hf, 0.0) / cfg.r_ham_hip_m
+    rf = cfg.rectus_share * np.maximum(m_hf, 0.0) / cfg.r_rf_hip_m
+    biarticular_moment = rf * cfg.r_pt_m - ham * cfg.r_ham_knee_m - gas * cfg.r_gas_knee_m
+    residual = m_ke - biarticular_moment
+    vasti = np.maximum(residual, 0.0) / cfg.r_pt_m
+    flexors = np.maximum(-residual, 0.0) / cfg.r_ham_knee_m
+    cocon = cfg.cocontraction * np.abs(m_ke) * (1.0 / cfg.r_pt_m + 1.0 / cfg.r_ham_knee_m)
+    total = f_inter + gas + ham + rf + vasti + flexors + cocon
+    return MuscleGroupForces(total, f_inter, gas, ham, rf, vasti, flexors, cocon)
+
+
+def _moment_column(force_names, pattern: str, what: str) -> str:
+    names = [n for n in force_names if re.fullmatch(pattern, n)]
+    if len(names) != 1:
+        raise UnloaderError(
+            f"the inverse dynamics need exactly one {what} column matching {pattern!r} for the "
+            f"compressive-force estimate; found {names or 'none'}"
+        )
+    return names[0]
+
+
+def leg_moments(dynamics, side: str) -> dict[str, np.ndarray]:
+    """The side's internal hip flexor and ankle dorsiflexor moments, N·m, from the ID columns."""
+    if side not in ("r", "l"):
+        raise UnloaderError(f"side must be 'r' or 'l', not {side!r}")
+    hip = _moment_column(dynamics.force_names, rf"hip_flex\w*_{side}_(moment|force)", "hip flexion")
+    ankle = _moment_column(dynamics.force_names, rf"ankle_(angle|flex)\w*_{side}_(moment|force)", "ankle flexion")
+    return {"hip_flex": dynamics.force(hip), "ankle_dorsi": dynamics.force(ankle), "columns": (hip, ankle)}
+
+
+def compression_from_dynamics(dynamics, side: str, cfg: CompressionConfig | None = None) -> tuple[MuscleGroupForces, str]:
+    """The muscle-group estimate on a :class:`~pipeline.dynamics.DynamicsResult`, and its source line."""
+    cfg = cfg or CompressionConfig()
+    legs = leg_moments(dynamics, side)
+    forces = muscle_group_forces(-np.asarray(dynamics.f_knee_tibia)[:, 1], dynamics.kfm, legs["hip_flex"], legs["ankle_dorsi"], cfg)
+    hip, ankle = legs["columns"]
+    source = (
+        f"muscle-group estimate from RNEA moments (knee kfm, {hip}, {ankle}): gastrocnemius {cfg.gastroc_share:g} "
+        f"of plantarflexion, hamstrings {cfg.hamstring_share:g} of hip extension, rectus femoris "
+        f"{cfg.rectus_share:g} of hip flexion, co-contraction {cfg.cocontraction:g}"
+    )
+    return forces, source
