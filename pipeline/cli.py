@@ -144,6 +144,18 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_compare(args: argparse.Namespace) -> int:
+    from pipeline import compare
+
+    measured = compare.read_measured(args.measured, compare.parse_columns(args.columns), args.unit, args.x)
+    result = compare.compare_run(compare.read_run(args.results), measured)
+    print(compare.format_comparison(result))
+    if not args.no_plot:
+        figure = args.figure or Path(args.results).with_name(Path(args.results).stem + "_compare.png")
+        print(f"figure   {compare.plot_comparison(result, figure)}")
+    return 0
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from pipeline import reproduce
     from pipeline.config import load_config
@@ -290,6 +302,19 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("-o", "--output", type=Path, default=None, help="figure directory [default: beside the file]")
     _add_common(plot)
     plot.set_defaults(func=cmd_plot)
+
+    cmp = sub.add_parser(
+        "compare", help="compare a run's medial/lateral/total forces with measured ones: RMSE, r, peak errors, a figure"
+    )
+    cmp.add_argument("results", type=Path, help="a results .h5 file written by `unloader run`")
+    cmp.add_argument("measured", type=Path, help=".sto/.mot/.csv with medial/lateral/total columns over time (s) or %% cycle")
+    cmp.add_argument("--columns", default=None, help="medial=NAME,lateral=NAME,total=NAME,x=NAME [default: detected by name]")
+    cmp.add_argument("--unit", choices=("N", "BW", "%BW"), default=None, help="unit of the measured forces [default: detected]")
+    cmp.add_argument("--x", choices=("time", "percent"), default=None, help="abscissa: time in s or %% gait cycle [default: detected]")
+    cmp.add_argument("--figure", type=Path, default=None, help="PNG path [default: beside the results file]")
+    cmp.add_argument("--no-plot", action="store_true", help="skip the figure")
+    _add_common(cmp)
+    cmp.set_defaults(func=cmd_compare)
 
     reproduce = sub.add_parser(
         "reproduce",
