@@ -37,12 +37,12 @@ def read_joint_reaction(path: Path = JR_FILE):
 
 
 def subject01_contact():
-    """The contact stage on subject01 walk1 with the default configuration."""
+    """The contact stage on subject01 walk1 on the JointReaction alone (its fy and mx), default arms fixed."""
     from pipeline.contact import ContactConfig, contact_stage, knee_loads_from_trial
 
     trial = SimpleNamespace(joint_reaction=read_joint_reaction())
-    loads = knee_loads_from_trial(trial, side="r")
-    return contact_stage(loads.time, loads.F_axial, loads.M_add, ContactConfig(), sources=loads.sources)
+    loads = knee_loads_from_trial(trial, side="r", moment_source="joint_reaction")
+    return contact_stage(loads.time, loads.F_axial, loads.M_add, ContactConfig(arms="fixed"), sources=loads.sources)
 
 
 @pytest.fixture(scope="session")

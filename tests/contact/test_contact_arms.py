@@ -199,30 +199,32 @@ def test_moving_the_femur_laterally_increases_r_LA_on_the_mr_meshes(shipped):
 def test_mesh_arms_in_the_contact_stage(shipped):
     """The job's wiring: arms on the loads' time, sources record the mesh-based arms."""
     s = shipped["subject01"]
-    loads = knee_loads_from_trial(s.trial, side="r")
+    loads = knee_loads_from_trial(s.trial, side="r", moment_source="joint_reaction")
     cfg = ContactConfig(arms="mesh")
     with pytest.raises(UnloaderError, match="contact_arms"):
         contact_stage(loads.time, loads.F_axial, loads.M_add, cfg, sources=loads.sources)
     res = contact_stage(loads.time, loads.F_axial, loads.M_add, cfg, **s.arms.contact_inputs(loads.time, loads.sources))
     assert res.sources["arms"].startswith(SOURCE) and "F_axial" in res.sources
     np.testing.assert_allclose(res.r_MA, np.interp(loads.time, s.arms.time, s.arms.r_MA))
-    np.testing.assert_allclose(res.MCF + res.LCF, np.maximum(loads.F_axial, 0.0))
+    np.testing.assert_allclose(res.MCF + res.LCF - np.abs(res.tissue_force), np.maximum(loads.F_axial, 0.0), atol=1e-9)
 
 
 def test_compare_arms_on_subject01(shipped):
-    """Fixed vs mesh arms on the OpenSim JointReaction loads: the peak MCF is the same (the
-    lateral condyle lifts off at the peak with either arms), the mean stance MCF is not."""
+    """Fixed vs mesh arms on the OpenSim JointReaction loads (fy and mx): the lateral condyle lifts
+    off at the peak with either arms, and the lateral soft tissue's tension loads the medial side
+    by (M − F r_MA)/(r_MA + r_LA): the wider mesh arms (≈ 54 mm) need less of it than 40 mm."""
     s = shipped["subject01"]
-    loads = knee_loads_from_trial(s.trial, side="r")
+    loads = knee_loads_from_trial(s.trial, side="r", moment_source="joint_reaction")
     fixed, mesh = compare_arms(loads.time, loads.F_axial, loads.M_add, s.arms, stance_mask(loads.time, s.trial.events))
-    assert fixed["peak_MCF_N"] == pytest.approx(mesh["peak_MCF_N"])
+    assert fixed["peak_MCF_N"] > mesh["peak_MCF_N"] + 100.0  # measured 3348 vs 3179 N
+    assert fixed["peak_MCF_N"] > np.max(loads.F_axial) + 100.0  # the tissue adds to the medial side
     assert abs(mesh["mean_MCF_N"] - fixed["mean_MCF_N"]) > 20.0
 
 
 def test_subject01_contact_arms_golden(shipped, update_golden):
     s = shipped["subject01"]
     a, t = s.arms, s.arms.time
-    loads = knee_loads_from_trial(s.trial, side="r")
+    loads = knee_loads_from_trial(s.trial, side="r", moment_source="joint_reaction")
     res = contact_stage(loads.time, loads.F_axial, loads.M_add, ContactConfig(arms="mesh"),
                         **a.contact_inputs(loads.time, loads.sources))
     check_golden(

@@ -67,3 +67,45 @@ def test_net_moment_option_keeps_the_joint_reaction_force():
     assert loads.sources["M_add"].startswith("RNEA") and "JointReaction" in loads.sources["F_axial"]
     with pytest.raises(UnloaderError):
         knee_loads_from_trial(trial, moment_source="net")
+
+
+def named_table(prefix, fy, mx, extra=()):
+    cols = {prefix + "fy": np.asarray(fy, float), prefix + "mx": np.asarray(mx, float)}
+    cols.update({name: np.zeros(len(fy)) for name in extra})
+    return SimpleNamespace(time=np.arange(len(fy)) * 0.01, columns=list(cols), column=cols.__getitem__, path="jr.sto")
+
+
+def test_columns_from_the_models_knee_joint_and_tibia():
+    """A Rajagopal-family left knee writes walker_knee_l_on_tibia_l_in_tibia_l_*."""
+    t = named_table("walker_knee_l_on_tibia_l_in_tibia_l_", [-2500.0], [30.0])
+    loads = knee_loads_from_joint_reaction(t, "l", joint_name="walker_knee_l", tibia_body="tibia_l")
+    assert loads.F_axial[0] == pytest.approx(2500.0) and loads.M_add[0] == pytest.approx(30.0)
+    assert "walker_knee_l_on_tibia_l_in_tibia_l_fy" in loads.sources["F_axial"]
+    with pytest.raises(UnloaderError, match="knee_l_on_tibia_l_in_tibia_l_fy.*walker_knee_l_on_tibia_l_in_tibia_l_fy"):
+        knee_loads_from_joint_reaction(t, "l")  # the default name is not there: the error lists what is
+
+
+def test_mirrored_knee_gives_the_same_adduction_moment():
+    """Mirroring a right leg into a left one (Z → −Z) flips mx; M_add must not change."""
+    right = knee_loads_from_joint_reaction(table("r", [-3000.0, -2000.0], [-60.0, 15.0]), "r")
+    left = knee_loads_from_joint_reaction(table("l", [-3000.0, -2000.0], [60.0, -15.0]), "l")
+    np.testing.assert_allclose(left.M_add, right.M_add)
+    np.testing.assert_allclose(left.F_axial, right.F_axial)
+
+
+def test_in_ground_table_is_refused_with_the_fix():
+    t = named_table("knee_r_on_tibia_r_in_ground_", [-1.0], [0.0])
+    with pytest.raises(UnloaderError, match="express_in_frame = child"):
+        knee_loads_from_joint_reaction(t, "r")
+
+
+def test_jointreaction_mx_option_on_the_estimate_time():
+    """axial_source = 'estimate' with moment_source = 'joint_reaction': the table's M_add on the dynamics time."""
+    from pipeline.contact import ContactConfig
+
+    trial = SimpleNamespace(joint_reaction=table("r", [-3000.0, -2000.0], [-70.0, -50.0]))
+    loads = knee_loads_from_trial(trial, time=[0.0, 0.005], cfg=ContactConfig(axial_source="estimate"),
+                                  intersegmental_axial_force=[500.0, 500.0], knee_flexion_moment=[0.0, 0.0],
+                                  knee_adduction_moment=[5.0, 5.0], moment_source="joint_reaction")
+    np.testing.assert_allclose(loads.F_axial, [500.0, 500.0])
+    np.testing.assert_allclose(loads.M_add, [70.0, 60.0])
