@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # contact_evidence, the shared evidence table
 JR_FILE = REPO / "datasets" / "subject01" / "subject01_walk1_jr_knee_in_tibia.sto"
 SUBJECT01_MASS = 72.6  # kg, OpenSim example subject01
 RIGHT_HEEL_STRIKES = (0.6167, 1.8517)  # s, right vertical GRF > 20 N in subject01_walk1_grf.mot

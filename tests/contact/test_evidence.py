@@ -1,0 +1,106 @@
+"""Evidence for the compartment loads: each axial source × each arm choice on the shipped trials,
+against OpenSim 4.6's static-optimisation JointReaction, OpenSim JAM's COMAK contact and the
+published in-vivo ranges. Every number the README states is asserted here (tests/contact/contact_evidence.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from contact_evidence import REPO, contact_for, row, stance, trial_inputs
+
+from pipeline.knee_compression import compression_from_dynamics
+from pipeline.units import STANDARD_GRAVITY
+
+# README table: (trial, axial, arms, M_add) -> total peak, medial 1st/2nd peak, lateral peak, lateral min in stance (BW)
+TABLE = {
+    ("subject01_walk1", "joint_reaction", "fixed40", "net"): (4.39, 1.97, 2.57, 1.82, 0.24),
+    ("subject01_walk1", "joint_reaction", "mesh", "net"): (4.39, 1.85, 2.76, 1.63, 0.24),
+    ("subject01_walk1", "estimate", "fixed40", "net"): (3.85, 2.12, 2.28, 1.59, 0.24),
+    ("subject01_walk1", "estimate", "mesh", "net"): (3.85, 2.00, 2.43, 1.46, 0.18),
+    ("subject01_walk1", "joint_reaction", "fixed40", "joint_reaction"): (4.39, 2.83, 4.70, 1.80, 0.00),
+    ("lenhart2015_overground17", "estimate", "fixed40", "net"): (3.68, 3.02, 3.04, 1.67, 0.00),
+    ("lenhart2015_overground17", "estimate", "mesh", "net"): (3.68, 2.78, 3.18, 1.53, 0.00),
+}
+
+
+@pytest.mark.parametrize("key", list(TABLE), ids=["-".join(k) for k in TABLE])
+def test_evidence_table_row(key):
+    r = row(*key)
+    total, m1, m2, lat, lat_min = TABLE[key]
+    assert r.total_peak_bw == pytest.approx(total, abs=0.01)
+    assert r.medial_peaks_bw == pytest.approx((m1, m2), abs=0.01)
+    assert r.lateral_peak_bw == pytest.approx(lat, abs=0.01)
+    assert r.lateral_min_stance_bw == pytest.approx(lat_min, abs=0.01)
+
+
+def test_estimate_against_opensim_static_optimisation_jointreaction():
+    """subject01 (Gait2354): the estimate follows OpenSim's SO JointReaction (r 0.96, RMSE 0.36 BW)
+    and peaks 12 % below it (3.85 vs 4.39 BW), the side the in-vivo data lie on."""
+    r = row("subject01_walk1", "estimate", "mesh")
+    rmse, corr = r.total_vs_reference["opensim_so_jr"]
+    assert corr >= 0.95 and rmse <= 0.40
+    assert 0.80 * 4.39 < r.total_peak_bw < 4.39
+
+
+def test_estimate_against_jam_comak():
+    """lenhart2015 overground_17 vs JAM's COMAK (smith2019 knee, same trial): total r 0.95, RMSE
+    0.70 BW (COMAK peaks at 4.64 BW, the estimate at 3.68); medial r 0.97, RMSE 0.45 BW; lateral r 0.71."""
+    r = row("lenhart2015_overground17", "estimate", "mesh")
+    rmse, corr = r.total_vs_reference["jam_comak"]
+    assert corr >= 0.94 and rmse <= 0.75
+    assert r.medial_vs_jam[1] >= 0.95 and r.medial_vs_jam[0] <= 0.50
+    assert r.lateral_vs_jam[1] >= 0.65 and r.lateral_vs_jam[0] <= 0.35
+
+
+@pytest.mark.parametrize("name", ["subject01_walk1", "lenhart2015_overground17"])
+def test_estimate_has_two_peaks_a_valley_and_a_gastrocnemius_second_peak(name):
+    """In-vivo curve shape (Kutzner et al. 2010): two peaks and a mid-stance valley; the second
+    peak carries the gastrocnemius (≥ 20 % of the total there, ≥ 2.5× its force at the first: measured 2.8× on lenhart2015)."""
+    from pipeline.compare import peak_pair
+
+    spec, km, trial, dyn = trial_inputs(name)
+    forces, _ = compression_from_dynamics(dyn, spec.side)
+    st = stance(dyn.time, trial.events)
+    F, gas = forces.F_axial[st], forces.gastrocnemius[st]
+    i1, i2 = peak_pair(dyn.time[st], F)
+    assert i2 > i1
+    valley = np.min(F[i1 : i2 + 1])
+    assert valley < 0.6 * min(F[i1], F[i2])
+    assert gas[i2] >= 0.20 * F[i2] and gas[i2] >= 2.5 * gas[i1]
+
+
+def test_lateral_loaded_through_stance_with_the_net_moment_not_with_jointreaction_mx():
+    """subject01: with the net adduction moment the lateral compartment stays loaded through
+    stance (≥ 0.18 BW) as measured in vivo; the 1-DOF knee's JointReaction mx (71 N·m, against a
+    15 N·m net KAM) lifts it off for 43 % of stance and puts 74 % of the load medially."""
+    for axial in ("joint_reaction", "estimate"):
+        for arms in ("fixed40", "mesh"):
+            r = row("subject01_walk1", axial, arms)
+            assert r.lateral_lift_off_stance == 0 and r.lateral_min_stance_bw >= 0.18
+    mx = row("subject01_walk1", "joint_reaction", "fixed40", "joint_reaction")
+    assert mx.lateral_lift_off_stance == pytest.approx(0.43, abs=0.01)
+    c = contact_for("subject01_walk1", "joint_reaction", "fixed40", "joint_reaction")
+    assert np.max(c.M_add) == pytest.approx(71.4, abs=0.1)
+    assert np.max(trial_inputs("subject01_walk1")[3].kam) == pytest.approx(15.0, abs=0.1)
+
+
+def test_subject01_cannot_reach_the_in_vivo_range():
+    """Why the default run's total exceeds 3.2 BW: at subject01's late-stance peak the internal
+    knee flexor moment is 50.8 N·m (0.70 N·m/kg). Even with the largest knee-flexor arm in the
+    literature (4 cm) and no co-contraction, the intersegmental force plus the flexor force needed
+    exceeds 2.6 BW, the top of the in-vivo range; OpenSim's own SO JointReaction gives 4.39 BW."""
+    spec, km, trial, dyn = trial_inputs("subject01_walk1")
+    bw = spec.mass * STANDARD_GRAVITY
+    late = dyn.time > 1.0
+    i = np.flatnonzero(late)[np.argmin(dyn.kfm[late])]
+    assert dyn.kfm[i] == pytest.approx(-50.8, abs=0.3)
+    lower_bound = (-dyn.f_knee_tibia[i, 1] + abs(dyn.kfm[i]) / 0.04) / bw
+    assert lower_bound > 2.6
+
+
+def test_gait2392_static_optimisation_jointreaction_runs_high_too():
+    """Gait2392's SO JointReaction on the same subject01 walk peaks at 4.26 BW (file level)."""
+    from pipeline.opensim.storage import read_storage
+
+    jr = read_storage(REPO / "datasets" / "gait2392" / "subject01_walk1_jr_knee_in_tibia.sto")
+    assert float(np.max(-jr.column("knee_r_on_tibia_r_in_tibia_r_fy"))) / (72.6 * STANDARD_GRAVITY) == pytest.approx(4.26, abs=0.01)

@@ -1,0 +1,100 @@
+"""The muscle-group compressive-force estimate: closed forms, sign conventions, column matching."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from pipeline.contact import ContactConfig, knee_loads_from_trial
+from pipeline.errors import UnloaderError
+from pipeline.knee_compression import CompressionConfig, compression_from_dynamics, leg_moments, muscle_group_forces
+
+CFG = CompressionConfig()
+
+
+def test_quadriceps_alone_balances_an_extensor_moment():
+    """Loading response: 40 N·m internal extensor, no hip or ankle moment → vasti 40/0.045 N."""
+    f = muscle_group_forces(800.0, 40.0, 0.0, 0.0)
+    assert float(f.vasti) == pytest.approx(40.0 / 0.045)
+    assert float(f.F_axial) == pytest.approx(800.0 + 40.0 / 0.045)
+    assert float(f.gastrocnemius) == float(f.hamstrings) == float(f.knee_flexors) == 0.0
+
+
+def test_gastrocnemius_from_the_ankle_reduces_the_flexors_needed():
+    """Push-off: plantarflexor 100 N·m, internal knee flexor 20 N·m. Gastrocnemius 0.35·100/0.05 =
+    700 N flexes the knee by 14 N·m; the other 6 N·m need 6/0.03 = 200 N of knee flexors."""
+    f = muscle_group_forces(700.0, -20.0, 0.0, -100.0)
+    assert float(f.gastrocnemius) == pytest.approx(700.0)
+    assert float(f.knee_flexors) == pytest.approx(200.0)
+    assert float(f.vasti) == 0.0
+    assert float(f.F_axial) == pytest.approx(700.0 + 700.0 + 200.0)
+
+
+def test_hamstrings_and_rectus_from_the_hip():
+    """Hip extensor 65 N·m → hamstrings 0.5·65/0.065 = 500 N (knee flexion 15 N·m balanced by the
+    vasti); hip flexor 45 N·m → rectus 0.3·45/0.045 = 300 N (knee extension 13.5 N·m balanced by flexors)."""
+    ext = muscle_group_forces(0.0, 0.0, -65.0, 0.0)
+    assert float(ext.hamstrings) == pytest.approx(500.0) and float(ext.vasti) == pytest.approx(15.0 / 0.045)
+    flex = muscle_group_forces(0.0, 0.0, 45.0, 0.0)
+    assert float(flex.rectus_femoris) == pytest.approx(300.0)
+    assert float(flex.knee_flexors) == pytest.approx(300.0 * 0.045 / 0.03)
+
+
+def test_cocontraction_adds_both_ways():
+    c = CompressionConfig(cocontraction=0.1)
+    base, co = muscle_group_forces(0.0, 40.0, 0.0, 0.0), muscle_group_forces(0.0, 40.0, 0.0, 0.0, c)
+    assert float(co.F_axial - base.F_axial) == pytest.approx(4.0 / 0.045 + 4.0 / 0.03)
+
+
+def test_muscles_only_add_compression():
+    rng = np.random.default_rng(0)
+    f = muscle_group_forces(rng.normal(500, 300, 200), rng.normal(0, 40, 200), rng.normal(0, 50, 200), rng.normal(-40, 40, 200))
+    for part in (f.gastrocnemius, f.hamstrings, f.rectus_femoris, f.vasti, f.knee_flexors):
+        assert np.all(part >= 0)
+    assert np.all(f.F_axial >= f.intersegmental)
+
+
+@pytest.mark.parametrize("bad", [dict(r_pt_m=0.0), dict(gastroc_share=1.5), dict(cocontraction=-0.1)])
+def test_bad_parameters_are_user_errors(bad):
+    with pytest.raises(UnloaderError):
+        CompressionConfig(**bad)
+
+
+def fake_dynamics(names, columns):
+    n = len(next(iter(columns.values())))
+    return SimpleNamespace(
+        time=np.arange(n) * 0.01, force_names=names, force=lambda name: np.asarray(columns[name], float),
+        f_knee_tibia=np.column_stack([np.zeros(n), np.full(n, -700.0), np.zeros(n)]),
+        kfm=np.zeros(n), kam=np.full(n, 10.0),
+    )
+
+
+@pytest.mark.parametrize("side,hip,ankle", [("r", "hip_flexion_r_moment", "ankle_angle_r_moment"),
+                                             ("l", "hip_flex_l_moment", "ankle_flex_l_moment"),
+                                             ("l", "hip_flexion_l_moment", "ankle_angle_l_moment")])
+def test_leg_moment_columns_for_each_model_family_and_side(side, hip, ankle):
+    other = "r" if side == "l" else "l"
+    names = [hip, ankle, hip.replace(f"_{side}_", f"_{other}_"), ankle.replace(f"_{side}_", f"_{other}_")]
+    dyn = fake_dynamics(names, {hip: [0.0], ankle: [-100.0], names[2]: [99.0], names[3]: [99.0]})
+    assert leg_moments(dyn, side)["columns"] == (hip, ankle)
+    forces, source = compression_from_dynamics(dyn, side)
+    assert float(forces.gastrocnemius[0]) == pytest.approx(700.0)  # the braced side's ankle, not the other
+    assert float(forces.intersegmental[0]) == pytest.approx(700.0) and ankle in source
+
+
+def test_missing_ankle_column_is_a_user_error():
+    dyn = fake_dynamics(["hip_flexion_r_moment"], {"hip_flexion_r_moment": [0.0]})
+    with pytest.raises(UnloaderError, match="ankle"):
+        compression_from_dynamics(dyn, "r")
+
+
+def test_trial_without_joint_reaction_uses_the_estimate():
+    names = ["hip_flexion_r_moment", "ankle_angle_r_moment"]
+    dyn = fake_dynamics(names, {names[0]: [0.0, 0.0], names[1]: [-100.0, 0.0]})
+    loads = knee_loads_from_trial(SimpleNamespace(joint_reaction=None), dynamics=dyn)
+    np.testing.assert_allclose(loads.F_axial, [700.0 + 700.0 + 14.0 / 0.045, 700.0])
+    assert loads.sources["F_axial"].startswith("muscle-group estimate") and loads.sources["M_add"].startswith("RNEA")
+    legacy = knee_loads_from_trial(SimpleNamespace(joint_reaction=None), dynamics=dyn, cfg=ContactConfig(estimate="single_muscle"))
+    np.testing.assert_allclose(legacy.F_axial, [700.0, 700.0])
