@@ -84,6 +84,8 @@ class TrialSummary:
     correction_deg: float = float("nan")
     required_torque_nm: float = float("nan")
     elapsed_s: float = float("nan")
+    peak_tissue_moment_nm: float = float("nan")  # frontal moment the collateral soft tissue carries at lift-off
+    lift_off_fraction: float = float("nan")  # loaded frames with one condyle lifted off
 
     @classmethod
     def failure(cls, spec: TrialSpec, message: str) -> "TrialSummary":
@@ -361,6 +363,8 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         correction_deg=case.peak_separation_deg,
         required_torque_nm=float(sweep.smallest_t_max_nm),
         elapsed_s=elapsed_s,
+        peak_tissue_moment_nm=float(np.max(np.abs(contact.tissue_moment[contact.F_axial > 0]), initial=0.0)),
+        lift_off_fraction=float(np.mean((contact.lift_off_lateral | contact.lift_off_medial)[contact.F_axial > 0])),
     )
 
 
@@ -412,6 +416,8 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict]) -> st
         f"peak LCF        {row.peak_lcf_n:8.0f} N ({row.peak_lcf_bw:4.2f} BW)  {row.peak_lcf_after_n:8.0f} N ({row.peak_lcf_after_bw:4.2f} BW)",
         f"correction (peak separation angle)   {row.correction_deg:.2f} deg",
         f"required brace torque (smallest T_max meeting the tracking criterion)   {row.required_torque_nm:.1f} N·m",
+        f"condylar lift-off   {100 * row.lift_off_fraction:.0f} % of loaded frames; soft tissue carries up to "
+        f"{row.peak_tissue_moment_nm:.1f} N·m of the frontal moment there",
     ]
     if row.error:
         lines += ["", f"note: {row.error}"]

@@ -176,7 +176,8 @@ def altered_loads(contact: ContactResult, theta_s, total_load: str = "conserved"
 
     ``δ_M' = δ_M − θ_s r_MA + u``, ``δ_L' = δ_L + θ_s r_LA + u``, forces from the quasi-static
     law; ``u = 0`` for ``total_load = "law"``, else the axial settling that keeps
-    MCF' + LCF' = F_axial.
+    MCF' + LCF' = MCF + LCF (= F_axial, plus the collateral soft-tissue tension where a condyle
+    has lifted off: the contact stage's frontal balance, so that θ_s = 0 changes nothing).
 
     Example
     -------
@@ -193,7 +194,7 @@ def altered_loads(contact: ContactResult, theta_s, total_load: str = "conserved"
     d_l = contact.delta_L + closing
     h_m, h_l = cfg.h_s1, cfg.h_lateral
     if total_load == "conserved":
-        u = _settle(d_m, d_l, contact.F_axial, cfg, h_m, h_l)
+        u = _settle(d_m, d_l, contact.MCF + contact.LCF, cfg, h_m, h_l)
     elif total_load == "law":
         u = np.zeros_like(d_m)
     else:

@@ -1,7 +1,7 @@
 """The whole pipeline on the second shipped trial (lenhart2015, 6-DOF knee, no JointReaction file).
 
-This trial takes the other branches: the muscle-equivalent axial force from the RNEA knee
-moments, the measured knee_add_r as the adduction angle, a correction that meets both
+This trial takes the other branches: the muscle-group axial force from the RNEA hip, knee and
+ankle moments, the measured knee_add_r as the adduction angle, a correction that meets both
 limits. Expected values: the pipeline's own output when the golden file was written
 (reviewed against the stage tests: dynamics agrees with OpenSim 4.6 on this model's right
 leg to rounding), regressed with the tolerances below.
@@ -20,7 +20,7 @@ def test_lenhart2015_pipeline_regression(update_golden):
     outputs = compute_stages(shipped_spec("lenhart2015_overground17"), default_config())
     contact, unloading = outputs.stages["contact"], outputs.stages["unloading"]
     sweep = outputs.stages["control_sweep"]
-    assert contact.sources["F_axial"].startswith("muscle-equivalent estimate")
+    assert contact.sources["F_axial"].startswith("muscle-group estimate")
     assert unloading.adduction_source == "measured knee_add_r"
     assert unloading.chosen is not None  # this subject can be unloaded within both limits
     t = contact.time
@@ -40,9 +40,11 @@ def test_lenhart2015_pipeline_regression(update_golden):
         },
         obtained_by=(
             "pipeline.job.compute_stages on the shipped lenhart2015_overground17 (walking_values.sto, "
-            "overground_17 GRF, 62 kg) with the default config: RNEA (6 Hz OpenSim filter), muscle-equivalent "
-            "F_axial (r_quad 45 mm), RNEA net KAM, fixed 40 mm arms, measured knee_add_r; reviewed: peak MCF "
-            "1311 N (2.16 BW), chosen correction 0.49 deg, smallest acceptable T_max 11.8 N·m"
+            "overground_17 GRF, 62 kg) with the default config: RNEA (6 Hz OpenSim filter), muscle-group "
+            "F_axial (pipeline.knee_compression), RNEA net KAM, mesh arms, soft-tissue balance at lift-off, "
+            "measured knee_add_r; reviewed: peak F_axial 3.68 BW (JAM COMAK 4.64 BW, r 0.95, "
+            "tests/contact/test_evidence.py), peak MCF 3.18 BW, chosen correction 0.85 deg, smallest "
+            "acceptable T_max 11.8 N·m"
         ),
         update=update_golden,
     )

@@ -47,7 +47,7 @@ def test_results_read_back_into_the_stage_dataclasses(run_dir):
     unloading = read_stage(path, "unloading", UnloadingResult)
     control = read_stage(path, "control", ControlResult)
     # MCF + LCF = F_axial frame by frame (frontal force balance), whatever was stored
-    np.testing.assert_allclose(contact.MCF + contact.LCF, contact.F_axial, rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(contact.MCF + contact.LCF - np.abs(contact.tissue_force), contact.F_axial, rtol=1e-9, atol=1e-6)
     assert set(unloading.cases) == {"unbraced", "case1", "case2", "case3", "eq8"}
     assert np.all(np.abs(control.torque) <= control.t_max_nm + 1e-9)
 
@@ -127,7 +127,7 @@ def test_mesh_based_arms_are_a_config_choice(tmp_path):
     assert read_provenance(path)["arms_source"].startswith("mesh-based arms (coal)")
     # per frame, from the scaled MR meshes: wider than the default 20 mm and varying
     assert 0.015 < np.median(contact.r_MA) < 0.035 and np.ptp(contact.r_LA) > 1e-3
-    np.testing.assert_allclose(contact.MCF + contact.LCF, contact.F_axial, rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(contact.MCF + contact.LCF - np.abs(contact.tissue_force), contact.F_axial, rtol=1e-9, atol=1e-6)
 
 
 def test_run_on_your_own_files(tmp_path, capsys):
@@ -142,7 +142,7 @@ def test_run_on_your_own_files(tmp_path, capsys):
             "--no-html", "--no-plots"]
     assert main(argv) == 0
     contact = read_stage(tmp_path / "out" / "me" / "subject01_walk1.h5", "contact", ContactResult)
-    assert contact.sources["F_axial"].startswith("muscle-equivalent estimate")  # no JointReaction given
+    assert contact.sources["F_axial"].startswith("muscle-group estimate")  # no JointReaction given
     without_mass = [a for a in argv if a not in ("--mass", "72.6")]
     assert main(without_mass) == 2  # a user error, not a traceback
     assert "--mass" in capsys.readouterr().err

@@ -54,7 +54,7 @@ def test_lift_off_on_one_side():
     c = contact_stage([0.0], [1000.0], [30.0])  # |M| > F r: lateral lift-off
     assert c.LCF[0] == 0 and c.delta_L[0] == 0
     out = altered_loads(c, np.deg2rad([1.0]))
-    assert out["LCF"][0] > 0 and out["MCF"][0] + out["LCF"][0] == pytest.approx(1000.0)
+    assert out["LCF"][0] > 0 and out["MCF"][0] + out["LCF"][0] == pytest.approx(1000.0 + c.tissue_force[0])  # tissue 250 N
 
 
 def test_contact_moment_sign():
@@ -74,5 +74,6 @@ from hypothesis import strategies as st  # noqa: E402
 def test_conserved_total_for_any_load_and_angle(F_axial, M_add, theta_deg):
     c = contact_stage([0.0], [F_axial], [M_add])
     out = altered_loads(c, np.deg2rad([theta_deg]))
-    assert out["MCF"][0] + out["LCF"][0] == pytest.approx(F_axial, rel=1e-9)
+    # the condyles' total: F_axial, plus the soft-tissue tension where one has lifted off
+    assert out["MCF"][0] + out["LCF"][0] == pytest.approx(F_axial + abs(c.tissue_force[0]), rel=1e-9)
     assert out["MCF"][0] <= c.MCF[0] + 1e-6 and out["LCF"][0] >= c.LCF[0] - 1e-6
