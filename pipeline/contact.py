@@ -468,7 +468,8 @@ def knee_loads_from_trial(
     ``intersegmental_axial_force`` and ``knee_flexion_moment``.
     M_add: the net knee adduction moment (RNEA, external adduction +) unless
     ``moment_source == 'joint_reaction'`` and a JointReaction table gives its frontal moment
-    (``moment_source`` defaults to ``cfg.moment_source``). Everything is on the JointReaction
+    (``moment_source`` defaults to ``cfg.moment_source``, or to the table's own moment when it is
+    given alone, without ``dynamics`` or ``knee_adduction_moment``). Everything is on the JointReaction
     time when its force is used, else on ``time`` (``dynamics.time``).
 
     Example
@@ -479,13 +480,16 @@ def knee_loads_from_trial(
     ([1700.0, 700.0], 'muscle-equivalent estimate')
     """
     cfg = cfg or ContactConfig()
+    table = getattr(trial, "joint_reaction", None) if trial is not None else None
+    no_net_moment = knee_adduction_moment is None and dynamics is None
+    if moment_source is None and no_net_moment and table is not None:
+        moment_source = "joint_reaction"  # a JointReaction table alone: its own frontal moment is all there is
     moment_source = moment_source or cfg.moment_source
     if moment_source not in ("joint_reaction", "net"):
         raise UnloaderError(f"moment_source must be 'joint_reaction' or 'net', not {moment_source!r}")
     if dynamics is not None:
         time = dynamics.time if time is None else time
         knee_adduction_moment = dynamics.kam if knee_adduction_moment is None else knee_adduction_moment
-    table = getattr(trial, "joint_reaction", None) if trial is not None else None
     if table is not None and (cfg.axial_source == "joint_reaction" or moment_source == "joint_reaction"):
         jr = knee_loads_from_joint_reaction(table, side, joint_name, tibia_body)
     else:

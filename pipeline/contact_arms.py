@@ -486,6 +486,22 @@ def has_knee_meshes(kmodel) -> bool:
     return True
 
 
+def with_knee_meshes(kmodel):
+    """``kmodel`` itself if it carries knee meshes, else the same model reloaded with its collision
+    geometry when its URDF's meshes exist, else None (the caller falls back to the fixed split)."""
+    if has_knee_meshes(kmodel):
+        return kmodel
+    if getattr(kmodel, "collision_model", None) is not None or getattr(kmodel, "urdf_path", None) is None:
+        return None
+    from pipeline.model import load_model
+
+    try:
+        reloaded = load_model(kmodel.urdf_path, brace=kmodel.brace if kmodel.brace is not None else False, geometry=True)
+    except UnloaderError:  # a mesh file is missing: no mesh arms for this model
+        return None
+    return reloaded if has_knee_meshes(reloaded) else None
+
+
 def arms_for_run(kmodel, dynamics, loads, cfg) -> dict:
     """Keyword arguments of :func:`pipeline.contact.contact_stage` for ``cfg.arms`` (r_MA, r_LA, sources).
 
@@ -494,6 +510,8 @@ def arms_for_run(kmodel, dynamics, loads, cfg) -> dict:
     ``'fixed'``: the fixed split.
     """
     sources = dict(loads.sources)
+    if cfg.arms == "auto":
+        kmodel = with_knee_meshes(kmodel) or kmodel
     use_mesh = cfg.arms == "mesh" or (cfg.arms == "auto" and has_knee_meshes(kmodel))
     if not use_mesh:
         if cfg.arms == "auto":

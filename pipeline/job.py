@@ -299,7 +299,7 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     from pipeline.unloading import adduction_angle_for_trial, unloading_stage
 
     config = config_for(spec, config)  # idempotent: callers may have applied it already
-    kmodel = load_model(spec.model, geometry=config.contact.arms in ("mesh", "auto"))
+    kmodel = load_model(spec.model, geometry=config.contact.arms == "mesh")
     log.info("%s/%s: model %s (%d coordinates)", spec.subject, spec.trial, kmodel.name, len(kmodel.coordinate_names))
     _check_braced_side(spec, kmodel)
     trial = _load_trial(spec, config, kmodel)
