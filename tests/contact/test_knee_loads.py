@@ -109,3 +109,37 @@ def test_jointreaction_mx_option_on_the_estimate_time():
                                   knee_adduction_moment=[5.0, 5.0], moment_source="joint_reaction")
     np.testing.assert_allclose(loads.F_axial, [500.0, 500.0])
     np.testing.assert_allclose(loads.M_add, [70.0, 60.0])
+
+
+class KneeSideCase:
+    """One abstract case, one subclass per knee: subject01's JointReaction as the right knee wrote it,
+    and mirrored into a left knee (columns *_l, mx negated: Z → −Z flips the X moment)."""
+
+    side = "r"
+
+    def table(self):
+        from conftest import read_joint_reaction
+
+        jr = read_joint_reaction()
+        p = "knee_r_on_tibia_r_in_tibia_r_"
+        if self.side == "r":
+            return jr
+        q = "knee_l_on_tibia_l_in_tibia_l_"
+        cols = {q + "fy": np.asarray(jr.column(p + "fy")), q + "mx": -np.asarray(jr.column(p + "mx"))}
+        return SimpleNamespace(time=np.asarray(jr.time), columns=list(cols), column=cols.__getitem__, path=None)
+
+    def test_contact_stage_is_the_same_for_either_knee(self):
+        from pipeline.contact import ContactConfig, contact_stage
+
+        loads = knee_loads_from_trial(SimpleNamespace(joint_reaction=self.table()), side=self.side)
+        res = contact_stage(loads.time, loads.F_axial, loads.M_add, ContactConfig(arms="fixed"))
+        assert float(np.max(res.MCF)) == pytest.approx(3348.36, abs=0.01)  # right knee, tissue included
+        assert float(np.max(res.tissue_moment)) == pytest.approx(5.42, abs=0.01)
+
+
+class TestRightKnee(KneeSideCase):
+    side = "r"
+
+
+class TestLeftKnee(KneeSideCase):
+    side = "l"
