@@ -93,7 +93,6 @@ def compare_curves(x, model, measured, loaded_fraction: float = 0.2) -> CurveMet
     Example
     -------
     >>> x = np.linspace(0.0, 1.0, 201)
-    >>> m = CurveMetrics  # noqa: F841 (the result type)
     >>> res = compare_curves(x, np.sin(np.pi * x) + 0.1, np.sin(np.pi * x))
     >>> round(res.rmse_bw, 6), round(res.r, 6)
     (0.1, 1.0)

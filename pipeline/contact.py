@@ -5,7 +5,13 @@ Physics (paper Eq. 2, METHOD.md "Contact model" and "Medial/lateral distribution
 * The compressive tibiofemoral force ``F_axial`` (N) and the frontal-plane knee moment
   ``M_add`` (N·m, positive = adduction moment, loads the medial side) are shared between the
   condyles by frontal force and moment balance about the knee reference point, with arms
-  ``r_MA``, ``r_LA`` (m) from that point to the medial and lateral contact points.
+  ``r_MA``, ``r_LA`` (m) from that point to the medial and lateral contact points. When one
+  condyle would lift off, the opposite collateral soft tissue in tension carries the rest of
+  the moment and the loaded compartment takes its tension (:func:`frontal_balance`), so
+  ``MCF r_MA − LCF r_LA + tissue_moment = M_add`` on every frame.
+* ``F_axial``: the trial's OpenSim JointReaction (columns of the model's knee joint) or the
+  muscle-group estimate from the leg's RNEA moments (:mod:`pipeline.knee_compression`);
+  ``M_add``: the RNEA net knee adduction moment by default (docs/compressive_force.md).
 * Each compartment obeys the two-layer viscoelastic law: cartilage ``K1 δ^n`` up to the
   remaining cartilage thickness ``h_s1`` (the critical depth), then bone ``K2 (δ−h_s1)^n`` on
   top, plus Hunt–Crossley damping ``B_c(δ) δ̇ = 1.5 α F_el(δ) δ̇``.
