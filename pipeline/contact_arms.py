@@ -474,6 +474,54 @@ def mesh_arms_for_dynamics(kmodel, dynamics, **kwargs) -> ContactArms:
     return mesh_contact_arms(kmodel, q, time=dynamics.time, **kwargs)
 
 
+def has_knee_meshes(kmodel) -> bool:
+    """True when the model was loaded with geometry and carries femur and tibia subchondral surfaces."""
+    from pipeline.model.meshes import _collision_mesh
+
+    try:
+        _collision_mesh(kmodel, "femur_subchondral")
+        _collision_mesh(kmodel, "tibia_subchondral")
+    except UnloaderError:
+        return False
+    return True
+
+
+def with_knee_meshes(kmodel):
+    """``kmodel`` itself if it carries knee meshes, else the same model reloaded with its collision
+    geometry when its URDF's meshes exist, else None (the caller falls back to the fixed split)."""
+    if has_knee_meshes(kmodel):
+        return kmodel
+    if getattr(kmodel, "collision_model", None) is not None or getattr(kmodel, "urdf_path", None) is None:
+        return None
+    from pipeline.model import load_model
+
+    try:
+        reloaded = load_model(kmodel.urdf_path, brace=kmodel.brace if kmodel.brace is not None else False, geometry=True)
+    except UnloaderError:  # a mesh file is missing: no mesh arms for this model
+        return None
+    return reloaded if has_knee_meshes(reloaded) else None
+
+
+def arms_for_run(kmodel, dynamics, loads, cfg) -> dict:
+    """Keyword arguments of :func:`pipeline.contact.contact_stage` for ``cfg.arms`` (r_MA, r_LA, sources).
+
+    ``'mesh'``: per-frame mesh arms (an error without knee meshes); ``'auto'``: mesh arms when the
+    model carries knee meshes, else the fixed split (the source line says which and why);
+    ``'fixed'``: the fixed split.
+    """
+    sources = dict(loads.sources)
+    if cfg.arms == "auto":
+        kmodel = with_knee_meshes(kmodel) or kmodel
+    use_mesh = cfg.arms == "mesh" or (cfg.arms == "auto" and has_knee_meshes(kmodel))
+    if not use_mesh:
+        if cfg.arms == "auto":
+            sources["arms"] = (f"fixed intercondylar split {cfg.intercondylar_distance_m * 1e3:g} mm "
+                               f"(model {getattr(kmodel, 'name', '')!r} has no knee meshes)")
+        return {"sources": sources}
+    mesh = mesh_arms_for_dynamics(kmodel, dynamics, point=cfg.mesh_point, band_m=cfg.mesh_band_m)
+    return mesh.contact_inputs(loads.time, sources)
+
+
 # --------------------------------------------------------------------------- comparison
 
 

@@ -85,6 +85,8 @@ class TrialSummary:
     required_torque_nm: float = float("nan")
     elapsed_s: float = float("nan")
     gait_cycle_source: str = ""  # how the gait cycle was found (pipeline.gait_events.CYCLE_SOURCES)
+    peak_tissue_moment_nm: float = float("nan")  # frontal moment the collateral soft tissue carries at lift-off
+    lift_off_fraction: float = float("nan")  # loaded frames with one condyle lifted off
 
     @classmethod
     def failure(cls, spec: TrialSpec, message: str) -> "TrialSummary":
@@ -215,22 +217,17 @@ def _load_trial(spec: TrialSpec, config: RunConfig, kmodel):
 def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
     """Contact: the knee's axial force and frontal moment, the arms, the compartment loads."""
     from pipeline.contact import contact_stage, knee_loads_from_trial
-    from pipeline.contact_arms import mesh_arms_for_dynamics
+    from pipeline.contact_arms import arms_for_run
 
     loads = knee_loads_from_trial(
         trial,
-        time=dynamics.time,
         side=spec.side,
         cfg=config.contact,
-        intersegmental_axial_force=dynamics.f_knee_tibia[:, 1],
-        knee_flexion_moment=dynamics.kfm,
-        knee_adduction_moment=dynamics.kam,
-        moment_source=config.contact.moment_source,
+        dynamics=dynamics,
+        joint_name=getattr(kmodel.knee, "joint_name", f"knee_{spec.side}"),
+        tibia_body=kmodel.knee.tibia_body,
     )
-    arms = {"sources": loads.sources}
-    if config.contact.arms == "mesh":
-        mesh = mesh_arms_for_dynamics(kmodel, dynamics, point=config.contact.mesh_point, band_m=config.contact.mesh_band_m)
-        arms = mesh.contact_inputs(loads.time, loads.sources)
+    arms = arms_for_run(kmodel, dynamics, loads, config.contact)
     return contact_stage(loads.time, loads.F_axial, loads.M_add, config.contact, **arms)
 
 
@@ -382,6 +379,8 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         required_torque_nm=float(sweep.smallest_t_max_nm),
         elapsed_s=elapsed_s,
         gait_cycle_source=outputs.stages["ingest"].events.cycle_source,
+        peak_tissue_moment_nm=float(np.max(np.abs(contact.tissue_moment[contact.F_axial > 0]), initial=0.0)),
+        lift_off_fraction=float(np.mean((contact.lift_off_lateral | contact.lift_off_medial)[contact.F_axial > 0])),
     )
 
 
@@ -433,6 +432,8 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict]) -> st
         f"peak LCF        {row.peak_lcf_n:8.0f} N ({row.peak_lcf_bw:4.2f} BW)  {row.peak_lcf_after_n:8.0f} N ({row.peak_lcf_after_bw:4.2f} BW)",
         f"correction (peak separation angle)   {row.correction_deg:.2f} deg",
         f"required brace torque (smallest T_max meeting the tracking criterion)   {row.required_torque_nm:.1f} N·m",
+        f"condylar lift-off   {100 * row.lift_off_fraction:.0f} % of loaded frames; soft tissue carries up to "
+        f"{row.peak_tissue_moment_nm:.1f} N·m of the frontal moment there",
     ]
     if row.error:
         lines += ["", f"note: {row.error}"]
