@@ -241,7 +241,7 @@ def test_a_setup_with_backslash_paths_and_ik_longer_than_the_grf_gives_opensims_
     shutil.copytree(d, trial)
     setup_dir.mkdir()
     text = (d / "subject01_Setup_InverseDynamics.xml").read_text()
-    text = text.replace(" subject01_simbody.osim ", r" ..\trial\subject01_gait2392.osim ")
+    text = text.replace(" subject01_gait2392.osim ", r" ..\trial\subject01_gait2392.osim ")
     text = text.replace(" subject01_walk1_grf.xml ", r" ..\trial\subject01_walk1_grf.xml ")
     text = text.replace(" subject01_walk1_ik.mot ", r" ..\trial\subject01_walk1_ik.mot ")
     (setup_dir / "setup.xml").write_text(text)
