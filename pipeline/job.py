@@ -25,7 +25,7 @@ from pipeline.results import is_complete, sha256
 
 log = logging.getLogger(__name__)
 
-STAGES = ("ingest", "dynamics", "contact", "unloading", "control", "control_sweep", "gait_cycle", "summary")
+STAGES = ("ingest", "dynamics", "contact", "unloading", "control", "control_sweep", "brace_unloading", "gait_cycle", "summary")
 
 
 @dataclasses.dataclass
@@ -111,19 +111,7 @@ def config_for(spec: TrialSpec, config: RunConfig) -> RunConfig:
         config = config.replace("gait", side=spec.side)
     if spec.oa_fraction is not None and "contact" in config.sections:
         config = config.replace("contact", oa_fraction=float(spec.oa_fraction))
-    _check_one_hinge_stop(config)
     return config
-
-
-def _check_one_hinge_stop(config: RunConfig) -> None:
-    """The brace model's hinge stop and the controller's are one physical stop: they must agree."""
-    if "brace" in config.sections and "control" in config.sections:
-        brace, control = config.brace.hard_stop, config.control.hard_stop_rad
-        if control > 0 and not np.isclose(brace, control, rtol=0, atol=1e-9):
-            raise UnloaderError(
-                f"[brace] hard_stop = {brace:g} rad and [control] hard_stop_rad = {control:g} rad describe the "
-                "same frontal hinge stop: set them equal (or hard_stop_rad = 0 to simulate without stops)"
-            )
 
 
 def input_key(spec: TrialSpec, config: RunConfig) -> str:
@@ -232,25 +220,35 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
     return contact_stage(loads.time, loads.F_axial, loads.M_add, config.contact, **arms)
 
 
-def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics, unloading) -> dict[str, Any]:
-    """One gait cycle for the controller: θ_des, the inertia, ω_η and ω_ζ, and d(t) if given."""
+def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics, unloading, contact) -> dict[str, Any]:
+    """One gait cycle for the controller: θ_des of the tracked correction and of each case, the
+    inertia, ω_η and ω_ζ, the knee (contact state and law), the hinge stop, and d(t) if given."""
     from pipeline.control.disturbance import disturbance_from_sto
+    from pipeline.control.knee import knee_cycle
     from pipeline.control.plant import femur_angular_velocity, gyroscopic_rates, inertia_from_knee_model
     from pipeline.unloading import desired_cycle, on_cycle
 
-    cycle_time, theta_des, _ = desired_cycle(unloading, trial, trial.events, side=spec.side)
+    cycle_time, theta_des, theta_s = desired_cycle(unloading, trial, trial.events, side=spec.side)
+    cases = {name: desired_cycle(unloading, trial, trial.events, side=spec.side, case=unloading.cases[name])[1]
+             for name in ("case1", "case2", "case3")}
+    cases[(unloading.chosen or unloading.medial_minimum).name] = theta_des  # "chosen" or "medial_minimum"
     q, v, _ = kmodel.configuration(dynamics.q, dynamics.qd)
     omega_eta, omega_zeta = gyroscopic_rates(femur_angular_velocity(kmodel, q, v), spec.side)
     taper = config.unloading.desired_taper_s
+    control = config.control
     inputs = {
         "time": cycle_time,
         "theta_des": theta_des,
-        "inertia": inertia_from_knee_model(kmodel) if config.control.inertia_source == "model" else None,
+        "inertia": inertia_from_knee_model(kmodel) if control.inertia_source == "model" else None,
         "omega_eta": on_cycle(cycle_time, dynamics.time, omega_eta, taper),
         "omega_zeta": on_cycle(cycle_time, dynamics.time, omega_zeta, taper),
+        "knee": knee_cycle(contact, cycle_time, theta_des + theta_s, taper_s=taper, total_load=config.unloading.total_load,
+                           ligament_stiffness=np.degrees(control.ligament_stiffness_nm_per_deg)),
+        "hard_stop": config.brace.hard_stop if "brace" in config.sections else None,
+        "cases": cases,
     }
-    if config.control.disturbance_file:
-        inputs["disturbance"] = disturbance_from_sto(config.control.disturbance_file, float(cycle_time[0]))
+    if control.disturbance_file:
+        inputs["disturbance"] = disturbance_from_sto(control.disturbance_file, float(cycle_time[0]))
     return inputs
 
 
@@ -294,7 +292,7 @@ def _check_cycle_coverage(spec: TrialSpec, config: RunConfig, trial, time) -> fl
 
 def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     """Run ingest → model → dynamics → contact → unloading → control on one trial."""
-    from pipeline.control import control_stage, torque_sweep
+    from pipeline.control import control_stage, torque_sweep, unloading_curve
     from pipeline.dynamics import inverse_dynamics
     from pipeline.gait_cycle import gait_cycle_curves
     from pipeline.model import load_model
@@ -312,10 +310,11 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     angle, angle_source = adduction_angle_for_trial(trial, contact.time, side=spec.side)
     unloading = unloading_stage(contact, angle, config.unloading, body_mass=spec.mass, adduction_source=angle_source)
     coverage = _check_cycle_coverage(spec, config, trial, contact.time)
-    inputs = _control_inputs(spec, config, kmodel, trial, dynamics, unloading)
+    inputs = _control_inputs(spec, config, kmodel, trial, dynamics, unloading, contact)
     cycle = {k: v for k, v in inputs.items() if k not in ("time", "theta_des")}
     control = control_stage(inputs["time"], inputs["theta_des"], config.control, **cycle)
     sweep = torque_sweep(inputs["time"], inputs["theta_des"], config.control, **cycle)
+    curve = unloading_curve(sweep, contact, unloading)
     provenance = {
         "model": spec.model,
         "side": spec.side,
@@ -337,6 +336,7 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
         "unloading": unloading,
         "control": control,
         "control_sweep": sweep,
+        "brace_unloading": curve,
     }
     stages["gait_cycle"] = gait_cycle_curves(stages)
     return TrialOutputs(stages, provenance, id_column_order=opensim_coordinate_order(kmodel), control_inputs=inputs)
@@ -416,7 +416,8 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict]) -> st
         f"peak MCF        {row.peak_mcf_n:8.0f} N ({row.peak_mcf_bw:4.2f} BW)  {row.peak_mcf_after_n:8.0f} N ({row.peak_mcf_after_bw:4.2f} BW)",
         f"peak LCF        {row.peak_lcf_n:8.0f} N ({row.peak_lcf_bw:4.2f} BW)  {row.peak_lcf_after_n:8.0f} N ({row.peak_lcf_after_bw:4.2f} BW)",
         f"correction (peak separation angle)   {row.correction_deg:.2f} deg",
-        f"required brace torque (smallest T_max meeting the tracking criterion)   {row.required_torque_nm:.1f} N·m",
+        f"required brace torque (smallest T_max tracking the correction against the knee's contact moment)   "
+        f"{row.required_torque_nm:.1f} N·m",
     ]
     if row.error:
         lines += ["", f"note: {row.error}"]

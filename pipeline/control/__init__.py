@@ -9,8 +9,12 @@ scaled with the inertia). The modules, in the order the physics flows:
 - :mod:`~pipeline.control.disturbance` — the interaction torque d(t);
 - :mod:`~pipeline.control.law` — gains, Lyapunov matrix P, robust term v, saturation;
 - :mod:`~pipeline.control.plant` — the 1-DOF Pinocchio model and its ABA step;
+- :mod:`~pipeline.control.knee` — the knee's compartment contact moment on the frontal DOF
+  (the unloading stage's model), its uncertainty, the ligament term;
 - :mod:`~pipeline.control.simulate` — :func:`control_stage` and the vectorised batch;
-- :mod:`~pipeline.control.sweep` — :func:`torque_sweep`, :func:`monte_carlo`.
+- :mod:`~pipeline.control.sweep` — :func:`torque_sweep` (required torque per correction),
+  :func:`monte_carlo` (over contact stiffness, arms, axial load and d(t));
+- :mod:`~pipeline.control.unloading_curve` — medial unloading per N·m of saturation.
 
 Decisions (where the paper is silent or inconsistent)
 -----------------------------------------------------
@@ -22,30 +26,38 @@ Decisions (where the paper is silent or inconsistent)
   σ = ė + ζω_n e on equal footing for e and ė.
 - Boundary layer on by default (ε = 0.05 rad/s on σ): the paper's sign function (ε = 0) tracks
   as well but switches ±ρ at ~1 kHz and makes the error non-monotone in T_max.
-- Hinge hard stops at ±4° on θ (paper sec. 2.3, as [brace].hard_stop): inelastic, applied
-  after each step; a θ_des reaching them is refused.
+- Hinge hard stops at ±[brace] hard_stop (4°, paper sec. 2.3; one parameter, ``hinge_stops``
+  switches them): inelastic, applied after each step; a θ_des reaching them is refused.
 - Gravity off by default (Eq. 10 has none; the body weight above the femur is in the joint
   loads, not in this 1-DOF model); ``include_gravity`` adds the femur as an inverted pendulum
   to plant and controller alike.
-- The required torque is set by max|d| (≤ ρ) plus I θ̈_des and the feedback: ~12–13 N·m here,
-  not the paper's 27.6 N·m. The paper's torque grows with the correction (Table 1: 0.25 N·m/kg
-  for Case I, 0.36 N·m/kg ≈ 27.4 N·m for Case II), which an inertia + bounded-d plant cannot
-  produce; presumably (our inference, not stated) it contains the frontal joint moment that
-  holds the corrected angle against the contact. To size for such a load, pass it in d and
-  raise ρ accordingly.
+- The plant feels the knee (``knee_coupling``, default on): rotating the femur by the separation
+  s = θ_n − θ opens the medial compartment and closes the lateral one, and the compartment
+  forces of the two-layer law (Eq. 2) at their arms under the axial load push back with
+  τ_knee = M_c(0) − M_c(s) + k_lig s (:mod:`~pipeline.control.knee`). The controller feeds
+  forward its nominal −τ̂_knee(θ_des) and ρ covers d(t) (rho_nm, the paper's 12.68 N·m), the
+  nominal model's error over [control.uncertainty] and the stiffness term of the accepted error.
+  The required torque is then the contact-moment change of the correction plus d(t) and
+  inertia: it grows with the correction, as the paper's Table 1 does. Without the coupling it is
+  set by max|d| alone (~12–16 N·m), the paper's free 1-DOF model.
 """
 
-from pipeline.control.config import BraceInertia, ControlConfig, DisturbanceConfig, InertiaConfig, brace_inertia
+from pipeline.control.config import (
+    BraceInertia, ControlConfig, DisturbanceConfig, InertiaConfig, UncertaintyConfig, brace_inertia, hinge_stop,
+)
+from pipeline.control.knee import KneeCycle, knee_cycle, knee_torque
 from pipeline.control.disturbance import default_disturbance, disturbance_from_samples, disturbance_shape
 from pipeline.control.law import ControlGains, design_gains, lyapunov, robust_term
 from pipeline.control.plant import FrontalPlant, build_frontal_model
 from pipeline.control.simulate import ControlResult, control_stage, prepare, simulate_batch
 from pipeline.control.sweep import MonteCarloResult, SweepResult, monte_carlo, torque_sweep
 from pipeline.control.trajectory import PeriodicSignal, synthetic_desired_kaa
+from pipeline.control.unloading_curve import UnloadingCurve, unloading_curve
 
 __all__ = [
     "BraceInertia", "ControlConfig", "ControlGains", "ControlResult", "DisturbanceConfig", "FrontalPlant",
     "InertiaConfig", "PeriodicSignal", "brace_inertia", "build_frontal_model", "control_stage", "default_disturbance",
     "design_gains", "disturbance_from_samples", "disturbance_shape", "lyapunov", "prepare", "robust_term",
     "simulate_batch", "synthetic_desired_kaa", "MonteCarloResult", "SweepResult", "monte_carlo", "torque_sweep",
+    "KneeCycle", "UncertaintyConfig", "UnloadingCurve", "hinge_stop", "knee_cycle", "knee_torque", "unloading_curve",
 ]

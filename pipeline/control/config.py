@@ -66,6 +66,32 @@ class DisturbanceConfig:
 
 
 @dataclass(frozen=True)
+class UncertaintyConfig:
+    """What the controller's nominal knee model may get wrong: the box the robust term and the Monte Carlo cover."""
+
+    k1_factor_low: float = param(
+        0.5, "1", "lowest cartilage stiffness K1 as a factor of [contact] K1",
+        "the 10-25 % in vivo cartilage strain band K1 is calibrated on (Liu et al. 2010) spans about a factor 4 "
+        "in K1 at a given load (δ ∝ K1^(-1/n)); docs/contact_parameters.md",
+    )
+    k1_factor_high: float = param(2.0, "1", "highest K1 as a factor of [contact] K1", "as k1_factor_low")
+    k2_factor_low: float = param(
+        1.0, "1", "lowest bone-layer stiffness K2 as a factor of [contact] K2",
+        "K2 = 20 K1 is the low end of bone/cartilage stiffness ratios (docs/contact_parameters.md)",
+    )
+    k2_factor_high: float = param(5.0, "1", "highest K2 as a factor of [contact] K2", "ratio K2/K1 up to 100 (one to two orders)")
+    arm_m: float = param(0.005, "m", "each contact arm r_MA, r_LA within ± arm_m of its value", "issue #12 (±5 mm)")
+    axial_load_fraction: float = param(0.15, "1", "the axial load F_axial within ± this fraction", "issue #12 (±15 %)")
+    bound_samples: int = param(96, "", "random points of the box (beside its 32 corners) on which the model-error bound is evaluated", "")
+
+    def __post_init__(self):
+        if not (0 < self.k1_factor_low <= 1 <= self.k1_factor_high and 0 < self.k2_factor_low <= 1 <= self.k2_factor_high):
+            raise UnloaderError("[control.uncertainty] stiffness factors must bracket 1: 0 < low <= 1 <= high")
+        if not (self.arm_m >= 0 and 0 <= self.axial_load_fraction < 1 and self.bound_samples >= 0):
+            raise UnloaderError("[control.uncertainty] arm_m >= 0, 0 <= axial_load_fraction < 1, bound_samples >= 0")
+
+
+@dataclass(frozen=True)
 class ControlConfig:
     """Robust computed-torque controller of the frontal (adduction) angle, and its simulation."""
 
@@ -94,11 +120,27 @@ class ControlConfig:
     sample_rate_hz: float = param(2000.0, "Hz", "fixed step of the simulation and of the controller (zero-order hold)", "METHOD.md: 1 kHz or faster")
     n_cycles: int = param(3, "", "number of gait cycles simulated (the desired cycle repeated)", PAPER + ", Fig. 13 (three gait cycles)")
     initial_error_rad: float = param(0.0, "rad", "initial angle error θ(0) − θ_des(0)", "")
-    hard_stop_rad: float = param(
-        0.0698131700797732, "rad",
-        "frontal hinge hard stops at ±hard_stop_rad (4°) on θ; reaching one stops the femur inelastically "
-        "(θ̇ = 0 outward). 0 disables them",
-        "unloader-brace paper sec. 2.3 (±4°); same value as [brace].hard_stop",
+    hinge_stops: bool = param(
+        True, "", "simulate the brace's frontal hinge hard stops at ±[brace] hard_stop on θ (inelastic: θ clamped, "
+        "outward θ̇ = 0); false = no stops. The stop angle itself has one source, [brace] hard_stop",
+        "unloader-brace paper sec. 2.3 (±4°)",
+    )
+    knee_coupling: bool = param(
+        True, "", "the plant carries the knee's compartment contact moment (Eq. 2 at the arms under the axial load, "
+        "the unloading stage's model) and the controller uses it as its nominal plant; false = the paper's free "
+        "1-DOF rotation (inertia and d(t) only)", "issue #12",
+    )
+    ligament_stiffness_nm_per_deg: float = param(
+        5.0, "N·m/deg", "frontal (varus-valgus) restoring stiffness of the collateral ligaments and capsule about the "
+        "natural angle, added to the contact moment; 0 = off",
+        "order of the in vivo varus-valgus stiffness of the knee near full extension, ~5-10 N·m/deg (Markolf, "
+        "Graff-Radford & Amstutz, J Bone Joint Surg Am 1978;60:664-674; in vitro Markolf et al. 1976;58:583-594); "
+        "lower end taken, as the measured value includes some contact stiffness",
+    )
+    size_rho_from_model: bool = param(
+        True, "", "robust term amplitude ρ = rho_nm (bound of d) + the nominal knee model's error bound over "
+        "[control.uncertainty] + the contact-stiffness term of the accepted tracking error; false = rho_nm alone",
+        "issue #12",
     )
     include_gravity: bool = param(
         False, "", "include the femur's weight as an inverted pendulum in the frontal DOF (plant and controller)",
@@ -118,6 +160,7 @@ class ControlConfig:
     )
     inertia: InertiaConfig = param(InertiaConfig(), "", "femur + upper-cuff segments (used when inertia_source = 'segments')")
     disturbance: DisturbanceConfig = param(DisturbanceConfig(), "", "default interaction torque d(t)")
+    uncertainty: UncertaintyConfig = param(UncertaintyConfig(), "", "uncertainty of the nominal knee model (robust term, Monte Carlo)")
 
     def __post_init__(self):
         checks = [
@@ -130,7 +173,7 @@ class ControlConfig:
             (self.sample_rate_hz >= 1000.0, "sample_rate_hz must be at least 1000 Hz (METHOD.md)"),
             (self.n_cycles >= 1, "n_cycles must be >= 1"),
             (self.inertia_source in ("model", "segments"), "inertia_source must be 'model' or 'segments'"),
-            (self.hard_stop_rad >= 0, "hard_stop_rad must be >= 0 (0 disables the stops)"),
+            (self.ligament_stiffness_nm_per_deg >= 0, "ligament_stiffness_nm_per_deg must be >= 0 (0 = off)"),
             (self.sample_rate_hz > 10 * self.bandwidth_hz, "sample_rate_hz must exceed 10x bandwidth_hz"),
         ]
         for ok, message in checks:
@@ -219,6 +262,17 @@ def as_brace_inertia(inertia) -> BraceInertia:
     if dataclasses.is_dataclass(inertia):
         return BraceInertia(**{f.name: getattr(inertia, f.name) for f in dataclasses.fields(BraceInertia)})
     raise UnloaderError(f"inertia must be a BraceInertia, got {type(inertia).__name__}")
+
+
+def hinge_stop(cfg: ControlConfig, hard_stop: float | None = None) -> float:
+    """The hinge stop the simulation applies, rad: ``hard_stop`` ([brace] hard_stop; its default if None), 0 without stops."""
+    if not cfg.hinge_stops:
+        return 0.0
+    if hard_stop is None:
+        from pipeline.model.brace import BraceConfig
+
+        hard_stop = BraceConfig().hard_stop
+    return float(hard_stop)
 
 
 def omega_n(cfg: ControlConfig) -> float:

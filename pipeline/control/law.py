@@ -107,6 +107,25 @@ def brace_command(theta, omega, ref, nonlinear, gains: ControlGains, rho: float,
     return feedback + nonlinear + grav - v, v
 
 
+def brace_command_float(theta: float, omega: float, r0: float, r1: float, r2: float, known: float,
+                        gains: ControlGains, rho: float, boundary_layer: float) -> tuple[float, float]:
+    """:func:`brace_command` on plain floats (no numpy call per step): (T_brace, v) in N·m.
+
+    ``r0, r1, r2`` = θ_des, θ̇_des, θ̈_des; ``known`` = every modelled torque the brace supplies
+    (gyroscopic term, gravity, the nominal knee torque).
+    """
+    e = theta - r0
+    ed = omega - r1
+    sigma = ed + gains.lam * e
+    if boundary_layer > 0.0:
+        x = sigma / boundary_layer
+        v = rho * (1.0 if x > 1.0 else (-1.0 if x < -1.0 else x))
+    else:
+        v = rho if sigma > 0.0 else (-rho if sigma < 0.0 else 0.0)
+    wn = gains.wn
+    return gains.inertia * (r2 - wn * wn * e - 2.0 * gains.zeta * wn * ed) + known - v, v
+
+
 def saturate(torque, t_max: float):
     """T = sign(T)·T_max where |T| > T_max (N·m)."""
     return np.clip(torque, -t_max, t_max)

@@ -93,15 +93,22 @@ def hard_stop(theta, omega, stop: float):
     """
     if stop <= 0.0:
         return theta, omega
-    if np.ndim(theta) == 0:
-        if theta > stop:
-            return stop, min(omega, 0.0)
-        if theta < -stop:
-            return -stop, max(omega, 0.0)
-        return theta, omega
+    if isinstance(theta, float):
+        return hard_stop_float(theta, omega, stop)
     over, under = theta > stop, theta < -stop
-    theta = np.clip(theta, -stop, stop)
+    theta = np.minimum(np.maximum(theta, -stop), stop)
     omega = np.where(over, np.minimum(omega, 0.0), np.where(under, np.maximum(omega, 0.0), omega))
+    return theta, omega
+
+
+def hard_stop_float(theta: float, omega: float, stop: float) -> tuple[float, float]:
+    """:func:`hard_stop` on plain floats (the scalar path: no numpy call per step)."""
+    if stop <= 0.0:
+        return theta, omega
+    if theta > stop:
+        return stop, (omega if omega < 0.0 else 0.0)
+    if theta < -stop:
+        return -stop, (omega if omega > 0.0 else 0.0)
     return theta, omega
 
 

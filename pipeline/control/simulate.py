@@ -3,28 +3,45 @@
 Two paths with the same arithmetic:
 
 - :func:`control_stage` — one disturbance realisation, forward dynamics by Pinocchio's ABA on
-  the 1-DOF frontal model (:mod:`pipeline.control.plant`), full time histories.
-- :func:`simulate_batch` — many realisations (seeds, saturation levels, initial errors) at
+  the 1-DOF frontal model (:mod:`pipeline.control.plant`), full time histories, plain floats
+  per step.
+- :func:`simulate_batch` — many rows (seeds, saturation levels, cases, perturbed knees) at
   once as numpy arrays, θ̈ = (τ − g(θ))/I evaluated for the whole batch per step; keeps only
-  the summary metrics unless ``record``. Used by the Monte Carlo and the torque search.
+  the summary metrics unless ``record``. Used by the sweep, the Monte Carlo and the torque search.
+
+With a knee (:mod:`pipeline.control.knee`, ``[control] knee_coupling``) the plant carries the
+contact torque τ_knee(θ, t) and the controller supplies its nominal value at θ_des as
+feedforward, T_ff = −τ̂_knee(θ_des):
+
+    plant       I θ̈ = T_brace + d − (I_bη − I_bζ) ω_η ω_ζ + τ_knee(θ, t)
+    controller  T_brace = I(θ̈_des − ω_n² e − 2ζω_n ė) + (I_bη − I_bζ) ω_η ω_ζ − τ̂_knee(θ_des, t) − v
+    error       I ë + k_d ė + k_p e = d − v + [τ_knee(θ) − τ_knee(θ_des)] + [τ_knee(θ_des) − τ̂_knee(θ_des)]
+
+The first bracket is restoring (τ_knee falls as θ rises) and at most the tracking margin
+(:func:`pipeline.control.knee.tracking_margin`) while |e| stays within the acceptance; the
+second is the nominal model's error, bounded over [control.uncertainty]
+(:func:`pipeline.control.knee.model_error_bound`). ρ = rho_nm + both bounds makes
+|d + brackets| ≤ ρ, so V̇ ≤ −½XᵀQX outside the boundary layer (Appendix A's argument).
 
 Both: fixed step h = 1/sample_rate_hz, controller sampled and held over each step
 (zero-order hold), semi-implicit Euler; the desired cycle repeated ``n_cycles`` times through
-a periodic C² spline; d(t) evaluated at the step's start; inelastic hinge hard stops at
-±hard_stop_rad after each step.
+a periodic C² spline; d(t) and τ_knee evaluated at the step's start; inelastic hinge hard
+stops at ±[brace] hard_stop after each step.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.control.config import BraceInertia, ControlConfig, as_brace_inertia, brace_inertia
+from pipeline.control.config import BraceInertia, ControlConfig, as_brace_inertia, brace_inertia, hinge_stop
 from pipeline.control.disturbance import evaluate_disturbance
-from pipeline.control.law import ControlGains, brace_command, design_gains, gravity_torque, saturate
-from pipeline.control.plant import FrontalPlant, hard_stop, numpy_acceleration
+from pipeline.control.knee import KneeCycle, KneeFloat, KneeGrid, knee_grid, knee_step_batch, knee_torque, model_error_bound, tracking_margin
+from pipeline.control.law import ControlGains, brace_command, brace_command_float, design_gains, gravity_torque, saturate
+from pipeline.control.plant import FrontalPlant, hard_stop, hard_stop_float, numpy_acceleration
 from pipeline.control.trajectory import PeriodicSignal
 from pipeline.errors import UnloaderError
 from pipeline.params import quantity
@@ -47,17 +64,26 @@ class ControlResult:
     robust: np.ndarray = quantity("N·m", "robust term v")
     disturbance: np.ndarray = quantity("N·m", "interaction torque d(t)")
     nonlinear: np.ndarray = quantity("N·m", "(I_bη − I_bζ) ω_η ω_ζ")
+    knee_torque: np.ndarray = quantity("N·m", "τ_knee: contact (+ ligament) torque of the knee on the frontal DOF, + adduction")
+    feedforward: np.ndarray = quantity("N·m", "the controller's nominal knee feedforward −τ̂_knee(θ_des)")
+    MCF: np.ndarray = quantity("N", "medial contact force in the closed loop (0 without knee coupling)")
+    LCF: np.ndarray = quantity("N", "lateral contact force in the closed loop (0 without knee coupling)")
     t_max_nm: float = quantity("N·m", "saturation level")
-    rho_nm: float = quantity("N·m", "disturbance bound ρ")
-    boundary_layer_rad_s: float = quantity("rad/s", "boundary layer ε (0 = sign)")
+    rho_nm: float = quantity("N·m", "amplitude ρ of the robust term used (bound of everything it covers)")
+    rho_disturbance_nm: float = quantity("N·m", "the bound of d(t) alone ([control] rho_nm, the paper's 12.68)")
+    model_error_bound_nm: float = quantity("N·m", "bound of the nominal knee model's error over [control.uncertainty]")
+    tracking_margin_nm: float = quantity("N·m", "knee-torque change an accepted tracking error (max_error_deg) allows")
+    boundary_layer_rad_s: float = quantity("rad/s", "boundary layer ε used (0 = sign): max(configured, ρh/I)")
     saturated_time_s: float = quantity("s", "time spent with |T_command| > T_max")
     saturated_fraction: float = quantity("1", "saturated_time_s / simulated time")
     max_abs_error_rad: float = quantity("rad", "max |e| (t ≥ settle_time_s)")
     rms_error_rad: float = quantity("rad", "RMS of e (t ≥ settle_time_s)")
     peak_command_nm: float = quantity("N·m", "max |T_command|: the saturation level that would never clip")
     peak_torque_nm: float = quantity("N·m", "max |T_brace| applied")
-    hard_stop_time_s: float = quantity("s", "time spent on a hinge hard stop (|θ| = hard_stop_rad)")
+    hard_stop_rad: float = quantity("rad", "hinge stop applied ([brace] hard_stop; 0 = none)")
+    hard_stop_time_s: float = quantity("s", "time spent on a hinge hard stop")
     accepted: bool = quantity("", "max and RMS error within the configured acceptance")
+    knee_coupled: bool = quantity("", "the plant carried the knee's contact moment")
     period_s: float = quantity("s", "gait-cycle period of θ_des")
     sample_rate_hz: float = quantity("Hz", "simulation and control rate")
     method: str = quantity("", "'aba' (Pinocchio) or 'numpy'")
@@ -76,17 +102,29 @@ class ControlResult:
 
 @dataclass
 class ClosedLoopSetup:
-    """Everything the two simulation paths share: time grid, reference, known torques, gains."""
+    """Everything the two simulation paths share: time grid, reference, known torques, gains, knee.
+
+    Arrays are time-major: ``ref`` (3, n) or (3, n, B) per row, ``feedforward`` (n,) or (n, B);
+    ``knee`` is the plant's knee (its arrays (n,) or (n, B)), None for the free rotation.
+    """
 
     cfg: ControlConfig
     inertia: BraceInertia
     gains: ControlGains
     time: np.ndarray  # (n,) s
-    ref: np.ndarray  # (3, n): θ_des, θ̇_des, θ̈_des
+    ref: np.ndarray  # θ_des, θ̇_des, θ̈_des
     nonlinear: np.ndarray  # (n,) N·m
     period: float
     t0: float
     gravity: float
+    hard_stop: float = 0.0
+    knee: KneeGrid | None = None
+    feedforward: np.ndarray | float = 0.0
+    rho: float | np.ndarray = 0.0
+    rho_disturbance: float = 0.0
+    model_bound: float | np.ndarray = 0.0
+    margin: float | np.ndarray = 0.0
+    boundary_layer: float | np.ndarray = 0.0
 
     @property
     def dt(self) -> float:
@@ -96,12 +134,24 @@ class ClosedLoopSetup:
     def metric_mask(self) -> np.ndarray:
         return self.time >= self.cfg.settle_time_s
 
+    @property
+    def steps_per_cycle(self) -> int:
+        return int(round(self.period * self.cfg.sample_rate_hz))
 
-def prepare(time, theta_des, cfg: ControlConfig, *, omega_eta=None, omega_zeta=None, inertia=None) -> ClosedLoopSetup:
-    """Fit the periodic reference, build the grid and the gyroscopic torque, design the gains."""
+
+def prepare(time, theta_des, cfg: ControlConfig, *, omega_eta=None, omega_zeta=None, inertia=None,
+            knee: KneeCycle | None = None, plant_knee: KneeCycle | None = None, hard_stop: float | None = None,
+            n_cycles: int | None = None) -> ClosedLoopSetup:
+    """Fit the periodic reference, build the grid, the gyroscopic torque, the knee and its feedforward, the gains.
+
+    ``knee``: the nominal knee over the cycle (:func:`pipeline.control.knee.knee_cycle`), used by
+    the controller and, unless ``plant_knee`` (e.g. perturbed rows) is given, by the plant;
+    ignored when ``cfg.knee_coupling`` is off. ``hard_stop``: [brace] hard_stop (rad).
+    """
     inertia = as_brace_inertia(inertia) or brace_inertia(cfg)
     reference = PeriodicSignal.fit(time, theta_des)
-    n = int(round(cfg.n_cycles * reference.period * cfg.sample_rate_hz))
+    cycles = cfg.n_cycles if n_cycles is None else int(n_cycles)
+    n = int(round(cycles * reference.period * cfg.sample_rate_hz))
     grid = np.arange(n) / cfg.sample_rate_hz
     t_abs = reference.t0 + grid
     ref = np.stack([reference(t_abs, k) for k in range(3)])
@@ -112,17 +162,59 @@ def prepare(time, theta_des, cfg: ControlConfig, *, omega_eta=None, omega_zeta=N
         nonlinear = inertia.gyro_coefficient * w_eta * w_zeta
     elif (omega_eta is None) != (omega_zeta is None):
         raise UnloaderError("give both omega_eta and omega_zeta, or neither")
+    stop = hinge_stop(cfg, hard_stop)
     reach = float(np.max(np.abs(ref[0])))
-    if cfg.hard_stop_rad > 0 and reach >= cfg.hard_stop_rad:
+    if stop > 0 and reach >= stop:
         raise UnloaderError(
             f"theta_des reaches {math.degrees(reach):.2f}°, at or beyond the hinge hard stops "
-            f"±{math.degrees(cfg.hard_stop_rad):.2f}°: the brace cannot track it ([control] hard_stop_rad = 0 disables the stops)"
+            f"±{math.degrees(stop):.2f}°: the brace cannot track it ([control] hinge_stops = false disables the stops)"
         )
-    return ClosedLoopSetup(
+    setup = ClosedLoopSetup(
         cfg=cfg, inertia=inertia, gains=design_gains(cfg, inertia), time=grid, ref=ref,
         nonlinear=nonlinear, period=reference.period, t0=reference.t0,
-        gravity=cfg.gravity_m_s2 if cfg.include_gravity else 0.0,
+        gravity=cfg.gravity_m_s2 if cfg.include_gravity else 0.0, hard_stop=stop,
+        rho=cfg.rho_nm, rho_disturbance=cfg.rho_nm,
     )
+    if knee is not None and cfg.knee_coupling:
+        _add_knee(setup, reference, knee, plant_knee)
+    h = setup.dt
+    eps = cfg.boundary_layer_rad_s
+    setup.boundary_layer = max(eps, setup.rho * h / inertia.frontal) if eps > 0 else 0.0
+    return setup
+
+
+def _add_knee(setup: ClosedLoopSetup, reference: PeriodicSignal, knee: KneeCycle, plant_knee: KneeCycle | None) -> None:
+    """The knee on the grid, the nominal feedforward at θ_des, and ρ sized from the model's uncertainty."""
+    cfg = setup.cfg
+    t_abs = setup.t0 + setup.time
+    nominal = knee_grid(knee, t_abs)
+    s_des = nominal.theta_natural - setup.ref[0]
+    setup.feedforward = -knee_torque(nominal, s_des)["torque"]
+    setup.knee = nominal if plant_knee is None else knee_grid(plant_knee, t_abs)
+    s_cycle = knee.theta_natural - reference(knee.time)
+    setup.margin = tracking_margin(knee, s_cycle, math.radians(cfg.max_error_deg))
+    if cfg.size_rho_from_model:
+        setup.model_bound = model_error_bound(knee, s_cycle, cfg.uncertainty, cfg.uncertainty.bound_samples)
+        setup.rho = cfg.rho_nm + setup.model_bound + setup.margin
+
+
+def stack_setups(setups: list[ClosedLoopSetup], repeats) -> ClosedLoopSetup:
+    """One batch setup whose rows are ``repeats[i]`` copies of ``setups[i]`` (same grid and plant knee).
+
+    The setups differ in their reference, feedforward and ρ (e.g. the paper's cases); the
+    plant's knee and the gyroscopic term are taken from the first.
+    """
+    repeats = [int(r) for r in repeats]
+    first = setups[0]
+    for other in setups[1:]:
+        if other.time.size != first.time.size or not math.isclose(other.period, first.period):
+            raise UnloaderError("stacked setups need the same time grid")
+    col = lambda x, r: np.repeat(np.broadcast_to(np.asarray(x, dtype=float), first.time.shape)[:, None], r, axis=1)  # noqa: E731
+    ref = np.concatenate([np.repeat(s.ref[:, :, None], r, axis=2) for s, r in zip(setups, repeats)], axis=2)
+    ff = np.concatenate([col(s.feedforward, r) for s, r in zip(setups, repeats)], axis=1)
+    per_row = lambda name: np.concatenate([np.full(r, float(getattr(s, name))) for s, r in zip(setups, repeats)])  # noqa: E731
+    return dataclasses.replace(first, ref=ref, feedforward=ff, rho=per_row("rho"), model_bound=per_row("model_bound"),
+                               margin=per_row("margin"), boundary_layer=per_row("boundary_layer"))
 
 
 def _metrics(setup: ClosedLoopSetup, error, command, t_max):
@@ -143,32 +235,48 @@ def accepted(cfg: ControlConfig, max_abs_error_rad, rms_error_rad):
     )
 
 
+_HISTORIES = ("theta", "omega", "command", "torque", "robust", "knee_torque", "MCF", "LCF")
+
+
 def simulate_aba(setup: ClosedLoopSetup, d: np.ndarray, *, t_max: float | None = None, rho: float | None = None,
                  theta0: float | None = None) -> dict:
-    """Scalar closed loop with Pinocchio ABA; histories as a dict of arrays (SI)."""
+    """Scalar closed loop with Pinocchio ABA, plain floats per step; histories as a dict of arrays (SI)."""
     cfg, gains, I = setup.cfg, setup.gains, setup.inertia
-    t_max = cfg.t_max_nm if t_max is None else t_max
-    rho = cfg.rho_nm if rho is None else rho
+    if setup.ref.ndim != 2:
+        raise UnloaderError("the scalar path simulates one reference, not a batch")
+    t_max = float(cfg.t_max_nm if t_max is None else t_max)
+    rho = float(setup.rho if rho is None else rho)
+    eps = float(setup.boundary_layer)
     plant = FrontalPlant(I, setup.gravity)
-    n, dt, eps, stop = setup.time.size, setup.dt, cfg.boundary_layer_rad_s, cfg.hard_stop_rad
-    theta = setup.ref[0, 0] + (cfg.initial_error_rad if theta0 is None else theta0)
-    omega = setup.ref[1, 0]
-    out = {k: np.empty(n) for k in ("theta", "omega", "command", "torque", "robust")}
-    ref, nonlinear = setup.ref, setup.nonlinear
+    n, dt, stop = setup.time.size, setup.dt, float(setup.hard_stop)
+    theta = float(setup.ref[0, 0] + (cfg.initial_error_rad if theta0 is None else theta0))
+    omega = float(setup.ref[1, 0])
+    out = {k: [0.0] * n for k in _HISTORIES}
+    r0s, r1s, r2s = (row.tolist() for row in setup.ref)
+    nonlinear = setup.nonlinear.tolist()
+    ff = np.broadcast_to(np.asarray(setup.feedforward, dtype=float), setup.time.shape).tolist()
+    ds = np.asarray(d, dtype=float).tolist()
+    knee = KneeFloat(setup.knee) if setup.knee is not None else None
+    u, tau_k, f_m, f_l = 0.0, 0.0, 0.0, 0.0
     for k in range(n):
         grav = plant.gravity(theta) if setup.gravity else 0.0
-        command, v = brace_command(theta, omega, ref[:, k], nonlinear[k], gains, rho, eps, grav)
-        torque = min(max(command, -t_max), t_max)  # = saturate(), on floats (faster)
-        out["theta"][k], out["omega"][k], out["command"][k], out["torque"][k], out["robust"][k] = theta, omega, command, torque, v
-        theta, omega = hard_stop(*plant.step(theta, omega, torque + d[k] - nonlinear[k], dt), stop)
-    return out
+        command, v = brace_command_float(theta, omega, r0s[k], r1s[k], r2s[k], nonlinear[k] + grav + ff[k], gains, rho, eps)
+        torque = t_max if command > t_max else (-t_max if command < -t_max else command)
+        if knee is not None:
+            tau_k, f_m, f_l, u = knee.step(k, theta, u)
+        for name, value in zip(_HISTORIES, (theta, omega, command, torque, v, tau_k, f_m, f_l)):
+            out[name][k] = value
+        theta, omega = hard_stop_float(*plant.step(theta, omega, torque + ds[k] - nonlinear[k] + tau_k, dt), stop)
+    return {k: np.array(v) for k, v in out.items()}
 
 
-def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=None, theta0=None, record: bool = False) -> dict:
+def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=None, theta0=None, record: bool = False,
+                   keep_from: int | None = None) -> dict:
     """Vectorised closed loop over a batch (numpy); d has shape (B, n) or (n,).
 
     ``t_max``, ``rho``, ``theta0`` (initial error, rad) may be scalars or (B,) arrays. Returns
-    the summary metrics as (B,) arrays, plus histories (B, n) when ``record``.
+    the summary metrics as (B,) arrays, plus histories (B, n) when ``record``; with
+    ``keep_from`` = k the angle θ, MCF and LCF of steps ≥ k (e.g. the last cycle) as (B, n − k).
 
     Example
     -------
@@ -182,40 +290,68 @@ def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=Non
     (4,)
     """
     cfg, gains, I = setup.cfg, setup.gains, setup.inertia
-    d = np.atleast_2d(np.asarray(d, dtype=float))
-    B, n = d.shape[0], setup.time.size
+    d = np.asarray(d, dtype=float)
+    n = setup.time.size
+    rows = [d.shape[0] if d.ndim == 2 else 1, setup.ref.shape[2] if setup.ref.ndim == 3 else 1]
+    if setup.knee is not None and setup.knee.batch:
+        rows.append(setup.knee.batch)
+    for name, value in (("t_max", t_max), ("rho", rho), ("theta0", theta0)):
+        rows.append(np.size(value) if value is not None else 1)
+    B = max(rows)
+    dT = np.ascontiguousarray(np.broadcast_to(d if d.ndim == 2 else d[None, :], (B, n)).T)  # time-major
     t_max = np.broadcast_to(np.asarray(cfg.t_max_nm if t_max is None else t_max, dtype=float), (B,))
-    rho = np.broadcast_to(np.asarray(cfg.rho_nm if rho is None else rho, dtype=float), (B,))
+    rho = np.broadcast_to(np.asarray(setup.rho if rho is None else rho, dtype=float), (B,))
+    eps = np.broadcast_to(np.asarray(setup.boundary_layer, dtype=float), (B,))
     theta0 = np.broadcast_to(np.asarray(cfg.initial_error_rad if theta0 is None else theta0, dtype=float), (B,))
-    dt, eps, g = setup.dt, cfg.boundary_layer_rad_s, setup.gravity
-    theta = setup.ref[0, 0] + theta0.copy()
-    omega = np.full(B, setup.ref[1, 0])
+    dt, g, stop = setup.dt, setup.gravity, setup.hard_stop
+    ref, knee = setup.ref, setup.knee
+    ff = np.asarray(setup.feedforward, dtype=float)
+    ff_k = (lambda k: ff[k]) if ff.ndim else (lambda k: float(ff))
+    theta = ref[0, 0] + theta0.copy()
+    omega = np.broadcast_to(ref[1, 0], (B,)).copy()
+    u = np.zeros(B)
     mask = setup.metric_mask
     max_err, sum_sq = np.zeros(B), np.zeros(B)
     peak, sat_steps = np.zeros(B), np.zeros(B)
-    hist = {k: np.empty((B, n)) for k in ("theta", "omega", "command", "torque", "robust")} if record else None
+    hist = {k: np.empty((B, n)) for k in _HISTORIES} if record else None
+    kept = {k: np.empty((B, n - keep_from)) for k in ("theta", "MCF", "LCF")} if keep_from is not None else None
+    tau_k = f_m = f_l = np.zeros(B)
+    known = setup.nonlinear
+    use_layer = bool(np.all(eps > 0))
     for k in range(n):
-        ref = setup.ref[:, k]
-        grav = gravity_torque(theta, I, g) if g else 0.0
-        command, v = brace_command(theta, omega, ref, setup.nonlinear[k], gains, rho, eps, grav)
-        torque = saturate(command, t_max)
+        r0, r1, r2 = ref[0, k], ref[1, k], ref[2, k]
+        e = theta - r0
+        ed = omega - r1
+        sigma = ed + gains.lam * e
+        v = rho * np.minimum(np.maximum(sigma / eps, -1.0), 1.0) if use_layer else rho * np.sign(sigma)
+        command = gains.inertia * (r2 - gains.wn**2 * e - 2.0 * gains.zeta * gains.wn * ed) + (known[k] + ff_k(k)) - v
+        if g:
+            command = command + gravity_torque(theta, I, g)
+        torque = np.minimum(np.maximum(command, -t_max), t_max)  # = saturate(); np.clip is slower per call
         if mask[k]:
-            err = np.abs(theta - ref[0])
+            err = np.abs(e)
             np.maximum(max_err, err, out=max_err)
             sum_sq += err * err
-        np.maximum(peak, np.abs(command), out=peak)
-        sat_steps += np.abs(command) > t_max
+        abs_command = np.abs(command)
+        np.maximum(peak, abs_command, out=peak)
+        sat_steps += abs_command > t_max
+        if knee is not None:
+            tau_k, f_m, f_l, u = knee_step_batch(knee, k, theta, u)
         if record:
-            for name, value in (("theta", theta), ("omega", omega), ("command", command), ("torque", torque), ("robust", v)):
+            for name, value in zip(_HISTORIES, (theta, omega, command, torque, v, tau_k, f_m, f_l)):
                 hist[name][:, k] = value
-        omega = omega + dt * numpy_acceleration(theta, torque + d[:, k] - setup.nonlinear[k], I, g)
-        theta, omega = hard_stop(theta + dt * omega, omega, cfg.hard_stop_rad)
+        if kept is not None and k >= keep_from:
+            kept["theta"][:, k - keep_from], kept["MCF"][:, k - keep_from], kept["LCF"][:, k - keep_from] = theta, f_m, f_l
+        omega = omega + dt * numpy_acceleration(theta, torque + dT[k] - known[k] + tau_k, I, g)
+        theta, omega = hard_stop(theta + dt * omega, omega, stop)
     out = dict(
         max_abs_error_rad=max_err, rms_error_rad=np.sqrt(sum_sq / max(int(mask.sum()), 1)),
         saturated_time_s=sat_steps * dt, peak_command_nm=peak,
     )
     if record:
         out.update(hist)
+    if kept is not None:
+        out["kept"] = kept
     return out
 
 
@@ -230,13 +366,19 @@ def _result(setup: ClosedLoopSetup, d: np.ndarray, hist: dict, *, t_max: float, 
     return ControlResult(
         time=setup.time, theta_des=setup.ref[0].copy(), theta=hist["theta"], error=error,
         error_rate=hist["omega"] - setup.ref[1], torque_command=hist["command"], torque=hist["torque"],
-        robust=hist["robust"], disturbance=d, nonlinear=setup.nonlinear,
-        t_max_nm=float(t_max), rho_nm=float(rho), boundary_layer_rad_s=setup.cfg.boundary_layer_rad_s,
+        robust=hist["robust"], disturbance=d, nonlinear=setup.nonlinear, knee_torque=hist["knee_torque"],
+        feedforward=np.broadcast_to(np.asarray(setup.feedforward, dtype=float), setup.time.shape).copy(),
+        MCF=hist["MCF"], LCF=hist["LCF"],
+        t_max_nm=float(t_max), rho_nm=float(rho), rho_disturbance_nm=float(setup.rho_disturbance),
+        model_error_bound_nm=float(setup.model_bound), tracking_margin_nm=float(setup.margin),
+        boundary_layer_rad_s=float(setup.boundary_layer),
         saturated_time_s=float(m["saturated_time_s"]), saturated_fraction=float(m["saturated_time_s"]) / duration,
         max_abs_error_rad=float(m["max_abs_error_rad"]), rms_error_rad=float(m["rms_error_rad"]),
         peak_command_nm=float(m["peak_command_nm"]), peak_torque_nm=float(np.max(np.abs(hist["torque"]))),
-        hard_stop_time_s=float(np.sum(_on_stop(hist["theta"], setup.cfg.hard_stop_rad))) * setup.dt,
+        hard_stop_rad=float(setup.hard_stop),
+        hard_stop_time_s=float(np.sum(_on_stop(hist["theta"], setup.hard_stop))) * setup.dt,
         accepted=bool(accepted(setup.cfg, m["max_abs_error_rad"], m["rms_error_rad"])),
+        knee_coupled=setup.knee is not None,
         period_s=setup.period, sample_rate_hz=setup.cfg.sample_rate_hz, method=method, integrator=INTEGRATOR,
         gains=setup.gains, inertia=setup.inertia,
     )
@@ -251,19 +393,24 @@ def control_stage(
     omega_zeta=None,
     inertia=None,
     disturbance=None,
+    knee: KneeCycle | None = None,
+    hard_stop: float | None = None,
     method: str = "aba",
     t_max: float | None = None,
     rho: float | None = None,
+    cases=None,
 ) -> ControlResult:
     """Track θ_des (one gait cycle, rad, on ``time`` in s) for ``cfg.n_cycles`` cycles.
 
     ``omega_eta``, ``omega_zeta`` (rad/s, on ``time``) give the gyroscopic term of Eq. 10
     (zero if not given); ``inertia`` a :class:`BraceInertia` (default from ``cfg.inertia``);
     ``disturbance`` None (the default shape + noise of ``cfg.disturbance``), a function of
-    time (s) returning N·m, or a (time, values) pair repeated periodically. ``t_max``/``rho``
-    override the config (the sweep uses them). ``method`` 'aba' (Pinocchio) or 'numpy'.
-    Raises :class:`UnloaderError` for malformed inputs, a d(t) beyond ρ, or a θ_des beyond the
-    hinge hard stops.
+    time (s) returning N·m, or a (time, values) pair repeated periodically; ``knee`` the knee
+    over the cycle (:func:`pipeline.control.knee.knee_cycle`; None = free rotation);
+    ``hard_stop`` the [brace] hard_stop, rad. ``t_max``/``rho`` override the config (ρ: the
+    whole robust amplitude). ``method`` 'aba' (Pinocchio) or 'numpy'. ``cases`` is accepted and
+    ignored (the sweep's per-case references). Raises :class:`UnloaderError` for malformed
+    inputs, a d(t) beyond rho_nm, or a θ_des beyond the hinge hard stops.
 
     Example
     -------
@@ -274,14 +421,16 @@ def control_stage(
     (True, 0.0)
     """
     cfg = ControlConfig() if cfg is None else cfg
-    setup = prepare(time, theta_des, cfg, omega_eta=omega_eta, omega_zeta=omega_zeta, inertia=inertia)
+    setup = prepare(time, theta_des, cfg, omega_eta=omega_eta, omega_zeta=omega_zeta, inertia=inertia, knee=knee,
+                    hard_stop=hard_stop)
     t_max = cfg.t_max_nm if t_max is None else float(t_max)
-    rho = cfg.rho_nm if rho is None else float(rho)
-    d = evaluate_disturbance(disturbance, setup.t0 + setup.time, setup.period, cfg.disturbance, max(rho, cfg.rho_nm), t0=setup.t0)
+    rho = setup.rho if rho is None else float(rho)
+    bound = cfg.rho_nm if rho is None else max(cfg.rho_nm, rho)  # the bound of d(t)
+    d = evaluate_disturbance(disturbance, setup.t0 + setup.time, setup.period, cfg.disturbance, bound, t0=setup.t0)
     if method == "aba":
         hist = simulate_aba(setup, d, t_max=t_max, rho=rho)
     elif method == "numpy":
-        hist = {k: v[0] for k, v in simulate_batch(setup, d, t_max=t_max, rho=rho, record=True).items() if np.ndim(v) == 2}
+        hist = {k: v[0] for k, v in simulate_batch(setup, d, t_max=t_max, rho=rho, record=True).items() if k in _HISTORIES}
     else:
         raise UnloaderError(f"method must be 'aba' or 'numpy', not {method!r}")
     return _result(setup, d, hist, t_max=t_max, rho=rho, method=method)

@@ -1,0 +1,412 @@
+"""The knee the brace turns: the compartment contact moment that opposes the frontal rotation.
+
+The brace rotates the femur on the tibia in the frontal plane. With θ the adduction angle and
+θ_n(t) the natural (unbraced) one, the separation s = θ_n − θ (rad, toward abduction) opens the
+medial compartment and closes the lateral one (:mod:`pipeline.load_shift`, the unloading
+stage's physics):
+
+    δ_M' = δ_M − s r_MA + u,   δ_L' = δ_L + s r_LA + u,
+    MCF' = F(δ_M'),  LCF' = F(δ_L')       (two-layer law, paper Eq. 2, quasi-static)
+
+with the axial settling u that keeps MCF' + LCF' = F_axial (``total_load = "conserved"``, the
+default) or u = 0 (``"law"``). The contact moment about the knee point, M_c = MCF' r_MA −
+LCF' r_LA, falls as s grows; the knee pushes back on the frontal DOF with
+
+    τ_knee(θ, t) = M_c(0, t) − M_c(s, t) + k_lig s        (N·m, + in adduction)
+
+so that τ_knee = 0 in the unbraced posture and holding a correction s takes a brace torque
+−τ_knee (the unloading stage's "abduction torque" when k_lig = 0). ``k_lig`` is the frontal
+(varus–valgus) restoring stiffness of the collateral ligaments and capsule, a linear spring
+about the natural angle ([control] ligament_stiffness_nm_per_deg, 0 = off).
+
+The state of the unbraced knee per frame (δ_M, δ_L, r_MA, r_LA, F_axial, M_add) comes from the
+contact stage and is put on the gait cycle (:func:`knee_cycle`), then on the simulation grid
+(:func:`knee_grid`, linear in time). Per simulation step the settling u is found by Newton's
+method on MCF' + LCF' = F_axial inside the bracket u ∈ [−s r_LA, s r_MA] (for s > 0; the
+rotation cannot settle the femur further than it moved either condyle): to convergence on
+the scalar (Pinocchio) path, one warm-started iteration per step on the vectorised path
+(quadratic convergence from the previous step's u; tests compare both with the unloading
+stage's own bisection).
+
+Uncertainty (:func:`perturbed_cycle`, :func:`model_error_bound`): the contact stiffnesses K1,
+K2 (factors of [control.uncertainty]), the arms (± arm_m each) and the axial load (± a
+fraction) change the plant; the controller keeps the nominal model, and its robust term
+must cover the difference.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+
+from pipeline.contact import distribute, elastic_force, penetration_from_force
+from pipeline.errors import UnloaderError
+from pipeline.params import quantity
+
+
+@dataclass
+class KneeCycle:
+    """The unbraced knee over one gait cycle (end point repeated): contact state and law parameters (SI)."""
+
+    time: np.ndarray = quantity("s", "cycle time (trial clock), first and last sample one period apart")
+    theta_natural: np.ndarray = quantity("rad", "natural (unbraced) adduction angle θ_n")
+    delta_M: np.ndarray = quantity("m", "medial penetration, unbraced")
+    delta_L: np.ndarray = quantity("m", "lateral penetration, unbraced")
+    r_MA: np.ndarray = quantity("m", "medial arm")
+    r_LA: np.ndarray = quantity("m", "lateral arm")
+    F_axial: np.ndarray = quantity("N", "compressive tibiofemoral force")
+    M_add: np.ndarray = quantity("N·m", "frontal moment (+ loads medial)")
+    K1: float = quantity("N/m^1.5", "cartilage stiffness")
+    K2: float = quantity("N/m^1.5", "bone stiffness")
+    n: float = quantity("", "force-law exponent")
+    h_medial: float = quantity("m", "medial critical depth h_s1")
+    h_lateral: float = quantity("m", "lateral cartilage layer")
+    conserve: bool = quantity("", "total load conserved by axial settling (else the paper's literal law)")
+    ligament_stiffness: float = quantity("N·m/rad", "collateral-ligament restoring stiffness k_lig")
+
+
+def knee_cycle(contact, cycle_time, theta_natural, *, taper_s: float, total_load: str = "conserved",
+               ligament_stiffness: float = 0.0) -> KneeCycle:
+    """The contact stage's per-frame knee state on the gait cycle ``cycle_time`` (s; 0 where not covered).
+
+    ``theta_natural`` (rad) on ``cycle_time``: the natural adduction angle the brace corrects from.
+    Outside the trial's window the loads taper to zero (no contact, no contact moment).
+
+    Example
+    -------
+    >>> from pipeline.contact import contact_stage
+    >>> c = contact_stage([0.0, 1.0], [2000.0, 2000.0], [10.0, 10.0])
+    >>> kc = knee_cycle(c, np.linspace(0.0, 1.0, 5), np.zeros(5), taper_s=0.0)
+    >>> round(float(kc.F_axial[2]), 1), kc.conserve
+    (2000.0, True)
+    """
+    from pipeline.control_cycle import on_cycle
+
+    if total_load not in ("conserved", "law"):
+        raise UnloaderError(f"total_load must be 'conserved' or 'law', not {total_load!r}")
+    cfg = contact.config
+    put = lambda values: on_cycle(cycle_time, contact.time, values, taper_s)  # noqa: E731
+    arms = lambda values: np.interp(cycle_time, contact.time, values)  # noqa: E731  (never zero)
+    return KneeCycle(
+        time=np.asarray(cycle_time, dtype=float), theta_natural=np.asarray(theta_natural, dtype=float),
+        delta_M=put(contact.delta_M), delta_L=put(contact.delta_L), r_MA=arms(contact.r_MA), r_LA=arms(contact.r_LA),
+        F_axial=put(contact.F_axial), M_add=put(contact.M_add), K1=float(cfg.K1), K2=float(cfg.K2), n=float(cfg.n),
+        h_medial=float(cfg.h_s1), h_lateral=float(cfg.h_lateral), conserve=total_load == "conserved",
+        ligament_stiffness=float(ligament_stiffness),
+    )
+
+
+def _law(K1, K2, n):
+    return SimpleNamespace(K1=K1, K2=K2, n=n)
+
+
+def settle_newton(d_m, d_l, total, law, h_m, h_l, tol: float = 1e-13, iterations: int = 60) -> np.ndarray:
+    """Axial settling u (m) with F(d_m + u) + F(d_l + u) = total, vectorised safeguarded Newton.
+
+    The same root as :func:`pipeline.load_shift.settle` (the unloading stage's bisection, 80
+    halvings), found in a few Newton steps kept inside a shrinking bracket; 0 where total ≤ 0.
+    """
+    d_m, d_l, total = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (d_m, d_l, total)))
+    F = np.maximum(total, 0.0)
+    lo = -np.maximum(d_m, d_l)
+    hi = lo + np.abs(d_m - d_l) + 2.0 * (h_m + h_l) + (F / law.K2) ** (1.0 / law.n) + (F / law.K1) ** (1.0 / law.n)
+    u = np.minimum(np.maximum(np.zeros_like(F), lo), hi)
+    for _ in range(iterations):
+        f_m, g_m = _force_slope(d_m + u, law.K1, law.K2, law.n, h_m)
+        f_l, g_l = _force_slope(d_l + u, law.K1, law.K2, law.n, h_l)
+        r = f_m + f_l - F
+        above = r > 0
+        hi = np.where(above, u, hi)
+        lo = np.where(above, lo, u)
+        slope = g_m + g_l
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = u - r / slope
+        bad = ~((step > lo) & (step < hi)) | (slope <= 0)
+        new = np.where(bad, 0.5 * (lo + hi), step)
+        done = np.max(np.abs(new - u)) < tol
+        u = new
+        if done:
+            break
+    return np.where(F > 0, u, 0.0)
+
+
+def knee_torque(kc, s) -> dict[str, np.ndarray]:
+    """Exact τ_knee (N·m), MCF', LCF' (N), u (m) at separation ``s`` (rad) on every sample of ``kc``.
+
+    ``kc`` is a :class:`KneeCycle` or a :class:`KneeGrid`; ``s`` broadcasts against its arrays.
+    The settling solves the unloading stage's equation (:func:`settle_newton`).
+    """
+    law = _law(np.asarray(kc.K1), np.asarray(kc.K2), kc.n)
+    s = np.asarray(s, dtype=float)
+    d_m = kc.delta_M - s * kc.r_MA
+    d_l = kc.delta_L + s * kc.r_LA
+    f_m0 = elastic_force(kc.delta_M, law, kc.h_medial)
+    f_l0 = elastic_force(kc.delta_L, law, kc.h_lateral)
+    if kc.conserve:
+        total = np.broadcast_to(f_m0 + f_l0, d_m.shape)
+        u = settle_newton(d_m, d_l, total, law, kc.h_medial, kc.h_lateral)
+    else:
+        u = np.zeros_like(d_m)
+    mcf = elastic_force(d_m + u, law, kc.h_medial)
+    lcf = elastic_force(d_l + u, law, kc.h_lateral)
+    moment0 = f_m0 * kc.r_MA - f_l0 * kc.r_LA
+    torque = moment0 - (mcf * kc.r_MA - lcf * kc.r_LA) + np.asarray(kc.ligament_stiffness) * s
+    return {"torque": torque, "MCF": mcf, "LCF": lcf, "settling": u}
+
+
+# --------------------------------------------------------------------------- uncertainty
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """Per-sample changes of the knee (arrays of one length B): factors on K1, K2 and F_axial, arm offsets (m)."""
+
+    k1_factor: np.ndarray
+    k2_factor: np.ndarray
+    load_factor: np.ndarray
+    d_r_MA: np.ndarray
+    d_r_LA: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(np.size(self.k1_factor))
+
+
+def corners_and_samples(unc, n_random: int, seed: int = 0) -> Perturbation:
+    """The 32 corners of the uncertainty box and ``n_random`` uniform points inside it (K factors log-uniform)."""
+    lo = np.array([unc.k1_factor_low, unc.k2_factor_low, 1 - unc.axial_load_fraction, -unc.arm_m, -unc.arm_m])
+    hi = np.array([unc.k1_factor_high, unc.k2_factor_high, 1 + unc.axial_load_fraction, unc.arm_m, unc.arm_m])
+    bits = (np.arange(32)[:, None] >> np.arange(5)) & 1
+    corners = np.where(bits == 1, hi, lo)
+    inside = sample_box(unc, n_random, seed)
+    stack = lambda a, b: np.concatenate([a, b])  # noqa: E731
+    return Perturbation(stack(corners[:, 0], inside.k1_factor), stack(corners[:, 1], inside.k2_factor),
+                        stack(corners[:, 2], inside.load_factor), stack(corners[:, 3], inside.d_r_MA),
+                        stack(corners[:, 4], inside.d_r_LA))
+
+
+def sample_box(unc, n: int, seed: int) -> Perturbation:
+    """``n`` points of the uncertainty box: K1, K2 factors log-uniform, load factor and arm offsets uniform."""
+    rng = np.random.default_rng(seed)
+    log_uniform = lambda a, b: np.exp(rng.uniform(math.log(a), math.log(b), n))  # noqa: E731
+    return Perturbation(
+        k1_factor=log_uniform(unc.k1_factor_low, unc.k1_factor_high),
+        k2_factor=log_uniform(unc.k2_factor_low, unc.k2_factor_high),
+        load_factor=rng.uniform(1 - unc.axial_load_fraction, 1 + unc.axial_load_fraction, n),
+        d_r_MA=rng.uniform(-unc.arm_m, unc.arm_m, n),
+        d_r_LA=rng.uniform(-unc.arm_m, unc.arm_m, n),
+    )
+
+
+def perturbed_cycle(kc: KneeCycle, p: Perturbation) -> KneeCycle:
+    """The knee of each perturbation as one :class:`KneeCycle` of (B, n_cycle) arrays.
+
+    The axial load scales, the arms shift, the frontal moment M_add stays (it is the limb's);
+    the compartment forces follow by force and moment balance (:func:`pipeline.contact.distribute`)
+    and the depths by inverting the perturbed law.
+    """
+    col = lambda a: np.asarray(a, dtype=float)[:, None]  # noqa: E731
+    r_m = kc.r_MA[None, :] + col(p.d_r_MA)
+    r_l = kc.r_LA[None, :] + col(p.d_r_LA)
+    if np.any(r_m <= 0) or np.any(r_l <= 0):
+        raise UnloaderError("an arm perturbation makes a contact arm non-positive: reduce [control.uncertainty] arm_m")
+    F = kc.F_axial[None, :] * col(p.load_factor)
+    mcf, lcf = distribute(F, np.broadcast_to(kc.M_add, F.shape), r_m, r_l)
+    law = _law(kc.K1 * col(p.k1_factor), kc.K2 * col(p.k2_factor), kc.n)
+    return KneeCycle(
+        time=kc.time, theta_natural=kc.theta_natural,
+        delta_M=penetration_from_force(mcf, law, kc.h_medial), delta_L=penetration_from_force(lcf, law, kc.h_lateral),
+        r_MA=r_m, r_LA=r_l, F_axial=F, M_add=np.broadcast_to(kc.M_add, F.shape).copy(),
+        K1=law.K1, K2=law.K2, n=kc.n, h_medial=kc.h_medial, h_lateral=kc.h_lateral, conserve=kc.conserve,
+        ligament_stiffness=kc.ligament_stiffness,
+    )
+
+
+def model_error_bound(kc: KneeCycle, s_des, unc, n_random: int = 256) -> float:
+    """max over the cycle and the uncertainty box of |τ_true(s_des) − τ_nominal(s_des)| (N·m).
+
+    Evaluated exactly on the 32 corners of the box and ``n_random`` points inside it, at the
+    desired separation ``s_des`` (rad, on ``kc.time``): what the nominal feedforward can get
+    wrong, which the robust term has to cover.
+    """
+    nominal = knee_torque(kc, s_des)["torque"]
+    true = knee_torque(perturbed_cycle(kc, corners_and_samples(unc, n_random)), s_des)["torque"]
+    return float(np.max(np.abs(true - nominal[None, :])))
+
+
+def tracking_margin(kc: KneeCycle, s_des, error_rad: float) -> float:
+    """max over the cycle of |τ_knee(s_des ± e) − τ_knee(s_des)| (N·m) for the accepted tracking error e.
+
+    A controller within its tracking acceptance may deliver this much less than the contact
+    moment change of the correction: the margin of the required-torque check.
+    """
+    base = knee_torque(kc, s_des)["torque"]
+    plus = knee_torque(kc, s_des + error_rad)["torque"]
+    minus = knee_torque(kc, s_des - error_rad)["torque"]
+    return float(max(np.max(np.abs(plus - base)), np.max(np.abs(minus - base))))
+
+
+# --------------------------------------------------------------------------- simulation grid
+
+
+@dataclass
+class KneeGrid:
+    """The knee on the simulation grid, time-major: arrays (n,) or (n, B); law parameters scalars or (B,)."""
+
+    theta_natural: np.ndarray
+    delta_M: np.ndarray
+    delta_L: np.ndarray
+    r_MA: np.ndarray
+    r_LA: np.ndarray
+    F_total: np.ndarray  # F(δ_M) + F(δ_L): the load the compartments carry unbraced
+    moment0: np.ndarray  # F(δ_M) r_MA − F(δ_L) r_LA
+    K1: float | np.ndarray
+    K2: float | np.ndarray
+    n: float
+    h_medial: float
+    h_lateral: float
+    conserve: bool
+    ligament_stiffness: float
+
+    @property
+    def batch(self) -> int | None:
+        return self.delta_M.shape[1] if self.delta_M.ndim == 2 else None
+
+
+def knee_grid(kc: KneeCycle, grid_time) -> KneeGrid:
+    """``kc`` on the absolute times ``grid_time`` (s), repeated periodically, linear in time.
+
+    Example
+    -------
+    >>> from pipeline.contact import contact_stage
+    >>> c = contact_stage([0.0, 1.0], [2000.0, 2000.0], [10.0, 10.0])
+    >>> kg = knee_grid(knee_cycle(c, np.linspace(0.0, 1.0, 5), np.zeros(5), taper_s=0.0), np.arange(4) * 0.25)
+    >>> bool(np.allclose(kg.F_total, 2000.0)), round(float(kg.moment0[0]), 6)
+    (True, 10.0)
+    """
+    t_c = kc.time - kc.time[0]
+    period = float(t_c[-1])
+    phase = np.mod(np.asarray(grid_time, dtype=float) - kc.time[0], period)
+    pos = np.interp(phase, t_c, np.arange(t_c.size, dtype=float))
+    i0 = np.minimum(pos.astype(int), t_c.size - 2)
+    w = pos - i0
+
+    def put(values):
+        values = np.asarray(values, dtype=float)
+        out = values[..., i0] * (1 - w) + values[..., i0 + 1] * w
+        return np.ascontiguousarray(out.T) if out.ndim == 2 else out
+
+    d_m, d_l, r_m, r_l = put(kc.delta_M), put(kc.delta_L), put(kc.r_MA), put(kc.r_LA)
+    per_row = d_m.ndim == 2
+    K1 = np.ravel(kc.K1) if per_row else float(kc.K1)
+    K2 = np.ravel(kc.K2) if per_row else float(kc.K2)
+    law = _law(K1, K2, kc.n)
+    f_m = elastic_force(d_m, law, kc.h_medial)
+    f_l = elastic_force(d_l, law, kc.h_lateral)
+    return KneeGrid(
+        theta_natural=np.interp(phase, t_c, kc.theta_natural), delta_M=d_m, delta_L=d_l, r_MA=r_m, r_LA=r_l,
+        F_total=f_m + f_l, moment0=f_m * r_m - f_l * r_l, K1=K1, K2=K2,
+        n=kc.n, h_medial=kc.h_medial, h_lateral=kc.h_lateral, conserve=kc.conserve,
+        ligament_stiffness=kc.ligament_stiffness,
+    )
+
+
+# --------------------------------------------------------------------------- per-step evaluation
+
+
+def _force_slope(x, K1, K2, n, h):
+    """F(x) and dF/dx of the two-layer law, arrays."""
+    c = np.minimum(np.maximum(x, 0.0), h)  # np.clip costs several µs more per call
+    b = np.maximum(x - h, 0.0)
+    if n == 1.5:
+        sc, sb = np.sqrt(c), np.sqrt(b)
+        return K1 * c * sc + K2 * b * sb, 1.5 * (K1 * sc + K2 * sb)
+    return K1 * c**n + K2 * b**n, n * (K1 * c ** (n - 1) + K2 * b ** (n - 1))
+
+
+def knee_step_batch(kg: KneeGrid, k: int, theta, u):
+    """τ_knee (N·m), MCF', LCF' (N) and the new settling u (m) at step ``k`` for states ``theta`` (B,).
+
+    One Newton iteration from the previous step's ``u``, clipped to the bracket; the forces are
+    linearised about it (second-order error in the step, total load exact when unclipped).
+    """
+    s = kg.theta_natural[k] - theta
+    open_m = s * kg.r_MA[k]
+    close_l = s * kg.r_LA[k]
+    d_m = kg.delta_M[k] - open_m
+    d_l = kg.delta_L[k] + close_l
+    f_m, g_m = _force_slope(d_m + u, kg.K1, kg.K2, kg.n, kg.h_medial)
+    f_l, g_l = _force_slope(d_l + u, kg.K1, kg.K2, kg.n, kg.h_lateral)
+    if kg.conserve:
+        slope = g_m + g_l
+        du = (kg.F_total[k] - f_m - f_l) / np.maximum(slope, 1e-3)
+        new_u = np.minimum(np.maximum(u + du, np.minimum(-close_l, open_m)), np.maximum(-close_l, open_m))
+        du = new_u - u
+        f_m = np.maximum(f_m + g_m * du, 0.0)
+        f_l = np.maximum(f_l + g_l * du, 0.0)
+        u = new_u
+    torque = kg.moment0[k] - (f_m * kg.r_MA[k] - f_l * kg.r_LA[k]) + kg.ligament_stiffness * s
+    return torque, f_m, f_l, u
+
+
+class KneeFloat:
+    """The knee of a :class:`KneeGrid` (1-D) as Python lists, for the scalar (Pinocchio) path."""
+
+    def __init__(self, kg: KneeGrid):
+        if kg.batch is not None:
+            raise UnloaderError("the scalar path simulates one knee, not a batch")
+        self.theta_natural = kg.theta_natural.tolist()
+        self.delta_M, self.delta_L = kg.delta_M.tolist(), kg.delta_L.tolist()
+        self.r_MA, self.r_LA = kg.r_MA.tolist(), kg.r_LA.tolist()
+        self.F_total, self.moment0 = kg.F_total.tolist(), kg.moment0.tolist()
+        self.K1, self.K2, self.n = float(kg.K1), float(kg.K2), float(kg.n)
+        self.h_m, self.h_l = float(kg.h_medial), float(kg.h_lateral)
+        self.cap_m = self.K1 * self.h_m**self.n
+        self.cap_l = self.K1 * self.h_l**self.n
+        self.conserve, self.k_lig = kg.conserve, float(kg.ligament_stiffness)
+
+    def _f(self, x: float, h: float, cap: float) -> tuple[float, float]:
+        if x <= 0.0:
+            return 0.0, 0.0
+        n = self.n
+        if x <= h:
+            p = x ** (n - 1.0)
+            return self.K1 * p * x, n * self.K1 * p
+        b = x - h
+        p = b ** (n - 1.0)
+        return cap + self.K2 * p * b, n * self.K2 * p
+
+    def step(self, k: int, theta: float, u: float) -> tuple[float, float, float, float]:
+        """τ_knee, MCF', LCF', u at step ``k`` (Newton to 1e-12 m inside the bracket, bisection fallback)."""
+        s = self.theta_natural[k] - theta
+        open_m, close_l = s * self.r_MA[k], s * self.r_LA[k]
+        d_m, d_l = self.delta_M[k] - open_m, self.delta_L[k] + close_l
+        if self.conserve:
+            lo, hi = (-close_l, open_m) if -close_l < open_m else (open_m, -close_l)
+            u = min(max(u, lo), hi)
+            target = self.F_total[k]
+            for _ in range(60):
+                f_m, g_m = self._f(d_m + u, self.h_m, self.cap_m)
+                f_l, g_l = self._f(d_l + u, self.h_l, self.cap_l)
+                r = f_m + f_l - target
+                if r > 0.0:
+                    hi = u
+                else:
+                    lo = u
+                slope = g_m + g_l
+                nxt = u - r / slope if slope > 0.0 else 0.5 * (lo + hi)
+                if not lo <= nxt <= hi:
+                    nxt = 0.5 * (lo + hi)
+                if abs(nxt - u) < 1e-13 or hi - lo < 1e-13:
+                    u = nxt
+                    break
+                u = nxt
+        else:
+            u = 0.0
+        f_m = self._f(d_m + u, self.h_m, self.cap_m)[0]
+        f_l = self._f(d_l + u, self.h_l, self.cap_l)[0]
+        torque = self.moment0[k] - (f_m * self.r_MA[k] - f_l * self.r_LA[k]) + self.k_lig * s
+        return torque, f_m, f_l, u
