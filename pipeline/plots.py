@@ -160,6 +160,34 @@ def torque_sweep(sweep, out: Path) -> Path:
     return _save(fig, out)
 
 
+def unloading_per_torque(curve, out: Path) -> Path:
+    """Closed-loop medial unloading and lateral overload (BW, second MCF peak) and tracking error against T_max.
+
+    Marks the required torque, half of it (the brace falls short of θ_des and leaves more
+    medial load) and the paper's 27.6 N·m.
+    """
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    ax1.plot(curve.t_max_nm, curve.medial_unloading_bw, "o-", color="tab:blue", ms=3, label="medial unloading")
+    ax1.plot(curve.t_max_nm, curve.lateral_overloading_bw, "s--", color="tab:orange", ms=3, label="lateral overload")
+    target = curve.target_medial_unloading_n[1] / curve.body_weight_n
+    ax1.axhline(target, color="tab:blue", ls=":", lw=1, label=f"tracked correction (quasi-static) {target:.2f} BW")
+    marks = [(curve.paper_t_max_nm, "tab:red", f"paper {curve.paper_t_max_nm:g} N·m")]
+    if np.isfinite(curve.required_t_max_nm):
+        marks += [(curve.required_t_max_nm, "k", f"required {curve.required_t_max_nm:.1f} N·m"),
+                  (0.5 * curve.required_t_max_nm, "0.5", f"half: {curve.half_required_medial_unloading_bw:.2f} BW")]
+    for ax in (ax1, ax2):
+        for x, colour, label in marks:
+            ax.axvline(x, color=colour, ls="--", lw=1, label=label if ax is ax1 else None)
+        ax.grid(alpha=0.3)
+    ax1.set_ylabel("at the 2nd MCF peak [BW]")
+    ax1.legend(fontsize=7)
+    ax1.set_title("Unloading per N·m: closed loop with the knee's contact moment")
+    ax2.semilogy(curve.t_max_nm, np.maximum(np.rad2deg(curve.max_abs_error_rad), 1e-4), "o-", ms=3, color="tab:green")
+    ax2.set_ylabel("max |e| [deg]")
+    ax2.set_xlabel("saturation T_max [N·m]")
+    return _save(fig, out)
+
+
 def plot_all(stages: dict, out_dir: str | Path) -> list[Path]:
     """Every figure for which the stage outputs are present; returns the files written.
 
@@ -183,6 +211,8 @@ def plot_all(stages: dict, out_dir: str | Path) -> list[Path]:
         written.append(brace_torque(stages["control"], out_dir / "brace_torque.png"))
     if "control_sweep" in stages:
         written.append(torque_sweep(stages["control_sweep"], out_dir / "torque_sweep.png"))
+    if "brace_unloading" in stages:
+        written.append(unloading_per_torque(stages["brace_unloading"], out_dir / "unloading_per_torque.png"))
     return written
 
 
@@ -191,7 +221,7 @@ def plot_results(path: str | Path, out_dir: str | Path) -> list[Path]:
     import h5py
 
     from pipeline.contact import ContactResult
-    from pipeline.control import ControlResult, SweepResult
+    from pipeline.control import ControlResult, SweepResult, UnloadingCurve
     from pipeline.dynamics import DynamicsResult
     from pipeline.errors import UnloaderError
     from pipeline.results import read_stage
@@ -199,7 +229,8 @@ def plot_results(path: str | Path, out_dir: str | Path) -> list[Path]:
     from pipeline.unloading import UnloadingResult
 
     kinds = {"ingest": Trial, "dynamics": DynamicsResult, "contact": ContactResult,
-             "unloading": UnloadingResult, "control": ControlResult, "control_sweep": SweepResult}
+             "unloading": UnloadingResult, "control": ControlResult, "control_sweep": SweepResult,
+             "brace_unloading": UnloadingCurve}
     try:
         with h5py.File(path, "r") as h5:
             present = [name for name in kinds if name in h5]

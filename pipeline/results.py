@@ -228,7 +228,9 @@ def export_sto(stages: dict[str, Any], out_prefix: str | Path) -> list[Path]:
 
     ``<prefix>_knee_loads.sto`` (contact stage time): F_axial, M_add, MCF, LCF, δ_M, δ_L,
     the chosen correction's θ_s, θ_des, MCF', LCF'; ``<prefix>_brace_control.sto`` (control
-    time, several cycles): θ_des, θ, e, T_brace command and applied, v, d.
+    time, several cycles): θ_des, θ, e, T_brace command and applied, v, d;
+    ``<prefix>_unloading_per_torque.sto`` (first column the saturation T_max in N·m, not time):
+    closed-loop medial unloading and lateral overload at the second MCF peak per level.
     """
     from pipeline.opensim.storage import write_columns
 
@@ -254,5 +256,16 @@ def export_sto(stages: dict[str, Any], out_prefix: str | Path) -> list[Path]:
         }
         path = Path(f"{out_prefix}_brace_control.sto")
         write_columns(path, control.time, list(columns), np.column_stack(list(columns.values())), name="brace control")
+        written.append(path)
+    curve = stages.get("brace_unloading")
+    if curve is not None:  # unloading per N·m: the "time" column holds the saturation level T_max (N·m)
+        columns = {
+            "max_abs_error_rad": curve.max_abs_error_rad, "medial_unloading_bw": curve.medial_unloading_bw,
+            "lateral_overloading_bw": curve.lateral_overloading_bw, "medial_unloading_N": curve.medial_unloading_n[:, 1],
+            "lateral_overloading_N": curve.lateral_overloading_n[:, 1], "peak_MCF_N": curve.peak_mcf_n,
+        }
+        path = Path(f"{out_prefix}_unloading_per_torque.sto")
+        write_columns(path, curve.t_max_nm, list(columns), np.column_stack(list(columns.values())),
+                      name="unloading per torque (first column: T_max in N.m)")
         written.append(path)
     return written

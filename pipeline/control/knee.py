@@ -270,6 +270,15 @@ class KneeGrid:
     h_lateral: float
     conserve: bool
     ligament_stiffness: float
+    depth: np.ndarray | None = None  # (n, 2, B or 1): [δ_M, δ_L] stacked for the vectorised step
+    arm_sign: np.ndarray | None = None  # (n, 2, B or 1): [−r_MA, +r_LA]: x = depth + s·arm_sign + u
+    layer: np.ndarray | None = None  # (2, 1): [h_medial, h_lateral]
+
+    def __post_init__(self):
+        column = (lambda a: a[:, None]) if self.delta_M.ndim == 1 else (lambda a: a)  # noqa: E731
+        self.depth = np.ascontiguousarray(np.stack([column(self.delta_M), column(self.delta_L)], axis=1))
+        self.arm_sign = np.ascontiguousarray(np.stack([-column(self.r_MA), column(self.r_LA)], axis=1))
+        self.layer = np.array([[self.h_medial], [self.h_lateral]])
 
     @property
     def batch(self) -> int | None:
@@ -318,7 +327,7 @@ def knee_grid(kc: KneeCycle, grid_time) -> KneeGrid:
 
 
 def _force_slope(x, K1, K2, n, h):
-    """F(x) and dF/dx of the two-layer law, arrays."""
+    """F(x) and dF/dx of the two-layer law, arrays (h broadcasts against x)."""
     c = np.minimum(np.maximum(x, 0.0), h)  # np.clip costs several µs more per call
     b = np.maximum(x - h, 0.0)
     if n == 1.5:
@@ -330,26 +339,21 @@ def _force_slope(x, K1, K2, n, h):
 def knee_step_batch(kg: KneeGrid, k: int, theta, u):
     """τ_knee (N·m), MCF', LCF' (N) and the new settling u (m) at step ``k`` for states ``theta`` (B,).
 
-    One Newton iteration from the previous step's ``u``, clipped to the bracket; the forces are
-    linearised about it (second-order error in the step, total load exact when unclipped).
+    Both compartments as one (2, B) array. One Newton iteration from the previous step's ``u``,
+    clipped to the bracket; the forces are linearised about it (second-order error in the
+    step, total load exact when unclipped).
     """
     s = kg.theta_natural[k] - theta
-    open_m = s * kg.r_MA[k]
-    close_l = s * kg.r_LA[k]
-    d_m = kg.delta_M[k] - open_m
-    d_l = kg.delta_L[k] + close_l
-    f_m, g_m = _force_slope(d_m + u, kg.K1, kg.K2, kg.n, kg.h_medial)
-    f_l, g_l = _force_slope(d_l + u, kg.K1, kg.K2, kg.n, kg.h_lateral)
+    shift = s * kg.arm_sign[k]  # (2, B): [−s r_MA, +s r_LA]
+    x = kg.depth[k] + shift + u
+    force, slope = _force_slope(x, kg.K1, kg.K2, kg.n, kg.layer)
     if kg.conserve:
-        slope = g_m + g_l
-        du = (kg.F_total[k] - f_m - f_l) / np.maximum(slope, 1e-3)
-        new_u = np.minimum(np.maximum(u + du, np.minimum(-close_l, open_m)), np.maximum(-close_l, open_m))
-        du = new_u - u
-        f_m = np.maximum(f_m + g_m * du, 0.0)
-        f_l = np.maximum(f_l + g_l * du, 0.0)
+        du = (kg.F_total[k] - force.sum(axis=0)) / np.maximum(slope.sum(axis=0), 1e-3)
+        new_u = np.minimum(np.maximum(u + du, -shift.max(axis=0)), -shift.min(axis=0))
+        force = np.maximum(force + slope * (new_u - u), 0.0)
         u = new_u
-    torque = kg.moment0[k] - (f_m * kg.r_MA[k] - f_l * kg.r_LA[k]) + kg.ligament_stiffness * s
-    return torque, f_m, f_l, u
+    torque = kg.moment0[k] + (force * kg.arm_sign[k]).sum(axis=0) + kg.ligament_stiffness * s
+    return torque, force[0], force[1], u
 
 
 class KneeFloat:

@@ -95,6 +95,8 @@ def hard_stop(theta, omega, stop: float):
         return theta, omega
     if isinstance(theta, float):
         return hard_stop_float(theta, omega, stop)
+    if theta.max() <= stop and theta.min() >= -stop:  # the usual case: two reductions, no copies
+        return theta, omega
     over, under = theta > stop, theta < -stop
     theta = np.minimum(np.maximum(theta, -stop), stop)
     omega = np.where(over, np.minimum(omega, 0.0), np.where(under, np.maximum(omega, 0.0), omega))
@@ -114,6 +116,8 @@ def hard_stop_float(theta: float, omega: float, stop: float) -> tuple[float, flo
 
 def numpy_acceleration(theta, tau, inertia: BraceInertia, gravity: float = 0.0):
     """θ̈ = (τ − g(θ))/I for arrays of states (the same physics as ABA on the 1-DOF model)."""
+    if not gravity:
+        return tau / inertia.frontal
     return (tau + inertia.mass * gravity * inertia.com_height * np.sin(theta)) / inertia.frontal
 
 

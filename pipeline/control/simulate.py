@@ -317,23 +317,29 @@ def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=Non
     kept = {k: np.empty((B, n - keep_from)) for k in ("theta", "MCF", "LCF")} if keep_from is not None else None
     tau_k = f_m = f_l = np.zeros(B)
     known = setup.nonlinear
+    drive = dT - known[:, None]  # d − (I_bη − I_bζ) ω_η ω_ζ, per step: what the plant gets besides T and τ_knee
     use_layer = bool(np.all(eps > 0))
+    inv_eps = 1.0 / eps if use_layer else None
+    I_f, kp, kd, lam, inv_I = gains.inertia, gains.kp, gains.kd, gains.lam, 1.0 / I.frontal
+    minimum, maximum, absolute = np.minimum, np.maximum, np.abs
     for k in range(n):
         r0, r1, r2 = ref[0, k], ref[1, k], ref[2, k]
         e = theta - r0
         ed = omega - r1
-        sigma = ed + gains.lam * e
-        v = rho * np.minimum(np.maximum(sigma / eps, -1.0), 1.0) if use_layer else rho * np.sign(sigma)
-        command = gains.inertia * (r2 - gains.wn**2 * e - 2.0 * gains.zeta * gains.wn * ed) + (known[k] + ff_k(k)) - v
+        if use_layer:
+            v = rho * minimum(maximum((ed + lam * e) * inv_eps, -1.0), 1.0)
+        else:
+            v = rho * np.sign(ed + lam * e)
+        command = (I_f * r2 + known[k] + ff_k(k)) - kp * e - kd * ed - v
         if g:
             command = command + gravity_torque(theta, I, g)
-        torque = np.minimum(np.maximum(command, -t_max), t_max)  # = saturate(); np.clip is slower per call
+        torque = minimum(maximum(command, -t_max), t_max)  # = saturate(); np.clip is slower per call
         if mask[k]:
-            err = np.abs(e)
-            np.maximum(max_err, err, out=max_err)
+            err = absolute(e)
+            maximum(max_err, err, out=max_err)
             sum_sq += err * err
-        abs_command = np.abs(command)
-        np.maximum(peak, abs_command, out=peak)
+        abs_command = absolute(command)
+        maximum(peak, abs_command, out=peak)
         sat_steps += abs_command > t_max
         if knee is not None:
             tau_k, f_m, f_l, u = knee_step_batch(knee, k, theta, u)
@@ -342,7 +348,10 @@ def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=Non
                 hist[name][:, k] = value
         if kept is not None and k >= keep_from:
             kept["theta"][:, k - keep_from], kept["MCF"][:, k - keep_from], kept["LCF"][:, k - keep_from] = theta, f_m, f_l
-        omega = omega + dt * numpy_acceleration(theta, torque + dT[k] - known[k] + tau_k, I, g)
+        if g:
+            omega = omega + dt * numpy_acceleration(theta, torque + drive[k] + tau_k, I, g)
+        else:
+            omega = omega + (dt * inv_I) * (torque + drive[k] + tau_k)
         theta, omega = hard_stop(theta + dt * omega, omega, stop)
     out = dict(
         max_abs_error_rad=max_err, rms_error_rad=np.sqrt(sum_sq / max(int(mask.sum()), 1)),

@@ -202,6 +202,23 @@ def torque_sweep(
     )
 
 
+def _twice(setup, per_row_knee: bool):
+    """The batch setup with every row repeated once more (a per-row plant knee included)."""
+    import dataclasses
+
+    if not per_row_knee:
+        return setup
+    kg = setup.knee
+    cat = lambda a: np.concatenate([a, a], axis=1) if np.ndim(a) == 2 else a  # noqa: E731
+    knee = dataclasses.replace(
+        kg, delta_M=cat(kg.delta_M), delta_L=cat(kg.delta_L), r_MA=cat(kg.r_MA), r_LA=cat(kg.r_LA),
+        F_total=cat(kg.F_total), moment0=cat(kg.moment0),
+        K1=np.concatenate([kg.K1, kg.K1]) if np.ndim(kg.K1) else kg.K1,
+        K2=np.concatenate([kg.K2, kg.K2]) if np.ndim(kg.K2) else kg.K2,
+    )
+    return dataclasses.replace(setup, knee=knee)
+
+
 @dataclass
 class MonteCarloResult:
     """Distributions over the uncertain knee and d(t) (one sample per seed)."""
@@ -255,7 +272,7 @@ def monte_carlo(
     knee=None,
     hard_stop: float | None = None,
     required_torque: bool = True,
-    tol: float = 0.25,
+    tol: float = 1.0,
     n_cycles: int | None = None,
     disturbance=None,
     cases=None,
@@ -291,10 +308,12 @@ def monte_carlo(
     setup = prepare(time, theta_des, cfg, omega_eta=omega_eta, omega_zeta=omega_zeta, inertia=inertia, knee=knee,
                     plant_knee=plant_knee, hard_stop=hard_stop, n_cycles=n_cycles)
     d = default_disturbance(setup.t0 + setup.time, setup.period, cfg.disturbance, cfg.rho_nm, seeds=seeds, t0=setup.t0)
-    out = simulate_batch(setup, d)
     required = np.full(n_seeds, np.nan)
-    if required_torque:
-        free = simulate_batch(setup, d, t_max=math.inf)
+    if required_torque:  # the configured level and no saturation in one batch (rows twice over)
+        twice = simulate_batch(_twice(setup, plant_knee is not None), np.concatenate([d, d]),
+                               t_max=np.concatenate([np.full(n_seeds, cfg.t_max_nm), np.full(n_seeds, math.inf)]))
+        out = {k: v[:n_seeds] for k, v in twice.items()}
+        free = {k: v[n_seeds:] for k, v in twice.items()}
         ok = accepted(cfg, free["max_abs_error_rad"], free["rms_error_rad"])
 
         def passes(levels):
@@ -305,6 +324,8 @@ def monte_carlo(
 
         if np.any(ok):
             required[ok] = _bisect(passes, np.zeros(int(ok.sum())), free["peak_command_nm"][ok] + tol, tol)
+    else:
+        out = simulate_batch(setup, d)
     return MonteCarloResult(
         seeds=seeds, max_abs_error_rad=out["max_abs_error_rad"], rms_error_rad=out["rms_error_rad"],
         accepted=accepted(cfg, out["max_abs_error_rad"], out["rms_error_rad"]), peak_command_nm=out["peak_command_nm"],

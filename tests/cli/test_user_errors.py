@@ -59,7 +59,7 @@ CASES = {
     "own-trial flag alone": (lambda d: ["run", "--mass", "50", "-o", str(d / "out")], "--kinematics"),
     "left knee on a right-knee model": (lambda d: _own(_copy_trial(d), "subject01_walk1_ik.mot", "--side", "l"), "right knee only"),
     "braced knee not in the kinematics": (lambda d: _own(_copy_trial(d), _without_column(d, "knee_angle_r")), "knee_angle_r"),
-    "hinge stops disagree": (lambda d: (d / "c.toml").write_text("[brace]\nhard_stop = 0.1\n") and ["run", "-c", str(d / "c.toml"), "-o", str(d / "out")], "same frontal hinge stop"),
+    "a second hinge stop": (lambda d: (d / "c.toml").write_text("[control]\nhard_stop_rad = 0.1\n") and ["run", "-c", str(d / "c.toml"), "-o", str(d / "out")], "unknown parameter 'hard_stop_rad'"),
     "too little of the gait cycle": (lambda d: _own(_copy_trial(d), _short(_copy_trial(d), 19)), "covers only"),
 }
 

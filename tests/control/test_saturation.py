@@ -56,7 +56,7 @@ def test_hard_stops_hold_the_hinge_at_4_degrees():
     stop = r.theta.max()
     assert stop == pytest.approx(math.radians(4.0), abs=1e-12)
     assert r.hard_stop_time_s > 0.1
-    free = control_stage(time, theta_des, config(n_cycles=1, hard_stop_rad=0.0), t_max=5.0)
+    free = control_stage(time, theta_des, config(n_cycles=1, hinge_stops=False), t_max=5.0)
     assert free.theta.max() > math.radians(10.0) and free.hard_stop_time_s == 0.0
     assert control_stage(time, theta_des, config(n_cycles=1)).hard_stop_time_s == 0.0
 
