@@ -18,7 +18,8 @@ feedforward, T_ff = −τ̂_knee(θ_des):
     error       I ë + k_d ė + k_p e = d − v + [τ_knee(θ) − τ_knee(θ_des)] + [τ_knee(θ_des) − τ̂_knee(θ_des)]
 
 The first bracket is restoring (τ_knee falls as θ rises) and at most the tracking margin
-(:func:`pipeline.control.knee.tracking_margin`) while |e| stays within the acceptance; the
+(:func:`pipeline.control.knee.tracking_margin`, over the uncertainty box) while |e| stays
+within the acceptance; the
 second is the nominal model's error, bounded over [control.uncertainty]
 (:func:`pipeline.control.knee.model_error_bound`). ρ = rho_nm + both bounds makes
 |d + brackets| ≤ ρ, so V̇ ≤ −½XᵀQX outside the boundary layer (Appendix A's argument).
@@ -39,7 +40,10 @@ import numpy as np
 
 from pipeline.control.config import BraceInertia, ControlConfig, as_brace_inertia, brace_inertia, hinge_stop
 from pipeline.control.disturbance import evaluate_disturbance
-from pipeline.control.knee import KneeCycle, KneeFloat, KneeGrid, knee_grid, knee_step_batch, knee_torque, model_error_bound, tracking_margin
+from pipeline.control.knee import (
+    KneeCycle, KneeFloat, KneeGrid, corners_and_samples, knee_grid, knee_step_batch, knee_torque, model_error_bound,
+    perturbed_cycle, tracking_margin,
+)
 from pipeline.control.law import ControlGains, brace_command, brace_command_float, design_gains, gravity_torque, saturate
 from pipeline.control.plant import FrontalPlant, hard_stop, hard_stop_float, numpy_acceleration
 from pipeline.control.trajectory import PeriodicSignal
@@ -72,7 +76,8 @@ class ControlResult:
     rho_nm: float = quantity("N·m", "amplitude ρ of the robust term used (bound of everything it covers)")
     rho_disturbance_nm: float = quantity("N·m", "the bound of d(t) alone ([control] rho_nm, the paper's 12.68)")
     model_error_bound_nm: float = quantity("N·m", "bound of the nominal knee model's error over [control.uncertainty]")
-    tracking_margin_nm: float = quantity("N·m", "knee-torque change an accepted tracking error (max_error_deg) allows")
+    tracking_margin_nm: float = quantity("N·m", "knee-torque change an accepted tracking error (max_error_deg) allows, nominal knee")
+    stiffness_bound_nm: float = quantity("N·m", "the same over the uncertainty box: the state-dependent part ρ covers")
     boundary_layer_rad_s: float = quantity("rad/s", "boundary layer ε used (0 = sign): max(configured, ρh/I)")
     saturated_time_s: float = quantity("s", "time spent with |T_command| > T_max")
     saturated_fraction: float = quantity("1", "saturated_time_s / simulated time")
@@ -123,7 +128,8 @@ class ClosedLoopSetup:
     rho: float | np.ndarray = 0.0
     rho_disturbance: float = 0.0
     model_bound: float | np.ndarray = 0.0
-    margin: float | np.ndarray = 0.0
+    margin: float | np.ndarray = 0.0  # nominal knee: τ change for the accepted tracking error
+    stiffness_bound: float = 0.0  # the same over the uncertainty box (what ρ covers)
     boundary_layer: float | np.ndarray = 0.0
 
     @property
@@ -192,10 +198,13 @@ def _add_knee(setup: ClosedLoopSetup, reference: PeriodicSignal, knee: KneeCycle
     setup.feedforward = -knee_torque(nominal, s_des)["torque"]
     setup.knee = nominal if plant_knee is None else knee_grid(plant_knee, t_abs)
     s_cycle = knee.theta_natural - reference(knee.time)
-    setup.margin = tracking_margin(knee, s_cycle, math.radians(cfg.max_error_deg))
+    e_max = math.radians(cfg.max_error_deg)
+    setup.margin = tracking_margin(knee, s_cycle, e_max)
     if cfg.size_rho_from_model:
+        box = perturbed_cycle(knee, corners_and_samples(cfg.uncertainty, cfg.uncertainty.bound_samples))
         setup.model_bound = model_error_bound(knee, s_cycle, cfg.uncertainty, cfg.uncertainty.bound_samples)
-        setup.rho = cfg.rho_nm + setup.model_bound + setup.margin
+        setup.stiffness_bound = max(setup.margin, tracking_margin(box, s_cycle, e_max))
+        setup.rho = cfg.rho_nm + setup.model_bound + setup.stiffness_bound
 
 
 def stack_setups(setups: list[ClosedLoopSetup], repeats) -> ClosedLoopSetup:
@@ -380,6 +389,7 @@ def _result(setup: ClosedLoopSetup, d: np.ndarray, hist: dict, *, t_max: float, 
         MCF=hist["MCF"], LCF=hist["LCF"],
         t_max_nm=float(t_max), rho_nm=float(rho), rho_disturbance_nm=float(setup.rho_disturbance),
         model_error_bound_nm=float(setup.model_bound), tracking_margin_nm=float(setup.margin),
+        stiffness_bound_nm=float(setup.stiffness_bound),
         boundary_layer_rad_s=float(setup.boundary_layer),
         saturated_time_s=float(m["saturated_time_s"]), saturated_fraction=float(m["saturated_time_s"]) / duration,
         max_abs_error_rad=float(m["max_abs_error_rad"]), rms_error_rad=float(m["rms_error_rad"]),

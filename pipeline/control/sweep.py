@@ -53,7 +53,8 @@ class SweepResult:
     rho_nm: float = quantity("N·m", "robust amplitude ρ of the tracked correction")
     rho_disturbance_nm: float = quantity("N·m", "bound of d(t) ([control] rho_nm)")
     model_error_bound_nm: float = quantity("N·m", "bound of the nominal knee model's error (tracked correction)")
-    tracking_margin_nm: float = quantity("N·m", "knee-torque change the accepted tracking error allows (tracked correction)")
+    tracking_margin_nm: float = quantity("N·m", "knee-torque change the accepted tracking error allows (tracked correction, nominal knee)")
+    stiffness_bound_nm: float = quantity("N·m", "the same over the uncertainty box (part of ρ)")
     contact_moment_change_nm: float = quantity("N·m", "peak brace torque the nominal knee needs to hold the tracked θ_des: max |τ̂_knee(θ_des)|")
     case_names: list = quantity("", "names of the corrections whose required torque is reported")
     case_required_t_max_nm: np.ndarray = quantity("N·m", "required torque per case (nan: untrackable or beyond the stops)")
@@ -81,7 +82,7 @@ class SweepResult:
             lines.append(
                 f"knee-coupled plant: holding θ_des takes up to {self.contact_moment_change_nm:.2f} N·m of contact moment; "
                 f"ρ = {self.rho_nm:.2f} N·m = d bound {self.rho_disturbance_nm:.2f} + model error {self.model_error_bound_nm:.2f} "
-                f"+ tracking margin {self.tracking_margin_nm:.2f}"
+                f"+ stiffness term {self.stiffness_bound_nm:.2f} (accepted-error margin, nominal knee: {self.tracking_margin_nm:.2f})"
             )
         for name, req, peak in zip(self.case_names, self.case_required_t_max_nm, self.case_unsaturated_peak_nm):
             lines.append(f"  {name:<15} required {req:7.2f} N·m (unsaturated peak {peak:7.2f} N·m)")
@@ -190,6 +191,7 @@ def torque_sweep(
         verified_above=verified, max_error_deg=cfg.max_error_deg, rms_error_deg=cfg.rms_error_deg, method=method,
         knee_coupled=tracked.knee is not None, rho_nm=float(tracked.rho), rho_disturbance_nm=float(tracked.rho_disturbance),
         model_error_bound_nm=float(tracked.model_bound), tracking_margin_nm=float(tracked.margin),
+        stiffness_bound_nm=float(tracked.stiffness_bound),
         contact_moment_change_nm=per_case["tracked"][2],
         case_names=case_names, case_required_t_max_nm=np.array([r[0] for r in case_rows], dtype=float),
         case_unsaturated_peak_nm=np.array([r[1] for r in case_rows], dtype=float),
