@@ -348,11 +348,12 @@ def knee_step_batch(kg: KneeGrid, k: int, theta, u):
     x = kg.depth[k] + shift + u
     force, slope = _force_slope(x, kg.K1, kg.K2, kg.n, kg.layer)
     if kg.conserve:
-        du = (kg.F_total[k] - force.sum(axis=0)) / np.maximum(slope.sum(axis=0), 1e-3)
-        new_u = np.minimum(np.maximum(u + du, -shift.max(axis=0)), -shift.min(axis=0))
+        du = (kg.F_total[k] - force[0] - force[1]) / np.maximum(slope[0] + slope[1], 1e-3)
+        new_u = np.minimum(np.maximum(u + du, -np.maximum(shift[0], shift[1])), -np.minimum(shift[0], shift[1]))
         force = np.maximum(force + slope * (new_u - u), 0.0)
         u = new_u
-    torque = kg.moment0[k] + (force * kg.arm_sign[k]).sum(axis=0) + kg.ligament_stiffness * s
+    moment = force * kg.arm_sign[k]
+    torque = kg.moment0[k] + moment[0] + moment[1] + kg.ligament_stiffness * s
     return torque, force[0], force[1], u
 
 

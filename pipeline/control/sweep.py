@@ -30,6 +30,7 @@ from pipeline.errors import UnloaderError
 from pipeline.params import quantity
 
 PAPER_T_MAX = (20.0, 25.0, 27.4, 27.5, 27.6, 28.0)
+_BRACKET = 0.6  # Monte Carlo: bisect in [0.6, 1] x the unclipped peak first (falls back to [0, 0.6] if it all passes)
 
 
 @dataclass
@@ -241,6 +242,7 @@ class MonteCarloResult:
     n_cycles: int = quantity("", "gait cycles simulated per sample")
     knee_coupled: bool = quantity("", "the plant carried the (perturbed) knee")
     runtime_s: float = quantity("s", "wall time of the whole Monte Carlo")
+    cpu_s: float = quantity("s", "CPU time of this process for the whole Monte Carlo (less sensitive to a loaded machine)")
 
     def summary(self) -> str:
         """Percentiles of the distributions, degrees and N·m at this edge."""
@@ -250,7 +252,7 @@ class MonteCarloResult:
         what = "contact stiffness, arms, axial load and d(t)" if self.knee_coupled else "d(t)"
         lines = [
             f"{self.seeds.size} samples over {what}, T_max = {self.t_max_nm:.2f} N·m, {self.n_cycles} cycle(s), "
-            f"{self.runtime_s:.2f} s; accepted {self.accepted.mean():.1%}",
+            f"{self.runtime_s:.2f} s wall, {self.cpu_s:.2f} s CPU; accepted {self.accepted.mean():.1%}",
             "max|e| [deg]      p5/p50/p95/max: " + " / ".join(f"{np.percentile(e, p):.4f}" for p in pct),
             "peak |T_cmd| [N·m] p5/p50/p95/max: " + " / ".join(f"{np.percentile(self.peak_command_nm, p):.3f}" for p in pct),
         ]
@@ -274,7 +276,7 @@ def monte_carlo(
     knee=None,
     hard_stop: float | None = None,
     required_torque: bool = True,
-    tol: float = 1.0,
+    tol: float = 2.0,
     n_cycles: int | None = None,
     disturbance=None,
     cases=None,
@@ -284,7 +286,9 @@ def monte_carlo(
     Seeds are ``first_seed + arange(n_seeds)`` (default ``cfg.disturbance.seed``); the knee of
     sample i is drawn from [control.uncertainty] with seed ``first_seed`` (K1, K2 log-uniform,
     arms and axial load uniform); the controller keeps the nominal knee. With
-    ``required_torque`` each sample's smallest acceptable T_max is bisected to ``tol``.
+    ``required_torque`` each sample's smallest acceptable T_max is bisected to ``tol`` (N·m),
+    first in [0.6, 1] × its unclipped peak command, then in [0, 0.6] × for samples that passed
+    at every level tried.
     ``n_cycles`` defaults to the config's (the loop starts on the reference, so one cycle
     already holds the steady demand). ``disturbance``/``cases`` are accepted and ignored.
 
@@ -296,7 +300,7 @@ def monte_carlo(
     >>> mc.max_abs_error_rad.shape
     (8,)
     """
-    start = _time.perf_counter()
+    start, start_cpu = _time.perf_counter(), _time.process_time()
     cfg = ControlConfig() if cfg is None else cfg
     first = cfg.disturbance.seed if first_seed is None else first_seed
     seeds = first + np.arange(n_seeds)
@@ -325,7 +329,21 @@ def monte_carlo(
             return accepted(cfg, r["max_abs_error_rad"], r["rms_error_rad"])[ok]
 
         if np.any(ok):
-            required[ok] = _bisect(passes, np.zeros(int(ok.sum())), free["peak_command_nm"][ok] + tol, tol)
+            peak = free["peak_command_nm"][ok]
+            lo = _BRACKET * peak  # the required torque sits near the unclipped peak: bisect above a fraction of it
+            found = _bisect(passes, lo, peak + tol, tol)
+            low = found <= lo + tol  # passed at every level tried: the bracket's floor may be too high
+            if np.any(low):
+                sub = np.flatnonzero(ok)[low]
+
+                def passes_low(levels):
+                    full = np.where(ok, math.inf, 0.0)
+                    full[sub] = levels
+                    r = simulate_batch(setup, d, t_max=full)
+                    return accepted(cfg, r["max_abs_error_rad"], r["rms_error_rad"])[sub]
+
+                found[low] = _bisect(passes_low, np.zeros(sub.size), lo[low] + tol, tol)
+            required[ok] = found
     else:
         out = simulate_batch(setup, d)
     return MonteCarloResult(
@@ -333,5 +351,5 @@ def monte_carlo(
         accepted=accepted(cfg, out["max_abs_error_rad"], out["rms_error_rad"]), peak_command_nm=out["peak_command_nm"],
         required_t_max_nm=required, **factors, t_max_nm=cfg.t_max_nm, bisection_tol_nm=tol,
         n_cycles=int(round(setup.time.size / setup.steps_per_cycle)), knee_coupled=plant_knee is not None,
-        runtime_s=_time.perf_counter() - start,
+        runtime_s=_time.perf_counter() - start, cpu_s=_time.process_time() - start_cpu,
     )

@@ -34,7 +34,8 @@ class UnloadingCurve:
     medial_unloading_bw: np.ndarray = quantity("BW", "at the second MCF peak (Table 1), per level")
     lateral_overloading_bw: np.ndarray = quantity("BW", "at the second MCF peak, per level")
     peak_mcf_n: np.ndarray = quantity("N", "peak MCF' over the trial, per level")
-    target_medial_unloading_n: np.ndarray = quantity("N", "the tracked correction's unloading at the (first, second) peak (quasi-static)")
+    target_medial_unloading_n: np.ndarray = quantity("N", "unloading at the (first, second) peak if θ_des (the smoothed correction) were tracked exactly")
+    quasi_static_medial_unloading_n: np.ndarray = quantity("N", "the unloading stage's value of the tracked correction (unsmoothed θ_s)")
     required_t_max_nm: float = quantity("N·m", "required brace torque of the tracked correction")
     half_required_medial_unloading_bw: float = quantity("BW", "medial unloading at half the required torque (interpolated)")
     paper_t_max_nm: float = quantity("N·m", "the paper's saturation, 27.6 N·m")
@@ -59,11 +60,14 @@ class UnloadingCurve:
         return "\n".join(lines)
 
 
-def achieved_separation_on_frames(sweep, frame_time) -> np.ndarray:
-    """Achieved separation θ_n − θ (rad) of every curve level on the trial's frames: (levels, frames)."""
+def achieved_separation_on_frames(sweep, frame_time, theta=None) -> np.ndarray:
+    """Achieved separation θ_n − θ (rad) of every curve level on the trial's frames: (levels, frames).
+
+    ``theta`` (levels, samples) over the last cycle; default the sweep's closed-loop angles.
+    """
     t = sweep.curve_time - sweep.curve_time[0]
     phase = np.mod(np.asarray(frame_time, dtype=float) - sweep.curve_time[0], sweep.period_s)
-    s = sweep.curve_theta_natural[None, :] - sweep.curve_theta
+    s = sweep.curve_theta_natural[None, :] - (sweep.curve_theta if theta is None else np.atleast_2d(theta))
     t_closed = np.append(t, sweep.period_s)  # the cycle wraps: close it with its first sample
     s_closed = np.concatenate([s, s[:, :1]], axis=1)
     return np.stack([np.interp(phase, t_closed, row) for row in s_closed])
@@ -82,13 +86,16 @@ def unloading_curve(sweep, contact, unloading) -> UnloadingCurve:
         peak_mcf.append(float(np.max(out["MCF"])))
     medial, lateral = np.array(medial), np.array(lateral)
     case = unloading.chosen or unloading.medial_minimum
+    desired = altered_loads(contact, achieved_separation_on_frames(sweep, contact.time, sweep.curve_theta_des)[0],
+                            unloading.config.total_load)
     levels = np.asarray(sweep.curve_t_max_nm, dtype=float)
     required = float(sweep.smallest_t_max_nm)
     curve = UnloadingCurve(
         t_max_nm=levels, max_abs_error_rad=np.asarray(sweep.curve_max_abs_error_rad, dtype=float),
         separation_at_peaks_rad=separations[:, i], medial_unloading_n=medial, lateral_overloading_n=lateral,
         medial_unloading_bw=medial[:, 1] / bw, lateral_overloading_bw=lateral[:, 1] / bw, peak_mcf_n=np.array(peak_mcf),
-        target_medial_unloading_n=np.asarray(case.medial_unloading, dtype=float), required_t_max_nm=required,
+        target_medial_unloading_n=contact.MCF[i] - desired["MCF"][i],
+        quasi_static_medial_unloading_n=np.asarray(case.medial_unloading, dtype=float), required_t_max_nm=required,
         half_required_medial_unloading_bw=float("nan"), paper_t_max_nm=PAPER_SATURATION_NM,
         paper_t_max_medial_unloading_bw=float("nan"), paper_t_max_lateral_overloading_bw=float("nan"), body_weight_n=bw,
     )
