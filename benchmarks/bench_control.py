@@ -1,98 +1,95 @@
-"""Time one control step (controller + Pinocchio ABA forward-dynamics step), in-process.
+"""Time one knee-coupled control step (controller + knee contact + Pinocchio ABA step), in-process.
 
-Prints the median time per step in µs and its ratio to baselines measured in the same run:
-a bare ``pin.aba`` call on the same 1-DOF model, the same step with the numpy dynamics
-instead of ABA, and the vectorised step per seed for a batch of 1000 seeds.
+Goal (issue #12): one coupled control step under 50 µs. The step is timed as whole scalar
+closed-loop simulations (:func:`pipeline.control.simulate.simulate_aba`, 3 gait cycles at 2 kHz
+on the shipped subject01_walk1's own θ_des and knee: every step evaluates the controller, the
+knee's contact moment with its settling solved by Newton, ABA and the hinge stops) divided by
+the number of steps. In the same run, alternating rounds: a bare ``pin.aba`` call on the same
+1-DOF model (the floor), the uncoupled step (the paper's free plant), and the vectorised
+coupled step per row for a batch of 1000 perturbed knees. Medians of ≥ 5 rounds with min/max;
+the ratio to bare ABA is printed (the machine is shared: ratios are what stays comparable).
+Exits non-zero when the median coupled step is over 50 µs.
 
-Run:  /work/venv/bin/python benchmarks/bench_control.py
+Run:  PYTHONPATH=. /work/venv/bin/python benchmarks/bench_control.py
 """
 
 from __future__ import annotations
 
+import dataclasses
 import statistics
+import sys
 import time
 
 import numpy as np
 import pinocchio as pin
 
-from pipeline.control import ControlConfig, brace_inertia, design_gains, synthetic_desired_kaa
-from pipeline.control.law import brace_command
-from pipeline.control.plant import FrontalPlant, hard_stop, numpy_acceleration
-from pipeline.control.simulate import prepare, simulate_batch
-from pipeline.control.disturbance import default_disturbance
-
-BLOCK = 2000  # calls per timed block
-REPEATS = 25
+GOAL_US = 50.0
+ROUNDS = 7
+ABA_BLOCK = 20000
 
 
-def median_us(fn, block: int = BLOCK, repeats: int = REPEATS) -> float:
-    """Median over ``repeats`` blocks of the time per call of ``fn(i)``, in µs."""
-    fn(0)
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter_ns()
-        for i in range(block):
-            fn(i)
-        samples.append((time.perf_counter_ns() - start) / block / 1e3)
-    return statistics.median(samples)
+def _stats(samples):
+    return statistics.median(samples), min(samples), max(samples)
 
 
-def main() -> None:
-    cfg = ControlConfig()
-    inertia = brace_inertia(cfg)
-    gains = design_gains(cfg, inertia)
-    plant = FrontalPlant(inertia)
-    model, data = plant.model, plant.data
+def main() -> int:
+    from pipeline.config import default_config
+    from pipeline.control.disturbance import default_disturbance
+    from pipeline.control.knee import perturbed_cycle, sample_box
+    from pipeline.control.plant import FrontalPlant
+    from pipeline.control.simulate import prepare, simulate_aba, simulate_batch
+    from pipeline.job import compute_stages, shipped_spec
+
+    config = default_config()
+    cfg = config.control
+    inputs = dict(compute_stages(shipped_spec("subject01_walk1"), config).control_inputs)
+    time_c, theta_des = inputs.pop("time"), inputs.pop("theta_des")
+    kw = {k: inputs[k] for k in ("omega_eta", "omega_zeta", "inertia", "knee", "hard_stop")}
+    coupled = prepare(time_c, theta_des, cfg, **kw)
+    free = dataclasses.replace(coupled, knee=None, feedforward=0.0)
+    d = default_disturbance(coupled.t0 + coupled.time, coupled.period, cfg.disturbance, cfg.rho_nm, t0=coupled.t0)[0]
+    steps = coupled.time.size
+    batch_setup = prepare(time_c, theta_des, cfg, plant_knee=perturbed_cycle(kw["knee"], sample_box(cfg.uncertainty, 1000, 0)),
+                          n_cycles=1, **kw)
+    d_batch = default_disturbance(batch_setup.t0 + batch_setup.time, batch_setup.period, cfg.disturbance, cfg.rho_nm,
+                                  seeds=range(1000), t0=batch_setup.t0)
+
+    plant = FrontalPlant(coupled.inertia)
     q, v, tau = np.zeros(1), np.zeros(1), np.ones(1)
-    dt, rho, eps, t_max = 1 / cfg.sample_rate_hz, cfg.rho_nm, cfg.boundary_layer_rad_s, cfg.t_max_nm
-    ref = np.array([0.03, 0.1, 2.0])
-    state = [0.031, 0.09]
+    model, data = plant.model, plant.data
 
-    def bare_aba(_i):
-        pin.aba(model, data, q, v, tau)
+    rows = {"aba": [], "coupled": [], "free": [], "batch": []}
+    for _ in range(ROUNDS):  # alternating rounds: every variant sees the same machine load
+        start = time.perf_counter_ns()
+        for _ in range(ABA_BLOCK):
+            pin.aba(model, data, q, v, tau)
+        rows["aba"].append((time.perf_counter_ns() - start) / ABA_BLOCK / 1e3)
+        for name, setup in (("coupled", coupled), ("free", free)):
+            start = time.perf_counter_ns()
+            simulate_aba(setup, d, t_max=cfg.t_max_nm)
+            rows[name].append((time.perf_counter_ns() - start) / steps / 1e3)
+        start = time.perf_counter_ns()
+        simulate_batch(batch_setup, d_batch, t_max=np.inf)
+        rows["batch"].append((time.perf_counter_ns() - start) / batch_setup.time.size / 1000 / 1e3)
 
-    def aba_step(_i):
-        theta, omega = state
-        command, _v = brace_command(theta, omega, ref, 0.0, gains, rho, eps)
-        torque = min(max(command, -t_max), t_max)
-        state[0], state[1] = hard_stop(*plant.step(theta, omega, torque + 11.0, dt), cfg.hard_stop_rad)
-
-    def numpy_step(_i):
-        theta, omega = state
-        command, _v = brace_command(theta, omega, ref, 0.0, gains, rho, eps)
-        torque = min(max(command, -t_max), t_max)
-        omega = omega + dt * numpy_acceleration(theta, torque + 11.0, inertia)
-        state[0], state[1] = hard_stop(theta + dt * omega, omega, cfg.hard_stop_rad)
-
-    t_aba = median_us(bare_aba)
-    t_step = median_us(aba_step)
-    t_numpy = median_us(numpy_step)
-
-    # vectorised: whole simulations of 1000 seeds, per step and per seed
-    t = np.linspace(0.0, 1.1, 111)
-    setup = prepare(t, synthetic_desired_kaa(t), ControlConfig(n_cycles=1))
-    d = default_disturbance(setup.time, setup.period, cfg.disturbance, cfg.rho_nm, seeds=range(1000))
-    runs = []
-    for _ in range(3):
-        start = time.perf_counter()
-        simulate_batch(setup, d)
-        runs.append(time.perf_counter() - start)
-    t_batch = statistics.median(runs) / setup.time.size * 1e6  # µs per step, all 1000 seeds
-
-    print(f"pinocchio {pin.__version__}, numpy {np.__version__}; median of {REPEATS} blocks of {BLOCK} calls")
-    print(f"{'what':58s} {'µs':>9s} {'ratio to bare ABA':>18s}")
-    rows = [
-        ("bare pin.aba (1-DOF model) [baseline]", t_aba),
-        ("control step: controller + saturation + ABA step + stops", t_step),
-        ("control step with numpy dynamics instead of ABA", t_numpy),
-        ("vectorised step, 1000 seeds at once (whole batch)", t_batch),
-        ("vectorised step, per seed", t_batch / 1000),
-    ]
-    for name, value in rows:
-        print(f"{name:58s} {value:9.3f} {value / t_aba:18.2f}")
-    print(f"control step / numpy step = {t_step / t_numpy:.2f}; "
-          f"3 gait cycles at 2 kHz (6600 steps) ≈ {6600 * t_step / 1e3:.1f} ms per simulation (ABA path)")
+    aba = statistics.median(rows["aba"])
+    print(f"pinocchio {pin.__version__}, numpy {np.__version__}; {ROUNDS} alternating rounds; "
+          f"subject01_walk1, {steps} steps at {cfg.sample_rate_hz:g} Hz per simulation")
+    print(f"{'what':62s} {'median µs':>10s} {'min':>8s} {'max':>8s} {'÷ bare ABA':>11s}")
+    labels = {
+        "aba": "bare pin.aba (1-DOF model) [floor]",
+        "coupled": "coupled step: controller + knee contact (Newton) + ABA + stops",
+        "free": "uncoupled step (the paper's free plant)",
+        "batch": "vectorised coupled step, per row of 1000 perturbed knees",
+    }
+    for name, label in labels.items():
+        med, lo, hi = _stats(rows[name])
+        print(f"{label:62s} {med:10.3f} {lo:8.3f} {hi:8.3f} {med / aba:11.1f}")
+    step = statistics.median(rows["coupled"])
+    ok = step < GOAL_US
+    print(f"coupled step {step:.1f} µs = {step / aba:.1f}x bare ABA; goal < {GOAL_US:g} µs: {'met' if ok else 'NOT met'}")
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -408,7 +408,7 @@ class RunOutcome:
     summary: str
 
 
-def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict]) -> str:
+def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep=None, curve=None) -> str:
     lines = [
         f"trial {spec.subject}/{spec.trial}  ({spec.mass:g} kg, BW = {spec.mass * STANDARD_GRAVITY:.1f} N)",
         "",
@@ -419,13 +419,20 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict]) -> st
         f"required brace torque (smallest T_max tracking the correction against the knee's contact moment)   "
         f"{row.required_torque_nm:.1f} N·m",
     ]
+    if sweep is not None and curve is not None:
+        lines += [
+            "  (closed loop, knee-coupled plant; per correction: "
+            + ", ".join(f"{n} {t:.1f} N·m" for n, t in zip(sweep.case_names, sweep.case_required_t_max_nm)) + ")",
+            f"the paper's {curve.paper_t_max_nm:g} N·m delivers {curve.paper_t_max_medial_unloading_bw:.2f} BW of medial "
+            f"unloading here (half the required torque: {curve.half_required_medial_unloading_bw:.2f} BW)",
+        ]
     if row.error:
         lines += ["", f"note: {row.error}"]
-    lines += ["", "case        sep [deg]  medial unloading [BW]  lateral overloading [BW]  torque [N·m/kg]  meets limits"]
+    lines += ["", "case        sep [deg]  medial unloading [BW]  lateral overloading [BW]  contact-moment change [N·m/kg]  meets limits"]
     for r in table1:
         lines.append(
             f"{r['case']:<10}  {r['peak_separation_deg']:9.2f}  {r['medial_unloading_bw']:21.2f}  "
-            f"{r['lateral_overloading_bw']:24.2f}  {r['abduction_torque_nm_per_kg']:15.2f}  {r['meets_limits']}"
+            f"{r['lateral_overloading_bw']:24.2f}  {r['abduction_torque_nm_per_kg']:30.2f}  {r['meets_limits']}"
         )
     return "\n".join(lines)
 
@@ -472,7 +479,8 @@ def run_trial(
         from pipeline.viewer import playback_from_results
 
         page, size = playback_from_results(path, html=path.with_suffix(".html"))
-    text = _summary_table(spec, row, table1_rows(outputs.stages["unloading"]))
+    text = _summary_table(spec, row, table1_rows(outputs.stages["unloading"]), outputs.stages["control_sweep"],
+                          outputs.stages["brace_unloading"])
     text += f"\n\nresults  {path}\nconfig   {config_file}"
     text += "".join(f"\nsto      {p}" for p in sto_files)
     if figures:

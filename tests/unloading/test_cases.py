@@ -112,3 +112,24 @@ def test_message_explains_an_axial_load_beyond_the_budget(s01_unloading):
     assert "no rotation can" in s01_unloading.message
     assert s01_unloading.medial_minimum.meets_medial
     np.testing.assert_allclose(s01_unloading.theta_des, s01_unloading.adduction_angle - s01_unloading.medial_minimum.theta_s)
+
+
+def test_only_a_correction_meeting_both_limits_is_named_chosen(s01_unloading, tmp_path):
+    """subject01: no correction meets both limits, so nothing is called 'chosen' (not in the HDF5 either)."""
+    import h5py
+
+    from pipeline.contact import contact_stage
+    from pipeline.results import write_results
+    from pipeline.unloading import unloading_stage
+
+    assert s01_unloading.chosen is None
+    assert s01_unloading.medial_minimum.name == "medial_minimum"
+    path = write_results(tmp_path / "u.h5", {"unloading": s01_unloading}, trial="t", config_toml="", inputs={})
+    with h5py.File(path, "r") as h5:
+        assert h5["unloading"].attrs["chosen"] == "__none__"
+        assert h5["unloading/medial_minimum"].attrs["name"] == "medial_minimum"
+    t = np.linspace(0, 1, 101)
+    F = 1800 * np.sin(np.pi * t) ** 2 + 50
+    met = unloading_stage(contact_stage(t, F, 0.012 * F), np.zeros(101), body_mass=70.0)
+    assert met.chosen is not None and met.chosen.name == "chosen" and met.medial_minimum.name == "medial_minimum"
+    assert met.chosen.peak_separation == met.medial_minimum.peak_separation
