@@ -6,9 +6,10 @@ femur + upper-cuff inertia with its centre of mass ``com_height`` above the knee
 Its joint-space inertia is I = I_bζ̄ (the frontal moment of inertia about the knee point).
 Gravity is explicit: ``model.gravity`` is (0, 0, −g) when included, zero otherwise.
 
-Forward dynamics: θ̈ = ABA(θ, θ̇, τ) with τ = T_brace + d − (I_bη − I_bζ) ω_η ω_ζ (the
-gyroscopic term of Eq. 10 comes from the thigh's other rotations, which this 1-DOF model does
-not carry, so it enters as a known generalized force). Integrator: semi-implicit (symplectic)
+Forward dynamics: θ̈ = ABA(θ, θ̇, τ) with τ = T_brace + d − (I_bη − I_bζ) ω_η ω_ζ + τ_knee(θ, t)
+(the gyroscopic term of Eq. 10 comes from the thigh's other rotations, which this 1-DOF model
+does not carry, so it enters as a known generalized force; τ_knee is the knee's compartment
+contact moment, :mod:`pipeline.control.knee`, 0 for the free plant). Integrator: semi-implicit (symplectic)
 Euler with a fixed step h, θ̇ₖ₊₁ = θ̇ₖ + h θ̈ₖ, θₖ₊₁ = θₖ + h θ̇ₖ₊₁; then the hinge's hard stops
 (:func:`hard_stop`) clamp θ and zero the outward velocity.
 """

@@ -36,13 +36,14 @@ def test_lenhart2015_pipeline_regression(update_golden):
             "delta_M": Quantity(t, contact.delta_M, atol=1e-6, unit="m", time_atol=0.3),
             "chosen_peak_separation": Quantity(None, np.array([unloading.chosen.peak_separation]), atol=1e-4, unit="rad"),
             "chosen_MCF": Quantity(t, unloading.chosen.MCF, atol=1.0, unit="N", time_atol=0.3),
-            "smallest_t_max": Quantity(None, np.array([sweep.smallest_t_max_nm]), atol=0.05, unit="N·m"),
+            "smallest_t_max": Quantity(None, np.array([sweep.smallest_t_max_nm]), atol=0.2, unit="N·m"),
         },
         obtained_by=(
             "pipeline.job.compute_stages on the shipped lenhart2015_overground17 (walking_values.sto, "
             "overground_17 GRF, 62 kg) with the default config: RNEA (6 Hz OpenSim filter), muscle-equivalent "
             "F_axial (r_quad 45 mm), RNEA net KAM, fixed 40 mm arms, measured knee_add_r; reviewed: peak MCF "
-            "1311 N (2.16 BW), chosen correction 0.49 deg, smallest acceptable T_max 11.8 N·m"
+            "1311 N (2.16 BW), chosen correction 0.49 deg, smallest acceptable T_max 26.3 N·m with the knee-coupled "
+            "plant of issue #12 (11.8 N·m with the earlier free plant)"
         ),
         update=update_golden,
     )

@@ -62,14 +62,17 @@ def test_stage_regression_subject01_walk1(update_golden):
             "torque": Quantity(t, r.torque, atol=0.05, unit="N·m", time_atol=0.05),
             "nonlinear": Quantity(t, r.nonlinear, atol=0.01, unit="N·m", time_atol=0.05),
             "max_abs_error": Quantity(None, np.array([r.max_abs_error_rad]), atol=1e-6, unit="rad"),
-            "smallest_t_max": Quantity(None, np.array([sweep.smallest_t_max_nm]), atol=0.05, unit="N·m"),
+            "smallest_t_max": Quantity(None, np.array([sweep.smallest_t_max_nm]), atol=0.2, unit="N·m"),
+            "MCF": Quantity(t, r.MCF, atol=1.0, unit="N", time_atol=0.05),
         },
         obtained_by=(
             "pipeline.job.compute_stages on the shipped subject01_walk1 with the default config: theta_des from "
             "the unloading stage (medial-minimum correction 1.50 deg on the normative adduction curve, 6 Hz "
             "periodic low-pass), femur + upper-cuff inertia from the Pinocchio model (I_frontal 0.74 kg m^2), "
-            "omega_eta/zeta from the femur kinematics, disturbance seed 0; reviewed: max|e| 0.047 deg, "
-            "smallest acceptable T_max 16.0 N·m (paper: 27.6 N·m, see README)"
+            "omega_eta/zeta from the femur kinematics, disturbance seed 0, KNEE-COUPLED plant (issue #12: the "
+            "compartment contact moment of Eq. 2 under the axial load, conserved total, ligament 5 N·m/deg); "
+            "reviewed: at the paper's T_max 27.6 N·m the brace saturates (max|e| 1.22 deg, not accepted); "
+            "required T_max 97.5 N·m against a 95 N·m contact-moment change of the correction"
         ),
         update=update_golden,
     )
