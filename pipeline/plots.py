@@ -168,7 +168,7 @@ def unloading_per_torque(curve, out: Path) -> Path:
     """
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     ax1.plot(curve.t_max_nm, curve.medial_unloading_bw, "o-", color="tab:blue", ms=3, label="medial unloading")
-    ax1.plot(curve.t_max_nm, curve.lateral_overloading_bw, "s--", color="tab:orange", ms=3, label="lateral overload")
+    ax1.plot(curve.t_max_nm, curve.lateral_overloading_bw, "s--", color="tab:orange", ms=3, label="lateral overload (= medial with the total load conserved)")
     target = curve.target_medial_unloading_n[1] / curve.body_weight_n
     ax1.axhline(target, color="tab:blue", ls=":", lw=1, label=f"θ_des tracked exactly: {target:.2f} BW")
     marks = [(curve.paper_t_max_nm, "tab:red", f"paper {curve.paper_t_max_nm:g} N·m")]

@@ -61,6 +61,7 @@ class SweepResult:
     case_required_t_max_nm: np.ndarray = quantity("N·m", "required torque per case (nan: untrackable or beyond the stops)")
     case_unsaturated_peak_nm: np.ndarray = quantity("N·m", "unclipped peak command per case")
     case_contact_moment_change_nm: np.ndarray = quantity("N·m", "max |τ̂_knee(θ_des)| per case")
+    case_notes: list = quantity("", "per case: '' or why it has no required torque")
     curve_t_max_nm: np.ndarray = quantity("N·m", "saturation levels of the unloading curve (tracked correction)")
     curve_max_abs_error_rad: np.ndarray = quantity("rad", "max |e| per curve level")
     curve_time: np.ndarray = quantity("s", "last simulated cycle, on the trial's clock (mod the period)")
@@ -85,8 +86,9 @@ class SweepResult:
                 f"ρ = {self.rho_nm:.2f} N·m = d bound {self.rho_disturbance_nm:.2f} + model error {self.model_error_bound_nm:.2f} "
                 f"+ stiffness term {self.stiffness_bound_nm:.2f} (accepted-error margin, nominal knee: {self.tracking_margin_nm:.2f})"
             )
-        for name, req, peak in zip(self.case_names, self.case_required_t_max_nm, self.case_unsaturated_peak_nm):
-            lines.append(f"  {name:<15} required {req:7.2f} N·m (unsaturated peak {peak:7.2f} N·m)")
+        for name, req, peak, note in zip(self.case_names, self.case_required_t_max_nm, self.case_unsaturated_peak_nm,
+                                         self.case_notes):
+            lines.append(f"  {name:<15} required {req:7.2f} N·m (unsaturated peak {peak:7.2f} N·m)" + (f"  {note}" if note else ""))
         return "\n".join(lines)
 
 
@@ -143,13 +145,13 @@ def torque_sweep(
     cfg = ControlConfig() if cfg is None else cfg
     kw = dict(omega_eta=omega_eta, omega_zeta=omega_zeta, inertia=inertia, knee=knee, hard_stop=hard_stop)
     tracked = prepare(time, theta_des, cfg, **kw)
-    names, targets = ["tracked"], [tracked]
+    names, targets, notes = ["tracked"], [tracked], {}
     for name, values in (cases or {}).items():
         try:
             targets.append(prepare(time, values, cfg, **kw))
             names.append(name)
-        except UnloaderError:
-            continue  # beyond the hinge stops: reported as nan
+        except UnloaderError as exc:  # beyond the hinge stops: reported as nan, with the reason
+            notes[name] = str(exc).split(":")[0]
     d = evaluate_disturbance(disturbance, tracked.t0 + tracked.time, tracked.period, cfg.disturbance, cfg.rho_nm, t0=tracked.t0)
     values = np.asarray(t_max_values, dtype=float)
     T = len(targets)
@@ -197,6 +199,8 @@ def torque_sweep(
         case_names=case_names, case_required_t_max_nm=np.array([r[0] for r in case_rows], dtype=float),
         case_unsaturated_peak_nm=np.array([r[1] for r in case_rows], dtype=float),
         case_contact_moment_change_nm=np.array([r[2] for r in case_rows], dtype=float),
+        case_notes=[notes.get(name, "" if np.isfinite(per_case.get(name, (np.nan,))[0]) else "not trackable unsaturated")
+                    for name in case_names],
         curve_t_max_nm=levels1[0], curve_max_abs_error_rad=r1["max_abs_error_rad"][:grid],
         curve_time=tracked.t0 + tracked.time[last] - tracked.time[keep_from],
         curve_theta=r1["kept"]["theta"][:grid],
