@@ -217,6 +217,7 @@ def evaluate_case(
     >>> from pipeline.contact import contact_stage
     >>> t = np.linspace(0, 1, 51); F = 2000 * np.sin(np.pi * t) ** 2 + 100
     >>> c = contact_stage(t, F, 0.01 * F)
+    >>> from pipeline.unloading import UnloadingConfig
     >>> case = evaluate_case(c, np.zeros(51), c.delta_H, np.deg2rad(1.0), "demo", UnloadingConfig(), 700.0, (25, 25))
     >>> bool(case.medial_unloading[1] > 0 and case.lateral_overloading[1] > 0)
     True

@@ -55,4 +55,4 @@ def test_table1_ratios_within_the_stated_bounds():
             lo, hi = RATIO_BOUNDS[key]
             assert lo <= ratio <= hi, f"{case} {key}: ours {ours:.3f} / paper {paper} = ×{ratio:.2f}, outside ×{lo}-×{hi}"
             checked += 1
-X
+    assert checked == 9  # cases I and II, four columns each, and Case III's separation (its loads are not reported)
