@@ -6,9 +6,10 @@ femur + upper-cuff inertia with its centre of mass ``com_height`` above the knee
 Its joint-space inertia is I = I_bζ̄ (the frontal moment of inertia about the knee point).
 Gravity is explicit: ``model.gravity`` is (0, 0, −g) when included, zero otherwise.
 
-Forward dynamics: θ̈ = ABA(θ, θ̇, τ) with τ = T_brace + d − (I_bη − I_bζ) ω_η ω_ζ (the
-gyroscopic term of Eq. 10 comes from the thigh's other rotations, which this 1-DOF model does
-not carry, so it enters as a known generalized force). Integrator: semi-implicit (symplectic)
+Forward dynamics: θ̈ = ABA(θ, θ̇, τ) with τ = T_brace + d − (I_bη − I_bζ) ω_η ω_ζ + τ_knee(θ, t)
+(the gyroscopic term of Eq. 10 comes from the thigh's other rotations, which this 1-DOF model
+does not carry, so it enters as a known generalized force; τ_knee is the knee's compartment
+contact moment, :mod:`pipeline.control.knee`, 0 for the free plant). Integrator: semi-implicit (symplectic)
 Euler with a fixed step h, θ̇ₖ₊₁ = θ̇ₖ + h θ̈ₖ, θₖ₊₁ = θₖ + h θ̇ₖ₊₁; then the hinge's hard stops
 (:func:`hard_stop`) clamp θ and zero the outward velocity.
 """
@@ -93,20 +94,31 @@ def hard_stop(theta, omega, stop: float):
     """
     if stop <= 0.0:
         return theta, omega
-    if np.ndim(theta) == 0:
-        if theta > stop:
-            return stop, min(omega, 0.0)
-        if theta < -stop:
-            return -stop, max(omega, 0.0)
+    if isinstance(theta, float):
+        return hard_stop_float(theta, omega, stop)
+    if theta.max() <= stop and theta.min() >= -stop:  # the usual case: two reductions, no copies
         return theta, omega
     over, under = theta > stop, theta < -stop
-    theta = np.clip(theta, -stop, stop)
+    theta = np.minimum(np.maximum(theta, -stop), stop)
     omega = np.where(over, np.minimum(omega, 0.0), np.where(under, np.maximum(omega, 0.0), omega))
+    return theta, omega
+
+
+def hard_stop_float(theta: float, omega: float, stop: float) -> tuple[float, float]:
+    """:func:`hard_stop` on plain floats (the scalar path: no numpy call per step)."""
+    if stop <= 0.0:
+        return theta, omega
+    if theta > stop:
+        return stop, (omega if omega < 0.0 else 0.0)
+    if theta < -stop:
+        return -stop, (omega if omega > 0.0 else 0.0)
     return theta, omega
 
 
 def numpy_acceleration(theta, tau, inertia: BraceInertia, gravity: float = 0.0):
     """θ̈ = (τ − g(θ))/I for arrays of states (the same physics as ABA on the 1-DOF model)."""
+    if not gravity:
+        return tau / inertia.frontal
     return (tau + inertia.mass * gravity * inertia.com_height * np.sin(theta)) / inertia.frontal
 
 
