@@ -7,6 +7,24 @@
       <mass value="11.3751712907406" />
       <inertia ixx="0.0992925" iyy="0.0841282" izz="0.0559245" ixy="0.0" ixz="0.0" iyz="0.0" />
     </inertial>
+    <visual name="pelvis_visual_0">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/sacrum.stl" scale="1.02458 1.02458 1.02458" />
+      </geometry>
+    </visual>
+    <visual name="pelvis_visual_1">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/pelvis.stl" scale="1.02458 1.02458 1.02458" />
+      </geometry>
+    </visual>
+    <visual name="pelvis_visual_2">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/l_pelvis.stl" scale="1.02458 1.02458 1.02458" />
+      </geometry>
+    </visual>
   </link>
   <link name="femur_r">
     <inertial>
@@ -82,6 +100,12 @@
       <mass value="0.0965880214888392" />
       <inertia ixx="0.00096588" iyy="0.00096588" izz="0.00096588" ixy="0.0" ixz="0.0" iyz="0.0" />
     </inertial>
+    <visual name="talus_r_visual_0">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/talus.stl" scale="1.11398 1.11398 1.11398" />
+      </geometry>
+    </visual>
   </link>
   <link name="calcn_r">
     <inertial>
@@ -89,6 +113,12 @@
       <mass value="1.20735026861049" />
       <inertia ixx="0.00135223" iyy="0.00376693" izz="0.00396011" ixy="0.0" ixz="0.0" iyz="0.0" />
     </inertial>
+    <visual name="calcn_r_visual_0">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/foot.stl" scale="1.02708 1.02708 1.02708" />
+      </geometry>
+    </visual>
   </link>
   <link name="toes_r">
     <inertial>
@@ -96,6 +126,12 @@
       <mass value="0.209209654544826" />
       <inertia ixx="9.6588e-05" iyy="0.000193176" izz="9.6588e-05" ixy="0.0" ixz="0.0" iyz="0.0" />
     </inertial>
+    <visual name="toes_r_visual_0">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/bofoot.stl" scale="1.02708 1.02708 1.02708" />
+      </geometry>
+    </visual>
   </link>
   <link name="femur_l">
     <inertial>
@@ -103,6 +139,12 @@
       <mass value="8.98403823076288" />
       <inertia ixx="0.129331" iyy="0.0339024" izz="0.136382" ixy="0.0" ixz="0.0" iyz="0.0" />
     </inertial>
+    <visual name="femur_l_visual_0">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/femur_l.stl" scale="1.14724 1.14724 1.14724" />
+      </geometry>
+    </visual>
   </link>
   <link name="tibia_l">
     <inertial>
@@ -110,6 +152,18 @@
       <mass value="3.58100089669871" />
       <inertia ixx="0.0486804" iyy="0.00492599" izz="0.0493565" ixy="0.0" ixz="0.0" iyz="0.0" />
     </inertial>
+    <visual name="tibia_l_visual_0">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/tibia_l.stl" scale="0.988523 0.988523 0.988523" />
+      </geometry>
+    </visual>
+    <visual name="tibia_l_visual_1">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/l_fibula.stl" scale="0.988523 0.988523 0.988523" />
+      </geometry>
+    </visual>
   </link>
   <link name="talus_l">
     <inertial>
@@ -117,6 +171,12 @@
       <mass value="0.0965880214888392" />
       <inertia ixx="0.00096588" iyy="0.00096588" izz="0.00096588" ixy="0.0" ixz="0.0" iyz="0.0" />
     </inertial>
+    <visual name="talus_l_visual_0">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/l_talus.stl" scale="1.11398 1.11398 1.11398" />
+      </geometry>
+    </visual>
   </link>
   <link name="calcn_l">
     <inertial>
@@ -124,6 +184,12 @@
       <mass value="1.20735026861049" />
       <inertia ixx="0.00135223" iyy="0.00376693" izz="0.00396011" ixy="0.0" ixz="0.0" iyz="0.0" />
     </inertial>
+    <visual name="calcn_l_visual_0">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/l_foot.stl" scale="1.02708 1.02708 1.02708" />
+      </geometry>
+    </visual>
   </link>
   <link name="toes_l">
     <inertial>
@@ -131,6 +197,12 @@
       <mass value="0.209209654544826" />
       <inertia ixx="9.6588e-05" iyy="0.000193176" izz="9.6588e-05" ixy="0.0" ixz="0.0" iyz="0.0" />
     </inertial>
+    <visual name="toes_l_visual_0">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/l_bofoot.stl" scale="1.02708 1.02708 1.02708" />
+      </geometry>
+    </visual>
   </link>
   <link name="torso">
     <inertial>
@@ -138,6 +210,30 @@
       <mass value="33.0684545650479" />
       <inertia ixx="1.42419" iyy="0.729723" izz="1.38256" ixy="0.0" ixz="0.0" iyz="0.0" />
     </inertial>
+    <visual name="torso_visual_0">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/hat_spine.stl" scale="1.07972 1.07972 1.07972" />
+      </geometry>
+    </visual>
+    <visual name="torso_visual_1">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/hat_jaw.stl" scale="1.07972 1.07972 1.07972" />
+      </geometry>
+    </visual>
+    <visual name="torso_visual_2">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/hat_skull.stl" scale="1.07972 1.07972 1.07972" />
+      </geometry>
+    </visual>
+    <visual name="torso_visual_3">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/hat_ribs.stl" scale="1.07972 1.07972 1.07972" />
+      </geometry>
+    </visual>
   </link>
   <link name="pelvis_tx_link" />
   <link name="pelvis_ty_link" />

@@ -331,11 +331,13 @@ def convert_osim_meshes(model: OsimModel, search: list[Path], out_dir: Path, uri
     aliases = aliases or {}
     for body in model.bodies:
         for mesh in body.meshes:
-            candidates = [Path(base) / f for base in search for f in (mesh.file, aliases.get(mesh.file, mesh.file))]
-            src = next((c for c in candidates if c.is_file()), None)
-            if src is None or mesh.file in mesh_map:
+            names = (mesh.file, aliases.get(mesh.file, mesh.file), Path(mesh.file).with_suffix(".stl").name)
+            candidates = [Path(base) / f for base in search for f in names]
+            if mesh.file in mesh_map:
                 continue
-            converted = read_mesh(src)
+            converted = _first_readable_mesh([c for c in candidates if c.is_file()], read_mesh)
+            if converted is None:
+                continue
             if max_faces:
                 converted = decimate(converted, max_faces)
             stl = Path(mesh.file).with_suffix(".stl").name
@@ -345,6 +347,24 @@ def convert_osim_meshes(model: OsimModel, search: list[Path], out_dir: Path, uri
     return mesh_map
 
 
+def shipped_geometry_dir() -> Path:
+    """``models/geometry/``: display meshes (STL) of OpenSim's generic and Rajagopal bodies,
+    the fallback for meshes a model's own ``Geometry/`` folder lacks (``models/make_geometry.py``)."""
+    from pipeline.paths import data_dir
+
+    return data_dir("models") / "geometry"
+
+
+def _first_readable_mesh(paths: list[Path], read_mesh):
+    """The first of ``paths`` that can be read (a .vtp without ``vtk`` falls through to the next)."""
+    for path in paths:
+        try:
+            return read_mesh(path)
+        except UnloaderError:
+            continue
+    return None
+
+
 def import_osim(osim_path: str | Path, out_dir: str | Path, *, name: str | None = None,
                 geometry_dirs: list[str | Path] | None = None) -> Path:
     """Convert an OpenSim 3 or 4 ``.osim`` into ``out_dir/NAME.urdf`` + ``NAME.sidecar.json``.
@@ -352,12 +372,12 @@ def import_osim(osim_path: str | Path, out_dir: str | Path, *, name: str | None 
     NAME defaults to the model's name in the file. With ``geometry_dirs`` the meshes the
     .osim names are looked up there, converted to STL under ``out_dir/meshes/`` and
     referenced as ``package://<out_dir name>/meshes/…`` (.vtp needs the ``vtk`` package);
-    without, no meshes are written. Returns the URDF path.
+    a mesh not found there (or a .vtp without ``vtk``) is taken from the shipped display
+    meshes (:func:`shipped_geometry_dir`, OpenSim's generic and Rajagopal bodies) when they
+    have it. Returns the URDF path.
     """
     model = read_osim(osim_path)
     out_dir = Path(out_dir)
-    mesh_map = None
-    if geometry_dirs:
-        mesh_map = convert_osim_meshes(model, [Path(d) for d in geometry_dirs], out_dir / "meshes",
-                                       f"package://{out_dir.name}/meshes/")
+    search = [Path(d) for d in geometry_dirs or []] + [shipped_geometry_dir()]  # shipped: display fallback
+    mesh_map = convert_osim_meshes(model, search, out_dir / "meshes", f"package://{out_dir.name}/meshes/")
     return write_model(model, out_dir, name or model.name, mesh_map=mesh_map)
