@@ -176,6 +176,11 @@ def test_import_with_geometry_dirs(tmp_path):
     urdf = import_osim(OSIM["lenhart2015"], tmp_path / "lh", geometry_dirs=[geometry])
     assert (tmp_path / "lh/meshes/lenhart2015-R-patella-bone.stl").is_file()
     km = load_model(urdf, brace=False)
-    paths = [Path(o.meshPath).name for o in km.visual_model.geometryObjects]
-    assert paths == ["lenhart2015-R-patella-bone.stl"]
-    assert km.model.frames[km.visual_model.geometryObjects[0].parentFrame].name == "patella_r"
+    objects = {Path(o.meshPath).name: o for o in km.visual_model.geometryObjects}
+    assert km.model.frames[objects["lenhart2015-R-patella-bone.stl"].parentFrame].name == "patella_r"
+    # every other mesh comes from the shipped display fallback (models/geometry), none is invented
+    from pipeline.model.urdf import shipped_geometry_dir
+
+    shipped = {p.name for p in shipped_geometry_dir().glob("*.stl")}
+    others = set(objects) - {"lenhart2015-R-patella-bone.stl"}
+    assert others and others <= shipped and "femur_l.stl" in others
