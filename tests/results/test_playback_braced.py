@@ -7,7 +7,7 @@ must come back at the trial's times shifted by the cycle start.
 import h5py
 import numpy as np
 
-from pipeline.viewer import _controlled_adduction, _corrected_forces
+from pipeline.viewer import _controlled_adduction, _corrected_forces  # the compatibility names
 
 
 def test_controlled_angle_is_mapped_by_gait_phase(tmp_path):

@@ -1,16 +1,10 @@
-"""Meshcat playback (pipeline.viewer): resampling, arrows, decimation, the HTML page in a real
+"""Meshcat playback (pipeline.playback): resampling, arrows, decimation, the HTML page in a real
 browser, the localhost server and the results-file entry point.
 
 The browser test exports a page for a small animated leg (a URDF with trimesh-made meshes)
-and opens it in headless Chromium. JavaScript errors are caught by a probe script injected
-into a copy of the page, first thing in <head>: it records ``window.onerror``, unhandled
-promise rejections (meshcat runs every scene command inside a ``fetch().then()``, so a
-failing command surfaces only there) and ``console.error``; once the page has run it reports
-those, the scene's meshes, the animation and every non-local resource requested, as one
-``console.log`` line that Chromium writes to stderr. The test parses that line: no line means
-the page never ran. Chromium's own stderr is full of harmless "ERROR:" lines (D-Bus, GPU),
-so it is not grepped for "Error"; only page-level "Uncaught" is checked as a second net.
-The screenshot is then checked for the model's and the arrow's colours.
+and opens it in headless Chromium (``browser_check``: JavaScript errors, the scene's meshes,
+the animation and every non-local resource requested come back in one probe report). The
+screenshot is then checked for the model's and the arrow's colours.
 """
 
 from __future__ import annotations
@@ -18,10 +12,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
-import signal
-import subprocess
-import tempfile
 import urllib.request
 from pathlib import Path
 
@@ -31,12 +21,12 @@ import pinocchio as pin
 import pytest
 import trimesh
 
+from browser_check import CHROMIUM, SKIP_REASON, pixels, run_page, uncaught
+
 from pipeline import viewer
 from pipeline.errors import UnloaderError
-
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-if CHROMIUM is None and os.environ.get("UNLOADER_REQUIRE_BROWSER"):
-    raise RuntimeError("UNLOADER_REQUIRE_BROWSER is set (as .ci/run does) but chromium is not installed")
+from pipeline.playback import meshes, page, scene, server
+from pipeline.playback import results as playback_results
 MODEL_RGBA = (1.0, 0.0, 1.0, 1.0)  # magenta: no pixel of meshcat's sky-blue background has r > g
 FPS = 30
 
@@ -103,24 +93,34 @@ def _gait(n: int = 41, duration: float = 1.0):
 def test_docstring_examples_run():
     import doctest
 
-    failures, tried = doctest.testmod(viewer, optionflags=doctest.ELLIPSIS)
-    assert tried > 10 and failures == 0
+    tried = 0
+    for module in (meshes, page, playback_results, scene, server):
+        result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
+        assert result.failed == 0, module.__name__
+        tried += result.attempted
+    assert tried > 10
+
+
+def test_viewer_module_keeps_its_names():
+    """``pipeline.viewer`` (the old single module) re-exports the playback API unchanged."""
+    assert viewer.animate is scene.animate and viewer.write_html is page.write_html
+    assert viewer.playback_from_results is playback_results.playback_from_results and viewer.serve is server.serve
 
 
 def test_frame_count_is_duration_times_fps_plus_one():
-    assert len(viewer.frame_times(np.linspace(0.0, 2.0, 7), 30)) == 2 * 30 + 1
-    assert len(viewer.frame_times(np.linspace(1.0, 2.2, 5), 30)) == 37  # 1.2 s
-    assert len(viewer.frame_times(np.array([0.0, 1.01]), 10)) == 11  # never past the end
-    assert viewer.frame_times(np.array([3.0]), 30).tolist() == [3.0]
-    assert np.allclose(np.diff(viewer.frame_times(np.linspace(0, 1, 3), 25)), 1 / 25)
+    assert len(scene.frame_times(np.linspace(0.0, 2.0, 7), 30)) == 2 * 30 + 1
+    assert len(scene.frame_times(np.linspace(1.0, 2.2, 5), 30)) == 37  # 1.2 s
+    assert len(scene.frame_times(np.array([0.0, 1.01]), 10)) == 11  # never past the end
+    assert scene.frame_times(np.array([3.0]), 30).tolist() == [3.0]
+    assert np.allclose(np.diff(scene.frame_times(np.linspace(0, 1, 3), 25)), 1 / 25)
 
 
 def test_resampling_is_linear_in_revolute_coordinates(leg):
     model, _ = leg
     time = np.array([0.0, 0.1, 0.35, 1.0])
     q = np.array([[0.0, 0.0], [0.2, -0.5], [-0.1, -1.0], [0.3, 0.0]])
-    t = viewer.frame_times(time, FPS)
-    resampled = viewer.resample_configurations(model, time, q, t)
+    t = scene.frame_times(time, FPS)
+    resampled = scene.resample_configurations(model, time, q, t)
     assert resampled.shape == (31, 2)
     for k in range(2):
         assert np.allclose(resampled[:, k], np.interp(t, time, q[:, k]), atol=1e-12)
@@ -132,7 +132,7 @@ def test_resampling_free_flyer_stays_on_the_manifold():
     q0, q1 = pin.neutral(model), pin.neutral(model)
     q1[:3] = [1.0, 2.0, 3.0]
     q1[3:] = pin.Quaternion(pin.AngleAxis(np.pi / 2, np.array([0.0, 1.0, 0.0]))).coeffs()
-    middle = viewer.resample_configurations(model, np.array([0.0, 1.0]), np.array([q0, q1]), np.array([0.5]))[0]
+    middle = scene.resample_configurations(model, np.array([0.0, 1.0]), np.array([q0, q1]), np.array([0.5]))[0]
     assert np.isclose(np.linalg.norm(middle[3:]), 1.0)
     angle = pin.AngleAxis(pin.Quaternion(middle[3:]).matrix()).angle
     assert np.isclose(angle, np.pi / 4)
@@ -141,9 +141,9 @@ def test_resampling_free_flyer_stays_on_the_manifold():
 def test_bad_trajectory_is_rejected(leg):
     model, visual = leg
     with pytest.raises(ValueError, match="nq"):
-        viewer.animate(model, visual, np.array([0.0, 1.0]), np.zeros((2, 3)))
+        scene.animate(model, visual, np.array([0.0, 1.0]), np.zeros((2, 3)))
     with pytest.raises(ValueError, match="increasing"):
-        viewer.animate(model, visual, np.array([0.0, 0.0]), np.zeros((2, 2)))
+        scene.animate(model, visual, np.array([0.0, 0.0]), np.zeros((2, 2)))
 
 
 # --------------------------------------------------------------------------- arrows
@@ -151,15 +151,15 @@ def test_bad_trajectory_is_rejected(leg):
 
 def test_arrow_length_is_magnitude_times_scale():
     forces = np.array([[0.0, 300.0, 400.0], [0.0, 0.5, 0.0], [np.nan, 1.0, 0.0], [-700.0, 0.0, 0.0]])
-    assert np.allclose(viewer.arrow_length(forces), [0.5, 0.0, 0.0, 0.7])  # 1 mm per N
-    assert np.allclose(viewer.arrow_length(forces, scale=2e-3), [1.0, 0.0, 0.0, 1.4])
-    assert viewer.FORCE_SCALE == 1e-3
+    assert np.allclose(scene.arrow_length(forces), [0.5, 0.0, 0.0, 0.7])  # 1 mm per N
+    assert np.allclose(scene.arrow_length(forces, scale=2e-3), [1.0, 0.0, 0.0, 1.4])
+    assert scene.FORCE_SCALE == 1e-3
 
 
 @pytest.mark.parametrize("direction", [[1, 0, 0], [0, 1, 0], [0, -1, 0], [0.3, -0.4, 0.866], [-1e-9, -1, 0]])
 def test_arrow_points_along_the_force(direction):
     direction = np.asarray(direction, dtype=float)
-    rotation = viewer.rotation_y_to(direction)
+    rotation = scene.rotation_y_to(direction)
     assert np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-12)
     assert np.isclose(np.linalg.det(rotation), 1.0)
     assert np.allclose(rotation @ [0, 1, 0], direction / np.linalg.norm(direction), atol=1e-9)
@@ -167,15 +167,35 @@ def test_arrow_points_along_the_force(direction):
 
 def test_arrow_parts_add_up_to_the_length():
     for length in (0.001, 0.02, 0.08, 0.5, 2.0):
-        shaft, head = viewer.arrow_parts(length)
-        assert np.isclose(shaft + head * viewer.HEAD_LENGTH, length)
+        shaft, head = scene.arrow_parts(length)
+        assert np.isclose(shaft + head * scene.HEAD_LENGTH, length)
         assert 0 < head <= 1
-    keys = viewer._arrow_keys(np.array([0.1, 0.2, 0.3]), np.array([0.0, 0.0, -250.0]), viewer.FORCE_SCALE)
-    assert keys["visible"] and np.allclose(keys["pose"][:3, 3], [0.1, 0.2, 0.3])
-    assert np.allclose(keys["pose"][:3, :3] @ [0, 1, 0], [0, 0, -1])
-    assert np.isclose(keys["shaft_scale"][1], 0.25 - viewer.HEAD_LENGTH)
-    hidden = viewer._arrow_keys(np.zeros(3), np.array([0.0, 0.3, 0.0]), viewer.FORCE_SCALE)
-    assert not hidden["visible"] and hidden["shaft_scale"][1] <= 1e-6
+    points = np.array([[0.1, 0.2, 0.3], [0.0, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    forces = np.array([[0.0, 0.0, -250.0], [0.0, 0.3, 0.0], [0.0, np.nan, 0.0]])
+    tracks = scene.arrow_tracks(points, forces, scene.FORCE_SCALE)
+    assert tracks["visible"].tolist() == [True, False, False]
+    assert np.allclose(tracks["position"][0], [0.1, 0.2, 0.3])
+    x, y, z, w = tracks["quaternion"][0]
+    assert np.allclose(pin.Quaternion(w, x, y, z).toRotationMatrix() @ [0, 1, 0], [0, 0, -1])
+    assert np.isclose(tracks["shaft_scale"][0, 1], 0.25 - scene.HEAD_LENGTH)
+    assert np.isclose(tracks["head_position"][0, 1], 0.25 - scene.HEAD_LENGTH)  # the head sits on the shaft
+    assert np.allclose(tracks["quaternion"][1:], tracks["quaternion"][0])  # hidden: keeps the last direction
+    assert np.all(tracks["shaft_scale"][1:, 1] <= 1e-6) and np.all(tracks["head_scale"][1:] <= 1e-6)
+
+
+def test_kept_keys_interpolate_to_every_frame():
+    """Dropping keys inside runs of equal values changes no frame under linear interpolation."""
+    rng = np.random.default_rng(3)
+    values = np.repeat(rng.normal(size=(12, 3)), rng.integers(1, 6, size=12), axis=0)
+    keep = scene.kept_keys(values)
+    assert len(keep) < len(values)
+    frames = np.arange(len(values))
+    rebuilt = np.column_stack([np.interp(frames, keep, values[keep, k]) for k in range(3)])
+    assert np.array_equal(rebuilt, values)
+    flags = np.array([0, 0, 1, 1, 1, 0, 1, 1], dtype=bool)
+    keep = scene.kept_keys(flags, discrete=True)
+    held = flags[keep][np.searchsorted(keep, np.arange(len(flags)), side="right") - 1]  # step interpolation
+    assert np.array_equal(held, flags)
 
 
 # --------------------------------------------------------------------------- meshes
@@ -183,13 +203,13 @@ def test_arrow_parts_add_up_to_the_length():
 
 def test_decimation_bounds_the_face_count(monkeypatch):
     sphere = trimesh.creation.icosphere(subdivisions=5)  # 20480 faces
-    small = viewer.decimate_for_display(sphere, 800)
+    small = meshes.decimate_for_display(sphere, 800)
     assert 100 < len(small.faces) <= 800
     assert np.allclose(small.extents, sphere.extents, atol=0.1)
-    assert viewer.decimate_for_display(small, 10_000) is small
+    assert meshes.decimate_for_display(small, 10_000) is small
     # Without fast-simplification: vertex clustering.
     monkeypatch.setattr(trimesh.Trimesh, "simplify_quadric_decimation", lambda self, **_: (_ for _ in ()).throw(ImportError("no")))
-    clustered = viewer.decimate_for_display(sphere, 800)
+    clustered = meshes.decimate_for_display(sphere, 800)
     assert 50 < len(clustered.faces) <= 800
     assert np.allclose(clustered.extents, sphere.extents, atol=0.2)
 
@@ -197,9 +217,9 @@ def test_decimation_bounds_the_face_count(monkeypatch):
 def test_geometry_of_the_sample_model_and_urdf_meshes(leg):
     model = pin.buildSampleModelManipulator()
     visual = pin.buildSampleGeometryModelManipulator(model)  # spheres and capsules (coal)
-    assert all(viewer.geometry_mesh(g) is not None for g in visual.geometryObjects)
+    assert all(meshes.geometry_mesh(g) is not None for g in visual.geometryObjects)
     _, leg_visual = leg
-    thigh = viewer.geometry_mesh(leg_visual.geometryObjects[1])
+    thigh = meshes.geometry_mesh(leg_visual.geometryObjects[1])
     assert len(thigh.faces) == 5120 and np.allclose(thigh.extents, [0.12, 0.44, 0.12], atol=1e-3)
 
 
@@ -209,8 +229,8 @@ def test_geometry_of_the_sample_model_and_urdf_meshes(leg):
 def test_write_html_is_standalone_and_atomic(leg, tmp_path):
     model, visual = leg
     time, q, arrows = _gait()
-    vis = viewer.animate(model, visual, time, q, arrows=arrows, fps=FPS)
-    path, size = viewer.write_html(vis, tmp_path / "out" / "leg.html", title="leg <test>")
+    vis = scene.animate(model, visual, time, q, arrows=arrows, fps=FPS)
+    path, size = page.write_html(vis, tmp_path / "out" / "leg.html", title="leg <test>")
     assert path.is_file() and size == path.stat().st_size
     assert os.listdir(path.parent) == ["leg.html"]  # no temporary left behind
     html = path.read_text()
@@ -219,21 +239,12 @@ def test_write_html_is_standalone_and_atomic(leg, tmp_path):
     assert size < 1_500_000  # mailable: ~0.85 MB of viewer code plus the scene
 
 
-def _probe(checks: list[tuple[float, str, bool, float]], show_time: float) -> str:
-    """JS put first in <head>: records errors; after load, checks the scene and logs a report.
-
-    ``checks``: (animation time s, arrow name, expected visible, expected shaft length m).
-    """
-    return """<script>
-window.__errors = [];
-window.addEventListener("error", e => window.__errors.push("error: " + e.message));
-window.addEventListener("unhandledrejection", e => window.__errors.push("unhandled rejection: " + e.reason));
-(function () { const original = console.error; console.error = function (...args) {
-  window.__errors.push("console.error: " + args.join(" ")); original.apply(console, args); }; })();
-window.addEventListener("load", () => setTimeout(() => {
-  const report = {errors: window.__errors, meshes: 0, external: [], checks: []};
-  try {
+def _scene_report(checks: list[tuple[float, str, bool, float]], show_time: float) -> str:
+    """Probe JS: the scene's meshes, the animation, each arrow at the ``checks`` times
+    ((time s, arrow name, expected visible, expected shaft length m)); then shows ``show_time``."""
+    return """
     const root = viewer.scene_tree.find(["meshcat", "unloader"]).object;
+    report.meshes = 0; report.checks = [];
     root.traverse(o => { if (o.isMesh) report.meshes += 1; });
     report.duration = viewer.animator.duration;
     report.actions = viewer.animator.actions.length;
@@ -246,113 +257,57 @@ window.addEventListener("load", () => setTimeout(() => {
     }
     viewer.animator.pause();
     viewer.animator.seek(SHOW_TIME);
-  } catch (e) { report.errors.push("probe: " + e); }
-  performance.getEntriesByType("resource").forEach(r => {
-    if (!/^(data|file|blob):/.test(r.name)) report.external.push(r.name); });
-  console.log("UNLOADER_PROBE " + JSON.stringify(report));
-}, 1500));
-</script>""".replace("CHECKS", json.dumps(checks)).replace("SHOW_TIME", repr(show_time))
+    """.replace("CHECKS", json.dumps(checks)).replace("SHOW_TIME", repr(show_time))
 
 
-def _chromium(url: str, screenshot: Path, attempts: int = 3, timeout_s: float = 45.0) -> str:
-    """Run headless Chromium on ``url``; its stderr (console messages included).
-
-    Headless Chromium very occasionally hangs at start-up on a loaded machine (seen once in
-    CI, where the same page renders in 3 s otherwise): a run that outlives ``timeout_s`` is
-    killed with its whole process group and retried with a fresh profile.
-    """
-    for attempt in range(1, attempts + 1):
-        profile = tempfile.mkdtemp(prefix="unloader-chromium-")
-        command = [
-            CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-            "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
-            "--disable-sync", "--host-resolver-rules=MAP * ~NOTFOUND",  # any network access fails
-            f"--user-data-dir={profile}",
-            f"--screenshot={screenshot}", "--window-size=800,600", "--virtual-time-budget=5000",
-            "--enable-logging=stderr", "--v=0", url,
-        ]
-        process = subprocess.Popen(
-            command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
-            text=True, start_new_session=True,
-        )
-        try:
-            _, stderr = process.communicate(timeout=timeout_s)
-            return stderr
-        except subprocess.TimeoutExpired:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.communicate()
-            if attempt == attempts:
-                raise
-        finally:
-            shutil.rmtree(profile, ignore_errors=True)
-    raise AssertionError("unreachable")
-
-
-@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium; .ci/run does)")
+@pytest.mark.skipif(CHROMIUM is None, reason=SKIP_REASON)
 def test_page_plays_in_headless_chromium(leg, tmp_path):
     model, visual = leg
     time, q, arrows = _gait()
-    vis = viewer.animate(model, visual, time, q, arrows=arrows, fps=FPS)
-    page, size = viewer.write_html(vis, tmp_path / "leg.html")
+    vis = scene.animate(model, visual, time, q, arrows=arrows, fps=FPS)
+    path, size = page.write_html(vis, tmp_path / "leg.html")
 
     force = arrows["medial"][1]
     checks = [(0.1, "medial", False, 0.0), (0.6, "medial", True, 0.0)]
     frame = round(0.6 * FPS)
-    expected = float(viewer.arrow_length(viewer.resample_vectors(time, force, viewer.frame_times(time, FPS))[frame]))
-    checks[1] = (frame / FPS, "medial", True, viewer.arrow_parts(expected)[0])
-    probed = tmp_path / "probed.html"
-    probed.write_text(page.read_text().replace("<head>", "<head>" + _probe(checks, show_time=frame / FPS), 1))
+    expected = float(scene.arrow_length(scene.resample_vectors(time, force, scene.frame_times(time, FPS))[frame]))
+    checks[1] = (frame / FPS, "medial", True, scene.arrow_parts(expected)[0])
     screenshot = tmp_path / "leg.png"
-    stderr = _chromium(probed.as_uri(), screenshot)
-
-    lines = [line for line in stderr.splitlines() if "UNLOADER_PROBE" in line]
-    assert lines, f"the page never reported (no probe line); chromium said:\n{stderr[-3000:]}"
-    report = json.loads(lines[-1][lines[-1].index("{"): lines[-1].rindex("}") + 1])
+    report, stderr = run_page(path, _scene_report(checks, show_time=frame / FPS), screenshot)
     assert report["errors"] == [], report["errors"]
-    assert not [line for line in stderr.splitlines() if "CONSOLE" in line and "Uncaught" in line]
+    assert not uncaught(stderr)
     assert report["external"] == []  # offline: nothing fetched but the file and data: URLs
-    assert report["meshes"] == 3 + 2  # pelvis, thigh, shank + the arrow's shaft and head
-    assert report["actions"] == 3 + 3  # one clip per animated node: 3 bodies, arrow root, shaft, head
+    assert report["meshes"] == 3 + 2 + 1  # pelvis, thigh, shank + the arrow's shaft and head + the floor
+    assert report["actions"] == 2 + 3  # one clip per animated node: thigh, shank (the pelvis is fixed), arrow root, shaft, head
     assert np.isclose(report["duration"], 1.0, atol=1e-6)  # 31 frames at 30 fps
     (_, hidden, _), (_, shown, shaft) = report["checks"]
     assert hidden is False and shown is True
     assert np.isclose(shaft, checks[1][3], rtol=1e-6)
 
-    pixels = _pixels(screenshot)[30:, :540]  # the canvas, below and left of meshcat's controls
-    r, g, b = (pixels[..., k].astype(int) for k in range(3))
+    image = pixels(screenshot)[30:, :540]  # the canvas, below and left of meshcat's controls
+    r, g, b = (image[..., k].astype(int) for k in range(3))
     model_pixels = np.count_nonzero((r > 90) & (b > 90) & (g < 0.5 * np.minimum(r, b)))
     arrow_pixels = np.count_nonzero((r > 120) & (g > 0.2 * r) & (g < 0.6 * r) & (b < 0.25 * r))
-    colours = len(np.unique(pixels.reshape(-1, 3), axis=0))
+    colours = len(np.unique(image.reshape(-1, 3), axis=0))
     assert model_pixels > 1000, f"the model is not on the screenshot ({model_pixels} magenta pixels)"
     assert arrow_pixels > 30, f"the force arrow is not on the screenshot ({arrow_pixels} orange pixels)"
-    assert colours > 50 and pixels.std() > 10  # not blank
+    assert colours > 50 and image.std() > 10  # not blank
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium; .ci/run does)")
+@pytest.mark.skipif(CHROMIUM is None, reason=SKIP_REASON)
 def test_probe_reports_javascript_errors(tmp_path):
     """The error detection itself: a page with a bad scene command and a thrown error fails."""
-    vis = viewer.offline_visualizer()
-    page, _ = viewer.write_html(vis, tmp_path / "empty.html")
+    vis = scene.offline_visualizer()
+    path, _ = page.write_html(vis, tmp_path / "empty.html")
     broken = (  # a command meshcat cannot decode (rejected promise), and an uncaught error
         '<script>fetch("data:application/octet-binary;base64,wcHBwQ==").then(r => r.arrayBuffer())'
         ".then(b => viewer.handle_command_bytearray(new Uint8Array(b)));"
         "setTimeout(() => no_such_function(), 10);</script></body>"
     )
-    html = page.read_text().replace("<head>", "<head>" + _probe([], show_time=0.0), 1)
-    probed = tmp_path / "broken.html"
-    probed.write_text(html.replace("</body>", broken, 1))
-    stderr = _chromium(probed.as_uri(), tmp_path / "broken.png")
-    line = next(line for line in stderr.splitlines() if "UNLOADER_PROBE" in line)
-    errors = json.loads(line[line.index("{"): line.rindex("}") + 1])["errors"]
+    path.write_text(path.read_text().replace("</body>", broken, 1))
+    errors = run_page(path, "", tmp_path / "broken.png")[0]["errors"]
     assert any("unhandled rejection" in e for e in errors), errors
     assert any("no_such_function" in e for e in errors), errors
-
-
-def _pixels(png: Path) -> np.ndarray:
-    from PIL import Image
-
-    with Image.open(png) as image:
-        return np.asarray(image.convert("RGB"))
 
 
 # --------------------------------------------------------------------------- the live server
@@ -373,7 +328,7 @@ def _listening(port: int) -> list[str]:
 def test_server_listens_on_localhost_only(capsys):
     model = pin.buildSampleModelManipulator()
     visual = pin.buildSampleGeometryModelManipulator(model)
-    vis, process = viewer.serve(model, visual, np.array([0.0, 0.5]), np.zeros((2, model.nq)), block=False)
+    vis, process = server.serve(model, visual, np.array([0.0, 0.5]), np.zeros((2, model.nq)), block=False)
     try:
         url = vis.url()
         assert url.startswith("http://127.0.0.1:")
@@ -448,7 +403,7 @@ def test_playback_from_results_writes_a_page(fake_model, tmp_path):
     names = ["knee_angle_r", "lumbar_extension", "hip_flexion_r"]  # lumbar: not in the model
     coordinates = np.column_stack([q[:, 1], np.zeros(21), q[:, 0]])
     results = _results(tmp_path / "walk.h5", time=time, coordinates=coordinates, names=names)
-    path, size = viewer.playback_from_results(results, html=tmp_path / "walk.html", fps=20)
+    path, size = playback_results.playback_from_results(results, html=tmp_path / "walk.html", fps=20)
     assert fake_model.requested == [("leg", {"brace": True, "geometry": True})]
     assert fake_model.calls == [["hip_flexion_r", "knee_angle_r"]]
     html = path.read_text()
@@ -460,33 +415,33 @@ def test_playback_prefers_the_dynamics_coordinates(fake_model, tmp_path, monkeyp
     dynamics = (np.linspace(0, 2, 9), ["hip_flexion_r", "knee_angle_r"], np.zeros((9, 2)))
     results = _results(tmp_path / "w.h5", time=time, coordinates=np.zeros((5, 1)), names=["x"], dynamics=dynamics, model=None)
     recorded = {}
-    animate = viewer.animate
-    monkeypatch.setattr(viewer, "animate", lambda *a, **kw: recorded.update(time=a[2]) or animate(*a, **kw))
-    path, _ = viewer.playback_from_results(results, html=tmp_path / "w.html", model="leg")
+    animate = scene.animate
+    monkeypatch.setattr(scene, "animate", lambda *a, **kw: recorded.update(time=a[2]) or animate(*a, **kw))
+    path, _ = playback_results.playback_from_results(results, html=tmp_path / "w.html", model="leg")
     assert path.is_file() and np.allclose(recorded["time"], dynamics[0])
     assert fake_model.requested[0][0] == "leg"
 
 
 def test_bad_results_files_raise_unloader_error(tmp_path):
     with pytest.raises(UnloaderError, match="cannot read"):
-        viewer.playback_from_results(tmp_path / "missing.h5", html=tmp_path / "x.html")
+        playback_results.playback_from_results(tmp_path / "missing.h5", html=tmp_path / "x.html")
     (tmp_path / "junk.h5").write_text("not hdf5")
     with pytest.raises(UnloaderError, match="cannot read"):
-        viewer.playback_from_results(tmp_path / "junk.h5", html=tmp_path / "x.html")
+        playback_results.playback_from_results(tmp_path / "junk.h5", html=tmp_path / "x.html")
     with h5py.File(tmp_path / "empty.h5", "w"):
         pass
     with pytest.raises(UnloaderError, match="no trial to play"):
-        viewer.playback_from_results(tmp_path / "empty.h5", html=tmp_path / "x.html")
+        playback_results.playback_from_results(tmp_path / "empty.h5", html=tmp_path / "x.html")
     time = np.linspace(0, 1, 4)
     no_model = _results(tmp_path / "nomodel.h5", time=time, coordinates=np.zeros((4, 1)), names=["x"], model=None)
     with pytest.raises(UnloaderError, match="model"):
-        viewer.playback_from_results(no_model, html=tmp_path / "x.html")
+        playback_results.playback_from_results(no_model, html=tmp_path / "x.html")
     bad_shape = _results(tmp_path / "shape.h5", time=time, coordinates=np.zeros((3, 1)), names=["x"])
     with pytest.raises(UnloaderError, match="coordinates"):
-        viewer.playback_from_results(bad_shape, html=tmp_path / "x.html")
+        playback_results.playback_from_results(bad_shape, html=tmp_path / "x.html")
     backwards = _results(tmp_path / "back.h5", time=time[::-1], coordinates=np.zeros((4, 1)), names=["x"])
     with pytest.raises(UnloaderError, match="increasing"):
-        viewer.playback_from_results(backwards, html=tmp_path / "x.html")
+        playback_results.playback_from_results(backwards, html=tmp_path / "x.html")
 
 
 @pytest.fixture(scope="module")
@@ -499,7 +454,7 @@ def subject01():
 def test_knee_contact_arrows_sit_on_the_tibial_plateau(subject01):
     knee = subject01.knee
     q, _, _ = subject01.configuration(np.zeros((3, len(subject01.coordinate_names))))
-    arrows = viewer.knee_contact_arrows(subject01, q, np.array([800.0, 0.0, np.nan]), np.array([200.0, -5.0, 100.0]))
+    arrows = playback_results.knee_contact_arrows(subject01, q, np.array([800.0, 0.0, np.nan]), np.array([200.0, -5.0, 100.0]))
     (medial_points, medial), (lateral_points, lateral) = arrows["medial"], arrows["lateral"]
     assert np.allclose(np.linalg.norm(medial_points - lateral_points, axis=1), knee.intercondylar_distance)
     data = subject01.model.createData()
@@ -522,7 +477,7 @@ def test_playback_of_the_shipped_model_with_contact_arrows(subject01, tmp_path, 
     coordinates[:, names.index("knee_angle_r")] = np.linspace(0.0, -1.0, n)
     contact = {"time": time, "MCF": np.linspace(0, 1200, n), "LCF": np.full(n, 300.0)}
     results = _results(tmp_path / "s1.h5", time=time, coordinates=coordinates, names=names, model="subject01", contact=contact)
-    path, size = viewer.playback_from_results(results, html=tmp_path / "s1.html")
+    path, size = playback_results.playback_from_results(results, html=tmp_path / "s1.html")
     assert 0.9e6 < size < 3e6  # decimated meshes: mailable
     html = path.read_text()
     assert html.count("fetch(") > len(subject01.visual_model.geometryObjects) + 4  # meshes, arrows, animation

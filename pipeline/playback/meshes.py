@@ -1,0 +1,159 @@
+"""Display meshes: a pinocchio geometry as a triangle mesh, decimated for a browser.
+
+:func:`geometry_mesh` turns a ``pin.GeometryObject`` into a ``trimesh.Trimesh`` in its own
+frame (metres, ``meshScale`` applied): its mesh file when it has one, else its coal shape.
+:func:`decimate_for_display` keeps at most ``max_faces`` triangles (quadric decimation with
+fast-simplification; vertex clustering as the fallback). :func:`display_mesh` does both and
+remembers the result per (file, scale, face budget), so a batch of pages decimates each
+mesh once. Display only: nothing physical is computed from these meshes.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import trimesh
+
+log = logging.getLogger("unloader.playback")
+
+MAX_FACES = 2500  # triangles kept per mesh for display
+
+
+def decimate_for_display(mesh: trimesh.Trimesh, max_faces: int = MAX_FACES) -> trimesh.Trimesh:
+    """A copy of ``mesh`` with at most ``max_faces`` triangles, for display only.
+
+    Quadric decimation (``fast-simplification`` through trimesh) when installed; otherwise,
+    or if that leaves too many faces, vertex clustering on a coarsening grid. A mesh already
+    small enough is returned unchanged.
+
+    Example
+    -------
+    >>> sphere = trimesh.creation.icosphere(subdivisions=4)  # 5120 faces
+    >>> len(decimate_for_display(sphere, 500).faces) <= 500
+    True
+    """
+    if len(mesh.faces) <= max_faces:
+        return mesh
+    simplified = mesh
+    try:
+        simplified = mesh.simplify_quadric_decimation(face_count=max_faces)
+    except Exception as error:  # ImportError without fast-simplification; or a degenerate mesh
+        log.debug("quadric decimation unavailable (%s); clustering vertices", error)
+    if len(simplified.faces) > max_faces:
+        simplified = _cluster_vertices(mesh, max_faces)
+    return simplified
+
+
+def _cluster_vertices(mesh: trimesh.Trimesh, max_faces: int) -> trimesh.Trimesh:
+    """Merge vertices on ever coarser grids until at most ``max_faces`` triangles remain."""
+    vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    extent = float(np.max(np.ptp(vertices, axis=0))) or 1.0
+    cells = max(2, int(np.sqrt(max_faces)))
+    while True:
+        keys = np.floor((vertices - vertices.min(axis=0)) / (extent / cells)).astype(np.int64)
+        _, inverse = np.unique(keys, axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        merged = np.zeros((inverse.max() + 1, 3))
+        np.add.at(merged, inverse, vertices)
+        merged /= np.bincount(inverse)[:, None]
+        new_faces = inverse[faces]
+        new_faces = new_faces[(new_faces[:, 0] != new_faces[:, 1]) & (new_faces[:, 1] != new_faces[:, 2]) & (new_faces[:, 0] != new_faces[:, 2])]
+        _, first = np.unique(np.sort(new_faces, axis=1), axis=0, return_index=True)
+        new_faces = new_faces[np.sort(first)]  # each triangle once, in the original order
+        if len(new_faces) <= max_faces or cells <= 2:
+            return trimesh.Trimesh(merged, new_faces, process=True)
+        cells = max(2, int(cells * 0.8))
+
+
+def geometry_mesh(geometry_object: pin.GeometryObject) -> trimesh.Trimesh | None:
+    """The triangle mesh (m, in the geometry's own frame, ``meshScale`` applied) of a
+    pinocchio geometry: its mesh file when it has one, else its coal shape; None if neither.
+
+    Example
+    -------
+    >>> model = pin.buildSampleModelManipulator()
+    >>> sphere = pin.buildSampleGeometryModelManipulator(model).geometryObjects[0]
+    >>> round(float(geometry_mesh(sphere).extents[0]), 2)  # radius 0.05 m
+    0.1
+    """
+    mesh = _mesh_from_file(geometry_object.meshPath) or _mesh_from_shape(geometry_object.geometry)
+    if mesh is None:
+        return None
+    scale = np.asarray(geometry_object.meshScale, dtype=float)
+    if not np.allclose(scale, 1.0):
+        mesh.apply_transform(np.diag([*scale, 1.0]))
+    return mesh
+
+
+def _mesh_from_file(path: str) -> trimesh.Trimesh | None:
+    if not path or not Path(path).is_file():
+        return None
+    try:
+        mesh = trimesh.load(path, force="mesh")
+    except Exception as error:  # unsupported format or unreadable file: draw what we can
+        log.warning("cannot display mesh %s: %s", path, error)
+        return None
+    return mesh if isinstance(mesh, trimesh.Trimesh) and len(mesh.faces) else None
+
+
+def _mesh_from_shape(shape) -> trimesh.Trimesh | None:
+    """A coal shape as a trimesh (coal's cylinder, capsule and cone axes are Z, as trimesh's)."""
+    try:
+        import coal
+    except ImportError:  # pinocchio built without coal: only mesh files can be shown
+        return None
+    creation = trimesh.creation
+    if isinstance(shape, coal.Box):
+        return creation.box(extents=2 * np.asarray(shape.halfSide))
+    if isinstance(shape, coal.Sphere):
+        return creation.icosphere(subdivisions=2, radius=shape.radius)
+    if isinstance(shape, coal.Ellipsoid):
+        mesh = creation.icosphere(subdivisions=2)
+        mesh.apply_transform(np.diag([*np.asarray(shape.radii), 1.0]))
+        return mesh
+    if isinstance(shape, coal.Cylinder):
+        return creation.cylinder(radius=shape.radius, height=2 * shape.halfLength, sections=24)
+    if isinstance(shape, coal.Capsule):
+        return creation.capsule(radius=shape.radius, height=2 * shape.halfLength, count=[24, 12])
+    if isinstance(shape, coal.Cone):
+        return creation.cone(radius=shape.radius, height=2 * shape.halfLength, sections=24).apply_translation([0, 0, -shape.halfLength])
+    if isinstance(shape, coal.BVHModelBase) and shape.num_tris > 0:
+        vertices = np.asarray(shape.vertices())
+        faces = np.array([[shape.tri_indices(k)[i] for i in range(3)] for k in range(shape.num_tris)])
+        return trimesh.Trimesh(vertices, faces, process=False)
+    return None
+
+
+def display_mesh(geometry_object: pin.GeometryObject, max_faces: int = MAX_FACES) -> trimesh.Trimesh | None:
+    """:func:`geometry_mesh` decimated to ``max_faces`` triangles; cached for mesh files.
+
+    Example
+    -------
+    >>> model = pin.buildSampleModelManipulator()
+    >>> sphere = pin.buildSampleGeometryModelManipulator(model).geometryObjects[0]
+    >>> len(display_mesh(sphere, 100).faces) <= 100
+    True
+    """
+    path = geometry_object.meshPath
+    if path and Path(path).is_file():
+        stat = Path(path).stat()
+        scale = tuple(float(s) for s in np.asarray(geometry_object.meshScale, dtype=float))
+        cached = _cached_file_mesh(str(path), stat.st_mtime_ns, stat.st_size, scale, max_faces)
+        if cached is not None:
+            return cached.copy()
+    mesh = geometry_mesh(geometry_object)
+    return None if mesh is None else decimate_for_display(mesh, max_faces)
+
+
+@functools.lru_cache(maxsize=512)
+def _cached_file_mesh(path: str, mtime_ns: int, size: int, scale: tuple, max_faces: int) -> trimesh.Trimesh | None:
+    mesh = _mesh_from_file(path)
+    if mesh is None:
+        return None
+    if not np.allclose(scale, 1.0):
+        mesh.apply_transform(np.diag([*scale, 1.0]))
+    return decimate_for_display(mesh, max_faces)
