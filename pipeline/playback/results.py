@@ -66,18 +66,19 @@ LEGEND = (("ground reaction (1 mm/N)", GRF_COLOR), ("medial contact, corrected /
 # --------------------------------------------------------------------------- arrows from the model
 
 
-def knee_contact_arrows(brace_model, q: np.ndarray, medial: np.ndarray, lateral: np.ndarray) -> dict:
+def knee_contact_arrows(brace_model, q: np.ndarray, medial: np.ndarray, lateral: np.ndarray, *, tibia=None) -> dict:
     """Medial and lateral contact-force arrows (world frame) for :func:`scene.animate`.
 
     ``medial``, ``lateral`` (N,) N: compartment contact forces (MCF, LCF; compressive > 0).
     Each is drawn at its contact point on the tibia (``brace_model.knee``), as the force the
     femur applies to the tibial plateau: along −η, the tibia's axial axis pointing distally.
-    ``q`` (N, nq). Returns {"medial": (points, forces), "lateral": (points, forces)}.
+    ``q`` (N, nq); ``tibia`` the tibia's world placements at q when already computed.
+    Returns {"medial": (points, forces), "lateral": (points, forces)}.
     """
     knee = brace_model.knee
-    placements = _frame_placements(brace_model.model, q, brace_model.body_frame(knee.tibia_body))
-    rotations = np.array([m.rotation for m in placements])
-    origins = np.array([m.translation for m in placements])
+    if tibia is None:
+        tibia = frame_placements(brace_model.model, q, [brace_model.body_frame(knee.tibia_body)])[0]
+    rotations, origins = tibia
     distal = -(rotations @ np.asarray(knee.axes)[1])
     arrows = {}
     for name, point, force in (("medial", knee.medial_point, medial), ("lateral", knee.lateral_point, lateral)):
@@ -87,26 +88,33 @@ def knee_contact_arrows(brace_model, q: np.ndarray, medial: np.ndarray, lateral:
     return arrows
 
 
-def brace_torque_arrow(brace_model, q: np.ndarray, torque: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def brace_torque_arrow(brace_model, q: np.ndarray, torque: np.ndarray, *, tibia=None) -> tuple[np.ndarray, np.ndarray]:
     """(points, torque vectors) (N, 3) of the brace torque ``torque`` (N,) N·m about ζ, the knee's
     antero-posterior (adduction) axis, drawn at the brace hinge (else the knee reference point)."""
     knee, model = brace_model.knee, brace_model.model
-    tibia = _frame_placements(model, q, brace_model.body_frame(knee.tibia_body))
-    axis = np.array([m.rotation @ np.asarray(knee.axes)[0] for m in tibia])
-    if model.existFrame("brace_hinge"):
-        points = np.array([m.translation for m in _frame_placements(model, q, model.getFrameId("brace_hinge"))])
+    hinge = model.getFrameId("brace_hinge") if model.existFrame("brace_hinge") else None
+    frames = [brace_model.body_frame(knee.tibia_body)] + ([hinge] if hinge is not None else [])
+    placements = frame_placements(model, q, frames)
+    rotations, origins = tibia if tibia is not None else placements[0]
+    axis = rotations @ np.asarray(knee.axes)[0]
+    if hinge is not None:
+        points = placements[1][1]
     else:
-        points = np.array([m.act(np.asarray(knee.reference_point, dtype=float)) for m in tibia])
+        points = rotations @ np.asarray(knee.reference_point, dtype=float) + origins
     torque = np.where(np.isfinite(torque), torque, 0.0)
     return points, torque[:, None] * axis
 
 
-def _frame_placements(model: pin.Model, q: np.ndarray, frame: int) -> list[pin.SE3]:
+def frame_placements(model: pin.Model, q: np.ndarray, frames: list[int]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """For each frame id: (rotations (N, 3, 3), origins (N, 3)) in world at configurations ``q``."""
     data = model.createData()
-    out = []
-    for qk in np.atleast_2d(q):
+    q = np.atleast_2d(q)
+    out = [(np.empty((len(q), 3, 3)), np.empty((len(q), 3))) for _ in frames]
+    for k, qk in enumerate(q):
         pin.forwardKinematics(model, data, qk)
-        out.append(pin.updateFramePlacement(model, data, frame).copy())
+        for (rotations, origins), frame in zip(out, frames):
+            placement = pin.updateFramePlacement(model, data, frame)
+            rotations[k], origins[k] = placement.rotation, placement.translation
     return out
 
 
@@ -267,17 +275,26 @@ def trial_configurations(brace_model, trial: dict) -> np.ndarray:
     return np.asarray(q[0] if isinstance(q, tuple) else q, dtype=float)
 
 
-def trial_arrows(brace_model, trial: dict, q: np.ndarray) -> dict:
-    """Every arrow of the playback (module docstring), on the trial's time."""
-    arrows = grf_arrows(trial["external_loads"], trial["time"])
-    if getattr(brace_model, "knee", None) is not None:
+def trial_arrows(brace_model, trial: dict, q: np.ndarray, t: np.ndarray | None = None) -> dict:
+    """Every arrow of the playback (module docstring) at times ``t`` (default: the trial's),
+    ``q`` (len(t), nq) the configurations at those times."""
+    time = trial["time"]
+    t = time if t is None else t
+
+    def at(values):  # a series on the trial's time, at t
+        return np.interp(t, time, values) if len(time) > 1 else np.full(len(t), values[0])
+
+    arrows = grf_arrows(trial["external_loads"], t)
+    knee = getattr(brace_model, "knee", None)
+    if knee is not None:
+        tibia = frame_placements(brace_model.model, q, [brace_model.body_frame(knee.tibia_body)])[0]
         if trial["contact_before"] is not None:
-            before = knee_contact_arrows(brace_model, q, *trial["contact_before"])
+            before = knee_contact_arrows(brace_model, q, *map(at, trial["contact_before"]), tibia=tibia)
             arrows.update({f"{k}_before": v for k, v in before.items()})
         if trial["contact"] is not None:
-            arrows.update(knee_contact_arrows(brace_model, q, *trial["contact"]))
+            arrows.update(knee_contact_arrows(brace_model, q, *map(at, trial["contact"]), tibia=tibia))
         if trial["torque_command"] is not None:
-            arrows["brace_torque"] = brace_torque_arrow(brace_model, q, trial["torque_command"])
+            arrows["brace_torque"] = brace_torque_arrow(brace_model, q, at(trial["torque_command"]), tibia=tibia)
     return arrows
 
 
@@ -301,9 +318,12 @@ def playback_scene(h5_path: str | Path, *, model=None, brace_model=None, fps: fl
 
         brace_model = load_model(trial["model"], brace=True, geometry=True)
     q = trial_configurations(brace_model, trial)
-    arrows = trial_arrows(brace_model, trial, q)
+    # Everything at the display rate first: a long trial costs its frames at fps, not its samples.
+    t = scene.frame_times(trial["time"], fps)
+    q = scene.resample_configurations(brace_model.model, trial["time"], q, t)
+    arrows = trial_arrows(brace_model, trial, q, t)
     options.setdefault("force_scale", scene.KNEE_FORCE_SCALE)
-    vis = scene.animate(brace_model.model, brace_model.visual_model, trial["time"], q, arrows=arrows,
+    vis = scene.animate(brace_model.model, brace_model.visual_model, t, q, arrows=arrows,
                         styles=arrow_styles(arrows), fps=fps, vis=vis, **options)
     return vis, trial, knee_view(brace_model)
 

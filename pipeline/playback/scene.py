@@ -34,6 +34,7 @@ equal values are dropped (exact for three.js's linear and discrete interpolation
 
 from __future__ import annotations
 
+import functools
 import logging
 import re
 import warnings
@@ -246,6 +247,7 @@ def arrow_tracks(points: np.ndarray, forces: np.ndarray, scale: float) -> dict[s
     }
 
 
+@functools.lru_cache(maxsize=16)
 def _arrow_meshes(radius_factor: float) -> tuple[mg.TriangularMeshGeometry, mg.TriangularMeshGeometry]:
     """Unit shaft (y from 0 to 1) and head (base at y = 0, tip at HEAD_LENGTH), along +Y."""
     import trimesh
