@@ -135,6 +135,16 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from pipeline.report import write_trial_report
+
+    if args.output is not None:
+        _output_file(args.output)
+    path, size = write_trial_report(args.results, args.output, playback=not args.no_playback)
+    print(f"wrote {path} ({size / 1e6:.2f} MB)")
+    return 0
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from pipeline.plots import plot_results
 
@@ -284,6 +294,13 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--model", default=None, help="model name or URDF [default: the one in the results file]")
     _add_common(view)
     view.set_defaults(func=cmd_view)
+
+    report = sub.add_parser("report", help="write the self-contained HTML report page of a results file")
+    report.add_argument("results", type=Path, help="a results .h5 file written by `unloader run`")
+    report.add_argument("-o", "--output", type=Path, default=None, help="the page [default: RESULTS with .html]")
+    report.add_argument("--no-playback", action="store_true", help="leave the 3-D playback out (a smaller page)")
+    _add_common(report)
+    report.set_defaults(func=cmd_report)
 
     plot = sub.add_parser("plot", help="write the gait-cycle PNG figures of a results file")
     plot.add_argument("results", type=Path, help="a results .h5 file")

@@ -449,7 +449,7 @@ def run_trial(
 
     ``trial`` is a shipped trial name (``pipeline.datasets.shipped_trials()``) or a spec.
     Writes ``OUT/<subject>/<trial>.h5``, ``<trial>.config.toml`` (the resolved config),
-    ``<trial>_plots/*.png`` and ``<trial>.html`` (standalone meshcat playback).
+    ``<trial>_plots/*.png`` and ``<trial>.html`` (the report page, :mod:`pipeline.report`).
     """
     from pipeline.config import save_config
     from pipeline.unloading import table1_rows
@@ -468,9 +468,9 @@ def run_trial(
         figures = plot_all(outputs.stages, path.parent / f"{spec.trial}_plots")
     page, size = None, 0
     if html:
-        from pipeline.viewer import playback_from_results
+        from pipeline.report import write_trial_report
 
-        page, size = playback_from_results(path, html=path.with_suffix(".html"))
+        page, size = write_trial_report(path)  # <trial>.html: the report page, playback embedded
     text = _summary_table(spec, row, table1_rows(outputs.stages["unloading"]))
     text += f"\n\nresults  {path}\nconfig   {config_file}"
     text += "".join(f"\nsto      {p}" for p in sto_files)

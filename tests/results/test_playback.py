@@ -418,7 +418,7 @@ def test_playback_prefers_the_dynamics_coordinates(fake_model, tmp_path, monkeyp
     animate = scene.animate
     monkeypatch.setattr(scene, "animate", lambda *a, **kw: recorded.update(time=a[2]) or animate(*a, **kw))
     path, _ = playback_results.playback_from_results(results, html=tmp_path / "w.html", model="leg")
-    assert path.is_file() and np.allclose(recorded["time"], dynamics[0])
+    assert path.is_file() and np.allclose(recorded["time"], scene.frame_times(dynamics[0], 30))  # the dynamics time span, at 30 fps
     assert fake_model.requested[0][0] == "leg"
 
 
