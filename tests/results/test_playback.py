@@ -335,7 +335,11 @@ def test_server_listens_on_localhost_only(capsys):
         assert url in capsys.readouterr().out
         port = int(url.split(":")[2].split("/")[0])
         with urllib.request.urlopen(url, timeout=10) as response:
-            assert response.status == 200 and b"meshcat" in response.read().lower()
+            served = response.read()
+            assert response.status == 200 and b"meshcat" in served.lower()
+            assert b"unloader-views" in served  # the live page has the view panel too
+        with urllib.request.urlopen(url + "main.min.js", timeout=10) as response:
+            assert response.status == 200  # meshcat's own files are still served
         if os.path.exists("/proc/net/tcp"):
             assert _listening(port) == ["0100007F"], _listening(port)  # 127.0.0.1, nothing else
         zmq_port = int(vis.window.zmq_url.rsplit(":", 1)[1])
