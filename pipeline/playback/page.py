@@ -3,9 +3,10 @@
 :func:`write_html` writes the scene recorded by an offline visualizer as one HTML page
 (meshcat's bundled three.js, the meshes and the animation inlined; it loads nothing from
 the network) that plays offline in any browser. :func:`view_controls` is the small panel
-the page adds under meshcat's own controls: *Whole body* (the camera framing the subject
-over the trial) and one button per named view (e.g. *Knee*: the camera jumps to the knee
-and follows it as the subject walks), plus a colour legend of the arrows. The same panel is
+the page adds beside meshcat's own controls: one button per named view, the first (*Whole
+body*: the camera framing the subject, following its root body along the floor as it
+walks, from the start) and the others (*Knee*: the camera jumps to the knee and follows
+it), plus a colour legend of the arrows. The same panel is
 injected into the live viewer's page (:mod:`pipeline.playback.server`).
 """
 
@@ -32,10 +33,12 @@ _CONTROLS_JS = """
     panel.id = "unloader-views";
     panel.style.cssText = "position:absolute;left:8px;bottom:8px;z-index:10;font:13px sans-serif;" +
       "background:rgba(255,255,255,0.85);padding:6px 8px;border-radius:4px;max-width:60%";
-    let home = null, follow = null, last = null;
-    function bodyPosition(path) {
+    const entries = Object.entries(VIEWS);
+    let home = null, follow = null, last = null, level = false;
+    function bodyPosition(path) {  // in the camera's parent frame (Y up), where OrbitControls work
       const node = viewer.scene_tree.find(["meshcat", "unloader"].concat(path.split("/"))).object;
       const p = viewer.camera.position.clone();
+      node.updateWorldMatrix(true, false);
       node.getWorldPosition(p);
       return viewer.camera.parent.worldToLocal(p);
     }
@@ -43,23 +46,26 @@ _CONTROLS_JS = """
       viewer.controls.target.copy(target); viewer.camera.position.copy(position);
       viewer.controls.update(); viewer.set_dirty();
     }
+    function startFollowing(path, horizontal) { follow = path; level = horizontal; last = bodyPosition(path); }
     function button(label, onclick) {
       const b = document.createElement("button");
       b.textContent = label; b.style.marginRight = "4px"; b.onclick = onclick; panel.appendChild(b); return b;
     }
-    button("Whole body", () => {
-      follow = null;
-      if (home) place(home.target, home.position);
-    });
-    for (const [label, path] of Object.entries(VIEWS)) {
+    entries.forEach(([label, path], index) => {
       button(label, () => {
-        if (!home) home = {target: viewer.controls.target.clone(), position: viewer.camera.position.clone()};
+        if (index === 0 && home) {  // the framing view, moved to where the subject is now
+          const offset = bodyPosition(path).sub(home.body);
+          offset.y = 0;
+          place(home.target.clone().add(offset), home.position.clone().add(offset));
+          startFollowing(path, true);
+          return;
+        }
         const target = bodyPosition(path);
         const away = viewer.camera.position.clone().sub(viewer.controls.target).normalize().multiplyScalar(DISTANCE);
         place(target, target.clone().add(away));
-        follow = path; last = target;
+        startFollowing(path, false);
       });
-    }
+    });
     if (LEGEND.length) {
       const legend = document.createElement("div");
       legend.style.marginTop = "4px";
@@ -69,15 +75,24 @@ _CONTROLS_JS = """
       panel.appendChild(legend);
     }
     document.body.appendChild(panel);
-    window.unloaderViews = {home: () => panel.firstChild.click(), view: label => [...panel.querySelectorAll("button")].find(b => b.textContent === label).click()};
+    window.unloaderViews = {view: label => [...panel.querySelectorAll("button")].find(b => b.textContent === label).click()};
+    function begin() {  // the first view (the whole body) is followed from the start, level
+      if (!entries.length) return;
+      try {
+        home = {target: viewer.controls.target.clone(), position: viewer.camera.position.clone(), body: bodyPosition(entries[0][1])};
+        startFollowing(entries[0][1], true);
+      } catch (e) { setTimeout(begin, 200); }  // the live page: the scene is still arriving
+    }
+    begin();
     (function tick() {
       if (follow) {
         try {
           const p = bodyPosition(follow);
           const d = p.clone().sub(last);
+          if (level) d.y = 0;  // the whole-body camera glides along the floor, it does not bob
           viewer.controls.target.add(d); viewer.camera.position.add(d); last = p;
           viewer.controls.update(); viewer.set_dirty();
-        } catch (e) { follow = null; }
+        } catch (e) { /* the node is not there (yet) */ }
       }
       requestAnimationFrame(tick);
     })();

@@ -299,12 +299,14 @@ def trial_arrows(brace_model, trial: dict, q: np.ndarray, t: np.ndarray | None =
 
 
 def knee_view(brace_model) -> dict[str, str]:
-    """{"Knee": scene node of the tibia's body} for the page's view panel ({} without a knee)."""
-    knee = getattr(brace_model, "knee", None)
-    if knee is None or not hasattr(brace_model, "body_frame"):
-        return {}
+    """The page's views: {"Whole body": the root body's node, "Knee": the tibia's} (no knee: the first only)."""
     model = brace_model.model
-    return {"Knee": scene.body_node(model, model.frames[brace_model.body_frame(knee.tibia_body)].parentJoint)}
+    moving = [g.parentJoint for g in brace_model.visual_model.geometryObjects if g.parentJoint > 0]
+    views = {"Whole body": scene.body_node(model, min(moving))} if moving else {}  # the root body with a mesh
+    knee = getattr(brace_model, "knee", None)
+    if knee is not None and hasattr(brace_model, "body_frame"):
+        views["Knee"] = scene.body_node(model, model.frames[brace_model.body_frame(knee.tibia_body)].parentJoint)
+    return views
 
 
 def playback_scene(h5_path: str | Path, *, model=None, brace_model=None, fps: float = 30, vis=None, **options):
@@ -323,6 +325,7 @@ def playback_scene(h5_path: str | Path, *, model=None, brace_model=None, fps: fl
     q = scene.resample_configurations(brace_model.model, trial["time"], q, t)
     arrows = trial_arrows(brace_model, trial, q, t)
     options.setdefault("force_scale", scene.KNEE_FORCE_SCALE)
+    options.setdefault("framing", "start")  # the page's camera follows the subject from there
     vis = scene.animate(brace_model.model, brace_model.visual_model, t, q, arrows=arrows,
                         styles=arrow_styles(arrows), fps=fps, vis=vis, **options)
     return vis, trial, knee_view(brace_model)

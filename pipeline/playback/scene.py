@@ -515,6 +515,7 @@ def animate(
     max_faces: int = MAX_FACES,
     loop: bool = True,
     floor: bool = True,
+    framing: str = "trial",
 ) -> meshcat.Visualizer:
     """Load the model into meshcat and add its animation; the Visualizer.
 
@@ -525,7 +526,10 @@ def animate(
     ``floor(duration · fps) + 1`` frames, q resampled with ``pin.interpolate``, arrows
     linearly. ``vis`` None records the scene offline (:func:`offline_visualizer`); pass a
     live Visualizer (see :func:`pipeline.playback.server.serve`) to show it in a browser.
-    ``loop`` repeats the animation until paused; ``floor`` adds the ground slab.
+    ``loop`` repeats the animation until paused; ``floor`` adds the ground slab (under the
+    whole trial). ``framing``: "trial" points the camera at the box holding the model over
+    the whole trial; "start" at the model's box in the first frame (for a page whose camera
+    then follows the subject, :func:`pipeline.playback.page.view_controls`).
 
     Example
     -------
@@ -549,7 +553,9 @@ def animate(
     bounds = scene_bounds(model, visual_model, q_frames[:: max(1, len(t) // 16)], shown)
     if floor:
         add_floor(vis, bounds)
-    frame_view(vis, bounds)
+    if framing not in ("trial", "start"):
+        raise ValueError(f"framing must be 'trial' or 'start', not {framing!r}")
+    frame_view(vis, bounds if framing == "trial" else scene_bounds(model, visual_model, q_frames[:1], shown))
     animation = build_animation(
         model, visual_model, q_frames, shown=shown, arrows=arrows_frames, styles=styles, force_scale=force_scale, fps=fps
     )

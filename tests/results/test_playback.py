@@ -485,3 +485,26 @@ def test_playback_of_the_shipped_model_with_contact_arrows(subject01, tmp_path, 
     assert 0.9e6 < size < 3e6  # decimated meshes: mailable
     html = path.read_text()
     assert html.count("fetch(") > len(subject01.visual_model.geometryObjects) + 4  # meshes, arrows, animation
+
+
+# --------------------------------------------------------------------------- imported models show a whole body
+
+
+@pytest.mark.parametrize("osim", ["gait2392/subject01_gait2392.osim", "rajagopal_walk/subject_walk_scaled.osim"])
+def test_imported_models_get_every_body_mesh_from_the_shipped_geometry(osim):
+    """Every mesh the .osim names that models/geometry holds is displayed, on its body, scaled as the .osim scales it."""
+    from pipeline.model import load_model
+    from pipeline.model.osim import read_osim
+    from pipeline.model.urdf import shipped_geometry_dir
+    from pipeline.paths import data_dir
+
+    path = data_dir("datasets") / osim
+    shipped = {p.stem for p in shipped_geometry_dir().glob("*.stl")}
+    wanted = {(b.name, Path(m.file).stem) for b in read_osim(path).bodies for m in b.meshes if Path(m.file).stem in shipped}
+    km = load_model(path, brace=False, geometry=True)
+    shown = {(km.model.frames[g.parentFrame].name, Path(g.meshPath).stem): g for g in km.visual_model.geometryObjects}
+    assert {"femur_r", "femur_l", "tibia_r", "tibia_l", "pelvis"} <= {body for body, _ in wanted}  # both legs
+    missing = {w for w in wanted if not any(body.startswith(w[0]) and stem == w[1] for body, stem in shown)}
+    assert not missing, missing
+    scales = {tuple(np.round(g.meshScale, 6)) for g in shown.values()}
+    assert len(scales) > 1  # scaled per body, as the scaled model's <scale_factors> say
