@@ -101,7 +101,7 @@ def test_trial_page_is_self_contained(subject01_page):
     text = page.read_text()
     assert not re.search(r"""<(script|link|img|iframe)[^>]+(src|href)\s*=\s*["']?(https?:)?//""", text)
     inner = html.unescape(re.search(r'<iframe class="playback"[^>]*srcdoc="([^"]*)"', text).group(1))
-    assert "MeshCat.Viewer" in inner and '{"Knee": "bodies/' in inner  # the viewer and its knee view
+    assert "MeshCat.Viewer" in inner and '"Knee": "bodies/' in inner and '{"Whole body": "bodies/' in inner  # its views
 
 
 def test_missing_stages_leave_their_sections_out(runs, tmp_path):
