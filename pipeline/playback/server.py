@@ -9,6 +9,7 @@ meshcat's page with the view panel of :mod:`pipeline.playback.page` added.
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import threading
@@ -104,6 +105,7 @@ def serve_scene(
     print(f"unloader: viewer at {web_url} (Ctrl-C to stop)", flush=True)
     if not block:
         return vis, process
+    previous = _stop_on_sigterm()
     try:
         while process.poll() is None:
             _time.sleep(0.5)
@@ -112,7 +114,21 @@ def serve_scene(
     finally:
         process.terminate()
         process.wait(timeout=5)
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return vis, process
+
+
+def _stop_on_sigterm():
+    """SIGTERM (``kill``) stops the viewer as Ctrl-C does, so the server process goes with it;
+    the previous handler, or None off the main thread (where handlers cannot be set)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    return signal.signal(signal.SIGTERM, interrupt)
 
 
 def _bridge_main(argv: list[str]) -> None:
