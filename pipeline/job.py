@@ -474,7 +474,7 @@ def run_trial(
 
     ``trial`` is a shipped trial name (``pipeline.datasets.shipped_trials()``) or a spec.
     Writes ``OUT/<subject>/<trial>.h5``, ``<trial>.config.toml`` (the resolved config),
-    ``<trial>_plots/*.png`` and ``<trial>.html`` (standalone meshcat playback).
+    ``<trial>_plots/*.png`` and ``<trial>.html`` (the report page, :mod:`pipeline.report`).
     """
     from pipeline.config import save_config
     from pipeline.unloading import table1_rows
@@ -493,9 +493,9 @@ def run_trial(
         figures = plot_all(outputs.stages, path.parent / f"{spec.trial}_plots")
     page, size = None, 0
     if html:
-        from pipeline.viewer import playback_from_results
+        from pipeline.report import write_trial_report
 
-        page, size = playback_from_results(path, html=path.with_suffix(".html"))
+        page, size = write_trial_report(path)  # <trial>.html: the report page, playback embedded
     text = _summary_table(spec, row, table1_rows(outputs.stages["unloading"]), outputs.stages["control_sweep"],
                           outputs.stages["brace_unloading"])
     text += f"\n\nresults  {path}\nconfig   {config_file}"
@@ -503,5 +503,5 @@ def run_trial(
     if figures:
         text += f"\nplots    {figures[0].parent}/ ({len(figures)} PNG)"
     if page:
-        text += f"\nplayback {page} ({size / 1e6:.1f} MB)"
+        text += f"\nreport   {page} ({size / 1e6:.1f} MB)"
     return RunOutcome(path, config_file, sto_files, figures, page, size, text)
