@@ -167,7 +167,7 @@ def warnings_of(data: dict) -> list[str]:
         notes.append("no saturation level of the sweep meets the tracking criterion")
     elif sweep and sweep.get("verified_above") is False:
         notes.append("some sweep levels above the required torque fail the tracking criterion")
-    missing = [g for g in ("dynamics", "contact", "unloading", "control", "control_sweep") if g not in data["stages"]]
+    missing = [g for g in ("dynamics", "contact", "unloading", "control", "control_sweep", "brace_unloading") if g not in data["stages"]]
     if missing:
         notes.append("stages not in this results file: " + ", ".join(missing))
     return notes

@@ -105,35 +105,31 @@ def test_trial_page_is_self_contained(subject01_page):
 
 
 def test_missing_stages_leave_their_sections_out(runs, tmp_path):
-    """A file without control, sweep and gait-cycle groups still gets a page, with a note."""
+    """A file without control, sweep, unloading-curve and gait-cycle groups still gets a page, with a note."""
     _, made = runs
     path = tmp_path / "partial.h5"
     shutil.copy(made["subject01_walk1"][0], path)
     with h5py.File(path, "a") as h5:
-        for group in ("control", "control_sweep", "gait_cycle"):
+        for group in ("control", "control_sweep", "brace_unloading", "gait_cycle"):
             del h5[group]
     data = read_report_data(path)
     assert any("control, control_sweep" in note for note in warnings_of(data))
     page, _ = write_trial_report(path, tmp_path / "partial.html", playback=False)
     text = page.read_text()
-    assert "stages not in this results file: control, control_sweep" in text
+    assert "stages not in this results file: control, control_sweep, brace_unloading" in text
     assert len(_svgs(text)) == 0 and "<h2>Figures</h2>" not in text and "<iframe" not in text
 
 
 def test_the_unloading_curve_is_drawn_when_the_file_has_it(runs, tmp_path):
+    """The run's own ``brace_unloading`` group gives the curve figure and the paper-torque summary value."""
     _, made = runs
-    path = tmp_path / "curve.h5"
-    shutil.copy(made["subject01_walk1"][0], path)
-    with h5py.File(path, "a") as h5:
-        curve = h5.create_group("brace_unloading")
-        curve["t_max_nm"] = np.array([0.0, 5.0, 10.0, 16.0, 20.0])
-        curve["medial_unloading_bw"] = np.array([0.0, 0.5, 1.0, 1.6, 1.6])
-        curve["lateral_overloading_bw"] = np.array([0.0, 0.5, 1.0, 1.6, 1.6])
-        curve.attrs.update(required_t_max_nm=16.0, paper_t_max_nm=27.6, paper_t_max_medial_unloading_bw=1.6)
+    path = made["subject01_walk1"][0]
+    with h5py.File(path, "r") as h5:
+        at_paper = float(h5["brace_unloading"].attrs["paper_t_max_medial_unloading_bw"])
     page, _ = write_trial_report(path, tmp_path / "curve.html", playback=False)
     titles = [t for svg in _svgs(page.read_text()) for t in _labels(svg)]
     assert "Unloading against the brace torque" in titles and "load change at the 2nd MCF peak [BW]" in titles
-    assert "1.60 BW" in page.read_text()  # the summary row at the paper's 27.6 N·m
+    assert f"{at_paper:.2f} BW" in page.read_text()  # the summary row at the paper's 27.6 N·m
 
 
 def test_bad_results_file_is_a_clear_error(tmp_path):
@@ -252,7 +248,7 @@ def test_trial_page_in_chromium_draws_the_whole_subject(subject01_page, tmp_path
     report.panel = !!w.document.getElementById("unloader-views");
     """.replace("STANCE", repr(stance))
     screenshot = tmp_path / "trial.png"
-    report, stderr = run_page(copy, report_js, screenshot, size=(1100, 1300), budget_ms=10000, delay_ms=4000, timeout_s=120)
+    report, stderr = run_page(copy, report_js, screenshot, size=(1100, 1700), budget_ms=10000, delay_ms=4000, timeout_s=120)
     assert report["errors"] == [] and report["inner_errors"] == [], report
     assert not uncaught(stderr) and report["external"] == []
     assert report["figures"] >= 6 and report["tables"] >= 4
@@ -261,7 +257,7 @@ def test_trial_page_in_chromium_draws_the_whole_subject(subject01_page, tmp_path
     assert report["grf_visible"] is True and report["panel"] is True
 
     left, top, width, height = (int(round(v)) for v in report["rect"])
-    assert top + height <= 1300, "the playback is not in the screenshot"
+    assert top + height <= 1700, "the playback is not in the screenshot"
     image = pixels(screenshot)[top + 20: top + height - 20, left + 5: left + width - 5].astype(int)
     bone = (image.min(axis=2) > 195) & (image.max(axis=2) - image.min(axis=2) < 30)  # white-grey bone, not the blue sky
     rows, cols = np.nonzero(bone)
