@@ -10,34 +10,36 @@ convert and decimate the meshes to binary STL under ``<model>/meshes/``, attach 
 MR-derived lenhart2015 knee surfaces, and write the ``knee`` section of the sidecar.
 
 Registration of the MR knee meshes (given in lenhart2015's femur_distal_r / tibia_proximal_r
-/ patella_r frames, metres):
+/ patella_r frames, metres; those frames are lenhart2015's knee_r joint frames):
 
-- lenhart2015: as given, on those bodies.
-- subject01 (scaled Gait2354): isotropic scale s = L_subject01 / L_lenhart with L the femur
-  length (hip centre to knee frame: |knee_r translation at knee_angle_r = 0| =
-  0.4541 m for subject01, |femur_femur_distal_r offset| = 0.3742 m for lenhart2015);
-  femur surface on femur_r at the knee frame's position at knee_angle_r = 0, tibia
-  surfaces on tibia_r at its origin (both frames are parallel to OpenSim's segment axes,
-  x anterior, y proximal, z right), so at full extension the femur and tibia surfaces
+- lenhart2015 right knee: as given, on those bodies.
+- every other knee (lenhart2015's left, both of subject01): the importer's generic
+  registration, :func:`pipeline.model.meshes.knee_mesh_geometry` — mirrored z → −z for a left
+  knee, isotropic scale s = L / L_lenhart with L the femur length (hip centre to knee centre at
+  zero coordinates: 0.4541 m for subject01, 0.3742 m for lenhart2015), placed with the knee
+  frame (found from the model's structure, :mod:`pipeline.model.knee`) on the tibia and where
+  that frame sits on the femur at extension, so at full extension the femur and tibia surfaces
   sit as they do in lenhart2015 at zero knee DOFs.
 
-subject01 gets ``knee_adduction_r``: a revolute joint about the tibia's antero-posterior
-axis (x) through the knee reference point (tibia_r origin), inserted between the knee's
-flexion and the tibia; it is 0 unless a trial prescribes it.
+Knees without their own adduction coordinate (subject01's two, lenhart2015's left) get an added
+DOF ``knee_adduction_<side>``: a revolute joint about the knee frame's antero-posterior axis ζ
+through the knee reference point, inserted between the knee's motion and the tibia; it is 0
+unless a trial prescribes it, so the dynamics stay the OpenSim model's.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shutil
 from pathlib import Path
 
 import numpy as np
 
-from pipeline.model.coupling import function_from_dict
-from pipeline.model.meshes import decimate, read_mesh
+from pipeline.model.knee import find_knees
+from pipeline.model.meshes import decimate, knee_mesh_geometry, read_mesh
 from pipeline.model.osim import Pose, read_osim
-from pipeline.model.urdf import AddedDof, convert_osim_meshes, write_model
+from pipeline.model.urdf import AddedDof, build_chain, convert_osim_meshes, sidecar_dict, write_model
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"
@@ -55,7 +57,6 @@ MR = {
     "tibia_bone": SOURCES / "jam-resources/models/knee_healthy/lenhart2015/Geometry/lenhart2015-R-tibia-bone.stl",
 }
 DISPLAY_FACES = 6000  # decimation target for display meshes
-LENHART_FEMUR_LENGTH = None  # filled from the .osim
 
 
 def convert(src: Path, dest: Path, max_faces: int | None) -> None:
@@ -94,19 +95,29 @@ def mr_meshes(name: str, scale: float, femur_pose: Pose, tibia_pose: Pose, patel
     return out
 
 
-def knee_section(femur: str, tibia: str, flexion: str, frontal: str, point=(0.0, 0.0, 0.0), method: str = "") -> dict:
-    point = np.asarray(point, float)
-    return {"knee": {
-        "side": "r", "femur_body": femur, "tibia_body": tibia, "flexion_coordinate": flexion,
-        "frontal_dof": frontal, "reference_point_in_tibia": point.tolist(),
-        "axes_in_tibia": np.eye(3).tolist(),
-        "axes_note": "rows: zeta antero-posterior (+x, adduction axis), eta axial (+y), xi medio-lateral (+z, right)",
-        "lateral_sign": 1.0,
-        "contact_points_in_tibia": {"medial": (point + [0, 0, -0.02]).tolist(),
-                                    "lateral": (point + [0, 0, 0.02]).tolist()},
-        "contact_points_source": "+-20 mm along xi: intercondylar distance 40 mm (Lerner et al. 2015)",
-        "mesh_registration": method,
-    }}
+def added_adduction(model, name: str, sides) -> list[AddedDof]:
+    """``knee_adduction_<side>`` about ζ through the knee reference point of each knee in ``sides``."""
+    knees = find_knees(sidecar_dict(model, build_chain(model), name))
+    return [AddedDof(f"knee_adduction_{side}", knees[side]["joint_name"], tuple(knees[side]["axes_in_tibia"][0]),
+                     tuple(knees[side]["reference_point_in_tibia"]),
+                     doc="knee frontal-plane rotation about the knee frame's antero-posterior axis through the "
+                         "knee reference point; not in the .osim: 0 unless prescribed") for side in sides]
+
+
+def merge(*geometries: dict) -> dict:
+    out: dict = {}
+    for geometry in geometries:
+        for body, items in geometry.items():
+            entry = out.setdefault(body, {"visual": [], "collision": []})
+            for kind in ("visual", "collision"):
+                entry[kind].extend(items.get(kind, []))
+    return out
+
+
+def knee_meshes(model, name: str, added, sides) -> dict:
+    sidecar = sidecar_dict(model, build_chain(model, added=added), name)
+    return knee_mesh_geometry(sidecar, MODELS / name / "meshes", f"package://{name}/meshes/",
+                              source_dir=MODELS / "lenhart2015" / "meshes", sides=sides)
 
 
 def build_lenhart() -> float:
@@ -125,37 +136,31 @@ def build_lenhart() -> float:
     shaft = (f"package://{name}/meshes/generic_femur_r.stl", np.full(3, generic_scale), Pose.identity())
     extra_geometry = {"femur_distal_r": geometry["femur"], "tibia_proximal_r": geometry["tibia"],
                       "patella_r": geometry["patella"], "femur_r": {"visual": [shaft]}}
-    write_model(model, MODELS / name, name, mesh_map=mesh_map, geometry=extra_geometry,
-                extra=knee_section("femur_distal_r", "tibia_proximal_r", "knee_flex_r", "knee_add_r",
-                                   method="MR meshes as given by OpenSim-JAM, in femur_distal_r / tibia_proximal_r "
-                                          "/ patella_r frames"))
+    added = added_adduction(model, name, ("l",))
+    left = knee_meshes(model, name, added, ("l",))
+    write_model(model, MODELS / name, name, mesh_map=mesh_map, geometry=merge(extra_geometry, left), added=added,
+                extra={"knee_meshes": "right: MR meshes as given by OpenSim-JAM, in femur_distal_r / tibia_proximal_r "
+                                      "/ patella_r frames; left: mirrored, pipeline.model.meshes.knee_mesh_geometry"})
     return femur_length
 
 
-def build_subject01(lenhart_femur_length: float) -> None:
+def build_subject01() -> None:
     name = "subject01"
     shutil.rmtree(MODELS / name, ignore_errors=True)
     model = read_osim(ROOT / "datasets/subject01/subject01_simbody.osim")
-    knee = next(j for j in model.joints if j.name == "knee_r")
-    tx = next(a for a in knee.axes if a.name == "translation1")
-    ty = next(a for a in knee.axes if a.name == "translation2")
-    knee_point = np.array([float(function_from_dict(a.function.to_dict()).value(0.0)) for a in (tx, ty)] + [0.0])
-    scale = float(np.linalg.norm(knee_point)) / lenhart_femur_length
-    mesh_map = osim_visuals(model, name, [GENERIC])
-    geometry = mr_meshes(name, scale, Pose(np.eye(3), knee_point), Pose.identity(), patella=False)
-    adduction = AddedDof("knee_adduction_r", "knee_r", (1.0, 0.0, 0.0), (0.0, 0.0, 0.0),
-                         doc="knee frontal-plane rotation about the tibia's antero-posterior axis through the "
-                             "knee reference point; not in the .osim: 0 unless prescribed")
-    method = (f"lenhart2015 MR meshes scaled by {scale:.5f} = femur length {np.linalg.norm(knee_point):.4f} m / "
-              f"{lenhart_femur_length:.4f} m; femur surface at the knee frame at knee_angle_r = 0 "
-              f"({knee_point.round(5).tolist()} in femur_r), tibia surfaces at the tibia_r origin")
-    write_model(model, MODELS / name, name, mesh_map=mesh_map, added=[adduction],
-                geometry={"femur_r": geometry["femur"], "tibia_r": geometry["tibia"]},
-                extra=knee_section("femur_r", "tibia_r", "knee_angle_r", "knee_adduction_r", method=method))
+    # Display meshes of the right thigh and shank only, as shipped so far (full-body display is separate work).
+    right_leg = dataclasses.replace(model, bodies=[b for b in model.bodies if b.name in ("femur_r", "tibia_r")])
+    mesh_map = osim_visuals(right_leg, name, [GENERIC])
+    added = added_adduction(model, name, ("r", "l"))
+    write_model(model, MODELS / name, name, mesh_map=mesh_map, added=added,
+                geometry=knee_meshes(model, name, added, ("r", "l")),
+                extra={"knee_meshes": "lenhart2015 MR meshes, pipeline.model.meshes.knee_mesh_geometry (scaled by "
+                                      "femur length, mirrored for the left knee)"})
 
 
 def main() -> None:
-    build_subject01(build_lenhart())
+    build_lenhart()
+    build_subject01()
 
 
 if __name__ == "__main__":

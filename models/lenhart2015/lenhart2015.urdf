@@ -220,6 +220,18 @@
         <mesh filename="package://lenhart2015/meshes/femur_l.stl" scale="0.9252183627908708 0.9252183627908708 0.9252183627908708" />
       </geometry>
     </visual>
+    <visual name="femur_l_visual_1">
+      <origin xyz="-4.44104814145696e-07 -0.3741814363716979 0.0011706232813375184" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://lenhart2015/meshes/knee_femur_subchondral_l.stl" scale="0.9998899657681216 0.9998899657681216 0.9998899657681216" />
+      </geometry>
+    </visual>
+    <collision name="femur_l_collision_0">
+      <origin xyz="-4.44104814145696e-07 -0.3741814363716979 0.0011706232813375184" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://lenhart2015/meshes/knee_femur_subchondral_l.stl" scale="0.9998899657681216 0.9998899657681216 0.9998899657681216" />
+      </geometry>
+    </collision>
   </link>
   <link name="patella_l">
     <inertial>
@@ -252,6 +264,30 @@
         <mesh filename="package://lenhart2015/meshes/fibula_l.stl" scale="1.0082668143607483 1.0082668143607483 1.0082668143607483" />
       </geometry>
     </visual>
+    <visual name="tibia_l_visual_2">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://lenhart2015/meshes/knee_tibia_subchondral_l.stl" scale="0.9998899657681216 0.9998899657681216 0.9998899657681216" />
+      </geometry>
+    </visual>
+    <visual name="tibia_l_visual_3">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://lenhart2015/meshes/knee_tibia_cartilage_l.stl" scale="0.9998899657681216 0.9998899657681216 0.9998899657681216" />
+      </geometry>
+    </visual>
+    <visual name="tibia_l_visual_4">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://lenhart2015/meshes/knee_fibula_bone_l.stl" scale="0.9998899657681216 0.9998899657681216 0.9998899657681216" />
+      </geometry>
+    </visual>
+    <collision name="tibia_l_collision_0">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://lenhart2015/meshes/knee_tibia_subchondral_l.stl" scale="0.9998899657681216 0.9998899657681216 0.9998899657681216" />
+      </geometry>
+    </collision>
   </link>
   <link name="talus_l">
     <inertial>
@@ -452,6 +488,7 @@
   <link name="knee_l_rotation_1_link" />
   <link name="knee_l_rotation_2_link" />
   <link name="knee_l_rotation_3_link" />
+  <link name="knee_adduction_l_link" />
   <link name="ankle_l_rotation_1_link" />
   <link name="subtalar_l_rotation_1_link" />
   <link name="mtp_l_rotation_1_link" />
@@ -784,9 +821,16 @@
     <axis xyz="0.0 1.0 0.0" />
     <limit lower="-1000.0" upper="1000.0" effort="1e6" velocity="1e3" />
   </joint>
-  <joint name="knee_l_child" type="fixed">
+  <joint name="knee_adduction_l" type="revolute">
     <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
     <parent link="knee_l_rotation_3_link" />
+    <child link="knee_adduction_l_link" />
+    <axis xyz="1.0 0.0 0.0" />
+    <limit lower="-0.5" upper="0.5" effort="1e6" velocity="1e3" />
+  </joint>
+  <joint name="knee_l_child" type="fixed">
+    <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+    <parent link="knee_adduction_l_link" />
     <child link="tibia_l" />
   </joint>
   <joint name="ankle_l_rotation_1" type="revolute">

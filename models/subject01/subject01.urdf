@@ -21,15 +21,15 @@
       </geometry>
     </visual>
     <visual name="femur_r_visual_1">
-      <origin xyz="-0.005162415391178016 -0.45410133579340545 0.0" rpy="0.0 -0.0 0.0" />
+      <origin xyz="-0.00516241539117801 -0.45410133579340545 0.0" rpy="0.0 -0.0 0.0" />
       <geometry>
-        <mesh filename="package://subject01/meshes/lenhart2015_femur_subchondral.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
+        <mesh filename="package://subject01/meshes/knee_femur_subchondral_r.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
       </geometry>
     </visual>
     <collision name="femur_r_collision_0">
-      <origin xyz="-0.005162415391178016 -0.45410133579340545 0.0" rpy="0.0 -0.0 0.0" />
+      <origin xyz="-0.00516241539117801 -0.45410133579340545 0.0" rpy="0.0 -0.0 0.0" />
       <geometry>
-        <mesh filename="package://subject01/meshes/lenhart2015_femur_subchondral.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
+        <mesh filename="package://subject01/meshes/knee_femur_subchondral_r.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
       </geometry>
     </collision>
   </link>
@@ -54,25 +54,25 @@
     <visual name="tibia_r_visual_2">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
       <geometry>
-        <mesh filename="package://subject01/meshes/lenhart2015_tibia_subchondral.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
+        <mesh filename="package://subject01/meshes/knee_tibia_subchondral_r.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
       </geometry>
     </visual>
     <visual name="tibia_r_visual_3">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
       <geometry>
-        <mesh filename="package://subject01/meshes/lenhart2015_tibia_cartilage.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
+        <mesh filename="package://subject01/meshes/knee_tibia_cartilage_r.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
       </geometry>
     </visual>
     <visual name="tibia_r_visual_4">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
       <geometry>
-        <mesh filename="package://subject01/meshes/lenhart2015_fibula_bone.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
+        <mesh filename="package://subject01/meshes/knee_fibula_bone_r.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
       </geometry>
     </visual>
     <collision name="tibia_r_collision_0">
       <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
       <geometry>
-        <mesh filename="package://subject01/meshes/lenhart2015_tibia_subchondral.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
+        <mesh filename="package://subject01/meshes/knee_tibia_subchondral_r.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
       </geometry>
     </collision>
   </link>
@@ -103,6 +103,18 @@
       <mass value="8.98403823076288" />
       <inertia ixx="0.129331" iyy="0.0339024" izz="0.136382" ixy="0.0" ixz="0.0" iyz="0.0" />
     </inertial>
+    <visual name="femur_l_visual_0">
+      <origin xyz="-0.00516241539117801 -0.45410133579340545 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/knee_femur_subchondral_l.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
+      </geometry>
+    </visual>
+    <collision name="femur_l_collision_0">
+      <origin xyz="-0.00516241539117801 -0.45410133579340545 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/knee_femur_subchondral_l.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
+      </geometry>
+    </collision>
   </link>
   <link name="tibia_l">
     <inertial>
@@ -110,6 +122,30 @@
       <mass value="3.58100089669871" />
       <inertia ixx="0.0486804" iyy="0.00492599" izz="0.0493565" ixy="0.0" ixz="0.0" iyz="0.0" />
     </inertial>
+    <visual name="tibia_l_visual_0">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/knee_tibia_subchondral_l.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
+      </geometry>
+    </visual>
+    <visual name="tibia_l_visual_1">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/knee_tibia_cartilage_l.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
+      </geometry>
+    </visual>
+    <visual name="tibia_l_visual_2">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/knee_fibula_bone_l.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
+      </geometry>
+    </visual>
+    <collision name="tibia_l_collision_0">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+      <geometry>
+        <mesh filename="package://subject01/meshes/knee_tibia_subchondral_l.stl" scale="1.2135248917034425 1.2135248917034425 1.2135248917034425" />
+      </geometry>
+    </collision>
   </link>
   <link name="talus_l">
     <inertial>
@@ -161,6 +197,7 @@
   <link name="knee_l_translation_x_link" />
   <link name="knee_l_translation_y_link" />
   <link name="knee_angle_l_link" />
+  <link name="knee_adduction_l_link" />
   <link name="ankle_angle_l_link" />
   <link name="subtalar_angle_l_link" />
   <link name="mtp_angle_l_link" />
@@ -356,9 +393,16 @@
     <axis xyz="0.0 0.0 1.0" />
     <limit lower="-2.0943951" upper="0.17453293" effort="1e6" velocity="1e3" />
   </joint>
-  <joint name="knee_l_child" type="fixed">
+  <joint name="knee_adduction_l" type="revolute">
     <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
     <parent link="knee_angle_l_link" />
+    <child link="knee_adduction_l_link" />
+    <axis xyz="1.0 0.0 0.0" />
+    <limit lower="-0.5" upper="0.5" effort="1e6" velocity="1e3" />
+  </joint>
+  <joint name="knee_l_child" type="fixed">
+    <origin xyz="0.0 0.0 0.0" rpy="0.0 -0.0 0.0" />
+    <parent link="knee_adduction_l_link" />
     <child link="tibia_l" />
   </joint>
   <joint name="ankle_angle_l" type="revolute">

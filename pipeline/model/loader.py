@@ -33,12 +33,14 @@ Coupled (dependent) joints, e.g. subject01's ``knee_r_translation_x = 1.14724·S
 ``coordinate_forces`` projects their generalized forces by the principle of virtual work:
 τ_θ = τ_θ,own + Σ_i τ_i f_i′(θ). Then Pinocchio's RNEA gives OpenSim's ID generalized forces.
 
-Knee frame (a frame on the tibia, OpenSim tibia axes for both shipped models):
-ζ = +x antero-posterior (anterior; the adduction axis), η = +y axial (long axis, proximal),
-ξ = +z medio-lateral (to the subject's right: lateral for the right knee). The medial and
-lateral contact points lie at ∓20 mm along ξ from the reference point (intercondylar
-distance 40 mm, Lerner et al. 2015). The reference point is the tibia frame's origin, the
-knee joint centre of both models (subject01: ``tibia_r``; lenhart2015: ``tibia_proximal_r``).
+Knee frame (a frame on the tibia; :mod:`pipeline.model.knee` finds it for any model): the
+knee joint is found from the model's structure (first moving joint below the hip on the way
+to the foot) for either side; reference point and axes are the joint's frame in the tibia
+(the tibia frame itself for Gait2354 and JAM, permuted axes for the walker knee):
+ζ antero-posterior (anterior; the adduction axis), η axial (long axis, proximal),
+ξ medio-lateral (to the subject's right: lateral for the right knee, medial for the left).
+The medial and lateral contact points lie ±20 mm along ξ from the reference point, the lateral
+one on the side's lateral side (intercondylar distance 40 mm, Lerner et al. 2015).
 Frames added to the model: ``knee_reference``, ``knee_contact_medial``,
 ``knee_contact_lateral`` and, with a brace, ``brace_upper_cuff``, ``brace_lower_cuff``,
 ``brace_hinge`` (see :mod:`pipeline.model.brace`); the brace also sets the frontal DOF's
@@ -82,7 +84,10 @@ class KneeFrame:
     """The knee reference frame and contact points, all in the tibia body frame (m).
 
     ``axes`` rows are ζ (antero-posterior, adduction axis), η (axial), ξ (medio-lateral,
-    +ξ to the subject's right). ``lateral_sign`` = +1 when +ξ is lateral (right knee).
+    +ξ to the subject's right). ``lateral_sign`` = +1 when +ξ is lateral (right knee), −1 for
+    a left knee. ``joint_name`` is the OpenSim knee joint (OpenSim's JointReaction columns are
+    ``<joint_name>_on_<tibia>_in_<tibia>_*``), ``side`` 'r' or 'l'. Found from the model's
+    structure and its knee joint's frame: :mod:`pipeline.model.knee`.
     """
 
     femur_body: str
@@ -94,6 +99,8 @@ class KneeFrame:
     medial_point: np.ndarray
     lateral_point: np.ndarray
     lateral_sign: float = 1.0
+    joint_name: str = ""
+    side: str = "r"
 
     @property
     def intercondylar_distance(self) -> float:
@@ -125,6 +132,7 @@ class KneeBraceModel:
     sidecar: dict
     urdf_path: Path
     brace: BraceConfig | None = None
+    knees: dict = field(default_factory=dict)  # side -> KneeFrame of every knee the model has
     _dof_index: np.ndarray = field(default=None, repr=False)
     _coupled: list[_Coupled] = field(default_factory=list, repr=False)
 
@@ -301,22 +309,15 @@ def _read_sidecar(urdf: Path) -> dict:
         raise UnloaderError(f"sidecar is not valid JSON: {err.msg}", file=path, line=err.lineno) from None
 
 
-def _default_knee(sidecar: dict) -> dict | None:
-    """Knee section guessed for an imported model: the joint 'knee_r' (or 'knee_l')."""
-    for side in ("r", "l"):
-        coords = [c for c in sidecar["coordinates"] if c["osim_joint"] == f"knee_{side}"]
-        if not coords:
-            continue
-        frontal = next((c["name"] for c in coords if "add" in c["name"]), None)
-        tibia = f"tibia_{side}" if f"tibia_{side}" in sidecar["bodies"] else None
-        femur = f"femur_{side}" if f"femur_{side}" in sidecar["bodies"] else None
-        if tibia and femur:
-            sign = 1.0 if side == "r" else -1.0
-            return {"side": side, "femur_body": femur, "tibia_body": tibia, "flexion_coordinate": coords[0]["name"],
-                    "frontal_dof": frontal, "reference_point_in_tibia": [0.0, 0.0, 0.0],
-                    "axes_in_tibia": np.eye(3).tolist(), "lateral_sign": sign,
-                    "contact_points_in_tibia": {"medial": [0.0, 0.0, -0.02 * sign], "lateral": [0.0, 0.0, 0.02 * sign]}}
-    return None
+def _knee_specs(sidecar: dict, config) -> dict[str, dict]:
+    """side → knee section: by structure from the sidecar's joints (:func:`pipeline.model.knee.find_knees`);
+    a sidecar without joints (written before they were stored) keeps its own ``knee`` section."""
+    from pipeline.model.knee import find_knees
+
+    if "joints" in sidecar:
+        return find_knees(sidecar, config)
+    legacy = sidecar.get("knee")
+    return {legacy.get("side", "r"): legacy} if legacy else {}
 
 
 def _knee_frame(spec: dict | None) -> KneeFrame | None:
@@ -329,7 +330,8 @@ def _knee_frame(spec: dict | None) -> KneeFrame | None:
         reference_point=np.asarray(spec["reference_point_in_tibia"], float),
         axes=np.asarray(spec["axes_in_tibia"], float),
         medial_point=np.asarray(points["medial"], float), lateral_point=np.asarray(points["lateral"], float),
-        lateral_sign=float(spec.get("lateral_sign", 1.0)),
+        lateral_sign=float(spec.get("lateral_sign", 1.0)), joint_name=spec.get("joint_name", ""),
+        side=spec.get("side", "r"),
     )
 
 
@@ -388,12 +390,18 @@ def _mesh_path(filename: str, urdf: Path, package_dirs: list[Path]) -> Path | No
     return path if path.is_absolute() else urdf.parent / path
 
 
-def load_model(name_or_path, *, brace: bool | BraceConfig = True, geometry: bool = True) -> KneeBraceModel:
+def load_model(name_or_path, *, brace: bool | BraceConfig = True, geometry: bool = True, side: str | None = None,
+               knee=None) -> KneeBraceModel:
     """Load a shipped model, a URDF (+ sidecar) or an .osim as a :class:`KneeBraceModel`.
 
     ``brace``: True → brace frames with :class:`BraceConfig` defaults (no mass: the dynamics
     stay OpenSim's), a BraceConfig → those settings, False → no brace frames.
     ``geometry``: build the visual and collision GeometryModels (meshes must exist).
+    ``side``: the braced knee, 'r' or 'l' (None: the right knee if the model has one, else the
+    left); ``km.knee`` and the knee/brace frames are that knee's, ``km.knees`` holds every knee.
+    ``knee``: a :class:`pipeline.model.knee.ModelConfig` naming the knee joint/bodies per side
+    (the ``[model]`` configuration section); None finds them from the model's structure.
+    A braced side the model has no knee for is an UnloaderError naming what was looked for.
 
     Example
     -------
@@ -401,8 +409,17 @@ def load_model(name_or_path, *, brace: bool | BraceConfig = True, geometry: bool
     >>> km.knee.frontal_dof, "knee_add_r" in km.coordinate_names
     ('knee_add_r', True)
     """
+    if side not in (None, "r", "l"):
+        raise UnloaderError(f"braced side must be 'r' or 'l', not {side!r}")
     urdf = _resolve(name_or_path)
     sidecar = _read_sidecar(urdf)
+    knees = {s: _knee_frame(spec) for s, spec in _knee_specs(sidecar, knee).items()}
+    if side is None:
+        side = "r" if "r" in knees or not knees else "l"
+    elif side not in knees:
+        from pipeline.model.knee import no_knee_message
+
+        raise UnloaderError(no_knee_message(sidecar, side, sidecar.get("name", str(name_or_path))))
     model = pin.buildModelFromUrdf(str(urdf))
     gravity = np.asarray(sidecar["gravity"], dtype=float)
     model.gravity = pin.Motion(gravity, np.zeros(3))  # explicitly the .osim's gravity, in ground
@@ -417,7 +434,7 @@ def load_model(name_or_path, *, brace: bool | BraceConfig = True, geometry: bool
         coordinate_names=names, rotational=np.array([c["rotational"] for c in coords], dtype=bool),
         defaults=np.array([c["default"] for c in coords], dtype=float),
         ranges=np.array([c["range"] for c in coords], dtype=float), added_dofs=added, gravity=gravity,
-        knee=_knee_frame(sidecar.get("knee") or _default_knee(sidecar)), sidecar=sidecar, urdf_path=urdf,
+        knee=knees.get(side), sidecar=sidecar, urdf_path=urdf, knees=knees,
         _dof_index=dof_index, _coupled=coupled,
     )
     config = brace if isinstance(brace, BraceConfig) else (BraceConfig() if brace else None)

@@ -84,6 +84,77 @@ def decimate(mesh: trimesh.Trimesh, max_faces: int) -> trimesh.Trimesh:
     return trimesh.Trimesh(points.astype(float), faces, process=True)
 
 
+# The MR-derived knee surfaces of lenhart2015 (OpenSim-JAM), in its knee frame at zero knee DOFs:
+# lenhart2015's knee_r frames coincide with femur_distal_r / tibia_proximal_r, whose axes are the
+# OpenSim segment axes (x anterior, y proximal, z right). Collision = the contact surfaces.
+KNEE_MESHES = {  # key: (role, collision?)
+    "femur_subchondral": ("femur", True),
+    "tibia_subchondral": ("tibia", True),
+    "tibia_cartilage": ("tibia", False),
+    "fibula_bone": ("tibia", False),
+}
+LENHART_FEMUR_LENGTH = 0.3742244450090771  # m, |femur_femur_distal_r offset| in lenhart2015.osim
+
+
+def mirrored(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """The mesh mirrored across the sagittal plane (z → −z), faces re-wound so normals stay outward."""
+    vertices = np.asarray(mesh.vertices, float) * [1.0, 1.0, -1.0]
+    return trimesh.Trimesh(vertices, np.asarray(mesh.faces)[:, ::-1], process=False)
+
+
+def knee_mesh_geometry(sidecar: dict, out_dir: str | Path, uri_prefix: str, *, source_dir: str | Path | None = None,
+                       sides=("r", "l")) -> dict:
+    """The lenhart2015 MR knee surfaces registered on every knee of a model (both sides).
+
+    For each knee found by :func:`pipeline.model.knee.find_knees`: the surfaces (right knee
+    data) are mirrored z → −z for a left knee, written to ``out_dir/knee_<key>_<side>.stl``,
+    scaled isotropically by s = femur length / lenhart2015's 0.3742 m (hip centre to knee centre
+    at zero coordinates), and placed with the knee frame (ζ η ξ at the knee reference point) on
+    the tibia, and on the femur where that frame sits at zero coordinates (knee extended), so at
+    extension the surfaces meet as they do in lenhart2015 at zero knee DOFs. Returns
+    ``{body: {"visual": [...], "collision": [...]}}`` entries for :func:`pipeline.model.urdf.write_model`
+    (the femoral and tibial subchondral surfaces are visual and collision, the tibial cartilage
+    and fibula visual only). Sources: ``models/lenhart2015/meshes/lenhart2015_<key>.stl``.
+    """
+    from pipeline.model.knee import femur_length, find_knees, tibia_in_femur
+    from pipeline.model.osim import Pose
+
+    source_dir = Path(source_dir) if source_dir is not None else _lenhart_mesh_dir()
+    out_dir = Path(out_dir)
+    knees = find_knees(sidecar)
+    geometry: dict = {}
+    for side in sides:
+        if side not in knees:
+            continue
+        knee = knees[side]
+        scale = np.full(3, femur_length(sidecar, knee) / LENHART_FEMUR_LENGTH)
+        in_tibia = Pose(np.asarray(knee["axes_in_tibia"], float).T, np.asarray(knee["reference_point_in_tibia"], float))
+        R_ft, p_ft = tibia_in_femur(sidecar, knee)
+        poses = {"tibia": in_tibia, "femur": Pose(R_ft, p_ft) @ in_tibia}
+        bodies = {"tibia": knee["tibia_body"], "femur": knee["femur_body"]}
+        for key, (role, collision) in KNEE_MESHES.items():
+            source = source_dir / f"lenhart2015_{key}.stl"
+            if not source.is_file():
+                continue
+            mesh = trimesh.load(source, force="mesh")
+            mesh = mirrored(mesh) if side == "l" else mesh
+            out_dir.mkdir(parents=True, exist_ok=True)
+            filename = f"knee_{key}_{side}.stl"
+            mesh.export(out_dir / filename, file_type="stl")
+            entry = (uri_prefix + filename, scale, poses[role])
+            items = geometry.setdefault(bodies[role], {"visual": [], "collision": []})
+            items["visual"].append(entry)
+            if collision:
+                items["collision"].append(entry)
+    return geometry
+
+
+def _lenhart_mesh_dir() -> Path:
+    from pipeline.paths import data_dir
+
+    return data_dir("models") / "lenhart2015" / "meshes"
+
+
 def bvh(vertices: np.ndarray, faces: np.ndarray):
     """A coal BVH (OBBRSS) of a triangle mesh, vertices in metres."""
     import coal
@@ -109,13 +180,20 @@ class CondyleGeometry:
 
 
 def _collision_mesh(kmodel, label: str):
+    """The collision mesh ``label`` of the braced knee: on its femur or tibia body's joint
+    (a model carries both knees' surfaces)."""
     gm = kmodel.collision_model
     if gm is None:
         raise UnloaderError(f"model {kmodel.name!r} was loaded without geometry")
-    for obj in gm.geometryObjects:
-        if label in obj.name or label in Path(obj.meshPath).name:
-            return obj
-    raise UnloaderError(f"model {kmodel.name!r} has no collision mesh {label!r}")
+    matches = [obj for obj in gm.geometryObjects if label in obj.name or label in Path(obj.meshPath).name]
+    knee = kmodel.knee
+    if knee is not None:
+        joints = {kmodel.model.frames[kmodel.body_frame(b)].parentJoint for b in (knee.femur_body, knee.tibia_body)}
+        matches = [obj for obj in matches if obj.parentJoint in joints]
+    if matches:
+        return matches[0]
+    side = "" if knee is None else f" for its {'right' if knee.lateral_sign > 0 else 'left'} knee"
+    raise UnloaderError(f"model {kmodel.name!r} has no collision mesh {label!r}{side}")
 
 
 def _mesh_arrays(obj) -> tuple[np.ndarray, np.ndarray, object]:

@@ -289,9 +289,27 @@ def sidecar_dict(model: OsimModel, chain: Chain, name: str, extra: dict | None =
         "coupled": chain.coupled,
         "added_dofs": chain.added,
         "bodies": {b.name: {"link": b.name, "mass": float(b.mass)} for b in model.bodies},
+        "joints": joints_section(model),
     }
     document.update(extra or {})
     return document
+
+
+def _pose_dict(pose: Pose) -> dict:
+    return {"rotation": np.asarray(pose.R, float).tolist(), "translation": np.asarray(pose.p, float).tolist()}
+
+
+def joints_section(model: OsimModel) -> list[dict]:
+    """The .osim's joint tree as plain data (tree order): type, parent and child bodies, the
+    frames F (in the parent body) and M (in the child body), coordinates and transform axes
+    (axis in F, coordinates, OpenSim function). :mod:`pipeline.model.knee` finds the knees here."""
+    return [{
+        "name": j.name, "type": j.type, "parent": j.parent, "child": j.child,
+        "parent_frame": _pose_dict(j.parent_offset), "child_frame": _pose_dict(j.child_offset),
+        "coordinates": [c.name for c in j.coordinates],
+        "axes": [{"name": a.name, "kind": a.kind, "axis": np.asarray(a.axis, float).tolist(),
+                  "coordinates": list(a.coordinates), "function": a.function.to_dict()} for a in j.axes],
+    } for j in model.joints]
 
 
 def write_model(model: OsimModel, out_dir: str | Path, name: str, *, mesh_map: dict | None = None,
@@ -345,19 +363,46 @@ def convert_osim_meshes(model: OsimModel, search: list[Path], out_dir: Path, uri
     return mesh_map
 
 
+def model_file_stem(name: str) -> str:
+    """A safe file name stem for a model name: a trailing ``.osim`` dropped, anything but letters,
+    digits, ``_ - .`` replaced by ``_`` (a name inside a file never steers a write elsewhere).
+
+    Example
+    -------
+    >>> model_file_stem("Rajagopal_no_arms-scaled_x0.osim"), model_file_stem("../../x y")
+    ('Rajagopal_no_arms-scaled_x0', 'x_y')
+    """
+    import re
+
+    stem = re.sub(r"\.osim$", "", name.strip(), flags=re.IGNORECASE)
+    stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", stem).strip("._") or "model"
+    return stem
+
+
 def import_osim(osim_path: str | Path, out_dir: str | Path, *, name: str | None = None,
-                geometry_dirs: list[str | Path] | None = None) -> Path:
+                geometry_dirs: list[str | Path] | None = None, knee_meshes: bool = True) -> Path:
     """Convert an OpenSim 3 or 4 ``.osim`` into ``out_dir/NAME.urdf`` + ``NAME.sidecar.json``.
 
-    NAME defaults to the model's name in the file. With ``geometry_dirs`` the meshes the
-    .osim names are looked up there, converted to STL under ``out_dir/meshes/`` and
-    referenced as ``package://<out_dir name>/meshes/…`` (.vtp needs the ``vtk`` package);
-    without, no meshes are written. Returns the URDF path.
+    NAME defaults to the model's name in the file (made a safe file stem: :func:`model_file_stem`).
+    With ``geometry_dirs`` the meshes the .osim names are looked up there, converted to STL under
+    ``out_dir/meshes/`` and referenced as ``package://<out_dir name>/meshes/…`` (.vtp needs the
+    ``vtk`` package); without, no display meshes are written. With ``knee_meshes`` every knee
+    found by structure (:mod:`pipeline.model.knee`) gets the MR-derived lenhart2015 femur and
+    tibia surfaces, mirrored for a left knee, registered at the knee joint frame and scaled to
+    the femur length (:func:`pipeline.model.meshes.knee_mesh_geometry`): the collision surfaces
+    the mesh contact arms use. Returns the URDF path.
     """
     model = read_osim(osim_path)
     out_dir = Path(out_dir)
+    name = model_file_stem(name or model.name)
     mesh_map = None
     if geometry_dirs:
         mesh_map = convert_osim_meshes(model, [Path(d) for d in geometry_dirs], out_dir / "meshes",
                                        f"package://{out_dir.name}/meshes/")
-    return write_model(model, out_dir, name or model.name, mesh_map=mesh_map)
+    geometry = None
+    if knee_meshes:
+        from pipeline.model.meshes import knee_mesh_geometry
+
+        geometry = knee_mesh_geometry(sidecar_dict(model, build_chain(model), name), out_dir / "meshes",
+                                      f"package://{out_dir.name}/meshes/")
+    return write_model(model, out_dir, name, mesh_map=mesh_map, geometry=geometry)

@@ -177,5 +177,8 @@ def test_import_with_geometry_dirs(tmp_path):
     assert (tmp_path / "lh/meshes/lenhart2015-R-patella-bone.stl").is_file()
     km = load_model(urdf, brace=False)
     paths = [Path(o.meshPath).name for o in km.visual_model.geometryObjects]
-    assert paths == ["lenhart2015-R-patella-bone.stl"]
-    assert km.model.frames[km.visual_model.geometryObjects[0].parentFrame].name == "patella_r"
+    assert [p for p in paths if not p.startswith("knee_")] == ["lenhart2015-R-patella-bone.stl"]
+    assert {p for p in paths if p.startswith("knee_")} == {f"knee_{k}_{s}.stl" for s in "rl" for k in (
+        "femur_subchondral", "tibia_subchondral", "tibia_cartilage", "fibula_bone")}  # the MR knee surfaces
+    patella = next(o for o in km.visual_model.geometryObjects if "patella" in o.meshPath)
+    assert km.model.frames[patella.parentFrame].name == "patella_r"

@@ -21,7 +21,7 @@ from pipeline.paths import data_dir
 def test_shipped_model_resolves_all_meshes(shipped, name, frontal, tibia):
     km = shipped[name]
     assert km.knee.frontal_dof == frontal and km.knee.tibia_body == tibia
-    assert km.visual_model.ngeoms >= 6 and km.collision_model.ngeoms == 2
+    assert km.visual_model.ngeoms >= 6 and km.collision_model.ngeoms == 4  # femur + tibia surface, both knees
     shapes = [o.name for o in km.visual_model.geometryObjects if not o.meshPath]
     assert shapes == ["brace_upper_cuff_visual", "brace_lower_cuff_visual", "brace_hinge_visual"]  # drawn, not meshes
     for obj in list(km.visual_model.geometryObjects) + list(km.collision_model.geometryObjects):
@@ -51,17 +51,17 @@ def test_missing_sidecar_and_unknown_model(tmp_path):
 
 def test_added_knee_adduction_dof(shipped):
     km = shipped["subject01"]
-    assert km.added_dofs == ["knee_adduction_r"] and km.model.nq == 28
+    assert km.added_dofs == ["knee_adduction_r", "knee_adduction_l"] and km.model.nq == 29
     # Prescribing 2° of adduction rotates the tibia about its antero-posterior axis (x)
     # through the knee reference point (the tibia origin): the origin stays, the ankle moves.
     coords = np.zeros((1, len(km.dof_names)))
-    coords[0, -1] = np.deg2rad(2.0)
+    coords[0, km.dof_names.index("knee_adduction_r")] = np.deg2rad(2.0)
     q, _, _ = km.configuration(coords)
     data = km.data()
     pin.framesForwardKinematics(km.model, data, q[0])
     tibia = data.oMf[km.body_frame("tibia_r")].copy()
     talus = data.oMf[km.body_frame("talus_r")].translation.copy()
-    pin.framesForwardKinematics(km.model, data, km.configuration(coords[:, :-1])[0][0])
+    pin.framesForwardKinematics(km.model, data, km.configuration(coords[:, :-2])[0][0])
     np.testing.assert_allclose(tibia.translation, data.oMf[km.body_frame("tibia_r")].translation, atol=1e-12)
     shift = talus - data.oMf[km.body_frame("talus_r")].translation
     assert np.linalg.norm(shift) == pytest.approx(0.4251 * np.deg2rad(2.0), rel=0.01)
