@@ -66,7 +66,7 @@ def _own_trial(args: argparse.Namespace):
                     "--muscle-forces": args.muscle_forces, "--inverse-dynamics": args.inverse_dynamics,
                     "--subject": args.subject, "--name": args.name}
         stray = [flag for flag, value in own_only.items() if value is not None]
-        stray += ["--side"] * (args.side != "r") + ["--model"] * (args.model != "subject01")
+        stray += ["--model"] * (args.model != "subject01")
         if stray:
             raise UnloaderError(f"{', '.join(stray)} describe your own trial: give --kinematics and --loads too")
         return None
@@ -86,7 +86,7 @@ def _own_trial(args: argparse.Namespace):
         mass=args.mass,
         height=args.height,
         model=model,
-        side=args.side,
+        side=args.side or "r",
         joint_reaction=args.joint_reaction.resolve() if args.joint_reaction else None,
         muscle_forces=args.muscle_forces.resolve() if args.muscle_forces else None,
         inverse_dynamics=args.inverse_dynamics.resolve() if args.inverse_dynamics else None,
@@ -99,6 +99,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     config = load_config(args.config)
     trial = _own_trial(args) or args.trial
+    if isinstance(trial, str) and args.side:  # a shipped trial braced on the other knee
+        import dataclasses
+
+        trial = dataclasses.replace(job.shipped_spec(trial), side=args.side)
     _output_dir(args.output)
     outcome = job.run_trial(trial, config, args.output, plots=not args.no_plots, html=not args.no_html)
     print(outcome.summary)
@@ -185,7 +189,9 @@ def cmd_import_osim(args: argparse.Namespace) -> int:
     _output_dir(args.output)
     geometry = args.geometry or [Path(args.model).parent / "Geometry"]
     urdf = import_osim(args.model, args.output, name=args.name, geometry_dirs=[g for g in geometry if Path(g).is_dir()])
-    print(f"wrote {urdf} and {urdf.with_suffix('').with_suffix('.sidecar.json').name}")
+    from pipeline.model.loader import sidecar_path
+
+    print(f"wrote {urdf} and {sidecar_path(urdf).name}")
     return 0
 
 
@@ -245,7 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
     own.add_argument("--model", default="subject01", help="shipped model name, URDF or .osim [default: subject01]")
     own.add_argument("--mass", type=float, default=None, help="subject mass, kg")
     own.add_argument("--height", type=float, default=None, help="subject height, m")
-    own.add_argument("--side", choices=("r", "l"), default="r", help="braced knee [default: r; the models carry knee frame, meshes and brace on the right knee]")
+    own.add_argument("--side", choices=("r", "l"), default=None, help="braced knee: r or l [default: r, or the shipped trial's]; the knee is found in the model's structure (override: [model] knee_joint_<side>)")
     own.add_argument("--joint-reaction", type=Path, default=None, help="OpenSim JointReaction .sto (knee on tibia, in tibia)")
     own.add_argument("--muscle-forces", type=Path, default=None, help="muscle forces .sto (e.g. static optimization)")
     own.add_argument("--inverse-dynamics", type=Path, default=None, help="OpenSim ID .sto, kept for comparison")

@@ -34,6 +34,7 @@ from pipeline.files import atomic_write_text
 SECTIONS: dict[str, tuple[str, str]] = {
     "gait": ("pipeline.ingest", "GaitEventConfig"),
     "brace": ("pipeline.model.brace", "BraceConfig"),
+    "model": ("pipeline.model.knee", "ModelConfig"),
     "dynamics": ("pipeline.dynamics", "DynamicsConfig"),
     "contact": ("pipeline.contact", "ContactConfig"),
     "unloading": ("pipeline.unloading", "UnloadingConfig"),

@@ -21,6 +21,25 @@ Trials
     ``inverse_dynamics_settings.xml``; ``overground_17_ik.mot`` (0-2.36 s) is the plain IK
     before COMAK and is shipped for inspection only. Muscle forces: ``walking_force.sto``
     (COMAK). Braced side: right (force plate 2).
+
+    ``gait2392_walk1``: the same subject01 walk1 on the scaled Gait2392 model (92 muscles),
+    72.6 kg (its total body mass), 1.80 m; OpenSim 4.6 ID, JR and SO outputs. Braced side: right.
+
+    ``rajagopal_walk``: OpenSim's example3DWalking (opensim-core Moco example) on
+    ``subject_walk_scaled.osim``, a Rajagopal-family model with walker knees and 80 muscles.
+    85.27 kg = the model's total body mass (none is stated with the data); 1.75 m estimated from
+    the model's segment lengths (femur 0.399 m, shank 0.461 m, hip to knee to ankle centre with
+    every coordinate at 0; Winter's ratios 0.245 H and 0.246 H give 1.63 and 1.87 m, mean 1.75 m;
+    the same estimate gives 1.79 m for subject01, stated 1.80 m). Coordinates in radians
+    (``inDegrees=no``), one force plate per foot. Braced side: right.
+
+    ``walk_armless``: the armless 18-muscle Rajagopal-family subject of opensim-core's Moco
+    tests, walker knees; its coordinates name arm columns the model lacks (OpenSim ignores
+    them). 92.38 kg = the model's total body mass; 1.72 m estimated as above (femur 0.391 m,
+    shank 0.456 m). Braced side: right.
+
+    The third-party trials name their ``.osim`` as the model (imported on the fly), and every
+    trial can be braced on the other knee (``unloader run NAME --side l``).
 """
 
 from __future__ import annotations
@@ -40,7 +59,7 @@ class TrialFiles:
     """The files and subject data of one shipped trial (paths absolute, SI units)."""
 
     name: str
-    model: str  # model name in the shipped models: "subject01" or "lenhart2015"
+    model: str  # a shipped model name ("subject01", "lenhart2015") or the path of the trial's .osim
     side: str  # braced side, "r" or "l"
     subject_mass: float  # kg
     subject_height: float  # m
@@ -86,6 +105,45 @@ _REGISTRY: dict[str, dict] = {
         notes="OpenSim-JAM walking example; mass = lenhart2015.osim total mass; height estimated "
         "from segment lengths; kinematics = COMAK values used by the JAM inverse dynamics",
     ),
+    "gait2392_walk1": dict(
+        folder="gait2392",
+        model="",  # the .osim itself
+        side="r",
+        subject_mass=72.6,
+        subject_height=1.80,
+        kinematics="subject01_walk1_ik.mot",
+        external_loads="subject01_walk1_grf.xml",
+        osim="subject01_gait2392.osim",
+        inverse_dynamics="subject01_walk1_id_opensim46.sto",
+        joint_reaction="subject01_walk1_jr_knee_in_tibia.sto",
+        muscle_forces="subject01_walk1_so_force.sto",
+        id_setup="subject01_Setup_InverseDynamics.xml",
+        notes="OpenSim gait2392 example on Gait2392; mass = model total mass; ID/JR/SO by OpenSim 4.6",
+    ),
+    "rajagopal_walk": dict(
+        folder="rajagopal_walk",
+        model="",
+        side="r",
+        subject_mass=85.27,
+        subject_height=1.75,
+        kinematics="coordinates.sto",
+        external_loads="grf_walk.xml",
+        osim="subject_walk_scaled.osim",
+        notes="opensim-core example3DWalking (walker knees); mass = model total mass; height estimated from "
+        "femur and shank lengths (Winter)",
+    ),
+    "walk_armless": dict(
+        folder="walk_armless",
+        model="",
+        side="r",
+        subject_mass=92.38,
+        subject_height=1.72,
+        kinematics="subject_walk_armless_coordinates.mot",
+        external_loads="subject_walk_armless_external_loads.xml",
+        osim="subject_walk_armless_18musc.osim",
+        notes="opensim-core Moco test subject (armless, 18 muscles, walker knees); mass = model total mass; "
+        "height estimated from femur and shank lengths (Winter)",
+    ),
 }
 
 _FILE_FIELDS = ("kinematics", "external_loads", "osim", "inverse_dynamics", "joint_reaction", "muscle_forces", "id_setup")
@@ -97,7 +155,7 @@ def shipped_trials() -> list[str]:
     Example
     -------
     >>> shipped_trials()
-    ['subject01_walk1', 'lenhart2015_overground17']
+    ['subject01_walk1', 'gait2392_walk1', 'lenhart2015_overground17', 'rajagopal_walk', 'walk_armless']
     """
     return [DEFAULT_TRIAL] + sorted(n for n in _REGISTRY if n != DEFAULT_TRIAL)
 
@@ -118,6 +176,8 @@ def trial_files(name: str = DEFAULT_TRIAL) -> TrialFiles:
     for field in _FILE_FIELDS:
         if entry.get(field):
             entry[field] = shipped_file("datasets", f"{folder}/{entry[field]}")
+    if not entry["model"]:
+        entry["model"] = str(entry["osim"])
     return TrialFiles(name=name, **entry)
 
 

@@ -166,7 +166,7 @@ def shipped_spec(name: str) -> TrialSpec:
     from pipeline.datasets import trial_files
 
     files = trial_files(name)
-    subject = files.model
+    subject = Path(files.model).stem  # a shipped model's name, or the trial's .osim file name
     return TrialSpec(
         subject=subject,
         trial=name,
@@ -240,7 +240,7 @@ def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics,
 
     cycle_time, theta_des, _ = desired_cycle(unloading, trial, trial.events, side=spec.side)
     q, v, _ = kmodel.configuration(dynamics.q, dynamics.qd)
-    omega_eta, omega_zeta = gyroscopic_rates(femur_angular_velocity(kmodel, q, v), spec.side)
+    omega_eta, omega_zeta = gyroscopic_rates(femur_angular_velocity(kmodel, q, v), kmodel.knee.side)
     taper = config.unloading.desired_taper_s
     inputs = {
         "time": cycle_time,
@@ -252,16 +252,6 @@ def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics,
     if config.control.disturbance_file:
         inputs["disturbance"] = disturbance_from_sto(config.control.disturbance_file, float(cycle_time[0]))
     return inputs
-
-
-def _check_braced_side(spec: TrialSpec, kmodel) -> None:
-    """The braced knee must be the one the model's knee frame, meshes and brace are built on."""
-    model_side = "r" if kmodel.knee.lateral_sign > 0 else "l"
-    if spec.side != model_side:
-        raise UnloaderError(
-            f"model {kmodel.name!r} carries its knee frame, MR knee meshes and brace on the "
-            f"{'right' if model_side == 'r' else 'left'} knee only; braced side {spec.side!r} is not supported"
-        )
 
 
 def _check_knee_coordinates(spec: TrialSpec, kmodel, trial) -> None:
@@ -302,9 +292,10 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     from pipeline.unloading import adduction_angle_for_trial, unloading_stage
 
     config = config_for(spec, config)  # idempotent: callers may have applied it already
-    kmodel = load_model(spec.model, geometry=config.contact.arms == "mesh")
-    log.info("%s/%s: model %s (%d coordinates)", spec.subject, spec.trial, kmodel.name, len(kmodel.coordinate_names))
-    _check_braced_side(spec, kmodel)
+    kmodel = load_model(spec.model, geometry=config.contact.arms == "mesh", side=spec.side,
+                        knee=config.sections.get("model"))
+    log.info("%s/%s: model %s (%d coordinates), braced knee %s", spec.subject, spec.trial, kmodel.name,
+             len(kmodel.coordinate_names), kmodel.knee.joint_name)
     trial = _load_trial(spec, config, kmodel)
     _check_knee_coordinates(spec, kmodel, trial)
     dynamics = inverse_dynamics(trial, kmodel, config.dynamics)

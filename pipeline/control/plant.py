@@ -168,15 +168,34 @@ def femur_angular_velocity(kmodel, q, v) -> np.ndarray:
     return out
 
 
-def gyroscopic_rates(omega_femur: np.ndarray, side: str = "r") -> tuple[np.ndarray, np.ndarray]:
+def gyroscopic_rates(omega_femur: np.ndarray, side: str = "r", axes=None) -> tuple[np.ndarray, np.ndarray]:
     """(ω_η, ω_ζ) to feed Eq. 10's term (I_bη − I_bζ) ω_η ω_ζ, from the femur's angular velocity.
 
-    Euler's equation about the adduction axis x, with y axial and z medio-lateral, is
-    I_x ω̇_x + (I_z − I_y) ω_y ω_z = M_x; Eq. 10 writes (I_η − I_ζ) ω_η ω_ζ. With η = y and
-    ζ = z the two agree when ω_ζ = −ω_z, so that is what is returned (ω_η = ω_y). For the
-    left knee the adduction axis points the other way, which flips M_x and ω_x only, not
-    the product ω_y ω_z: the same mapping holds.
+    ``omega_femur`` (N, 3) rad/s in a frame whose knee-frame axes are the rows of ``axes``
+    (ζ̄ antero-posterior, η axial, ξ medio-lateral to the subject's right; default identity:
+    OpenSim's segment axes x anterior, y proximal, z right, those of every model's knee frame
+    at extension). Eq. 10 is Euler's equation about the adduction axis a, the frontal hinge's
+    positive direction: I_a ω̇_a + (I_c − I_b) ω_b ω_c = M_a for a right-handed (a, b, c).
+    With c = η and b = ζ = η × a it reads I ω̇ + (I_η − I_ζ) ω_ζ ω_η = M. Adduction of a right
+    knee turns the tibia about +ζ̄, of a left knee (the mirror image) about −ζ̄: a = s ζ̄ with
+    s = +1 (r) or −1 (l), so ζ = η × s ζ̄ = −s ξ, and
+
+        ω_η = ω·η,   ω_ζ = −s ω·ξ    (right: −ω_z, left: +ω_z).
+
+    Mirroring a motion maps the femur's (ω_x, ω_y, ω_z) to (−ω_x, −ω_y, ω_z) on the other leg,
+    so the product ω_η ω_ζ, and the gyroscopic torque, are the same for mirrored knees.
+
+    Example
+    -------
+    >>> w = np.array([[0.1, 2.0, 3.0]])
+    >>> [float(x[0]) for x in gyroscopic_rates(w, "r")], [float(x[0]) for x in gyroscopic_rates(w, "l")]
+    ([2.0, -3.0], [2.0, 3.0])
     """
-    omega_femur = np.asarray(omega_femur, dtype=float)
-    del side  # the mapping is the same for both knees (see above)
-    return omega_femur[:, 1], -omega_femur[:, 2]
+    if side not in ("r", "l"):
+        raise ValueError(f"side must be 'r' or 'l', not {side!r}")
+    omega_femur = np.atleast_2d(np.asarray(omega_femur, dtype=float))
+    axes = np.eye(3) if axes is None else np.asarray(axes, dtype=float)
+    zeta_bar, eta = axes[0], axes[1]
+    s = 1.0 if side == "r" else -1.0
+    zeta = np.cross(eta, s * zeta_bar)  # = −s ξ for a right-handed knee frame
+    return omega_femur @ eta, omega_femur @ zeta
