@@ -182,3 +182,20 @@ def test_import_with_geometry_dirs(tmp_path):
         "femur_subchondral", "tibia_subchondral", "tibia_cartilage", "fibula_bone")}  # the MR knee surfaces
     patella = next(o for o in km.visual_model.geometryObjects if "patella" in o.meshPath)
     assert km.model.frames[patella.parentFrame].name == "patella_r"
+
+
+@pytest.mark.parametrize("model_name, stem", [("Rajagopal_no_arms-scaled_x0.osim", "Rajagopal_no_arms-scaled_x0"),
+                                              ("subject.v2", "subject.v2"), ("../../escape me", "escape_me")])
+def test_imported_file_names_keep_the_whole_model_name(tmp_path, capsys, model_name, stem):
+    """The model's name names the files in full (dots kept, a trailing .osim dropped), never a path
+    outside the output folder, and the CLI names the sidecar it wrote."""
+    from pipeline.cli import main
+
+    text = OSIM["subject01"].read_text().replace('<Model name="subject01">', f'<Model name="{model_name}">', 1)
+    osim = tmp_path / "Rajagopal_no_arms-scaled_x0.osim"
+    osim.write_text(text)
+    assert main(["import-osim", str(osim), "-o", str(tmp_path / "out")]) == 0
+    written = sorted(p.name for p in (tmp_path / "out").iterdir() if p.is_file())
+    assert written == [f"{stem}.sidecar.json", f"{stem}.urdf"]
+    assert capsys.readouterr().out.strip().endswith(f"and {stem}.sidecar.json")
+    assert load_model(tmp_path / "out" / f"{stem}.urdf", geometry=True).knee.joint_name == "knee_r"
