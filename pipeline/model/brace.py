@@ -5,8 +5,10 @@ to the shank (fixed to the tibia) and a double hinge beside the knee: a passive 
 and the actuated frontal-plane hinge, whose axis is the knee's antero-posterior axis ζ and
 which the hard stops limit to ±4°. Femur, brace and tibia form a closed loop; in the
 kinematic tree the frontal-plane hinge *is* the knee's frontal-plane DOF (subject01's added
-``knee_adduction_r``, lenhart2015's ``knee_add_r``), so the brace torque is a generalized
-force on that joint.
+``knee_adduction_r``/``_l``, lenhart2015's ``knee_add_r``), so the brace torque is a
+generalized force on that joint. Either knee: the hinge sits on the lateral side, at
++ξ·lateral_sign with ξ to the subject's right (lateral_sign +1 for a right knee, −1 for a
+left one), so a left brace is the mirror image of a right one.
 
 With ``BraceConfig.include_mass = False`` (default) the brace adds only frames
 (``brace_upper_cuff``, ``brace_lower_cuff``, ``brace_hinge``): the model's RNEA is exactly

@@ -7,8 +7,10 @@ as binary STL.
 
 Contact geometry: the shipped models carry, as *collision* geometry, the MR-derived femur
 subchondral bone surface (on the femur) and the tibia subchondral bone surface (on the
-tibia) of the lenhart2015 knee; subject01 carries the same meshes scaled isotropically by the
-ratio of femur lengths (see ``models/LICENSES.md``). :func:`condyle_contact_points` splits
+tibia) of the lenhart2015 knee; subject01 and every imported .osim carry the same meshes on
+both knees, scaled isotropically by the ratio of femur lengths and mirrored for the left knee
+(:func:`knee_mesh_geometry`, ``models/LICENSES.md``). For a left knee the medial condyle lies
+at ξ > 0 (ξ points to the subject's right): the split uses ξ·lateral_sign. :func:`condyle_contact_points` splits
 the femur surface into its medial and lateral condyles by the sign of ξ (the knee frame's
 medio-lateral coordinate) and returns, per frame, each condyle's closest point to the tibial
 surface (``coal.distance`` on BVH models) and, where they intersect, an approximate overlap.

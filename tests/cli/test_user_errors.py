@@ -57,7 +57,7 @@ CASES = {
     "output is a file": (lambda d: (d / "f").write_text("") or ["run", "-o", str(d / "f")], "not a directory"),
     "fps zero": (lambda d: ["view", str(d / "none.h5"), "--html", str(d / "p.html"), "--fps", "0"], "--fps"),
     "own-trial flag alone": (lambda d: ["run", "--mass", "50", "-o", str(d / "out")], "--kinematics"),
-    "left knee on a right-knee model": (lambda d: _own(_copy_trial(d), "subject01_walk1_ik.mot", "--side", "l"), "right knee only"),
+    "knee override names no joint": (lambda d: (d / "c.toml").write_text('[model]\nknee_joint_l = "kne_l"\n') and _own(_copy_trial(d), "subject01_walk1_ik.mot", "--side", "l", "-c", str(d / "c.toml")), "knee_joint_l = 'kne_l'"),
     "braced knee not in the kinematics": (lambda d: _own(_copy_trial(d), _without_column(d, "knee_angle_r")), "knee_angle_r"),
     "hinge stops disagree": (lambda d: (d / "c.toml").write_text("[brace]\nhard_stop = 0.1\n") and ["run", "-c", str(d / "c.toml"), "-o", str(d / "out")], "same frontal hinge stop"),
     "too little of the gait cycle": (lambda d: _own(_copy_trial(d), _short(_copy_trial(d), 19)), "covers only"),
