@@ -23,6 +23,8 @@ into ``$TMPDIR/unloader-models/<content hash>/``). It returns a :class:`KneeBrac
 ``body_frame(osim_body) -> frame id``;  ``body_names``
 ``knee``              :class:`KneeFrame`: tibia/femur bodies, reference point, axes ζ η ξ,
                       medial/lateral contact points, flexion coordinate, frontal-plane DOF
+``knees``             side ('r', 'l') → :class:`KneeFrame` of every knee the model has; ``knee``
+                      is ``knees[side]`` for ``load_model(..., side=...)`` (default: right)
 ``knee_frame_id``     Pinocchio frame at the knee reference point (axes ζ, η, ξ) on the tibia
 ``frontal_dof``       the knee's frontal-plane joint (``knee_adduction_r`` / ``knee_add_r``)
 ``default_configuration()``  q of OpenSim's default pose (use instead of ``pin.neutral``)
@@ -77,6 +79,7 @@ from pipeline.model.coupling import function_from_dict
 from pipeline.paths import data_dir
 
 SHIPPED = ("subject01", "lenhart2015")
+IMPORT_FORMAT = "unloader-import 2: sidecar joints, MR knee meshes on both knees\n"
 
 
 @dataclass(frozen=True)
@@ -287,8 +290,9 @@ def _resolve(name_or_path) -> Path:
     if path.suffix.lower() == ".osim":
         from pipeline.model.urdf import import_osim
 
-        # One cache directory per file content: re-importing overwrites, never accumulates.
-        digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+        # One cache directory per file content and importer format: re-importing overwrites, never
+        # accumulates, and another unloader version importing the same file elsewhere never clashes.
+        digest = hashlib.sha256(IMPORT_FORMAT.encode() + path.read_bytes()).hexdigest()[:16]
         return import_osim(path, Path(tempfile.gettempdir()) / "unloader-models" / digest)
     if path.suffix.lower() != ".urdf":
         raise UnloaderError("model must be a shipped name, a .urdf or an .osim file", file=path)
