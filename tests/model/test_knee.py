@@ -198,3 +198,15 @@ def test_no_knee_names_what_was_looked_for_and_the_override(tmp_path):
         load_model(copy / "subject01.urdf", geometry=False, side="l")
     message = str(err.value)
     assert "\n" not in message and "no left knee" in message and "[model] knee_joint_l" in message
+
+
+@pytest.mark.parametrize("model", ["subject01", "lenhart2015"])
+def test_imported_and_shipped_models_have_the_same_knees(model):
+    """Issue #11: the imported lenhart2015 got a guessed knee frame (7 % higher peak MCF than the
+    shipped one). Found by structure, the .osim's knees are the shipped model's, both sides."""
+    imported, shipped = load_model(OSIM[model], geometry=False), load_model(model, geometry=False)
+    for side in "rl":
+        a, b = imported.knees[side], shipped.knees[side]
+        assert (a.joint_name, a.femur_body, a.tibia_body, a.flexion_coordinate) == (b.joint_name, b.femur_body, b.tibia_body, b.flexion_coordinate)
+        for name in ("reference_point", "axes", "medial_point", "lateral_point"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), atol=1e-12)
