@@ -157,7 +157,7 @@ def shipped_spec(name: str) -> TrialSpec:
     from pipeline.datasets import trial_files
 
     files = trial_files(name)
-    subject = files.model
+    subject = Path(files.model).stem  # a shipped model's name, or the trial's .osim file name
     return TrialSpec(
         subject=subject,
         trial=name,
@@ -232,7 +232,7 @@ def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics,
              for name in ("case1", "case2", "case3")}
     cases[(unloading.chosen or unloading.medial_minimum).name] = theta_des  # "chosen" or "medial_minimum"
     q, v, _ = kmodel.configuration(dynamics.q, dynamics.qd)
-    omega_eta, omega_zeta = gyroscopic_rates(femur_angular_velocity(kmodel, q, v), spec.side)
+    omega_eta, omega_zeta = gyroscopic_rates(femur_angular_velocity(kmodel, q, v), kmodel.knee.side)
     taper = config.unloading.desired_taper_s
     control = config.control
     inputs = {
@@ -249,16 +249,6 @@ def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics,
     if control.disturbance_file:
         inputs["disturbance"] = disturbance_from_sto(control.disturbance_file, float(cycle_time[0]))
     return inputs
-
-
-def _check_braced_side(spec: TrialSpec, kmodel) -> None:
-    """The braced knee must be the one the model's knee frame, meshes and brace are built on."""
-    model_side = "r" if kmodel.knee.lateral_sign > 0 else "l"
-    if spec.side != model_side:
-        raise UnloaderError(
-            f"model {kmodel.name!r} carries its knee frame, MR knee meshes and brace on the "
-            f"{'right' if model_side == 'r' else 'left'} knee only; braced side {spec.side!r} is not supported"
-        )
 
 
 def _check_knee_coordinates(spec: TrialSpec, kmodel, trial) -> None:
@@ -306,9 +296,10 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     from pipeline.unloading import adduction_angle_for_trial, unloading_stage
 
     config = config_for(spec, config)  # idempotent: callers may have applied it already
-    kmodel = load_model(spec.model, geometry=config.contact.arms == "mesh")
-    log.info("%s/%s: model %s (%d coordinates)", spec.subject, spec.trial, kmodel.name, len(kmodel.coordinate_names))
-    _check_braced_side(spec, kmodel)
+    kmodel = load_model(spec.model, geometry=config.contact.arms == "mesh", side=spec.side,
+                        knee=config.sections.get("model"))
+    log.info("%s/%s: model %s (%d coordinates), braced knee %s", spec.subject, spec.trial, kmodel.name,
+             len(kmodel.coordinate_names), kmodel.knee.joint_name)
     trial = _load_trial(spec, config, kmodel)
     _check_knee_coordinates(spec, kmodel, trial)
     coverage = _check_cycle_coverage(spec, config, trial, _analysed_time(trial, config))  # before the costly stages

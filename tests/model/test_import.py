@@ -178,9 +178,29 @@ def test_import_with_geometry_dirs(tmp_path):
     km = load_model(urdf, brace=False)
     objects = {Path(o.meshPath).name: o for o in km.visual_model.geometryObjects}
     assert km.model.frames[objects["lenhart2015-R-patella-bone.stl"].parentFrame].name == "patella_r"
+    knee = {p for p in objects if p.startswith("knee_")}
+    assert knee == {f"knee_{k}_{s}.stl" for s in "rl" for k in (
+        "femur_subchondral", "tibia_subchondral", "tibia_cartilage", "fibula_bone")}  # the MR knee surfaces
     # every other mesh comes from the shipped display fallback (models/geometry), none is invented
     from pipeline.model.urdf import shipped_geometry_dir
 
     shipped = {p.name for p in shipped_geometry_dir().glob("*.stl")}
-    others = set(objects) - {"lenhart2015-R-patella-bone.stl"}
+    others = set(objects) - {"lenhart2015-R-patella-bone.stl"} - knee
     assert others and others <= shipped and "femur_l.stl" in others
+
+
+@pytest.mark.parametrize("model_name, stem", [("Rajagopal_no_arms-scaled_x0.osim", "Rajagopal_no_arms-scaled_x0"),
+                                              ("subject.v2", "subject.v2"), ("../../escape me", "escape_me")])
+def test_imported_file_names_keep_the_whole_model_name(tmp_path, capsys, model_name, stem):
+    """The model's name names the files in full (dots kept, a trailing .osim dropped), never a path
+    outside the output folder, and the CLI names the sidecar it wrote."""
+    from pipeline.cli import main
+
+    text = OSIM["subject01"].read_text().replace('<Model name="subject01">', f'<Model name="{model_name}">', 1)
+    osim = tmp_path / "Rajagopal_no_arms-scaled_x0.osim"
+    osim.write_text(text)
+    assert main(["import-osim", str(osim), "-o", str(tmp_path / "out")]) == 0
+    written = sorted(p.name for p in (tmp_path / "out").iterdir() if p.is_file())
+    assert written == [f"{stem}.sidecar.json", f"{stem}.urdf"]
+    assert capsys.readouterr().out.strip().endswith(f"and {stem}.sidecar.json")
+    assert load_model(tmp_path / "out" / f"{stem}.urdf", geometry=True).knee.joint_name == "knee_r"
