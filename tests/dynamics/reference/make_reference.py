@@ -1,7 +1,15 @@
 """Regenerate the OpenSim 4.6 coordinate-processing references used by tests/dynamics.
 
     pip install opensim==4.6
-    python tests/dynamics/reference/make_reference.py
+    python tests/dynamics/reference/make_reference.py          # everything
+    python tests/dynamics/reference/make_reference.py walker   # only the walker-knee files
+
+Walker-knee models (OpenSim's example3DWalking ``rajagopal_walk`` and the armless 18-muscle
+subject ``walk_armless``): ``<family>_id46_6hz.sto``, OpenSim 4.6's InverseDynamicsTool on
+the whole trial (see :func:`walker_knee_inverse_dynamics`), and ``<family>_fd_kinematics.npz``,
+OpenSim's body velocities and accelerations along a smooth motion, for the test that OpenSim's
+acceleration is (or is not) the time derivative of its own velocity
+(:func:`walker_knee_finite_differences`).
 
 Writes ``coordinates_subject01_walk1.npz`` beside this script. For the 6 Hz and the
 unfiltered case it follows InverseDynamicsTool::run step by step with OpenSim's own
@@ -117,9 +125,155 @@ def lenhart_inverse_dynamics(tmp):
         os.chdir(cwd)
 
 
+WALKER_KNEE = {  # family: (model, coordinates, external loads), OpenSim's own example data
+    "rajagopal_walk": ("rajagopal_walk/subject_walk_scaled.osim", "rajagopal_walk/coordinates.sto",
+                       "rajagopal_walk/grf_walk.xml"),
+    "walk_armless": ("walk_armless/subject_walk_armless_18musc.osim",
+                     "walk_armless/subject_walk_armless_coordinates.mot",
+                     "walk_armless/subject_walk_armless_external_loads.xml"),
+}
+
+
+def plain_column_names(src: Path, dst: Path) -> Path:
+    """A copy of a coordinates table whose ``/jointset/<joint>/<coordinate>/value`` column
+    labels are cut to ``<coordinate>``: OpenSim 4.6's InverseDynamicsTool matches columns by
+    coordinate name and silently leaves path-labelled ones at their defaults."""
+    lines = src.read_text().splitlines()
+    end = next(i for i, line in enumerate(lines) if line.strip().lower() == "endheader")
+    names = [n.split("/")[-2] if n.startswith("/") else n for n in lines[end + 1].split("\t")]
+    header = [line for line in lines[:end] if not line.lower().startswith(("ncolumns", "nrows"))]
+    dst.write_text("\n".join(header + [f"nRows={len(lines) - end - 2}", f"nColumns={len(names)}", "endheader",
+                                        "\t".join(names)] + lines[end + 2:]) + "\n")
+    return dst
+
+
+def walker_knee_inverse_dynamics(tmp):
+    """``<family>_id46_6hz.sto``: OpenSim 4.6's InverseDynamicsTool (muscles excluded, 6 Hz,
+    the whole trial) on the walker-knee examples."""
+    import os
+    import shutil
+
+    datasets = ROOT / "datasets"
+    for family, (model_file, coordinates, loads) in WALKER_KNEE.items():
+        table = plain_column_names(datasets / coordinates, Path(tmp) / f"{family}_coordinates.mot")
+        storage = osim.Storage(str(table))
+        tool = osim.InverseDynamicsTool()
+        model = osim.Model(str(datasets / model_file))
+        tool.setModel(model)
+        tool.setCoordinatesFileName(str(table))
+        tool.setExternalLoadsFileName(str(datasets / loads))
+        tool.setStartTime(storage.getFirstTime())
+        tool.setEndTime(storage.getLastTime())
+        tool.setLowpassCutoffFrequency(6.0)
+        excluded = osim.ArrayStr()
+        excluded.append("Muscles")
+        tool.setExcludedForces(excluded)
+        tool.setResultsDir(tmp)
+        tool.setOutputGenForceFileName(f"{family}.sto")
+        cwd = os.getcwd()
+        os.chdir((datasets / loads).parent)  # the ExternalLoads file names its data file relative to itself
+        try:
+            assert tool.run(), family
+        finally:
+            os.chdir(cwd)
+        shutil.copy(os.path.join(tmp, f"{family}.sto"), HERE / f"{family}_id46_6hz.sto")
+        print("wrote", HERE / f"{family}_id46_6hz.sto")
+
+
+FD_STEP = 1e-5  # s: central differences of OpenSim's velocities (truncation ~ h² · |d³ω/dt³| ≈ 1e-9)
+FD_BODIES = ("tibia_r", "tibia_l", "femur_r", "pelvis")
+FD_TIMES = np.linspace(0.1, 1.9, 10)
+
+
+def fd_trajectory(names, defaults, seed=0):
+    """A smooth motion of every coordinate: q = q₀ + A sin(ωt + φ), knees through 0.2–1.4 rad."""
+    rng = np.random.default_rng(seed)
+    n = len(names)
+    amp, omega, phase = 0.1 * rng.uniform(0.5, 1.0, n), rng.uniform(2.0, 5.0, n), rng.uniform(0.0, 6.0, n)
+    q0 = np.array(defaults, dtype=float)
+    for k, name in enumerate(names):
+        if name.startswith("knee_angle"):
+            q0[k], amp[k] = 0.8, 0.6
+
+    def at(t):
+        s, c = np.sin(omega * t + phase), np.cos(omega * t + phase)
+        return q0 + amp * s, amp * omega * c, -amp * omega**2 * s
+
+    return at
+
+
+def walker_knee_finite_differences():
+    """``<family>_fd_kinematics.npz``: is OpenSim's acceleration the derivative of its velocity?
+
+    Along :func:`fd_trajectory`, at each of FD_TIMES: the coordinates, speeds and
+    accelerations (``q``, ``u``, ``udot`` (T, n), rad / m and rates, CoordinateSet order,
+    ``coordinate_names``); OpenSim's angular velocity and linear velocity of the body origins
+    in ground at t − h and t + h (``omega_minus``/``omega_plus``, ``v_minus``/``v_plus``
+    (T, B, 3)), and OpenSim's accelerations at t from the same state and udot
+    (``SimbodyMatterSubsystem.calcBodyAccelerationFromUDot``: ``alpha``, ``a`` (T, B, 3)),
+    for ``body_names`` = FD_BODIES; ``step`` = h.
+    """
+    datasets = ROOT / "datasets"
+    for family, (model_file, _, _) in WALKER_KNEE.items():
+        model = osim.Model(str(datasets / model_file))
+        state = model.initSystem()
+        matter = model.getMatterSubsystem()
+        cs = model.getCoordinateSet()
+        coords = [cs.get(i) for i in range(cs.getSize())]
+        names = [c.getName() for c in coords]
+        traj = fd_trajectory(names, [c.getDefaultValue() for c in coords])
+        u_index = []
+        for c in coords:  # u order follows the multibody tree: probe each coordinate's slot
+            state.setU(osim.Vector(state.getNU(), 0.0))
+            c.setSpeedValue(state, 1.0)
+            u_index.append(int(np.argmax(state.getU().to_numpy())))
+        bodies = [model.getBodySet().get(b) for b in FD_BODIES]
+
+        def velocities(t):
+            q, u, _ = traj(t)
+            for k, c in enumerate(coords):
+                c.setValue(state, float(q[k]), False)
+                c.setSpeedValue(state, float(u[k]))
+            model.realizeVelocity(state)
+            return (np.array([b.getAngularVelocityInGround(state).to_numpy() for b in bodies]),
+                    np.array([b.getLinearVelocityInGround(state).to_numpy() for b in bodies]))
+
+        out = {key: [] for key in ("q", "u", "udot", "omega_minus", "omega_plus", "v_minus", "v_plus", "alpha", "a")}
+        for t in FD_TIMES:
+            for sign, tag in ((-1, "minus"), (1, "plus")):
+                omega, v = velocities(t + sign * FD_STEP)
+                out[f"omega_{tag}"].append(omega)
+                out[f"v_{tag}"].append(v)
+            q, u, udot = traj(t)
+            velocities(t)
+            known = osim.Vector(state.getNU(), 0.0)
+            for k in range(len(coords)):
+                known.set(u_index[k], float(udot[k]))
+            accelerations = osim.VectorOfSpatialVec()
+            matter.calcBodyAccelerationFromUDot(state, known, accelerations)
+            spatial = [accelerations.get(int(b.getMobilizedBodyIndex())) for b in bodies]
+            out["alpha"].append([[a.get(0).get(i) for i in range(3)] for a in spatial])
+            out["a"].append([[a.get(1).get(i) for i in range(3)] for a in spatial])
+            out["q"].append(q)
+            out["u"].append(u)
+            out["udot"].append(udot)
+        arrays = {key: np.array(value) for key, value in out.items()}
+        np.savez_compressed(HERE / f"{family}_fd_kinematics.npz", coordinate_names=np.array(names),
+                            body_names=np.array(FD_BODIES), times=FD_TIMES, step=FD_STEP, **arrays)
+        print("wrote", HERE / f"{family}_fd_kinematics.npz")
+
+
 def main():
     osim.Logger.setLevelString("error")
     osim.Logger.removeFileSink()
+    import sys
+    import tempfile
+
+    if "walker" in sys.argv[1:]:  # only the walker-knee references
+        with tempfile.TemporaryDirectory() as tmp:
+            walker_knee_inverse_dynamics(tmp)
+        walker_knee_finite_differences()
+        return
     arrays = {}
     for case, cutoff in (("6hz", 6.0), ("nofilter", -1.0)):
         labels, time, out, grid_time, grid_values = process(cutoff)
@@ -136,11 +290,11 @@ def main():
     arrays["input_time"], arrays["input_values"], _ = storage_arrays(storage)
     np.savez_compressed(HERE / "coordinates_subject01_walk1.npz", **arrays)
     print("wrote", HERE / "coordinates_subject01_walk1.npz")
-    import tempfile
-
     with tempfile.TemporaryDirectory() as tmp:
         lenhart_inverse_dynamics(tmp)
+        walker_knee_inverse_dynamics(tmp)
     print("wrote", HERE / "lenhart2015_id46_6hz.sto", HERE / "lenhart2015_id46_nofilter.sto")
+    walker_knee_finite_differences()
 
 
 if __name__ == "__main__":

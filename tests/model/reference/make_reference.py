@@ -4,7 +4,10 @@ Run from the repository root with the PyPI package ``opensim==4.6`` installed::
 
     python tests/model/reference/make_reference.py
 
-For each model and IK trial it writes ``<model>_body_origins.npz`` holding
+    python tests/model/reference/make_reference.py gait2392 rajagopal_walk   # some models
+
+Models: subject01 (Gait2354), lenhart2015, gait2392, rajagopal_walk and walk_armless (walker
+knees; rajagopal_walk at every 10th frame). For each model and IK trial it writes ``<model>_body_origins.npz`` holding
 
 - ``time`` (N,), ``coordinate_names`` (n,), ``coordinates`` (N, n): every OpenSim
   coordinate in the model's CoordinateSet order, in rad / m (the .mot's degrees converted
@@ -48,7 +51,14 @@ TRIALS = {
                   ROOT / "datasets/subject01/subject01_walk1_ik.mot"),
     "lenhart2015": (ROOT / "datasets/lenhart2015/lenhart2015.osim",
                     ROOT / "datasets/lenhart2015/overground_17_ik.mot"),
+    "gait2392": (ROOT / "datasets/gait2392/subject01_gait2392.osim",
+                 ROOT / "datasets/gait2392/subject01_walk1_ik.mot"),
+    "rajagopal_walk": (ROOT / "datasets/rajagopal_walk/subject_walk_scaled.osim",
+                       ROOT / "datasets/rajagopal_walk/coordinates.sto"),
+    "walk_armless": (ROOT / "datasets/walk_armless/subject_walk_armless_18musc.osim",
+                     ROOT / "datasets/walk_armless/subject_walk_armless_coordinates.mot"),
 }
+STRIDE = {"rajagopal_walk": 10}  # every 10th of its 1,350 frames keeps the file small
 
 
 def strip_jam(osim_path: Path, out_path: Path) -> None:
@@ -71,17 +81,19 @@ def read_mot(path: Path):
     lines = Path(path).read_text().splitlines()
     end = next(i for i, line in enumerate(lines) if line.strip().lower() == "endheader")
     in_degrees = any(line.strip().lower() == "indegrees=yes" for line in lines[:end])
-    names = lines[end + 1].split()
+    # OpenSim 4.x tables name columns by path: /jointset/<joint>/<coordinate>/value
+    names = [n.split("/")[-2] if n.startswith("/") else n for n in lines[end + 1].split()]
     data = np.loadtxt(lines[end + 2:])
     return names, data, in_degrees
 
 
-def body_origins(model_path: Path, mot_path: Path):
+def body_origins(model_path: Path, mot_path: Path, stride: int = 1):
     model = osim.Model(str(model_path))
     state = model.initSystem()
     cs = model.getCoordinateSet()
     coord_names = [cs.get(i).getName() for i in range(cs.getSize())]
     names, data, in_degrees = read_mot(mot_path)
+    data = data[::stride]
     time = data[:, 0]
     coords = np.zeros((len(time), len(coord_names)))
     for j, cname in enumerate(coord_names):
@@ -181,15 +193,18 @@ def _u_index(model, state, coordinate) -> int:
 _U_CACHE: dict[str, int] = {}
 
 
-def main() -> None:
-    np.savez_compressed(HERE / "simmspline.npz", **simmspline_reference(TRIALS["subject01"][0]))
+def main(names: list[str]) -> None:
+    if not names or "subject01" in names:
+        np.savez_compressed(HERE / "simmspline.npz", **simmspline_reference(TRIALS["subject01"][0]))
     for name, (model_path, mot_path) in TRIALS.items():
+        if names and name not in names:
+            continue
         with tempfile.TemporaryDirectory() as tmp:
             path = model_path
             if name == "lenhart2015":
                 path = Path(tmp) / "lenhart2015_nojam.osim"
                 strip_jam(model_path, path)
-            ref = body_origins(path, mot_path)
+            ref = body_origins(path, mot_path, STRIDE.get(name, 1))
             nojam = Path(tmp) / f"{name}_noforces.osim"
             strip_jam(model_path, nojam)
             _U_CACHE.clear()
@@ -200,4 +215,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])  # model names (default: all)
