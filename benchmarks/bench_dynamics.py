@@ -12,11 +12,14 @@ For the shipped trial (subject01 walk1, Gait2354, 0.4–1.6 s, 73 frames) and fo
   long trial files written here), model loaded, 6 Hz (skipped with a message when
   ``import opensim`` fails); it reads its IK and GRF files inside ``run``. Its output is
   compared with ours (worst column, RMS % of peak);
-- ``floor``: a bare ``pin.rnea(model, data, q, v, a)`` loop over the same frames, no fext;
+- ``floor``: a bare ``pin.rnea(model, data, q, v, a, fext)`` loop over the same frames, the
+  ground reaction wrenches built beforehand;
 - ``parallel``: ``pin.rneaInParallel`` with a ModelPool (information: no fext, no data.f).
 
-Prints the best of ``--repeat`` runs (s), per-frame times (µs) and the ratios opensim/ours
-and ours/floor. Aim: ≥ 50× faster than OpenSim per trial, within 5× of the floor.
+The long trial's GRF is sampled at 600 Hz, the shipped force plates' rate. Prints medians
+[min–max] of ``--repeat`` alternating rounds, per-frame times (µs) and the ratios
+opensim/ours and ours/floor; exits 1 when the long trial misses issue 14's compute goals
+(≥ 200× OpenSim, ≤ 2× the floor).
 """
 
 from __future__ import annotations
@@ -46,16 +49,19 @@ WINDOW = (0.4, 1.6)
 MASS, HEIGHT = 72.6, 1.8
 
 
-def best_time(fn, repeat: int) -> float:
-    """Best wall time (s) of ``fn()`` over ``repeat`` runs after one warm-up (like timeit: the
-    minimum is the least disturbed by other processes on a shared machine)."""
-    fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
+def timed(fns: dict, repeat: int) -> dict[str, tuple[float, float, float]]:
+    """(median, min, max) wall time (s) of each ``fns[name]()`` over ``repeat`` rounds after one
+    warm-up; the functions alternate within each round so that the load of a shared machine
+    falls on all of them alike."""
+    for fn in fns.values():
         fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+    times = {name: [] for name in fns}
+    for _ in range(repeat):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - t0)
+    return {name: (float(np.median(t)), min(t), max(t)) for name, t in times.items()}
 
 
 def shipped_trial() -> Trial:
@@ -64,8 +70,12 @@ def shipped_trial() -> Trial:
                       name="subject01_walk1")
 
 
+GRF_RATE_HZ = 600.0  # the shipped trial's force-plate rate
+
+
 def long_trial(trial: Trial, frames: int) -> Trial:
-    """The trial's frames repeated to ``frames`` rows; the GRF sampled at the same times and repeated."""
+    """The trial's frames repeated to ``frames`` rows; the GRF repeated likewise and sampled at
+    the force plates' real 600 Hz (10 samples per kinematic frame at 60 Hz)."""
     dt = float(np.mean(np.diff(trial.time)))
     reps = int(np.ceil(frames / len(trial.time)))
     time_ = trial.time[0] + dt * np.arange(frames)
@@ -73,8 +83,12 @@ def long_trial(trial: Trial, frames: int) -> Trial:
     loads = []
     for load in trial.external_loads:
         # GRF at the kinematic times (natural cubic, like OpenSim), repeated like the frames
-        at = lambda x: np.tile(natural_cubic(load.time, x, trial.time), (reps, 1))[:frames]  # noqa: E731
-        loads.append(ExternalLoad(load.name, load.body, time_, at(load.force), at(load.point), at(load.torque)))
+        per = int(round(GRF_RATE_HZ * dt))
+        fine = trial.time[0] + (dt / per) * np.arange(len(trial.time) * per)
+        grf_time = trial.time[0] + (dt / per) * np.arange(frames * per)
+        at = lambda x: np.tile(natural_cubic(load.time, x, np.clip(fine, load.time[0], load.time[-1])),  # noqa: E731
+                               (reps, 1))[: frames * per]
+        loads.append(ExternalLoad(load.name, load.body, grf_time, at(load.force), at(load.point), at(load.torque)))
     return Trial(f"{trial.name}_x{frames}", time_, list(trial.coordinate_names), coords, loads, MASS, HEIGHT)
 
 
@@ -86,10 +100,20 @@ def rnea_inputs(trial: Trial, kmodel, cfg: DynamicsConfig):
     return kmodel.configuration(kin.q, kin.qd, kin.qdd)
 
 
-def floor_loop(model: pin.Model, q, v, a):
+def fext_per_frame(model: pin.Model, q, wrenches) -> list:
+    """Pinocchio fext (joint frames) for every frame, built before the floor is timed."""
+    from pipeline.dynamics import external_wrenches_to_fext
+
+    data = model.createData()
+    return [external_wrenches_to_fext(model, data, q[i], [(w.joint, w.wrench[i]) for w in wrenches])
+            for i in range(q.shape[0])]
+
+
+def floor_loop(model: pin.Model, q, v, a, fext):
+    """The bare floor: one ``pin.rnea`` with the ground reaction wrenches per frame."""
     data = model.createData()
     for i in range(q.shape[0]):
-        pin.rnea(model, data, q[i], v[i], a[i])
+        pin.rnea(model, data, q[i], v[i], a[i], fext[i])
 
 
 def parallel_rnea(model: pin.Model, q, v, a, threads: int):
@@ -172,15 +196,31 @@ def opensim_runner(osim, ik: Path, grf_xml: Path, window, cutoff: float, out: Pa
 # --------------------------------------------------------------------------- main
 
 
-def report(label: str, frames: int, seconds: dict[str, float]) -> None:
-    print(f"\n{label}: {frames} frames")
-    for name, s in seconds.items():
-        print(f"  {name:10s} {s * 1e3:10.2f} ms   {s / frames * 1e6:9.2f} µs/frame")
-    ours = seconds["ours"]
-    if "opensim" in seconds:
-        print(f"  opensim / ours = {seconds['opensim'] / ours:7.1f}x   (aim ≥ 50x)")
-    print(f"  ours / floor   = {ours / seconds['floor']:7.2f}x   (aim ≤ 5x)")
-    print(f"  ours / parallel= {ours / seconds['parallel']:7.2f}x")
+GOALS = {  # issue 14, compute alone: (opensim / ours at least, ours / floor at most)
+    "shipped trial": (None, None),
+    "long trial": (200.0, 2.0),
+}
+
+
+def report(label: str, frames: int, stats: dict[str, tuple[float, float, float]]) -> list[str]:
+    """Print medians [min–max]; return the goals missed."""
+    print(f"\n{label}: {frames} frames (median of rounds [min–max])")
+    for name, (med, lo, hi) in stats.items():
+        print(f"  {name:10s} {med * 1e3:10.2f} ms [{lo * 1e3:.2f}–{hi * 1e3:.2f}]   {med / frames * 1e6:9.2f} µs/frame")
+    ours = stats["ours"][0]
+    want_os, want_floor = GOALS.get(label, (None, None))
+    missed = []
+    if "opensim" in stats:
+        ratio = stats["opensim"][0] / ours
+        print(f"  opensim / ours = {ratio:7.1f}x" + (f"   (goal ≥ {want_os:g}x)" if want_os else ""))
+        if want_os and ratio < want_os:
+            missed.append(f"{label}: opensim/ours {ratio:.1f}x < {want_os:g}x")
+    ratio = ours / stats["floor"][0]
+    print(f"  ours / floor   = {ratio:7.2f}x   (floor: pin.rnea with fext)" + (f" (goal ≤ {want_floor:g}x)" if want_floor else ""))
+    if want_floor and ratio > want_floor:
+        missed.append(f"{label}: ours/floor {ratio:.2f}x > {want_floor:g}x")
+    print(f"  ours / parallel= {ours / stats['parallel'][0]:7.2f}x")
+    return missed
 
 
 def agreement(result, sto: Path) -> str:
@@ -202,12 +242,15 @@ def bench(trial: Trial, kmodel, osim, window, repeat: int, label: str, tmp: Path
         from pipeline.filtering import FilterConfig
 
         cfg = DynamicsConfig(filter=FilterConfig(cutoff_hz=cutoff), start_time=window[0], end_time=window[1])
+    from pipeline.dynamics import resample_loads
+
     result = inverse_dynamics(trial, kmodel, cfg)
     q, v, a = rnea_inputs(trial, kmodel, cfg)
-    seconds = {
-        "ours": best_time(lambda: inverse_dynamics(trial, kmodel, cfg), repeat),
-        "floor": best_time(lambda: floor_loop(kmodel.model, q, v, a), repeat),
-        "parallel": best_time(parallel_rnea(kmodel.model, q, v, a, threads), repeat),
+    fext = fext_per_frame(kmodel.model, q, resample_loads(trial.external_loads, result.time, kmodel))
+    fns = {
+        "ours": lambda: inverse_dynamics(trial, kmodel, cfg),
+        "floor": lambda: floor_loop(kmodel.model, q, v, a, fext),
+        "parallel": parallel_rnea(kmodel.model, q, v, a, threads),
     }
     if osim is not None:
         out = tmp / label.replace(" ", "_")
@@ -215,21 +258,24 @@ def bench(trial: Trial, kmodel, osim, window, repeat: int, label: str, tmp: Path
         ik, grf_xml = files or write_opensim_inputs(trial, out)
         cwd = os.getcwd()
         os.chdir(out)  # whatever OpenSim writes beside itself stays in the temporary directory
+        fns["opensim"] = opensim_runner(osim, ik, grf_xml, window, cutoff, out)
         try:
             with quiet_stdout():
-                seconds["opensim"] = best_time(opensim_runner(osim, ik, grf_xml, window, cutoff, out), repeat)
+                stats = timed(fns, repeat)
         finally:
             os.chdir(cwd)
-    report(label, len(result.time), seconds)
+    else:
+        stats = timed(fns, repeat)
+    missed = report(label, len(result.time), stats)
     if osim is not None:
         print(f"  agreement with OpenSim: worst {agreement(result, out / 'id.sto')}")
-    return seconds
+    return missed
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=10_000, help="frames of the long trial")
-    parser.add_argument("--repeat", type=int, default=5, help="timed runs per measurement (best kept)")
+    parser.add_argument("--repeat", type=int, default=5, help="timed rounds (median reported, ≥ 5)")
     args = parser.parse_args(argv)
 
     from pipeline.model import load_model
@@ -245,10 +291,14 @@ def main(argv=None) -> None:
         tmp = Path(tmp)
         d = lambda f: shipped_file("datasets", DATA + f)  # noqa: E731
         shipped = (d("subject01_walk1_ik.mot"), d("subject01_walk1_grf.xml"))
-        bench(trial, kmodel, osim, WINDOW, args.repeat, "shipped trial", tmp, files=shipped)
+        missed = bench(trial, kmodel, osim, WINDOW, args.repeat, "shipped trial", tmp, files=shipped)
         long = long_trial(trial, args.frames)
         if args.frames > 0:
-            bench(long, kmodel, osim, (long.time[0], long.time[-1]), max(1, args.repeat // 3), "long trial", tmp)
+            missed += bench(long, kmodel, osim, (long.time[0], long.time[-1]), args.repeat, "long trial", tmp)
+    print(f"load average {os.getloadavg()[0]:.2f} at the end")
+    if missed:
+        print("BELOW GOAL: " + "; ".join(missed))
+        sys.exit(1)
 
 
 if __name__ == "__main__":

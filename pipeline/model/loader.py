@@ -61,6 +61,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import shutil
 import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -277,14 +279,60 @@ def _resolve(name_or_path) -> Path:
         known = ", ".join(SHIPPED)
         raise UnloaderError(f"no such model file or shipped model (shipped: {known})", file=path)
     if path.suffix.lower() == ".osim":
-        from pipeline.model.urdf import import_osim
-
-        # One cache directory per file content: re-importing overwrites, never accumulates.
-        digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
-        return import_osim(path, Path(tempfile.gettempdir()) / "unloader-models" / digest)
+        return _imported_osim(path)
     if path.suffix.lower() != ".urdf":
         raise UnloaderError("model must be a shipped name, a .urdf or an .osim file", file=path)
     return path
+
+
+def model_cache_dir() -> Path:
+    """Where imported .osim models are kept: ``$UNLOADER_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/unloader/models``, else ``~/.cache/unloader/models``."""
+    if os.environ.get("UNLOADER_CACHE_DIR"):
+        return Path(os.environ["UNLOADER_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "unloader" / "models"
+
+
+def _importer_digest() -> str:
+    """Hash of the importer's own source: a new importer never reuses an old import."""
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for name in ("osim.py", "urdf.py", "coupling.py"):
+        h.update((here / name).read_bytes())
+    return h.hexdigest()[:8]
+
+
+def _imported_osim(path: Path) -> Path:
+    """URDF of an .osim, imported once per file content and importer version (cached).
+
+    The import is written to a fresh directory and renamed into place, so a reader never
+    sees half an import and concurrent batch workers importing the same file do not clash.
+    When the cache directory cannot be written, the system temp directory is used.
+    """
+    from pipeline.model.urdf import import_osim
+
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16] + "-" + _importer_digest()
+    for root in (model_cache_dir(), Path(tempfile.gettempdir()) / "unloader-models"):
+        target = root / digest
+        record = target / "import.json"
+        if record.is_file():
+            urdf = target / json.loads(record.read_text())["urdf"]
+            if urdf.is_file() and sidecar_path(urdf).is_file():
+                return urdf
+        try:
+            root.mkdir(parents=True, exist_ok=True)
+            staging = Path(tempfile.mkdtemp(prefix=f".{digest}-", dir=root))
+        except OSError:
+            continue
+        urdf = import_osim(path, staging)
+        (staging / "import.json").write_text(json.dumps({"urdf": urdf.name, "source": str(path)}))
+        try:
+            staging.rename(target)
+        except OSError:  # another process finished first: use its copy
+            shutil.rmtree(staging, ignore_errors=True)
+        return target / urdf.name
+    raise UnloaderError("cannot write the imported model anywhere (cache and temp directories)", file=path)
 
 
 def sidecar_path(urdf: Path) -> Path:
