@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import solve_banded
+from scipy.linalg.lapack import dgtsv
 
 from pipeline.errors import UnloaderError
 from pipeline.filtering import FilterConfig, Kinematics, process_coordinates
@@ -167,21 +167,24 @@ def natural_cubic(time: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.nd
     h = np.diff(time)
     slope = np.diff(values, axis=0) / h[:, None]
     n = len(time)
-    m = np.zeros_like(values)
-    ab = np.zeros((3, n - 2))  # banded matrix of the interior second derivatives
-    ab[0, 1:] = h[1:-1]
-    ab[1] = 2.0 * (h[:-1] + h[1:])
-    ab[2, :-1] = h[1:-1]
-    m[1:-1] = solve_banded((1, 1), ab, 6.0 * np.diff(slope, axis=0))
+    m = np.empty_like(values)  # second derivatives at the samples; natural ends: 0
+    m[0] = m[-1] = 0.0
+    # the interior second derivatives solve a symmetric tridiagonal system (LAPACK dgtsv,
+    # Gaussian elimination with partial pivoting: O(n) per column)
+    _, _, _, solution, info = dgtsv(h[1:-1].copy(), 2.0 * (h[:-1] + h[1:]), h[1:-1].copy(), 6.0 * np.diff(slope, axis=0),
+                                    overwrite_dl=1, overwrite_d=1, overwrite_du=1, overwrite_b=1)
+    if info != 0:
+        raise UnloaderError(f"GRF spline: singular system (LAPACK dgtsv info={info})")
+    m[1:-1] = solution
     k = np.clip(np.searchsorted(time, at, side="right") - 1, 0, n - 2)
     hk = h[k][:, None]
     left = (time[k + 1] - at)[:, None]
     right = (at - time[k])[:, None]
+    mk, mk1 = m[k], m[k + 1]
     return (
-        m[k] * left**3 / (6 * hk)
-        + m[k + 1] * right**3 / (6 * hk)
-        + (values[k] / hk - m[k] * hk / 6) * left
-        + (values[k + 1] / hk - m[k + 1] * hk / 6) * right
+        (mk * left**3 + mk1 * right**3) / (6 * hk)
+        + (values[k] / hk - mk * hk / 6) * left
+        + (values[k + 1] / hk - mk1 * hk / 6) * right
     )
 
 
@@ -367,8 +370,9 @@ def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list
     rnea, jacobians = pin.rnea, pin.computeJointJacobians
     f_data, oMi = data.f, data.oMi  # views into data: refreshed by every call below
     slots = [(j, f_out[j], M_out[j]) for j in joints]
-    for i, (qi, vi, ai) in enumerate(zip(q, v, a)):
-        tau[i] = rnea(model, data, qi, vi, ai)
+    for i in range(n):
+        qi = q[i]
+        tau[i] = rnea(model, data, qi, v[i], a[i])
         J[i] = jacobians(model, data, qi)  # also the placements data.oMi
         for j, f_j, M_j in slots:
             f_j[i] = f_data[j].vector  # joint frame, from parent onto child
@@ -409,6 +413,42 @@ def knee_moments(knee, n_tibia: np.ndarray, f_tibia: np.ndarray, lateral_sign: f
 # --------------------------------------------------------------------------- stage
 
 
+def _prepare(trial, kmodel, cfg: DynamicsConfig):
+    """Processed coordinates, Pinocchio (q, v, a), coupled slopes, GRF at the frames, defaulted names."""
+    coords, defaulted = _trial_coordinates(trial, kmodel)
+    # the window: the configured one, within the kinematics (OpenSim clips it to the padded data)
+    window = (max(cfg.start_time, float(trial.time[0])), min(cfg.end_time, float(trial.time[-1])))
+    if window[0] > window[1]:
+        raise UnloaderError(
+            f"time window {cfg.start_time:g}–{cfg.end_time:g} s is outside the kinematics "
+            f"({trial.time[0]:g}–{trial.time[-1]:g} s)",
+            file=trial.sources.get("kinematics"),
+        )
+    kin: Kinematics = process_coordinates(trial.time, coords, cfg.filter, window)
+    q, v, a, slopes = kmodel.configuration_and_slopes(kin.q, kin.qd, kin.qdd)
+    wrenches = resample_loads(trial.external_loads, kin.time, kmodel)
+    return kin, q, v, a, slopes, wrenches, defaulted
+
+
+def generalized_forces(trial, kmodel, cfg: DynamicsConfig = DynamicsConfig()):
+    """The generalized forces alone, what OpenSim's InverseDynamicsTool writes.
+
+    Same computation as :func:`inverse_dynamics` without the knee and hip loads.
+    Returns (time (N,) s, force names, forces (N, n_coords) N·m or N, filter settings).
+
+    Example
+    -------
+    >>> from pipeline.datasets import load_shipped_trial
+    >>> from pipeline.model import load_model
+    >>> t, names, f, _ = generalized_forces(load_shipped_trial("subject01_walk1"), load_model("subject01", geometry=False))
+    >>> f.shape, names[0]
+    ((73, 23), 'pelvis_tilt_moment')
+    """
+    kin, q, v, a, slopes, wrenches, _ = _prepare(trial, kmodel, cfg)
+    tau, _, _ = run_rnea(kmodel, q, v, a, wrenches, [])
+    return kin.time, _generalized_force_names(kmodel), np.asarray(kmodel.coordinate_forces(tau, q, slopes=slopes)), kin.settings
+
+
 def inverse_dynamics(trial, kmodel, cfg: DynamicsConfig = DynamicsConfig()) -> DynamicsResult:
     """Generalized forces, knee and hip intersegmental loads and knee moments of a trial.
 
@@ -420,23 +460,12 @@ def inverse_dynamics(trial, kmodel, cfg: DynamicsConfig = DynamicsConfig()) -> D
     >>> r.force("knee_angle_r_moment").shape, r.settings["filter"]["cutoff_hz"]
     ((73,), 6.0)
     """
-    coords, defaulted = _trial_coordinates(trial, kmodel)
-    # the window: the configured one, within the kinematics (OpenSim clips it to the padded data)
-    window = (max(cfg.start_time, float(trial.time[0])), min(cfg.end_time, float(trial.time[-1])))
-    if window[0] > window[1]:
-        raise UnloaderError(
-            f"time window {cfg.start_time:g}–{cfg.end_time:g} s is outside the kinematics "
-            f"({trial.time[0]:g}–{trial.time[-1]:g} s)",
-            file=trial.sources.get("kinematics"),
-        )
-    kin: Kinematics = process_coordinates(trial.time, coords, cfg.filter, window)
-    q, v, a = kmodel.configuration(kin.q, kin.qd, kin.qdd)
-    wrenches = resample_loads(trial.external_loads, kin.time, kmodel)
+    kin, q, v, a, slopes, wrenches, defaulted = _prepare(trial, kmodel, cfg)
     knee_body, hip_body, lateral, knee = _knee_bodies(kmodel, cfg)
     knee_joint = kmodel.model.frames[kmodel.body_frame(knee_body)].parentJoint
     hip_joint = kmodel.model.frames[kmodel.body_frame(hip_body)].parentJoint
     tau, f_joint, oMi = run_rnea(kmodel, q, v, a, wrenches, [knee_joint, hip_joint])
-    gen = np.asarray(kmodel.coordinate_forces(tau, q))
+    gen = np.asarray(kmodel.coordinate_forces(tau, q, slopes=slopes))
     f_kt, n_kt, f_kg, n_kg = _body_wrench(kmodel, f_joint[knee_joint], oMi[knee_joint], knee_body)
     f_ht, n_ht, f_hg, n_hg = _body_wrench(kmodel, f_joint[hip_joint], oMi[hip_joint], hip_body)
     kam, kfm = knee_moments(knee, n_kt, f_kt, lateral)

@@ -45,7 +45,7 @@ def run_id(
     -------
     >>> # run_id("subject01", "walk_ik.mot", "walk_grf.xml", "inverse_dynamics.sto", cutoff_hz=6.0)
     """
-    from pipeline.dynamics import inverse_dynamics, write_id_sto
+    from pipeline.dynamics import generalized_forces
     from pipeline.ingest import load_trial
     from pipeline.model import load_model
 
@@ -66,10 +66,13 @@ def run_id(
         settings = dataclasses.replace(settings, start_time=float(start))
     if end is not None:
         settings = dataclasses.replace(settings, end_time=float(end))
-    result = inverse_dynamics(trial, kmodel, settings)
+    time, names, forces, _ = generalized_forces(trial, kmodel, settings)
     from pipeline.model.kinematics import opensim_coordinate_order
+    from pipeline.opensim.storage import write_columns
 
-    return write_id_sto(output, in_opensim_order(result, opensim_coordinate_order(kmodel)))
+    index = [kmodel.coordinate_names.index(name) for name in opensim_coordinate_order(kmodel)]
+    return write_columns(output, time, [names[i] for i in index], forces[:, index],
+                         name="Inverse Dynamics Generalized Forces")
 
 
 def in_opensim_order(result, order: list[str]):

@@ -46,6 +46,15 @@ class Function(Protocol):
     def to_dict(self) -> dict: ...
 
 
+def evaluate(f, x):
+    """(f(x), f′(x), f″(x)) in one call: one segment search for splines (``f.evaluate``),
+    three calls for the other functions."""
+    own = getattr(f, "evaluate", None)
+    if own is not None:
+        return own(x)
+    return f.value(x), f.derivative(x, 1), f.derivative(x, 2)
+
+
 def _check_order(order: int) -> None:
     if order not in (1, 2):
         raise ValueError(f"derivative order must be 1 or 2, not {order}")
@@ -98,6 +107,9 @@ class MultiplierFunction:
 
     def derivative(self, x, order: int):
         return self.scale * self.function.derivative(x, order)
+
+    def evaluate(self, x):
+        return tuple(self.scale * part for part in evaluate(self.function, x))
 
     def to_dict(self) -> dict:
         return {"type": "MultiplierFunction", "scale": float(self.scale), "function": self.function.to_dict()}
@@ -201,6 +213,24 @@ class SimmSpline:
             inside = 2.0 * self.c[k] + 6.0 * dx * self.d[k]
             below = above = 0.0
         return np.where(x < self.x[0], below, np.where(x > self.x[-1], above, inside))
+
+    def evaluate(self, x):
+        """(f, f′, f″) at x with one segment search (what ``configuration`` needs)."""
+        x = np.asarray(x, dtype=float)
+        k = self._segment(x)
+        dx = x - self.x[k]
+        b, c, d = self.b[k], self.c[k], self.d[k]
+        below, above = x < self.x[0], x > self.x[-1]
+        outside = below | above
+        value = self.y[k] + dx * (b + dx * (c + dx * d))
+        slope = b + dx * (2.0 * c + 3.0 * dx * d)
+        curvature = 2.0 * c + 6.0 * dx * d
+        if outside.any():  # linear extrapolation with the end slopes
+            value = np.where(below, self.y[0] + (x - self.x[0]) * self.b[0],
+                             np.where(above, self.y[-1] + (x - self.x[-1]) * self.b[-1], value))
+            slope = np.where(below, self.b[0], np.where(above, self.b[-1], slope))
+            curvature = np.where(outside, 0.0, curvature)
+        return value, slope, curvature
 
     def to_dict(self) -> dict:
         return {"type": "SimmSpline", "x": self.x.tolist(), "y": self.y.tolist()}

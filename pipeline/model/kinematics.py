@@ -130,15 +130,19 @@ def opensim_coordinate_order(kmodel) -> list[str]:
     """
     model = kmodel.model
     body_links = {entry["link"] for entry in kmodel.sidecar.get("bodies", {}).values()}
+    frames = list(model.frames)  # one copy: indexing model.frames copies a Frame each time
+    parent = [f.parentFrame for f in frames]
+    is_body = [f.name in body_links and f.type == pin.FrameType.BODY for f in frames]
 
     def depth(coordinate: str) -> int:
         """OpenSim bodies between ground and the coordinate's joint (welded bodies count)."""
-        frame = model.frames[model.getFrameId(coordinate, pin.FrameType.JOINT)].parentFrame
+        frame = parent[model.getFrameId(coordinate, pin.FrameType.JOINT)]
         levels = 0
         while frame > 0:
-            levels += model.frames[frame].name in body_links and model.frames[frame].type == pin.FrameType.BODY
-            frame = model.frames[frame].parentFrame
+            levels += is_body[frame]
+            frame = parent[frame]
         return levels
 
     names = list(kmodel.coordinate_names)
-    return sorted(names, key=lambda name: (depth(name), names.index(name)))
+    position = {name: k for k, name in enumerate(names)}
+    return sorted(names, key=lambda name: (depth(name), position[name]))

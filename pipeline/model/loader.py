@@ -73,7 +73,7 @@ import pinocchio as pin
 
 from pipeline.errors import UnloaderError
 from pipeline.model.brace import BraceConfig, brace_parts, brace_visuals
-from pipeline.model.coupling import function_from_dict
+from pipeline.model.coupling import evaluate, function_from_dict
 from pipeline.paths import data_dir
 
 SHIPPED = ("subject01", "lenhart2015")
@@ -215,6 +215,11 @@ class KneeBraceModel:
         Coupled joints get f(θ), f′(θ)θ̇ and f″(θ)θ̇² + f′(θ)θ̈.
         Returns (N, nq), (N, nv), (N, nv).
         """
+        return self.configuration_and_slopes(coords, speeds, accels)[:3]
+
+    def configuration_and_slopes(self, coords, speeds=None, accels=None):
+        """:meth:`configuration` and the coupled joints' f′(θ) (N, n_coupled): pass them to
+        :meth:`coordinate_forces` so that each derivative is evaluated once."""
         defaults = np.concatenate([self.defaults, np.zeros(len(self.added_dofs))])
         theta = self._columns(coords, "coordinates", defaults)
         n = theta.shape[0]
@@ -226,21 +231,24 @@ class KneeBraceModel:
         nq = self.model.nq
         q, v, a = np.zeros((n, nq)), np.zeros((n, nq)), np.zeros((n, nq))
         q[:, self._dof_index], v[:, self._dof_index], a[:, self._dof_index] = theta, dtheta, ddtheta
-        for c in self._coupled:
+        slopes = np.empty((n, len(self._coupled)))
+        for k, c in enumerate(self._coupled):
             x, xd, xdd = theta[:, c.coordinate], dtheta[:, c.coordinate], ddtheta[:, c.coordinate]
-            d1, d2 = c.function.derivative(x, 1), c.function.derivative(x, 2)
-            q[:, c.idx] = c.function.value(x)
+            value, d1, d2 = evaluate(c.function, x)
+            q[:, c.idx] = value
             v[:, c.idx] = d1 * xd
             a[:, c.idx] = d2 * xd**2 + d1 * xdd
-        return q, v, a
+            slopes[:, k] = d1
+        return q, v, a, slopes
 
-    def coordinate_forces(self, tau, q, *, include_added: bool = False) -> np.ndarray:
+    def coordinate_forces(self, tau, q, *, include_added: bool = False, slopes=None) -> np.ndarray:
         """Generalized forces of the OpenSim coordinates from Pinocchio's (N, nv) ``tau``.
 
         τ_θ = τ_own + Σ_i τ_i f_i′(θ) over the joints coupled to θ (virtual work), N·m or N.
-        ``q`` (N, nq) is the configuration the forces were computed at (θ is read from it).
-        With ``include_added`` the added DOFs' forces are appended (e.g. the knee
-        frontal-plane moment on ``knee_adduction_r``). Returns (N, n_coords[+n_added]).
+        ``q`` (N, nq) is the configuration the forces were computed at (θ is read from it);
+        ``slopes`` the f′(θ) that :meth:`configuration_and_slopes` returned for it (else
+        evaluated here). With ``include_added`` the added DOFs' forces are appended (e.g. the
+        knee frontal-plane moment on ``knee_adduction_r``). Returns (N, n_coords[+n_added]).
         """
         tau = np.atleast_2d(np.asarray(tau, dtype=float))
         q = np.atleast_2d(np.asarray(q, dtype=float))
@@ -249,8 +257,9 @@ class KneeBraceModel:
                                 f"got {tau.shape} and {q.shape}")
         out = tau[:, self._dof_index].copy()
         theta = q[:, self._dof_index]
-        for c in self._coupled:
-            out[:, c.coordinate] += tau[:, c.idx] * c.function.derivative(theta[:, c.coordinate], 1)
+        for k, c in enumerate(self._coupled):
+            slope = slopes[:, k] if slopes is not None else c.function.derivative(theta[:, c.coordinate], 1)
+            out[:, c.coordinate] += tau[:, c.idx] * slope
         return out if include_added else out[:, : len(self.coordinate_names)]
 
     def default_configuration(self) -> np.ndarray:
