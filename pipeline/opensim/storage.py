@@ -33,7 +33,6 @@ from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from pipeline.errors import UnloaderError, read_input_bytes
 from pipeline.files import atomic_write_text
@@ -53,7 +52,6 @@ NON_ANGLE_TOKENS = frozenset(
 
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
-_PANDAS_SEPARATOR = {"\t": "\t", ",": ",", None: r"\s+"}
 _SEPARATOR_NAME = {"\t": "tab", ",": "comma", None: "space"}
 
 
@@ -362,42 +360,45 @@ def _column_names(raw_names: list[str], path: Path, line: int) -> list[str]:
 
 
 def _parse_numbers(rows: list[tuple[int, str]], separator: str | None, names: list[str], path: Path) -> np.ndarray:
-    """The (rows, columns) numbers: pandas' C parser, then a line-by-line check to locate problems."""
+    """The (rows, columns) numbers: numpy's C parser, then a line-by-line check to locate problems."""
     n_columns = len(names)
     if not rows:
         return np.empty((0, n_columns))
-    values = _parse_with_pandas(rows, separator, n_columns)
+    values = _parse_fast(rows, separator, n_columns)
     if values is not None:
         return values
     return _parse_line_by_line(rows, separator, names, path)
 
 
-def _parse_with_pandas(rows: list[tuple[int, str]], separator: str | None, n_columns: int) -> np.ndarray | None:
-    """Fast path; None when anything is unusual (the slow path then names the problem)."""
-    text = "\n".join(line.strip(" \t") if separator is None else line for _, line in rows)
+_NUMBER_CHARS = str.maketrans("", "", "0123456789+-.eE \t\r\n,")
+
+
+def _parse_fast(rows: list[tuple[int, str]], separator: str | None, n_columns: int) -> np.ndarray | None:
+    """Fast path (numpy's C number parser); None when anything is unusual (the slow path then
+    names the problem): a row with another number of cells, a character that is not part of
+    a decimal number (nan, inf, quotes, letters), or text strtod does not read to its end."""
+    lines = [line for _, line in rows]
+    if separator is None:
+        counts = [len(line.split()) for line in lines]
+    else:
+        counts = [line.rstrip(" \t\r").count(separator) + 1 for line in lines]
+    if min(counts) != n_columns or max(counts) != n_columns:
+        return None
+    text = "\n".join(lines)
+    if text.translate(_NUMBER_CHARS):
+        return None
+    if separator == ",":
+        text = text.replace(",", " ")
     try:
-        frame = pd.read_csv(
-            io.StringIO(text),
-            sep=_PANDAS_SEPARATOR[separator],
-            header=None,
-            dtype=float,
-            engine="c",
-            quoting=3,  # csv.QUOTE_NONE: a stray quote must not join lines
-            skip_blank_lines=False,
-        )
-    except Exception:  # noqa: BLE001 - any parser complaint: locate it line by line
+        values = np.fromstring(text, sep=" ")  # C strtod over the whole text
+    except ValueError:  # unmatched data, e.g. "1.2.3" or "--5"
         return None
-    values = frame.to_numpy(dtype=float)
-    if values.shape[0] != len(rows) or values.shape[1] < n_columns:
+    if values.size != len(lines) * n_columns:
         return None
-    if values.shape[1] > n_columns:
-        extra = values[:, n_columns:]
-        if not np.isnan(extra).all():  # trailing empty fields are fine, extra numbers are not
-            return None
-        values = values[:, :n_columns]
+    values = values.reshape(len(lines), n_columns)
     if not np.isfinite(values).all():
         return None
-    return np.ascontiguousarray(values)
+    return values
 
 
 def _parse_line_by_line(rows: list[tuple[int, str]], separator: str | None, names: list[str], path: Path) -> np.ndarray:
