@@ -21,7 +21,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from pipeline.errors import UnloaderError
 from pipeline.params import param, quantity
@@ -404,6 +403,8 @@ def _integrate_axial(t, f, cfg: ContactConfig, h_s1, max_step: float) -> np.ndar
         return [y[1], (f_load - float(contact_force(y[0], y[1], cfg, h_s1))) / m]
 
     y0 = [float(penetration_from_force(f[0], cfg, h_s1)), 0.0]
+    from scipy.integrate import solve_ivp  # lazy: only the dynamic contact path
+
     sol = solve_ivp(rhs, (t[0], t[-1]), y0, t_eval=t, max_step=max_step, rtol=1e-8, atol=1e-12)
     if not sol.success:  # pragma: no cover - a bug, not user input
         raise RuntimeError(f"penetration dynamics failed: {sol.message}")

@@ -31,8 +31,6 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
-from scipy.signal import butter, lfilter, sosfiltfilt
 
 from pipeline.errors import UnloaderError
 from pipeline.params import param
@@ -142,6 +140,8 @@ def quintic_spline(time: np.ndarray, values: np.ndarray):
     """
     zero = np.zeros(np.shape(values)[1:])
     natural = [(3, zero), (4, zero)]
+    from scipy.interpolate import make_interp_spline  # lazy: scipy.interpolate costs start-up
+
     return make_interp_spline(time, values, k=5, bc_type=(natural, natural), axis=0)
 
 
@@ -218,6 +218,8 @@ def _one_pass(b: np.ndarray, a: np.ndarray, x: np.ndarray) -> np.ndarray:
             c[3] * x[2],
         ]
     )
+    from scipy.signal import lfilter  # lazy: scipy.signal imports scipy.stats
+
     y[3:], _ = lfilter(b, a, x[3:], axis=0, zi=zi)
     return y
 
@@ -267,6 +269,8 @@ def _filter(time: np.ndarray, values: np.ndarray, cfg: FilterConfig) -> tuple[np
     check_cutoff(cfg.cutoff_hz, dt)
     if cfg.method == "opensim":
         return time, lowpass_iir(values, dt, cfg.cutoff_hz)
+    from scipy.signal import butter, sosfiltfilt  # lazy: scipy.signal imports scipy.stats
+
     sos = butter(cfg.order, cfg.cutoff_hz, btype="low", fs=1.0 / dt, output="sos")
     padlen = 0 if cfg.padding == "odd_half" else None  # None: scipy's default odd padding
     return time, sosfiltfilt(sos, values, axis=0, padlen=padlen)

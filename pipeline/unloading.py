@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import find_peaks
 
 from pipeline.contact import G, ContactResult, elastic_force
 from pipeline.errors import UnloaderError
@@ -238,6 +237,8 @@ def mcf_peaks(time, MCF, prominence: float = 0.05) -> tuple[int, int]:
     if f.max() <= 0:
         raise UnloaderError("the medial compartment is never loaded: no MCF peaks")
     padded = np.concatenate([[0.0], f, [0.0]])  # a maximum at either end still counts
+    from scipy.signal import find_peaks  # lazy: scipy.signal imports scipy.stats
+
     idx, props = find_peaks(padded, prominence=prominence * f.max())
     idx = idx - 1
     if len(idx) == 0:

@@ -26,7 +26,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
 
 from pipeline.control.config import BraceInertia, ControlConfig, omega_n
 
@@ -64,6 +63,8 @@ def design_gains(cfg: ControlConfig, inertia: BraceInertia) -> ControlGains:
     wn, zeta, I = omega_n(cfg), cfg.damping_ratio, inertia.frontal
     A = np.array([[0.0, 1.0], [-wn**2, -2.0 * zeta * wn]])
     Q = np.diag([cfg.q_angle * wn**2, cfg.q_rate])
+    from scipy.linalg import solve_continuous_lyapunov  # lazy: scipy.linalg costs start-up
+
     P = solve_continuous_lyapunov(A.T, -Q)  # solves Aᵀ P + P A = −Q
     P = 0.5 * (P + P.T)
     return ControlGains(
