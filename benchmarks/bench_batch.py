@@ -1,116 +1,263 @@
-"""Benchmark of batch processing: throughput and worker memory for 1, 2, ... local workers.
+"""Benchmark of batch processing: per-stage cost in a warm worker, throughput and 1 → N scaling.
 
-    python benchmarks/bench_batch.py [--trials 50] [--jobs 1 2] [--keep DIR]
+    python benchmarks/bench_batch.py [--subjects 4] [--jobs 1 2] [--rounds 5] [--keep DIR]
 
-Generates a cohort of ``--trials`` trials in a temporary directory (the shipped subject01
-walk1 files copied under ``--trials`` subjects, masses 60-90 kg and OA fractions 0.6-0.9 so
-the trials differ), then for each ``--jobs`` value runs :func:`pipeline.batch.run_batch`
-from scratch in a fresh Python process (so that its ``RUSAGE_CHILDREN`` covers only its own
-workers), and once more with every trial unchanged (the resume cost: hashing inputs and
-reading stored summaries). Prints per configuration
+The cohort is made of DISTINCT trials, shipped and third-party, each run as it is:
 
-- throughput, trials per second (wall time of ``run_batch``, pool start included);
-- peak memory per worker: the largest ``ru_maxrss`` of the finished worker processes
-  (MB; forked workers share the parent's pages, so this counts shared libraries too);
-- the ratios against the 1-worker baseline measured in the same run (speed-up, memory).
+- ``subject01_walk1`` (Gait2354, shipped), ``lenhart2015_overground17`` (shipped);
+- ``gait2392``: subject01 walk1 on the Gait2392 model (datasets/gait2392; its IK is cut to
+  the GRF's 0.5–2.5 s, which the reader needs today);
+- ``rajagopal_walk`` (OpenSim's example3DWalking, walker knees; column labels cut to the
+  coordinate names) and ``walk_armless`` (the armless 18-muscle subject).
+
+Each is first run once in this process; one that fails is left out with its one-line error
+(walker-knee models need the knee-by-structure work of issue 11). The batch cohort holds the
+runnable distinct trials under ``--subjects`` subjects each (masses differ by ±10 %).
+
+Measured:
+
+1. per-stage cost in a warm process (model, ingest, dynamics, contact, unloading, control,
+   torque sweep, gait cycle, HDF5 file), median of ``--rounds`` rounds per trial; the goal
+   (issue 14) is ≤ 0.2 s per trial for every stage but the torque sweep (which the control
+   work vectorises) — checked on the median trial total;
+2. throughput with 1, 2, ... workers (:func:`pipeline.batch.run_batch` in a fresh process,
+   pool start included) and the speed-up against 1 worker in the same run; goal ≥ 1.85× for 2.
+
+Prints the ratios checked and exits 1 when a goal is missed. Other processes on a shared
+machine skew timings: the load average is printed before and after.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
-import resource
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from collections import defaultdict
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-
-def make_cohort(root: Path, n_trials: int) -> Path:
-    """``n_trials`` subjects ``sNNN`` with one walk1 trial each (the shipped files)."""
-    from pipeline.datasets import trial_files
-
-    files = trial_files("subject01_walk1")
-    grf_mot = files.external_loads.parent / "subject01_walk1_grf.mot"
-    sources = (files.kinematics, files.external_loads, files.joint_reaction, files.muscle_forces, grf_mot)
-    for index in range(n_trials):
-        folder = root / f"s{index + 1:03d}"
-        folder.mkdir(parents=True)
-        fraction = index / max(1, n_trials - 1)
-        mass, oa_fraction = 60.0 + 30.0 * fraction, 0.6 + 0.3 * fraction
-        (folder / "subject.toml").write_text(
-            f'mass = {mass:.2f}\nheight = 1.80\nmodel = "subject01"\noa_fraction = {oa_fraction:.3f}\n'
-        )
-        for source in sources:
-            shutil.copy(source, folder / source.name.replace("subject01_walk1", "walk1"))
-        xml = folder / "walk1_grf.xml"
-        xml.write_text(xml.read_text().replace("subject01_walk1_grf.mot", "walk1_grf.mot"))
-    return root
+STAGE_GOAL_S = 0.2  # per trial, every stage but the torque sweep
+SCALING_GOAL = 1.85  # 2 workers against 1
 
 
-def run_once(cohort: Path, out: Path, jobs: int) -> dict:
-    """One batch in this process; returns its wall time, statuses and children's peak RSS."""
-    from pipeline.batch import discover_cohort, run_batch
+def plain_coordinates(src: Path, dst: Path, *, start: float = -np.inf, end: float = np.inf) -> Path:
+    """A copy of a coordinates table with ``/jointset/<joint>/<coordinate>/value`` labels cut
+    to ``<coordinate>``, header counts that match, and rows limited to [start, end] s."""
+    lines = src.read_text().splitlines()
+    stop = next(i for i, line in enumerate(lines) if line.strip().lower() == "endheader")
+    names = [n.split("/")[-2] if n.startswith("/") else n for n in lines[stop + 1].split("\t")]
+    rows = [line for line in lines[stop + 2:] if line.strip() and start - 1e-9 <= float(line.split()[0]) <= end + 1e-9]
+    header = [line for line in lines[:stop] if not line.lower().startswith(("ncolumns", "nrows"))]
+    dst.write_text("\n".join(header + [f"nRows={len(rows)}", f"nColumns={len(names)}", "endheader",
+                                       "\t".join(names), *rows]) + "\n")
+    return dst
+
+
+def distinct_trials(work: Path) -> dict:
+    """name → TrialSpec (subject left to fill) of every distinct trial."""
+    from pipeline.job import TrialSpec, shipped_spec
+
+    data = ROOT / "datasets"
+    work.mkdir(parents=True, exist_ok=True)
+    specs = {name: shipped_spec(name) for name in ("subject01_walk1", "lenhart2015_overground17")}
+    g = data / "gait2392"
+    specs["gait2392"] = TrialSpec(
+        subject="gait2392", trial="walk1",
+        kinematics=plain_coordinates(g / "subject01_walk1_ik.mot", work / "gait2392_walk1_ik.mot", start=0.5, end=2.5),
+        external_loads=g / "subject01_walk1_grf.xml", mass=72.6, height=1.8, model=str(g / "subject01_gait2392.osim"))
+    r = data / "rajagopal_walk"
+    specs["rajagopal_walk"] = TrialSpec(
+        subject="rajagopal", trial="walk", kinematics=plain_coordinates(r / "coordinates.sto", work / "rajagopal_ik.mot"),
+        external_loads=r / "grf_walk.xml", mass=75.3, height=1.8, model=str(r / "subject_walk_scaled.osim"))
+    a = data / "walk_armless"
+    specs["walk_armless"] = TrialSpec(
+        subject="armless", trial="walk", kinematics=a / "subject_walk_armless_coordinates.mot",
+        external_loads=a / "subject_walk_armless_external_loads.xml", mass=72.0, height=1.8,
+        model=str(a / "subject_walk_armless_18musc.osim"))
+    return specs
+
+
+STAGES = [  # (module, attribute, label): the functions compute_and_write calls, timed by wrapping
+    ("pipeline.model", "load_model", "model"),
+    ("pipeline.job", "_load_trial", "ingest"),
+    ("pipeline.dynamics", "inverse_dynamics", "dynamics"),
+    ("pipeline.job", "_contact", "contact"),
+    ("pipeline.unloading", "adduction_angle_for_trial", "unloading"),
+    ("pipeline.unloading", "unloading_stage", "unloading"),
+    ("pipeline.job", "_control_inputs", "control"),
+    ("pipeline.control", "control_stage", "control"),
+    ("pipeline.control", "torque_sweep", "torque sweep"),
+    ("pipeline.gait_cycle", "gait_cycle_curves", "gait cycle"),
+    ("pipeline.results", "write_results", "HDF5 file"),
+]
+
+
+@contextlib.contextmanager
+def stage_timers(spent: dict):
+    """Wrap the stage functions so that each call adds its wall time to ``spent[label]``."""
+    import importlib
+
+    saved = []
+    for module_name, attribute, label in STAGES:
+        module = importlib.import_module(module_name)
+        original = getattr(module, attribute)
+
+        def timed(*args, _original=original, _label=label, **kwargs):
+            started = time.perf_counter()
+            try:
+                return _original(*args, **kwargs)
+            finally:
+                spent[_label] += time.perf_counter() - started
+
+        setattr(module, attribute, timed)
+        saved.append((module, attribute, original))
+    try:
+        yield spent
+    finally:
+        for module, attribute, original in saved:
+            setattr(module, attribute, original)
+
+
+def per_stage(specs: dict, out: Path, rounds: int) -> tuple[dict, dict]:
+    """Run every trial once (warm-up, and who runs at all), then ``rounds`` rounds in turn.
+    Returns ({trial: {stage: median s}}, {trial: error line of those that failed})."""
     from pipeline.config import default_config
+    from pipeline.errors import UnloaderError
+    from pipeline.job import compute_and_write
 
-    specs, config = discover_cohort(cohort), default_config()
+    config, runnable, failed = default_config(), {}, {}
+    for name, spec in specs.items():
+        try:
+            compute_and_write(spec, config, out / "warm")
+            runnable[name] = spec
+        except (UnloaderError, AttributeError, KeyError, ValueError) as err:
+            failed[name] = f"{type(err).__name__}: {str(err).splitlines()[0][:160]}"
+    samples = {name: defaultdict(list) for name in runnable}
+    for _ in range(rounds):
+        for name, spec in runnable.items():  # trials alternate within a round
+            spent = defaultdict(float)
+            started = time.perf_counter()
+            with stage_timers(spent):
+                compute_and_write(spec, config, out / "rounds")
+            spent["total"] = time.perf_counter() - started
+            for label, seconds in spent.items():
+                samples[name][label].append(seconds)
+    medians = {name: {label: float(np.median(v)) for label, v in stages.items()} for name, stages in samples.items()}
+    return medians, failed
+
+
+def cohort(specs: dict, subjects: int) -> list:
+    """The runnable distinct trials under ``subjects`` subjects each (masses ±10 %; the default
+    OA fraction: other fractions can move a trial's target beyond the hinge stops, a failure
+    that would end that trial early and flatter the throughput)."""
+    import dataclasses
+
+    out = []
+    for name, spec in specs.items():
+        for k in range(subjects):
+            fraction = k / max(1, subjects - 1)
+            out.append(dataclasses.replace(spec, subject=f"{name}_s{k + 1}", trial=name,
+                                           mass=spec.mass * (0.9 + 0.2 * fraction)))
+    return out
+
+
+def run_once(specs_file: Path, out: Path, jobs: int) -> dict:
+    """One batch in this process (the specs as JSON); returns wall time, statuses, children's peak RSS."""
+    import resource
+
+    from pipeline.batch import run_batch
+    from pipeline.config import default_config
+    from pipeline.job import TrialSpec
+
+    rows = json.loads(specs_file.read_text())
+    specs = [TrialSpec(**{k: (Path(v) if k in ("kinematics", "external_loads", "inverse_dynamics", "joint_reaction",
+                                                "muscle_forces") and v else v) for k, v in row.items()}) for row in rows]
     started = time.perf_counter()
-    report = run_batch(specs, config, out, jobs=jobs, progress=False)
+    report = run_batch(specs, default_config(), out, jobs=jobs, progress=False)
     elapsed = time.perf_counter() - started
     statuses = sorted({s.status for s in report.summaries})
-    peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss  # kB on Linux
+    peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     return {"jobs": jobs, "trials": len(specs), "elapsed_s": elapsed, "statuses": statuses, "worker_peak_mb": peak_kb / 1024}
 
 
-def measure(cohort: Path, out: Path, jobs: int) -> dict:
-    """:func:`run_once` in a fresh interpreter (its own RUSAGE_CHILDREN)."""
-    command = [sys.executable, __file__, "--_run", str(cohort), str(out), str(jobs)]
+def measure(specs_file: Path, out: Path, jobs: int) -> dict:
+    """:func:`run_once` in a fresh interpreter (its own RUSAGE_CHILDREN, no warm caches)."""
+    shutil.rmtree(out, ignore_errors=True)
+    command = [sys.executable, __file__, "--_run", str(specs_file), str(out), str(jobs)]
     result = subprocess.run(command, capture_output=True, text=True, check=True)
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
+def report_stages(medians: dict) -> float:
+    """Print the per-stage table; return the median over trials of the total without the sweep."""
+    labels = [label for label in dict.fromkeys(label for _, _, label in STAGES)]
+    print(f"\nper-stage cost in a warm process, median of rounds [ms]")
+    print(f"{'trial':26s}" + "".join(f"{label[:11]:>12s}" for label in labels) + f"{'total':>10s}{'w/o sweep':>11s}")
+    without = []
+    for name, stages in medians.items():
+        rest = stages["total"] - stages.get("torque sweep", 0.0)
+        without.append(rest)
+        print(f"{name:26s}" + "".join(f"{1e3 * stages.get(label, 0.0):12.1f}" for label in labels)
+              + f"{1e3 * stages['total']:10.1f}{1e3 * rest:11.1f}")
+    return float(np.median(without))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--trials", type=int, default=50)
+    parser.add_argument("--subjects", type=int, default=4, help="subjects per distinct trial in the batch cohort")
     parser.add_argument("--jobs", type=int, nargs="+", default=[1, 2])
-    parser.add_argument("--keep", type=Path, default=None, help="generate the cohort and outputs here and keep them")
+    parser.add_argument("--rounds", type=int, default=5, help="rounds of the per-stage measurement (median)")
+    parser.add_argument("--keep", type=Path, default=None, help="work here and keep the files")
     parser.add_argument("--_run", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args._run:
-        cohort, out, jobs = args._run
-        print(json.dumps(run_once(Path(cohort), Path(out), int(jobs))))
+        specs_file, out, jobs = args._run
+        print(json.dumps(run_once(Path(specs_file), Path(out), int(jobs))))
         return
 
     work = args.keep or Path(tempfile.mkdtemp(prefix="bench_batch_"))
-    cohort = make_cohort(work / "cohort", args.trials)
-    print(f"cohort: {args.trials} trials (subject01 walk1 copies) in {cohort}; {os.cpu_count()} CPU(s)")
-    print("load average before: %.2f %.2f %.2f (other processes on the machine skew the ratios)" % os.getloadavg())
-    rows = []
-    for jobs in args.jobs:
-        out = work / f"out_j{jobs}"
-        fresh = measure(cohort, out, jobs)
-        resumed = measure(cohort, out, jobs)
-        assert fresh["statuses"] == ["done"] and resumed["statuses"] == ["skipped"], (fresh, resumed)
-        rows.append((jobs, fresh, resumed))
-    base_rate = rows[0][1]["trials"] / rows[0][1]["elapsed_s"]
-    base_mem = rows[0][1]["worker_peak_mb"]
-    print(f"\n{'workers':>7} {'wall [s]':>9} {'trials/s':>9} {'speed-up':>9} {'peak MB/worker':>15} {'mem ratio':>10} {'resume [s]':>11}")
-    for jobs, fresh, resumed in rows:
-        rate = fresh["trials"] / fresh["elapsed_s"]
-        print(
-            f"{jobs:>7} {fresh['elapsed_s']:9.1f} {rate:9.3f} {rate / base_rate:9.2f} "
-            f"{fresh['worker_peak_mb']:15.0f} {fresh['worker_peak_mb'] / base_mem:10.2f} {resumed['elapsed_s']:11.2f}"
-        )
-    print(f"\nratios against the {rows[0][0]}-worker baseline of this run; resume = rerun with every trial unchanged")
+    print(f"{os.cpu_count()} CPU(s); load average before: %.2f %.2f %.2f" % os.getloadavg())
+    specs = distinct_trials(work / "inputs")
+    medians, failed = per_stage(specs, work / "stages", args.rounds)
+    for name, error in failed.items():
+        print(f"left out {name}: {error}")
+    missed = []
+    typical = report_stages(medians)
+    print(f"\nmedian trial, every stage but the torque sweep: {1e3 * typical:.0f} ms (goal ≤ {1e3 * STAGE_GOAL_S:.0f} ms)")
+    if typical > STAGE_GOAL_S:
+        missed.append(f"per-trial cost {1e3 * typical:.0f} ms > {1e3 * STAGE_GOAL_S:.0f} ms")
+
+    runnable = {name: spec for name, spec in specs.items() if name in medians}
+    batch = cohort(runnable, args.subjects)
+    specs_file = work / "cohort.json"
+    specs_file.write_text(json.dumps([{k: (str(v) if isinstance(v, Path) else v) for k, v in vars(s).items()} for s in batch]))
+    print(f"\nbatch cohort: {len(runnable)} distinct trials × {args.subjects} subjects = {len(batch)} trials")
+    rows = [(jobs, measure(specs_file, work / f"out_j{jobs}", jobs)) for jobs in args.jobs]
+    base = rows[0][1]["trials"] / rows[0][1]["elapsed_s"]
+    print(f"{'workers':>7} {'wall [s]':>9} {'trials/s':>9} {'speed-up':>9} {'peak MB/worker':>15}")
+    for jobs, row in rows:
+        rate = row["trials"] / row["elapsed_s"]
+        print(f"{jobs:>7} {row['elapsed_s']:9.2f} {rate:9.2f} {rate / base:9.2f} {row['worker_peak_mb']:15.0f}   {row['statuses']}")
+        if row["statuses"] != ["done"]:
+            missed.append(f"{jobs} worker(s): statuses {row['statuses']}")
+        if jobs == 2 and rows[0][0] == 1 and rate / base < SCALING_GOAL:
+            missed.append(f"2-worker speed-up {rate / base:.2f}x < {SCALING_GOAL}x")
     print("load average after: %.2f %.2f %.2f" % os.getloadavg())
     if args.keep is None:
         shutil.rmtree(work, ignore_errors=True)
+    if missed:
+        print("BELOW GOAL: " + "; ".join(missed))
+        sys.exit(1)
 
 
 if __name__ == "__main__":
