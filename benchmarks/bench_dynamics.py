@@ -193,6 +193,38 @@ def opensim_runner(osim, ik: Path, grf_xml: Path, window, cutoff: float, out: Pa
     return run
 
 
+def user_runners(osim, ik: Path, grf_xml: Path, window, out: Path) -> dict:
+    """``unloader id MODEL.osim IK GRF.xml -o OUT.sto`` and OpenSim's tool as a user runs them:
+    each loads the same .osim, reads the inputs and writes its .sto (one warm process)."""
+    from pipeline.inverse_dynamics_tool import run_id
+
+    model_file = shipped_file("datasets", DATA + "subject01_simbody.osim")
+    excluded = osim.ArrayStr()
+    excluded.append("Muscles")
+
+    def ours():
+        run_id(model_file, ik, grf_xml, out / "ours_id.sto", cutoff_hz=6.0, start=window[0], end=window[1])
+
+    def opensim():
+        model = osim.Model(str(model_file))
+        tool = osim.InverseDynamicsTool()
+        tool.setModel(model)
+        tool.setCoordinatesFileName(str(ik))
+        tool.setExternalLoadsFileName(str(grf_xml))
+        tool.setStartTime(window[0])
+        tool.setEndTime(window[1])
+        tool.setLowpassCutoffFrequency(6.0)
+        tool.setExcludedForces(excluded)
+        tool.setResultsDir(str(out))
+        tool.setOutputGenForceFileName("user_id.sto")
+        assert tool.run()
+
+    return {"ours (user)": ours, "opensim (user)": opensim}
+
+
+USER_GOALS = {"shipped trial": 30.0, "long trial": 100.0}  # issue 14: opensim / ours, files included
+
+
 # --------------------------------------------------------------------------- main
 
 
@@ -207,7 +239,9 @@ def report(label: str, frames: int, stats: dict[str, tuple[float, float, float]]
     print(f"\n{label}: {frames} frames (median of rounds [min–max])")
     for name, (med, lo, hi) in stats.items():
         print(f"  {name:10s} {med * 1e3:10.2f} ms [{lo * 1e3:.2f}–{hi * 1e3:.2f}]   {med / frames * 1e6:9.2f} µs/frame")
-    ours = stats["ours"][0]
+    ours = stats["ours (ID)"][0]
+    print("  (ours: the dynamics stage, knee/hip loads included; ours (ID): the generalized forces alone,")
+    print("   what OpenSim's tool computes — the ratios below; opensim: tool.run() on a loaded model)")
     want_os, want_floor = GOALS.get(label, (None, None))
     missed = []
     if "opensim" in stats:
@@ -219,7 +253,8 @@ def report(label: str, frames: int, stats: dict[str, tuple[float, float, float]]
     print(f"  ours / floor   = {ratio:7.2f}x   (floor: pin.rnea with fext)" + (f" (goal ≤ {want_floor:g}x)" if want_floor else ""))
     if want_floor and ratio > want_floor:
         missed.append(f"{label}: ours/floor {ratio:.2f}x > {want_floor:g}x")
-    print(f"  ours / parallel= {ours / stats['parallel'][0]:7.2f}x")
+    print(f"  ours / parallel= {ours / stats['parallel'][0]:7.2f}x   (information: no fext)")
+    print(f"  dynamics stage / floor = {stats['ours'][0] / stats['floor'][0]:7.2f}x")
     return missed
 
 
@@ -247,8 +282,11 @@ def bench(trial: Trial, kmodel, osim, window, repeat: int, label: str, tmp: Path
     result = inverse_dynamics(trial, kmodel, cfg)
     q, v, a = rnea_inputs(trial, kmodel, cfg)
     fext = fext_per_frame(kmodel.model, q, resample_loads(trial.external_loads, result.time, kmodel))
+    from pipeline.dynamics import generalized_forces
+
     fns = {
         "ours": lambda: inverse_dynamics(trial, kmodel, cfg),
+        "ours (ID)": lambda: generalized_forces(trial, kmodel, cfg),
         "floor": lambda: floor_loop(kmodel.model, q, v, a, fext),
         "parallel": parallel_rnea(kmodel.model, q, v, a, threads),
     }
@@ -259,6 +297,7 @@ def bench(trial: Trial, kmodel, osim, window, repeat: int, label: str, tmp: Path
         cwd = os.getcwd()
         os.chdir(out)  # whatever OpenSim writes beside itself stays in the temporary directory
         fns["opensim"] = opensim_runner(osim, ik, grf_xml, window, cutoff, out)
+        fns.update(user_runners(osim, ik, grf_xml, window, out))
         try:
             with quiet_stdout():
                 stats = timed(fns, repeat)
@@ -267,6 +306,12 @@ def bench(trial: Trial, kmodel, osim, window, repeat: int, label: str, tmp: Path
     else:
         stats = timed(fns, repeat)
     missed = report(label, len(result.time), stats)
+    if "ours (user)" in stats:
+        ratio = stats["opensim (user)"][0] / stats["ours (user)"][0]
+        goal = USER_GOALS[label]
+        print(f"  as a user runs it (model file, inputs, output): opensim / ours = {ratio:7.1f}x   (goal ≥ {goal:g}x)")
+        if ratio < goal:
+            missed.append(f"{label}: as a user runs it {ratio:.1f}x < {goal:g}x")
     if osim is not None:
         print(f"  agreement with OpenSim: worst {agreement(result, out / 'id.sto')}")
     return missed

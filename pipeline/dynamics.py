@@ -325,7 +325,7 @@ def _body_wrench(kmodel, data_f, oMi, body: str):
 
 def ancestor_columns(model: pin.Model, joint: int) -> np.ndarray:
     """Velocity indices of ``joint`` and all joints between it and the world (model.supports)."""
-    idx_v, nvs = model.idx_vs, model.nvs
+    idx_v, nvs = list(model.idx_vs), list(model.nvs)  # plain lists: indexing pinocchio vectors is slow
     return np.array([i for k in model.supports[joint] if k > 0 for i in range(idx_v[k], idx_v[k] + nvs[k])], dtype=int)
 
 
@@ -377,13 +377,14 @@ def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list
         for j, f_j, M_j in slots:
             f_j[i] = f_data[j].vector  # joint frame, from parent onto child
             M_j[i] = oMi[j].np  # 4×4 homogeneous placement in ground
+    supports = {w.joint: list(model.supports[w.joint]) for w in wrenches}  # one copy per call
     for w in wrenches:
         cols = ancestor_columns(model, w.joint)
         tau[:, cols] -= np.matmul(w.wrench[:, None, :], J[:, :, cols])[:, 0]  # −J_bᵀ w_b
     placements = {j: (M_out[j][:, :3, :3], M_out[j][:, :3, 3]) for j in joints}
     for j in joints:
         for w in wrenches:
-            if j in model.supports[w.joint]:  # the load acts on j's subtree
+            if j in supports[w.joint]:  # the load acts on j's subtree
                 f_out[j] -= force_in_joint_frame(*placements[j], w.wrench)  # ground → joint frame
     return tau, f_out, placements
 

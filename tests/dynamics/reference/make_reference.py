@@ -147,7 +147,7 @@ def plain_column_names(src: Path, dst: Path) -> Path:
     return dst
 
 
-def walker_knee_inverse_dynamics(tmp):
+def walker_knee_inverse_dynamics(tmp, out_dir=HERE):
     """``<family>_id46_6hz.sto``: OpenSim 4.6's InverseDynamicsTool (muscles excluded, 6 Hz,
     the whole trial) on the walker-knee examples."""
     import os
@@ -176,8 +176,8 @@ def walker_knee_inverse_dynamics(tmp):
             assert tool.run(), family
         finally:
             os.chdir(cwd)
-        shutil.copy(os.path.join(tmp, f"{family}.sto"), HERE / f"{family}_id46_6hz.sto")
-        print("wrote", HERE / f"{family}_id46_6hz.sto")
+        shutil.copy(os.path.join(tmp, f"{family}.sto"), Path(out_dir) / f"{family}_id46_6hz.sto")
+        print("wrote", Path(out_dir) / f"{family}_id46_6hz.sto")
 
 
 FD_STEP = 1e-5  # s: central differences of OpenSim's velocities (truncation ~ h² · |d³ω/dt³| ≈ 1e-9)
@@ -202,7 +202,7 @@ def fd_trajectory(names, defaults, seed=0):
     return at
 
 
-def walker_knee_finite_differences():
+def walker_knee_finite_differences(out_dir=HERE):
     """``<family>_fd_kinematics.npz``: is OpenSim's acceleration the derivative of its velocity?
 
     Along :func:`fd_trajectory`, at each of FD_TIMES: the coordinates, speeds and
@@ -258,9 +258,9 @@ def walker_knee_finite_differences():
             out["u"].append(u)
             out["udot"].append(udot)
         arrays = {key: np.array(value) for key, value in out.items()}
-        np.savez_compressed(HERE / f"{family}_fd_kinematics.npz", coordinate_names=np.array(names),
+        np.savez_compressed(Path(out_dir) / f"{family}_fd_kinematics.npz", coordinate_names=np.array(names),
                             body_names=np.array(FD_BODIES), times=FD_TIMES, step=FD_STEP, **arrays)
-        print("wrote", HERE / f"{family}_fd_kinematics.npz")
+        print("wrote", Path(out_dir) / f"{family}_fd_kinematics.npz")
 
 
 def main():
