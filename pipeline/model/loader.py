@@ -65,6 +65,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import shutil
 import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -75,7 +77,7 @@ import pinocchio as pin
 
 from pipeline.errors import UnloaderError
 from pipeline.model.brace import BraceConfig, brace_parts, brace_visuals
-from pipeline.model.coupling import function_from_dict
+from pipeline.model.coupling import evaluate, function_from_dict
 from pipeline.paths import data_dir
 
 SHIPPED = ("subject01", "lenhart2015")
@@ -224,6 +226,11 @@ class KneeBraceModel:
         Coupled joints get f(θ), f′(θ)θ̇ and f″(θ)θ̇² + f′(θ)θ̈.
         Returns (N, nq), (N, nv), (N, nv).
         """
+        return self.configuration_and_slopes(coords, speeds, accels)[:3]
+
+    def configuration_and_slopes(self, coords, speeds=None, accels=None):
+        """:meth:`configuration` and the coupled joints' f′(θ) (N, n_coupled): pass them to
+        :meth:`coordinate_forces` so that each derivative is evaluated once."""
         defaults = np.concatenate([self.defaults, np.zeros(len(self.added_dofs))])
         theta = self._columns(coords, "coordinates", defaults)
         n = theta.shape[0]
@@ -235,21 +242,24 @@ class KneeBraceModel:
         nq = self.model.nq
         q, v, a = np.zeros((n, nq)), np.zeros((n, nq)), np.zeros((n, nq))
         q[:, self._dof_index], v[:, self._dof_index], a[:, self._dof_index] = theta, dtheta, ddtheta
-        for c in self._coupled:
+        slopes = np.empty((n, len(self._coupled)))
+        for k, c in enumerate(self._coupled):
             x, xd, xdd = theta[:, c.coordinate], dtheta[:, c.coordinate], ddtheta[:, c.coordinate]
-            d1, d2 = c.function.derivative(x, 1), c.function.derivative(x, 2)
-            q[:, c.idx] = c.function.value(x)
+            value, d1, d2 = evaluate(c.function, x)
+            q[:, c.idx] = value
             v[:, c.idx] = d1 * xd
             a[:, c.idx] = d2 * xd**2 + d1 * xdd
-        return q, v, a
+            slopes[:, k] = d1
+        return q, v, a, slopes
 
-    def coordinate_forces(self, tau, q, *, include_added: bool = False) -> np.ndarray:
+    def coordinate_forces(self, tau, q, *, include_added: bool = False, slopes=None) -> np.ndarray:
         """Generalized forces of the OpenSim coordinates from Pinocchio's (N, nv) ``tau``.
 
         τ_θ = τ_own + Σ_i τ_i f_i′(θ) over the joints coupled to θ (virtual work), N·m or N.
-        ``q`` (N, nq) is the configuration the forces were computed at (θ is read from it).
-        With ``include_added`` the added DOFs' forces are appended (e.g. the knee
-        frontal-plane moment on ``knee_adduction_r``). Returns (N, n_coords[+n_added]).
+        ``q`` (N, nq) is the configuration the forces were computed at (θ is read from it);
+        ``slopes`` the f′(θ) that :meth:`configuration_and_slopes` returned for it (else
+        evaluated here). With ``include_added`` the added DOFs' forces are appended (e.g. the
+        knee frontal-plane moment on ``knee_adduction_r``). Returns (N, n_coords[+n_added]).
         """
         tau = np.atleast_2d(np.asarray(tau, dtype=float))
         q = np.atleast_2d(np.asarray(q, dtype=float))
@@ -258,8 +268,9 @@ class KneeBraceModel:
                                 f"got {tau.shape} and {q.shape}")
         out = tau[:, self._dof_index].copy()
         theta = q[:, self._dof_index]
-        for c in self._coupled:
-            out[:, c.coordinate] += tau[:, c.idx] * c.function.derivative(theta[:, c.coordinate], 1)
+        for k, c in enumerate(self._coupled):
+            slope = slopes[:, k] if slopes is not None else c.function.derivative(theta[:, c.coordinate], 1)
+            out[:, c.coordinate] += tau[:, c.idx] * slope
         return out if include_added else out[:, : len(self.coordinate_names)]
 
     def default_configuration(self) -> np.ndarray:
@@ -288,15 +299,62 @@ def _resolve(name_or_path) -> Path:
         known = ", ".join(SHIPPED)
         raise UnloaderError(f"no such model file or shipped model (shipped: {known})", file=path)
     if path.suffix.lower() == ".osim":
-        from pipeline.model.urdf import import_osim
-
-        # One cache directory per file content and importer format: re-importing overwrites, never
-        # accumulates, and another unloader version importing the same file elsewhere never clashes.
-        digest = hashlib.sha256(IMPORT_FORMAT.encode() + path.read_bytes()).hexdigest()[:16]
-        return import_osim(path, Path(tempfile.gettempdir()) / "unloader-models" / digest)
+        return _imported_osim(path)
     if path.suffix.lower() != ".urdf":
         raise UnloaderError("model must be a shipped name, a .urdf or an .osim file", file=path)
     return path
+
+
+def model_cache_dir() -> Path:
+    """Where imported .osim models are kept: ``$UNLOADER_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/unloader/models``, else ``~/.cache/unloader/models``."""
+    if os.environ.get("UNLOADER_CACHE_DIR"):
+        return Path(os.environ["UNLOADER_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "unloader" / "models"
+
+
+def _importer_digest() -> str:
+    """Hash of the importer's own source: a new importer never reuses an old import."""
+    here = Path(__file__).resolve().parent
+    h = hashlib.sha256(IMPORT_FORMAT.encode())
+    for name in ("osim.py", "urdf.py", "coupling.py", "knee.py", "meshes.py"):
+        h.update((here / name).read_bytes())
+    return h.hexdigest()[:8]
+
+
+def _imported_osim(path: Path) -> Path:
+    """URDF of an .osim, imported once per file content and importer version (cached).
+
+    The import is written to a fresh directory and renamed into place, so a reader never
+    sees half an import and concurrent batch workers importing the same file do not clash.
+    When the cache directory cannot be written, the system temp directory is used.
+    """
+    from pipeline.model.urdf import import_osim
+
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16] + "-" + _importer_digest()
+    for root in (model_cache_dir(), Path(tempfile.gettempdir()) / "unloader-models"):
+        target = root / digest
+        record = target / "import.json"
+        if record.is_file():
+            urdf = target / json.loads(record.read_text())["urdf"]
+            if urdf.is_file() and sidecar_path(urdf).is_file():
+                return urdf
+        try:
+            root.mkdir(parents=True, exist_ok=True)
+            staging = Path(tempfile.mkdtemp(prefix=f".{digest}-", dir=root))
+        except OSError:
+            continue
+        # imported under the final directory name: the URDF's package:// mesh paths name it
+        urdf = import_osim(path, staging / digest)
+        (staging / digest / "import.json").write_text(json.dumps({"urdf": urdf.name, "source": str(path)}))
+        try:
+            (staging / digest).rename(target)
+        except OSError:  # another process finished first: use its copy
+            pass
+        shutil.rmtree(staging, ignore_errors=True)
+        return target / urdf.name
+    raise UnloaderError("cannot write the imported model anywhere (cache and temp directories)", file=path)
 
 
 def sidecar_path(urdf: Path) -> Path:
