@@ -8,6 +8,7 @@ debug logging, ``-q`` only warnings and errors.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import sys
@@ -19,6 +20,28 @@ from pipeline.errors import UnloaderError
 log = logging.getLogger("unloader")
 
 EXIT_USER_ERROR = 2
+EXIT_INTERRUPTED = 130  # 128 + SIGINT
+EXIT_TERMINATED = 143  # 128 + SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is, so it unwinds like Ctrl-C: the batch writes its
+    summary, staging and temporary files are removed, the viewer's server is stopped."""
+
+
+def _raise_terminated(signum, frame) -> None:
+    raise Terminated()
+
+
+def _handle_sigterm():
+    """Turn SIGTERM into :class:`Terminated` in the main thread (where signals are delivered);
+    returns the previous handler (None off the main thread, where none is installed)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _raise_terminated)
 
 
 def _add_common(parser: argparse.ArgumentParser, *, top: bool = False) -> None:
@@ -47,10 +70,31 @@ def _output_dir(path: Path) -> Path:
 
 
 def _output_file(path: Path) -> Path:
-    """An output file the command may write; a directory there is a user error."""
+    """An output file the command may write: not a directory, never a device or FIFO, in a
+    folder that can be written (checked before any computing)."""
+    from pipeline.files import check_replaceable, check_writable_dir
+
     if path.is_dir():
         raise UnloaderError("is a directory (give an output file name)", file=path)
+    check_replaceable(path)
+    check_writable_dir(path.parent if str(path.parent) else Path("."))
     return path
+
+
+def _input_file(path, kind: str):
+    """A user's input file, refused before any parser opens it if it is not a regular file
+    within the size limit (a FIFO would block the parser, /dev/zero never end)."""
+    from pipeline.errors import check_input_file
+
+    check_input_file(path, kind)
+    return path
+
+
+def _model_argument(model: str) -> str:
+    """A model given as a file (.osim/.urdf, and a URDF's sidecar) is checked as an input file."""
+    if str(model).endswith((".osim", ".urdf")):
+        _input_file(model, "a model file")
+    return model
 
 
 # --------------------------------------------------------------------------- subcommands
@@ -72,10 +116,10 @@ def _own_trial(args: argparse.Namespace):
         return None
     if not all(given) or args.mass is None or args.height is None:
         raise UnloaderError("your own trial needs --kinematics IK.mot, --loads EXTERNAL_LOADS.xml, --mass KG and --height M")
-    for path in (args.kinematics, args.loads, args.joint_reaction, args.muscle_forces):
-        if path is not None and not path.is_file():
-            raise UnloaderError("file not found", file=path)
-    model = args.model
+    for path in (args.kinematics, args.loads, args.joint_reaction, args.muscle_forces, args.inverse_dynamics):
+        if path is not None:
+            _input_file(path, "an input file")
+    model = _model_argument(args.model)
     if model.endswith((".osim", ".urdf")):
         model = str(Path(model).resolve())
     return TrialSpec(
@@ -99,7 +143,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     config = load_config(args.config)
     trial = _own_trial(args) or args.trial
-    _output_dir(args.output)
+    _output_dir(args.output)  # run_trial checks it writable before computing
     outcome = job.run_trial(trial, config, args.output, plots=not args.no_plots, html=not args.no_html)
     print(outcome.summary)
     return 0
@@ -112,7 +156,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     _output_dir(args.output)
     source = Path(args.cohort)
-    specs = batch.read_manifest(source) if source.is_file() else batch.discover_cohort(source)
+    specs = batch.discover_cohort(source) if source.is_dir() else batch.read_manifest(source)
     report = batch.run_batch(
         specs, config, args.output, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet
     )
@@ -121,23 +165,60 @@ def cmd_batch(args: argparse.Namespace) -> int:
     return 1 if report.failed else 0
 
 
+MAX_FPS = 1000.0  # a frame per millisecond; more only multiplies the page's size
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     from pipeline.viewer import playback_from_results
 
-    if not args.fps > 0:
-        raise UnloaderError(f"--fps must be positive, not {args.fps:g}")
+    if not 0 < args.fps <= MAX_FPS:
+        raise UnloaderError(f"--fps must be in (0, {MAX_FPS:g}] frames per second, not {args.fps:g}")
+    _input_file(args.results, "a results file")
+    if args.model is not None:
+        _model_argument(args.model)
     if args.html is not None:
         _output_file(args.html)
         path, size = playback_from_results(args.results, html=args.html, fps=args.fps, model=args.model)
         print(f"wrote {path} ({size / 1e6:.2f} MB)")
         return 0
-    playback_from_results(args.results, fps=args.fps, model=args.model)
+    with _stop_children_on_exit():
+        playback_from_results(args.results, fps=args.fps, model=args.model)
     return 0
+
+
+class _stop_children_on_exit:
+    """However the live viewer ends (Ctrl-C, SIGTERM, an error), terminate the child processes
+    it started (the meshcat server): the viewer's own try/finally does it too; this is the
+    CLI's guarantee. Uses psutil (a dask dependency) when installed."""
+
+    def __enter__(self):
+        try:
+            import psutil
+        except ImportError:  # pragma: no cover
+            self.before = None
+            return self
+        self.psutil = psutil
+        self.before = {child.pid for child in psutil.Process().children()}
+        return self
+
+    def __exit__(self, *exc_info) -> bool:
+        if self.before is None:
+            return False
+        started = [c for c in self.psutil.Process().children() if c.pid not in self.before]
+        for child in started:
+            with contextlib.suppress(self.psutil.Error):
+                child.terminate()
+        _, alive = self.psutil.wait_procs(started, timeout=3)
+        for child in alive:
+            with contextlib.suppress(self.psutil.Error):
+                child.kill()
+        return False
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
     from pipeline.plots import plot_results
 
+    _input_file(args.results, "a results file")
     out = _output_dir(args.output or Path(args.results).with_suffix("").parent / (Path(args.results).stem + "_plots"))
     for path in plot_results(args.results, out):
         print(path)
@@ -168,7 +249,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     for index, path in enumerate(args.files):
         if index:
             print()
-        print(describe(path))
+        print(describe(_input_file(path, "an OpenSim file")))
     return 0
 
 
@@ -182,16 +263,40 @@ def cmd_config(args: argparse.Namespace) -> int:
 def cmd_import_osim(args: argparse.Namespace) -> int:
     from pipeline.model import import_osim
 
-    _output_dir(args.output)
+    from pipeline.files import check_writable_dir, safe_component
+
+    _input_file(args.model, "an .osim model")
+    check_writable_dir(_output_dir(args.output))
+    name = safe_component(args.name, "--name") if args.name is not None else safe_component(_osim_model_name(args.model), "the model's name")
     geometry = args.geometry or [Path(args.model).parent / "Geometry"]
-    urdf = import_osim(args.model, args.output, name=args.name, geometry_dirs=[g for g in geometry if Path(g).is_dir()])
+    urdf = import_osim(args.model, args.output, name=name, geometry_dirs=[g for g in geometry if Path(g).is_dir()])
     print(f"wrote {urdf} and {urdf.with_suffix('').with_suffix('.sidecar.json').name}")
     return 0
+
+
+def _osim_model_name(path: Path) -> str:
+    """The name an .osim gives its model (``<Model name=...>``), else the file's stem; read
+    through the checked reader with entities refused, only to choose a safe output name."""
+    from xml.etree import ElementTree as ET
+
+    from pipeline.errors import read_input_bytes
+
+    data = read_input_bytes(path, "an .osim model")
+    if b"<!ENTITY" in data or b"<!DOCTYPE" in data:
+        raise UnloaderError("declares a DOCTYPE or entities, which OpenSim models do not use", file=path)
+    try:
+        model = ET.fromstring(data).find("Model")
+    except ET.ParseError as exc:
+        raise UnloaderError(f"not an XML file: {exc}", file=path) from None
+    name = model.get("name") if model is not None else None
+    return name or Path(path).stem
 
 
 def cmd_kinematics(args: argparse.Namespace) -> int:
     from pipeline.model import body_origins_from_mot, load_model, write_body_origins_csv
 
+    _model_argument(args.model)
+    _input_file(args.motion, "an IK motion file")
     _output_file(args.output)
     kmodel = load_model(str(args.model), brace=False, geometry=False)
     time, origins, names = body_origins_from_mot(kmodel, args.motion)
@@ -371,6 +476,18 @@ def _setup_logging(args: argparse.Namespace) -> None:
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
 
 
+def _system_error(error: OSError) -> str:
+    """One line for an operating-system refusal while writing or reading (a full disk, a
+    read-only folder, a permission): the file, the reason, and that earlier results stand."""
+    import errno
+
+    where = f"{error.filename}: " if error.filename else ""
+    reason = error.strerror or str(error)
+    if error.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG):
+        reason += " (nothing was published; earlier results are intact)"
+    return f"{where}{reason}"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -378,15 +495,41 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USER_ERROR
     _setup_logging(args)
+    previous = _handle_sigterm()
+    try:
+        return _run_command(args)
+    except Terminated:  # a second SIGTERM while unwinding from the first
+        print("unloader: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
+    finally:
+        if previous is not None:
+            import signal
+
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run_command(args: argparse.Namespace) -> int:
     try:
         return int(args.func(args) or 0)
     except UnloaderError as error:
         print(f"unloader: error: {error.one_line()}", file=sys.stderr)
         return EXIT_USER_ERROR
+    except Terminated:
+        print("unloader: terminated (SIGTERM); finished results are kept, unfinished ones removed", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print("unloader: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except RecursionError:
+        print("unloader: error: an input is nested too deep to read", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except MemoryError:
+        print("unloader: error: out of memory (an input or a setting asks for more than this machine has)", file=sys.stderr)
+        return EXIT_USER_ERROR
     except BrokenPipeError:  # e.g. `unloader config | head`: the reader left, nothing to report
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except OSError as error:
+        print(f"unloader: error: {_system_error(error)}", file=sys.stderr)
+        return EXIT_USER_ERROR

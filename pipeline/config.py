@@ -27,7 +27,7 @@ from typing import Any
 
 import tomli_w
 
-from pipeline.errors import UnloaderError, read_input_bytes
+from pipeline.errors import MAX_TEXT_CONFIG_BYTES, UnloaderError, read_input_bytes
 from pipeline.files import atomic_write_text
 
 # section name -> (module, dataclass); a stage's section appears once its module exists.
@@ -154,11 +154,14 @@ def load_config(path: str | Path | None) -> RunConfig:
     return RunConfig(sections)
 
 
-def read_toml(path: str | Path, kind: str) -> dict[str, Any]:
-    """A user's TOML file as a dict; unreadable, not UTF-8 or not TOML is an UnloaderError."""
-    raw = read_input_bytes(path, kind)
+def read_toml(path: str | Path, kind: str, limit: int = MAX_TEXT_CONFIG_BYTES) -> dict[str, Any]:
+    """A user's TOML file as a dict; unreadable, larger than ``limit`` bytes, not UTF-8 (an
+    Excel byte-order mark is accepted), nested too deep or not TOML is an UnloaderError."""
+    raw = read_input_bytes(path, kind, limit)
     try:
-        return tomllib.loads(raw.decode("utf-8"))
+        return tomllib.loads(raw.decode("utf-8-sig"))
+    except RecursionError:
+        raise UnloaderError(f"not {kind}: tables or arrays nested too deep", file=path) from None
     except UnicodeDecodeError:
         raise UnloaderError(f"not {kind}: not UTF-8 text", file=path) from None
     except tomllib.TOMLDecodeError as exc:

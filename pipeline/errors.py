@@ -46,10 +46,62 @@ class UnloaderError(Exception):
         return ":".join(where) + (": " if where else "") + text
 
 
-def read_input_bytes(path: str | PathLike, kind: str) -> bytes:
-    """The bytes of a user's input file; a missing, directory or unreadable path is an UnloaderError.
+# The largest input file read (bytes), stated so that /dev/zero-like or runaway files are
+# refused before reading. A 10-minute full-body trial at 2 kHz is ~250 MB of text; a model
+# or setup file is a few MB.
+MAX_INPUT_BYTES = 512 * 1024 * 1024
+MAX_TEXT_CONFIG_BYTES = 16 * 1024 * 1024  # TOML configs, manifests, subject.toml, sidecars
+
+
+def _kind_of_special(mode: int) -> str:
+    import stat
+
+    for test, name in ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def check_input_file(path: str | PathLike, kind: str, limit: int = MAX_INPUT_BYTES) -> int:
+    """Refuse, before reading, anything but a regular file of at most ``limit`` bytes; returns its size.
+
+    A FIFO would block the reader forever and a device such as /dev/zero never ends: both
+    are refused by their type, without opening them.
+
+    Example
+    -------
+    >>> check_input_file("/dev/zero", "a storage file")
+    Traceback (most recent call last):
+    ...
+    pipeline.errors.UnloaderError: /dev/zero: is a character device, not a storage file
+    """
+    import os
+    import stat
+
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise UnloaderError("file not found", file=path) from None
+    except (OSError, ValueError) as exc:  # ENAMETOOLONG, ELOOP, EACCES on a folder, NUL byte
+        raise UnloaderError(f"cannot read the file: {getattr(exc, 'strerror', None) or exc}", file=path) from None
+    if stat.S_ISDIR(info.st_mode):
+        raise UnloaderError(f"is a directory, not {kind}", file=path)
+    if not stat.S_ISREG(info.st_mode):
+        raise UnloaderError(f"is {_kind_of_special(info.st_mode)}, not {kind}", file=path)
+    if info.st_size > limit:
+        raise UnloaderError(
+            f"is {info.st_size / 1e6:.0f} MB, larger than the {limit / 1e6:.0f} MB accepted for {kind}", file=path
+        )
+    return info.st_size
+
+
+def read_input_bytes(path: str | PathLike, kind: str, limit: int = MAX_INPUT_BYTES) -> bytes:
+    """The bytes of a user's input file; a missing, directory, special or too large file is an UnloaderError.
 
     ``kind`` names what the file should be, for the message ("an XML file", "a storage file").
+    The file is opened non-blocking and checked again once open (it cannot be swapped for a
+    FIFO between the check and the read), and at most ``limit`` bytes are read.
 
     Example
     -------
@@ -58,13 +110,33 @@ def read_input_bytes(path: str | PathLike, kind: str) -> bytes:
     ...
     pipeline.errors.UnloaderError: /no/such/walk.mot: file not found
     """
-    from pathlib import Path
+    import os
+    import stat
 
+    check_input_file(path, kind, limit)
     try:
-        return Path(path).read_bytes()
+        handle = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
         raise UnloaderError("file not found", file=path) from None
     except IsADirectoryError:
         raise UnloaderError(f"is a directory, not {kind}", file=path) from None
     except OSError as exc:
         raise UnloaderError(f"cannot read the file: {exc.strerror}", file=path) from None
+    try:
+        mode = os.fstat(handle).st_mode
+        if not stat.S_ISREG(mode):
+            raise UnloaderError(f"is {_kind_of_special(mode)}, not {kind}", file=path)
+        chunks, total = [], 0
+        while True:
+            chunk = os.read(handle, 1 << 20)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+            if total > limit:
+                raise UnloaderError(f"is larger than the {limit / 1e6:.0f} MB accepted for {kind}", file=path)
+        return b"".join(chunks)
+    except OSError as exc:
+        raise UnloaderError(f"cannot read the file: {exc.strerror}", file=path) from None
+    finally:
+        os.close(handle)

@@ -49,6 +49,9 @@ class TrialSpec:
     muscle_forces: Path | None = None
     oa_fraction: float | None = None
 
+    def __post_init__(self) -> None:
+        _check_subject(self)
+
     def input_files(self) -> dict[str, Path]:
         roles = ("kinematics", "external_loads", "inverse_dynamics", "joint_reaction", "muscle_forces")
         files = {role: Path(getattr(self, role)) for role in roles if getattr(self, role) is not None}
@@ -61,6 +64,25 @@ class TrialSpec:
         if self.model.endswith((".osim", ".urdf")):
             files["model"] = Path(self.model)
         return files
+
+
+MASS_RANGE_KG = (1.0, 700.0)  # an infant to the heaviest person recorded; 1e308 kg would make BW infinite
+HEIGHT_RANGE_M = (0.3, 3.0)  # the shortest and tallest people recorded lie inside
+
+
+def _check_subject(spec: TrialSpec) -> None:
+    """Subject values a body weight and a scaled model can be made from, and a braced side r or l."""
+    for label, value, (low, high), unit in (("mass", spec.mass, MASS_RANGE_KG, "kg"), ("height", spec.height, HEIGHT_RANGE_M, "m")):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            raise UnloaderError(f"subject {label} must be a number, not {value!r}")
+        if not low <= float(value) <= high:
+            raise UnloaderError(f"subject {label} {float(value):g} {unit} is outside {low:g}-{high:g} {unit}")
+    if spec.side not in ("r", "l"):
+        raise UnloaderError(f"side must be 'r' or 'l' (the braced knee), not {spec.side!r}")
+    if spec.oa_fraction is not None and not (
+        isinstance(spec.oa_fraction, (int, float, np.floating)) and 0.0 <= float(spec.oa_fraction) <= 1.0
+    ):
+        raise UnloaderError(f"oa_fraction (P_OA) must be a number in 0-1, not {spec.oa_fraction!r}")
 
 
 @dataclasses.dataclass
@@ -101,8 +123,20 @@ class TrialSummary:
 
 
 def result_path(out_dir: Path, spec: TrialSpec) -> Path:
-    """Where a trial's results file goes: ``OUT/<subject>/<trial>.h5``."""
-    return Path(out_dir) / spec.subject / f"{spec.trial}.h5"
+    """Where a trial's results file goes: ``OUT/<subject>/<trial>.h5`` (names made plain file names)."""
+    from pipeline.files import safe_component
+
+    subject, trial = safe_component(spec.subject, "subject name"), safe_component(spec.trial, "trial name")
+    return Path(out_dir) / subject / f"{trial}.h5"
+
+
+def check_inputs_readable(spec: TrialSpec, config: RunConfig) -> None:
+    """Every input file of the trial is a regular file within the size limit, checked before
+    any parser opens it (a FIFO would block, /dev/zero never end)."""
+    from pipeline.errors import check_input_file
+
+    for role, path in run_input_files(spec, config).items():
+        check_input_file(path, f"the trial's {role.replace('_', ' ')} file")
 
 
 def config_for(spec: TrialSpec, config: RunConfig) -> RunConfig:
@@ -369,25 +403,33 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
     )
 
 
-def compute_and_write(spec: TrialSpec, config: RunConfig, out_dir: str | Path) -> tuple[TrialOutputs, Path, TrialSummary]:
-    """Compute one trial and write ``OUT/<subject>/<trial>.h5`` atomically."""
+def compute_and_write(
+    spec: TrialSpec, config: RunConfig, out_dir: str | Path, *, write_dir: str | Path | None = None
+) -> tuple[TrialOutputs, Path, TrialSummary]:
+    """Compute one trial and write ``OUT/<subject>/<trial>.h5`` atomically.
+
+    With ``write_dir`` (a staging directory) the file is written there instead, under the
+    same relative name; the summary still names its final place in ``out_dir``.
+    """
     from pipeline.results import write_results
 
     started = time.perf_counter()
     config = config_for(spec, config)
+    check_inputs_readable(spec, config)
     outputs = compute_stages(spec, config)
     path = result_path(Path(out_dir), spec)
     row = summarise(spec, outputs, path, time.perf_counter() - started)
+    written = result_path(Path(write_dir), spec) if write_dir is not None else path
     write_results(
-        path,
+        written,
         {**outputs.stages, "summary": row},
         trial=f"{spec.subject}/{spec.trial}",
         config_toml=config_to_toml(config),
         inputs=run_input_files(spec, config),
         extra={**outputs.provenance, "input_key": input_key(spec, config)},
     )
-    log.info("%s/%s written to %s in %.1f s", spec.subject, spec.trial, path, row.elapsed_s)
-    return outputs, path, row
+    log.info("%s/%s written to %s in %.1f s", spec.subject, spec.trial, written, row.elapsed_s)
+    return outputs, written, row
 
 
 def run_spec(spec: TrialSpec, config: RunConfig, out_dir: str | Path) -> TrialSummary:
@@ -449,33 +491,83 @@ def run_trial(
 
     ``trial`` is a shipped trial name (``pipeline.datasets.shipped_trials()``) or a spec.
     Writes ``OUT/<subject>/<trial>.h5``, ``<trial>.config.toml`` (the resolved config),
-    ``<trial>_plots/*.png`` and ``<trial>.html`` (standalone meshcat playback).
+    ``<trial>_*.sto``, ``<trial>_plots/*.png`` and ``<trial>.html`` (standalone meshcat
+    playback). The set is published whole or not at all: the output directory is checked
+    writable before computing, every file is written to a staging directory inside it, then
+    all are moved into place together, replacing the previous set of the trial whole; a
+    failure (a full disk, a read-only folder, an interruption) leaves the previous set intact.
     """
-    from pipeline.config import save_config
-    from pipeline.unloading import table1_rows
+    from pipeline.files import check_writable_dir, new_staging_dir, remove_stale_staging
+    from pipeline.output_lock import output_lock
 
     spec = shipped_spec(trial) if isinstance(trial, str) else trial
-    outputs, path, row = compute_and_write(spec, config, out_dir)
-    config_file = save_config(config_for(spec, config), path.with_suffix(".config.toml"))
-    from pipeline.results import export_sto
+    out_dir = check_writable_dir(out_dir)
+    final = result_path(out_dir, spec)
+    with output_lock(out_dir):
+        remove_stale_staging(out_dir)
+        staging = new_staging_dir(out_dir)
+        try:
+            outcome = _compute_and_stage(spec, config, out_dir, staging, plots=plots, html=html)
+            _publish_trial(staging, out_dir, final)
+            return outcome
+        finally:
+            import shutil
 
-    sto_files = export_sto(outputs.stages, path.with_suffix(""))
-    sto_files.append(_write_inverse_dynamics(spec, outputs, path.with_name(f"{spec.trial}_inverse_dynamics.sto")))
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+def _trial_outputs(folder: Path, trial_stem: str) -> list[Path]:
+    """Every output of one trial's set in ``folder``: ``<trial>.h5``, ``.config.toml``, ``.html``,
+    ``<trial>_*.sto`` and the ``<trial>_plots`` folder."""
+    names = [f"{trial_stem}.h5", f"{trial_stem}.config.toml", f"{trial_stem}.html", f"{trial_stem}_plots"]
+    found = [folder / name for name in names if (folder / name).exists()]
+    return found + sorted(folder.glob(f"{trial_stem}_*.sto"))
+
+
+def _publish_trial(staging: Path, out_dir: Path, final: Path) -> None:
+    """Move the staged set of one trial onto ``final``'s folder, replacing its previous set whole."""
+    from pipeline.files import publish_set
+
+    staged_folder = staging / final.parent.relative_to(out_dir)
+    stem = final.stem
+    staged = {path: final.parent / path.name for path in _trial_outputs(staged_folder, stem)}
+    previous = _trial_outputs(final.parent, stem) if final.parent.is_dir() else []
+    publish_set(staged, previous, staging / ".previous")
+
+
+def _compute_and_stage(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, *, plots: bool, html: bool) -> RunOutcome:
+    """Compute the trial and write its whole set under ``staging``; the outcome names the final paths."""
+    from pipeline.config import save_config
+    from pipeline.results import export_sto
+    from pipeline.unloading import table1_rows
+
+    outputs, staged, row = compute_and_write(spec, config, out_dir, write_dir=staging)
+    final = result_path(out_dir, spec)
+
+    def moved(path: Path) -> Path:
+        return final.parent / Path(path).relative_to(staged.parent)
+
+    config_file = save_config(config_for(spec, config), staged.with_suffix(".config.toml"))
+    sto_files = export_sto(outputs.stages, staged.with_suffix(""))
+    sto_files.append(_write_inverse_dynamics(spec, outputs, staged.with_name(f"{staged.stem}_inverse_dynamics.sto")))
     figures: list[Path] = []
     if plots:
         from pipeline.plots import plot_all
 
-        figures = plot_all(outputs.stages, path.parent / f"{spec.trial}_plots")
+        figures = plot_all(outputs.stages, staged.parent / f"{staged.stem}_plots")
     page, size = None, 0
     if html:
         from pipeline.viewer import playback_from_results
 
-        page, size = playback_from_results(path, html=path.with_suffix(".html"))
+        page, size = playback_from_results(staged, html=staged.with_suffix(".html"))
     text = _summary_table(spec, row, table1_rows(outputs.stages["unloading"]))
-    text += f"\n\nresults  {path}\nconfig   {config_file}"
-    text += "".join(f"\nsto      {p}" for p in sto_files)
+    text += f"\n\nresults  {final}\nconfig   {moved(config_file)}"
+    text += "".join(f"\nsto      {moved(p)}" for p in sto_files)
     if figures:
-        text += f"\nplots    {figures[0].parent}/ ({len(figures)} PNG)"
+        text += f"\nplots    {moved(figures[0].parent)}/ ({len(figures)} PNG)"
     if page:
-        text += f"\nplayback {page} ({size / 1e6:.1f} MB)"
-    return RunOutcome(path, config_file, sto_files, figures, page, size, text)
+        text += f"\nplayback {moved(page)} ({size / 1e6:.1f} MB)"
+    return RunOutcome(
+        final, moved(config_file), [moved(p) for p in sto_files], [moved(p) for p in figures],
+        moved(page) if page else None, size, text,
+    )

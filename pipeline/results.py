@@ -14,9 +14,10 @@ A stage output is a dataclass; arrays become datasets, scalars and strings attri
 lists of strings string datasets, nested dataclasses and dicts subgroups.
 :func:`read_stage` rebuilds the same dataclass from its group.
 
-The file is written to a temporary name in the same directory and renamed into place only
-when complete: an interrupted run never leaves a truncated file and never destroys an
-earlier good one.
+The file is built in memory (h5py on a BytesIO), then its bytes are written to a temporary
+name in the same directory and renamed into place only when complete: an interrupted run
+never leaves a truncated file and never destroys an earlier good one, and a full disk is an
+ordinary ``OSError`` from ``write`` (HDF5 itself never meets it; it is not fail-safe there).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ import h5py
 import numpy as np
 
 from pipeline import __version__
-from pipeline.files import publish, temporary_beside
+from pipeline.files import atomic_write_bytes
 
 _STRING = h5py.string_dtype("utf-8")
 _NONE = "__none__"
@@ -162,17 +163,22 @@ def write_results(
     source, ...).
     """
     path = Path(path)
-    temporary = temporary_beside(path)
-    try:
-        with h5py.File(temporary, "w") as h5:
-            _write_provenance(h5, trial=trial, config_toml=config_toml, inputs=inputs, extra=extra or {})
-            for name, output in stages.items():
-                _write_dataclass(h5.create_group(name), output)
-        publish(temporary, path)  # atomic on POSIX: readers see the old file or the new one
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    image = results_image(stages, trial=trial, config_toml=config_toml, inputs=inputs, extra=extra)
+    return atomic_write_bytes(path, image)
+
+
+def results_image(
+    stages: dict[str, Any], *, trial: str, config_toml: str, inputs: dict[str, Path], extra: dict[str, Any] | None = None
+) -> bytes:
+    """The bytes of a results file (see :func:`write_results`), built in memory."""
+    import io
+
+    buffer = io.BytesIO()
+    with h5py.File(buffer, "w") as h5:
+        _write_provenance(h5, trial=trial, config_toml=config_toml, inputs=inputs, extra=extra or {})
+        for name, output in stages.items():
+            _write_dataclass(h5.create_group(name), output)
+    return buffer.getvalue()
 
 
 def _write_provenance(h5: h5py.File, *, trial: str, config_toml: str, inputs: dict, extra: dict) -> None:

@@ -331,7 +331,8 @@ def convert_osim_meshes(model: OsimModel, search: list[Path], out_dir: Path, uri
     aliases = aliases or {}
     for body in model.bodies:
         for mesh in body.meshes:
-            candidates = [Path(base) / f for base in search for f in (mesh.file, aliases.get(mesh.file, mesh.file))]
+            candidates = [Path(base) / f for base in search for f in (mesh.file, aliases.get(mesh.file, mesh.file))
+                          if Path(base).resolve() in (Path(base) / f).resolve().parents]  # only inside --geometry
             src = next((c for c in candidates if c.is_file()), None)
             if src is None or mesh.file in mesh_map:
                 continue

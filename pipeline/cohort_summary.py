@@ -1,0 +1,101 @@
+"""The cohort summary table: one row per trial, as CSV (and Parquet when pyarrow is installed).
+
+The table is a pandas DataFrame (pandas imported when a summary is written): every
+:class:`pipeline.job.TrialSummary` field and, from the trial specs, the subject's
+``height_m``, ``oa_fraction`` and braced ``side`` after ``mass_kg``. Both files are written
+to a temporary name and renamed into place.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import importlib.util
+import io
+from pathlib import Path
+
+from pipeline.errors import read_input_bytes
+from pipeline.files import publish, temporary_beside
+from pipeline.job import TrialSpec, TrialSummary
+
+SUMMARY_NAME = "cohort_summary.csv"
+PARQUET_NAME = "cohort_summary.parquet"
+SPEC_COLUMNS = ("height_m", "oa_fraction", "side")  # inserted after mass_kg when the specs are known
+
+
+def summary_rows(summaries: list[TrialSummary], specs: list[TrialSpec] | None = None) -> list[dict]:
+    """The summary table as dicts: every TrialSummary field and, when the specs are given,
+    each trial's ``height_m``, ``oa_fraction`` and ``side`` after ``mass_kg``."""
+    by_trial = {(s.subject, s.trial): s for s in specs or []}
+    rows = []
+    for summary in summaries:
+        row = dataclasses.asdict(summary)
+        if specs is not None:
+            spec = by_trial.get((summary.subject, summary.trial))
+            extra = dict.fromkeys(SPEC_COLUMNS)
+            if spec is not None:
+                extra = {"height_m": spec.height, "oa_fraction": spec.oa_fraction, "side": spec.side}
+            row = _insert_after(row, "mass_kg", extra)
+        rows.append(row)
+    return rows
+
+
+def _insert_after(row: dict, key: str, extra: dict) -> dict:
+    items = list(row.items())
+    at = list(row).index(key) + 1
+    return dict(items[:at] + list(extra.items()) + items[at:])
+
+
+def summary_table(rows: list[dict]):
+    """The rows as a pandas DataFrame, columns in the TrialSummary order even when empty."""
+    import pandas as pd
+
+    columns = list(rows[0]) if rows else [f.name for f in dataclasses.fields(TrialSummary)]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def write_summaries(out_dir: Path, summaries: list[TrialSummary], specs: list[TrialSpec] | None = None) -> Path:
+    """``OUT/cohort_summary.csv`` (and ``.parquet`` when pyarrow is installed); returns the CSV."""
+    table = summary_table(summary_rows(summaries, specs))
+    path = write_summary_csv(Path(out_dir) / SUMMARY_NAME, table)
+    if importlib.util.find_spec("pyarrow") is not None:
+        write_summary_parquet(Path(out_dir) / PARQUET_NAME, table)
+    return path
+
+
+def _atomic_write(path: Path, write) -> Path:
+    """Call ``write(temporary_path)``, then rename the temporary file onto ``path``."""
+    temporary = temporary_beside(path, suffix="")
+    try:
+        write(temporary)
+        return publish(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+
+
+def write_summary_csv(path: Path, rows) -> Path:
+    """One row per trial (a DataFrame, dicts or TrialSummary), written atomically; NaN as ``nan``."""
+    if not hasattr(rows, "to_csv"):
+        rows = summary_table([dataclasses.asdict(r) if dataclasses.is_dataclass(r) else r for r in rows])
+    return _atomic_write(Path(path), lambda temporary: rows.to_csv(temporary, index=False, na_rep="nan"))
+
+
+def write_summary_parquet(path: Path, rows) -> Path:
+    """The same table as Parquet (needs pyarrow), written atomically."""
+    if not hasattr(rows, "to_parquet"):
+        rows = summary_table(list(rows))
+    return _atomic_write(Path(path), lambda temporary: rows.to_parquet(temporary, index=False))
+
+
+def read_summary_csv(path: str | Path) -> list[dict]:
+    """The rows of a cohort summary CSV, numbers as floats (``nan`` for missing)."""
+    text = read_input_bytes(path, "a cohort summary CSV").decode("utf-8-sig")
+    return [{key: _number_or_text(value) for key, value in row.items()} for row in csv.DictReader(io.StringIO(text))]
+
+
+def _number_or_text(value: str):
+    try:
+        return float(value)
+    except ValueError:
+        return value

@@ -1,0 +1,184 @@
+"""Cohorts as lists of trials: batch manifests (TOML or CSV) and cohort directory trees.
+
+A manifest row or a ``subject.toml`` becomes a :class:`pipeline.job.TrialSpec`; every field
+is checked here (its type, a finite subject mass and height in human ranges, the braced
+``side`` r or l, an OA fraction in 0–1), so a wrong cell is one error naming the manifest,
+its line (CSV) and the field.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from pathlib import Path
+
+from pipeline.config import read_toml
+from pipeline.errors import MAX_TEXT_CONFIG_BYTES, UnloaderError, read_input_bytes
+from pipeline.files import safe_component
+from pipeline.job import TrialSpec
+
+_SPEC_KEYS = {f.name for f in dataclasses.fields(TrialSpec)}
+_PATH_KEYS = ("kinematics", "external_loads", "inverse_dynamics", "joint_reaction", "muscle_forces")
+_TEXT_KEYS = ("subject", "trial", "model", "side")
+_NUMBER_KEYS = ("mass", "height", "oa_fraction")
+
+
+def read_manifest(path: str | Path) -> list[TrialSpec]:
+    """Trials listed in a TOML or CSV manifest; relative paths are relative to the manifest.
+
+    TOML: a ``[[trial]]`` array of tables with the :class:`TrialSpec` fields, and optional
+    ``[subject.NAME]`` tables of per-subject overrides (``mass``, ``height``,
+    ``oa_fraction``, ``model``, ``side``) applied to that subject's trials. CSV (UTF-8, an
+    Excel byte-order mark is accepted): one row per trial, columns named as the TrialSpec
+    fields.
+
+    Example
+    -------
+    A TOML manifest::
+
+        [subject.s01]
+        mass = 72.6
+        height = 1.80
+        oa_fraction = 0.75
+        side = "r"
+
+        [[trial]]
+        subject = "s01"
+        trial = "walk1"
+        model = "subject01"
+        kinematics = "s01/walk1_ik.mot"
+        external_loads = "s01/walk1_grf.xml"
+    """
+    path = Path(path)
+    if path.suffix.lower() == ".csv":
+        rows = _csv_rows(path)
+        subjects: dict = {}
+    else:
+        document = read_toml(path, "a TOML manifest")
+        trials, subjects = document.get("trial", []), document.get("subject", {})
+        if not isinstance(trials, list) or not all(isinstance(row, dict) for row in trials):
+            raise UnloaderError("'trial' must be an array of tables: [[trial]] ...", file=path)
+        if not isinstance(subjects, dict) or not all(isinstance(v, dict) for v in subjects.values()):
+            raise UnloaderError("'subject' must hold tables: [subject.NAME] ...", file=path)
+        rows = [(None, row) for row in trials]
+    if not rows:
+        raise UnloaderError("the manifest lists no trials", file=path)
+    return [_spec_from_row(row, subjects.get(str(row.get("subject", "")), {}), path, line) for line, row in rows]
+
+
+def _csv_rows(path: Path) -> list[tuple[int, dict]]:
+    """(line, row) of a CSV manifest; more cells than header columns is an error."""
+    try:
+        text = read_input_bytes(path, "a CSV manifest", MAX_TEXT_CONFIG_BYTES).decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise UnloaderError("not a CSV manifest: not UTF-8 text", file=path) from None
+    reader = csv.DictReader(text.splitlines())
+    rows = []
+    try:
+        for row in reader:
+            if None in row:
+                raise UnloaderError("more cells than header columns", file=path, line=reader.line_num)
+            rows.append((reader.line_num, row))
+    except csv.Error as exc:
+        raise UnloaderError(f"not a CSV manifest: {exc}", file=path, line=reader.line_num) from None
+    if reader.fieldnames is not None and any(name is None or not name.strip() for name in reader.fieldnames):
+        raise UnloaderError("a header column has no name", file=path, line=1)
+    return rows
+
+
+def _spec_from_row(row: dict, subject_overrides: dict, manifest: Path, line: int | None) -> TrialSpec:
+    merged = {**subject_overrides, **{k: v for k, v in row.items() if v not in ("", None)}}
+    unknown = set(map(str, merged)) - _SPEC_KEYS
+    if unknown:
+        raise UnloaderError(f"unknown manifest field(s) {sorted(unknown)}", file=manifest, line=line)
+    for required in ("subject", "trial", "kinematics", "external_loads", "mass", "height"):
+        if required not in merged:
+            raise UnloaderError(f"trial {row.get('trial', '?')!r} lacks {required!r}", file=manifest, line=line)
+    for key in (*_PATH_KEYS, *_TEXT_KEYS):
+        if key in merged:
+            merged[key] = _text(merged[key], key, manifest, line)
+    for key in _PATH_KEYS:
+        if merged.get(key):
+            merged[key] = (manifest.parent / merged[key]).resolve()
+    model = merged.get("model", "subject01")
+    if model.endswith((".osim", ".urdf")):
+        model = str((manifest.parent / model).resolve())
+    merged["model"] = model
+    for key in _NUMBER_KEYS:
+        if merged.get(key) is not None:
+            merged[key] = _number(merged[key], key, manifest, line)
+    try:
+        return TrialSpec(**merged)
+    except UnloaderError as error:  # TrialSpec's own range checks: say which row set the value
+        raise UnloaderError(error.message, file=manifest, line=line) from None
+
+
+def _text(value, key: str, manifest: Path, line: int | None) -> str:
+    """A text field; a TOML integer (``subject = 3``) is taken as its digits, a table or list is an error."""
+    if isinstance(value, bool) or not isinstance(value, (str, int)):
+        raise UnloaderError(f"{key!r} must be text, not {value!r}", file=manifest, line=line)
+    text = str(value).strip()
+    if "\x00" in text:
+        raise UnloaderError(f"{key!r} holds a NUL character", file=manifest, line=line)
+    return text
+
+
+def _number(value, key: str, manifest: Path, line: int | None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+        raise UnloaderError(f"{key!r} must be a number, not {value!r}", file=manifest, line=line)
+    try:
+        number = float(value)
+    except ValueError:
+        raise UnloaderError(f"{key!r} must be a number, not {value!r}", file=manifest, line=line) from None
+    if not math.isfinite(number):
+        raise UnloaderError(f"{key!r} must be a finite number, not {value!r}", file=manifest, line=line)
+    return number
+
+
+def discover_cohort(root: str | Path) -> list[TrialSpec]:
+    """Trials in a directory tree: ``ROOT/<subject>/subject.toml`` plus trial files.
+
+    ``subject.toml`` gives ``mass`` (kg), ``height`` (m), ``model`` (a shipped model name or
+    a path relative to the folder) and optionally ``oa_fraction`` and ``side`` (the braced
+    knee, r or l). Each ``<trial>_ik.mot`` is a trial; beside it ``<trial>_grf.xml``
+    (ExternalLoads, required), ``<trial>_jr*.sto`` (JointReaction) and
+    ``<trial>_so_force.sto`` (muscle forces).
+    """
+    root = Path(root)
+    specs = []
+    for subject_file in sorted(root.glob("*/subject.toml")):
+        folder = subject_file.parent
+        subject = read_toml(subject_file, "a subject.toml", MAX_TEXT_CONFIG_BYTES)
+        for ik in sorted(folder.glob("*_ik.mot")):
+            stem = ik.name[: -len("_ik.mot")]
+            row = {
+                "subject": folder.name,
+                "trial": stem,
+                "kinematics": ik.name,
+                "external_loads": f"{stem}_grf.xml",
+                **subject,
+            }
+            jr = sorted(folder.glob(f"{stem}_jr*.sto"))
+            if jr:
+                row["joint_reaction"] = jr[0].name
+            so = folder / f"{stem}_so_force.sto"
+            if so.is_file():
+                row["muscle_forces"] = so.name
+            specs.append(_spec_from_row(row, {}, subject_file, None))
+    if not specs:
+        raise UnloaderError("no <subject>/subject.toml with *_ik.mot trials found", file=root)
+    return specs
+
+
+def check_cohort(specs: list[TrialSpec]) -> None:
+    """UnloaderError unless every trial has its own, plain ``<subject>/<trial>`` output name."""
+    seen: set[tuple[str, str]] = set()
+    for spec in specs:
+        for label, name in (("subject", spec.subject), ("trial", spec.trial)):
+            if not name or name in (".", "..") or "/" in name or "\\" in name or name.startswith("."):
+                raise UnloaderError(f"{label} name {name!r} cannot be a folder or file name")
+        key = (safe_component(spec.subject).lower(), safe_component(spec.trial).lower())  # one file per trial
+        if key in seen:
+            raise UnloaderError(f"trial {spec.subject}/{spec.trial} is listed twice")
+        seen.add(key)

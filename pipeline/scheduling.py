@@ -1,0 +1,155 @@
+"""Where a batch's trials run: local worker processes or a Dask cluster, behind one
+:class:`concurrent.futures.Executor` (Dask's through ``Client.get_executor()``).
+
+A ``--scheduler`` address is checked before use (``[tcp://|tls://]HOST:PORT``); for plain
+TCP the endpoint is first probed with a bounded wait for the scheduler's opening handshake,
+whose announced length must be small: an endpoint that accepts and never answers, or answers
+something that is not Dask (which would make Dask allocate whatever size its first 8 bytes
+claim), is one error instead of a hang or an allocation of exabytes. Dask's own connect and
+comm timeouts are set to the same bound.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import logging
+import os
+import re
+import signal
+import socket
+import struct
+import threading
+import time
+
+from pipeline.errors import UnloaderError
+
+log = logging.getLogger(__name__)
+
+SCHEDULER_TIMEOUT = "10s"  # connecting to a Dask scheduler, and waiting for its first answer
+MAX_HANDSHAKE_BYTES = 1 << 20  # a Dask handshake is ~100 bytes; anything larger is not Dask
+_ADDRESS = re.compile(r"^(?:(?P<scheme>tcp|tls)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(?P<port>\d{1,5})$")
+
+
+def _timeout_s() -> float:
+    import dask.utils
+
+    return float(dask.utils.parse_timedelta(SCHEDULER_TIMEOUT))
+
+
+def check_scheduler_address(address: str) -> tuple[str, str, int]:
+    """(scheme, host, port) of a Dask scheduler address; anything else is an UnloaderError."""
+    match = _ADDRESS.match(address.strip())
+    if not match or not 0 < int(match["port"]) < 65536:
+        raise UnloaderError(f"--scheduler {address!r} is not a Dask scheduler address (tcp://HOST:PORT)")
+    return match["scheme"] or "tcp", match["host"].strip("[]"), int(match["port"])
+
+
+def probe_scheduler(host: str, port: int, timeout_s: float) -> None:
+    """Connect and read the scheduler's handshake length within ``timeout_s`` in all; check it is plausible."""
+    deadline = time.monotonic() + timeout_s
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s) as sock:
+            header = b""
+            while len(header) < 8:
+                sock.settimeout(max(0.01, deadline - time.monotonic()))
+                chunk = sock.recv(8 - len(header))
+                if not chunk:
+                    raise UnloaderError(f"the Dask scheduler at {host}:{port} closed the connection without a handshake")
+                header += chunk
+    except socket.timeout:
+        raise UnloaderError(f"the Dask scheduler at {host}:{port} did not answer within {timeout_s:g} s") from None
+    except OSError as exc:
+        raise UnloaderError(f"cannot reach the Dask scheduler at {host}:{port}: {exc.strerror or exc}") from None
+    (length,) = struct.unpack("<Q", header)
+    if not 0 < length <= MAX_HANDSHAKE_BYTES:
+        raise UnloaderError(f"{host}:{port} does not speak the Dask protocol (its first message claims {length} bytes)")
+
+
+def connect_scheduler(address: str):
+    """A ``distributed.Client`` on a checked, probed address, every wait bounded by SCHEDULER_TIMEOUT."""
+    try:
+        import dask
+        from distributed import Client
+    except ImportError:
+        raise UnloaderError("--scheduler needs Dask: pip install 'unloader[batch]'") from None
+    scheme, host, port = check_scheduler_address(address)
+    timeout = _timeout_s()
+    if scheme == "tcp":
+        probe_scheduler(host, port, timeout)
+    settings = {"distributed.comm.timeouts.connect": f"{timeout}s", "distributed.comm.timeouts.tcp": f"{timeout}s"}
+    try:
+        with dask.config.set(settings):
+            return Client(address, timeout=f"{timeout}s")
+    except (OSError, ValueError, TypeError, MemoryError) as exc:
+        raise UnloaderError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+
+
+def _init_worker(parent_pid: int) -> None:
+    """Set up a local worker process: Ctrl-C is the parent's to handle (it stops the workers),
+    log records go to the trials' log files only (not over the progress bar), and the worker
+    exits when its parent dies (a SIGKILLed batch must not leave orphans computing)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the CLI's handler: the parent stops its workers
+    logging.getLogger("pipeline").propagate = False
+    threading.Thread(target=_exit_with_parent, args=(parent_pid,), daemon=True, name="unloader-parent-watch").start()
+
+
+def _exit_with_parent(parent_pid: int, period_s: float = 0.25) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(period_s)
+    os._exit(1)
+
+
+class Executor:
+    """Context manager choosing local processes, a Dask cluster, or a given executor.
+
+    On KeyboardInterrupt local workers are terminated at once (not waited for) and the Dask
+    client is closed, which cancels its tasks.
+    """
+
+    def __init__(self, jobs, scheduler, executor, n_trials: int):
+        self.jobs, self.scheduler, self.given, self.n_trials = jobs, scheduler, executor, n_trials
+        self.client = None
+        self.pool = None
+
+    def __enter__(self) -> cf.Executor:
+        if self.given is not None:
+            return self.given
+        if self.scheduler:
+            return self._dask_executor()
+        workers = max(1, min(self.jobs or available_cores(), self.n_trials))
+        self.pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(os.getpid(),))
+        return self.pool
+
+    def _dask_executor(self) -> cf.Executor:
+        self.client = connect_scheduler(self.scheduler)
+        return self.client.get_executor()
+
+    def __exit__(self, exc_type, exc, traceback) -> bool:
+        if self.pool is not None:
+            if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
+                _terminate_workers(self.pool)
+            self.pool.shutdown(wait=True, cancel_futures=True)
+        if self.client is not None:
+            self.client.close()
+        return False
+
+
+def available_cores() -> int:
+    """The cores this process may use (its CPU affinity, e.g. under a cluster's cgroup)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
+
+
+def _terminate_workers(pool: cf.ProcessPoolExecutor) -> None:
+    """Stop a process pool's workers now (SIGTERM), without waiting for their trials."""
+    if hasattr(pool, "terminate_workers"):  # Python >= 3.14
+        pool.terminate_workers()
+        return
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # private before 3.14
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=5)
