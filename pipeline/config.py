@@ -41,6 +41,13 @@ SECTIONS: dict[str, tuple[str, str]] = {
 }
 
 
+# No parameter of any stage is near these in SI units (the largest, the bone stiffness K2,
+# is ~1e9 N/m^1.5): larger values are typing mistakes that would overflow (1e308 kg makes
+# BW infinite) or ask for absurd arrays.
+MAX_PARAMETER_MAGNITUDE = 1e15
+MAX_INTEGER_PARAMETER = 2**31 - 1
+
+
 def _section_classes() -> dict[str, type]:
     classes = {}
     for section, (module_name, class_name) in SECTIONS.items():
@@ -122,7 +129,13 @@ def _coerce(current: Any, value: Any, *, where: str, file: Path | None) -> Any:
     if isinstance(current, float) and isinstance(value, (int, float)):
         if math.isnan(value):  # ±inf is meaningful (an open time window), NaN never is
             raise UnloaderError(f"{where} must be a number, not nan", file=file)
+        if math.isinf(value) and not math.isinf(current):
+            raise UnloaderError(f"{where} must be finite (only an open time window may be infinite), not {value}", file=file)
+        if math.isfinite(value) and abs(value) > MAX_PARAMETER_MAGNITUDE:
+            raise UnloaderError(f"{where} = {value:g} is beyond any physical value here (|x| <= {MAX_PARAMETER_MAGNITUDE:g} in SI)", file=file)
         return float(value)
+    if isinstance(current, int) and isinstance(value, int) and abs(value) > MAX_INTEGER_PARAMETER:
+        raise UnloaderError(f"{where} = {value} is too large (|n| <= {MAX_INTEGER_PARAMETER})", file=file)
     if isinstance(current, (tuple, list)) and isinstance(value, list):
         kinds = {type(v) for v in current}
         numeric = kinds <= {int, float} and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)

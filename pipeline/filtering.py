@@ -42,6 +42,9 @@ PADDINGS = ("odd_half", "scipy_odd")
 _EPS = np.finfo(float).eps  # SimTK::Eps, the test for an uneven time step
 
 
+MAX_FILTER_ORDER = 12  # a 6 Hz gait low-pass of order 12 already falls 72 dB per octave
+
+
 @dataclass(frozen=True)
 class FilterConfig:
     """How coordinates are low-passed and differentiated before inverse dynamics.
@@ -79,6 +82,8 @@ class FilterConfig:
     def __post_init__(self):
         if not np.isfinite(self.cutoff_hz):
             raise UnloaderError(f"lowpass cutoff must be a number of Hz (negative: no filtering), not {self.cutoff_hz}")
+        if not (isinstance(self.order, int) and 1 <= self.order <= MAX_FILTER_ORDER):  # beyond: no use, ill-conditioned
+            raise UnloaderError(f"filter order must be an integer 1-{MAX_FILTER_ORDER}, not {self.order!r}")
 
     @property
     def filtered(self) -> bool:

@@ -298,6 +298,25 @@ def _check_braced_side(spec: TrialSpec, kmodel) -> None:
         )
 
 
+def _mean_rate_hz(time: np.ndarray) -> float:
+    time = np.asarray(time, float)
+    return float((len(time) - 1) / (time[-1] - time[0])) if len(time) > 1 and time[-1] > time[0] else float("nan")
+
+
+def _check_sample_rates(spec: TrialSpec, trial) -> None:
+    """Warn when the GRF is sampled more coarsely than the kinematics: the loads are then
+    interpolated between samples further apart than the motion's (e.g. 7 Hz under 60 Hz)."""
+    kinematics_hz = _mean_rate_hz(trial.time)
+    for load in trial.external_loads:
+        grf_hz = _mean_rate_hz(load.time)
+        if grf_hz < kinematics_hz:
+            log.warning(
+                "%s: the force %r is sampled at %.3g Hz, below the kinematics' %.3g Hz: the loads are "
+                "interpolated between coarse samples (export the GRF at its recorded rate)",
+                spec.external_loads, load.name, grf_hz, kinematics_hz,
+            )
+
+
 def _check_knee_coordinates(spec: TrialSpec, kmodel, trial) -> None:
     """The braced knee's flexion must come from the trial, not from a default (OpenSim's ID would default it)."""
     knee = kmodel.knee.flexion_coordinate
@@ -340,6 +359,7 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     log.info("%s/%s: model %s (%d coordinates)", spec.subject, spec.trial, kmodel.name, len(kmodel.coordinate_names))
     _check_braced_side(spec, kmodel)
     trial = _load_trial(spec, config, kmodel)
+    _check_sample_rates(spec, trial)
     _check_knee_coordinates(spec, kmodel, trial)
     dynamics = inverse_dynamics(trial, kmodel, config.dynamics)
     contact = _contact(spec, config, kmodel, trial, dynamics)

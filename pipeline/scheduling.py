@@ -6,7 +6,7 @@ TCP the endpoint is first probed with a bounded wait for the scheduler's opening
 whose announced length must be small: an endpoint that accepts and never answers, or answers
 something that is not Dask (which would make Dask allocate whatever size its first 8 bytes
 claim), is one error instead of a hang or an allocation of exabytes. Dask's own connect and
-comm timeouts are set to the same bound.
+connect timeout is set to the same bound.
 """
 
 from __future__ import annotations
@@ -38,6 +38,8 @@ def _timeout_s() -> float:
 
 def check_scheduler_address(address: str) -> tuple[str, str, int]:
     """(scheme, host, port) of a Dask scheduler address; anything else is an UnloaderError."""
+    if address.startswith("inproc://") and len(address) > len("inproc://"):  # a cluster in this process
+        return "inproc", address, 0
     match = _ADDRESS.match(address.strip())
     if not match or not 0 < int(match["port"]) < 65536:
         raise UnloaderError(f"--scheduler {address!r} is not a Dask scheduler address (tcp://HOST:PORT)")
@@ -76,7 +78,7 @@ def connect_scheduler(address: str):
     timeout = _timeout_s()
     if scheme == "tcp":
         probe_scheduler(host, port, timeout)
-    settings = {"distributed.comm.timeouts.connect": f"{timeout}s", "distributed.comm.timeouts.tcp": f"{timeout}s"}
+    settings = {"distributed.comm.timeouts.connect": f"{timeout}s"}  # (the tcp keep-alive timeout stays Dask's)
     try:
         with dask.config.set(settings):
             return Client(address, timeout=f"{timeout}s")

@@ -101,6 +101,8 @@ class UnloadingConfig:
         for name in ("lateral_max_delta_m", "lateral_max_force_bw", "search_max_deg", "search_tol_deg"):
             if not getattr(self, name) > 0:
                 raise UnloaderError(f"unloading.{name} must be positive, not {getattr(self, name)}")
+        if not (1e-6 <= self.search_tol_deg <= self.search_max_deg <= 90.0):  # bounds the bisection to < 30 steps
+            raise UnloaderError("unloading.search_tol_deg must be >= 1e-6 deg and <= search_max_deg <= 90 deg")
 
 
 # --------------------------------------------------------------------------- geometry, Eq. 8

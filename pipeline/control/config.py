@@ -129,6 +129,8 @@ class ControlConfig:
             (self.t_max_nm > 0, "t_max_nm must be positive"),
             (self.sample_rate_hz >= 1000.0, "sample_rate_hz must be at least 1000 Hz (METHOD.md)"),
             (self.n_cycles >= 1, "n_cycles must be >= 1"),
+            (self.n_cycles <= 100, "n_cycles must be <= 100 (the simulation's arrays grow with it)"),
+            (self.sample_rate_hz <= 100_000.0, "sample_rate_hz must be <= 100 kHz (the simulation's arrays grow with it)"),
             (self.inertia_source in ("model", "segments"), "inertia_source must be 'model' or 'segments'"),
             (self.hard_stop_rad >= 0, "hard_stop_rad must be >= 0 (0 disables the stops)"),
             (self.sample_rate_hz > 10 * self.bandwidth_hz, "sample_rate_hz must exceed 10x bandwidth_hz"),

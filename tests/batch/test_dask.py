@@ -51,6 +51,8 @@ def test_threaded_dask_worker_keeps_trial_logs_apart(cohort_dir, config, tmp_pat
 
 
 def test_unreachable_scheduler_is_a_user_error(cohort_dir, config, tmp_path, monkeypatch):
-    monkeypatch.setattr(batch, "SCHEDULER_TIMEOUT", "1s")
+    from pipeline import scheduling
+
+    monkeypatch.setattr(scheduling, "SCHEDULER_TIMEOUT", "1s")
     with pytest.raises(UnloaderError, match="cannot reach the Dask scheduler"):
         batch.run_batch(batch.discover_cohort(cohort_dir)[:1], config, tmp_path, scheduler="tcp://127.0.0.1:9", progress=False)

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import csv
 import importlib.util
+
+import pandas as pd
 
 import pytest
 
@@ -18,11 +19,12 @@ def test_summary_csv_is_replaced_atomically(serial_run, tmp_path, monkeypatch):
     path = batch.write_summaries(tmp_path, report.summaries)
     previous = path.read_bytes()
 
-    def fail_half_way(self, rows):
-        self.writerow(rows[0])
+    def fail_half_way(self, path, **options):
+        with open(path, "w") as stream:
+            stream.write(",".join(self.columns) + "\n")
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(csv.DictWriter, "writerows", fail_half_way)
+    monkeypatch.setattr(pd.DataFrame, "to_csv", fail_half_way)
     with pytest.raises(KeyboardInterrupt):
         batch.write_summaries(tmp_path, report.summaries[:1])
     assert path.read_bytes() == previous
