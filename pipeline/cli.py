@@ -91,10 +91,39 @@ def _input_file(path, kind: str):
 
 
 def _model_argument(model: str) -> str:
-    """A model given as a file (.osim/.urdf, and a URDF's sidecar) is checked as an input file."""
+    """A model given as a file (.osim/.urdf) is checked as an input file; an .osim's numbers too."""
     if str(model).endswith((".osim", ".urdf")):
         _input_file(model, "a model file")
+    if str(model).endswith(".osim"):
+        check_osim_numbers(model)
     return model
+
+
+# Elements of an .osim whose text is numbers (OpenSim reads them with std::stod): a NaN or
+# a word there is refused here, before a parser turns it into a NaN tibia mass.
+_OSIM_NUMERIC = ("mass", "mass_center", "inertia", "location", "orientation", "translation",
+                 "location_in_parent", "orientation_in_parent", "default_value", "range")
+
+
+def check_osim_numbers(path) -> None:
+    """UnloaderError naming the line of the first non-numeric or non-finite value in an
+    .osim's mass, inertia, frame or coordinate elements."""
+    import math
+    import re
+
+    from pipeline.errors import read_input_bytes
+
+    text = read_input_bytes(path, "an .osim model").decode("utf-8", errors="replace")
+    pattern = re.compile(r"<(%s)>([^<]*)</\1>" % "|".join(_OSIM_NUMERIC))
+    for match in pattern.finditer(text):
+        for token in match.group(2).split():
+            try:
+                ok = math.isfinite(float(token))
+            except ValueError:
+                ok = False
+            if not ok:
+                line = text.count("\n", 0, match.start()) + 1
+                raise UnloaderError(f"<{match.group(1)}> holds {token!r}, not a finite number", file=path, line=line)
 
 
 # --------------------------------------------------------------------------- subcommands
@@ -265,7 +294,7 @@ def cmd_import_osim(args: argparse.Namespace) -> int:
 
     from pipeline.files import check_writable_dir, safe_component
 
-    _input_file(args.model, "an .osim model")
+    _model_argument(str(args.model))
     check_writable_dir(_output_dir(args.output))
     name = safe_component(args.name, "--name") if args.name is not None else safe_component(_osim_model_name(args.model), "the model's name")
     geometry = args.geometry or [Path(args.model).parent / "Geometry"]
@@ -293,12 +322,14 @@ def _osim_model_name(path: Path) -> str:
 
 
 def cmd_kinematics(args: argparse.Namespace) -> int:
-    from pipeline.model import body_origins_from_mot, load_model, write_body_origins_csv
+    from pipeline.model import body_origins_from_mot, write_body_origins_csv
 
     _model_argument(args.model)
     _input_file(args.motion, "an IK motion file")
     _output_file(args.output)
-    kmodel = load_model(str(args.model), brace=False, geometry=False)
+    from pipeline.job import load_checked_model
+
+    kmodel = load_checked_model(str(args.model), brace=False, geometry=False)
     time, origins, names = body_origins_from_mot(kmodel, args.motion)
     path = write_body_origins_csv(args.output, time, names, origins)
     print(f"wrote {path} ({len(time)} frames x {len(names)} bodies)")

@@ -98,7 +98,11 @@ def run_from_setup(setup: str | Path, *, config: RunConfig | None = None, output
     target = Path(output) if output else tool.output_gen_force_file
     if target is None:
         target = tool.results_directory / "inverse_dynamics.sto"
-    target.parent.mkdir(parents=True, exist_ok=True)
+    if not output:  # a name from the setup file: one plain file name inside its results_directory
+        from pipeline.files import check_writable_dir, safe_component
+
+        check_writable_dir(tool.results_directory)
+        target = tool.results_directory / safe_component(target.name, "output_gen_force_file")
     return run_id(
         tool.model_file, tool.coordinates_file, tool.external_loads_file, target,
         config=config, cutoff_hz=cutoff, start=start, end=end,

@@ -298,6 +298,31 @@ def _check_braced_side(spec: TrialSpec, kmodel) -> None:
         )
 
 
+def load_checked_model(model: str, **options):
+    """:func:`pipeline.model.load_model`, with a malformed model file (a word where a number
+    belongs, a truncated URDF, a sidecar missing keys) and non-finite or negative masses and
+    inertias turned into one UnloaderError naming the model."""
+    from pipeline.model import load_model
+
+    if str(model).endswith(".urdf"):
+        from pipeline.errors import MAX_TEXT_CONFIG_BYTES, check_input_file
+        from pipeline.model.loader import sidecar_path
+
+        check_input_file(model, "a URDF model")
+        if sidecar_path(Path(model)).exists():
+            check_input_file(sidecar_path(Path(model)), "a model sidecar", MAX_TEXT_CONFIG_BYTES)
+    try:
+        kmodel = load_model(model, **options)
+    except (KeyError, IndexError, TypeError, ValueError, RuntimeError, AttributeError) as exc:
+        reason = f"{type(exc).__name__} {exc}" if isinstance(exc, (KeyError, IndexError)) else str(exc)
+        raise UnloaderError(f"cannot build the model: {reason.splitlines()[0] if reason else type(exc).__name__}", file=model) from None
+    for name, inertia in zip(kmodel.model.names, kmodel.model.inertias):
+        values = np.concatenate([[inertia.mass], inertia.lever, inertia.inertia.ravel()])
+        if not np.isfinite(values).all() or inertia.mass < 0:
+            raise UnloaderError(f"body of joint {name!r} has a non-finite or negative mass or inertia", file=model)
+    return kmodel
+
+
 def _mean_rate_hz(time: np.ndarray) -> float:
     time = np.asarray(time, float)
     return float((len(time) - 1) / (time[-1] - time[0])) if len(time) > 1 and time[-1] > time[0] else float("nan")
@@ -350,12 +375,11 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     from pipeline.control import control_stage, torque_sweep
     from pipeline.dynamics import inverse_dynamics
     from pipeline.gait_cycle import gait_cycle_curves
-    from pipeline.model import load_model
     from pipeline.model.kinematics import opensim_coordinate_order
     from pipeline.unloading import adduction_angle_for_trial, unloading_stage
 
     config = config_for(spec, config)  # idempotent: callers may have applied it already
-    kmodel = load_model(spec.model, geometry=config.contact.arms == "mesh")
+    kmodel = load_checked_model(spec.model, geometry=config.contact.arms == "mesh")
     log.info("%s/%s: model %s (%d coordinates)", spec.subject, spec.trial, kmodel.name, len(kmodel.coordinate_names))
     _check_braced_side(spec, kmodel)
     trial = _load_trial(spec, config, kmodel)

@@ -361,4 +361,6 @@ def import_osim(osim_path: str | Path, out_dir: str | Path, *, name: str | None 
     if geometry_dirs:
         mesh_map = convert_osim_meshes(model, [Path(d) for d in geometry_dirs], out_dir / "meshes",
                                        f"package://{out_dir.name}/meshes/")
-    return write_model(model, out_dir, name or model.name, mesh_map=mesh_map)
+    from pipeline.files import safe_component  # a name from the file's content: one plain file name
+
+    return write_model(model, out_dir, safe_component(name or model.name, "model name"), mesh_map=mesh_map)

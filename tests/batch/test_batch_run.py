@@ -25,7 +25,7 @@ def test_parallel_results_equal_serial(serial_run, parallel_run):
 def test_summary_csv_holds_the_report_rows(parallel_run):
     report, out = parallel_run
     rows = batch.read_summary_csv(out / batch.SUMMARY_NAME)
-    assert [comparable({k: v for k, v in r.items() if k not in ("height_m", "oa_fraction")}) for r in rows] == [
+    assert [comparable({k: v for k, v in r.items() if k not in ("height_m", "oa_fraction", "side")}) for r in rows] == [
         comparable(s) for s in report.summaries
     ]
     # the per-subject overrides are in the table, as written in each subject.toml (conftest)
@@ -33,6 +33,7 @@ def test_summary_csv_holds_the_report_rows(parallel_run):
     assert {key: (r["mass_kg"], r["oa_fraction"]) for key, r in good.items()} == {
         (subject, "walk1"): SUBJECTS[subject] for subject in SUBJECTS
     }
+    assert {r["side"] for r in rows} == {"r"}  # the braced knee of every trial (the default)
 
 
 def test_body_weight_columns_are_newtons_over_mass_times_g(parallel_run):

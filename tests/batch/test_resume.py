@@ -105,7 +105,7 @@ def test_a_missing_input_file_is_left_to_its_worker(cohort_dir, config, tmp_path
 
 def test_one_batch_at_a_time_per_output_directory(tmp_path):
     with batch.output_lock(tmp_path):
-        with pytest.raises(UnloaderError, match="another unloader batch"):
+        with pytest.raises(UnloaderError, match="another unloader run or batch"):
             with batch.output_lock(tmp_path, timeout_s=0.3):
                 pass
     with batch.output_lock(tmp_path, timeout_s=0.3):  # released with the first
