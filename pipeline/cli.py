@@ -296,7 +296,8 @@ def cmd_import_osim(args: argparse.Namespace) -> int:
 
     _model_argument(str(args.model))
     check_writable_dir(_output_dir(args.output))
-    name = safe_component(args.name, "--name") if args.name is not None else safe_component(_osim_model_name(args.model), "the model's name")
+    in_file = _osim_model_name(args.model)  # also refuses a model without joints
+    name = safe_component(args.name if args.name is not None else in_file, "--name" if args.name is not None else "the model's name")
     geometry = args.geometry or [Path(args.model).parent / "Geometry"]
     urdf = import_osim(args.model, args.output, name=name, geometry_dirs=[g for g in geometry if Path(g).is_dir()])
     print(f"wrote {urdf} and {urdf.with_suffix('').with_suffix('.sidecar.json').name}")
@@ -317,7 +318,9 @@ def _osim_model_name(path: Path) -> str:
         model = ET.fromstring(data).find("Model")
     except ET.ParseError as exc:
         raise UnloaderError(f"not an XML file: {exc}", file=path) from None
-    name = model.get("name") if model is not None else None
+    if model is None or not any(element.tag.endswith("Joint") and element.tag != "Joint" for element in model.iter()):
+        raise UnloaderError("the model has no joints: nothing moves", file=path)
+    name = model.get("name")
     return name or Path(path).stem
 
 
