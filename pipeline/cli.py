@@ -29,7 +29,12 @@ class Terminated(KeyboardInterrupt):
     summary, staging and temporary files are removed, the viewer's server is stopped."""
 
 
+_terminated = False  # set by the SIGTERM handler: a command that caught the interruption still exits 143
+
+
 def _raise_terminated(signum, frame) -> None:
+    global _terminated
+    _terminated = True
     raise Terminated()
 
 
@@ -543,8 +548,13 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run_command(args: argparse.Namespace) -> int:
+    global _terminated
+    _terminated = False
     try:
-        return int(args.func(args) or 0)
+        status = int(args.func(args) or 0)
+        if _terminated:  # the command caught it (the live viewer stops on Ctrl-C or SIGTERM)
+            raise Terminated()
+        return status
     except UnloaderError as error:
         print(f"unloader: error: {error.one_line()}", file=sys.stderr)
         return EXIT_USER_ERROR

@@ -568,14 +568,14 @@ def run_trial(
     all are moved into place together, replacing the previous set of the trial whole; a
     failure (a full disk, a read-only folder, an interruption) leaves the previous set intact.
     """
-    from pipeline.files import check_writable_dir, new_staging_dir, remove_stale_staging
-    from pipeline.output_lock import output_lock
+    from pipeline.files import check_writable_dir, new_staging_dir
+    from pipeline.output_lock import output_lock, remove_stale_partials
 
     spec = shipped_spec(trial) if isinstance(trial, str) else trial
     out_dir = check_writable_dir(out_dir)
     final = result_path(out_dir, spec)
     with output_lock(out_dir):
-        remove_stale_staging(out_dir)
+        remove_stale_partials(out_dir)  # what an interrupted run left: staging folders, .partial files
         staging = new_staging_dir(out_dir)
         try:
             outcome = _compute_and_stage(spec, config, out_dir, staging, plots=plots, html=html)
