@@ -95,6 +95,14 @@ def _input_file(path, kind: str):
     return path
 
 
+def _results_file(path: Path) -> Path:
+    """A complete results file with sane time columns, checked before a reader opens it."""
+    from pipeline.job import STAGES
+    from pipeline.results import check_results_file
+
+    return check_results_file(path, STAGES)
+
+
 def _model_argument(model: str) -> str:
     """A model given as a file (.osim/.urdf) is checked as an input file; an .osim's numbers too."""
     if str(model).endswith((".osim", ".urdf")):
@@ -207,7 +215,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
     if not 0 < args.fps <= MAX_FPS:
         raise UnloaderError(f"--fps must be in (0, {MAX_FPS:g}] frames per second, not {args.fps:g}")
-    _input_file(args.results, "a results file")
+    _results_file(args.results)
     if args.model is not None:
         _model_argument(args.model)
     if args.html is not None:
@@ -252,7 +260,7 @@ class _stop_children_on_exit:
 def cmd_plot(args: argparse.Namespace) -> int:
     from pipeline.plots import plot_results
 
-    _input_file(args.results, "a results file")
+    _results_file(args.results)
     out = _output_dir(args.output or Path(args.results).with_suffix("").parent / (Path(args.results).stem + "_plots"))
     for path in plot_results(args.results, out):
         print(path)

@@ -262,3 +262,45 @@ def export_sto(stages: dict[str, Any], out_prefix: str | Path) -> list[Path]:
         write_columns(path, control.time, list(columns), np.column_stack(list(columns.values())), name="brace control")
         written.append(path)
     return written
+
+
+def check_results_file(path: str | Path, stages: typing.Iterable[str]) -> Path:
+    """UnloaderError unless ``path`` is a complete results file whose time columns are sane.
+
+    Checked before a reader (``unloader view``, ``plot``) uses it: a regular file within the
+    size limit, HDF5, with provenance and every stage named, and every ``time`` dataset a
+    1-D array of finite, strictly increasing numbers (a damaged or hand-edited file would
+    otherwise draw nothing, or fail deep inside a plot).
+    """
+    from pipeline.errors import UnloaderError, check_input_file
+
+    check_input_file(path, "a results file")
+    try:
+        handle = h5py.File(path, "r")
+    except OSError:
+        raise UnloaderError("not an HDF5 results file (written by `unloader run`)", file=path) from None
+    with handle as h5:
+        missing = [name for name in ("provenance", *stages) if name not in h5]
+        if missing:
+            raise UnloaderError(f"not a complete results file: no {', '.join(missing)}", file=path)
+        problems: list[str] = []
+
+        def visit(name: str, node) -> None:
+            if not problems and isinstance(node, h5py.Dataset) and name.rsplit("/", 1)[-1] == "time":
+                problems.extend(_time_problem(name, node))
+
+        h5.visititems(visit)
+        if problems:
+            raise UnloaderError(problems[0], file=path)
+    return Path(path)
+
+
+def _time_problem(name: str, dataset: h5py.Dataset) -> list[str]:
+    if dataset.dtype.kind not in "fiu" or dataset.ndim != 1:
+        return [f"{name} is not a column of numbers (dtype {dataset.dtype}, {dataset.ndim}-D)"]
+    values = dataset[()]
+    if not np.isfinite(values).all():
+        return [f"{name} holds NaN or infinite times"]
+    if values.size > 1 and not (np.diff(values) > 0).all():
+        return [f"{name} is not strictly increasing"]
+    return []
