@@ -123,6 +123,10 @@ def _run_one(spec: TrialSpec, config: RunConfig, out_dir: Path, log_level: int =
         except UnloaderError as exc:
             log.error("%s/%s failed: %s", spec.subject, spec.trial, exc.one_line())
             return TrialSummary.failure(spec, exc.one_line())
+        except OSError as exc:  # a full disk, a read-only folder: the trial's results were not written
+            message = f"cannot write its results: {exc.filename or ''} {exc.strerror or exc}".replace("  ", " ")
+            log.error("%s/%s failed: %s", spec.subject, spec.trial, message)
+            return TrialSummary.failure(spec, message)
         except Exception as exc:  # a bug, but one trial's bug must not stop the cohort
             log.exception("%s/%s failed with an internal error", spec.subject, spec.trial)
             return TrialSummary.failure(spec, f"internal error {type(exc).__name__}: {exc}")

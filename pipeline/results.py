@@ -41,7 +41,10 @@ _NONE = "__none__"
 
 
 def sha256(path: str | Path) -> str:
-    """SHA-256 of a file's bytes, hex."""
+    """SHA-256 of a file's bytes, hex; a FIFO, device or oversized file is refused unopened."""
+    from pipeline.errors import check_input_file
+
+    check_input_file(path, "an input file")
     digest = hashlib.sha256()
     with open(path, "rb") as handle:
         for block in iter(lambda: handle.read(1 << 20), b""):

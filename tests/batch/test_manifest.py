@@ -88,3 +88,36 @@ def test_unsafe_names_are_refused(cohort_dir):
     for name in ("..", "a/b", ""):
         with pytest.raises(UnloaderError, match="cannot be a folder or file name"):
             batch.check_cohort([dataclasses.replace(spec, subject=name)])
+
+
+def test_side_is_read_from_the_manifest_and_the_subject_file(tmp_path):
+    """The braced knee: a [subject] table's side applies to its trials, a row's overrides it;
+    subject.toml gives it for a directory tree; it defaults to r and anything but r/l is refused."""
+    manifest = tmp_path / "m.toml"
+    manifest.write_text(
+        '[subject.a]\nmass = 70.0\nheight = 1.7\nside = "l"\n\n'
+        '[[trial]]\nsubject = "a"\ntrial = "t1"\nkinematics = "t1_ik.mot"\nexternal_loads = "t1_grf.xml"\n\n'
+        '[[trial]]\nsubject = "a"\ntrial = "t2"\nside = "r"\nkinematics = "t2_ik.mot"\nexternal_loads = "t2_grf.xml"\n'
+    )
+    assert [s.side for s in batch.read_manifest(manifest)] == ["l", "r"]
+    csv_manifest = tmp_path / "m.csv"
+    csv_manifest.write_text("subject,trial,kinematics,external_loads,mass,height,side\na,t1,k,e,70,1.7,l\na,t2,k2,e2,70,1.7,\n")
+    assert [s.side for s in batch.read_manifest(csv_manifest)] == ["l", "r"]
+
+    folder = tmp_path / "tree" / "s01"
+    folder.mkdir(parents=True)
+    (folder / "walk1_ik.mot").write_text("")
+    (folder / "subject.toml").write_text('mass = 70\nheight = 1.7\nside = "l"\n')
+    assert [s.side for s in batch.discover_cohort(tmp_path / "tree")] == ["l"]
+    (folder / "subject.toml").write_text('mass = 70\nheight = 1.7\nside = "left"\n')
+    with pytest.raises(UnloaderError, match="side must be 'r' or 'l'") as caught:
+        batch.discover_cohort(tmp_path / "tree")
+    assert caught.value.file == str(folder / "subject.toml")
+
+
+def test_summary_table_has_each_trials_side(tmp_path):
+    specs = [batch.TrialSpec("a", "t1", tmp_path / "k", tmp_path / "e", 70.0, 1.7, side="l")]
+    path = batch.write_summaries(tmp_path, [batch.TrialSummary.failure(specs[0], "x")], specs)
+    (row,) = batch.read_summary_csv(path)
+    assert (row["side"], row["height_m"], row["status"]) == ("l", 1.7, "failed")
+    assert list(row).index("side") == list(row).index("mass_kg") + 3  # after mass_kg, height_m, oa_fraction

@@ -231,3 +231,36 @@ INSPECT_CASES = {
 def test_inspect_refused(case, tmp_path, capsys):
     make, fragments = INSPECT_CASES[case]
     assert_refused(run_inprocess(capsys, "inspect", make(tmp_path)), *fragments)
+
+
+def test_fifo_in_a_cohort_fails_that_trial_without_blocking(tmp_path):
+    """A FIFO named like a trial's kinematics: the batch's input hashing and the worker refuse it unopened."""
+    good, bad = copy_trial(tmp_path / "s01"), copy_trial(tmp_path / "s02")
+    for folder in (good, bad):
+        (folder / "subject.toml").write_text("mass = 70\nheight = 1.8\n")
+    (bad / "subject01_walk1_ik.mot").unlink()
+    os.mkfifo(bad / "subject01_walk1_ik.mot")
+    outcome = run_subprocess("-q", "batch", tmp_path, "-o", tmp_path / "out", "-j", "1", "--no-plots", timeout=120)
+    assert outcome.status == 1 and "Traceback" not in outcome.stderr + outcome.stdout, outcome.stderr
+    failed = [line for line in outcome.stdout.splitlines() if line.startswith("FAILED")]
+    assert len(failed) == 1 and "s02/subject01_walk1" in failed[0] and "FIFO" in failed[0], outcome.stdout
+    assert (tmp_path / "out" / "s01" / "subject01_walk1.h5").is_file()
+
+
+def test_disk_full_in_a_batch_is_that_trials_failure(tmp_path, capsys, monkeypatch):
+    """ENOSPC while a worker writes its results file (simulated: workers are forked from this
+    process and inherit the patch): one FAILED line, no results or temporary file left."""
+    import errno
+
+    folder = copy_trial(tmp_path / "s01")
+    (folder / "subject.toml").write_text("mass = 70\nheight = 1.8\n")
+
+    def full_disk(self, data):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self))
+
+    monkeypatch.setattr(Path, "write_bytes", full_disk)
+    outcome = run_inprocess(capsys, "-q", "batch", tmp_path, "-o", tmp_path / "out", "-j", "1", "--no-plots")
+    assert outcome.status == 1
+    failed = [line for line in outcome.stdout.splitlines() if line.startswith("FAILED")]
+    assert len(failed) == 1 and "No space left on device" in failed[0], outcome.stdout
+    assert not list((tmp_path / "out").rglob("*.h5")) and not list((tmp_path / "out").rglob("*.partial"))
