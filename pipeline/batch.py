@@ -43,7 +43,7 @@ from pipeline.cohort_summary import (  # noqa: F401 - the batch API
 )
 from pipeline.config import RunConfig
 from pipeline.errors import UnloaderError
-from pipeline.files import check_writable_dir
+from pipeline.files import check_writable_dir, inside_output
 from pipeline.job import TrialSpec, TrialSummary, input_key, result_path, run_spec, stored_input_key
 from pipeline.manifest import check_cohort, discover_cohort, read_manifest  # noqa: F401 - the batch API
 from pipeline.output_lock import LOCK_NAME, output_lock  # noqa: F401 - the batch API
@@ -190,6 +190,8 @@ def run_batch(
         raise UnloaderError(f"--jobs must be 1 to {MAX_JOBS}, not {jobs}")
     check_cohort(specs)
     check_writable_dir(out_dir)  # before any trial runs
+    for spec in specs:  # a planted link OUT/<subject> -> elsewhere is refused
+        inside_output(out_dir, result_path(out_dir, spec).parent)
     started = time.perf_counter()
     with output_lock(out_dir):
         remove_stale_partials(out_dir)

@@ -79,6 +79,10 @@ def _check_subject(spec: TrialSpec) -> None:
             raise UnloaderError(f"subject {label} must be a number, not {value!r}")
         if not low <= float(value) <= high:
             raise UnloaderError(f"subject {label} {float(value):g} {unit} is outside {low:g}-{high:g} {unit}")
+    for label in ("subject", "trial", "model"):
+        text = getattr(spec, label)
+        if not isinstance(text, str) or any(ord(c) < 32 or ord(c) == 127 for c in text):
+            raise UnloaderError(f"the {label} name {text!r} must be text without control characters (NUL, newline, ...)")
     if spec.side not in ("r", "l"):
         raise UnloaderError(f"side must be 'r' or 'l' (the braced knee), not {spec.side!r}")
     if spec.oa_fraction is not None and not (
@@ -568,12 +572,13 @@ def run_trial(
     all are moved into place together, replacing the previous set of the trial whole; a
     failure (a full disk, a read-only folder, an interruption) leaves the previous set intact.
     """
-    from pipeline.files import check_writable_dir, new_staging_dir
+    from pipeline.files import check_writable_dir, inside_output, new_staging_dir
     from pipeline.output_lock import output_lock, remove_stale_partials
 
     spec = shipped_spec(trial) if isinstance(trial, str) else trial
     out_dir = check_writable_dir(out_dir)
     final = result_path(out_dir, spec)
+    inside_output(out_dir, final.parent)  # a planted link OUT/<subject> -> elsewhere is refused
     with output_lock(out_dir):
         remove_stale_partials(out_dir)  # what an interrupted run left: staging folders, .partial files
         staging = new_staging_dir(out_dir)

@@ -221,3 +221,46 @@ def test_output_onto_a_device_is_refused(tmp_path, capsys):
     mode = os.stat("/dev/null").st_mode
     assert_refused(run_inprocess(capsys, "kinematics", "subject01", MOTION, "-o", "/dev/null"), "/dev/null", "not a regular file")
     assert stat.S_ISCHR(os.stat("/dev/null").st_mode) and os.stat("/dev/null").st_mode == mode
+
+
+@pytest.mark.parametrize("command", ["run", "batch"])
+def test_a_planted_link_in_the_output_folder_is_not_followed(command, tmp_path, capsys):
+    """OUT/<subject> made a link to a folder elsewhere: the write is refused, the folder untouched."""
+    trial, out, elsewhere = copy_trial(tmp_path / "trial"), tmp_path / "out", tmp_path / "elsewhere"
+    out.mkdir()
+    elsewhere.mkdir()
+    if command == "run":
+        (out / "trial").symlink_to(elsewhere)
+        outcome = run_inprocess(capsys, *own_trial_args(trial, out))
+    else:
+        (out / "s01").symlink_to(elsewhere)
+        manifest = tmp_path / "m.csv"
+        manifest.write_text("subject,trial,kinematics,external_loads,mass,height\n"
+                            "s01,walk1,trial/subject01_walk1_ik.mot,trial/subject01_walk1_grf.xml,70,1.8\n")
+        outcome = run_inprocess(capsys, "-q", "batch", manifest, "-o", out, "-j", "1", "--no-plots")
+    assert_refused(outcome, "outside the output directory")
+    assert list(elsewhere.iterdir()) == []
+
+
+def test_a_fifo_planted_as_the_lock_is_refused_without_blocking(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    os.mkfifo(out / ".unloader-batch.lock")
+    trial = copy_trial(tmp_path / "trial")
+    assert_refused(run_subprocess(*own_trial_args(trial, out), timeout=REFUSAL_TIMEOUT_S), ".unloader-batch.lock", "lock")
+
+
+@pytest.mark.parametrize("name, expected", [("w" * 5000, "w" * 120), ("wälk 1", "w_lk_1"), ("-rf", "-rf")])
+def test_odd_trial_names_become_one_plain_file_name(name, expected, tmp_path, capsys):
+    trial, out = copy_trial(tmp_path / "trial"), tmp_path / "out"
+    outcome = run_inprocess(capsys, *own_trial_args(trial, out, f"--name={name}"))
+    assert outcome.status == 0, outcome.stderr
+    assert (out / "trial" / f"{expected}.h5").is_file()
+    assert sorted(p.name for p in out.iterdir()) == [".unloader-batch.lock", "trial"]
+
+
+@pytest.mark.parametrize("name", ["a\x00b", "line\nbreak", "bell\x07"])
+def test_control_characters_in_names_are_refused(name, tmp_path, capsys):
+    trial, out = copy_trial(tmp_path / "trial"), tmp_path / "out"
+    assert_refused(run_inprocess(capsys, *own_trial_args(trial, out, f"--name={name}")), "control characters")
+    assert not list(out.rglob("*.h5")) if out.exists() else True
