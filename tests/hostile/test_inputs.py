@@ -150,6 +150,23 @@ def test_read_only_output_is_refused_before_computing(tmp_path, capsys):
         out.chmod(0o755)
 
 
+@pytest.mark.parametrize("code", ["EROFS", "ENOSPC", "EACCES"])
+def test_unwritable_output_is_refused_before_computing_simulated(code, tmp_path, capsys, monkeypatch):
+    """The same refusal as a user without root sees (simulated, so it runs as root too)."""
+    import errno
+
+    import pipeline.files
+
+    def refused(*args, **kwargs):
+        raise OSError(getattr(errno, code), os.strerror(getattr(errno, code)))
+
+    monkeypatch.setattr(pipeline.files.tempfile, "mkstemp", refused)
+    trial, out = copy_trial(tmp_path / "trial"), tmp_path / "out"
+    started = time.monotonic()
+    assert_refused(run_inprocess(capsys, *own_trial_args(trial, out)), "out", "cannot write", os.strerror(getattr(errno, code)))
+    assert time.monotonic() - started < 5.0
+
+
 # ------------------------------------------------------------------ batch manifests
 
 def _csv(d: Path, rows: str, header: str = "subject,trial,kinematics,external_loads,mass,height", bom: bool = False) -> Path:

@@ -250,7 +250,7 @@ def test_a_fifo_planted_as_the_lock_is_refused_without_blocking(tmp_path):
     assert_refused(run_subprocess(*own_trial_args(trial, out), timeout=REFUSAL_TIMEOUT_S), ".unloader-batch.lock", "lock")
 
 
-@pytest.mark.parametrize("name, expected", [("w" * 5000, "w" * 120), ("wälk 1", "w_lk_1"), ("-rf", "-rf")])
+@pytest.mark.parametrize("name, expected", [("w" * 5000, "w" * 120), ("-wälk 1", "-w_lk_1")])
 def test_odd_trial_names_become_one_plain_file_name(name, expected, tmp_path, capsys):
     trial, out = copy_trial(tmp_path / "trial"), tmp_path / "out"
     outcome = run_inprocess(capsys, *own_trial_args(trial, out, f"--name={name}"))
