@@ -99,6 +99,16 @@ def test_fifo_is_refused_without_blocking(command, tmp_path):
 
 # ------------------------------------------------------------------ run: inputs and outputs
 
+def forbid_computing(monkeypatch) -> None:
+    """Make any computing fail the test: a refusal must come before it."""
+    import pipeline.job
+
+    def computing(*args, **kwargs):
+        raise AssertionError("the trial was computed before the refusal")
+
+    monkeypatch.setattr(pipeline.job, "compute_stages", computing)
+
+
 def _run_case(name: str, d: Path) -> tuple[list, list[str]]:
     trial = copy_trial(d / "trial")
     out = d / "out"
@@ -126,26 +136,24 @@ RUN_CASES = ["mass 1e308", "mass nan", "mass negative", "height inf", "kinematic
 
 
 @pytest.mark.parametrize("case", RUN_CASES)
-def test_run_refuses_before_computing(case, tmp_path, capsys):
+def test_run_refuses_before_computing(case, tmp_path, capsys, monkeypatch):
     args, fragments = _run_case(case, tmp_path)
     before = snapshot(tmp_path)
-    started = time.monotonic()
+    forbid_computing(monkeypatch)
     assert_refused(run_inprocess(capsys, *args), *fragments)
-    assert time.monotonic() - started < 5.0, "a refusal must come before the computing"
     after = snapshot(tmp_path)
     assert {k: v for k, v in after.items() if not k.startswith("out")} == {k: v for k, v in before.items() if not k.startswith("out")}
     assert not list((tmp_path / "out").rglob("*.h5")) if (tmp_path / "out").exists() else True
 
 
 @pytest.mark.skipif(is_root(), reason="root writes into read-only folders: needs a non-root user")
-def test_read_only_output_is_refused_before_computing(tmp_path, capsys):
+def test_read_only_output_is_refused_before_computing(tmp_path, capsys, monkeypatch):
     trial, out = copy_trial(tmp_path / "trial"), tmp_path / "out"
     out.mkdir()
     out.chmod(0o555)
+    forbid_computing(monkeypatch)
     try:
-        started = time.monotonic()
         assert_refused(run_inprocess(capsys, *own_trial_args(trial, out)), "out", "cannot write")
-        assert time.monotonic() - started < 5.0
     finally:
         out.chmod(0o755)
 
@@ -161,10 +169,9 @@ def test_unwritable_output_is_refused_before_computing_simulated(code, tmp_path,
         raise OSError(getattr(errno, code), os.strerror(getattr(errno, code)))
 
     monkeypatch.setattr(pipeline.files.tempfile, "mkstemp", refused)
+    forbid_computing(monkeypatch)
     trial, out = copy_trial(tmp_path / "trial"), tmp_path / "out"
-    started = time.monotonic()
     assert_refused(run_inprocess(capsys, *own_trial_args(trial, out)), "out", "cannot write", os.strerror(getattr(errno, code)))
-    assert time.monotonic() - started < 5.0
 
 
 # ------------------------------------------------------------------ batch manifests
