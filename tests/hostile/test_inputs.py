@@ -288,3 +288,20 @@ def test_disk_full_in_a_batch_is_that_trials_failure(tmp_path, capsys, monkeypat
     failed = [line for line in outcome.stdout.splitlines() if line.startswith("FAILED")]
     assert len(failed) == 1 and "No space left on device" in failed[0], outcome.stdout
     assert not list((tmp_path / "out").rglob("*.h5")) and not list((tmp_path / "out").rglob("*.partial"))
+
+
+def test_a_grf_coarser_than_the_kinematics_warns(tmp_path, capsys, caplog):
+    """A 7.5 Hz GRF (every 80th row of the 600 Hz record) under 60 Hz kinematics: accepted, with a warning."""
+    import logging
+
+    trial = copy_trial(tmp_path / "trial")
+    grf = trial / "subject01_walk1_grf.mot"
+    lines = grf.read_text().splitlines()
+    start = lines.index(next(line for line in lines if line.strip() == "endheader")) + 2
+    rows = lines[start::80]
+    grf.write_text("\n".join(lines[:start]).replace("nRows=1501", f"nRows={len(rows)}") + "\n" + "\n".join(rows) + "\n")
+    with caplog.at_level(logging.WARNING, logger="pipeline"):
+        outcome = run_inprocess(capsys, *own_trial_args(trial, tmp_path / "out"))
+    warnings = [r.getMessage() for r in caplog.records if "below the kinematics" in r.getMessage()]
+    assert warnings and "7.5 Hz" in warnings[0] and "60 Hz" in warnings[0], [r.getMessage() for r in caplog.records]
+    assert "Traceback" not in outcome.stderr
