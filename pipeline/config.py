@@ -27,7 +27,7 @@ from typing import Any
 
 import tomli_w
 
-from pipeline.errors import UnloaderError, read_input_bytes
+from pipeline.errors import MAX_TEXT_CONFIG_BYTES, UnloaderError, read_input_bytes
 from pipeline.files import atomic_write_text
 
 # section name -> (module, dataclass); a stage's section appears once its module exists.
@@ -40,6 +40,13 @@ SECTIONS: dict[str, tuple[str, str]] = {
     "unloading": ("pipeline.unloading", "UnloadingConfig"),
     "control": ("pipeline.control", "ControlConfig"),
 }
+
+
+# No parameter of any stage is near these in SI units (the largest, the bone stiffness K2,
+# is ~1e9 N/m^1.5): larger values are typing mistakes that would overflow (1e308 kg makes
+# BW infinite) or ask for absurd arrays.
+MAX_PARAMETER_MAGNITUDE = 1e15
+MAX_INTEGER_PARAMETER = 2**31 - 1
 
 
 def _section_classes() -> dict[str, type]:
@@ -123,7 +130,13 @@ def _coerce(current: Any, value: Any, *, where: str, file: Path | None) -> Any:
     if isinstance(current, float) and isinstance(value, (int, float)):
         if math.isnan(value):  # ±inf is meaningful (an open time window), NaN never is
             raise UnloaderError(f"{where} must be a number, not nan", file=file)
+        if math.isinf(value) and not math.isinf(current):
+            raise UnloaderError(f"{where} must be finite (only an open time window may be infinite), not {value}", file=file)
+        if math.isfinite(value) and abs(value) > MAX_PARAMETER_MAGNITUDE:
+            raise UnloaderError(f"{where} = {value:g} is beyond any physical value here (|x| <= {MAX_PARAMETER_MAGNITUDE:g} in SI)", file=file)
         return float(value)
+    if isinstance(current, int) and isinstance(value, int) and abs(value) > MAX_INTEGER_PARAMETER:
+        raise UnloaderError(f"{where} = {value} is too large (|n| <= {MAX_INTEGER_PARAMETER})", file=file)
     if isinstance(current, (tuple, list)) and isinstance(value, list):
         kinds = {type(v) for v in current}
         numeric = kinds <= {int, float} and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
@@ -155,11 +168,14 @@ def load_config(path: str | Path | None) -> RunConfig:
     return RunConfig(sections)
 
 
-def read_toml(path: str | Path, kind: str) -> dict[str, Any]:
-    """A user's TOML file as a dict; unreadable, not UTF-8 or not TOML is an UnloaderError."""
-    raw = read_input_bytes(path, kind)
+def read_toml(path: str | Path, kind: str, limit: int = MAX_TEXT_CONFIG_BYTES) -> dict[str, Any]:
+    """A user's TOML file as a dict; unreadable, larger than ``limit`` bytes, not UTF-8 (an
+    Excel byte-order mark is accepted), nested too deep or not TOML is an UnloaderError."""
+    raw = read_input_bytes(path, kind, limit)
     try:
-        return tomllib.loads(raw.decode("utf-8"))
+        return tomllib.loads(raw.decode("utf-8-sig"))
+    except RecursionError:
+        raise UnloaderError(f"not {kind}: tables or arrays nested too deep", file=path) from None
     except UnicodeDecodeError:
         raise UnloaderError(f"not {kind}: not UTF-8 text", file=path) from None
     except tomllib.TOMLDecodeError as exc:

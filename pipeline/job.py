@@ -10,6 +10,8 @@ import dataclasses
 import hashlib
 import json
 import logging
+import math
+import re
 import time
 from pathlib import Path
 from typing import Any
@@ -49,6 +51,9 @@ class TrialSpec:
     muscle_forces: Path | None = None
     oa_fraction: float | None = None
 
+    def __post_init__(self) -> None:
+        _check_subject(self)
+
     def input_files(self) -> dict[str, Path]:
         roles = ("kinematics", "external_loads", "inverse_dynamics", "joint_reaction", "muscle_forces")
         files = {role: Path(getattr(self, role)) for role in roles if getattr(self, role) is not None}
@@ -61,6 +66,29 @@ class TrialSpec:
         if self.model.endswith((".osim", ".urdf")):
             files["model"] = Path(self.model)
         return files
+
+
+MASS_RANGE_KG = (1.0, 700.0)  # an infant to the heaviest person recorded; 1e308 kg would make BW infinite
+HEIGHT_RANGE_M = (0.3, 3.0)  # the shortest and tallest people recorded lie inside
+
+
+def _check_subject(spec: TrialSpec) -> None:
+    """Subject values a body weight and a scaled model can be made from, and a braced side r or l."""
+    for label, value, (low, high), unit in (("mass", spec.mass, MASS_RANGE_KG, "kg"), ("height", spec.height, HEIGHT_RANGE_M, "m")):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+            raise UnloaderError(f"subject {label} must be a number, not {value!r}")
+        if not low <= float(value) <= high:
+            raise UnloaderError(f"subject {label} {float(value):g} {unit} is outside {low:g}-{high:g} {unit}")
+    for label in ("subject", "trial", "model"):
+        text = getattr(spec, label)
+        if not isinstance(text, str) or any(ord(c) < 32 or ord(c) == 127 for c in text):
+            raise UnloaderError(f"the {label} name {text!r} must be text without control characters (NUL, newline, ...)")
+    if spec.side not in ("r", "l"):
+        raise UnloaderError(f"side must be 'r' or 'l' (the braced knee), not {spec.side!r}")
+    if spec.oa_fraction is not None and not (
+        isinstance(spec.oa_fraction, (int, float, np.floating)) and 0.0 <= float(spec.oa_fraction) <= 1.0
+    ):
+        raise UnloaderError(f"oa_fraction (P_OA) must be a number in 0-1, not {spec.oa_fraction!r}")
 
 
 @dataclasses.dataclass
@@ -104,8 +132,20 @@ class TrialSummary:
 
 
 def result_path(out_dir: Path, spec: TrialSpec) -> Path:
-    """Where a trial's results file goes: ``OUT/<subject>/<trial>.h5``."""
-    return Path(out_dir) / spec.subject / f"{spec.trial}.h5"
+    """Where a trial's results file goes: ``OUT/<subject>/<trial>.h5`` (names made plain file names)."""
+    from pipeline.files import safe_component
+
+    subject, trial = safe_component(spec.subject, "subject name"), safe_component(spec.trial, "trial name")
+    return Path(out_dir) / subject / f"{trial}.h5"
+
+
+def check_inputs_readable(spec: TrialSpec, config: RunConfig) -> None:
+    """Every input file of the trial is a regular file within the size limit, checked before
+    any parser opens it (a FIFO would block, /dev/zero never end)."""
+    from pipeline.errors import check_input_file
+
+    for role, path in run_input_files(spec, config).items():
+        check_input_file(path, f"the trial's {role.replace('_', ' ')} file")
 
 
 def config_for(spec: TrialSpec, config: RunConfig) -> RunConfig:
@@ -251,6 +291,75 @@ def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics,
     return inputs
 
 
+_URDF_NUMBERS = re.compile(r'\b(value|xyz|rpy|ixx|ixy|ixz|iyy|iyz|izz|lower|upper|effort|velocity|scale)\s*=\s*"([^"]*)"')
+
+
+def check_urdf_text(path) -> None:
+    """A URDF read through the checked reader: no DTD or entities (URDFs use none; an entity
+    bomb would expand in an XML parser) and every numeric attribute finite (urdfdom skips an
+    inertial it cannot parse, leaving a massless link, and says so only on stderr)."""
+    from pipeline.errors import read_input_bytes
+
+    text = read_input_bytes(path, "a URDF model").decode("utf-8", errors="replace")
+    if "<!DOCTYPE" in text or "<!ENTITY" in text:
+        raise UnloaderError("declares a DOCTYPE or entities, which URDF models do not use", file=path)
+    for match in _URDF_NUMBERS.finditer(text):
+        for token in match.group(2).split():
+            try:
+                finite = math.isfinite(float(token))
+            except ValueError:
+                finite = False
+            if not finite:
+                line = text.count("\n", 0, match.start()) + 1
+                raise UnloaderError(f"{match.group(1)}={match.group(2)!r} is not finite numbers", file=path, line=line)
+
+
+def load_checked_model(model: str, **options):
+    """:func:`pipeline.model.load_model`, with a malformed model file (a word where a number
+    belongs, a truncated URDF, a sidecar missing keys) and non-finite or negative masses and
+    inertias turned into one UnloaderError naming the model."""
+    from pipeline.model import load_model
+
+    if str(model).endswith(".urdf"):
+        from pipeline.errors import MAX_TEXT_CONFIG_BYTES, check_input_file
+        from pipeline.model.loader import sidecar_path
+
+        check_urdf_text(model)
+        if sidecar_path(Path(model)).exists():
+            check_input_file(sidecar_path(Path(model)), "a model sidecar", MAX_TEXT_CONFIG_BYTES)
+    try:
+        kmodel = load_model(model, **options)
+    except (KeyError, IndexError, TypeError, ValueError, RuntimeError, AttributeError) as exc:
+        reason = f"{type(exc).__name__} {exc}" if isinstance(exc, (KeyError, IndexError)) else str(exc)
+        raise UnloaderError(f"cannot build the model: {reason.splitlines()[0] if reason else type(exc).__name__}", file=model) from None
+    if kmodel.model.njoints < 2:
+        raise UnloaderError("the model has no joints: nothing moves", file=model)
+    for name, inertia in zip(kmodel.model.names, kmodel.model.inertias):
+        values = np.concatenate([[inertia.mass], inertia.lever, inertia.inertia.ravel()])
+        if not np.isfinite(values).all() or inertia.mass < 0:
+            raise UnloaderError(f"body of joint {name!r} has a non-finite or negative mass or inertia", file=model)
+    return kmodel
+
+
+def _mean_rate_hz(time: np.ndarray) -> float:
+    time = np.asarray(time, float)
+    return float((len(time) - 1) / (time[-1] - time[0])) if len(time) > 1 and time[-1] > time[0] else float("nan")
+
+
+def _check_sample_rates(spec: TrialSpec, trial) -> None:
+    """Warn when the GRF is sampled more coarsely than the kinematics: the loads are then
+    interpolated between samples further apart than the motion's (e.g. 7 Hz under 60 Hz)."""
+    kinematics_hz = _mean_rate_hz(trial.time)
+    for load in trial.external_loads:
+        grf_hz = _mean_rate_hz(load.time)
+        if grf_hz < kinematics_hz:
+            log.warning(
+                "%s: the force %r is sampled at %.3g Hz, below the kinematics' %.3g Hz: the loads are "
+                "interpolated between coarse samples (export the GRF at its recorded rate)",
+                spec.external_loads, load.name, grf_hz, kinematics_hz,
+            )
+
+
 def _check_knee_coordinates(spec: TrialSpec, kmodel, trial) -> None:
     """The braced knee's flexion must come from the trial, not from a default (OpenSim's ID would default it)."""
     knee = kmodel.knee.flexion_coordinate
@@ -291,16 +400,16 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     from pipeline.control import control_stage, torque_sweep, unloading_curve
     from pipeline.dynamics import inverse_dynamics
     from pipeline.gait_cycle import gait_cycle_curves
-    from pipeline.model import load_model
     from pipeline.model.kinematics import opensim_coordinate_order
     from pipeline.unloading import adduction_angle_for_trial, unloading_stage
 
     config = config_for(spec, config)  # idempotent: callers may have applied it already
-    kmodel = load_model(spec.model, geometry=config.contact.arms == "mesh", side=spec.side,
-                        knee=config.sections.get("model"))
+    kmodel = load_checked_model(spec.model, geometry=config.contact.arms == "mesh", side=spec.side,
+                                knee=config.sections.get("model"))
     log.info("%s/%s: model %s (%d coordinates), braced knee %s", spec.subject, spec.trial, kmodel.name,
              len(kmodel.coordinate_names), kmodel.knee.joint_name)
     trial = _load_trial(spec, config, kmodel)
+    _check_sample_rates(spec, trial)
     _check_knee_coordinates(spec, kmodel, trial)
     coverage = _check_cycle_coverage(spec, config, trial, _analysed_time(trial, config))  # before the costly stages
     dynamics = inverse_dynamics(trial, kmodel, config.dynamics)
@@ -375,25 +484,33 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
     )
 
 
-def compute_and_write(spec: TrialSpec, config: RunConfig, out_dir: str | Path) -> tuple[TrialOutputs, Path, TrialSummary]:
-    """Compute one trial and write ``OUT/<subject>/<trial>.h5`` atomically."""
+def compute_and_write(
+    spec: TrialSpec, config: RunConfig, out_dir: str | Path, *, write_dir: str | Path | None = None
+) -> tuple[TrialOutputs, Path, TrialSummary]:
+    """Compute one trial and write ``OUT/<subject>/<trial>.h5`` atomically.
+
+    With ``write_dir`` (a staging directory) the file is written there instead, under the
+    same relative name; the summary still names its final place in ``out_dir``.
+    """
     from pipeline.results import write_results
 
     started = time.perf_counter()
     config = config_for(spec, config)
+    check_inputs_readable(spec, config)
     outputs = compute_stages(spec, config)
     path = result_path(Path(out_dir), spec)
     row = summarise(spec, outputs, path, time.perf_counter() - started)
+    written = result_path(Path(write_dir), spec) if write_dir is not None else path
     write_results(
-        path,
+        written,
         {**outputs.stages, "summary": row},
         trial=f"{spec.subject}/{spec.trial}",
         config_toml=config_to_toml(config),
         inputs=run_input_files(spec, config),
         extra={**outputs.provenance, "input_key": input_key(spec, config)},
     )
-    log.info("%s/%s written to %s in %.1f s", spec.subject, spec.trial, path, row.elapsed_s)
-    return outputs, path, row
+    log.info("%s/%s written to %s in %.1f s", spec.subject, spec.trial, written, row.elapsed_s)
+    return outputs, written, row
 
 
 def run_spec(spec: TrialSpec, config: RunConfig, out_dir: str | Path) -> TrialSummary:
@@ -465,34 +582,86 @@ def run_trial(
 
     ``trial`` is a shipped trial name (``pipeline.datasets.shipped_trials()``) or a spec.
     Writes ``OUT/<subject>/<trial>.h5``, ``<trial>.config.toml`` (the resolved config),
-    ``<trial>_plots/*.png`` and ``<trial>.html`` (the report page, :mod:`pipeline.report`).
+    ``<trial>_*.sto``, ``<trial>_plots/*.png`` and ``<trial>.html`` (the report page,
+    :mod:`pipeline.report`, playback embedded). The set is published whole or not at all: the
+    output directory is checked writable before computing, every file is written to a staging
+    directory inside it, then all are moved into place together, replacing the previous set of
+    the trial whole; a failure (a full disk, a read-only folder, an interruption) leaves the
+    previous set intact.
     """
-    from pipeline.config import save_config
-    from pipeline.unloading import table1_rows
+    from pipeline.files import check_writable_dir, inside_output, new_staging_dir
+    from pipeline.output_lock import output_lock, remove_stale_partials
 
     spec = shipped_spec(trial) if isinstance(trial, str) else trial
-    outputs, path, row = compute_and_write(spec, config, out_dir)
-    config_file = save_config(config_for(spec, config), path.with_suffix(".config.toml"))
-    from pipeline.results import export_sto
+    out_dir = check_writable_dir(out_dir)
+    final = result_path(out_dir, spec)
+    inside_output(out_dir, final.parent)  # a planted link OUT/<subject> -> elsewhere is refused
+    with output_lock(out_dir):
+        remove_stale_partials(out_dir)  # what an interrupted run left: staging folders, .partial files
+        staging = new_staging_dir(out_dir)
+        try:
+            outcome = _compute_and_stage(spec, config, out_dir, staging, plots=plots, html=html)
+            _publish_trial(staging, out_dir, final)
+            return outcome
+        finally:
+            import shutil
 
-    sto_files = export_sto(outputs.stages, path.with_suffix(""))
-    sto_files.append(_write_inverse_dynamics(spec, outputs, path.with_name(f"{spec.trial}_inverse_dynamics.sto")))
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+def _trial_outputs(folder: Path, trial_stem: str) -> list[Path]:
+    """Every output of one trial's set in ``folder``: ``<trial>.h5``, ``.config.toml``, ``.html``,
+    ``<trial>_*.sto`` and the ``<trial>_plots`` folder."""
+    names = [f"{trial_stem}.h5", f"{trial_stem}.config.toml", f"{trial_stem}.html", f"{trial_stem}_plots"]
+    found = [folder / name for name in names if (folder / name).exists()]
+    return found + sorted(folder.glob(f"{trial_stem}_*.sto"))
+
+
+def _publish_trial(staging: Path, out_dir: Path, final: Path) -> None:
+    """Move the staged set of one trial onto ``final``'s folder, replacing its previous set whole."""
+    from pipeline.files import publish_set
+
+    staged_folder = staging / final.parent.relative_to(out_dir)
+    stem = final.stem
+    staged = {path: final.parent / path.name for path in _trial_outputs(staged_folder, stem)}
+    previous = _trial_outputs(final.parent, stem) if final.parent.is_dir() else []
+    publish_set(staged, previous, staging / ".previous")
+
+
+def _compute_and_stage(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, *, plots: bool, html: bool) -> RunOutcome:
+    """Compute the trial and write its whole set under ``staging``; the outcome names the final paths."""
+    from pipeline.config import save_config
+    from pipeline.results import export_sto
+    from pipeline.unloading import table1_rows
+
+    outputs, staged, row = compute_and_write(spec, config, out_dir, write_dir=staging)
+    final = result_path(out_dir, spec)
+
+    def moved(path: Path) -> Path:
+        return final.parent / Path(path).relative_to(staged.parent)
+
+    config_file = save_config(config_for(spec, config), staged.with_suffix(".config.toml"))
+    sto_files = export_sto(outputs.stages, staged.with_suffix(""))
+    sto_files.append(_write_inverse_dynamics(spec, outputs, staged.with_name(f"{staged.stem}_inverse_dynamics.sto")))
     figures: list[Path] = []
     if plots:
         from pipeline.plots import plot_all
 
-        figures = plot_all(outputs.stages, path.parent / f"{spec.trial}_plots")
+        figures = plot_all(outputs.stages, staged.parent / f"{staged.stem}_plots")
     page, size = None, 0
     if html:
         from pipeline.report import write_trial_report
 
-        page, size = write_trial_report(path)  # <trial>.html: the report page, playback embedded
+        page, size = write_trial_report(staged)  # <trial>.html: the report page, playback embedded
     text = _summary_table(spec, row, table1_rows(outputs.stages["unloading"]), outputs.stages["control_sweep"],
                           outputs.stages["brace_unloading"])
-    text += f"\n\nresults  {path}\nconfig   {config_file}"
-    text += "".join(f"\nsto      {p}" for p in sto_files)
+    text += f"\n\nresults  {final}\nconfig   {moved(config_file)}"
+    text += "".join(f"\nsto      {moved(p)}" for p in sto_files)
     if figures:
-        text += f"\nplots    {figures[0].parent}/ ({len(figures)} PNG)"
+        text += f"\nplots    {moved(figures[0].parent)}/ ({len(figures)} PNG)"
     if page:
-        text += f"\nreport   {page} ({size / 1e6:.1f} MB)"
-    return RunOutcome(path, config_file, sto_files, figures, page, size, text)
+        text += f"\nreport   {moved(page)} ({size / 1e6:.1f} MB)"
+    return RunOutcome(
+        final, moved(config_file), [moved(p) for p in sto_files], [moved(p) for p in figures],
+        moved(page) if page else None, size, text,
+    )

@@ -14,9 +14,10 @@ A stage output is a dataclass; arrays become datasets, scalars and strings attri
 lists of strings string datasets, nested dataclasses and dicts subgroups.
 :func:`read_stage` rebuilds the same dataclass from its group.
 
-The file is written to a temporary name in the same directory and renamed into place only
-when complete: an interrupted run never leaves a truncated file and never destroys an
-earlier good one.
+The file is built in memory (h5py on a BytesIO), then its bytes are written to a temporary
+name in the same directory and renamed into place only when complete: an interrupted run
+never leaves a truncated file and never destroys an earlier good one, and a full disk is an
+ordinary ``OSError`` from ``write`` (HDF5 itself never meets it; it is not fail-safe there).
 """
 
 from __future__ import annotations
@@ -33,14 +34,17 @@ import h5py
 import numpy as np
 
 from pipeline import __version__
-from pipeline.files import publish, temporary_beside
+from pipeline.files import atomic_write_bytes
 
 _STRING = h5py.string_dtype("utf-8")
 _NONE = "__none__"
 
 
 def sha256(path: str | Path) -> str:
-    """SHA-256 of a file's bytes, hex."""
+    """SHA-256 of a file's bytes, hex; a FIFO, device or oversized file is refused unopened."""
+    from pipeline.errors import check_input_file
+
+    check_input_file(path, "an input file")
     digest = hashlib.sha256()
     with open(path, "rb") as handle:
         for block in iter(lambda: handle.read(1 << 20), b""):
@@ -162,17 +166,22 @@ def write_results(
     source, ...).
     """
     path = Path(path)
-    temporary = temporary_beside(path)
-    try:
-        with h5py.File(temporary, "w") as h5:
-            _write_provenance(h5, trial=trial, config_toml=config_toml, inputs=inputs, extra=extra or {})
-            for name, output in stages.items():
-                _write_dataclass(h5.create_group(name), output)
-        publish(temporary, path)  # atomic on POSIX: readers see the old file or the new one
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    image = results_image(stages, trial=trial, config_toml=config_toml, inputs=inputs, extra=extra)
+    return atomic_write_bytes(path, image)
+
+
+def results_image(
+    stages: dict[str, Any], *, trial: str, config_toml: str, inputs: dict[str, Path], extra: dict[str, Any] | None = None
+) -> bytes:
+    """The bytes of a results file (see :func:`write_results`), built in memory."""
+    import io
+
+    buffer = io.BytesIO()
+    with h5py.File(buffer, "w") as h5:
+        _write_provenance(h5, trial=trial, config_toml=config_toml, inputs=inputs, extra=extra or {})
+        for name, output in stages.items():
+            _write_dataclass(h5.create_group(name), output)
+    return buffer.getvalue()
 
 
 def _write_provenance(h5: h5py.File, *, trial: str, config_toml: str, inputs: dict, extra: dict) -> None:
@@ -269,3 +278,45 @@ def export_sto(stages: dict[str, Any], out_prefix: str | Path) -> list[Path]:
                       name="unloading per torque (first column: T_max in N.m)")
         written.append(path)
     return written
+
+
+def check_results_file(path: str | Path, stages: typing.Iterable[str]) -> Path:
+    """UnloaderError unless ``path`` is a complete results file whose time columns are sane.
+
+    Checked before a reader (``unloader view``, ``plot``) uses it: a regular file within the
+    size limit, HDF5, with provenance and every stage named, and every ``time`` dataset a
+    1-D array of finite, strictly increasing numbers (a damaged or hand-edited file would
+    otherwise draw nothing, or fail deep inside a plot).
+    """
+    from pipeline.errors import UnloaderError, check_input_file
+
+    check_input_file(path, "a results file")
+    try:
+        handle = h5py.File(path, "r")
+    except OSError:
+        raise UnloaderError("not an HDF5 results file (written by `unloader run`)", file=path) from None
+    with handle as h5:
+        missing = [name for name in ("provenance", *stages) if name not in h5]
+        if missing:
+            raise UnloaderError(f"not a complete results file: no {', '.join(missing)}", file=path)
+        problems: list[str] = []
+
+        def visit(name: str, node) -> None:
+            if not problems and isinstance(node, h5py.Dataset) and name.rsplit("/", 1)[-1] == "time":
+                problems.extend(_time_problem(name, node))
+
+        h5.visititems(visit)
+        if problems:
+            raise UnloaderError(problems[0], file=path)
+    return Path(path)
+
+
+def _time_problem(name: str, dataset: h5py.Dataset) -> list[str]:
+    if dataset.dtype.kind not in "fiu" or dataset.ndim != 1:
+        return [f"{name} is not a column of numbers (dtype {dataset.dtype}, {dataset.ndim}-D)"]
+    values = dataset[()]
+    if not np.isfinite(values).all():
+        return [f"{name} holds NaN or infinite times"]
+    if values.size > 1 and not (np.diff(values) > 0).all():
+        return [f"{name} is not strictly increasing"]
+    return []
