@@ -209,7 +209,13 @@ def cmd_batch(args: argparse.Namespace) -> int:
         specs, config, args.output, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet
     )
     plots = batch.cohort_plots(report, args.output) if not args.no_plots else []
-    print(batch.report_text(report, plots))
+    text = batch.report_text(report, plots)
+    if not args.no_plots:
+        from pipeline.report import write_cohort_page
+
+        page, _ = write_cohort_page(args.output, report.summaries)
+        text += f"\npage     {page}"
+    print(text)
     return 1 if report.failed else 0
 
 
@@ -455,7 +461,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("-o", "--output", type=Path, default=Path("results"), help="results directory [default: results/]")
     batch.add_argument("-j", "--jobs", type=int, default=None, help="local worker processes [default: all cores]")
     batch.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (instead of local processes)")
-    batch.add_argument("--no-plots", action="store_true", help="skip the cohort figures")
+    batch.add_argument("--no-plots", action="store_true", help="skip the cohort figures and the cohort page (cohort.html)")
     _add_config(batch)
     _add_common(batch)
     batch.set_defaults(func=cmd_batch)
