@@ -133,8 +133,9 @@ def test_model_name_in_osim_stays_in_the_output_folder(name, tmp_path, capsys):
     before = snapshot(tmp_path)
     outcome = run_inprocess(capsys, "import-osim", model, "-o", out)
     assert outcome.status == 0, outcome.stderr
-    written = sorted(p.name for p in out.iterdir())
+    written = sorted(p.name for p in out.iterdir() if p.is_file())  # and meshes/: knee surfaces, display meshes
     assert len(written) == 2 and all(not n.startswith(".") and "/" not in n for n in written), written
+    assert {p.name for p in out.iterdir() if not p.is_file()} <= {"meshes"}
     assert {k: v for k, v in snapshot(tmp_path).items() if not k.startswith("deep")} == before
     assert not Path("/tmp/absolute_escape.urdf").exists()
 
@@ -154,8 +155,16 @@ def test_mesh_paths_resolve_only_inside_the_geometry_folder(tmp_path, capsys):
     model.write_text(text)
     outcome = run_inprocess(capsys, "import-osim", model, "-o", tmp_path / "out", "--geometry", geometry)
     assert outcome.status == 0, outcome.stderr
-    meshes = sorted(p.name for p in (tmp_path / "out" / "meshes").iterdir())
-    assert meshes == ["inside.stl"], meshes
+    meshes = {p.name for p in (tmp_path / "out" / "meshes").iterdir()}
+    from pipeline.model.urdf import shipped_geometry_dir
+
+    shipped = {p.name for p in shipped_geometry_dir().glob("*.stl")}  # the display fallback shipped with unloader
+    assert "inside.stl" in meshes and "secret.stl" not in meshes, meshes
+    assert meshes - {"inside.stl"} <= shipped | {p for p in meshes if p.startswith("knee_")}, meshes
+    import trimesh as _trimesh
+
+    assert not any(_trimesh.load(tmp_path / "out" / "meshes" / m).bounds.tolist() == _trimesh.creation.box().bounds.tolist()
+                   for m in meshes - {"inside.stl"})  # no copy of the secret box under another name
 
 
 def test_trial_name_cannot_steer_the_results_outside(tmp_path, capsys):

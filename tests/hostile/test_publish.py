@@ -110,6 +110,7 @@ def test_rerun_replaces_the_set_whole_and_cleans_stale_staging(previous_set, tmp
     assert not leftover_plot.exists(), "an output of the old set stayed mixed into the new one"
     changed = {Path(name).name for name in after if after[name] != before.get(name)}
     stem = results.stem  # every output the OA fraction changes is new (the inverse dynamics do not depend on it)
-    assert changed == {f"{stem}.h5", f"{stem}.config.toml", f"{stem}_knee_loads.sto", f"{stem}_brace_control.sto"}, changed
+    assert changed == {f"{stem}.h5", f"{stem}.config.toml", f"{stem}_knee_loads.sto", f"{stem}_brace_control.sto",
+                       f"{stem}_unloading_per_torque.sto"}, changed
     assert results.with_name(f"{stem}_inverse_dynamics.sto").is_file()
     assert "oa_fraction = 0.6" in results.with_suffix(".config.toml").read_text()
