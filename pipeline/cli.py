@@ -444,7 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="stride time of the braced foot, s, for a trial with one heel strike of it ([gait] stride_time_s)",
     )
     run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
-    run.add_argument("--no-html", action="store_true", help="skip the standalone playback page")
+    run.add_argument("--no-html", action="store_true", help="skip the report page (<trial>.html, playback embedded)")
 
     batch = sub.add_parser(
         "batch",

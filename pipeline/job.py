@@ -509,7 +509,8 @@ def compute_and_write(
         inputs=run_input_files(spec, config),
         extra={**outputs.provenance, "input_key": input_key(spec, config)},
     )
-    log.info("%s/%s written to %s in %.1f s", spec.subject, spec.trial, written, row.elapsed_s)
+    log.info("%s/%s computed in %.1f s (results file %s)", spec.subject, spec.trial, row.elapsed_s,
+             path if write_dir is None else f"{path}, staged until the whole set is written")
     return outputs, written, row
 
 
