@@ -548,7 +548,8 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep
     if sweep is not None and curve is not None:
         lines += [
             "  (closed loop, knee-coupled plant; per correction: "
-            + ", ".join(f"{n} {t:.1f} N·m" for n, t in zip(sweep.case_names, sweep.case_required_t_max_nm)) + ")",
+            + ", ".join(f"{n} {t:.1f} N·m" if np.isfinite(t) else f"{n} not reached (past the hinge stops or beyond the sweep)"
+                       for n, t in zip(sweep.case_names, sweep.case_required_t_max_nm)) + ")",
             f"the paper's {curve.paper_t_max_nm:g} N·m delivers {curve.paper_t_max_medial_unloading_bw:.2f} BW of medial "
             f"unloading here (half the required torque: {curve.half_required_medial_unloading_bw:.2f} BW)",
         ]
