@@ -206,12 +206,15 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
     """Contact: the knee's axial force and frontal moment, the arms, the compartment loads."""
     from pipeline.contact import contact_stage, knee_loads_from_trial
     from pipeline.contact_arms import arms_for_run
+    from pipeline.knee_compression import coupler_constraints, with_consistent_couplers
 
+    # the estimate's hip and ankle moments with coupled coordinates (the patella) as constrained
+    loads_dynamics, _ = with_consistent_couplers(dynamics, kmodel, coupler_constraints(spec.model))
     loads = knee_loads_from_trial(
         trial,
         side=spec.side,
         cfg=config.contact,
-        dynamics=dynamics,
+        dynamics=loads_dynamics,
         joint_name=getattr(kmodel.knee, "joint_name", f"knee_{spec.side}"),
         tibia_body=kmodel.knee.tibia_body,
     )

@@ -35,13 +35,17 @@ evidence that chose them is in docs/compressive_force.md.
 
 from __future__ import annotations
 
+import logging
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
 from pipeline.errors import UnloaderError
 from pipeline.params import param
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -182,3 +186,103 @@ def compression_from_dynamics(dynamics, side: str, cfg: CompressionConfig | None
         f"{cfg.rectus_share:g} of hip flexion, co-contraction {cfg.cocontraction:g}"
     )
     return forces, source
+
+
+# --------------------------------------------------------------------------- coupled coordinates
+
+
+@dataclass(frozen=True)
+class Coupler:
+    """An enforced OpenSim ``CoordinateCouplerConstraint``: ``q_dependent = f(q_independent)``."""
+
+    dependent: str
+    independent: str
+    function: object  # pipeline.model.coupling function: value(x), derivative(x, order)
+
+
+def coupler_constraints(model_file) -> list[Coupler]:
+    """The enforced one-coordinate ``CoordinateCouplerConstraint``s of an ``.osim`` (none for a URDF).
+
+    Rajagopal-family models couple the patella's ``knee_angle_r_beta`` to ``knee_angle_r``
+    (``LinearFunction 1 0``); JAM and Gait models have none.
+    """
+    import xml.etree.ElementTree as ET
+
+    from pipeline.model.coupling import function_from_xml
+
+    path = Path(model_file)
+    if path.suffix.lower() != ".osim" or not path.is_file():
+        return []
+    couplers = []
+    for element in ET.parse(path).getroot().iter("CoordinateCouplerConstraint"):
+        if (element.findtext("isEnforced") or "true").strip().lower() in ("false", "0"):
+            continue
+        independent = (element.findtext("independent_coordinate_names") or "").split()
+        dependent = (element.findtext("dependent_coordinate_name") or "").strip()
+        holder = element.find("coupled_coordinates_function")
+        if len(independent) != 1 or not dependent or holder is None or not len(holder):
+            continue
+        scale = float(element.findtext("scale_factor") or 1.0)
+        function = function_from_xml(list(holder)[0], file=path)
+        couplers.append(Coupler(dependent, independent[0], _Scaled(function, scale)))
+    return couplers
+
+
+@dataclass(frozen=True)
+class _Scaled:
+    function: object
+    scale: float
+
+    def value(self, x):
+        return self.scale * np.asarray(self.function.value(x), dtype=float)
+
+    def derivative(self, x, order: int):
+        return self.scale * np.asarray(self.function.derivative(x, order), dtype=float)
+
+
+def with_consistent_couplers(dynamics, kmodel, couplers: list[Coupler], tolerance_rad: float = 0.02):
+    """``dynamics`` with generalized forces as if every coupled coordinate obeyed its constraint.
+
+    OpenSim's InverseDynamicsTool (and so the dynamics stage, which reproduces it) takes every
+    coordinate from the file, constrained or not. A coupled coordinate written wrongly — the
+    shipped ``rajagopal_walk`` file carries the patella's ``knee_angle_r_beta`` in degrees in a
+    radians file (21.7 where the knee is 0.378 rad), so the 0.07 kg patella swings its
+    translation splines far outside their range — corrupts every moment above it: the hip
+    flexion moment reaches ±3.8 N·m/kg (walking: about ±1, Winter 2009) and with it the
+    hamstrings/rectus femoris of the compressive-force estimate. The coupled body is a leaf,
+    so its motion changes no other body's: the correction is the difference of two RNEAs
+    without external loads, Δτ = τ(q', q̇', q̈') − τ(q, q̇, q̈), with q' the constrained values
+    (f(q_i), f′q̇_i, f″q̇_i² + f′q̈_i). Exactly zero on a consistent file. Returns
+    (dynamics, the coordinates corrected with their largest violation, rad).
+    """
+    names = list(dynamics.coordinate_names)
+    bad = {}
+    q, qd, qdd = (np.array(x, dtype=float, copy=True) for x in (dynamics.q, dynamics.qd, dynamics.qdd))
+    for c in couplers:
+        if c.dependent not in names or c.independent not in names:
+            continue
+        i, d = names.index(c.independent), names.index(c.dependent)
+        x, xd, xdd = q[:, i], qd[:, i], qdd[:, i]
+        target = c.function.value(x)
+        violation = float(np.max(np.abs(q[:, d] - target))) if len(x) else 0.0
+        if violation <= tolerance_rad:
+            continue
+        bad[c.dependent] = violation
+        f1, f2 = c.function.derivative(x, 1), c.function.derivative(x, 2)
+        q[:, d], qd[:, d], qdd[:, d] = target, f1 * xd, f2 * xd**2 + f1 * xdd
+    if not bad:
+        return dynamics, bad
+    from pipeline.dynamics import run_rnea
+
+    def forces(qq, vv, aa):
+        pq, pv, pa, slopes = kmodel.configuration_and_slopes(qq, vv, aa)
+        tau, _, _ = run_rnea(kmodel, pq, pv, pa, [], [])
+        return np.asarray(kmodel.coordinate_forces(tau, pq, slopes=slopes))
+
+    delta = forces(q, qd, qdd) - forces(dynamics.q, dynamics.qd, dynamics.qdd)
+    log.warning(
+        "coupled coordinates violate their CoordinateCouplerConstraint in the kinematics (%s); the "
+        "compressive-force estimate uses the constrained values",
+        ", ".join(f"{k} by up to {v:.3g} rad" for k, v in bad.items()),
+    )
+    return replace(dynamics, generalized_forces=np.asarray(dynamics.generalized_forces) + delta), bad
