@@ -29,10 +29,19 @@ def test_required_torque_covers_the_contact_moment_change(shipped):
     assert sweep.knee_coupled and np.isfinite(sweep.smallest_t_max_nm)
     assert sweep.smallest_t_max_nm >= sweep.contact_moment_change_nm - sweep.tracking_margin_nm
     # the contact-moment change is the unloading stage's own abduction torque of the correction
-    # (+ the ligament's 5 N·m/deg, the 6 Hz smoothing of θ_s changes its peak a little)
+    # (+ the ligament's 5 N·m/deg), on the frames the controller's cycle carries as they are: the
+    # cycle tapers θ_s to 0 over desired_taper_s where the trial stops covering it and smooths it at
+    # desired_cutoff_hz, which spreads that taper over about one cutoff period. rajagopal_walk starts
+    # mid-stance (0.45 s), at its largest torque: there the cycle holds less, never more.
     case = unloading.chosen or unloading.medial_minimum
-    ligament = 5.0 * case.peak_separation_deg
-    assert sweep.contact_moment_change_nm == pytest.approx(case.peak_abduction_torque + ligament, rel=0.1)
+    cfg = default_config().unloading
+    contact, cycle_time = outputs.stages["contact"], outputs.control_inputs["time"]
+    t = contact.time
+    edge = cfg.desired_taper_s + 1.0 / cfg.desired_cutoff_hz
+    carried = (t >= max(cycle_time[0], t[0] + edge)) & (t <= min(cycle_time[-1], t[-1] - edge))
+    torque = np.abs(case.abduction_torque) + 5.0 * np.degrees(case.theta_s)
+    assert sweep.contact_moment_change_nm == pytest.approx(torque[carried].max(), rel=0.1)
+    assert sweep.contact_moment_change_nm <= 1.1 * torque.max()
     # the summary's "required brace torque" is this number
     assert summarise(spec, outputs, "x.h5", 0.0).required_torque_nm == sweep.smallest_t_max_nm
 
