@@ -103,9 +103,11 @@ class ContactConfig:
     )
     penetration: str = param("quasi_static", "", "'quasi_static' (invert Eq. 2) or 'dynamic' (femur axial forward dynamics)")
     axial_source: str = param(
-        "joint_reaction", "", "F_axial: 'joint_reaction' (the trial's OpenSim JointReaction file when it has "
-        "one, else the estimate) or 'estimate' (always the muscle-group estimate from the RNEA moments)",
-        "docs/compressive_force.md",
+        "estimate", "", "F_axial: 'estimate' (the muscle-group estimate from the RNEA moments, also when the trial "
+        "has a JointReaction file) or 'joint_reaction' (the trial's OpenSim JointReaction file when it has one, "
+        "else the estimate)",
+        "docs/compressive_force.md: static optimisation's JointReaction runs further above the in-vivo range "
+        "(subject01 4.39 vs 3.85 BW, medial 2.76 vs 2.43 BW; in vivo total 2.2-2.6, medial 1.2-2.6 BW)",
     )
     estimate: str = param(
         "muscle_groups", "", "the no-JointReaction F_axial: 'muscle_groups' (gastrocnemius, hamstrings, rectus "
@@ -466,8 +468,9 @@ def knee_loads_from_trial(
     """The knee's F_axial (N) and M_add (N·m) for the contact stage, recording their source.
 
     F_axial: the trial's OpenSim JointReaction table when it has one and
-    ``cfg.axial_source == 'joint_reaction'`` (columns of the model's knee ``joint_name`` on
-    ``tibia_body``); otherwise the muscle-group estimate of :mod:`pipeline.knee_compression`
+    ``cfg.axial_source == 'joint_reaction'``, or when the table is all there is (no ``dynamics``,
+    no ``intersegmental_axial_force``) (columns of the model's knee ``joint_name`` on
+    ``tibia_body``); otherwise (the default, ``'estimate'``) the muscle-group estimate of :mod:`pipeline.knee_compression`
     from ``dynamics`` (a DynamicsResult: hip, knee and ankle moments), or without ``dynamics``
     the single-muscle estimate :func:`muscle_equivalent_axial_force` from
     ``intersegmental_axial_force`` and ``knee_flexion_moment``.
@@ -495,11 +498,13 @@ def knee_loads_from_trial(
     if dynamics is not None:
         time = dynamics.time if time is None else time
         knee_adduction_moment = dynamics.kam if knee_adduction_moment is None else knee_adduction_moment
-    if table is not None and (cfg.axial_source == "joint_reaction" or moment_source == "joint_reaction"):
+    nothing_to_estimate_from = dynamics is None and intersegmental_axial_force is None
+    jr_axial = cfg.axial_source == "joint_reaction" or nothing_to_estimate_from  # a table alone: its force
+    if table is not None and (jr_axial or moment_source == "joint_reaction"):
         jr = knee_loads_from_joint_reaction(table, side, joint_name, tibia_body)
     else:
         jr = None
-    if jr is not None and cfg.axial_source == "joint_reaction":
+    if jr is not None and jr_axial:
         loads = jr
         if moment_source == "net":
             if time is None or knee_adduction_moment is None:

@@ -38,7 +38,8 @@ def test_run_writes_a_complete_results_file(run_dir):
     assert provenance["model"] == "subject01"
     assert set(provenance["inputs"]) >= {"kinematics", "external_loads", "joint_reaction"}
     assert provenance["filter"]["cutoff_hz"] == 6.0
-    assert "JointReaction" in provenance["axial_source"]
+    # the default axial force is the muscle-group estimate even with a JointReaction file (docs/compressive_force.md)
+    assert provenance["axial_source"].startswith("muscle-group estimate")
 
 
 def test_results_read_back_into_the_stage_dataclasses(run_dir):

@@ -66,13 +66,14 @@ def test_stage_regression_subject01_walk1(update_golden):
             "MCF": Quantity(t, r.MCF, atol=1.0, unit="N", time_atol=0.05),
         },
         obtained_by=(
-            "pipeline.job.compute_stages on the shipped subject01_walk1 with the default config: theta_des from "
-            "the unloading stage (medial-minimum correction 1.50 deg on the normative adduction curve, 6 Hz "
+            "pipeline.job.compute_stages on the shipped subject01_walk1 with the default config (F_axial: the "
+            "muscle-group estimate, peak 3.84 BW total, 2.43 BW medial): theta_des from "
+            "the unloading stage (chosen correction 0.38 deg, meeting both limits, on the normative adduction curve, 6 Hz "
             "periodic low-pass), femur + upper-cuff inertia from the Pinocchio model (I_frontal 0.74 kg m^2), "
             "omega_eta/zeta from the femur kinematics, disturbance seed 0, KNEE-COUPLED plant (issue #12: the "
             "compartment contact moment of Eq. 2 under the axial load, conserved total, ligament 5 N·m/deg); "
-            "reviewed: at the paper's T_max 27.6 N·m the brace saturates (max|e| 1.22 deg, not accepted); "
-            "required T_max 97.5 N·m against a 95 N·m contact-moment change of the correction"
+            "reviewed: at the paper's T_max 27.6 N·m the brace saturates (max|e| 0.29 deg, not accepted); "
+            "required T_max 46.3 N·m against a 43.5 N·m contact-moment change of the correction"
         ),
         update=update_golden,
     )
