@@ -104,3 +104,38 @@ def test_gait2392_static_optimisation_jointreaction_runs_high_too():
 
     jr = read_storage(REPO / "datasets" / "gait2392" / "subject01_walk1_jr_knee_in_tibia.sto")
     assert float(np.max(-jr.column("knee_r_on_tibia_r_in_tibia_r_fy"))) / (72.6 * STANDARD_GRAVITY) == pytest.approx(4.26, abs=0.01)
+
+
+def test_default_axial_source_is_the_one_nearer_the_in_vivo_range():
+    """With a JointReaction file, the default F_axial is the estimate: on subject01 (default mesh
+    arms) OpenSim's SO JointReaction puts the medial peak at 2.76 BW, above the in-vivo medial
+    range (1.2-2.6 BW: 60-80 % of 2.2-2.6 BW total, Kutzner et al. 2010, Erhart et al. 2010), the
+    estimate at 2.43 BW inside it; the totals are 4.39 and 3.85 BW, both above 2.6 BW, the
+    estimate the nearer. Gait2392's SO JointReaction runs as high (4.26 BW, test above)."""
+    from pipeline.contact import ContactConfig
+
+    assert ContactConfig().axial_source == "estimate" and ContactConfig().moment_source == "net"
+    jr, est = row("subject01_walk1", "joint_reaction", "mesh"), row("subject01_walk1", "estimate", "mesh")
+    assert max(jr.medial_peaks_bw) > 2.6 > max(est.medial_peaks_bw) > 1.2
+    assert 2.6 < est.total_peak_bw < jr.total_peak_bw
+
+
+def test_fixed_split_distance_is_not_widened():
+    """The fixed fallback stays 40 mm (TKA condyle centres 40-50 mm apart). A wider split lowers the
+    medial share, and at 40 mm it is already below both references a wider one would move away
+    from: JAM COMAK's regional forces (bias −4.8 %, test_contact_arms) and the in-vivo 60-80 %
+    medial share: subject01's estimate with the net moment gives 54.9 % (40 mm) and 53.8 % (50 mm)."""
+    from pipeline.contact import ContactConfig, contact_stage, knee_loads_from_trial
+
+    assert ContactConfig().intercondylar_distance_m == pytest.approx(0.040)
+    spec, km, trial, dyn = trial_inputs("subject01_walk1")
+    st = None
+    shares = []
+    for d in (0.040, 0.050):
+        cfg = ContactConfig(arms="fixed", intercondylar_distance_m=d)
+        loads = knee_loads_from_trial(trial, side=spec.side, cfg=cfg, dynamics=dyn, tibia_body=km.knee.tibia_body)
+        c = contact_stage(loads.time, loads.F_axial, loads.M_add, cfg)
+        st = stance(c.time, trial.events) if st is None else st
+        loaded = st & (c.MCF + c.LCF > 0)
+        shares.append(float(np.mean(c.MCF[loaded] / (c.MCF[loaded] + c.LCF[loaded]))))
+    assert shares[1] < shares[0] < 0.60, shares  # measured 0.549, 0.538
