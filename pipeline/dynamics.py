@@ -421,6 +421,8 @@ def _prepare(trial, kmodel, cfg: DynamicsConfig):
     coords, defaulted = _trial_coordinates(trial, kmodel)
     # the window: the configured one, within the kinematics (OpenSim clips it to the padded data)
     window = (max(cfg.start_time, float(trial.time[0])), min(cfg.end_time, float(trial.time[-1])))
+    if getattr(trial, "window", None) is not None:  # ingest's analysed window (e.g. the part the GRF covers)
+        window = (max(window[0], trial.window[0]), min(window[1], trial.window[1]))
     if window[0] > window[1]:
         raise UnloaderError(
             f"time window {cfg.start_time:g}–{cfg.end_time:g} s is outside the kinematics "

@@ -50,7 +50,8 @@ log = logging.getLogger(__name__)
 __all__ = [  # this module's own, and the names other code imports from here (re-exported)
     "GaitEventConfig", "analysed_window", "check_angle_units", "check_covers", "check_model_coordinates",
     "contact_intervals", "cycle_coverage", "describe", "detect_gait_events", "drop_unknown_columns", "foot_events",
-    "gait_cycle", "kinematics_period", "load_trial", "normalise_to_gait_cycle", "side_of_body", "storage_kind",
+    "gait_cycle", "kinematics_period", "load_trial", "normalise_to_gait_cycle", "restrict_to_grf", "side_of_body",
+    "storage_kind",
     "unknown_columns", "vertical_grf",
 ]
 
@@ -109,6 +110,7 @@ def load_trial(
     analysed = analysed_window(kinematics_table, window)
     xml_path = Path(external_loads_xml)
     grf = read_grf(xml_path, min_rows=gait.min_rows)
+    analysed = restrict_to_grf(grf, kinematics_table, analysed, window)
     check_covers(grf, kinematics_table, what="GRF", window=analysed)
     loads = read_external_loads(xml_path, grf)
     outputs = {
@@ -132,6 +134,7 @@ def load_trial(
         subject_height=float("nan") if height is None else float(height),
         events=events,
         sources=sources,
+        window=analysed,
         **tables,
     )
 
@@ -157,6 +160,45 @@ def analysed_window(kinematics: Table, window: tuple[float | None, float | None]
             file=kinematics.path,
         )
     return start, end
+
+
+def restrict_to_grf(
+    grf: Table, kinematics: Table, analysed: tuple[float, float], window: tuple[float | None, float | None] | None
+) -> tuple[float, float]:
+    """The analysed window, each end the user did not give clipped to the GRF record.
+
+    OpenSim's ID tool would evaluate the GRF outside its record over the whole kinematics (a
+    recording's IK often runs longer than the force plates'); a user who gave no window means
+    "the part the loads cover". An end given explicitly (``--start/--end``, a setup's
+    ``time_range``) is kept: :func:`check_covers` then refuses it if the GRF does not cover it.
+    One warning when the window is restricted.
+
+    Example
+    -------
+    >>> t = lambda a, b: Table(np.array([a, b]), ["x"], np.zeros((2, 1)), False)
+    >>> restrict_to_grf(t(0.0, 2.5), t(0.5, 4.0), (0.5, 4.0), None)
+    (0.5, 2.5)
+    >>> restrict_to_grf(t(0.0, 2.5), t(0.5, 4.0), (0.5, 3.0), (None, 3.0))  # explicit end kept
+    (0.5, 3.0)
+    """
+    given = (None, None) if window is None else window
+    open_end = [v is None or not math.isfinite(float(v)) for v in given]
+    g0, g1 = float(grf.time[0]), float(grf.time[-1])
+    start, end = analysed
+    tolerance = _end_tolerance(grf)  # a fraction of a sample beyond the record is covered (check_covers)
+    new_start = g0 if open_end[0] and start < g0 - tolerance else start
+    new_end = g1 if open_end[1] and end > g1 + tolerance else end
+    if (new_start, new_end) == (start, end):
+        return analysed
+    if not new_start < new_end:  # no overlap at all: check_covers says so, naming both records
+        return analysed
+    log.warning(
+        "%s spans %g-%g s but the GRF (%s) only %g-%g s: analysing %g-%g s, the part the GRF covers "
+        "(give --start/--end or the setup's time_range to choose another)",
+        kinematics.path or "kinematics", float(kinematics.time[0]), float(kinematics.time[-1]),
+        grf.path or "GRF", g0, g1, new_start, new_end,
+    )
+    return new_start, new_end
 
 
 def _check_subject(mass: float, height: float | None) -> None:
@@ -210,8 +252,7 @@ def check_covers(
     """
     o0, o1 = float(outer.time[0]), float(outer.time[-1])
     i0, i1 = window if window is not None else (float(inner.time[0]), float(inner.time[-1]))
-    step = float(np.median(np.diff(outer.time))) if len(outer.time) > 1 else 0.0
-    tolerance = max(TIME_TOLERANCE_S, GRF_END_TOLERANCE_SAMPLES * step)
+    tolerance = _end_tolerance(outer)
     if o0 > i0 + tolerance or o1 < i1 - tolerance:
         line = None
         if outer.row_lines is not None and len(outer.row_lines):
@@ -224,6 +265,12 @@ def check_covers(
             file=outer.path,
             line=line,
         )
+
+
+def _end_tolerance(record: Table) -> float:
+    """How far (s) a window may pass ``record``'s ends: a tenth of its sample, at least 1 µs."""
+    step = float(np.median(np.diff(record.time))) if len(record.time) > 1 else 0.0
+    return max(TIME_TOLERANCE_S, GRF_END_TOLERANCE_SAMPLES * step)
 
 
 def drop_unknown_columns(table: Table, model_coordinates: Iterable[str]) -> Table:

@@ -282,7 +282,10 @@ def _check_cycle_coverage(spec: TrialSpec, config: RunConfig, trial, time) -> fl
 def _analysed_time(trial, config: RunConfig) -> np.ndarray:
     """The kinematics' time stamps inside the configured analysis window (the dynamics stage's)."""
     t = np.asarray(trial.time)
-    inside = (t >= config.dynamics.start_time - 1e-9) & (t <= config.dynamics.end_time + 1e-9)
+    start, end = config.dynamics.start_time, config.dynamics.end_time
+    if trial.window is not None:  # ingest's analysed window: within the kinematics and the GRF
+        start, end = max(start, trial.window[0]), min(end, trial.window[1])
+    inside = (t >= start - 1e-9) & (t <= end + 1e-9)
     return t[inside] if inside.any() else t
 
 
@@ -318,8 +321,8 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     provenance = {
         "model": spec.model,
         "side": spec.side,
-        "start_time_s": float(trial.time[0]),
-        "end_time_s": float(trial.time[-1]),
+        "start_time_s": float(dynamics.time[0]),  # the analysed window (ingest may restrict it to the GRF)
+        "end_time_s": float(dynamics.time[-1]),
         "filter": dict(dynamics.settings.get("filter", {})),  # type, order, cutoff, padding
         "dynamics_settings": {k: v for k, v in dynamics.settings.items() if k != "filter"},
         "axial_source": contact.sources.get("F_axial", ""),

@@ -119,6 +119,7 @@ class Trial:
     joint_reaction: Table | None = None  # OpenSim JointReaction loads, when given
     muscle_forces: Table | None = None  # muscle forces (e.g. static optimization), when given
     sources: dict[str, Path] = field(default_factory=dict)  # role -> input file
+    window: tuple[float, float] | None = None  # s: the analysed time range (ingest: within the kinematics and GRF)
 
     def coordinate(self, name: str) -> np.ndarray:
         return self.coordinates[:, self.coordinate_names.index(name)]

@@ -109,10 +109,30 @@ def test_lenhart_mass_is_the_model_total_mass():
     assert total == pytest.approx(trial_files("lenhart2015_overground17").subject_mass, abs=1e-6)
 
 
-def test_grf_not_covering_the_kinematics():
-    error = error_of(xml=DATA / "short_grf.xml")
+def test_grf_not_covering_an_explicit_window():
+    error = error_of(xml=DATA / "short_grf.xml", window=(None, 0.4))
     assert Path(error.file).name == "short_grf.mot"
     assert "0-0.3 s" in str(error) and "0-0.4 s" in str(error) and "valid_v1.mot" in str(error)
+
+
+def test_without_a_window_the_analysis_is_restricted_to_the_grf_with_one_warning(caplog):
+    with caplog.at_level("WARNING", logger="pipeline.ingest"):
+        trial = mini(xml=DATA / "short_grf.xml")
+    restricted = [r for r in caplog.records if "the part the GRF covers" in r.getMessage()]
+    assert len(restricted) == 1 and "short_grf.mot" in restricted[0].getMessage()
+    assert trial.window == pytest.approx((0.0, 0.3))
+    assert trial.time[-1] == pytest.approx(0.4)  # every kinematics row is kept (the filter sees them)
+
+
+def test_shipped_gait2392_ik_longer_than_its_grf_is_analysed_where_the_grf_is(caplog):
+    """The shipped Gait2392 trial: IK 0.5-4 s, GRF 0-2.5 s (OpenSim's own example files)."""
+    with caplog.at_level("WARNING", logger="pipeline.ingest"):
+        trial = load_shipped_trial("gait2392_walk1")
+    assert trial.window == pytest.approx((0.5, 2.5))
+    assert sum("the part the GRF covers" in r.getMessage() for r in caplog.records) == 1
+    files = trial_files("gait2392_walk1")
+    with pytest.raises(UnloaderError, match="must cover the analysed window"):
+        load_trial(files.kinematics, files.external_loads, mass=files.subject_mass, height=1.8, window=(0.5, 3.0))
 
 
 def test_coordinates_the_model_does_not_have_are_ignored_with_one_warning(caplog):

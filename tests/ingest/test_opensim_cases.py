@@ -167,11 +167,13 @@ def test_datafile_with_windows_backslashes_is_resolved_from_the_xml_folder():
 
 def test_ik_longer_than_the_grf_needs_only_the_analysed_window_covered():
     d = DATASETS / "gait2392"  # IK 0.5-4.0 s, GRF 0-2.5 s, the setup's time_range 0.5-1.6 s
-    with pytest.raises(UnloaderError) as info:
-        load_trial(d / "subject01_walk1_ik.mot", d / "subject01_walk1_grf.xml", mass=72.6, height=1.8)
+    with pytest.raises(UnloaderError) as info:  # an explicit window the GRF does not cover
+        load_trial(d / "subject01_walk1_ik.mot", d / "subject01_walk1_grf.xml", mass=72.6, height=1.8, window=(0.5, 3.0))
     assert info.value.file.endswith("subject01_walk1_grf.mot") and "--start/--end" in str(info.value)
     trial = load_trial(d / "subject01_walk1_ik.mot", d / "subject01_walk1_grf.xml", mass=72.6, height=1.8, window=(0.5, 1.6))
     assert trial.time[-1] == 4.0 and trial.events.cycle_source == "stride"
+    unwindowed = load_trial(d / "subject01_walk1_ik.mot", d / "subject01_walk1_grf.xml", mass=72.6, height=1.8)
+    assert unwindowed.window == (0.5, 2.5)  # no window given: the part the GRF covers
 
 
 def _write_pair(tmp_path: Path, kinematics_start: float) -> tuple[Path, Path]:
@@ -198,8 +200,10 @@ def test_a_window_starting_a_fraction_of_a_sample_early_passes_the_grf_check(tmp
 def test_a_window_starting_a_sample_early_is_refused(tmp_path):
     ik, xml = _write_pair(tmp_path, -0.001)  # a whole GRF sample before the record
     with pytest.raises(UnloaderError) as info:
-        load_trial(ik, xml, mass=70.0, height=1.75)
+        load_trial(ik, xml, mass=70.0, height=1.75, window=(-0.001, None))
     assert info.value.file.endswith("grf.mot") and "covers 0-0.2 s" in str(info.value)
+    trial = load_trial(ik, xml, mass=70.0, height=1.75, gait=GaitEventConfig(stride_time_s=1.0))
+    assert trial.window[0] == 0.0  # no window given: it starts where the GRF does
 
 
 def test_the_padded_analysis_window_does_not_trip_the_grf_coverage_in_the_dynamics(tmp_path):

@@ -6,53 +6,30 @@ between 1 and 4 body weights and the peak total between 1.5 and 5 BW (instrument
 total about 2.5 BW in walking, medial about 60-70 % of it; Kutzner et al. 2010, Zhao et al. 2007),
 the braced knee being the model's own knee joint on that side, and a finite brace torque.
 
-The kinematics are first reduced to what this branch's reader accepts (columns the model has,
-``nColumns`` made consistent, rows inside the GRF record): OpenSim itself ignores the extra columns
-and header mismatch; reading them as OpenSim does is issue #11 item 4 (the ``ingest`` work).
-Left walker-knee trials stop after the contact stage (:class:`RunCase`; :class:`FullRunCase` runs
-every stage): their single
-heel strike of the left foot needs the single-stride gait cycle (issue #11 item 3).
+The trials' files are used as shipped, as a user gives them: columns the model lacks are ignored
+(as OpenSim ignores them), and an IK record longer than the GRF (gait2392: IK 0.5-4 s, GRF
+0-2.5 s) is analysed where the GRF covers it (:func:`pipeline.ingest.restrict_to_grf`).
+:class:`RunCase` stops after the contact stage; :class:`FullRunCase` runs every stage.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import re
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 import pytest
-from _mirror import _read_table, _write_table
 
 from pipeline.config import default_config
 from pipeline.job import _contact, _load_trial, compute_stages, config_for, shipped_spec
 from pipeline.model import load_model
-from pipeline.model.osim import read_osim
 from pipeline.units import STANDARD_GRAVITY
 
-GRF_END = {"gait2392_walk1": 2.5}  # s: the IK runs to 4 s, the GRF record to 2.5 s
-
-
-def _readable(src: Path, dst: Path, coordinates: set[str], t_max: float | None) -> Path:
-    header, labels, data = _read_table(src)
-    keep = [k for k, label in enumerate(labels) if k == 0 or label in coordinates or
-            (label.count("/") >= 3 and label.split("/")[-2] in coordinates)]
-    data = data[:, keep]
-    if t_max is not None:
-        data = data[data[:, 0] <= t_max]
-    header = [re.sub(r"nRows=\d+", f"nRows={len(data)}", re.sub(r"nColumns=\d+", f"nColumns={len(keep)}", h)) for h in header]
-    _write_table(dst, header, [labels[k] for k in keep], data)
-    return dst
-
-
 @lru_cache(maxsize=None)
-def _spec(trial: str, side: str, tmp: Path):
-    spec = dataclasses.replace(shipped_spec(trial), side=side, joint_reaction=None, muscle_forces=None,
+def _spec(trial: str, side: str):
+    """The shipped trial as a user gives it (its files unmodified), braced on ``side``."""
+    return dataclasses.replace(shipped_spec(trial), side=side, joint_reaction=None, muscle_forces=None,
                                inverse_dynamics=None)
-    coordinates = {c.name for c in read_osim(spec.model).coordinates}
-    kinematics = _readable(spec.kinematics, tmp / f"{trial}_{side}_{spec.kinematics.name}", coordinates, GRF_END.get(trial))
-    return dataclasses.replace(spec, kinematics=kinematics)
 
 
 class RunCase:
@@ -63,7 +40,7 @@ class RunCase:
     @pytest.fixture(scope="class")
     @classmethod
     def run(cls, tmp_path_factory):
-        spec = _spec(cls.trial, cls.side, tmp_path_factory.mktemp(f"{cls.trial}_{cls.side}"))
+        spec = _spec(cls.trial, cls.side)
         return spec, cls.compute(spec)
 
     @staticmethod
@@ -116,7 +93,7 @@ class TestRajagopalWalkRight(FullRunCase):
     trial, side, joint = "rajagopal_walk", "r", "walker_knee_r"
 
 
-class TestRajagopalWalkLeft(RunCase):
+class TestRajagopalWalkLeft(FullRunCase):
     trial, side, joint = "rajagopal_walk", "l", "walker_knee_l"
 
 
@@ -124,5 +101,5 @@ class TestWalkArmlessRight(FullRunCase):
     trial, side, joint = "walk_armless", "r", "walker_knee_r"
 
 
-class TestWalkArmlessLeft(RunCase):
+class TestWalkArmlessLeft(FullRunCase):
     trial, side, joint = "walk_armless", "l", "walker_knee_l"
