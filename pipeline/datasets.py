@@ -38,6 +38,13 @@ Trials
     them). 92.38 kg = the model's total body mass; 1.72 m estimated as above (femur 0.391 m,
     shank 0.456 m). Braced side: right.
 
+    ``grand_challenge_dm``: the Knee Grand Challenge subject DM (instrumented TKA) on its own
+    OpenSim-JAM model ``DM.osim`` (JAM ligament and contact components, 6-DOF right knee holding
+    the implant), overground trial ngait_og1; IK by OpenSim 4.6 (``make_ik.py`` beside it), GRF
+    of three plates (one under the right foot, two under the left). 69.98 kg = the model's total
+    body mass; 1.69 m estimated as above (femur 0.427 m, shank 0.404 m). Braced side: right
+    (the implanted knee).
+
     The third-party trials name their ``.osim`` as the model (imported on the fly), and every
     trial can be braced on the other knee (``unloader run NAME --side l``).
 """
@@ -132,6 +139,18 @@ _REGISTRY: dict[str, dict] = {
         notes="opensim-core example3DWalking (walker knees); mass = model total mass; height estimated from "
         "femur and shank lengths (Winter)",
     ),
+    "grand_challenge_dm": dict(
+        folder="grand_challenge_dm",
+        model="",
+        side="r",
+        subject_mass=69.98,
+        subject_height=1.69,
+        kinematics="DM_ngait_og1_ik.mot",
+        external_loads="DM_ngait_og1_external_loads.xml",
+        osim="DM.osim",
+        notes="Knee Grand Challenge subject DM (instrumented TKA, OpenSim-JAM model, right knee implanted); "
+        "IK by OpenSim 4.6 (make_ik.py); mass = model total mass; height estimated from femur and shank lengths",
+    ),
     "walk_armless": dict(
         folder="walk_armless",
         model="",
@@ -155,7 +174,7 @@ def shipped_trials() -> list[str]:
     Example
     -------
     >>> shipped_trials()
-    ['subject01_walk1', 'gait2392_walk1', 'lenhart2015_overground17', 'rajagopal_walk', 'walk_armless']
+    ['subject01_walk1', 'gait2392_walk1', 'grand_challenge_dm', 'lenhart2015_overground17', 'rajagopal_walk', 'walk_armless']
     """
     return [DEFAULT_TRIAL] + sorted(n for n in _REGISTRY if n != DEFAULT_TRIAL)
 

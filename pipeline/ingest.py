@@ -178,6 +178,9 @@ def restrict_to_grf(
     >>> t = lambda a, b: Table(np.array([a, b]), ["x"], np.zeros((2, 1)), False)
     >>> restrict_to_grf(t(0.0, 2.5), t(0.5, 4.0), (0.5, 4.0), None)
     (0.5, 2.5)
+    >>> ik = Table(np.arange(0.5, 4.01, 0.5), ["x"], np.zeros((8, 1)), False)  # samples every 0.5 s
+    >>> restrict_to_grf(t(1.0, 2.5), ik, (0.5, 4.0), None)  # starts a kinematics sample inside the GRF
+    (1.5, 2.5)
     >>> restrict_to_grf(t(0.0, 2.5), t(0.5, 4.0), (0.5, 3.0), (None, 3.0))  # explicit end kept
     (0.5, 3.0)
     """
@@ -186,7 +189,10 @@ def restrict_to_grf(
     g0, g1 = float(grf.time[0]), float(grf.time[-1])
     start, end = analysed
     tolerance = _end_tolerance(grf)  # a fraction of a sample beyond the record is covered (check_covers)
-    new_start = g0 if open_end[0] and start < g0 - tolerance else start
+    # the dynamics stage, as OpenSim's ID tool (Storage::findIndex), starts at the last processed
+    # sample at or before the window start: start a kinematics sample after the GRF does
+    step = float(np.median(np.diff(kinematics.time))) if len(kinematics.time) > 1 else 0.0
+    new_start = min(g0 + step, end) if open_end[0] and start < g0 - tolerance else start
     new_end = g1 if open_end[1] and end > g1 + tolerance else end
     if (new_start, new_end) == (start, end):
         return analysed

@@ -168,12 +168,16 @@ def read_trial(path: Path, model: str | Path | None = None) -> dict:
         if name is None:
             raise UnloaderError("the results file does not name its model (provenance attribute 'model'); pass one", file=path)
         trial_name = provenance.attrs.get("trial", path.stem) if provenance is not None else path.stem
+        side = str(provenance.attrs.get("side", "r")) if provenance is not None else "r"
+        if side not in ("r", "l"):
+            raise UnloaderError(f"provenance attribute 'side' is {side!r}, not 'r' or 'l'", file=path)
         return {
             "name": str(trial_name),
             "time": time,
             "coordinate_names": names,
             "coordinates": coordinates,
             "model": name if isinstance(name, Path) else str(name),
+            "side": side,  # the braced knee: the brace and knee meshes are drawn on it
             "contact": read_contact(h5, time, path),
             "contact_before": read_contact(h5, time, path, corrected=False),
             "controlled_adduction": controlled_by_phase(h5, time, "theta"),
@@ -318,7 +322,7 @@ def playback_scene(h5_path: str | Path, *, model=None, brace_model=None, fps: fl
     if brace_model is None:
         from pipeline.model import load_model  # the model stage: loaded only when needed
 
-        brace_model = load_model(trial["model"], brace=True, geometry=True)
+        brace_model = load_model(trial["model"], brace=True, geometry=True, side=trial["side"])
     q = trial_configurations(brace_model, trial)
     # Everything at the display rate first: a long trial costs its frames at fps, not its samples.
     t = scene.frame_times(trial["time"], fps)
@@ -358,7 +362,8 @@ def playback_from_results(
         if brace_model is None:  # loaded first: the live page's view panel names the knee's body
             from pipeline.model import load_model
 
-            brace_model = load_model(read_trial(Path(h5_path), model)["model"], brace=True, geometry=True)
+            trial = read_trial(Path(h5_path), model)
+            brace_model = load_model(trial["model"], brace=True, geometry=True, side=trial["side"])
         return serve_scene(lambda vis: playback_scene(h5_path, model=model, brace_model=brace_model, fps=fps, vis=vis, **options),
                            views=knee_view(brace_model), legend=LEGEND)
     vis, trial, views = playback_scene(h5_path, model=model, brace_model=brace_model, fps=fps, **options)

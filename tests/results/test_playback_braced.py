@@ -39,3 +39,41 @@ def test_corrected_forces_prefer_the_chosen_case(tmp_path):
         del h5["unloading/chosen"]
     with h5py.File(path) as h5:
         assert _corrected_forces(h5)["MCF"][0] == 2.0
+
+
+def test_playback_of_a_left_braced_trial_draws_the_brace_on_the_left_knee(tmp_path):
+    """The results file's braced side (provenance ``side``) decides which knee the brace is drawn on."""
+    from pipeline.model import load_model
+    from pipeline.playback.results import playback_scene
+
+    right = load_model("subject01", brace=True, geometry=True, side="r")
+    names = list(right.coordinate_names)
+    time = np.linspace(0.0, 1.0, 6)
+    path = tmp_path / "left.h5"
+    strings = h5py.string_dtype()
+    with h5py.File(path, "w") as h5:
+        provenance = h5.create_group("provenance")
+        provenance.attrs.update(trial="s/left", model="subject01", side="l")
+        ingest = h5.create_group("ingest")
+        ingest["time"], ingest["coordinates"] = time, np.zeros((6, len(names)))
+        ingest.create_dataset("coordinate_names", data=np.array(names, dtype=object), dtype=strings)
+    _, trial, views = playback_scene(path, fps=5)
+    assert trial["side"] == "l"
+    braced = load_model("subject01", brace=True, geometry=True, side="l")
+    cuffs = {g.name: braced.model.names[g.parentJoint] for g in braced.visual_model.geometryObjects if g.name.startswith("brace_")}
+    assert cuffs and all(joint.endswith("_l") for joint in cuffs.values()), cuffs
+    assert views["Knee"] == views_of(braced)["Knee"] != views_of(right)["Knee"]  # the camera's knee view: the left tibia
+    with h5py.File(path, "a") as h5:
+        h5["provenance"].attrs["side"] = "x"
+    import pytest
+
+    from pipeline.errors import UnloaderError
+
+    with pytest.raises(UnloaderError, match="'side'"):
+        playback_scene(path, fps=5)
+
+
+def views_of(brace_model):
+    from pipeline.playback.results import knee_view
+
+    return knee_view(brace_model)
