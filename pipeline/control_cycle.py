@@ -83,7 +83,7 @@ def _periodic_smooth(values, dt: float, cutoff_hz: float) -> np.ndarray:
     return out
 
 
-def desired_cycle(result: UnloadingResult, trial, events, *, n: int = 400, side: str = "r", case=None):
+def desired_cycle(result: UnloadingResult, trial, events, *, n: int = 400, side: str = "r", case=None, neutral: float = 0.0):
     """The desired adduction angle over one whole gait cycle, for the controller.
 
     The unloading stage covers only the trial's window; a controller repeats a full cycle.
@@ -95,6 +95,7 @@ def desired_cycle(result: UnloadingResult, trial, events, *, n: int = 400, side:
     kinks of the load-derived correction (lift-off, 60-Hz sampling) as accelerations.
     θ_des = θ − θ_s.
 
+    ``neutral``: the model's neutral adduction (rad, :func:`adduction_angle_for_trial`).
     ``case`` (an :class:`~pipeline.load_shift.UnloadingCase`, default the tracked one: chosen,
     else the medial minimum) selects the correction. Returns ``(time, theta_des, theta_s)``:
     (n,) s, rad, rad; the natural (unbraced) angle on the cycle is ``theta_des + theta_s``.
@@ -103,7 +104,7 @@ def desired_cycle(result: UnloadingResult, trial, events, *, n: int = 400, side:
     cfg = result.config
     start, end = float(events.cycle_start), float(events.cycle_end)
     t = np.linspace(start, end, n)
-    theta, _ = adduction_angle_for_trial(trial, t, side=side, heel_strike=start, stride_time=end - start)
+    theta, _ = adduction_angle_for_trial(trial, t, side=side, heel_strike=start, stride_time=end - start, neutral=neutral)
     theta_s = on_cycle(t, result.time, case.theta_s, cfg.desired_taper_s)
     dt = t[1] - t[0]
     theta = _periodic_smooth(theta, dt, cfg.desired_cutoff_hz)

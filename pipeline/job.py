@@ -227,8 +227,9 @@ def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics,
     from pipeline.control.plant import femur_angular_velocity, gyroscopic_rates, inertia_from_knee_model
     from pipeline.unloading import desired_cycle, on_cycle
 
-    cycle_time, theta_des, theta_s = desired_cycle(unloading, trial, trial.events, side=spec.side)
-    cases = {name: desired_cycle(unloading, trial, trial.events, side=spec.side, case=unloading.cases[name])[1]
+    neutral = neutral_adduction(kmodel, spec.side)
+    cycle_time, theta_des, theta_s = desired_cycle(unloading, trial, trial.events, side=spec.side, neutral=neutral)
+    cases = {name: desired_cycle(unloading, trial, trial.events, side=spec.side, case=unloading.cases[name], neutral=neutral)[1]
              for name in ("case1", "case2", "case3")}
     cases[(unloading.chosen or unloading.medial_minimum).name] = theta_des  # "chosen" or "medial_minimum"
     q, v, _ = kmodel.configuration(dynamics.q, dynamics.qd)
@@ -249,6 +250,13 @@ def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics,
     if control.disturbance_file:
         inputs["disturbance"] = disturbance_from_sto(control.disturbance_file, float(cycle_time[0]))
     return inputs
+
+
+def neutral_adduction(kmodel, side: str) -> float:
+    """The model's default ``knee_add_<side>`` (rad), its neutral knee alignment; 0 without one."""
+    name = f"knee_add_{side}"
+    names = list(kmodel.coordinate_names)
+    return float(kmodel.defaults[names.index(name)]) if name in names and hasattr(kmodel, "defaults") else 0.0
 
 
 def _check_knee_coordinates(spec: TrialSpec, kmodel, trial) -> None:
@@ -310,7 +318,8 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     contact = _contact(spec, config, kmodel, trial, dynamics)
     events = trial.events  # always a complete cycle (pipeline.gait_events), even with one heel strike
     angle, angle_source = adduction_angle_for_trial(
-        trial, contact.time, side=spec.side, heel_strike=events.heel_strike, stride_time=events.stride_time
+        trial, contact.time, side=spec.side, heel_strike=events.heel_strike, stride_time=events.stride_time,
+        neutral=neutral_adduction(kmodel, spec.side),
     )
     unloading = unloading_stage(contact, angle, config.unloading, body_mass=spec.mass, adduction_source=angle_source)
     inputs = _control_inputs(spec, config, kmodel, trial, dynamics, unloading, contact)

@@ -30,3 +30,24 @@ def test_normative_curve_from_events_otherwise():
     assert source.startswith("normative")
     with pytest.raises(UnloaderError):
         adduction_angle_for_trial(SimpleNamespace(coordinate_names=[], events=None), [0.0])
+
+
+def test_measured_angle_is_taken_from_the_models_neutral_alignment():
+    """A JAM TKA model (Grand Challenge DM) holds knee_add_r at its default -4.1 deg: the brace's hinge
+    is fitted there, so the angle it tracks is measured from it (and the ±4° hinge stops still fit)."""
+    from pipeline.job import neutral_adduction
+    from pipeline.model import load_model
+    from pipeline.paths import shipped_file
+
+    kmodel = load_model(str(shipped_file("datasets", "grand_challenge_dm/DM.osim")), geometry=False, side="r")
+    neutral = neutral_adduction(kmodel, "r")
+    assert np.degrees(neutral) == pytest.approx(-4.097, abs=1e-3)  # DM.osim: <default_value>-0.0715...
+    assert neutral_adduction(kmodel, "l") == 0.0  # the left knee has no adduction coordinate
+    trial = SimpleNamespace(
+        time=np.array([0.0, 1.0]),
+        coordinate_names=["knee_add_r"],
+        coordinate=lambda name: np.array([neutral, neutral + 0.02]),
+        events=None,
+    )
+    angle, source = adduction_angle_for_trial(trial, [0.5], neutral=neutral)
+    assert angle[0] == pytest.approx(0.01) and "neutral -4.10 deg" in source
