@@ -496,7 +496,8 @@ def with_knee_meshes(kmodel):
     from pipeline.model import load_model
 
     try:
-        reloaded = load_model(kmodel.urdf_path, brace=kmodel.brace if kmodel.brace is not None else False, geometry=True)
+        reloaded = load_model(kmodel.urdf_path, brace=kmodel.brace if kmodel.brace is not None else False, geometry=True,
+                              side=kmodel.knee.side)  # the braced knee's meshes, not the default right knee's
     except UnloaderError:  # a mesh file is missing: no mesh arms for this model
         return None
     return reloaded if has_knee_meshes(reloaded) else None

@@ -5,7 +5,8 @@ contact components) with its IK and three-plate GRF, mirrored across the sagitta
 ``_mirror`` (built without the code under test). Braced on the mirrored left knee, the dynamics
 and the knee loads must equal the right run's to numerical precision: the left-knee path of a
 6-DOF JAM knee (knee found by structure, knee_add_l measured from its neutral, JointReaction-free
-axial force, the frontal moment's lateral sign) is the right one's mirror image.
+axial force, the frontal moment's lateral sign, the knee meshes the default 'auto' arms attach to
+the braced knee) is the right one's mirror image.
 """
 
 from __future__ import annotations
@@ -22,8 +23,10 @@ from pipeline.paths import shipped_file
 DM = shipped_file("datasets", "grand_challenge_dm/DM.osim").parent
 
 
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory):
+@pytest.fixture(scope="module", params=["fixed", "auto"])
+def runs(request, tmp_path_factory):
+    """Right and mirrored-left runs, with the fixed split and with the default arms ('auto': the
+    shipped knee meshes placed on the braced knee, mirrored for the left one)."""
     from pipeline.dynamics import inverse_dynamics
 
     out = tmp_path_factory.mktemp("dm_mirror")
@@ -39,7 +42,7 @@ def runs(tmp_path_factory):
     }
     results = {}
     for side, spec in specs.items():
-        config = config_for(spec, default_config().replace("contact", arms="fixed"))
+        config = config_for(spec, default_config().replace("contact", arms=request.param))
         kmodel = load_model(spec.model, geometry=False, side=side)
         trial = _load_trial(spec, config, kmodel)
         dynamics = inverse_dynamics(trial, kmodel, config.dynamics)
