@@ -203,7 +203,7 @@ def test_a_window_starting_a_sample_early_is_refused(tmp_path):
         load_trial(ik, xml, mass=70.0, height=1.75, window=(-0.001, None))
     assert info.value.file.endswith("grf.mot") and "covers 0-0.2 s" in str(info.value)
     trial = load_trial(ik, xml, mass=70.0, height=1.75, gait=GaitEventConfig(stride_time_s=1.0))
-    assert trial.window[0] == 0.0  # no window given: it starts where the GRF does
+    assert trial.window[0] == pytest.approx(0.01)  # no window given: a kinematics sample inside the GRF
 
 
 def test_the_padded_analysis_window_does_not_trip_the_grf_coverage_in_the_dynamics(tmp_path):
