@@ -113,8 +113,3 @@ class TestGrandChallengeDMRight(FullRunCase):
 
 class TestGrandChallengeDMLeft(FullRunCase):
     trial, side, joint = "grand_challenge_dm", "l", "knee_l"
-
-    @pytest.mark.xfail(strict=False, reason="peak MCF 4.2 BW: the muscle-group compression estimate "
-                       "(pipeline/knee_compression.py, as for Rajagopal) is too high")
-    def test_compartment_forces_are_those_of_walking(self, run):
-        super().test_compartment_forces_are_those_of_walking(run)
