@@ -270,8 +270,9 @@ def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics,
     from pipeline.control.plant import femur_angular_velocity, gyroscopic_rates, inertia_from_knee_model
     from pipeline.unloading import desired_cycle, on_cycle
 
-    cycle_time, theta_des, theta_s = desired_cycle(unloading, trial, trial.events, side=spec.side)
-    cases = {name: desired_cycle(unloading, trial, trial.events, side=spec.side, case=unloading.cases[name])[1]
+    neutral = neutral_adduction(kmodel, spec.side)
+    cycle_time, theta_des, theta_s = desired_cycle(unloading, trial, trial.events, side=spec.side, neutral=neutral)
+    cases = {name: desired_cycle(unloading, trial, trial.events, side=spec.side, case=unloading.cases[name], neutral=neutral)[1]
              for name in ("case1", "case2", "case3")}
     cases[(unloading.chosen or unloading.medial_minimum).name] = theta_des  # "chosen" or "medial_minimum"
     q, v, _ = kmodel.configuration(dynamics.q, dynamics.qd)
@@ -361,6 +362,11 @@ def _check_sample_rates(spec: TrialSpec, trial) -> None:
                 "interpolated between coarse samples (export the GRF at its recorded rate)",
                 spec.external_loads, load.name, grf_hz, kinematics_hz,
             )
+def neutral_adduction(kmodel, side: str) -> float:
+    """The model's default ``knee_add_<side>`` (rad), its neutral knee alignment; 0 without one."""
+    name = f"knee_add_{side}"
+    names = list(kmodel.coordinate_names)
+    return float(kmodel.defaults[names.index(name)]) if name in names and hasattr(kmodel, "defaults") else 0.0
 
 
 def _check_knee_coordinates(spec: TrialSpec, kmodel, trial) -> None:
@@ -394,7 +400,10 @@ def _check_cycle_coverage(spec: TrialSpec, config: RunConfig, trial, time) -> fl
 def _analysed_time(trial, config: RunConfig) -> np.ndarray:
     """The kinematics' time stamps inside the configured analysis window (the dynamics stage's)."""
     t = np.asarray(trial.time)
-    inside = (t >= config.dynamics.start_time - 1e-9) & (t <= config.dynamics.end_time + 1e-9)
+    start, end = config.dynamics.start_time, config.dynamics.end_time
+    if trial.window is not None:  # ingest's analysed window: within the kinematics and the GRF
+        start, end = max(start, trial.window[0]), min(end, trial.window[1])
+    inside = (t >= start - 1e-9) & (t <= end + 1e-9)
     return t[inside] if inside.any() else t
 
 
@@ -419,7 +428,8 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     contact = _contact(spec, config, kmodel, trial, dynamics)
     events = trial.events  # always a complete cycle (pipeline.gait_events), even with one heel strike
     angle, angle_source = adduction_angle_for_trial(
-        trial, contact.time, side=spec.side, heel_strike=events.heel_strike, stride_time=events.stride_time
+        trial, contact.time, side=spec.side, heel_strike=events.heel_strike, stride_time=events.stride_time,
+        neutral=neutral_adduction(kmodel, spec.side),
     )
     unloading = unloading_stage(contact, angle, config.unloading, body_mass=spec.mass, adduction_source=angle_source)
     inputs = _control_inputs(spec, config, kmodel, trial, dynamics, unloading, contact)
@@ -430,8 +440,8 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     provenance = {
         "model": spec.model,
         "side": spec.side,
-        "start_time_s": float(trial.time[0]),
-        "end_time_s": float(trial.time[-1]),
+        "start_time_s": float(dynamics.time[0]),  # the analysed window (ingest may restrict it to the GRF)
+        "end_time_s": float(dynamics.time[-1]),
         "filter": dict(dynamics.settings.get("filter", {})),  # type, order, cutoff, padding
         "dynamics_settings": {k: v for k, v in dynamics.settings.items() if k != "filter"},
         "axial_source": contact.sources.get("F_axial", ""),
