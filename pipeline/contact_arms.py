@@ -64,6 +64,7 @@ Example
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,6 +76,8 @@ from pipeline.errors import UnloaderError
 
 SOURCE = "mesh-based arms (coal)"
 DEFAULT_BAND_M = 1.0e-3  # m, approach beyond first touch of the elastic-foundation patch
+
+log = logging.getLogger(__name__)
 
 
 # --------------------------------------------------------------------------- geometry
@@ -520,7 +523,43 @@ def arms_for_run(kmodel, dynamics, loads, cfg) -> dict:
                                f"(model {getattr(kmodel, 'name', '')!r} has no knee meshes)")
         return {"sources": sources}
     mesh = mesh_arms_for_dynamics(kmodel, dynamics, point=cfg.mesh_point, band_m=cfg.mesh_band_m)
-    return mesh.contact_inputs(loads.time, sources)
+    inputs = mesh.contact_inputs(loads.time, sources)
+    if cfg.arms == "auto":
+        reason = implausible_mesh_arms(inputs["r_MA"], inputs["r_LA"])
+        if reason:  # the MR surfaces do not sit on this knee as they should (e.g. an implant, an odd frame)
+            log.warning("%s: mesh contact arms %s; using the fixed %g-mm split (contact.arms = 'mesh' forces them)",
+                        getattr(kmodel, "name", "model"), reason, cfg.intercondylar_distance_m * 1e3)
+            sources["arms"] = (f"fixed intercondylar split {cfg.intercondylar_distance_m * 1e3:g} mm "
+                               f"(mesh arms implausible: {reason})")
+            return {"sources": sources}
+    return inputs
+
+
+ARM_RANGE_M = (0.012, 0.035)  # mean compartment arm, m: half of a 24–70 mm condyle-centre spacing
+ARM_RATIO_MAX = 2.0  # mean lateral/medial arm ratio either way
+
+
+def implausible_mesh_arms(r_MA, r_LA) -> str:
+    """Why per-frame mesh arms cannot be a knee's (empty string when they can).
+
+    The medial and lateral contact centres of natural and implanted knees sit roughly symmetric
+    about the knee centre, 40–50 mm apart (Lerner et al. 2015; Kutzner's instrumented implants):
+    a mean arm outside 12–35 mm or one arm more than twice the other means the MR-derived
+    surfaces are not registered on this knee (an implant model, a knee frame far from the
+    condyles), and the fixed split is the better estimate.
+
+    Example
+    -------
+    >>> implausible_mesh_arms([0.020, 0.021], [0.022, 0.023])
+    ''
+    >>> implausible_mesh_arms([0.0096], [0.0361])
+    'mean medial arm 9.6 mm, lateral 36.1 mm'
+    """
+    m, l = float(np.nanmean(r_MA)), float(np.nanmean(r_LA))
+    low, high = ARM_RANGE_M
+    if not (low <= m <= high and low <= l <= high and max(m, l) <= ARM_RATIO_MAX * min(m, l)):
+        return f"mean medial arm {m * 1e3:.1f} mm, lateral {l * 1e3:.1f} mm"
+    return ""
 
 
 # --------------------------------------------------------------------------- comparison
