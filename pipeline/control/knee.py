@@ -109,16 +109,27 @@ def settle_newton(d_m, d_l, total, law, h_m, h_l, tol: float = 1e-13, iterations
 
     The same root as :func:`pipeline.load_shift.settle` (the unloading stage's bisection, 80
     halvings), found in a few Newton steps kept inside a shrinking bracket; 0 where total ≤ 0.
+    Each element stops on its own once its step is below ``tol`` (only the unconverged ones
+    are iterated, so the result of an element does not depend on the others in the batch);
+    elements with total ≤ 0 are not iterated at all (their answer is 0).
     """
     d_m, d_l, total = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (d_m, d_l, total)))
-    F = np.maximum(total, 0.0)
-    lo = -np.maximum(d_m, d_l)
-    hi = lo + np.abs(d_m - d_l) + 2.0 * (h_m + h_l) + (F / law.K2) ** (1.0 / law.n) + (F / law.K1) ** (1.0 / law.n)
-    u = np.minimum(np.maximum(np.zeros_like(F), lo), hi)
+    shape = d_m.shape
+    F = np.maximum(total, 0.0).ravel()
+    d_m, d_l = d_m.ravel(), d_l.ravel()
+    K1, K2 = (np.broadcast_to(np.asarray(k, dtype=float), shape).ravel() for k in (law.K1, law.K2))
+    h_m = np.broadcast_to(np.asarray(h_m, dtype=float), shape).ravel()
+    h_l = np.broadcast_to(np.asarray(h_l, dtype=float), shape).ravel()
+    out = np.zeros(F.size)
+    idx = np.flatnonzero(F > 0)
+    dm, dl, f, k1, k2, hm, hl = (a[idx] for a in (d_m, d_l, F, K1, K2, h_m, h_l))
+    lo = -np.maximum(dm, dl)
+    hi = lo + np.abs(dm - dl) + 2.0 * (hm + hl) + (f / k2) ** (1.0 / law.n) + (f / k1) ** (1.0 / law.n)
+    u = np.minimum(np.maximum(np.zeros_like(f), lo), hi)
     for _ in range(iterations):
-        f_m, g_m = _force_slope(d_m + u, law.K1, law.K2, law.n, h_m)
-        f_l, g_l = _force_slope(d_l + u, law.K1, law.K2, law.n, h_l)
-        r = f_m + f_l - F
+        f_m, g_m = _force_slope(dm + u, k1, k2, law.n, hm)
+        f_l, g_l = _force_slope(dl + u, k1, k2, law.n, hl)
+        r = f_m + f_l - f
         above = r > 0
         hi = np.where(above, u, hi)
         lo = np.where(above, lo, u)
@@ -127,11 +138,16 @@ def settle_newton(d_m, d_l, total, law, h_m, h_l, tol: float = 1e-13, iterations
             step = u - r / slope
         bad = ~((step > lo) & (step < hi)) | (slope <= 0)
         new = np.where(bad, 0.5 * (lo + hi), step)
-        done = np.max(np.abs(new - u)) < tol
+        done = np.abs(new - u) < tol
         u = new
-        if done:
-            break
-    return np.where(F > 0, u, 0.0)
+        if done.any():
+            out[idx[done]] = u[done]
+            keep = ~done
+            idx, u, lo, hi, dm, dl, f, k1, k2, hm, hl = (a[keep] for a in (idx, u, lo, hi, dm, dl, f, k1, k2, hm, hl))
+            if idx.size == 0:
+                break
+    out[idx] = u
+    return out.reshape(shape)
 
 
 def knee_torque(kc, s) -> dict[str, np.ndarray]:
