@@ -120,6 +120,10 @@ def settle_newton(d_m, d_l, total, law, h_m, h_l, tol: float = 1e-13, iterations
     K1, K2 = (np.broadcast_to(np.asarray(k, dtype=float), shape).ravel() for k in (law.K1, law.K2))
     h_m = np.broadcast_to(np.asarray(h_m, dtype=float), shape).ravel()
     h_l = np.broadcast_to(np.asarray(h_l, dtype=float), shape).ravel()
+    from pipeline.control import compiled
+
+    if compiled.available():  # the same iteration per element, compiled
+        return compiled.settle(d_m, d_l, F, K1, K2, h_m, h_l, law.n, tol, iterations).reshape(shape)
     out = np.zeros(F.size)
     idx = np.flatnonzero(F > 0)
     dm, dl, f, k1, k2, hm, hl = (a[idx] for a in (d_m, d_l, F, K1, K2, h_m, h_l))

@@ -40,6 +40,7 @@ import numpy as np
 
 from pipeline.control.config import BraceInertia, ControlConfig, as_brace_inertia, brace_inertia, hinge_stop
 from pipeline.control.disturbance import evaluate_disturbance
+from pipeline.control import compiled
 from pipeline.control.knee import (
     KneeCycle, KneeFloat, KneeGrid, corners_and_samples, knee_grid, knee_step_batch, knee_torque, model_error_bound,
     perturbed_cycle, tracking_margin,
@@ -315,46 +316,48 @@ def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=Non
     dt, g, stop = setup.dt, setup.gravity, setup.hard_stop
     ref, knee = setup.ref, setup.knee
     ff = np.asarray(setup.feedforward, dtype=float)
-    ff_k = (lambda k: ff[k]) if ff.ndim else (lambda k: float(ff))
     theta = ref[0, 0] + theta0.copy()
     omega = np.broadcast_to(ref[1, 0], (B,)).copy()
+    if not record and compiled.available():  # the same loop, row by row in compiled code
+        drive = (d.T if d.ndim == 2 else d[:, None]) - setup.nonlinear[:, None]
+        return compiled.run(setup, drive, theta, omega, t_max, rho, eps, bool(np.all(eps > 0)), keep_from)
     u = np.zeros(B)
     mask = setup.metric_mask
-    max_err, sum_sq = np.zeros(B), np.zeros(B)
-    peak, sat_steps = np.zeros(B), np.zeros(B)
-    hist = {k: np.empty((B, n)) for k in _HISTORIES} if record else None
+    hist = {k: np.empty((n, B)) for k in _HISTORIES} if record else None  # time-major while simulating
     kept = {k: np.empty((B, n - keep_from)) for k in ("theta", "MCF", "LCF")} if keep_from is not None else None
+    errors, commands = np.empty((n, B)), np.empty((n, B))  # the metrics are reduced after the loop
     tau_k = f_m = f_l = np.zeros(B)
     known = setup.nonlinear
     drive = dT - known[:, None]  # d − (I_bη − I_bζ) ω_η ω_ζ, per step: what the plant gets besides T and τ_knee
     use_layer = bool(np.all(eps > 0))
     inv_eps = 1.0 / eps if use_layer else None
     I_f, kp, kd, lam, inv_I = gains.inertia, gains.kp, gains.kd, gains.lam, 1.0 / I.frontal
-    minimum, maximum, absolute = np.minimum, np.maximum, np.abs
+    # the known part of the command per step, (n, B) or (n, 1): (I θ̈_des + gyroscopic) + feedforward
+    column = lambda a: a[:, None] if a.ndim == 1 else a  # noqa: E731
+    base = column(I_f * ref[2]) + known[:, None]
+    base = base + (column(ff) if ff.ndim else ff)
+    r0s = ref[0] if ref.ndim == 3 else ref[0][:, None]
+    r1s = ref[1] if ref.ndim == 3 else ref[1][:, None]
+    neg_t_max = -t_max
+    minimum, maximum = np.minimum, np.maximum
     for k in range(n):
-        r0, r1, r2 = ref[0, k], ref[1, k], ref[2, k]
-        e = theta - r0
-        ed = omega - r1
+        e = theta - r0s[k]
+        ed = omega - r1s[k]
         if use_layer:
             v = rho * minimum(maximum((ed + lam * e) * inv_eps, -1.0), 1.0)
         else:
             v = rho * np.sign(ed + lam * e)
-        command = (I_f * r2 + known[k] + ff_k(k)) - kp * e - kd * ed - v
+        command = base[k] - kp * e - kd * ed - v
         if g:
             command = command + gravity_torque(theta, I, g)
-        torque = minimum(maximum(command, -t_max), t_max)  # = saturate(); np.clip is slower per call
-        if mask[k]:
-            err = absolute(e)
-            maximum(max_err, err, out=max_err)
-            sum_sq += err * err
-        abs_command = absolute(command)
-        maximum(peak, abs_command, out=peak)
-        sat_steps += abs_command > t_max
+        torque = minimum(maximum(command, neg_t_max), t_max)  # = saturate(); np.clip is slower per call
+        errors[k] = e
+        commands[k] = command
         if knee is not None:
             tau_k, f_m, f_l, u = knee_step_batch(knee, k, theta, u)
         if record:
             for name, value in zip(_HISTORIES, (theta, omega, command, torque, v, tau_k, f_m, f_l)):
-                hist[name][:, k] = value
+                hist[name][k] = value
         if kept is not None and k >= keep_from:
             kept["theta"][:, k - keep_from], kept["MCF"][:, k - keep_from], kept["LCF"][:, k - keep_from] = theta, f_m, f_l
         if g:
@@ -362,10 +365,15 @@ def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=Non
         else:
             omega = omega + (dt * inv_I) * (torque + drive[k] + tau_k)
         theta, omega = hard_stop(theta + dt * omega, omega, stop)
+    masked = np.abs(errors[mask])
+    abs_command = np.abs(commands)
     out = dict(
-        max_abs_error_rad=max_err, rms_error_rad=np.sqrt(sum_sq / max(int(mask.sum()), 1)),
-        saturated_time_s=sat_steps * dt, peak_command_nm=peak,
+        max_abs_error_rad=np.max(masked, axis=0, initial=0.0),
+        rms_error_rad=np.sqrt(np.add.reduce(masked * masked, axis=0) / max(int(mask.sum()), 1)),
+        saturated_time_s=np.count_nonzero(abs_command > t_max, axis=0) * dt, peak_command_nm=np.max(abs_command, axis=0),
     )
+    if record:
+        hist = {name: np.ascontiguousarray(values.T) for name, values in hist.items()}
     if record:
         out.update(hist)
     if kept is not None:

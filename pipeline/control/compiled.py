@@ -1,0 +1,246 @@
+"""The vectorised closed loop of :func:`pipeline.control.simulate.simulate_batch` as one compiled loop (numba).
+
+The rows of a batch are independent, so the compiled loop runs each row through all steps
+with plain floats: the same operations in the same order as the numpy path (controller,
+saturation, knee step with one warm-started Newton iteration, semi-implicit Euler, hard
+stops; metrics accumulated step by step), without a numpy call per step. ``numba`` is
+optional: :func:`available` says whether this path can run; the numpy path is the reference
+and tests compare both.
+
+Array conventions (SI): per-step arrays are time-major (n, X) with X = 1 (shared by every
+row) or X = B (one column per row); per-row parameters are (B,) arrays.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+_KERNEL = None
+
+
+def available() -> bool:
+    """True when numba is installed and not disabled (UNLOADER_NUMBA=0)."""
+    if os.environ.get("UNLOADER_NUMBA", "1") == "0":
+        return False
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _column(a, n: int) -> np.ndarray:
+    """A per-step quantity as a C-contiguous (n, X) float array."""
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 0:
+        a = np.full((n, 1), float(a))
+    elif a.ndim == 1:
+        a = a[:, None]
+    return np.ascontiguousarray(a)
+
+
+def _row(a, B: int) -> np.ndarray:
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), (B,)))
+
+
+def _loop(theta0, omega0, r0, r1, base, drive, t_max, rho, inv_eps, use_layer, kp, kd, lam, dt, inv_I,
+          grav_coef, inertia, stop, mask, has_knee, tn, dep_m, dep_l, r_m, r_l, f_total, moment0, K1, K2,
+          law_n, h_m, h_l, conserve, k_lig, keep_from, kept_theta, kept_m, kept_l,
+          max_err, sum_sq, peak, sat_steps):
+    n = r0.shape[0]
+    B = theta0.shape[0]
+    for j in range(B):
+        jr = j if r0.shape[1] > 1 else 0
+        jb = j if base.shape[1] > 1 else 0
+        jd = j if drive.shape[1] > 1 else 0
+        jk = j if dep_m.shape[1] > 1 else 0
+        jK = j if K1.shape[0] > 1 else 0
+        k1, k2 = K1[jK], K2[jK]
+        theta, omega, u = theta0[j], omega0[j], 0.0
+        tau_k, f_m, f_l = 0.0, 0.0, 0.0
+        tm, rh, ie = t_max[j], rho[j], inv_eps[j]
+        me, ss, pk, st = 0.0, 0.0, 0.0, 0.0
+        for k in range(n):
+            e = theta - r0[k, jr]
+            ed = omega - r1[k, jr]
+            if use_layer:
+                x = (ed + lam * e) * ie
+                v = rh * min(max(x, -1.0), 1.0)
+            else:
+                sg = ed + lam * e
+                v = rh * (1.0 if sg > 0.0 else (-1.0 if sg < 0.0 else 0.0))
+            command = base[k, jb] - kp * e - kd * ed - v
+            if grav_coef != 0.0:
+                command = command + grav_coef * math.sin(theta)
+            torque = min(max(command, -tm), tm)
+            if mask[k]:
+                ae = abs(e)
+                if ae > me:
+                    me = ae
+                ss += ae * ae
+            ac = abs(command)
+            if ac > pk:
+                pk = ac
+            if ac > tm:
+                st += 1.0
+            if has_knee:
+                s = tn[k] - theta
+                shift_m = s * (-r_m[k, jk])
+                shift_l = s * r_l[k, jk]
+                x_m = dep_m[k, jk] + shift_m + u
+                x_l = dep_l[k, jk] + shift_l + u
+                c = min(max(x_m, 0.0), h_m)
+                b = max(x_m - h_m, 0.0)
+                if law_n == 1.5:
+                    sc, sb = math.sqrt(c), math.sqrt(b)
+                    fm, gm = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
+                else:
+                    fm, gm = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
+                c = min(max(x_l, 0.0), h_l)
+                b = max(x_l - h_l, 0.0)
+                if law_n == 1.5:
+                    sc, sb = math.sqrt(c), math.sqrt(b)
+                    fl, gl = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
+                else:
+                    fl, gl = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
+                if conserve:
+                    du = (f_total[k, jk] - fm - fl) / max(gm + gl, 1e-3)
+                    new_u = min(max(u + du, -max(shift_m, shift_l)), -min(shift_m, shift_l))
+                    fm = max(fm + gm * (new_u - u), 0.0)
+                    fl = max(fl + gl * (new_u - u), 0.0)
+                    u = new_u
+                tau_k = moment0[k, jk] + fm * (-r_m[k, jk]) + fl * r_l[k, jk] + k_lig * s
+                f_m, f_l = fm, fl
+            if keep_from >= 0 and k >= keep_from:
+                kept_theta[j, k - keep_from] = theta
+                kept_m[j, k - keep_from] = f_m
+                kept_l[j, k - keep_from] = f_l
+            if grav_coef != 0.0:
+                omega = omega + dt * ((torque + drive[k, jd] + tau_k - grav_coef * math.sin(theta)) / inertia)
+            else:
+                omega = omega + (dt * inv_I) * (torque + drive[k, jd] + tau_k)
+            theta = theta + dt * omega
+            if stop > 0.0:
+                if theta > stop:
+                    theta = stop
+                    if omega > 0.0:
+                        omega = 0.0
+                elif theta < -stop:
+                    theta = -stop
+                    if omega < 0.0:
+                        omega = 0.0
+        max_err[j], sum_sq[j], peak[j], sat_steps[j] = me, ss, pk, st
+
+
+def _kernel():
+    global _KERNEL
+    if _KERNEL is None:
+        import numba
+
+        _KERNEL = numba.njit(cache=True, nogil=True)(_loop)
+    return _KERNEL
+
+
+def run(setup, drive, theta, omega, t_max, rho, eps, use_layer: bool, keep_from) -> dict:
+    """The batch's metrics (and kept last-cycle θ, MCF, LCF) from the compiled loop; see simulate_batch."""
+    cfg, gains, I = setup.cfg, setup.gains, setup.inertia
+    n, B = setup.time.size, theta.size
+    ref, knee = setup.ref, setup.knee
+    ff = np.asarray(setup.feedforward, dtype=float)
+    column = lambda a: a[:, None] if a.ndim == 1 else a  # noqa: E731
+    base = column(gains.inertia * ref[2]) + setup.nonlinear[:, None]
+    base = base + (column(ff) if ff.ndim else ff)
+    g = setup.gravity
+    grav_coef = float(-I.mass * g * I.com_height) if g else 0.0
+    inv_eps = 1.0 / eps if use_layer else np.ones(B)
+    if knee is not None:
+        kn = (knee.theta_natural, _column(knee.delta_M, n), _column(knee.delta_L, n), _column(knee.r_MA, n),
+              _column(knee.r_LA, n), _column(knee.F_total, n), _column(knee.moment0, n),
+              np.atleast_1d(np.asarray(knee.K1, dtype=float)), np.atleast_1d(np.asarray(knee.K2, dtype=float)),
+              float(knee.n), float(knee.h_medial), float(knee.h_lateral), bool(knee.conserve), float(knee.ligament_stiffness))
+    else:
+        z = np.zeros((n, 1))
+        kn = (np.zeros(n), z, z, z, z, z, z, np.ones(1), np.ones(1), 1.5, 0.0, 0.0, False, 0.0)
+    keep = -1 if keep_from is None else int(keep_from)
+    kept = {k: np.empty((B, n - keep if keep >= 0 else 0)) for k in ("theta", "MCF", "LCF")}
+    max_err, sum_sq, peak, sat = np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B)
+    mask = setup.metric_mask
+    _kernel()(
+        np.ascontiguousarray(theta, dtype=float), np.ascontiguousarray(omega, dtype=float),
+        _column(ref[0], n), _column(ref[1], n), _column(base, n), _column(drive, n),
+        _row(t_max, B), _row(rho, B), _row(inv_eps, B), bool(use_layer), float(gains.kp), float(gains.kd),
+        float(gains.lam), float(setup.dt), float(1.0 / I.frontal), grav_coef, float(I.frontal), float(setup.hard_stop),
+        np.ascontiguousarray(mask), knee is not None, np.ascontiguousarray(kn[0], dtype=float), *kn[1:],
+        keep, kept["theta"], kept["MCF"], kept["LCF"], max_err, sum_sq, peak, sat,
+    )
+    out = dict(max_abs_error_rad=max_err, rms_error_rad=np.sqrt(sum_sq / max(int(mask.sum()), 1)),
+               saturated_time_s=sat * setup.dt, peak_command_nm=peak)
+    if keep_from is not None:
+        out["kept"] = kept
+    return out
+
+
+def _settle_loop(dm, dl, F, K1, K2, hm, hl, law_n, tol, iterations, out):
+    """Per element the safeguarded Newton of :func:`pipeline.control.knee.settle_newton` (same steps)."""
+    inv_n = 1.0 / law_n
+    for i in range(dm.shape[0]):
+        f = F[i]
+        if not f > 0.0:
+            out[i] = 0.0
+            continue
+        k1, k2, h_m, h_l = K1[i], K2[i], hm[i], hl[i]
+        lo = -max(dm[i], dl[i])
+        hi = lo + abs(dm[i] - dl[i]) + 2.0 * (h_m + h_l) + (f / k2) ** inv_n + (f / k1) ** inv_n
+        u = min(max(0.0, lo), hi)
+        for _ in range(iterations):
+            x = dm[i] + u
+            c = min(max(x, 0.0), h_m)
+            b = max(x - h_m, 0.0)
+            if law_n == 1.5:
+                sc, sb = math.sqrt(c), math.sqrt(b)
+                f_m, g_m = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
+            else:
+                f_m, g_m = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
+            x = dl[i] + u
+            c = min(max(x, 0.0), h_l)
+            b = max(x - h_l, 0.0)
+            if law_n == 1.5:
+                sc, sb = math.sqrt(c), math.sqrt(b)
+                f_l, g_l = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
+            else:
+                f_l, g_l = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
+            r = f_m + f_l - f
+            if r > 0:
+                hi = u
+            else:
+                lo = u
+            slope = g_m + g_l
+            step = u - r / slope if slope != 0.0 else math.nan
+            if (not (step > lo and step < hi)) or slope <= 0:
+                new = 0.5 * (lo + hi)
+            else:
+                new = step
+            done = abs(new - u) < tol
+            u = new
+            if done:
+                break
+        out[i] = u
+
+
+_SETTLE = None
+
+
+def settle(dm, dl, F, K1, K2, hm, hl, law_n: float, tol: float, iterations: int) -> np.ndarray:
+    """Flat (N,) float arrays in, the settling u (m) per element out; see settle_newton."""
+    global _SETTLE
+    if _SETTLE is None:
+        import numba
+
+        _SETTLE = numba.njit(cache=True, nogil=True)(_settle_loop)
+    out = np.empty(dm.shape[0])
+    arrays = (np.ascontiguousarray(a, dtype=float) for a in (dm, dl, F, K1, K2, hm, hl))
+    _SETTLE(*arrays, float(law_n), float(tol), int(iterations), out)
+    return out

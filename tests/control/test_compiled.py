@@ -1,0 +1,78 @@
+"""The compiled closed loop and settling (pipeline/control/compiled.py) equal the numpy path they replace.
+
+Both paths do the same floating-point operations in the same order per row, so the sweep's
+metrics, kept cycles and required torques must agree to rounding (here: to 1e-12 relative),
+with and without the knee, saturated, on the hard stops, with gravity and per-row knees.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.control import compiled, default_disturbance, prepare, simulate_batch, torque_sweep
+from pipeline.control.knee import corners_and_samples, knee_torque, perturbed_cycle, settle_newton
+
+from test_knee import INERTIA, config, synthetic_knee
+
+pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
+
+
+def _numpy_path(monkeypatch):
+    monkeypatch.setattr(compiled, "available", lambda: False)
+
+
+@pytest.mark.parametrize("include_gravity, t_max, conserve", [(False, 60.0, "conserved"), (True, 8.0, "conserved"),
+                                                                (False, 3.0, "law")])
+def test_batch_metrics_equal_the_numpy_loop(monkeypatch, include_gravity, t_max, conserve):
+    _, kc, t, theta_des, _ = synthetic_knee(total_load=conserve)
+    cfg = config(n_cycles=2, include_gravity=include_gravity, initial_error_rad=0.005)
+    setup = prepare(t, theta_des, cfg, inertia=INERTIA, knee=kc, hard_stop=0.045)
+    d = default_disturbance(setup.time, setup.period, cfg.disturbance, cfg.rho_nm, seeds=range(5))
+    levels = np.linspace(0.0, 2.0, 5) * t_max
+    fast = simulate_batch(setup, d, t_max=levels, keep_from=setup.steps_per_cycle)
+    _numpy_path(monkeypatch)
+    slow = simulate_batch(setup, d, t_max=levels, keep_from=setup.steps_per_cycle)
+    assert np.unique(slow["max_abs_error_rad"]).size > 2  # the levels differ: a real comparison
+    for key in ("max_abs_error_rad", "rms_error_rad", "saturated_time_s", "peak_command_nm"):
+        assert np.allclose(fast[key], slow[key], rtol=1e-12, atol=1e-15), key
+    for key in ("theta", "MCF", "LCF"):
+        assert np.allclose(fast["kept"][key], slow["kept"][key], rtol=1e-12, atol=1e-12), key
+
+
+def test_per_row_knees_equal_the_numpy_loop(monkeypatch):
+    _, kc, t, theta_des, _ = synthetic_knee()
+    cfg = config(n_cycles=1)
+    box = perturbed_cycle(kc, corners_and_samples(cfg.uncertainty, 4))
+    setup = prepare(t, theta_des, cfg, inertia=INERTIA, knee=kc, plant_knee=box)
+    d = default_disturbance(setup.time, setup.period, cfg.disturbance, cfg.rho_nm, seeds=range(box.K1.shape[0]))
+    fast = simulate_batch(setup, d, t_max=40.0)
+    _numpy_path(monkeypatch)
+    slow = simulate_batch(setup, d, t_max=40.0)
+    assert np.allclose(fast["max_abs_error_rad"], slow["max_abs_error_rad"], rtol=1e-12, atol=1e-15)
+    assert np.allclose(fast["peak_command_nm"], slow["peak_command_nm"], rtol=1e-12)
+
+
+def test_settling_equals_the_numpy_newton(monkeypatch):
+    _, kc, _, _, theta_s = synthetic_knee()
+    box = perturbed_cycle(kc, corners_and_samples(config().uncertainty, 8))
+    fast = knee_torque(box, theta_s)
+    _numpy_path(monkeypatch)
+    slow = knee_torque(box, theta_s)
+    assert np.allclose(fast["settling"], slow["settling"], rtol=0, atol=1e-15)
+    assert np.allclose(fast["torque"], slow["torque"], rtol=1e-12, atol=1e-9)
+    assert np.ptp(slow["settling"]) > 1e-6  # the settling is not trivially zero
+
+
+def test_the_sweep_is_the_same_on_both_paths(monkeypatch):
+    _, kc, t, theta_des, theta_s = synthetic_knee()
+    cfg = config(n_cycles=1)
+    kw = dict(inertia=INERTIA, knee=kc, cases={"double": theta_des - theta_s}, grid=8)
+    fast = torque_sweep(t, theta_des, cfg, **kw)
+    _numpy_path(monkeypatch)
+    slow = torque_sweep(t, theta_des, cfg, **kw)
+    assert np.isfinite(slow.smallest_t_max_nm)
+    assert fast.smallest_t_max_nm == pytest.approx(slow.smallest_t_max_nm, rel=1e-12)
+    assert np.allclose(fast.case_required_t_max_nm, slow.case_required_t_max_nm, rtol=1e-12, equal_nan=True)
+    assert np.array_equal(fast.accepted, slow.accepted)
+    assert np.allclose(fast.curve_theta, slow.curve_theta, rtol=0, atol=1e-12)
