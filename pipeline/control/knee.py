@@ -246,7 +246,7 @@ def perturbed_cycle(kc: KneeCycle, p: Perturbation) -> KneeCycle:
     )
 
 
-def model_error_bound(kc: KneeCycle, s_des, unc, n_random: int = 256) -> float:
+def model_error_bound(kc: KneeCycle, s_des, unc, n_random: int = 256, *, box: KneeCycle | None = None) -> float:
     """max over the cycle and the uncertainty box of |τ_true(s_des) − τ_nominal(s_des)| (N·m).
 
     Evaluated exactly on the 32 corners of the box and ``n_random`` points inside it, at the
@@ -254,7 +254,8 @@ def model_error_bound(kc: KneeCycle, s_des, unc, n_random: int = 256) -> float:
     wrong, which the robust term has to cover.
     """
     nominal = knee_torque(kc, s_des)["torque"]
-    true = knee_torque(perturbed_cycle(kc, corners_and_samples(unc, n_random)), s_des)["torque"]
+    box = perturbed_cycle(kc, corners_and_samples(unc, n_random)) if box is None else box  # ``box``: that, precomputed
+    true = knee_torque(box, s_des)["torque"]
     return float(np.max(np.abs(true - nominal[None, :])))
 
 
@@ -264,9 +265,10 @@ def tracking_margin(kc: KneeCycle, s_des, error_rad: float) -> float:
     A controller within its tracking acceptance may deliver this much less than the contact
     moment change of the correction: the margin of the required-torque check.
     """
-    base = knee_torque(kc, s_des)["torque"]
-    plus = knee_torque(kc, s_des + error_rad)["torque"]
-    minus = knee_torque(kc, s_des - error_rad)["torque"]
+    s_des = np.asarray(s_des, dtype=float)
+    shape = (3,) + (1,) * max(np.ndim(kc.delta_M) - s_des.ndim, 0) + s_des.shape
+    s_all = np.stack([s_des, s_des + error_rad, s_des - error_rad]).reshape(shape)  # one evaluation, three separations
+    base, plus, minus = knee_torque(kc, s_all)["torque"]
     return float(max(np.max(np.abs(plus - base)), np.max(np.abs(minus - base))))
 
 

@@ -202,10 +202,22 @@ def _add_knee(setup: ClosedLoopSetup, reference: PeriodicSignal, knee: KneeCycle
     e_max = math.radians(cfg.max_error_deg)
     setup.margin = tracking_margin(knee, s_cycle, e_max)
     if cfg.size_rho_from_model:
-        box = perturbed_cycle(knee, corners_and_samples(cfg.uncertainty, cfg.uncertainty.bound_samples))
-        setup.model_bound = model_error_bound(knee, s_cycle, cfg.uncertainty, cfg.uncertainty.bound_samples)
+        box = _uncertainty_box(knee, cfg.uncertainty)
+        setup.model_bound = model_error_bound(knee, s_cycle, cfg.uncertainty, cfg.uncertainty.bound_samples, box=box)
         setup.stiffness_bound = max(setup.margin, tracking_margin(box, s_cycle, e_max))
         setup.rho = cfg.rho_nm + setup.model_bound + setup.stiffness_bound
+
+
+_BOX: list = []  # [(knee, uncertainty, box)]: the last box, reused by the sweep's prepare per correction
+
+
+def _uncertainty_box(knee: KneeCycle, unc) -> KneeCycle:
+    """The knee over the corners and samples of the uncertainty box (the same for every correction of a trial)."""
+    if _BOX and _BOX[0][0] is knee and _BOX[0][1] == unc:
+        return _BOX[0][2]
+    box = perturbed_cycle(knee, corners_and_samples(unc, unc.bound_samples))
+    _BOX[:] = [(knee, unc, box)]
+    return box
 
 
 def stack_setups(setups: list[ClosedLoopSetup], repeats) -> ClosedLoopSetup:
