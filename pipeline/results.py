@@ -62,9 +62,8 @@ def _write_value(group: h5py.Group, name: str, value: Any, meta: typing.Mapping)
         dataset = group.create_dataset(name, data=value, compression="gzip" if value.size > 256 else None)
         if "unit" in meta:  # a declared quantity: "" is dimensionless, stored as "1"
             dataset.attrs["units"] = meta["unit"] or "1"
-        for key in ("frame", "doc"):
-            if meta.get(key):
-                dataset.attrs[key] = meta[key]
+        if meta.get("frame"):
+            dataset.attrs["frame"] = meta["frame"]
     elif isinstance(value, (list, tuple)) and value and all(dataclasses.is_dataclass(v) for v in value):
         sub = group.create_group(name)
         sub.attrs["__kind__"] = "list"
@@ -80,16 +79,50 @@ def _write_value(group: h5py.Group, name: str, value: Any, meta: typing.Mapping)
         group.attrs[name] = str(value)
     elif isinstance(value, (bool, int, float, str, np.generic)):
         group.attrs[name] = value
-        if meta.get("unit"):
-            group.attrs[f"{name}.units"] = meta["unit"]
     else:
         raise TypeError(f"cannot store {name}={value!r} of type {type(value).__name__} in HDF5")
 
 
 def _write_dataclass(group: h5py.Group, instance: Any) -> None:
+    """The fields as datasets, attributes and subgroups; the fields' docs and the scalars' units
+    as one JSON attribute each (``__docs__``, ``__units__``: {field: text}, see :func:`field_metadata`)."""
+    import json
+
     group.attrs["__class__"] = f"{type(instance).__module__}.{type(instance).__qualname__}"
+    docs, units = {}, {}
     for f in dataclasses.fields(instance):
-        _write_value(group, f.name, getattr(instance, f.name), f.metadata)
+        value = getattr(instance, f.name)
+        _write_value(group, f.name, value, f.metadata)
+        if f.metadata.get("doc") and isinstance(value, np.ndarray):
+            docs[f.name] = f.metadata["doc"]
+        if f.metadata.get("unit") and isinstance(value, (bool, int, float, str, np.generic)):
+            units[f.name] = f.metadata["unit"]
+    if docs:
+        group.attrs["__docs__"] = json.dumps(docs, ensure_ascii=False)
+    if units:
+        group.attrs["__units__"] = json.dumps(units, ensure_ascii=False)
+
+
+def field_metadata(group: h5py.Group, name: str) -> dict[str, str]:
+    """``units``, ``frame`` and ``doc`` of field ``name`` of a stage group ({} for what is not stored).
+
+    Datasets carry ``units`` (and ``frame``) attributes; the docs of a group's datasets and the
+    units of its scalar attributes are one JSON attribute each on the group (``__docs__``,
+    ``__units__``); files written before that carry per-item ``doc`` and ``<name>.units`` attributes.
+    """
+    import json
+
+    out = {}
+    if name in group and isinstance(group[name], h5py.Dataset):
+        out.update({k: str(group[name].attrs[k]) for k in ("units", "frame", "doc") if k in group[name].attrs})
+    for key, attr in (("doc", "__docs__"), ("units", "__units__")):
+        if attr in group.attrs:
+            text = json.loads(group.attrs[attr]).get(name)
+            if text:
+                out.setdefault(key, text)
+    if f"{name}.units" in group.attrs:
+        out.setdefault("units", str(group.attrs[f"{name}.units"]))
+    return out
 
 
 def _read_value(group: h5py.Group, name: str, hint: Any) -> Any:
