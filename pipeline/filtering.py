@@ -218,9 +218,27 @@ def _one_pass(b: np.ndarray, a: np.ndarray, x: np.ndarray) -> np.ndarray:
             c[3] * x[2],
         ]
     )
-    from scipy.signal import lfilter  # lazy: scipy.signal imports scipy.stats
+    y[3:] = _direct_form_2t(b, a, x[3:], zi)
+    return y
 
-    y[3:], _ = lfilter(b, a, x[3:], axis=0, zi=zi)
+
+def _direct_form_2t(b: np.ndarray, a: np.ndarray, x: np.ndarray, zi: np.ndarray) -> np.ndarray:
+    """``scipy.signal.lfilter(b, a, x, axis=0, zi=zi)[0]`` for a0 = 1: the same recursion, the same
+    operations in the same order (scipy's direct form II transposed), vectorised over columns;
+    kept here so that the run path does not import scipy.signal (which imports scipy.stats)."""
+    if a[0] != 1.0:
+        b, a = b / a[0], a / a[0]
+    b, a = [float(v) for v in b], [float(v) for v in a]
+    order = len(b) - 1
+    z = [np.array(zk, dtype=float) for zk in zi]
+    y = np.empty_like(x)
+    for i in range(x.shape[0]):
+        xi = x[i]
+        yi = z[0] + b[0] * xi
+        for k in range(order - 1):
+            z[k] = z[k + 1] + xi * b[k + 1] - yi * a[k + 1]
+        z[order - 1] = xi * b[order] - yi * a[order]
+        y[i] = yi
     return y
 
 

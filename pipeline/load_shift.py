@@ -154,20 +154,54 @@ def mcf_peaks(time, MCF, prominence: float = 0.05) -> tuple[int, int]:
     >>> mcf_peaks(t, f)
     (25, 70)
     """
-    from scipy.signal import find_peaks  # lazily: scipy.signal costs start-up
-
     f = np.asarray(MCF, dtype=float)
     if f.max() <= 0:
         raise UnloaderError("the medial compartment is never loaded: no MCF peaks")
     padded = np.concatenate([[0.0], f, [0.0]])  # a maximum at either end still counts
-    idx, props = find_peaks(padded, prominence=prominence * f.max())
+    idx, prominences = find_prominent_peaks(padded, prominence * f.max())
     idx = idx - 1
     if len(idx) == 0:
         i = int(np.argmax(f))
         return i, i
-    best = idx[np.argsort(props["prominences"])[::-1][:2]]
+    best = idx[np.argsort(prominences)[::-1][:2]]
     best = np.sort(best)
     return int(best[0]), int(best[-1])
+
+
+def _local_maxima(x: np.ndarray) -> np.ndarray:
+    """Indices of local maxima, a flat top at its middle sample (left + right) // 2; the ends never count."""
+    peaks, i, last = [], 1, x.size - 1
+    while i < last:
+        if x[i - 1] < x[i]:
+            ahead = i + 1
+            while ahead < last and x[ahead] == x[i]:
+                ahead += 1
+            if x[ahead] < x[i]:
+                peaks.append((i + ahead - 1) // 2)
+                i = ahead
+        i += 1
+    return np.array(peaks, dtype=int)
+
+
+def find_prominent_peaks(x, min_prominence: float) -> tuple[np.ndarray, np.ndarray]:
+    """The local maxima of ``x`` with prominence ≥ ``min_prominence`` and their prominences.
+
+    ``scipy.signal.find_peaks(x, prominence=min_prominence)`` (peaks and ``prominences``), the
+    same definitions: a peak's prominence is its height above the higher of the lowest points
+    on either side before the signal rises above the peak (no window). Here so that the run
+    path does not import scipy.signal (which imports scipy.stats); tests compare with scipy.
+    """
+    x = np.asarray(x, dtype=float)
+    peaks = _local_maxima(x)
+    prominences = np.empty(peaks.size)
+    for n, p in enumerate(peaks):
+        higher_left = np.flatnonzero(x[:p] > x[p])
+        higher_right = np.flatnonzero(x[p + 1:] > x[p])
+        start = higher_left[-1] + 1 if higher_left.size else 0
+        stop = p + 1 + higher_right[0] if higher_right.size else x.size
+        prominences[n] = x[p] - max(np.min(x[start:p + 1]), np.min(x[p:stop]))
+    keep = min_prominence <= prominences
+    return peaks[keep], prominences[keep]
 
 
 @dataclass
