@@ -181,6 +181,7 @@ class TrialOutputs:
     provenance: dict[str, Any]  # extra provenance attributes (filter, sources, window, model)
     id_column_order: list[str]  # the model's coordinates in the order OpenSim's ID tool writes them
     control_inputs: dict[str, Any]  # one gait cycle: time, theta_des, inertia, omega_eta, omega_zeta[, disturbance]
+    model: Any = None  # the loaded KneeBraceModel (reused by the report page's playback)
 
 
 def _load_trial(spec: TrialSpec, config: RunConfig, kmodel):
@@ -342,7 +343,8 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
         "brace_unloading": curve,
     }
     stages["gait_cycle"] = gait_cycle_curves(stages)
-    return TrialOutputs(stages, provenance, id_column_order=opensim_coordinate_order(kmodel), control_inputs=inputs)
+    return TrialOutputs(stages, provenance, id_column_order=opensim_coordinate_order(kmodel), control_inputs=inputs,
+                        model=kmodel)
 
 
 def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: float) -> TrialSummary:
@@ -453,6 +455,45 @@ def _write_inverse_dynamics(spec: TrialSpec, outputs: TrialOutputs, path: Path) 
     return write_id_sto(path, in_opensim_order(outputs.stages["dynamics"], outputs.id_column_order))
 
 
+def _plot_concurrently(stages: dict, out_dir: Path):
+    """Start the PNG plots in a forked process (the page is built meanwhile); returns wait() → the paths.
+
+    Without ``fork`` (not Linux/macOS) the plots are drawn here, before the page. A failure in
+    the plotting process is raised by wait() as an UnloaderError with the child's message.
+    """
+    import multiprocessing
+
+    from pipeline.plots import plot_all
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        figures = plot_all(stages, out_dir)
+        return lambda: figures
+    context = multiprocessing.get_context("fork")
+    receive, send = context.Pipe(duplex=False)
+
+    def child() -> None:
+        try:
+            send.send(("ok", [str(p) for p in plot_all(stages, out_dir)]))
+        except BaseException as exc:  # reported by the parent
+            send.send(("error", f"{type(exc).__name__}: {exc}"))
+
+    process = context.Process(target=child, daemon=True)
+    process.start()
+    send.close()
+
+    def wait() -> list[Path]:
+        try:
+            status, value = receive.recv()
+        except EOFError:
+            status, value = "error", f"the plotting process exited with code {process.exitcode}"
+        process.join()
+        if status != "ok":
+            raise UnloaderError(f"plots in {out_dir}: {value}")
+        return [Path(p) for p in value]
+
+    return wait
+
+
 def run_trial(
     trial: str | TrialSpec,
     config: RunConfig,
@@ -478,15 +519,15 @@ def run_trial(
     sto_files = export_sto(outputs.stages, path.with_suffix(""))
     sto_files.append(_write_inverse_dynamics(spec, outputs, path.with_name(f"{spec.trial}_inverse_dynamics.sto")))
     figures: list[Path] = []
-    if plots:
-        from pipeline.plots import plot_all
-
-        figures = plot_all(outputs.stages, path.parent / f"{spec.trial}_plots")
+    pending = _plot_concurrently(outputs.stages, path.parent / f"{spec.trial}_plots") if plots else None
     page, size = None, 0
     if html:
         from pipeline.report import write_trial_report
 
-        page, size = write_trial_report(path)  # <trial>.html: the report page, playback embedded
+        brace_model = outputs.model if getattr(outputs.model, "visual_model", None) is not None else None
+        page, size = write_trial_report(path, brace_model=brace_model)  # <trial>.html: the page, playback embedded
+    if pending is not None:
+        figures = pending()
     text = _summary_table(spec, row, table1_rows(outputs.stages["unloading"]), outputs.stages["control_sweep"],
                           outputs.stages["brace_unloading"])
     text += f"\n\nresults  {path}\nconfig   {config_file}"
