@@ -46,7 +46,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-STAGE_GOAL_S = 0.2  # per trial, every stage but the torque sweep
+STAGE_GOAL_S = 0.2  # per trial, every stage including the torque sweep and the HDF5 file
 SCALING_GOAL = 1.85  # 2 workers against 1
 
 
@@ -198,18 +198,19 @@ def measure(specs_file: Path, out: Path, jobs: int) -> dict:
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
-def report_stages(medians: dict) -> float:
-    """Print the per-stage table; return the median over trials of the total without the sweep."""
+def report_stages(medians: dict) -> tuple[float, float]:
+    """Print the per-stage table; return the median over trials of the total, and without the sweep."""
     labels = [label for label in dict.fromkeys(label for _, _, label in STAGES)]
     print(f"\nper-stage cost in a warm process, median of rounds [ms]")
     print(f"{'trial':26s}" + "".join(f"{label[:11]:>12s}" for label in labels) + f"{'total':>10s}{'w/o sweep':>11s}")
-    without = []
+    without, totals = [], []
     for name, stages in medians.items():
         rest = stages["total"] - stages.get("torque sweep", 0.0)
         without.append(rest)
+        totals.append(stages["total"])
         print(f"{name:26s}" + "".join(f"{1e3 * stages.get(label, 0.0):12.1f}" for label in labels)
               + f"{1e3 * stages['total']:10.1f}{1e3 * rest:11.1f}")
-    return float(np.median(without))
+    return float(np.median(totals)), float(np.median(without))
 
 
 def main() -> None:
@@ -232,8 +233,9 @@ def main() -> None:
     for name, error in failed.items():
         print(f"left out {name}: {error}")
     missed = []
-    typical = report_stages(medians)
-    print(f"\nmedian trial, every stage but the torque sweep: {1e3 * typical:.0f} ms (goal ≤ {1e3 * STAGE_GOAL_S:.0f} ms)")
+    typical, without_sweep = report_stages(medians)
+    print(f"\nmedian trial, every stage incl. the torque sweep and the HDF5 file: {1e3 * typical:.0f} ms "
+          f"(goal ≤ {1e3 * STAGE_GOAL_S:.0f} ms; without the sweep {1e3 * without_sweep:.0f} ms)")
     if typical > STAGE_GOAL_S:
         missed.append(f"per-trial cost {1e3 * typical:.0f} ms > {1e3 * STAGE_GOAL_S:.0f} ms")
 
