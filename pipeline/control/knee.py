@@ -272,6 +272,24 @@ def tracking_margin(kc: KneeCycle, s_des, error_rad: float) -> float:
     return float(max(np.max(np.abs(plus - base)), np.max(np.abs(minus - base))))
 
 
+def robust_bounds(kc: KneeCycle, box: KneeCycle, s_des, error_rad: float) -> tuple[float, float, float]:
+    """(tracking_margin(kc), model_error_bound over ``box``, tracking_margin(box)) at ``s_des`` (N·m).
+
+    The same numbers as :func:`tracking_margin` and :func:`model_error_bound` (``box`` the
+    perturbed knee of the latter), from one evaluation of the nominal and one of the perturbed
+    knee at the three separations s_des, s_des ± e (each separation's τ is shared by both bounds).
+    """
+    s_des = np.asarray(s_des, dtype=float)
+    s3 = np.stack([s_des, s_des + error_rad, s_des - error_rad])
+    base, plus, minus = knee_torque(kc, s3)["torque"]
+    margin = float(max(np.max(np.abs(plus - base)), np.max(np.abs(minus - base))))
+    shape = (3,) + (1,) * max(np.ndim(box.delta_M) - s_des.ndim, 0) + s_des.shape
+    box_base, box_plus, box_minus = knee_torque(box, s3.reshape(shape))["torque"]
+    model_bound = float(np.max(np.abs(box_base - base[None, :])))
+    box_margin = float(max(np.max(np.abs(box_plus - box_base)), np.max(np.abs(box_minus - box_base))))
+    return margin, model_bound, box_margin
+
+
 # --------------------------------------------------------------------------- simulation grid
 
 

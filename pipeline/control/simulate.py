@@ -43,7 +43,7 @@ from pipeline.control.disturbance import evaluate_disturbance
 from pipeline.control import compiled
 from pipeline.control.knee import (
     KneeCycle, KneeFloat, KneeGrid, corners_and_samples, knee_grid, knee_step_batch, knee_torque, model_error_bound,
-    perturbed_cycle, tracking_margin,
+    perturbed_cycle, robust_bounds, tracking_margin,
 )
 from pipeline.control.law import ControlGains, brace_command, brace_command_float, design_gains, gravity_torque, saturate
 from pipeline.control.plant import FrontalPlant, hard_stop, hard_stop_float, numpy_acceleration
@@ -200,12 +200,13 @@ def _add_knee(setup: ClosedLoopSetup, reference: PeriodicSignal, knee: KneeCycle
     setup.knee = nominal if plant_knee is None else knee_grid(plant_knee, t_abs)
     s_cycle = knee.theta_natural - reference(knee.time)
     e_max = math.radians(cfg.max_error_deg)
-    setup.margin = tracking_margin(knee, s_cycle, e_max)
-    if cfg.size_rho_from_model:
-        box = _uncertainty_box(knee, cfg.uncertainty)
-        setup.model_bound = model_error_bound(knee, s_cycle, cfg.uncertainty, cfg.uncertainty.bound_samples, box=box)
-        setup.stiffness_bound = max(setup.margin, tracking_margin(box, s_cycle, e_max))
+    if cfg.size_rho_from_model:  # tracking_margin(knee), model_error_bound, tracking_margin(box) in one go
+        margin, setup.model_bound, box_margin = robust_bounds(knee, _uncertainty_box(knee, cfg.uncertainty), s_cycle, e_max)
+        setup.margin = margin
+        setup.stiffness_bound = max(margin, box_margin)
         setup.rho = cfg.rho_nm + setup.model_bound + setup.stiffness_bound
+    else:
+        setup.margin = tracking_margin(knee, s_cycle, e_max)
 
 
 _BOX: list = []  # [(knee, uncertainty, box)]: the last box, reused by the sweep's prepare per correction

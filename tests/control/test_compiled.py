@@ -76,3 +76,17 @@ def test_the_sweep_is_the_same_on_both_paths(monkeypatch):
     assert np.allclose(fast.case_required_t_max_nm, slow.case_required_t_max_nm, rtol=1e-12, equal_nan=True)
     assert np.array_equal(fast.accepted, slow.accepted)
     assert np.allclose(fast.curve_theta, slow.curve_theta, rtol=0, atol=1e-12)
+
+
+def test_combined_robust_bounds_equal_the_separate_ones():
+    from pipeline.control.knee import model_error_bound, robust_bounds, tracking_margin
+
+    _, kc, _, _, theta_s = synthetic_knee()
+    unc = config().uncertainty
+    box = perturbed_cycle(kc, corners_and_samples(unc, 16))
+    e = np.radians(0.5)
+    margin, bound, box_margin = robust_bounds(kc, box, theta_s, e)
+    assert margin > 0 and bound > 0 and box_margin > 0
+    assert margin == pytest.approx(tracking_margin(kc, theta_s, e), rel=1e-12)
+    assert bound == pytest.approx(model_error_bound(kc, theta_s, unc, 16), rel=1e-12)
+    assert box_margin == pytest.approx(tracking_margin(box, theta_s, e), rel=1e-12)
