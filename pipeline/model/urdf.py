@@ -350,7 +350,8 @@ def convert_osim_meshes(model: OsimModel, search: list[Path], out_dir: Path, uri
     for body in model.bodies:
         for mesh in body.meshes:
             names = (mesh.file, aliases.get(mesh.file, mesh.file), Path(mesh.file).with_suffix(".stl").name)
-            candidates = [Path(base) / f for base in search for f in names]
+            candidates = [Path(base) / f for base in search for f in names
+                          if Path(base).resolve() in (Path(base) / f).resolve().parents]  # only inside the search folders
             if mesh.file in mesh_map:
                 continue
             converted = _first_readable_mesh([c for c in candidates if c.is_file()], read_mesh)
