@@ -109,16 +109,31 @@ def settle_newton(d_m, d_l, total, law, h_m, h_l, tol: float = 1e-13, iterations
 
     The same root as :func:`pipeline.load_shift.settle` (the unloading stage's bisection, 80
     halvings), found in a few Newton steps kept inside a shrinking bracket; 0 where total ≤ 0.
+    Each element stops on its own once its step is below ``tol`` (only the unconverged ones
+    are iterated, so the result of an element does not depend on the others in the batch);
+    elements with total ≤ 0 are not iterated at all (their answer is 0).
     """
     d_m, d_l, total = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (d_m, d_l, total)))
-    F = np.maximum(total, 0.0)
-    lo = -np.maximum(d_m, d_l)
-    hi = lo + np.abs(d_m - d_l) + 2.0 * (h_m + h_l) + (F / law.K2) ** (1.0 / law.n) + (F / law.K1) ** (1.0 / law.n)
-    u = np.minimum(np.maximum(np.zeros_like(F), lo), hi)
+    shape = d_m.shape
+    F = np.maximum(total, 0.0).ravel()
+    d_m, d_l = d_m.ravel(), d_l.ravel()
+    K1, K2 = (np.broadcast_to(np.asarray(k, dtype=float), shape).ravel() for k in (law.K1, law.K2))
+    h_m = np.broadcast_to(np.asarray(h_m, dtype=float), shape).ravel()
+    h_l = np.broadcast_to(np.asarray(h_l, dtype=float), shape).ravel()
+    from pipeline.control import compiled
+
+    if compiled.available():  # the same iteration per element, compiled
+        return compiled.settle(d_m, d_l, F, K1, K2, h_m, h_l, law.n, tol, iterations).reshape(shape)
+    out = np.zeros(F.size)
+    idx = np.flatnonzero(F > 0)
+    dm, dl, f, k1, k2, hm, hl = (a[idx] for a in (d_m, d_l, F, K1, K2, h_m, h_l))
+    lo = -np.maximum(dm, dl)
+    hi = lo + np.abs(dm - dl) + 2.0 * (hm + hl) + (f / k2) ** (1.0 / law.n) + (f / k1) ** (1.0 / law.n)
+    u = np.minimum(np.maximum(np.zeros_like(f), lo), hi)
     for _ in range(iterations):
-        f_m, g_m = _force_slope(d_m + u, law.K1, law.K2, law.n, h_m)
-        f_l, g_l = _force_slope(d_l + u, law.K1, law.K2, law.n, h_l)
-        r = f_m + f_l - F
+        f_m, g_m = _force_slope(dm + u, k1, k2, law.n, hm)
+        f_l, g_l = _force_slope(dl + u, k1, k2, law.n, hl)
+        r = f_m + f_l - f
         above = r > 0
         hi = np.where(above, u, hi)
         lo = np.where(above, lo, u)
@@ -127,11 +142,16 @@ def settle_newton(d_m, d_l, total, law, h_m, h_l, tol: float = 1e-13, iterations
             step = u - r / slope
         bad = ~((step > lo) & (step < hi)) | (slope <= 0)
         new = np.where(bad, 0.5 * (lo + hi), step)
-        done = np.max(np.abs(new - u)) < tol
+        done = np.abs(new - u) < tol
         u = new
-        if done:
-            break
-    return np.where(F > 0, u, 0.0)
+        if done.any():
+            out[idx[done]] = u[done]
+            keep = ~done
+            idx, u, lo, hi, dm, dl, f, k1, k2, hm, hl = (a[keep] for a in (idx, u, lo, hi, dm, dl, f, k1, k2, hm, hl))
+            if idx.size == 0:
+                break
+    out[idx] = u
+    return out.reshape(shape)
 
 
 def knee_torque(kc, s) -> dict[str, np.ndarray]:
@@ -226,7 +246,7 @@ def perturbed_cycle(kc: KneeCycle, p: Perturbation) -> KneeCycle:
     )
 
 
-def model_error_bound(kc: KneeCycle, s_des, unc, n_random: int = 256) -> float:
+def model_error_bound(kc: KneeCycle, s_des, unc, n_random: int = 256, *, box: KneeCycle | None = None) -> float:
     """max over the cycle and the uncertainty box of |τ_true(s_des) − τ_nominal(s_des)| (N·m).
 
     Evaluated exactly on the 32 corners of the box and ``n_random`` points inside it, at the
@@ -234,7 +254,8 @@ def model_error_bound(kc: KneeCycle, s_des, unc, n_random: int = 256) -> float:
     wrong, which the robust term has to cover.
     """
     nominal = knee_torque(kc, s_des)["torque"]
-    true = knee_torque(perturbed_cycle(kc, corners_and_samples(unc, n_random)), s_des)["torque"]
+    box = perturbed_cycle(kc, corners_and_samples(unc, n_random)) if box is None else box  # ``box``: that, precomputed
+    true = knee_torque(box, s_des)["torque"]
     return float(np.max(np.abs(true - nominal[None, :])))
 
 
@@ -244,10 +265,29 @@ def tracking_margin(kc: KneeCycle, s_des, error_rad: float) -> float:
     A controller within its tracking acceptance may deliver this much less than the contact
     moment change of the correction: the margin of the required-torque check.
     """
-    base = knee_torque(kc, s_des)["torque"]
-    plus = knee_torque(kc, s_des + error_rad)["torque"]
-    minus = knee_torque(kc, s_des - error_rad)["torque"]
+    s_des = np.asarray(s_des, dtype=float)
+    shape = (3,) + (1,) * max(np.ndim(kc.delta_M) - s_des.ndim, 0) + s_des.shape
+    s_all = np.stack([s_des, s_des + error_rad, s_des - error_rad]).reshape(shape)  # one evaluation, three separations
+    base, plus, minus = knee_torque(kc, s_all)["torque"]
     return float(max(np.max(np.abs(plus - base)), np.max(np.abs(minus - base))))
+
+
+def robust_bounds(kc: KneeCycle, box: KneeCycle, s_des, error_rad: float) -> tuple[float, float, float]:
+    """(tracking_margin(kc), model_error_bound over ``box``, tracking_margin(box)) at ``s_des`` (N·m).
+
+    The same numbers as :func:`tracking_margin` and :func:`model_error_bound` (``box`` the
+    perturbed knee of the latter), from one evaluation of the nominal and one of the perturbed
+    knee at the three separations s_des, s_des ± e (each separation's τ is shared by both bounds).
+    """
+    s_des = np.asarray(s_des, dtype=float)
+    s3 = np.stack([s_des, s_des + error_rad, s_des - error_rad])
+    base, plus, minus = knee_torque(kc, s3)["torque"]
+    margin = float(max(np.max(np.abs(plus - base)), np.max(np.abs(minus - base))))
+    shape = (3,) + (1,) * max(np.ndim(box.delta_M) - s_des.ndim, 0) + s_des.shape
+    box_base, box_plus, box_minus = knee_torque(box, s3.reshape(shape))["torque"]
+    model_bound = float(np.max(np.abs(box_base - base[None, :])))
+    box_margin = float(max(np.max(np.abs(box_plus - box_base)), np.max(np.abs(box_minus - box_base))))
+    return margin, model_bound, box_margin
 
 
 # --------------------------------------------------------------------------- simulation grid
