@@ -75,7 +75,7 @@ def read_report_data(path: Path) -> dict:
             "control": _attrs(h5, "control"),
             "sweep": _attrs(h5, "control_sweep"),
             "unloading": _attrs(h5, "unloading"),
-            "stages": [g for g in ("ingest", "dynamics", "contact", "unloading", "control", "control_sweep") if g in h5],
+            "stages": [g for g in ("ingest", "dynamics", "contact", "unloading", "control", "control_sweep", "brace_unloading") if g in h5],
             "cases": _read_cases(h5),
             "cycle": {k: _array(h5, f"gait_cycle/{k}") for k in (h5.get("gait_cycle") or {})},
             "sweep_curve": {k: _array(h5, f"control_sweep/{k}") for k in ("t_max_nm", "max_abs_error_rad", "rms_error_rad")},
@@ -192,7 +192,7 @@ def cases_table(data: dict) -> str:
             "yes" if case["meets"] else "no",
         ])
     headers = ["case", "separation [deg]", "paper", "medial unloading [BW]", "paper", "lateral overloading [BW]", "paper",
-               "abduction torque [N·m/kg]", "paper", "meets both limits"]
+               "ours: contact-moment change [N·m/kg]", "paper: abduction torque", "meets both limits"]
     return table(headers, rows)
 
 
