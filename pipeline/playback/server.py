@@ -124,6 +124,8 @@ def _stop_on_sigterm():
     the previous handler, or None off the main thread (where handlers cannot be set)."""
     if threading.current_thread() is not threading.main_thread():
         return None
+    if callable(signal.getsignal(signal.SIGTERM)):  # a caller's own handler (the CLI's: exit 143) stays
+        return None
 
     def interrupt(signum, frame):
         raise KeyboardInterrupt
