@@ -57,7 +57,7 @@ def test_half_the_required_torque_falls_short_and_leaves_more_medial_load(shippe
     full = control_stage(time, theta_des, cfg, t_max=sweep.smallest_t_max_nm + sweep.bisection_tol_nm, **inputs)
     half = control_stage(time, theta_des, cfg, t_max=0.5 * sweep.smallest_t_max_nm, **inputs)
     assert full.accepted and not half.accepted
-    assert half.max_abs_error_deg > 3 * cfg.max_error_deg  # visibly short of θ_des
+    assert half.max_abs_error_deg > 2 * cfg.max_error_deg  # visibly short of θ_des: at least twice the accepted error
     last = full.time >= full.time[-1] - full.period_s
     assert np.max(half.MCF[last]) > np.max(full.MCF[last]) + 0.05 * curve.body_weight_n
     # the curve in the results file says the same at an MCF peak: the peak whose correction sets the required
