@@ -135,7 +135,8 @@ class ControlConfig:
         "natural angle, added to the contact moment; 0 = off",
         "order of the in vivo varus-valgus stiffness of the knee near full extension, ~5-10 N·m/deg (Markolf, "
         "Graff-Radford & Amstutz, J Bone Joint Surg Am 1978;60:664-674; in vitro Markolf et al. 1976;58:583-594); "
-        "lower end taken, as the measured value includes some contact stiffness",
+        "lower end taken, as the measured value includes some contact stiffness; the figure is quoted from "
+        "those papers' abstracts as recalled, not re-checked against the full texts here",
     )
     size_rho_from_model: bool = param(
         True, "", "robust term amplitude ρ = rho_nm (bound of d) + the nominal knee model's error bound over "
