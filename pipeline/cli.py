@@ -186,6 +186,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     if args.stride_time is not None:  # a stated stride time for trials with one heel strike
         config = config.replace("gait", stride_time_s=args.stride_time)
+    window = {k: v for k, v in (("start_time", args.start), ("end_time", args.end)) if v is not None}
+    if window:  # the analysed time window, as the ID setup's time_range
+        config = config.replace("dynamics", **window)
     trial = _own_trial(args) or args.trial
     if isinstance(trial, str) and args.side:  # a shipped trial braced on the other knee
         import dataclasses
@@ -443,6 +446,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--stride-time", type=float, default=None, metavar="S",
         help="stride time of the braced foot, s, for a trial with one heel strike of it ([gait] stride_time_s)",
     )
+    run.add_argument("--start", type=float, default=None, metavar="S",
+                     help="first time analysed, s ([dynamics] start_time; default: where the data start)")
+    run.add_argument("--end", type=float, default=None, metavar="S",
+                     help="last time analysed, s ([dynamics] end_time; default: where the kinematics or GRF end)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     run.add_argument("--no-html", action="store_true", help="skip the report page (<trial>.html, playback embedded)")
 
