@@ -346,17 +346,14 @@ def load_checked_model(model: str, **options):
     return kmodel
 
 
-def _mean_rate_hz(time: np.ndarray) -> float:
-    time = np.asarray(time, float)
-    return float((len(time) - 1) / (time[-1] - time[0])) if len(time) > 1 and time[-1] > time[0] else float("nan")
-
-
 def _check_sample_rates(spec: TrialSpec, trial) -> None:
     """Warn when the GRF is sampled more coarsely than the kinematics: the loads are then
     interpolated between samples further apart than the motion's (e.g. 7 Hz under 60 Hz)."""
-    kinematics_hz = _mean_rate_hz(trial.time)
+    from pipeline.trial import mean_rate_hz
+
+    kinematics_hz = mean_rate_hz(trial.time)
     for load in trial.external_loads:
-        grf_hz = _mean_rate_hz(load.time)
+        grf_hz = mean_rate_hz(load.time)
         if grf_hz < kinematics_hz:
             log.warning(
                 "%s: the force %r is sampled at %.3g Hz, below the kinematics' %.3g Hz: the loads are "

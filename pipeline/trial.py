@@ -16,6 +16,19 @@ import numpy as np
 from pipeline.params import quantity
 
 
+def mean_rate_hz(time) -> float:
+    """Mean sampling rate (Hz) of time stamps ``time`` (s): (samples - 1) / duration; nan with
+    fewer than two samples or no duration.
+
+    Example
+    -------
+    >>> mean_rate_hz([0.0, 0.5, 1.0])
+    2.0
+    """
+    t = np.asarray(time, dtype=float)
+    return float((len(t) - 1) / (t[-1] - t[0])) if len(t) > 1 and t[-1] > t[0] else float("nan")
+
+
 @dataclass
 class Table:
     """A storage file (.mot/.sto) as read: one time column and named data columns (SI units).
@@ -45,9 +58,7 @@ class Table:
     @property
     def rate_hz(self) -> float:
         """Mean sampling rate (Hz): (rows - 1) / duration (nan with fewer than two rows)."""
-        if len(self.time) < 2:
-            return float("nan")
-        return float((len(self.time) - 1) / (self.time[-1] - self.time[0]))
+        return mean_rate_hz(self.time)
 
 
 @dataclass
