@@ -382,7 +382,7 @@ def cmd_kinematics(args: argparse.Namespace) -> int:
     _model_argument(args.model)
     _input_file(args.motion, "an IK motion file")
     _output_file(args.output)
-    from pipeline.job import load_checked_model
+    from pipeline.model.checked import load_checked_model
 
     kmodel = load_checked_model(str(args.model), brace=False, geometry=False)
     time, origins, names = body_origins_from_mot(kmodel, args.motion)

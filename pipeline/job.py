@@ -10,8 +10,6 @@ import dataclasses
 import hashlib
 import json
 import logging
-import math
-import re
 import time
 from pathlib import Path
 from typing import Any
@@ -23,6 +21,7 @@ from pipeline.units import STANDARD_GRAVITY
 from pipeline import __version__
 from pipeline.config import RunConfig, config_to_toml
 from pipeline.errors import UnloaderError
+from pipeline.model.checked import load_checked_model
 from pipeline.results import is_complete, sha256
 
 log = logging.getLogger(__name__)
@@ -294,56 +293,6 @@ def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics,
     if control.disturbance_file:
         inputs["disturbance"] = disturbance_from_sto(control.disturbance_file, float(cycle_time[0]))
     return inputs
-
-
-_URDF_NUMBERS = re.compile(r'\b(value|xyz|rpy|ixx|ixy|ixz|iyy|iyz|izz|lower|upper|effort|velocity|scale)\s*=\s*"([^"]*)"')
-
-
-def check_urdf_text(path) -> None:
-    """A URDF read through the checked reader: no DTD or entities (URDFs use none; an entity
-    bomb would expand in an XML parser) and every numeric attribute finite (urdfdom skips an
-    inertial it cannot parse, leaving a massless link, and says so only on stderr)."""
-    from pipeline.errors import read_input_bytes
-
-    text = read_input_bytes(path, "a URDF model").decode("utf-8", errors="replace")
-    if "<!DOCTYPE" in text or "<!ENTITY" in text:
-        raise UnloaderError("declares a DOCTYPE or entities, which URDF models do not use", file=path)
-    for match in _URDF_NUMBERS.finditer(text):
-        for token in match.group(2).split():
-            try:
-                finite = math.isfinite(float(token))
-            except ValueError:
-                finite = False
-            if not finite:
-                line = text.count("\n", 0, match.start()) + 1
-                raise UnloaderError(f"{match.group(1)}={match.group(2)!r} is not finite numbers", file=path, line=line)
-
-
-def load_checked_model(model: str, **options):
-    """:func:`pipeline.model.load_model`, with a malformed model file (a word where a number
-    belongs, a truncated URDF, a sidecar missing keys) and non-finite or negative masses and
-    inertias turned into one UnloaderError naming the model."""
-    from pipeline.model import load_model
-
-    if str(model).endswith(".urdf"):
-        from pipeline.errors import MAX_TEXT_CONFIG_BYTES, check_input_file
-        from pipeline.model.loader import sidecar_path
-
-        check_urdf_text(model)
-        if sidecar_path(Path(model)).exists():
-            check_input_file(sidecar_path(Path(model)), "a model sidecar", MAX_TEXT_CONFIG_BYTES)
-    try:
-        kmodel = load_model(model, **options)
-    except (KeyError, IndexError, TypeError, ValueError, RuntimeError, AttributeError) as exc:
-        reason = f"{type(exc).__name__} {exc}" if isinstance(exc, (KeyError, IndexError)) else str(exc)
-        raise UnloaderError(f"cannot build the model: {reason.splitlines()[0] if reason else type(exc).__name__}", file=model) from None
-    if kmodel.model.njoints < 2:
-        raise UnloaderError("the model has no joints: nothing moves", file=model)
-    for name, inertia in zip(kmodel.model.names, kmodel.model.inertias):
-        values = np.concatenate([[inertia.mass], inertia.lever, inertia.inertia.ravel()])
-        if not np.isfinite(values).all() or inertia.mass < 0:
-            raise UnloaderError(f"body of joint {name!r} has a non-finite or negative mass or inertia", file=model)
-    return kmodel
 
 
 def _check_sample_rates(spec: TrialSpec, trial) -> None:
