@@ -117,6 +117,11 @@ class ContactConfig:
     compression: CompressionConfig = param(
         CompressionConfig(), "", "moment arms and shares of the muscle-group estimate", "pipeline/knee_compression.py"
     )
+    muscle_frontal_moment: bool = param(
+        True, "", "add the knee-crossing muscles' frontal moment (each muscle group's pull at its "
+        "mediolateral place, pipeline.knee_compression) to the net adduction moment the condyles carry",
+        "Schipplein & Andriacchi 1991; Winby et al. 2009 J Biomech 42:2294 (muscles' moments about each contact point)",
+    )
     moment_source: str = param(
         "net",
         "",
@@ -360,12 +365,18 @@ def arms_from_contact_points(medial_point, lateral_point, knee_point, ml_axis) -
 
 @dataclass
 class KneeLoads:
-    """Compressive tibiofemoral force, N, and frontal moment, N·m (+ loads medial), with their sources."""
+    """Compressive tibiofemoral force, N, and frontal moment, N·m (+ loads medial), with their sources.
+
+    ``M_add`` is the moment the condyles (and at lift-off the collateral tissue) carry: the net
+    external knee adduction moment plus ``M_muscle``, the frontal moment of the knee-crossing
+    muscles' pull (0 when it is not modelled).
+    """
 
     time: np.ndarray
     F_axial: np.ndarray
     M_add: np.ndarray
     sources: dict[str, str]
+    M_muscle: np.ndarray | None = None
 
 
 def frontal_moment_sign(side: str) -> float:
@@ -511,6 +522,11 @@ def knee_loads_from_trial(
                 raise UnloaderError("moment_source = 'net' needs time and knee_adduction_moment")
             loads.M_add = np.interp(loads.time, np.asarray(time, dtype=float), np.asarray(knee_adduction_moment, dtype=float))
             loads.sources["M_add"] = "RNEA net knee adduction moment (interpolated onto the JointReaction time)"
+            if dynamics is not None and cfg.muscle_frontal_moment and cfg.estimate == "muscle_groups":
+                forces, _ = compression_from_dynamics(dynamics, side, cfg.compression)
+                loads.M_muscle = np.interp(loads.time, np.asarray(time, dtype=float), forces.frontal_moment)
+                loads.M_add = loads.M_add + loads.M_muscle
+                loads.sources["M_add"] += " + the muscle-group estimate's frontal moment"
         return loads
     if time is None or knee_adduction_moment is None:
         raise UnloaderError(
@@ -518,9 +534,11 @@ def knee_loads_from_trial(
             "intersegmental_axial_force, knee_flexion_moment and knee_adduction_moment"
         )
     t = np.asarray(time, dtype=float)
+    M_muscle = None
     if dynamics is not None and cfg.estimate == "muscle_groups":
         forces, axial = compression_from_dynamics(dynamics, side, cfg.compression)
         F_axial = forces.F_axial
+        M_muscle = forces.frontal_moment if cfg.muscle_frontal_moment else None
     else:
         if dynamics is not None:
             intersegmental_axial_force = -np.asarray(dynamics.f_knee_tibia)[:, 1]
@@ -534,7 +552,11 @@ def knee_loads_from_trial(
     if jr is not None and moment_source == "joint_reaction":
         M_add = np.interp(t, jr.time, jr.M_add)
         sources["M_add"] = jr.sources["M_add"] + " (interpolated onto the dynamics time)"
-    return KneeLoads(t, np.asarray(F_axial, dtype=float), M_add, sources)
+        M_muscle = None  # a JointReaction moment already holds the model's muscles
+    elif M_muscle is not None:
+        M_add = M_add + M_muscle
+        sources["M_add"] += " + the muscle groups' frontal moment (pipeline.knee_compression)"
+    return KneeLoads(t, np.asarray(F_axial, dtype=float), M_add, sources, M_muscle)
 
 
 # --------------------------------------------------------------------------- penetration dynamics
@@ -597,7 +619,9 @@ class ContactResult:
 
     time: np.ndarray = quantity("s", "time stamps")
     F_axial: np.ndarray = quantity("N", "compressive")
-    M_add: np.ndarray = quantity("N·m", "+ loads medial")
+    M_add: np.ndarray = quantity(
+        "N·m", "frontal moment the condyles and collateral tissue carry (+ loads medial): net knee adduction moment + M_muscle"
+    )
     r_MA: np.ndarray = quantity("m", "medial contact arm about the knee reference point")
     r_LA: np.ndarray = quantity("m", "lateral contact arm about the knee reference point")
     MCF: np.ndarray = quantity("N", "medial contact force")
@@ -612,6 +636,9 @@ class ContactResult:
     )
     tissue_moment: np.ndarray = quantity(
         "N·m", "frontal moment carried by that tissue (+ like M_add): MCF r_MA − LCF r_LA + tissue_moment = M_add"
+    )
+    M_muscle: np.ndarray | None = quantity(
+        "N·m", "frontal moment of the knee-crossing muscles' pull (+ loads medial), included in M_add", default=None
     )
     sources: dict[str, str] = field(default_factory=dict)
     config: ContactConfig = field(default_factory=ContactConfig)
@@ -633,6 +660,7 @@ def contact_stage(
     *,
     r_MA=None,
     r_LA=None,
+    M_muscle=None,
     sources: dict[str, str] | None = None,
 ) -> ContactResult:
     """Contact stage: distribute the knee load and find the penetration depths per compartment.
@@ -642,7 +670,8 @@ def contact_stage(
     :func:`pipeline.contact_arms.mesh_contact_arms`, whose ``ContactArms.contact_inputs(time)``
     gives ``r_MA``, ``r_LA`` and ``sources``) or the fixed intercondylar split. Medial uses the
     OA layer ``h_s1``, lateral its own layer ``cfg.h_lateral``; δ_H is the healthy medial depth
-    under MCF (Eq. 8).
+    under MCF (Eq. 8). ``M_muscle`` N·m, the part of ``M_add`` the muscles' pull makes
+    (:class:`KneeLoads`), is recorded (zeros when not given).
 
     Example
     -------
@@ -689,6 +718,7 @@ def contact_stage(
         bone_contact_lateral=d_l > cfg.h_lateral,
         tissue_force=balance.tissue_force,
         tissue_moment=balance.tissue_moment,
+        M_muscle=np.zeros_like(t) if M_muscle is None else np.broadcast_to(np.asarray(M_muscle, dtype=float), t.shape).copy(),
         sources=all_sources,
         config=cfg,
     )

@@ -259,7 +259,7 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
         tibia_body=kmodel.knee.tibia_body,
     )
     arms = arms_for_run(kmodel, dynamics, loads, config.contact)
-    return contact_stage(loads.time, loads.F_axial, loads.M_add, config.contact, **arms)
+    return contact_stage(loads.time, loads.F_axial, loads.M_add, config.contact, M_muscle=loads.M_muscle, **arms)
 
 
 def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics, unloading, contact) -> dict[str, Any]:

@@ -20,12 +20,30 @@ group at a time, biarticular groups first because a moment at the hip or ankle r
 5. **Co-contraction** — antagonists add a moment ``c |M_ke|`` each way (extensors and flexors),
    i.e. ``c |M_ke| (1/r_pt + 1/r_ham_knee)`` of extra compression. Inverse-dynamics-based
    estimates (and static optimisation) predict none; EMG shows some. Default ``c = 0``.
+6. **Tensor fasciae latae / iliotibial band** — its share of the internal hip abductor moment
+   over its hip abduction arm: ``F_itb = s_tfl max(−M_hadd, 0)/r_tfl_hip``. It crosses the knee
+   on the lateral side (Gerdy's tubercle), compressing it and holding the lateral side closed.
+
+**Frontal plane.** Each muscle pulls the tibia towards the femur at its own mediolateral
+place ``y`` (m, + medial) where it crosses the joint line, so besides compressing the knee it
+puts ``F y`` of frontal moment on the condyles (+ loads the medial compartment, like M_add):
+``M_muscle = Σ F_i y_i``. The condyles (and, at lift-off, the collateral tissue) carry the net
+external adduction moment plus this: ``M_add = KAM + M_muscle`` (Schipplein & Andriacchi 1991;
+Winby et al. 2009, J Biomech 42:2294, who take every muscle's moment about each contact point).
+The places are the Gait2392 muscle paths' points at the joint line (Delp et al. 1990), with
+each group's heads weighted by cross-section (Ward et al. 2009): the quadriceps' pull through
+the patellar tendon 5 mm lateral, gastrocnemius medial head 24.5 mm medial, lateral head 27 mm
+lateral, semimembranosus/semitendinosus 20 mm medial, biceps femoris 30 mm lateral, iliotibial
+band 30 mm lateral; the residual knee-flexion demand (step 4) is shared by all knee flexors by
+cross-section, 3.4 mm medial.
 
 Sign conventions (SI: N, N·m): ``M_ke`` is the dynamics stage's ``kfm`` (+ = internal
-extensor moment); the hip flexion and ankle coordinates' generalized forces are taken from
-the OpenSim ID column names (``hip_flexion_r_moment``, ``hip_flex_r_moment``;
-``ankle_angle_r_moment``, ``ankle_flex_r_moment``), + = hip flexor, + = ankle dorsiflexor, as
-in every OpenSim gait model (Gait2354/2392, Rajagopal, Lenhart). The intersegmental axial force
+extensor moment); the hip flexion, hip adduction and ankle coordinates' generalized forces
+are taken from the OpenSim ID column names (``hip_flexion_r_moment``, ``hip_flex_r_moment``;
+``hip_adduction_r_moment``, ``hip_add_r_moment``; ``ankle_angle_r_moment``,
+``ankle_flex_r_moment``), + = hip flexor, + = hip adductor, + = ankle dorsiflexor, on both
+sides, as in every OpenSim gait model (Gait2354/2392, Rajagopal, Lenhart). A model without a
+hip adduction coordinate (a planar model) gets no iliotibial-band force. The intersegmental axial force
 is ``−fy`` of the femur's force on the tibia in the tibia frame (Y proximal), so swing-phase
 distraction counts negative.
 
@@ -46,6 +64,8 @@ from pipeline.errors import UnloaderError
 from pipeline.params import param
 
 log = logging.getLogger(__name__)
+
+MAX_MUSCLE_OFFSET_M = 0.08  # m: a muscle crossing the knee lies within a knee's half-width of its centre
 
 
 @dataclass(frozen=True)
@@ -99,20 +119,81 @@ class CompressionConfig:
         "healthy gait are 0.1-0.3 (e.g. Hubley-Kozey et al. 2009), larger in knee OA",
     )
 
+    tfl_share: float = param(
+        0.074, "", "tensor fasciae latae's share of the internal hip abductor moment",
+        "Gait2392 (Delp et al. 1990) maximum isometric forces: tensor fasciae latae 233 N of 3156 N "
+        "with gluteus medius and minimus",
+    )
+    r_tfl_hip_m: float = param(
+        0.040, "m", "tensor fasciae latae's hip abduction moment arm",
+        "Dostal & Andrews 1981; Arnold et al. 2000 (gluteus medius and TFL 3-5 cm)",
+    )
+    y_patellar_tendon_m: float = param(
+        -0.005, "m", "mediolateral place of the quadriceps' pull (+ medial) at the joint line",
+        "Gait2392 quadriceps paths over the femoral condyles weighted by maximum force: 5.2 mm "
+        "lateral; tibial tuberosity lateral of the joint centre (Q angle)",
+    )
+    gastroc_medial_fraction: float = param(
+        0.685, "", "medial head's share of the gastrocnemius force",
+        "Ward et al. 2009 PCSA: medial 21.1 cm², lateral 9.7 cm²",
+    )
+    y_gas_medial_m: float = param(
+        0.0245, "m", "medial gastrocnemius head's place (+ medial)", "Gait2392 med_gas_r origin on the medial condyle (z −0.0235 to −0.0258)",
+    )
+    y_gas_lateral_m: float = param(
+        -0.027, "m", "lateral gastrocnemius head's place (+ medial)", "Gait2392 lat_gas_r origin on the lateral condyle (z +0.0272 to +0.0274)",
+    )
+    hamstring_medial_fraction: float = param(
+        0.67, "", "semimembranosus and semitendinosus' share of the hamstrings' force",
+        "Ward et al. 2009 PCSA: semimembranosus 18.4, semitendinosus 4.8, biceps femoris long head 11.3 cm²",
+    )
+    y_ham_medial_m: float = param(
+        0.020, "m", "medial hamstrings' place (+ medial)", "Gait2392 semimem_r/semiten_r tibial points (z −0.019 to −0.023)",
+    )
+    y_ham_lateral_m: float = param(
+        -0.030, "m", "biceps femoris' place (+ medial)",
+        "Gait2392 bifemlh_r/bifemsh_r fibular-head points (z +0.029 to +0.034)",
+    )
+    y_knee_flexors_m: float = param(
+        0.0034, "m", "place (+ medial) of the residual knee-flexion demand (step 4), shared by every knee "
+        "flexor by cross-section", "Ward et al. 2009 PCSA (semimembranosus 18.4, semitendinosus 4.8, biceps "
+        "long head 11.3, short head 5.1, gastrocnemius medial 21.1, lateral 9.7 cm²) at the Gait2392 places above",
+    )
+    y_itb_m: float = param(
+        -0.030, "m", "iliotibial band's place (+ medial)", "Gait2392 tfl_r insertion at Gerdy's tubercle (z +0.0297)",
+    )
+
     def __post_init__(self):
-        for name in ("r_pt_m", "r_ham_knee_m", "r_ham_hip_m", "r_rf_hip_m", "r_achilles_m", "r_gas_knee_m"):
+        for name in ("r_pt_m", "r_ham_knee_m", "r_ham_hip_m", "r_rf_hip_m", "r_achilles_m", "r_gas_knee_m", "r_tfl_hip_m"):
             if not getattr(self, name) > 0:
                 raise UnloaderError(f"contact.compression.{name} must be positive, not {getattr(self, name)}")
-        for name in ("hamstring_share", "rectus_share", "gastroc_share"):
+        for name in ("hamstring_share", "rectus_share", "gastroc_share", "tfl_share", "gastroc_medial_fraction", "hamstring_medial_fraction"):
             if not 0 <= getattr(self, name) <= 1:
                 raise UnloaderError(f"contact.compression.{name} must be in [0, 1], not {getattr(self, name)}")
         if not self.cocontraction >= 0:
             raise UnloaderError(f"contact.compression.cocontraction must be >= 0, not {self.cocontraction}")
+        for name in ("y_patellar_tendon_m", "y_gas_medial_m", "y_gas_lateral_m", "y_ham_medial_m", "y_ham_lateral_m", "y_knee_flexors_m", "y_itb_m"):
+            if not abs(getattr(self, name)) <= MAX_MUSCLE_OFFSET_M:
+                raise UnloaderError(
+                    f"contact.compression.{name} must be within ±{MAX_MUSCLE_OFFSET_M} m of the knee centre, not {getattr(self, name)}"
+                )
+
+    @property
+    def y_gastrocnemius_m(self) -> float:
+        """The gastrocnemius' resultant place, m (+ medial): its heads weighted by force share."""
+        f = self.gastroc_medial_fraction
+        return f * self.y_gas_medial_m + (1.0 - f) * self.y_gas_lateral_m
+
+    @property
+    def y_hamstrings_m(self) -> float:
+        """The biarticular hamstrings' resultant place, m (+ medial)."""
+        f = self.hamstring_medial_fraction
+        return f * self.y_ham_medial_m + (1.0 - f) * self.y_ham_lateral_m
 
 
 @dataclass
 class MuscleGroupForces:
-    """Knee-crossing muscle-group forces (N, per frame) and the compressive force they make."""
+    """Knee-crossing muscle-group forces (N, per frame), the compression and the frontal moment they make."""
 
     F_axial: np.ndarray  # N, compressive tibiofemoral force
     intersegmental: np.ndarray  # N, net axial force (compressive +)
@@ -122,13 +203,19 @@ class MuscleGroupForces:
     vasti: np.ndarray
     knee_flexors: np.ndarray  # uniarticular flexors (short-head biceps, ...)
     cocontraction: np.ndarray
+    iliotibial_band: np.ndarray
+    frontal_moment: np.ndarray  # N·m, Σ F y: + loads the medial compartment (like M_add)
 
 
-def muscle_group_forces(intersegmental_axial, M_knee_ext, M_hip_flex, M_ankle_dorsi, cfg: CompressionConfig | None = None) -> MuscleGroupForces:
-    """The muscle-group estimate of the compressive knee force, N (module docstring, steps 1-5).
+def muscle_group_forces(
+    intersegmental_axial, M_knee_ext, M_hip_flex, M_ankle_dorsi, cfg: CompressionConfig | None = None, M_hip_add=0.0,
+) -> MuscleGroupForces:
+    """The muscle-group estimate of the compressive knee force, N, and its frontal moment, N·m (module docstring).
 
     ``intersegmental_axial`` N (compressive +), internal moments N·m: ``M_knee_ext`` (+ extensor),
-    ``M_hip_flex`` (+ flexor), ``M_ankle_dorsi`` (+ dorsiflexor). Per-frame arrays or scalars.
+    ``M_hip_flex`` (+ flexor), ``M_ankle_dorsi`` (+ dorsiflexor), ``M_hip_add`` (+ adductor).
+    Per-frame arrays or scalars. Co-contraction pairs an extensor pull at the patellar tendon
+    with a flexor pull shared like the hamstrings.
 
     Example
     -------
@@ -137,22 +224,34 @@ def muscle_group_forces(intersegmental_axial, M_knee_ext, M_hip_flex, M_ankle_do
     (700, 0, 311)
     >>> round(float(f.F_axial))  # 700 + 700 (gastrocnemius) + 311 (vasti balance its 14 N·m of knee flexion)
     1711
+    >>> round(float(f.frontal_moment), 2)  # 700 N at 8.3 mm medial, 311 N at 5 mm lateral
+    4.24
     """
     cfg = cfg or CompressionConfig()
     f_inter = np.asarray(intersegmental_axial, dtype=float)
     m_ke = np.asarray(M_knee_ext, dtype=float)
     m_hf = np.asarray(M_hip_flex, dtype=float)
     m_pf = -np.asarray(M_ankle_dorsi, dtype=float)
+    m_habd = -np.asarray(M_hip_add, dtype=float)
     gas = cfg.gastroc_share * np.maximum(m_pf, 0.0) / cfg.r_achilles_m
     ham = cfg.hamstring_share * np.maximum(-m_hf, 0.0) / cfg.r_ham_hip_m
     rf = cfg.rectus_share * np.maximum(m_hf, 0.0) / cfg.r_rf_hip_m
+    itb = cfg.tfl_share * np.maximum(m_habd, 0.0) / cfg.r_tfl_hip_m
     biarticular_moment = rf * cfg.r_pt_m - ham * cfg.r_ham_knee_m - gas * cfg.r_gas_knee_m
     residual = m_ke - biarticular_moment
     vasti = np.maximum(residual, 0.0) / cfg.r_pt_m
     flexors = np.maximum(-residual, 0.0) / cfg.r_ham_knee_m
-    cocon = cfg.cocontraction * np.abs(m_ke) * (1.0 / cfg.r_pt_m + 1.0 / cfg.r_ham_knee_m)
-    total = f_inter + gas + ham + rf + vasti + flexors + cocon
-    return MuscleGroupForces(total, f_inter, gas, ham, rf, vasti, flexors, cocon)
+    co_ext = cfg.cocontraction * np.abs(m_ke) / cfg.r_pt_m
+    co_flex = cfg.cocontraction * np.abs(m_ke) / cfg.r_ham_knee_m
+    total = f_inter + gas + ham + rf + vasti + flexors + co_ext + co_flex + itb
+    frontal = (
+        (rf + vasti + co_ext) * cfg.y_patellar_tendon_m
+        + gas * cfg.y_gastrocnemius_m
+        + (ham + co_flex) * cfg.y_hamstrings_m
+        + flexors * cfg.y_knee_flexors_m
+        + itb * cfg.y_itb_m
+    )
+    return MuscleGroupForces(total, f_inter, gas, ham, rf, vasti, flexors, co_ext + co_flex, itb, frontal)
 
 
 def _moment_column(force_names, pattern: str, what: str) -> str:
@@ -166,24 +265,42 @@ def _moment_column(force_names, pattern: str, what: str) -> str:
 
 
 def leg_moments(dynamics, side: str) -> dict[str, np.ndarray]:
-    """The side's internal hip flexor and ankle dorsiflexor moments, N·m, from the ID columns."""
+    """The side's internal hip flexor, hip adductor and ankle dorsiflexor moments, N·m, from the ID columns.
+
+    ``hip_add`` is None when the model has no hip adduction coordinate (a planar model).
+    """
     if side not in ("r", "l"):
         raise UnloaderError(f"side must be 'r' or 'l', not {side!r}")
     hip = _moment_column(dynamics.force_names, rf"hip_flex\w*_{side}_(moment|force)", "hip flexion")
     ankle = _moment_column(dynamics.force_names, rf"ankle_(angle|flex)\w*_{side}_(moment|force)", "ankle flexion")
-    return {"hip_flex": dynamics.force(hip), "ankle_dorsi": dynamics.force(ankle), "columns": (hip, ankle)}
+    adduction = [n for n in dynamics.force_names if re.fullmatch(rf"hip_add\w*_{side}_(moment|force)", n)]
+    hip_add = _moment_column(dynamics.force_names, rf"hip_add\w*_{side}_(moment|force)", "hip adduction") if adduction else None
+    return {
+        "hip_flex": dynamics.force(hip),
+        "ankle_dorsi": dynamics.force(ankle),
+        "hip_add": dynamics.force(hip_add) if hip_add else None,
+        "columns": (hip, ankle),
+        "hip_add_column": hip_add,
+    }
 
 
 def compression_from_dynamics(dynamics, side: str, cfg: CompressionConfig | None = None) -> tuple[MuscleGroupForces, str]:
     """The muscle-group estimate on a :class:`~pipeline.dynamics.DynamicsResult`, and its source line."""
     cfg = cfg or CompressionConfig()
     legs = leg_moments(dynamics, side)
-    forces = muscle_group_forces(-np.asarray(dynamics.f_knee_tibia)[:, 1], dynamics.kfm, legs["hip_flex"], legs["ankle_dorsi"], cfg)
+    hip_add = legs["hip_add"] if legs["hip_add"] is not None else 0.0
+    forces = muscle_group_forces(
+        -np.asarray(dynamics.f_knee_tibia)[:, 1], dynamics.kfm, legs["hip_flex"], legs["ankle_dorsi"], cfg, M_hip_add=hip_add,
+    )
     hip, ankle = legs["columns"]
+    itb = (
+        f"tensor fasciae latae {cfg.tfl_share:g} of hip abduction ({legs['hip_add_column']})"
+        if legs["hip_add_column"] else "no iliotibial band (the model has no hip adduction coordinate)"
+    )
     source = (
         f"muscle-group estimate from RNEA moments (knee kfm, {hip}, {ankle}): gastrocnemius {cfg.gastroc_share:g} "
         f"of plantarflexion, hamstrings {cfg.hamstring_share:g} of hip extension, rectus femoris "
-        f"{cfg.rectus_share:g} of hip flexion, co-contraction {cfg.cocontraction:g}"
+        f"{cfg.rectus_share:g} of hip flexion, {itb}, co-contraction {cfg.cocontraction:g}"
     )
     return forces, source
 

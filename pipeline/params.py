@@ -29,7 +29,7 @@ def param(default: Any, unit: str = "", doc: str = "", source: str = "") -> Any:
     return dataclasses.field(default=default, metadata=metadata)
 
 
-def quantity(unit: str, doc: str = "", frame: str = "") -> Any:
+def quantity(unit: str, doc: str = "", frame: str = "", default: Any = dataclasses.MISSING) -> Any:
     """A dataclass field for a stage output array, with its unit (and frame) as metadata.
 
     The results file copies ``unit`` and ``frame`` into the HDF5 dataset's attributes.
@@ -43,4 +43,4 @@ def quantity(unit: str, doc: str = "", frame: str = "") -> Any:
     >>> dataclasses.fields(Out)[0].metadata["frame"]
     'tibia_r'
     """
-    return dataclasses.field(metadata={"unit": unit, "doc": doc, "frame": frame})
+    return dataclasses.field(default=default, metadata={"unit": unit, "doc": doc, "frame": frame})

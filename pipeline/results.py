@@ -269,7 +269,8 @@ def export_sto(stages: dict[str, Any], out_prefix: str | Path) -> list[Path]:
     """The main curves as OpenSim ``.sto`` files (``inDegrees=no``; SI, unit in each column name).
 
     ``<prefix>_knee_loads.sto`` (contact stage time): F_axial, M_add, MCF, LCF, δ_M, δ_L,
-    the chosen correction's θ_s, θ_des, MCF', LCF'; ``<prefix>_brace_control.sto`` (control
+    the chosen correction's θ_s, θ_des, MCF', LCF', the muscles' share of M_add and the
+    soft-tissue moment at lift-off; ``<prefix>_brace_control.sto`` (control
     time, several cycles): θ_des, θ, e, T_brace command and applied, v, d;
     ``<prefix>_unloading_per_torque.sto`` (first column the saturation T_max in N·m, not time):
     closed-loop medial unloading and lateral overload at the second MCF peak per level.
@@ -285,6 +286,8 @@ def export_sto(stages: dict[str, Any], out_prefix: str | Path) -> list[Path]:
             "F_axial_N": contact.F_axial, "M_add_Nm": contact.M_add, "MCF_N": contact.MCF, "LCF_N": contact.LCF,
             "delta_M_m": contact.delta_M, "delta_L_m": contact.delta_L, "theta_s_rad": case.theta_s,
             "theta_des_rad": case.theta_des, "MCF_corrected_N": case.MCF, "LCF_corrected_N": case.LCF,
+            "M_muscle_Nm": contact.M_muscle if contact.M_muscle is not None else np.zeros_like(contact.time),
+            "tissue_moment_Nm": contact.tissue_moment,
         }
         path = Path(f"{out_prefix}_knee_loads.sto")
         write_columns(path, contact.time, list(columns), np.column_stack(list(columns.values())), name="knee loads")

@@ -81,12 +81,17 @@ def stance(time, events) -> np.ndarray:
 
 @functools.lru_cache(maxsize=None)
 def contact_for(name: str, axial: str, arms: str, moment: str = "net"):
-    """The contact stage as the job runs it, with one source/arm choice."""
+    """The contact stage as the job runs it, with one source/arm choice.
+
+    ``moment``: 'net' (the default: net adduction moment + the muscle groups' frontal moment),
+    'kam' (the net adduction moment alone) or 'joint_reaction' (the file's mx).
+    """
     from pipeline.contact import ContactConfig, contact_stage, knee_loads_from_trial
     from pipeline.contact_arms import arms_for_run
 
     spec, km, trial, dyn = trial_inputs(name)
-    cfg = ContactConfig(axial_source=axial, moment_source=moment, arms="fixed" if arms == "fixed40" else "mesh")
+    cfg = ContactConfig(axial_source=axial, moment_source="net" if moment == "kam" else moment,
+                        muscle_frontal_moment=moment != "kam", arms="fixed" if arms == "fixed40" else "mesh")
     loads = knee_loads_from_trial(trial, side=spec.side, cfg=cfg, dynamics=dyn, tibia_body=km.knee.tibia_body)
     return contact_stage(loads.time, loads.F_axial, loads.M_add, cfg, **arms_for_run(km, dyn, loads, cfg))
 
@@ -141,6 +146,7 @@ def table() -> list[Row]:
         for axial in (("joint_reaction", "estimate") if has_jr else ("estimate",)):
             for arms in ("fixed40", "mesh"):
                 rows.append(row(name, axial, arms))
+        rows.append(row(name, "estimate", "mesh", "kam"))
         if has_jr:
             rows.append(row(name, "joint_reaction", "fixed40", "joint_reaction"))
     return rows

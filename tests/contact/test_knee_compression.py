@@ -98,3 +98,77 @@ def test_trial_without_joint_reaction_uses_the_estimate():
     assert loads.sources["F_axial"].startswith("muscle-group estimate") and loads.sources["M_add"].startswith("RNEA")
     legacy = knee_loads_from_trial(SimpleNamespace(joint_reaction=None), dynamics=dyn, cfg=ContactConfig(estimate="single_muscle"))
     np.testing.assert_allclose(legacy.F_axial, [700.0, 700.0])
+
+
+# --------------------------------------------------------------------------- frontal plane
+
+
+def _dynamics(side: str, hip_add: bool = True):
+    """A stance-like record: knee extensor then flexor moment, hip extensor then flexor, push-off, abductors."""
+    s = np.linspace(0.0, 1.0, 61)
+    columns = {
+        f"hip_flexion_{side}_moment": 60.0 * np.sin(2 * np.pi * s) * -1.0,
+        f"ankle_angle_{side}_moment": -110.0 * np.sin(np.pi * s) ** 4,
+    }
+    if hip_add:
+        columns[f"hip_adduction_{side}_moment"] = -70.0 * np.sin(np.pi * s)
+    dyn = fake_dynamics(list(columns), columns)
+    dyn.kfm = 40.0 * np.sin(2 * np.pi * s)
+    dyn.kam = 35.0 * np.sin(np.pi * s)
+    return dyn
+
+
+def test_iliotibial_band_from_the_hip_abductors_loads_the_lateral_condyle():
+    """Single support: internal hip abductor moment 80 N·m → ITB 0.074·80/0.040 = 148 N, 30 mm
+    lateral. With the condyles 30 mm either side and no external moment, moment balance about the
+    medial contact point puts its whole pull on the lateral condyle (closed form: MCF = 0)."""
+    from pipeline.contact import frontal_balance
+
+    f = muscle_group_forces(0.0, 0.0, 0.0, 0.0, M_hip_add=-80.0)
+    assert float(f.iliotibial_band) == pytest.approx(0.074 * 80.0 / 0.040)
+    assert float(f.F_axial) == pytest.approx(float(f.iliotibial_band))
+    assert float(f.frontal_moment) == pytest.approx(-0.030 * float(f.iliotibial_band))
+    b = frontal_balance(f.F_axial, 0.0 + f.frontal_moment, 0.030, 0.030)
+    assert float(b.medial) == pytest.approx(0.0, abs=1e-9) and float(b.lateral) == pytest.approx(float(f.F_axial))
+    assert float(muscle_group_forces(0.0, 0.0, 0.0, 0.0, M_hip_add=+50.0).iliotibial_band) == 0.0  # adductor moment
+
+
+@pytest.mark.parametrize(
+    "moments, group, place",
+    [
+        ((40.0, 0.0, 0.0), "vasti", -0.005),  # extensor moment: the quadriceps through the patellar tendon
+        ((0.0, 0.0, -100.0), "gastrocnemius", 0.685 * 0.0245 - 0.315 * 0.027),  # plantarflexion, knee balanced by vasti
+        ((-30.0, 0.0, 0.0), "knee_flexors", 0.0034),
+    ],
+)
+def test_each_groups_frontal_moment_is_its_force_at_its_place(moments, group, place):
+    """Σ F y over the groups, y the Gait2392 places (+ medial): one group at a time in closed form."""
+    m_ke, m_hf, m_ad = moments
+    f = muscle_group_forces(0.0, m_ke, m_hf, m_ad)
+    others = {"vasti": -0.005, "knee_flexors": 0.0034}
+    expected = getattr(f, group) * place + sum(getattr(f, g) * y for g, y in others.items() if g != group)
+    assert float(f.frontal_moment) == pytest.approx(float(expected))
+    assert float(getattr(f, group)) > 0
+
+
+def test_frontal_moment_reaches_the_condyles_and_balances_every_frame():
+    """knee_loads_from_trial adds the groups' moment to the net adduction moment (the default), and the
+    contact stage's balance MCF r_MA − LCF r_LA + tissue moment = M_add = KAM + M_muscle holds per frame."""
+    from pipeline.contact import contact_stage
+
+    dyn = _dynamics("r")
+    with_m = knee_loads_from_trial(time=dyn.time, dynamics=dyn, side="r")
+    without = knee_loads_from_trial(time=dyn.time, dynamics=dyn, side="r", cfg=ContactConfig(muscle_frontal_moment=False))
+    forces, _ = compression_from_dynamics(dyn, "r")
+    np.testing.assert_allclose(with_m.M_add, dyn.kam + forces.frontal_moment)
+    np.testing.assert_allclose(without.M_add, dyn.kam)
+    np.testing.assert_allclose(with_m.M_muscle, forces.frontal_moment)
+    c = contact_stage(with_m.time, with_m.F_axial, with_m.M_add, M_muscle=with_m.M_muscle)
+    np.testing.assert_allclose(c.MCF * c.r_MA - c.LCF * c.r_LA + c.tissue_moment, dyn.kam + forces.frontal_moment, atol=1e-9)
+    np.testing.assert_allclose(c.M_muscle, forces.frontal_moment)
+
+
+def test_a_planar_model_gets_no_iliotibial_band():
+    dyn = _dynamics("r", hip_add=False)
+    forces, source = compression_from_dynamics(dyn, "r")
+    assert np.all(forces.iliotibial_band == 0) and "no iliotibial band" in source
