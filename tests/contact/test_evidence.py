@@ -130,7 +130,7 @@ def test_fixed_split_distance_is_not_widened():
     """The fixed fallback stays 40 mm (TKA condyle centres 40-50 mm apart). A wider split lowers the
     medial share, and at 40 mm it is already below both references a wider one would move away
     from: JAM COMAK's regional forces (bias −4.8 %, test_contact_arms) and the in-vivo 60-80 %
-    medial share: subject01's estimate with the net moment gives 54.9 % (40 mm) and 53.8 % (50 mm)."""
+    medial share: subject01's estimate with the net moment and the muscles gives 57.3 % (40 mm) and 55.6 % (50 mm)."""
     from pipeline.contact import ContactConfig, contact_stage, knee_loads_from_trial
 
     assert ContactConfig().intercondylar_distance_m == pytest.approx(0.040)
@@ -144,4 +144,4 @@ def test_fixed_split_distance_is_not_widened():
         st = stance(c.time, trial.events) if st is None else st
         loaded = st & (c.MCF + c.LCF > 0)
         shares.append(float(np.mean(c.MCF[loaded] / (c.MCF[loaded] + c.LCF[loaded]))))
-    assert shares[1] < shares[0] < 0.60, shares  # measured 0.549, 0.538
+    assert shares[1] < shares[0] < 0.60, shares  # measured 0.573, 0.556
