@@ -518,11 +518,15 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep
         lines += ["", f"note: {row.error}"]
     lines += ["", "case        sep [deg]  medial unloading [BW]  lateral overloading [BW]  contact-moment change [N·m/kg]  meets limits"]
     for r in table1:
-        lines.append(
-            f"{r['case']:<10}  {r['peak_separation_deg']:9.2f}  {r['medial_unloading_bw']:21.2f}  "
-            f"{r['lateral_overloading_bw']:24.2f}  {r['abduction_torque_nm_per_kg']:30.2f}  {r['meets_limits']}"
-        )
+        cells = [_no_negative_zero(r[k], 2) for k in ("peak_separation_deg", "medial_unloading_bw", "lateral_overloading_bw",
+                                                        "abduction_torque_nm_per_kg")]
+        lines.append(f"{r['case']:<10}  {cells[0]:9.2f}  {cells[1]:21.2f}  {cells[2]:24.2f}  {cells[3]:30.2f}  {r['meets_limits']}")
     return "\n".join(lines)
+
+
+def _no_negative_zero(value: float, decimals: int) -> float:
+    """``value`` rounded, with −0.0 (a tiny negative number printed as "-0.00") as 0.0."""
+    return round(float(value), decimals) + 0.0
 
 
 def _write_inverse_dynamics(spec: TrialSpec, outputs: TrialOutputs, path: Path) -> Path:
