@@ -24,6 +24,7 @@ their literature sources are in ``docs/contact_parameters.md``.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +33,8 @@ from pipeline.errors import UnloaderError
 from pipeline.knee_compression import CompressionConfig, compression_from_dynamics
 from pipeline.params import param, quantity
 from pipeline.units import STANDARD_GRAVITY as G  # m/s², for body weights
+
+log = logging.getLogger(__name__)
 
 _SOURCE_K1 = (
     "calibrated effective Hertz stiffness of a thin cartilage layer: cartilage approach of "
@@ -103,11 +106,12 @@ class ContactConfig:
     )
     penetration: str = param("quasi_static", "", "'quasi_static' (invert Eq. 2) or 'dynamic' (femur axial forward dynamics)")
     axial_source: str = param(
-        "estimate", "", "F_axial: 'estimate' (the muscle-group estimate from the RNEA moments, also when the trial "
-        "has a JointReaction file) or 'joint_reaction' (the trial's OpenSim JointReaction file when it has one, "
-        "else the estimate)",
-        "docs/compressive_force.md: static optimisation's JointReaction runs further above the in-vivo range "
-        "(subject01 4.39 vs 3.85 BW, medial 2.76 vs 2.43 BW; in vivo total 2.2-2.6, medial 1.2-2.6 BW)",
+        "auto", "", "F_axial: 'auto' (the trial's OpenSim JointReaction file when it has one with the braced "
+        "knee's columns, else the muscle-group estimate from the RNEA moments), 'joint_reaction' (the file; an "
+        "error without it) or 'estimate' (the estimate, also when the trial has a JointReaction file)",
+        "docs/compressive_force.md: a JointReaction of the subject's own model is the user's best knowledge of "
+        "the muscles (instrumented-implant data: 0.34/0.29 BW medial/lateral RMSE with it, 0.35/0.47 without, "
+        "issue #13); static optimisation of a generic model runs high (subject01 4.39 vs 3.94 BW estimate)",
     )
     estimate: str = param(
         "muscle_groups", "", "the no-JointReaction F_axial: 'muscle_groups' (gastrocnemius, hamstrings, rectus "
@@ -144,8 +148,8 @@ class ContactConfig:
             raise UnloaderError(f"contact.medial_arm_fraction must be in (0, 1), not {self.medial_arm_fraction}")
         if self.arms not in ("fixed", "mesh", "auto"):
             raise UnloaderError(f"contact.arms must be 'auto', 'fixed' or 'mesh', not {self.arms!r}")
-        if self.axial_source not in ("joint_reaction", "estimate"):
-            raise UnloaderError(f"contact.axial_source must be 'joint_reaction' or 'estimate', not {self.axial_source!r}")
+        if self.axial_source not in ("auto", "joint_reaction", "estimate"):
+            raise UnloaderError(f"contact.axial_source must be 'auto', 'joint_reaction' or 'estimate', not {self.axial_source!r}")
         if self.estimate not in ("muscle_groups", "single_muscle"):
             raise UnloaderError(f"contact.estimate must be 'muscle_groups' or 'single_muscle', not {self.estimate!r}")
         if self.penetration not in ("quasi_static", "dynamic"):
@@ -377,6 +381,7 @@ class KneeLoads:
     M_add: np.ndarray
     sources: dict[str, str]
     M_muscle: np.ndarray | None = None
+    F_estimate: np.ndarray | None = None  # N, the muscle-group estimate when F_axial is a JointReaction file's
 
 
 def frontal_moment_sign(side: str) -> float:
@@ -446,6 +451,28 @@ def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | Non
     return KneeLoads(np.asarray(table.time, dtype=float), F_axial, M_add, {"F_axial": source, "M_add": source})
 
 
+def _has_knee_columns(table, side: str, joint_name: str | None, tibia_body: str | None) -> bool:
+    """Whether a JointReaction table holds the braced knee (``axial_source = 'auto'``).
+
+    A table of another joint (often the other knee only) is set aside with a warning and the
+    estimate is used; a table of this knee expressed in ground is an error with its fix
+    (:func:`knee_loads_from_joint_reaction`), since the user meant it for this knee.
+    """
+    joint = joint_name or f"knee_{side}"
+    body = tibia_body or f"tibia_{side}"
+    if all(f"{joint}_on_{body}_in_{body}_{c}" in table.columns for c in ("fy", "mx")):
+        return True
+    if f"{joint}_on_{body}_in_ground_fy" in table.columns:
+        return True  # refused with the fix by knee_loads_from_joint_reaction
+    knee_like = [c for c in table.columns if c.endswith("_fy") and "knee" in c.lower()]
+    where = f"{table.path}: " if getattr(table, "path", None) else ""
+    log.warning(
+        "%sthe JointReaction file has no columns of the braced knee (%s_on_%s_in_%s_fy/mx; knee columns present: %s): "
+        "F_axial from the muscle-group estimate", where, joint, body, body, ", ".join(knee_like) or "none",
+    )
+    return False
+
+
 def muscle_equivalent_axial_force(F_inter_axial, M_flex, r_quad: float = 0.045) -> np.ndarray:
     """Muscle-equivalent compressive knee force, N: ``|F_inter,axial| + |M_flex| / r_quad``.
 
@@ -478,10 +505,12 @@ def knee_loads_from_trial(
 ) -> KneeLoads:
     """The knee's F_axial (N) and M_add (N·m) for the contact stage, recording their source.
 
-    F_axial: the trial's OpenSim JointReaction table when it has one and
-    ``cfg.axial_source == 'joint_reaction'``, or when the table is all there is (no ``dynamics``,
-    no ``intersegmental_axial_force``) (columns of the model's knee ``joint_name`` on
-    ``tibia_body``); otherwise (the default, ``'estimate'``) the muscle-group estimate of :mod:`pipeline.knee_compression`
+    F_axial: the trial's OpenSim JointReaction table (columns of the model's knee ``joint_name``
+    on ``tibia_body``) when it has one and ``cfg.axial_source`` is ``'auto'`` (the default; a
+    table without the braced knee's columns is set aside with a warning) or ``'joint_reaction'``,
+    or when the table is all there is (no ``dynamics``, no ``intersegmental_axial_force``); the
+    muscle-group estimate is then kept as ``F_estimate`` for comparison. Otherwise the
+    muscle-group estimate of :mod:`pipeline.knee_compression`
     from ``dynamics`` (a DynamicsResult: hip, knee and ankle moments), or without ``dynamics``
     the single-muscle estimate :func:`muscle_equivalent_axial_force` from
     ``intersegmental_axial_force`` and ``knee_flexion_moment``.
@@ -511,6 +540,8 @@ def knee_loads_from_trial(
         knee_adduction_moment = dynamics.kam if knee_adduction_moment is None else knee_adduction_moment
     nothing_to_estimate_from = dynamics is None and intersegmental_axial_force is None
     jr_axial = cfg.axial_source == "joint_reaction" or nothing_to_estimate_from  # a table alone: its force
+    if table is not None and cfg.axial_source == "auto" and not jr_axial:
+        jr_axial = _has_knee_columns(table, side, joint_name, tibia_body)
     if table is not None and (jr_axial or moment_source == "joint_reaction"):
         jr = knee_loads_from_joint_reaction(table, side, joint_name, tibia_body)
     else:
@@ -527,6 +558,9 @@ def knee_loads_from_trial(
                 loads.M_muscle = np.interp(loads.time, np.asarray(time, dtype=float), forces.frontal_moment)
                 loads.M_add = loads.M_add + loads.M_muscle
                 loads.sources["M_add"] += " + the muscle-group estimate's frontal moment"
+        if dynamics is not None and cfg.estimate == "muscle_groups":  # the IK + GRF answer, for comparison
+            forces, _ = compression_from_dynamics(dynamics, side, cfg.compression)
+            loads.F_estimate = np.interp(loads.time, np.asarray(dynamics.time, dtype=float), forces.F_axial)
         return loads
     if time is None or knee_adduction_moment is None:
         raise UnloaderError(
@@ -640,6 +674,10 @@ class ContactResult:
     M_muscle: np.ndarray | None = quantity(
         "N·m", "frontal moment of the knee-crossing muscles' pull (+ loads medial), included in M_add", default=None
     )
+    F_estimate: np.ndarray | None = quantity(
+        "N", "the IK + GRF muscle-group estimate of F_axial, kept for comparison when F_axial is a JointReaction file's",
+        default=None,
+    )
     sources: dict[str, str] = field(default_factory=dict)
     config: ContactConfig = field(default_factory=ContactConfig)
 
@@ -661,6 +699,7 @@ def contact_stage(
     r_MA=None,
     r_LA=None,
     M_muscle=None,
+    F_estimate=None,
     sources: dict[str, str] | None = None,
 ) -> ContactResult:
     """Contact stage: distribute the knee load and find the penetration depths per compartment.
@@ -719,6 +758,7 @@ def contact_stage(
         tissue_force=balance.tissue_force,
         tissue_moment=balance.tissue_moment,
         M_muscle=np.zeros_like(t) if M_muscle is None else np.broadcast_to(np.asarray(M_muscle, dtype=float), t.shape).copy(),
+        F_estimate=None if F_estimate is None else np.broadcast_to(np.asarray(F_estimate, dtype=float), t.shape).copy(),
         sources=all_sources,
         config=cfg,
     )

@@ -114,6 +114,9 @@ class TrialSummary:
     gait_cycle_source: str = ""  # how the gait cycle was found (pipeline.gait_events.CYCLE_SOURCES)
     peak_tissue_moment_nm: float = float("nan")  # frontal moment the collateral soft tissue carries at lift-off
     lift_off_fraction: float = float("nan")  # loaded frames with one condyle lifted off
+    axial_source: str = ""  # where F_axial came from: "joint_reaction" (the trial's file) or "estimate" (IK + GRF)
+    peak_total_bw: float = float("nan")  # unbraced peak compressive force MCF + LCF
+    peak_estimate_bw: float = float("nan")  # the IK + GRF estimate's peak, also when F_axial is a JointReaction's
 
     @classmethod
     def failure(cls, spec: TrialSpec, message: str) -> "TrialSummary":
@@ -192,7 +195,13 @@ def stored_input_key(path: Path) -> str | None:
 
 
 def shipped_spec(name: str) -> TrialSpec:
-    """The :class:`TrialSpec` of a shipped trial (``pipeline.datasets``), e.g. ``subject01_walk1``."""
+    """The :class:`TrialSpec` of a shipped trial (``pipeline.datasets``), e.g. ``subject01_walk1``.
+
+    Run from IK + GRF, as most labs have them: a shipped OpenSim static-optimisation
+    JointReaction (subject01, Gait2392) is a reference the estimate is validated against
+    (``tests/contact/test_evidence.py``), not an input — give it with ``--joint-reaction`` to
+    run from it.
+    """
     from pipeline.datasets import trial_files
 
     files = trial_files(name)
@@ -207,7 +216,7 @@ def shipped_spec(name: str) -> TrialSpec:
         model=files.model,
         side=files.side,
         inverse_dynamics=files.inverse_dynamics,
-        joint_reaction=files.joint_reaction,
+        joint_reaction=None,
         muscle_forces=files.muscle_forces,
     )
 
@@ -259,7 +268,8 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
         tibia_body=kmodel.knee.tibia_body,
     )
     arms = arms_for_run(kmodel, dynamics, loads, config.contact)
-    return contact_stage(loads.time, loads.F_axial, loads.M_add, config.contact, M_muscle=loads.M_muscle, **arms)
+    return contact_stage(loads.time, loads.F_axial, loads.M_add, config.contact, M_muscle=loads.M_muscle,
+                         F_estimate=loads.F_estimate, **arms)
 
 
 def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics, unloading, contact) -> dict[str, Any]:
@@ -442,6 +452,9 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         gait_cycle_source=outputs.stages["ingest"].events.cycle_source,
         peak_tissue_moment_nm=float(np.max(np.abs(contact.tissue_moment[contact.F_axial > 0]), initial=0.0)),
         lift_off_fraction=float(np.mean((contact.lift_off_lateral | contact.lift_off_medial)[contact.F_axial > 0])),
+        axial_source="joint_reaction" if contact.sources.get("F_axial", "").startswith("OpenSim JointReaction") else "estimate",
+        peak_total_bw=float(np.max(contact.MCF + contact.LCF) / body_weight),
+        peak_estimate_bw=float(np.max(contact.F_estimate if contact.F_estimate is not None else contact.F_axial) / body_weight),
     )
 
 
@@ -505,6 +518,7 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep
         f"{row.required_torque_nm:.1f} N·m",
         f"condylar lift-off   {100 * row.lift_off_fraction:.0f} % of loaded frames; soft tissue carries up to "
         f"{row.peak_tissue_moment_nm:.1f} N·m of the frontal moment there",
+        _axial_source_line(row),
     ]
     if sweep is not None and curve is not None:
         lines += [
@@ -522,6 +536,14 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep
                                                         "abduction_torque_nm_per_kg")]
         lines.append(f"{r['case']:<10}  {cells[0]:9.2f}  {cells[1]:21.2f}  {cells[2]:24.2f}  {cells[3]:30.2f}  {r['meets_limits']}")
     return "\n".join(lines)
+
+
+def _axial_source_line(row: TrialSummary) -> str:
+    """Where the compressive force came from, and the other source's peak when there is one."""
+    if row.axial_source == "joint_reaction":
+        return (f"compressive force   from the JointReaction file: peak {row.peak_total_bw:.2f} BW (the IK + GRF "
+                f"muscle-group estimate: {row.peak_estimate_bw:.2f} BW; [contact] axial_source = \"estimate\" uses it)")
+    return f"compressive force   muscle-group estimate from IK + GRF: peak {row.peak_total_bw:.2f} BW"
 
 
 def _no_negative_zero(value: float, decimals: int) -> float:

@@ -36,10 +36,10 @@ def test_run_writes_a_complete_results_file(run_dir):
     assert is_complete(path, STAGES)
     provenance = read_provenance(path)
     assert provenance["model"] == "subject01"
-    assert set(provenance["inputs"]) >= {"kinematics", "external_loads", "joint_reaction"}
+    assert set(provenance["inputs"]) >= {"kinematics", "external_loads", "inverse_dynamics"}
+    assert "joint_reaction" not in provenance["inputs"]  # the shipped SO JointReaction is a reference, not an input
     assert provenance["filter"]["cutoff_hz"] == 6.0
-    # the default axial force is the muscle-group estimate even with a JointReaction file (docs/compressive_force.md)
-    assert provenance["axial_source"].startswith("muscle-group estimate")
+    assert provenance["axial_source"].startswith("muscle-group estimate")  # IK + GRF (docs/compressive_force.md)
 
 
 def test_results_read_back_into_the_stage_dataclasses(run_dir):
@@ -147,6 +147,29 @@ def test_run_on_your_own_files(tmp_path, capsys):
     without_mass = [a for a in argv if a not in ("--mass", "72.6")]
     assert main(without_mass) == 2  # a user error, not a traceback
     assert "--mass" in capsys.readouterr().err
+
+
+def test_run_with_your_jointreaction_file_uses_it_and_prints_the_estimate_beside_it(tmp_path, capsys):
+    """A user's JointReaction file gives F_axial (axial_source 'auto'); the summary prints both peaks:
+    subject01's SO JointReaction 4.39 BW (its file's peak −fy, 3125 N), the IK + GRF estimate 3.94 BW."""
+    import shutil
+
+    files = trial_files("subject01_walk1")
+    for path in (files.kinematics, files.external_loads, files.external_loads.parent / "subject01_walk1_grf.mot",
+                 files.osim, files.joint_reaction):
+        shutil.copy(path, tmp_path / path.name)
+    argv = ["run", "--kinematics", str(tmp_path / files.kinematics.name),
+            "--loads", str(tmp_path / files.external_loads.name), "--model", str(tmp_path / files.osim.name),
+            "--mass", "72.6", "--height", "1.8", "--subject", "me", "-o", str(tmp_path / "out"),
+            "--joint-reaction", str(tmp_path / files.joint_reaction.name), "--no-html", "--no-plots"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "from the JointReaction file: peak 4.39 BW" in out and "muscle-group estimate: 3.94 BW" in out
+    contact = read_stage(tmp_path / "out" / "me" / "subject01_walk1.h5", "contact", ContactResult)
+    assert contact.sources["F_axial"].startswith("OpenSim JointReaction")
+    assert np.max(contact.F_axial) == pytest.approx(3125.28, abs=0.01) and contact.F_estimate is not None
+    np.testing.assert_allclose(contact.MCF * contact.r_MA - contact.LCF * contact.r_LA + contact.tissue_moment,
+                               contact.M_add, atol=1e-6)
 
 
 def test_stage_outputs_carry_units_and_frames(run_dir):

@@ -13,6 +13,7 @@ test_evidence.py assert each number.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,7 +54,9 @@ def trial_inputs(name: str):
     from pipeline.job import _load_trial, config_for, shipped_spec
     from pipeline.model import load_model
 
-    spec = shipped_spec(name)
+    from pipeline.datasets import trial_files
+
+    spec = dataclasses.replace(shipped_spec(name), joint_reaction=trial_files(name).joint_reaction)  # the reference
     cfg = config_for(spec, default_config())
     km = load_model(spec.model, geometry=True)
     trial = _load_trial(spec, cfg, km)

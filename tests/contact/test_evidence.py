@@ -113,14 +113,17 @@ def test_gait2392_static_optimisation_jointreaction_runs_high_too():
 
 
 def test_default_axial_source_is_the_one_nearer_the_in_vivo_range():
-    """With a JointReaction file, the default F_axial is the estimate: on subject01 (default mesh
-    arms) OpenSim's SO JointReaction puts the medial peak at 3.01 BW and the total at 4.39 BW, the
-    estimate at 2.73 and 3.94 BW: both above the in-vivo ranges (medial 1.2-2.6 BW: 60-80 % of
+    """The shipped trials run from the estimate: on subject01 (default mesh arms) OpenSim's SO
+    JointReaction of the generic model puts the medial peak at 3.01 BW and the total at 4.39 BW,
+    the estimate at 2.73 and 3.94 BW: both above the in-vivo ranges (medial 1.2-2.6 BW: 60-80 % of
     2.2-2.6 BW total, Kutzner et al. 2010, Erhart et al. 2010), the estimate the nearer on both.
-    Gait2392's SO JointReaction runs as high (4.26 BW, test above)."""
+    Gait2392's SO JointReaction runs as high (4.26 BW, test above). A user's own JointReaction
+    file is used when given (axial_source 'auto', tests/contact/test_knee_loads.py)."""
     from pipeline.contact import ContactConfig
+    from pipeline.job import shipped_spec
 
-    assert ContactConfig().axial_source == "estimate" and ContactConfig().moment_source == "net"
+    assert ContactConfig().axial_source == "auto" and ContactConfig().moment_source == "net"
+    assert shipped_spec("subject01_walk1").joint_reaction is None
     jr, est = row("subject01_walk1", "joint_reaction", "mesh"), row("subject01_walk1", "estimate", "mesh")
     assert max(jr.medial_peaks_bw) > max(est.medial_peaks_bw) > 2.6
     assert 2.6 < est.total_peak_bw < jr.total_peak_bw

@@ -143,3 +143,56 @@ class TestRightKnee(KneeSideCase):
 
 class TestLeftKnee(KneeSideCase):
     side = "l"
+
+
+# --------------------------------------------------------------------------- axial_source = "auto"
+
+
+def _stance_dynamics(n: int = 5):
+    """A DynamicsResult-like record with the estimate's columns (700 N net axial force, push-off moments)."""
+    names = ["hip_flexion_r_moment", "ankle_angle_r_moment", "hip_adduction_r_moment"]
+    cols = {names[0]: np.zeros(n), names[1]: np.full(n, -100.0), names[2]: np.full(n, -60.0)}
+    return SimpleNamespace(
+        time=np.arange(n) * 0.01, force_names=names, force=cols.__getitem__,
+        f_knee_tibia=np.column_stack([np.zeros(n), np.full(n, -700.0), np.zeros(n)]),
+        kfm=np.zeros(n), kam=np.full(n, 20.0),
+    )
+
+
+def test_a_given_jointreaction_file_is_used_and_the_estimate_kept_beside_it():
+    """Default 'auto': the user's JointReaction file gives F_axial (its −fy), the IK + GRF estimate is
+    kept as F_estimate; M_add stays the net moment + the muscles' (never the hinge's mx)."""
+    from pipeline.knee_compression import compression_from_dynamics
+
+    dyn = _stance_dynamics()
+    loads = knee_loads_from_trial(SimpleNamespace(joint_reaction=table("r", [-2500.0] * 5, [-70.0] * 5)), dynamics=dyn)
+    forces, _ = compression_from_dynamics(dyn, "r")
+    np.testing.assert_allclose(loads.F_axial, 2500.0)
+    np.testing.assert_allclose(loads.F_estimate, forces.F_axial)
+    np.testing.assert_allclose(loads.M_add, 20.0 + forces.frontal_moment)
+    assert loads.sources["F_axial"].startswith("OpenSim JointReaction")
+
+
+def test_a_jointreaction_file_of_the_other_knee_is_set_aside_with_a_warning(caplog):
+    dyn = _stance_dynamics()
+    with caplog.at_level("WARNING"):
+        loads = knee_loads_from_trial(SimpleNamespace(joint_reaction=table("l", [-2500.0] * 5, [0.0] * 5)), dynamics=dyn, side="r")
+    assert loads.sources["F_axial"].startswith("muscle-group estimate") and loads.F_estimate is None
+    assert "no columns of the braced knee" in caplog.text and "knee_l_on_tibia_l_in_tibia_l_fy" in caplog.text
+    from pipeline.contact import ContactConfig
+
+    with pytest.raises(UnloaderError, match="lacks"):  # asked for explicitly, it is an error
+        knee_loads_from_trial(SimpleNamespace(joint_reaction=table("l", [-2500.0] * 5, [0.0] * 5)), dynamics=dyn, side="r",
+                              cfg=ContactConfig(axial_source="joint_reaction"))
+    estimate = knee_loads_from_trial(SimpleNamespace(joint_reaction=table("r", [-2500.0] * 5, [0.0] * 5)), dynamics=dyn,
+                                     cfg=ContactConfig(axial_source="estimate"))
+    assert estimate.sources["F_axial"].startswith("muscle-group estimate")
+
+
+def test_shipped_trials_run_from_ik_and_grf():
+    """The shipped SO JointReaction files are references (tests/contact/test_evidence.py), not inputs."""
+    from pipeline.datasets import shipped_trials, trial_files
+    from pipeline.job import shipped_spec
+
+    assert trial_files("subject01_walk1").joint_reaction is not None
+    assert all(shipped_spec(name).joint_reaction is None for name in shipped_trials())
