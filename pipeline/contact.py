@@ -451,6 +451,20 @@ def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | Non
     return KneeLoads(np.asarray(table.time, dtype=float), F_axial, M_add, {"F_axial": source, "M_add": source})
 
 
+def _warn_if_jointreaction_is_shorter(table, jr_time: np.ndarray, time: np.ndarray) -> None:
+    """One warning when the JointReaction file covers less than the analysed window (the contact
+    stage, and everything after it, then run on the file's part only)."""
+    if len(jr_time) == 0 or len(time) < 2:
+        return
+    step = float(np.median(np.diff(time)))
+    if jr_time[0] > time[0] + step or jr_time[-1] < time[-1] - step:
+        where = f"{table.path}: " if getattr(table, "path", None) else ""
+        log.warning(
+            "%sthe JointReaction file covers %.3g-%.3g s of the analysed %.3g-%.3g s: the compartment loads, the "
+            "correction and the brace torque are found on that part only", where, jr_time[0], jr_time[-1], time[0], time[-1],
+        )
+
+
 def _has_knee_columns(table, side: str, joint_name: str | None, tibia_body: str | None) -> bool:
     """Whether a JointReaction table holds the braced knee (``axial_source = 'auto'``).
 
@@ -548,6 +562,8 @@ def knee_loads_from_trial(
         jr = None
     if jr is not None and jr_axial:
         loads = jr
+        if time is not None:
+            _warn_if_jointreaction_is_shorter(table, loads.time, np.asarray(time, dtype=float))
         if moment_source == "net":
             if time is None or knee_adduction_moment is None:
                 raise UnloaderError("moment_source = 'net' needs time and knee_adduction_moment")

@@ -196,3 +196,10 @@ def test_shipped_trials_run_from_ik_and_grf():
 
     assert trial_files("subject01_walk1").joint_reaction is not None
     assert all(shipped_spec(name).joint_reaction is None for name in shipped_trials())
+
+
+def test_a_jointreaction_file_shorter_than_the_trial_is_said(caplog):
+    dyn = _stance_dynamics(n=9)
+    with caplog.at_level("WARNING"):
+        loads = knee_loads_from_trial(SimpleNamespace(joint_reaction=table("r", [-2500.0] * 4, [0.0] * 4)), dynamics=dyn)
+    assert len(loads.time) == 4 and "covers 0-0.03 s of the analysed 0-0.08 s" in caplog.text
