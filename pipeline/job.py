@@ -112,8 +112,8 @@ class TrialSummary:
     required_torque_nm: float = float("nan")
     elapsed_s: float = float("nan")
     gait_cycle_source: str = ""  # how the gait cycle was found (pipeline.gait_events.CYCLE_SOURCES)
-    peak_tissue_moment_nm: float = float("nan")  # frontal moment the collateral soft tissue carries at lift-off
-    lift_off_fraction: float = float("nan")  # loaded frames with one condyle lifted off
+    peak_tissue_moment_nm: float = float("nan")  # frontal moment the collateral soft tissue carries at lift-off, in stance
+    lift_off_fraction: float = float("nan")  # stance frames (braced foot loaded) with one condyle lifted off
     axial_source: str = ""  # where F_axial came from: "joint_reaction" (the trial's file) or "estimate" (IK + GRF)
     peak_total_bw: float = float("nan")  # unbraced peak compressive force MCF + LCF
     peak_estimate_bw: float = float("nan")  # the IK + GRF estimate's peak, also when F_axial is a JointReaction's
@@ -431,6 +431,7 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
     sweep = outputs.stages["control_sweep"]
     case = unloading.chosen or unloading.medial_minimum
     body_weight = spec.mass * STANDARD_GRAVITY
+    stance = _stance_frames(contact, outputs.stages["ingest"], spec.side)
     return TrialSummary(
         subject=spec.subject,
         trial=spec.trial,
@@ -450,8 +451,8 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         required_torque_nm=float(sweep.smallest_t_max_nm),
         elapsed_s=elapsed_s,
         gait_cycle_source=outputs.stages["ingest"].events.cycle_source,
-        peak_tissue_moment_nm=float(np.max(np.abs(contact.tissue_moment[contact.F_axial > 0]), initial=0.0)),
-        lift_off_fraction=float(np.mean((contact.lift_off_lateral | contact.lift_off_medial)[contact.F_axial > 0])),
+        peak_tissue_moment_nm=float(np.max(np.abs(contact.tissue_moment[stance]), initial=0.0)),
+        lift_off_fraction=float(np.mean((contact.lift_off_lateral | contact.lift_off_medial)[stance])) if stance.any() else 0.0,
         axial_source="joint_reaction" if contact.sources.get("F_axial", "").startswith("OpenSim JointReaction") else "estimate",
         peak_total_bw=float(np.max(contact.MCF + contact.LCF) / body_weight),
         peak_estimate_bw=float(np.max(contact.F_estimate if contact.F_estimate is not None else contact.F_axial) / body_weight),
@@ -516,8 +517,8 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep
         f"correction (peak separation angle)   {row.correction_deg:.2f} deg",
         f"required brace torque (smallest T_max tracking the correction against the knee's contact moment)   "
         f"{row.required_torque_nm:.1f} N·m",
-        f"condylar lift-off   {100 * row.lift_off_fraction:.0f} % of loaded frames; soft tissue carries up to "
-        f"{row.peak_tissue_moment_nm:.1f} N·m of the frontal moment there",
+        f"condylar lift-off   {100 * row.lift_off_fraction:.0f} % of stance frames; soft tissue carries up to "
+        f"{row.peak_tissue_moment_nm:.1f} N·m of the frontal moment at lift-off",
         _axial_source_line(row),
     ]
     if sweep is not None and curve is not None:
@@ -536,6 +537,20 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep
                                                         "abduction_torque_nm_per_kg")]
         lines.append(f"{r['case']:<10}  {cells[0]:9.2f}  {cells[1]:21.2f}  {cells[2]:24.2f}  {cells[3]:30.2f}  {r['meets_limits']}")
     return "\n".join(lines)
+
+
+def _stance_frames(contact, trial, side: str, threshold_n: float = 20.0) -> np.ndarray:
+    """The loaded stance frames: the braced foot's vertical GRF above ``threshold_n`` (N) and the
+    knee compressed; the loaded frames when the trial has no GRF on that foot. Swing is left out:
+    a few hundred newtons of hamstring pull against an inertial moment lift a condyle there
+    without meaning anything for the brace."""
+    from pipeline.gait_events import vertical_grf
+
+    mask = contact.F_axial > 0
+    grf = vertical_grf(getattr(trial, "external_loads", None) or [], side)
+    if grf is not None:
+        mask &= np.interp(contact.time, grf[0], grf[1]) > threshold_n
+    return mask
 
 
 def _axial_source_line(row: TrialSummary) -> str:
