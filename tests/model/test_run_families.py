@@ -71,6 +71,22 @@ class RunCase:
         assert 1.2 < mcf < 3.3 and 2.0 < total < 4.2, (mcf, total)
         assert 0.55 < medial_share < 0.9, medial_share
 
+    def test_lateral_compartment_stays_loaded_through_most_of_stance(self, run):
+        """In vivo the lateral compartment carries load through stance (Kutzner et al. 2010). Here
+        the muscles' frontal moment keeps it loaded on all but at most 12 % of the stance frames
+        (mid-stance of lenhart2015 and Gait2392's left knee, the fixed split: measured 11.8 % and
+        10.6 %); the soft tissue carries the moment there."""
+        spec, (contact, extra) = run
+        events = extra if hasattr(extra, "heel_strikes") else extra.stages["ingest"].events
+        t = contact.time
+        stance = np.zeros(len(t), dtype=bool)
+        for hs in events.heel_strikes:
+            to = min((x for x in events.toe_offs if x > hs), default=t[-1])
+            stance |= (t >= hs) & (t <= to)
+        stance &= contact.F_axial > 0
+        assert stance.sum() > 10
+        assert np.mean(contact.LCF[stance] <= 0) <= 0.12
+
     def test_stance_has_two_peaks_and_a_valley(self, run):
         """The in-vivo curve shape (Kutzner et al. 2010): a loading-response peak, a mid-stance
         valley and a push-off peak (the gastrocnemius' and the plantarflexors'). Checked on a
