@@ -65,7 +65,9 @@ Example
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import trimesh
@@ -89,7 +91,9 @@ class ArmGeometry:
 
     ``femur_medial`` (n_femur_vertices,) bool: the condyle split. ``knee_in_tibia`` (4, 4): the
     knee frame's pose in the tibia joint frame. ``medial_bvh``/``lateral_bvh``/``tibia_bvh``:
-    coal BVHs of the condyles and the plateau. ``edge_m`` m: off-edge threshold of :func:`gap_field`.
+    coal BVHs of the condyles and the plateau, built on first use (:meth:`with_bvhs`) from
+    ``femur_faces`` (split by ``femur_medial_faces``) and ``tibia_faces``. ``edge_m`` m: off-edge
+    threshold of :func:`gap_field`.
     """
 
     femur_vertices: np.ndarray
@@ -99,17 +103,41 @@ class ArmGeometry:
     tibia_areas: np.ndarray
     knee_in_tibia: np.ndarray
     lateral_sign: float
-    medial_bvh: object
-    lateral_bvh: object
-    tibia_bvh: object
+    medial_bvh: object = None
+    lateral_bvh: object = None
+    tibia_bvh: object = None
     edge_m: float = 2.0e-3
     femur_tree: cKDTree = field(repr=False, default=None)
     femur_joint: int | None = None
     tibia_joint: int | None = None
+    femur_faces: np.ndarray | None = field(repr=False, default=None)
+    femur_medial_faces: np.ndarray | None = field(repr=False, default=None)
+    tibia_faces: np.ndarray | None = field(repr=False, default=None)
+    _adjacency: tuple | None = field(repr=False, default=None)
 
     def __post_init__(self):
         if self.femur_tree is None:
             self.femur_tree = cKDTree(self.femur_vertices, leafsize=32)  # leafsize: fastest measured
+
+    def with_bvhs(self) -> "ArmGeometry":
+        """Itself, with the coal BVHs of the condyles and the plateau built (on first use: only
+        the coal queries need them, ~20 ms per model)."""
+        if self.medial_bvh is None:
+            from pipeline.model.meshes import bvh
+
+            faces, medial = self.femur_faces, self.femur_medial_faces
+            if faces is None or medial is None or self.tibia_faces is None:
+                raise UnloaderError("this arm geometry has neither coal BVHs nor the faces to build them")
+            self.medial_bvh = bvh(self.femur_vertices, faces[medial])
+            self.lateral_bvh = bvh(self.femur_vertices, faces[~medial])
+            self.tibia_bvh = bvh(self.tibia_vertices, self.tibia_faces)
+        return self
+
+    def adjacency(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The femur mesh's vertex adjacency as CSR arrays (indptr, neighbours), None without faces."""
+        if self._adjacency is None and self.femur_faces is not None:
+            self._adjacency = vertex_adjacency(np.asarray(self.femur_faces), len(self.femur_vertices))
+        return self._adjacency
 
 
 def _homogeneous(rotation, translation) -> np.ndarray:
@@ -146,8 +174,6 @@ def arm_geometry_from_meshes(
     >>> bool(0.3 < geo.femur_medial.mean() < 0.5)  # the sphere's part at ξ < 0 is "medial"
     True
     """
-    from pipeline.model.meshes import bvh
-
     knee_in_tibia = np.eye(4) if knee_in_tibia is None else np.asarray(knee_in_tibia, dtype=float)
     femur_in_knee = np.eye(4) if femur_in_knee is None else np.asarray(femur_in_knee, dtype=float)
     fv, ff = np.asarray(femur.vertices, dtype=float), np.asarray(femur.faces)
@@ -166,12 +192,12 @@ def arm_geometry_from_meshes(
         tibia_areas=areas,
         knee_in_tibia=knee_in_tibia,
         lateral_sign=float(lateral_sign),
-        medial_bvh=bvh(fv, ff[medial_faces]),
-        lateral_bvh=bvh(fv, ff[~medial_faces]),
-        tibia_bvh=bvh(tv, tf),
         edge_m=2.0 * float(femur.edges_unique_length.mean()),
         femur_joint=femur_joint,
         tibia_joint=tibia_joint,
+        femur_faces=ff,
+        femur_medial_faces=medial_faces,
+        tibia_faces=tf,
     )
 
 
@@ -207,6 +233,99 @@ def arm_geometry(kmodel) -> ArmGeometry:
                                     tibia_joint=tibia_joint)
 
 
+_GEOMETRY_CACHE: dict = {}  # per process: key of the URDF, its meshes and the knee → ArmGeometry
+_GEOMETRY_CACHE_SIZE = 16
+
+
+def _urdf_knee_meshes(kmodel) -> dict | None:
+    """The braced knee's femur/tibia subchondral collision meshes as the model's URDF declares
+    them: label → (mesh file, scale (3,), pose in the parent joint's frame (4, 4), joint id).
+    None when the URDF declares either without the file existing or not at all."""
+    import xml.etree.ElementTree as ET
+
+    import pinocchio as pin
+
+    from pipeline.model.loader import _mesh_path
+
+    urdf = getattr(kmodel, "urdf_path", None)
+    knee = getattr(kmodel, "knee", None)
+    if urdf is None or knee is None:
+        return None
+    urdf = Path(urdf)
+    bodies = kmodel.sidecar.get("bodies", {})
+    body_of = {"femur": knee.femur_body, "tibia": knee.tibia_body}
+    links = {role: bodies.get(body, {}).get("link") for role, body in body_of.items()}
+    package_dirs = [urdf.parent.parent, urdf.parent]
+    found = {}
+    for link in ET.parse(urdf).getroot().iter("link"):
+        role = next((r for r, name in links.items() if name == link.get("name")), None)
+        if role is None:
+            continue
+        label = f"{role}_subchondral"
+        for collision in link.iter("collision"):
+            mesh = collision.find("geometry/mesh")
+            if mesh is None or label not in Path(mesh.get("filename", "")).name or label in found:
+                continue
+            path = _mesh_path(mesh.get("filename", ""), urdf, package_dirs)
+            if path is None or not path.is_file():
+                return None
+            origin = collision.find("origin")
+            xyz = np.fromstring(origin.get("xyz", "0 0 0"), sep=" ") if origin is not None else np.zeros(3)
+            rpy = np.fromstring(origin.get("rpy", "0 0 0"), sep=" ") if origin is not None else np.zeros(3)
+            frame = kmodel.model.frames[kmodel.body_frame(body_of[role])]
+            in_joint = frame.placement * pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz)
+            scale = np.fromstring(mesh.get("scale", "1 1 1"), sep=" ")
+            found[label] = (path, np.broadcast_to(scale, (3,)).astype(float),
+                            _homogeneous(in_joint.rotation, in_joint.translation), int(frame.parentJoint))
+    return found if len(found) == 2 else None
+
+
+def _placed_mesh(path: Path, scale: np.ndarray, pose: np.ndarray) -> trimesh.Trimesh:
+    """A mesh file scaled and placed in its joint's frame (m), as :func:`_joint_mesh` reads it."""
+    mesh = trimesh.load(path, force="mesh")
+    return trimesh.Trimesh(_transform(pose, np.asarray(mesh.vertices) * scale), np.asarray(mesh.faces), process=False)
+
+
+def knee_arm_geometry(kmodel) -> ArmGeometry | None:
+    """:class:`ArmGeometry` of the braced knee straight from the model's URDF collision meshes
+    (no Pinocchio GeometryModel needed), or None when the model declares no knee meshes.
+
+    The same geometry as :func:`arm_geometry` on the model loaded with ``geometry=True``
+    (tests/contact/test_contact_arms.py), cached per process by the URDF, the mesh files
+    (path, size, modification time), their placement and the knee frame: a batch worker
+    running many trials of one model reads and prepares the meshes once.
+    """
+    import pinocchio as pin
+
+    meshes = _urdf_knee_meshes(kmodel)
+    if meshes is None:
+        return None
+    femur_file, femur_scale, femur_pose, femur_joint = meshes["femur_subchondral"]
+    tibia_file, tibia_scale, tibia_pose, tibia_joint = meshes["tibia_subchondral"]
+    frame = kmodel.model.frames[kmodel.knee_frame_id]
+    if frame.parentJoint != tibia_joint:
+        raise UnloaderError(f"model {kmodel.name!r}: the tibia surface is not on the knee frame's joint")
+    data = kmodel.data()
+    pin.forwardKinematics(kmodel.model, data, kmodel.default_configuration())
+    knee_in_tibia = _homogeneous(frame.placement.rotation, frame.placement.translation)
+    relative = data.oMi[tibia_joint].inverse() * data.oMi[femur_joint]
+    femur_in_knee = np.linalg.inv(knee_in_tibia) @ _homogeneous(relative.rotation, relative.translation)
+    stats = [(str(f.resolve()), f.stat().st_size, f.stat().st_mtime_ns) for f in (femur_file, tibia_file)]
+    key = (tuple(stats), femur_scale.tobytes(), femur_pose.tobytes(), tibia_scale.tobytes(), tibia_pose.tobytes(),
+           femur_in_knee.round(12).tobytes(), knee_in_tibia.round(12).tobytes(), float(kmodel.knee.lateral_sign),
+           femur_joint, tibia_joint)
+    geometry = _GEOMETRY_CACHE.get(key)
+    if geometry is None:
+        geometry = arm_geometry_from_meshes(
+            _placed_mesh(femur_file, femur_scale, femur_pose), _placed_mesh(tibia_file, tibia_scale, tibia_pose),
+            knee_in_tibia=knee_in_tibia, femur_in_knee=femur_in_knee, lateral_sign=kmodel.knee.lateral_sign,
+            femur_joint=femur_joint, tibia_joint=tibia_joint)
+        if len(_GEOMETRY_CACHE) >= _GEOMETRY_CACHE_SIZE:
+            _GEOMETRY_CACHE.pop(next(iter(_GEOMETRY_CACHE)))
+        _GEOMETRY_CACHE[key] = geometry
+    return geometry
+
+
 def femur_in_tibia(kmodel, q_frames, geometry: ArmGeometry) -> np.ndarray:
     """(N, 4, 4) pose of the femur joint frame in the tibia joint frame for each configuration."""
     import pinocchio as pin
@@ -226,16 +345,106 @@ def femur_in_tibia(kmodel, q_frames, geometry: ArmGeometry) -> np.ndarray:
 # --------------------------------------------------------------------------- contact points
 
 
-def gap_field(geometry: ArmGeometry, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+EXACT_ROWS_MAX = 4  # frames on which the nearest femur vertices are found exactly (k-d tree), spread evenly
+EXACT_EVERY = 128  # frames: at least one exact frame per 128 (up to EXACT_ROWS_MAX)
+_GAP_KERNEL = None
+
+
+def vertex_adjacency(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """A triangle mesh's vertex adjacency as CSR arrays: the neighbours of vertex i are
+    ``neighbours[indptr[i]:indptr[i + 1]]``."""
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    edges = np.unique(np.concatenate([edges, edges[:, ::-1]]), axis=0)  # sorted by the first vertex
+    indptr = np.searchsorted(edges[:, 0], np.arange(n_vertices + 1))
+    return indptr.astype(np.int64), np.ascontiguousarray(edges[:, 1], dtype=np.int64)
+
+
+def _gap_loop(vertices, normals, indptr, neighbours, tibia, rotation, translation, nearest, exact, edge, gap):
+    """Frames t in order; per plateau vertex k, placed in the femur frame (p = Rᵀ (p_tibia − t)):
+    unless ``exact[t]`` (``nearest[t, k]`` given), start at its nearest vertex of frame t − 1 and
+    move to the closest neighbour while that is closer; then the gap of :func:`gap_field`."""
+    for t in range(rotation.shape[0]):
+        R = rotation[t]
+        for k in range(tibia.shape[0]):
+            ax, ay, az = tibia[k, 0] - translation[t, 0], tibia[k, 1] - translation[t, 1], tibia[k, 2] - translation[t, 2]
+            x = R[0, 0] * ax + R[1, 0] * ay + R[2, 0] * az
+            y = R[0, 1] * ax + R[1, 1] * ay + R[2, 1] * az
+            z = R[0, 2] * ax + R[1, 2] * ay + R[2, 2] * az
+            current = nearest[t, k] if exact[t] else nearest[t - 1, k]
+            dx, dy, dz = x - vertices[current, 0], y - vertices[current, 1], z - vertices[current, 2]
+            best = dx * dx + dy * dy + dz * dz
+            if not exact[t]:
+                while True:
+                    step = -1
+                    for e in range(indptr[current], indptr[current + 1]):
+                        j = neighbours[e]
+                        ex, ey, ez = x - vertices[j, 0], y - vertices[j, 1], z - vertices[j, 2]
+                        d = ex * ex + ey * ey + ez * ez
+                        if d < best:
+                            best, step = d, j
+                    if step < 0:
+                        break
+                    current = step
+                nearest[t, k] = current
+                dx, dy, dz = x - vertices[current, 0], y - vertices[current, 1], z - vertices[current, 2]
+            normal = dx * normals[current, 0] + dy * normals[current, 1] + dz * normals[current, 2]
+            if best - normal * normal > edge * edge:  # off the femur surface's edge: Euclidean
+                distance = math.sqrt(best)
+                gap[t, k] = distance if normal > 0 else (-distance if normal < 0 else 0.0)
+            else:
+                gap[t, k] = normal
+
+
+def _gap_kernel():
+    global _GAP_KERNEL
+    if _GAP_KERNEL is None:
+        import numba
+
+        _GAP_KERNEL = numba.njit(cache=True, nogil=True)(_gap_loop)
+    return _GAP_KERNEL
+
+
+def exact_rows(n_frames: int) -> np.ndarray:
+    """The frames on which :func:`gap_field`'s descent is reset to the exact nearest vertices."""
+    count = min(EXACT_ROWS_MAX, max(1, -(-n_frames // EXACT_EVERY)))
+    return np.unique(np.linspace(0, n_frames - 1, count).round().astype(int)) if n_frames else np.zeros(0, int)
+
+
+def gap_field(geometry: ArmGeometry, poses: np.ndarray, *, exact: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Gap (N, n_tibia) m of every plateau vertex to the femur, and its condyle (True = medial).
 
     ``g = (p − v)·n``: p the plateau vertex in the femur frame, v the nearest femur vertex, n
     its outward normal; negative where the surfaces intersect. Where p is off the femur surface's
     edge (its offset from v along the tangent plane exceeds ``geometry.edge_m``, twice the mean
     femur edge length) the signed Euclidean distance ``sign(g)·|p − v|`` is used instead.
-    ``poses`` (N, 4, 4): femur in tibia.
+    ``poses`` (N, 4, 4): femur in tibia, consecutive frames of a trial.
+
+    Nearest vertices: exactly (``scipy.spatial.cKDTree``) on a few frames spread over the trial
+    (:func:`exact_rows`), and on the others (compiled, numba) by a descent on the femur mesh from
+    each point's nearest vertex of the frame before: move to the closest neighbouring vertex
+    while it is closer. Seen from a few millimetres a smooth surface has one such minimum; where
+    the descent stops in another, that vertex is within 0.5 % as close (measured on every shipped
+    trial: 0.01 % of the points; arms within 0.002 mm of the exact query, 10-50× faster;
+    tests/contact/test_contact_arms.py). ``exact=True``, or without numba or the femur's faces:
+    the k-d tree on every frame.
     """
+    from pipeline.control.compiled import available
+
     R, t = poses[:, :3, :3], poses[:, :3, 3]
+    adjacency = None if exact or not available() else geometry.adjacency()
+    if adjacency is not None:
+        n, tibia = len(poses), geometry.tibia_vertices
+        rows = exact_rows(n)
+        p = np.matmul(tibia[None] - t[rows, None, :], R[rows])  # p_femur = Rᵀ (p_tibia − t)
+        nearest = np.zeros((n, len(tibia)), dtype=np.int64)
+        nearest[rows] = geometry.femur_tree.query(p.reshape(-1, 3), workers=-1)[1].reshape(len(rows), -1)
+        is_exact = np.zeros(n, dtype=bool)
+        is_exact[rows] = True
+        gap = np.empty(nearest.shape)
+        _gap_kernel()(np.ascontiguousarray(geometry.femur_vertices), np.ascontiguousarray(geometry.femur_normals),
+                      adjacency[0], adjacency[1], np.ascontiguousarray(tibia), np.ascontiguousarray(R),
+                      np.ascontiguousarray(t), nearest, is_exact, float(geometry.edge_m), gap)
+        return gap, geometry.femur_medial[nearest]
     p = np.matmul(geometry.tibia_vertices[None] - t[:, None, :], R)  # p_femur = Rᵀ (p_tibia − t), all frames
     dist, idx = geometry.femur_tree.query(p.reshape(-1, 3), workers=-1)
     idx, dist = idx.reshape(p.shape[:2]), dist.reshape(p.shape[:2])
@@ -247,18 +456,64 @@ def gap_field(geometry: ArmGeometry, poses: np.ndarray) -> tuple[np.ndarray, np.
     return gap, geometry.femur_medial[idx]
 
 
+def _patch_loop(gap, medial, areas, vertices, band, centre, g_min, area):
+    """Per frame and condyle (0 medial, 1 lateral): the smallest gap, the weighted centroid and the
+    patch area of :func:`patch_centroids`."""
+    for t in range(gap.shape[0]):
+        low0, low1 = math.inf, math.inf
+        for k in range(gap.shape[1]):
+            if medial[t, k]:
+                low0 = min(low0, gap[t, k])
+            else:
+                low1 = min(low1, gap[t, k])
+        g_min[t, 0], g_min[t, 1] = low0, low1
+        for c in range(2):
+            sx = sy = sz = 0.0
+            total = patch = 0.0
+            level = g_min[t, c] + band
+            for k in range(gap.shape[1]):
+                if medial[t, k] == (c == 0) and gap[t, k] < level:
+                    w = (level - gap[t, k]) * areas[k]
+                    sx += w * vertices[k, 0]
+                    sy += w * vertices[k, 1]
+                    sz += w * vertices[k, 2]
+                    total += w
+                    patch += areas[k]
+            centre[t, c, 0], centre[t, c, 1], centre[t, c, 2] = sx / total, sy / total, sz / total
+            area[t, c] = patch
+
+
+_PATCH_KERNEL = None
+
+
 def patch_centroids(geometry: ArmGeometry, gap: np.ndarray, medial: np.ndarray, band_m: float):
     """Per condyle: elastic-foundation centre of pressure (N, 3) in the tibia joint frame (m),
     the smallest gap g_min (N,) m and the patch area (N,) m² (plateau area with g < g_min + band).
 
-    Weights ``max(0, g_min + band − g)·A`` (A: the plateau vertex's area share).
+    Weights ``max(0, g_min + band − g)·A`` (A: the plateau vertex's area share). Compiled (numba)
+    when available; the numpy expression otherwise (the same sums, tests compare both).
     """
+    from pipeline.control.compiled import available
+
+    sides = (("medial", medial), ("lateral", ~medial))
+    for side, mask in sides:
+        if not np.all(mask.any(axis=1)):
+            raise UnloaderError(f"no tibial-plateau vertex faces the {side} condyle")
+    if available():
+        global _PATCH_KERNEL
+        if _PATCH_KERNEL is None:
+            import numba
+
+            _PATCH_KERNEL = numba.njit(cache=True, nogil=True)(_patch_loop)
+        n = len(gap)
+        centre, g_min, area = np.empty((n, 2, 3)), np.empty((n, 2)), np.empty((n, 2))
+        _PATCH_KERNEL(np.ascontiguousarray(gap), np.ascontiguousarray(medial), np.ascontiguousarray(geometry.tibia_areas),
+                      np.ascontiguousarray(geometry.tibia_vertices), float(band_m), centre, g_min, area)
+        return {side: (centre[:, c], g_min[:, c], area[:, c]) for c, (side, _) in enumerate(sides)}
     out = {}
-    for side, mask in (("medial", medial), ("lateral", ~medial)):
+    for side, mask in sides:
         g = np.where(mask, gap, np.inf)
         g_min = g.min(axis=1)
-        if not np.all(np.isfinite(g_min)):
-            raise UnloaderError(f"no tibial-plateau vertex faces the {side} condyle")
         w = np.clip(g_min[:, None] + band_m - g, 0.0, None) * geometry.tibia_areas[None]
         area = np.where(g < g_min[:, None] + band_m, geometry.tibia_areas[None], 0.0).sum(axis=1)
         out[side] = (w @ geometry.tibia_vertices / w.sum(axis=1, keepdims=True), g_min, area)
@@ -270,6 +525,7 @@ def _coal_points(geometry: ArmGeometry, poses: np.ndarray):
     points on the tibia (N, 2, 3) in the tibia frame, and intersecting (N, 2) bool."""
     import coal
 
+    geometry = geometry.with_bvhs()
     n = len(poses)
     distance, points, hit = np.zeros((n, 2)), np.zeros((n, 2, 3)), np.zeros((n, 2), dtype=bool)
     request, crequest = coal.DistanceRequest(), coal.CollisionRequest()
@@ -361,9 +617,15 @@ class ContactArms:
 
 
 def contact_arms_from_poses(
-    geometry: ArmGeometry, poses, *, point: str = "patch", band_m: float = DEFAULT_BAND_M, time=None, model: str = ""
+    geometry: ArmGeometry, poses, *, point: str = "patch", band_m: float = DEFAULT_BAND_M, time=None, model: str = "",
+    coal: bool = True, exact: bool = False,
 ) -> ContactArms:
     """:class:`ContactArms` for femur poses in the tibia frame ``poses`` (N, 4, 4).
+
+    ``coal=False`` (``point = 'patch'`` only): skip the coal queries, which the patch centroid does
+    not use; ``distance`` is then NaN and ``method`` follows the gap field ('penetration' where a
+    condyle's smallest gap is negative). ``exact``: the nearest femur vertices by the k-d tree on
+    every frame (:func:`nearest_femur_vertices`).
 
     Example
     -------
@@ -384,10 +646,16 @@ def contact_arms_from_poses(
         raise UnloaderError(f"point must be 'patch' or 'closest', not {point!r}")
     if not band_m > 0:
         raise UnloaderError(f"band_m must be positive, not {band_m}")
+    if not coal and point != "patch":
+        raise UnloaderError("point = 'closest' needs the coal queries (coal=True)")
     poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
-    distance, closest, hit = _coal_points(geometry, poses)
-    gap, medial = gap_field(geometry, poses)
+    gap, medial = gap_field(geometry, poses, exact=exact)
     patches = patch_centroids(geometry, gap, medial, band_m)
+    if coal:
+        distance, closest, hit = _coal_points(geometry, poses)
+    else:
+        distance = np.full((len(poses), 2), np.nan)
+        hit = np.stack([patches["medial"][1], patches["lateral"][1]], axis=1) < 0.0
     if point == "patch":
         pts = np.stack([patches["medial"][0], patches["lateral"][0]], axis=1)
     else:
@@ -435,7 +703,7 @@ def subsample(arms: ContactArms, keep: np.ndarray, n: int) -> ContactArms:
 
 def mesh_contact_arms(
     kmodel, q_frames, *, time=None, point: str = "patch", band_m: float = DEFAULT_BAND_M,
-    geometry: ArmGeometry | None = None, frame_step: int = 1,
+    geometry: ArmGeometry | None = None, frame_step: int = 1, coal: bool = True, exact: bool = False,
 ) -> ContactArms:
     """Per-frame contact arms r_MA, r_LA (m) from the model's femur and tibia meshes.
 
@@ -446,6 +714,9 @@ def mesh_contact_arms(
     compute every k-th frame (and the last) and interpolate linearly in between (:func:`subsample`;
     on the shipped trials k = 2 halves the cost and changes the arms by up to 0.7 mm (subject01)
     and 2.1 mm (lenhart2015, where the lateral patch moves fast around toe-off), so k = 1 is the default).
+    ``geometry``: by default :func:`knee_arm_geometry` (cached per process), else
+    :func:`arm_geometry` of a model loaded with geometry. ``coal``, ``exact``: see
+    :func:`contact_arms_from_poses`.
 
     Example
     -------
@@ -457,10 +728,11 @@ def mesh_contact_arms(
     """
     if int(frame_step) != frame_step or frame_step < 1:
         raise UnloaderError(f"frame_step must be a positive integer, not {frame_step}")
-    geometry = geometry or arm_geometry(kmodel)
+    geometry = geometry or knee_arm_geometry(kmodel) or arm_geometry(kmodel)
     poses = femur_in_tibia(kmodel, q_frames, geometry)
     keep = np.unique(np.r_[np.arange(0, len(poses), int(frame_step)), len(poses) - 1])
-    arms = contact_arms_from_poses(geometry, poses[keep], point=point, band_m=band_m, model=kmodel.name)
+    arms = contact_arms_from_poses(geometry, poses[keep], point=point, band_m=band_m, model=kmodel.name, coal=coal,
+                                   exact=exact)
     if len(keep) < len(poses):
         arms = subsample(arms, keep, len(poses))
     arms.time = None if time is None else np.asarray(time, dtype=float)
@@ -510,19 +782,24 @@ def arms_for_run(kmodel, dynamics, loads, cfg) -> dict:
     """Keyword arguments of :func:`pipeline.contact.contact_stage` for ``cfg.arms`` (r_MA, r_LA, sources).
 
     ``'mesh'``: per-frame mesh arms (an error without knee meshes); ``'auto'``: mesh arms when the
-    model carries knee meshes, else the fixed split (the source line says which and why);
-    ``'fixed'``: the fixed split.
+    model's URDF declares knee meshes that exist, else the fixed split (the source line says
+    which and why); ``'fixed'``: the fixed split. The meshes are read from the URDF once per
+    process (:func:`knee_arm_geometry`); the coal queries, which the patch centroid does not
+    use, run only for ``mesh_point = 'closest'``.
     """
     sources = dict(loads.sources)
-    if cfg.arms == "auto":
-        kmodel = with_knee_meshes(kmodel) or kmodel
-    use_mesh = cfg.arms == "mesh" or (cfg.arms == "auto" and has_knee_meshes(kmodel))
-    if not use_mesh:
+    geometry = None
+    if cfg.arms in ("auto", "mesh"):
+        geometry = knee_arm_geometry(kmodel)
+        if geometry is None and (cfg.arms == "mesh" or has_knee_meshes(kmodel)):
+            geometry = arm_geometry(kmodel)  # an in-memory model's geometry, or the error saying what is missing
+    if geometry is None:
         if cfg.arms == "auto":
             sources["arms"] = (f"fixed intercondylar split {cfg.intercondylar_distance_m * 1e3:g} mm "
                                f"(model {getattr(kmodel, 'name', '')!r} has no knee meshes)")
         return {"sources": sources}
-    mesh = mesh_arms_for_dynamics(kmodel, dynamics, point=cfg.mesh_point, band_m=cfg.mesh_band_m)
+    mesh = mesh_arms_for_dynamics(kmodel, dynamics, point=cfg.mesh_point, band_m=cfg.mesh_band_m, geometry=geometry,
+                                  coal=cfg.mesh_point == "closest")
     inputs = mesh.contact_inputs(loads.time, sources)
     if cfg.arms == "auto":
         reason = implausible_mesh_arms(inputs["r_MA"], inputs["r_LA"])
