@@ -1,0 +1,106 @@
+"""The fast mesh-arm path (issue #14) against the exact one, on every shipped trial.
+
+The run path finds the nearest femur vertices by a compiled descent on the femur mesh from the
+previous frame (:func:`pipeline.contact_arms.gap_field`) and skips the coal queries; the exact
+path queries the k-d tree on every frame (numba disabled). Both must give the same arms and
+compartment forces; the meshes read straight from the URDF must be those of the Pinocchio
+GeometryModel, and the per-process cache must follow the mesh file.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from pipeline.config import default_config
+from pipeline.contact_arms import _GEOMETRY_CACHE, arm_geometry, gap_field, knee_arm_geometry, patch_centroids
+from pipeline.datasets import shipped_trials
+from pipeline.units import STANDARD_GRAVITY
+
+MM = 1e-3
+
+
+def _contact_both_ways(name, monkeypatch):
+    from pipeline import job
+    from pipeline.dynamics import inverse_dynamics
+    from pipeline.model.checked import load_checked_model
+
+    spec = job.shipped_spec(name)
+    cfg = job.config_for(spec, default_config())
+    km = load_checked_model(spec.model, geometry=False, side=spec.side, knee=cfg.sections.get("model"))
+    trial = job._load_trial(spec, cfg, km)
+    if name == "rajagopal_walk":  # 1000 Hz: 0.3 s of stance (300 consecutive frames) keep the exact query cheap
+        start = float(trial.events.heel_strikes[0])
+        cfg = cfg.replace("dynamics", start_time=start, end_time=start + 0.3)
+    dynamics = inverse_dynamics(trial, km, cfg.dynamics)
+    fast = job._contact(spec, cfg, km, trial, dynamics)
+    monkeypatch.setenv("UNLOADER_NUMBA", "0")  # the k-d tree on every frame, numpy sums
+    exact = job._contact(spec, cfg, km, trial, dynamics)
+    return spec, fast, exact
+
+
+@pytest.mark.parametrize("name", shipped_trials())
+def test_run_path_arms_equal_the_exact_query(name, monkeypatch):
+    """Arms within 0.05 mm and MCF/LCF within 0.01 BW on every frame (measured: ≤ 0.002 mm, on
+    rajagopal_walk's medial arm; 0 elsewhere)."""
+    spec, fast, exact = _contact_both_ways(name, monkeypatch)
+    assert fast.sources["arms"] == exact.sources["arms"]
+    assert np.max(np.abs(fast.r_MA - exact.r_MA)) < 0.05 * MM
+    assert np.max(np.abs(fast.r_LA - exact.r_LA)) < 0.05 * MM
+    bw = spec.mass * STANDARD_GRAVITY
+    assert np.max(np.abs(fast.MCF - exact.MCF)) / bw < 0.01
+    assert np.max(np.abs(fast.LCF - exact.LCF)) / bw < 0.01
+
+
+def test_compiled_patch_sums_equal_numpy(monkeypatch):
+    from pipeline.model import load_model
+
+    km = load_model("lenhart2015", geometry=False)
+    geometry = knee_arm_geometry(km)
+    rng = np.random.default_rng(3)
+    q = np.tile(km.default_configuration(), (6, 1))
+    q[:, km.joint_index(km.knee.flexion_coordinate)] = np.radians(rng.uniform(-60.0, 0.0, 6))
+    from pipeline.contact_arms import femur_in_tibia
+
+    poses = femur_in_tibia(km, q, geometry)  # unrelated poses: the exact query
+    gap, medial = gap_field(geometry, poses, exact=True)
+    compiled = patch_centroids(geometry, gap, medial, 1e-3)
+    monkeypatch.setenv("UNLOADER_NUMBA", "0")
+    reference = patch_centroids(geometry, gap, medial, 1e-3)
+    for side in ("medial", "lateral"):
+        for a, b in zip(compiled[side], reference[side]):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("model,side", [("subject01", "r"), ("subject01", "l"), ("lenhart2015", "r")])
+def test_urdf_meshes_are_the_geometry_models(model, side):
+    from pipeline.model import load_model
+
+    direct = knee_arm_geometry(load_model(model, geometry=False, side=side))
+    loaded = arm_geometry(load_model(model, side=side))
+    for name in ("femur_vertices", "femur_normals", "tibia_vertices", "tibia_areas", "knee_in_tibia"):
+        np.testing.assert_allclose(getattr(direct, name), getattr(loaded, name), atol=1e-12)
+    np.testing.assert_array_equal(direct.femur_medial, loaded.femur_medial)
+    assert (direct.femur_joint, direct.tibia_joint, direct.lateral_sign) == (loaded.femur_joint, loaded.tibia_joint,
+                                                                              loaded.lateral_sign)
+
+
+def test_geometry_cache_follows_the_mesh_file(tmp_path):
+    from pipeline.model import load_model
+    from pipeline.paths import data_dir
+
+    folder = tmp_path / "subject01"
+    shutil.copytree(data_dir("models") / "subject01", folder)
+    km = load_model(folder / "subject01.urdf", geometry=False)
+    first = knee_arm_geometry(km)
+    assert knee_arm_geometry(km) is first  # read once per process
+    mesh = folder / "meshes" / "knee_tibia_subchondral_r.stl"
+    stat = mesh.stat()
+    os.utime(mesh, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))  # the file changed
+    assert knee_arm_geometry(km) is not first
+    (folder / "meshes" / "knee_femur_subchondral_r.stl").unlink()
+    assert knee_arm_geometry(km) is None  # a missing mesh: no mesh arms (the fixed split)
+    assert len(_GEOMETRY_CACHE) <= 16
