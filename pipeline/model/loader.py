@@ -63,6 +63,7 @@ Example
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import os
@@ -452,9 +453,48 @@ def _mesh_path(filename: str, urdf: Path, package_dirs: list[Path]) -> Path | No
     return path if path.is_absolute() else urdf.parent / path
 
 
+_MODEL_CACHE: dict = {}  # per process: (model files' path/size/mtime, options) -> KneeBraceModel
+MODEL_CACHE_SIZE = 8
+
+
+def _model_cache_key(name_or_path, brace, geometry, side, knee):
+    """The cache key of a load: every file it reads first (the shipped URDF or the given URDF
+    with its sidecar, or the .osim), each as (path, size, modification time), and the options;
+    None when the file does not exist (the loader then says why) or caching is off
+    (``UNLOADER_MODEL_CACHE=0``)."""
+    if os.environ.get("UNLOADER_MODEL_CACHE", "1") == "0":
+        return None
+    if isinstance(name_or_path, str) and name_or_path in SHIPPED:
+        source = data_dir("models") / name_or_path / f"{name_or_path}.urdf"
+    else:
+        source = Path(name_or_path)
+    files = [source]
+    if source.suffix.lower() == ".urdf":
+        files.append(sidecar_path(source))
+    try:
+        stats = tuple((str(f.resolve()), f.stat().st_size, f.stat().st_mtime_ns) for f in files if f.exists())
+    except OSError:
+        return None
+    if not stats or not source.is_file():
+        return None
+    return stats, repr(brace), bool(geometry), side, repr(knee)
+
+
+def clear_model_cache() -> None:
+    """Forget every model :func:`load_model` keeps for this process."""
+    _MODEL_CACHE.clear()
+
+
 def load_model(name_or_path, *, brace: bool | BraceConfig = True, geometry: bool = True, side: str | None = None,
                knee=None) -> KneeBraceModel:
     """Load a shipped model, a URDF (+ sidecar) or an .osim as a :class:`KneeBraceModel`.
+
+    Loads are kept per process (up to :data:`MODEL_CACHE_SIZE`), keyed by the model file's
+    path, size and modification time (a URDF's sidecar too) and the options: a batch worker
+    running many trials of one model builds it (and its meshes) once. Each call returns its
+    own copy of the Pinocchio model; the geometry and the knee data are shared, read-only.
+    ``UNLOADER_MODEL_CACHE=0`` turns the cache off (tests/model/test_model_cache.py: the same
+    results either way).
 
     ``brace``: True → brace frames with :class:`BraceConfig` defaults (no mass: the dynamics
     stay OpenSim's), a BraceConfig → those settings, False → no brace frames.
@@ -471,6 +511,21 @@ def load_model(name_or_path, *, brace: bool | BraceConfig = True, geometry: bool
     >>> km.knee.frontal_dof, "knee_add_r" in km.coordinate_names
     ('knee_add_r', True)
     """
+    key = _model_cache_key(name_or_path, brace, geometry, side, knee)
+    cached = _MODEL_CACHE.get(key) if key is not None else None
+    if cached is None:
+        cached = _load_model(name_or_path, brace=brace, geometry=geometry, side=side, knee=knee)
+        if key is not None:
+            if len(_MODEL_CACHE) >= MODEL_CACHE_SIZE:
+                _MODEL_CACHE.pop(next(iter(_MODEL_CACHE)))
+            _MODEL_CACHE[key] = cached
+    km = copy.copy(cached)
+    km.model = pin.Model(cached.model)  # callers may change limits or gravity of their own copy
+    return km
+
+
+def _load_model(name_or_path, *, brace, geometry, side, knee) -> KneeBraceModel:
+    """:func:`load_model` without the cache."""
     if side not in (None, "r", "l"):
         raise UnloaderError(f"braced side must be 'r' or 'l', not {side!r}")
     urdf = _resolve(name_or_path)
