@@ -353,10 +353,12 @@ _GAP_KERNEL = None
 def vertex_adjacency(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
     """A triangle mesh's vertex adjacency as CSR arrays: the neighbours of vertex i are
     ``neighbours[indptr[i]:indptr[i + 1]]``."""
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    edges = np.unique(np.concatenate([edges, edges[:, ::-1]]), axis=0)  # sorted by the first vertex
-    indptr = np.searchsorted(edges[:, 0], np.arange(n_vertices + 1))
-    return indptr.astype(np.int64), np.ascontiguousarray(edges[:, 1], dtype=np.int64)
+    faces = np.asarray(faces, dtype=np.int64)
+    a = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2], faces[:, 1], faces[:, 2], faces[:, 0]])
+    b = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0], faces[:, 0], faces[:, 1], faces[:, 2]])
+    codes = np.unique(a * n_vertices + b)  # each directed edge once, sorted by its first vertex
+    indptr = np.searchsorted(codes // n_vertices, np.arange(n_vertices + 1))
+    return indptr.astype(np.int64), np.ascontiguousarray(codes % n_vertices, dtype=np.int64)
 
 
 def _gap_loop(vertices, normals, indptr, neighbours, tibia, rotation, translation, nearest, exact, edge, gap):
