@@ -209,10 +209,40 @@ def butterworth3_coefficients(dt: float, cutoff_hz: float) -> tuple[np.ndarray, 
 def _one_pass(b: np.ndarray, a: np.ndarray, x: np.ndarray) -> np.ndarray:
     """y[0:3] = x[0:3]; y[i] = Σ b_k x[i−k] − Σ a_k y[i−k] for i ≥ 3 (OpenSim's start-up).
 
-    The recursion from sample 3 on is scipy's lfilter (direct form II transposed) with its
-    state primed by the three copied samples (y = x there):
-    z2 = b3 x2 − a3 x2, z1 = (b2 − a2) x2 + (b3 − a3) x1, z0 = (b1 − a1) x2 + (b2 − a2) x1 + (b3 − a3) x0.
+    The recursion is a lower-triangular banded linear system in y (ones on the diagonal, a_k on
+    the k-th subdiagonal from row 3 on; right-hand side x on rows 0–2, Σ b_k x[i−k] below),
+    solved by forward substitution in LAPACK (``dtbtrs``, no pivoting: the recursion itself),
+    every column at once. Equal to scipy's lfilter with its state primed by the three copied
+    samples (y = x there) to rounding (tests/dynamics/test_scipy_free.py), 5× faster than the
+    sample-by-sample recursion :func:`_direct_form_2t`.
     """
+    from scipy.linalg.lapack import dtbtrs  # scipy.linalg is loaded by the splines already
+
+    if a[0] != 1.0:
+        b, a = b / a[0], a / a[0]
+    x = np.asarray(x, dtype=float)
+    order = len(a) - 1
+    n = x.shape[0]
+    if n <= order:
+        return x.copy()
+    columns = x.reshape(n, -1)
+    rhs = np.array(columns, order="F", copy=True)
+    rhs[order:] = sum(b[k] * columns[order - k:n - k] for k in range(order + 1))
+    band = np.zeros((order + 1, n))
+    band[0] = 1.0
+    for k in range(1, order + 1):
+        band[k, order - k:n - k] = a[k]  # row i ≥ order: a_k y[i−k]
+    y, info = dtbtrs(band, rhs, uplo="L")
+    if info != 0:  # pragma: no cover - a unit diagonal is never singular
+        raise UnloaderError(f"IIR filter: LAPACK dtbtrs failed (info {info})")
+    return y.reshape(x.shape)
+
+
+def _one_pass_recursive(b: np.ndarray, a: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """:func:`_one_pass` sample by sample: scipy's lfilter recursion (direct form II transposed)
+    from sample 3 on, its state primed by the three copied samples (y = x there):
+    z2 = b3 x2 − a3 x2, z1 = (b2 − a2) x2 + (b3 − a3) x1, z0 = (b1 − a1) x2 + (b2 − a2) x1 + (b3 − a3) x0.
+    The reference the tests compare :func:`_one_pass` with."""
     y = np.empty_like(x)
     y[:3] = x[:3]
     c = b - a  # y = x on the first three samples
