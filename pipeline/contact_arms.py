@@ -15,8 +15,10 @@ Per frame, with the tibia fixed and the femur placed by the model's kinematics:
    This is the split of :func:`pipeline.model.meshes.condyle_geometry`.
 2. **Gap field.** For every tibial-plateau vertex p, the gap to the femur is the distance along
    the outward normal n of the nearest femur vertex v: ``g = (p − v)·n`` (m, negative where the
-   surfaces intersect); p belongs to the condyle of v. Nearest vertices come from one
-   ``scipy.spatial.cKDTree`` query over all frames (vectorised).
+   surfaces intersect); p belongs to the condyle of v. Nearest vertices: a
+   ``scipy.spatial.cKDTree`` query on a few frames, and a compiled descent on the femur mesh
+   from the previous frame's nearest vertex on the others (:func:`gap_field`; the same
+   vertices, to 0.01 % of the points, as the query on every frame).
 3. **Contact point** (``point = "patch"``, default). An elastic-foundation centre of pressure:
    the femur is imagined to approach each compartment by ``band_m`` (1 mm, the order of the
    loaded cartilage approach, see docs/contact_parameters.md) beyond first touch; the pressure
@@ -44,9 +46,12 @@ knee, same overground_17 trial) the mesh arms remove the fixed 40-mm arms' bias 
 vs −4.8 %) but not the frame-to-frame scatter (RMS 7.2 % vs 5.2 %); a 3-mm band gives RMS 3.7 %
 with patches 2.2-2.7 times JAM's area (tests/contact/test_contact_arms.py).
 
-Cost (measured on the shipped trials, 2 shared CPUs): geometry 0.15 s once per model; per
-trial 0.4-0.9 s for 73-112 frames, of which ~2/3 the nearest-vertex queries and ~1/4 the coal
-queries. ``frame_step`` trades accuracy for time (see :func:`mesh_contact_arms`).
+Cost (measured on the shipped trials, 2 shared CPUs): geometry 60-90 ms once per model and
+process (read from the URDF, :func:`knee_arm_geometry`); per trial 20-70 ms for 73-380
+frames and 0.16-0.27 s for 1,350 frames at 1000 Hz (rajagopal_walk), against 0.3-1.4 s and
+8.7 s for the k-d tree on every frame and 0.5-14 s with the coal queries too, which the run
+path skips (they serve only ``point = 'closest'`` and the diagnostics ``distance``/``method``).
+``frame_step`` trades accuracy for time (see :func:`mesh_contact_arms`).
 
 Limits: the subchondral surfaces are bone, not cartilage (no cartilage thickness map), and the
 arms are kinematic (where the surfaces are closest), not the output of a contact-force model;
