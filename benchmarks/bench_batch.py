@@ -17,9 +17,10 @@ runnable distinct trials under ``--subjects`` subjects each (masses differ by ±
 Measured:
 
 1. per-stage cost in a warm process (model, ingest, dynamics, contact, unloading, control,
-   torque sweep, gait cycle, HDF5 file), median of ``--rounds`` rounds per trial; the goal
-   (issue 14) is ≤ 0.2 s per trial for every stage but the torque sweep (which the control
-   work vectorises) — checked on the median trial total;
+   torque sweep, gait cycle, HDF5 file; "(mesh arms)" is the part of contact spent on the
+   mesh contact arms), median of ``--rounds`` rounds per trial; the goal (issue 14) is
+   ≤ 0.2 s per trial for every stage including the torque sweep and the HDF5 file — checked
+   on the median trial total (printed also without the sweep);
 2. throughput with 1, 2, ... workers (:func:`pipeline.batch.run_batch` in a fresh process,
    pool start included) and the speed-up against 1 worker in the same run; goal ≥ 1.85× for 2.
 
@@ -92,6 +93,7 @@ STAGES = [  # (module, attribute, label): the functions compute_and_write calls,
     ("pipeline.job", "_load_trial", "ingest"),
     ("pipeline.dynamics", "inverse_dynamics", "dynamics"),
     ("pipeline.job", "_contact", "contact"),
+    ("pipeline.contact_arms", "mesh_arms_for_dynamics", "(mesh arms)"),
     ("pipeline.unloading", "adduction_angle_for_trial", "unloading"),
     ("pipeline.unloading", "unloading_stage", "unloading"),
     ("pipeline.job", "_control_inputs", "control"),
