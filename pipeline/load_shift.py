@@ -79,6 +79,10 @@ def scale_to_peak(profile, peak: float) -> np.ndarray:
 def settle(d_m, d_l, F_axial, cfg, h_m, h_l, iterations: int = 80) -> np.ndarray:
     """Axial settling u, m, per frame with F(d_m + u) + F(d_l + u) = F_axial (vectorised bisection)."""
     F = np.clip(np.asarray(F_axial, dtype=float), 0.0, None)
+    from pipeline.control import compiled
+
+    if compiled.available() and all(np.ndim(v) == 0 for v in (cfg.K1, cfg.K2, h_m, h_l)):  # the same halvings, compiled
+        return compiled.bisect_settle(d_m, d_l, F, cfg.K1, cfg.K2, cfg.n, h_m, h_l, iterations)
     lo = -np.maximum(d_m, d_l)  # both compartments open: total 0 ≤ F
     hi = lo + np.abs(d_m - d_l) + 2.0 * (h_m + h_l) + (F / cfg.K2) ** (1.0 / cfg.n) + (F / cfg.K1) ** (1.0 / cfg.n)
     for _ in range(iterations):

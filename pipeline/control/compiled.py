@@ -244,3 +244,58 @@ def settle(dm, dl, F, K1, K2, hm, hl, law_n: float, tol: float, iterations: int)
     arrays = (np.ascontiguousarray(a, dtype=float) for a in (dm, dl, F, K1, K2, hm, hl))
     _SETTLE(*arrays, float(law_n), float(tol), int(iterations), out)
     return out
+
+
+def _bisect_settle_loop(dm, dl, F, K1, K2, law_n, h_m, h_l, iterations, out):
+    """Per element the bisection of :func:`pipeline.load_shift.settle` (same bracket, same halvings).
+
+    A bracket that has collapsed to one float cannot change any more: the loop stops there,
+    with the value the remaining halvings would have returned.
+    """
+    inv_n = 1.0 / law_n
+    for i in range(dm.shape[0]):
+        f = F[i]
+        lo = -max(dm[i], dl[i])
+        hi = lo + abs(dm[i] - dl[i]) + 2.0 * (h_m + h_l) + (f / K2) ** inv_n + (f / K1) ** inv_n
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            x = dm[i] + mid
+            c, b = min(max(x, 0.0), h_m), max(x - h_m, 0.0)
+            if law_n == 1.5:  # x^1.5 as x·√x: 5x cheaper than pow, equal to rounding
+                total_m = K1 * c * math.sqrt(c) + K2 * b * math.sqrt(b)
+            else:
+                total_m = K1 * c**law_n + K2 * b**law_n
+            x = dl[i] + mid
+            c, b = min(max(x, 0.0), h_l), max(x - h_l, 0.0)
+            if law_n == 1.5:
+                total_l = K1 * c * math.sqrt(c) + K2 * b * math.sqrt(b)
+            else:
+                total_l = K1 * c**law_n + K2 * b**law_n
+            if total_m + total_l < f:
+                lo = mid
+            else:
+                hi = mid
+            if lo == hi:
+                break
+        out[i] = 0.5 * (lo + hi) if f > 0.0 else 0.0
+
+
+_BISECT = None
+
+
+def bisect_settle(d_m, d_l, F, K1: float, K2: float, law_n: float, h_m: float, h_l: float, iterations: int) -> np.ndarray:
+    """The axial settling u (m) of :func:`pipeline.load_shift.settle`, compiled: arrays (any one shape) in, u out.
+
+    ``F`` is the (clipped, ≥ 0) total load; the law's parameters are scalars.
+    """
+    global _BISECT
+    if _BISECT is None:
+        import numba
+
+        _BISECT = numba.njit(cache=True, nogil=True)(_bisect_settle_loop)
+    d_m, d_l, F = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (d_m, d_l, F)))
+    shape = d_m.shape
+    out = np.empty(d_m.size)
+    flat = (np.ascontiguousarray(a).ravel() for a in (d_m, d_l, F))
+    _BISECT(*flat, float(K1), float(K2), float(law_n), float(h_m), float(h_l), int(iterations), out)
+    return out.reshape(shape)

@@ -90,3 +90,22 @@ def test_combined_robust_bounds_equal_the_separate_ones():
     assert margin == pytest.approx(tracking_margin(kc, theta_s, e), rel=1e-12)
     assert bound == pytest.approx(model_error_bound(kc, theta_s, unc, 16), rel=1e-12)
     assert box_margin == pytest.approx(tracking_margin(box, theta_s, e), rel=1e-12)
+
+
+def test_compiled_bisection_settling_equals_the_numpy_halvings(monkeypatch):
+    """load_shift.settle (the unloading stage's settling): both compartments open, one open, both closed,
+    no load; the compiled halvings land on the numpy ones to rounding and keep the total load."""
+    from pipeline.contact import ContactConfig, elastic_force
+    from pipeline.load_shift import settle
+
+    cfg = ContactConfig()
+    rng = np.random.default_rng(3)
+    d_m, d_l = rng.uniform(-1e-3, 2e-3, 400), rng.uniform(-1e-3, 2e-3, 400)
+    F = np.concatenate([rng.uniform(0.0, 5000.0, 390), np.zeros(5), -np.ones(5)])
+    fast = settle(d_m, d_l, F, cfg, cfg.h_s1, cfg.h_lateral)
+    _numpy_path(monkeypatch)
+    slow = settle(d_m, d_l, F, cfg, cfg.h_s1, cfg.h_lateral)
+    assert np.ptp(slow) > 1e-4 and np.all(slow[-10:] == 0.0)
+    assert np.allclose(fast, slow, rtol=0, atol=1e-15)
+    total = elastic_force(d_m + fast, cfg, cfg.h_s1) + elastic_force(d_l + fast, cfg, cfg.h_lateral)
+    assert np.allclose(total[:390], F[:390], rtol=1e-9)
