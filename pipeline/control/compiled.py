@@ -185,65 +185,116 @@ def run(setup, drive, theta, omega, t_max, rho, eps, use_layer: bool, keep_from)
 
 def _settle_loop(dm, dl, F, K1, K2, hm, hl, law_n, tol, iterations, out):
     """Per element the safeguarded Newton of :func:`pipeline.control.knee.settle_newton` (same steps)."""
-    inv_n = 1.0 / law_n
     for i in range(dm.shape[0]):
-        f = F[i]
-        if not f > 0.0:
-            out[i] = 0.0
-            continue
-        k1, k2, h_m, h_l = K1[i], K2[i], hm[i], hl[i]
-        lo = -max(dm[i], dl[i])
-        hi = lo + abs(dm[i] - dl[i]) + 2.0 * (h_m + h_l) + (f / k2) ** inv_n + (f / k1) ** inv_n
-        u = min(max(0.0, lo), hi)
-        for _ in range(iterations):
-            x = dm[i] + u
-            c = min(max(x, 0.0), h_m)
-            b = max(x - h_m, 0.0)
-            if law_n == 1.5:
-                sc, sb = math.sqrt(c), math.sqrt(b)
-                f_m, g_m = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
-            else:
-                f_m, g_m = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
-            x = dl[i] + u
-            c = min(max(x, 0.0), h_l)
-            b = max(x - h_l, 0.0)
-            if law_n == 1.5:
-                sc, sb = math.sqrt(c), math.sqrt(b)
-                f_l, g_l = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
-            else:
-                f_l, g_l = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
-            r = f_m + f_l - f
-            if r > 0:
-                hi = u
-            else:
-                lo = u
-            slope = g_m + g_l
-            step = u - r / slope if slope != 0.0 else math.nan
-            if (not (step > lo and step < hi)) or slope <= 0:
-                new = 0.5 * (lo + hi)
-            else:
-                new = step
-            done = abs(new - u) < tol
-            u = new
-            if done:
-                break
-        out[i] = u
+        out[i] = _newton_settle(dm[i], dl[i], F[i], K1[i], K2[i], hm[i], hl[i], law_n, tol, iterations)
 
 
-_SETTLE = None
+def _newton_settle(dm, dl, f, k1, k2, h_m, h_l, law_n, tol, iterations):
+    """One element of :func:`_settle_loop`: u (m) with F(dm + u) + F(dl + u) = f (0 for f ≤ 0)."""
+    if not f > 0.0:
+        return 0.0
+    inv_n = 1.0 / law_n
+    lo = -max(dm, dl)
+    hi = lo + abs(dm - dl) + 2.0 * (h_m + h_l) + (f / k2) ** inv_n + (f / k1) ** inv_n
+    u = min(max(0.0, lo), hi)
+    for _ in range(iterations):
+        x = dm + u
+        c = min(max(x, 0.0), h_m)
+        b = max(x - h_m, 0.0)
+        if law_n == 1.5:
+            sc, sb = math.sqrt(c), math.sqrt(b)
+            f_m, g_m = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
+        else:
+            f_m, g_m = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
+        x = dl + u
+        c = min(max(x, 0.0), h_l)
+        b = max(x - h_l, 0.0)
+        if law_n == 1.5:
+            sc, sb = math.sqrt(c), math.sqrt(b)
+            f_l, g_l = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
+        else:
+            f_l, g_l = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
+        r = f_m + f_l - f
+        if r > 0:
+            hi = u
+        else:
+            lo = u
+        slope = g_m + g_l
+        step = u - r / slope if slope != 0.0 else math.nan
+        if (not (step > lo and step < hi)) or slope <= 0:
+            new = 0.5 * (lo + hi)
+        else:
+            new = step
+        done = abs(new - u) < tol
+        u = new
+        if done:
+            break
+    return u
+
+
+def _force(x, k1, k2, law_n, h):
+    """The two-layer law's elastic force (N) at depth ``x`` (m): :func:`pipeline.contact.elastic_force`."""
+    c = min(max(x, 0.0), h)
+    b = max(x - h, 0.0)
+    if law_n == 1.5:  # x^1.5 as x·√x: 5x cheaper than pow, equal to rounding
+        return k1 * c * math.sqrt(c) + k2 * b * math.sqrt(b)
+    return k1 * c**law_n + k2 * b**law_n
+
+
+def _knee_torque_loop(d_M, d_L, r_MA, r_LA, s, K1, K2, f_total, moment0, law_n, h_m, h_l, k_lig, conserve, tol,
+                      iterations, torque, mcf, lcf, settling):
+    """Per element :func:`pipeline.control.knee.knee_torque` from the unbraced load and moment: settling,
+    forces and τ_knee in one pass."""
+    for i in range(d_M.shape[0]):
+        k1, k2, si = K1[i], K2[i], s[i]
+        dm = d_M[i] - si * r_MA[i]
+        dl = d_L[i] + si * r_LA[i]
+        u = _newton_settle(dm, dl, f_total[i], k1, k2, h_m, h_l, law_n, tol, iterations) if conserve else 0.0
+        fm = _force(dm + u, k1, k2, law_n, h_m)
+        fl = _force(dl + u, k1, k2, law_n, h_l)
+        torque[i] = moment0[i] - (fm * r_MA[i] - fl * r_LA[i]) + k_lig * si
+        mcf[i], lcf[i], settling[i] = fm, fl, u
+
+
+_JIT: dict = {}
+
+
+def _jit(name: str):
+    """The compiled loop ``name``; the per-element helpers are compiled first and rebound here, so the loops call them."""
+    if not _JIT:
+        import numba
+
+        jit = numba.njit(cache=True, nogil=True)
+        g = globals()
+        for helper in ("_force", "_newton_settle"):
+            g[helper] = jit(g[helper])
+        _JIT.update((loop, jit(g[loop])) for loop in ("_settle_loop", "_knee_torque_loop", "_bisect_settle_loop"))
+    return _JIT[name]
 
 
 def settle(dm, dl, F, K1, K2, hm, hl, law_n: float, tol: float, iterations: int) -> np.ndarray:
     """Flat (N,) float arrays in, the settling u (m) per element out; see settle_newton."""
-    global _SETTLE
-    if _SETTLE is None:
-        import numba
-
-        _SETTLE = numba.njit(cache=True, nogil=True)(_settle_loop)
     out = np.empty(dm.shape[0])
     arrays = (np.ascontiguousarray(a, dtype=float) for a in (dm, dl, F, K1, K2, hm, hl))
-    _SETTLE(*arrays, float(law_n), float(tol), int(iterations), out)
+    _jit("_settle_loop")(*arrays, float(law_n), float(tol), int(iterations), out)
     return out
+
+
+def knee_torque(kc, s, f_total, moment0, tol: float = 1e-13, iterations: int = 60) -> dict:
+    """:func:`pipeline.control.knee.knee_torque` compiled: τ_knee, MCF', LCF', u on the broadcast shape of ``kc`` and ``s``.
+
+    ``f_total``, ``moment0``: F(δ_M) + F(δ_L) and F(δ_M) r_MA − F(δ_L) r_LA of the unbraced knee
+    (numpy's, so that the settling solves exactly the numpy path's equation).
+    """
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (kc.delta_M, kc.delta_L, kc.r_MA, kc.r_LA, s,
+                                                                         kc.K1, kc.K2, f_total, moment0)))
+    shape = arrays[0].shape
+    flat = [np.ascontiguousarray(a).ravel() for a in arrays]
+    out = {key: np.empty(flat[0].size) for key in ("torque", "MCF", "LCF", "settling")}
+    _jit("_knee_torque_loop")(*flat, float(kc.n), float(kc.h_medial), float(kc.h_lateral), float(kc.ligament_stiffness),
+                              bool(kc.conserve), float(tol), int(iterations), out["torque"], out["MCF"], out["LCF"],
+                              out["settling"])
+    return {key: value.reshape(shape) for key, value in out.items()}
 
 
 def _bisect_settle_loop(dm, dl, F, K1, K2, law_n, h_m, h_l, iterations, out):
@@ -259,19 +310,8 @@ def _bisect_settle_loop(dm, dl, F, K1, K2, law_n, h_m, h_l, iterations, out):
         hi = lo + abs(dm[i] - dl[i]) + 2.0 * (h_m + h_l) + (f / K2) ** inv_n + (f / K1) ** inv_n
         for _ in range(iterations):
             mid = 0.5 * (lo + hi)
-            x = dm[i] + mid
-            c, b = min(max(x, 0.0), h_m), max(x - h_m, 0.0)
-            if law_n == 1.5:  # x^1.5 as x·√x: 5x cheaper than pow, equal to rounding
-                total_m = K1 * c * math.sqrt(c) + K2 * b * math.sqrt(b)
-            else:
-                total_m = K1 * c**law_n + K2 * b**law_n
-            x = dl[i] + mid
-            c, b = min(max(x, 0.0), h_l), max(x - h_l, 0.0)
-            if law_n == 1.5:
-                total_l = K1 * c * math.sqrt(c) + K2 * b * math.sqrt(b)
-            else:
-                total_l = K1 * c**law_n + K2 * b**law_n
-            if total_m + total_l < f:
+            total = _force(dm[i] + mid, K1, K2, law_n, h_m) + _force(dl[i] + mid, K1, K2, law_n, h_l)
+            if total < f:
                 lo = mid
             else:
                 hi = mid
@@ -280,22 +320,14 @@ def _bisect_settle_loop(dm, dl, F, K1, K2, law_n, h_m, h_l, iterations, out):
         out[i] = 0.5 * (lo + hi) if f > 0.0 else 0.0
 
 
-_BISECT = None
-
-
 def bisect_settle(d_m, d_l, F, K1: float, K2: float, law_n: float, h_m: float, h_l: float, iterations: int) -> np.ndarray:
     """The axial settling u (m) of :func:`pipeline.load_shift.settle`, compiled: arrays (any one shape) in, u out.
 
     ``F`` is the (clipped, ≥ 0) total load; the law's parameters are scalars.
     """
-    global _BISECT
-    if _BISECT is None:
-        import numba
-
-        _BISECT = numba.njit(cache=True, nogil=True)(_bisect_settle_loop)
     d_m, d_l, F = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (d_m, d_l, F)))
     shape = d_m.shape
     out = np.empty(d_m.size)
     flat = (np.ascontiguousarray(a).ravel() for a in (d_m, d_l, F))
-    _BISECT(*flat, float(K1), float(K2), float(law_n), float(h_m), float(h_l), int(iterations), out)
+    _jit("_bisect_settle_loop")(*flat, float(K1), float(K2), float(law_n), float(h_m), float(h_l), int(iterations), out)
     return out.reshape(shape)

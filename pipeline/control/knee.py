@@ -160,12 +160,16 @@ def knee_torque(kc, s) -> dict[str, np.ndarray]:
     ``kc`` is a :class:`KneeCycle` or a :class:`KneeGrid`; ``s`` broadcasts against its arrays.
     The settling solves the unloading stage's equation (:func:`settle_newton`).
     """
+    from pipeline.control import compiled
+
     law = _law(np.asarray(kc.K1), np.asarray(kc.K2), kc.n)
     s = np.asarray(s, dtype=float)
-    d_m = kc.delta_M - s * kc.r_MA
-    d_l = kc.delta_L + s * kc.r_LA
     f_m0 = elastic_force(kc.delta_M, law, kc.h_medial)
     f_l0 = elastic_force(kc.delta_L, law, kc.h_lateral)
+    if compiled.available() and np.ndim(kc.h_medial) == 0 and np.ndim(kc.h_lateral) == 0:  # the same steps, compiled
+        return compiled.knee_torque(kc, s, f_m0 + f_l0, f_m0 * kc.r_MA - f_l0 * kc.r_LA)
+    d_m = kc.delta_M - s * kc.r_MA
+    d_l = kc.delta_L + s * kc.r_LA
     if kc.conserve:
         total = np.broadcast_to(f_m0 + f_l0, d_m.shape)
         u = settle_newton(d_m, d_l, total, law, kc.h_medial, kc.h_lateral)
