@@ -46,15 +46,15 @@ def _row(a, B: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), (B,)))
 
 
-def _loop(theta0, omega0, r0, r1, base, drive, t_max, rho, inv_eps, use_layer, kp, kd, lam, dt, inv_I,
+def _loop(theta0, omega0, r0, r1, base, src_r, src_b, drive, t_max, rho, inv_eps, use_layer, kp, kd, lam, dt, inv_I,
           grav_coef, inertia, stop, mask, has_knee, tn, dep_m, dep_l, r_m, r_l, f_total, moment0, K1, K2,
-          law_n, h_m, h_l, conserve, k_lig, keep_from, kept_theta, kept_m, kept_l,
-          max_err, sum_sq, peak, sat_steps):
+          law_n, h_m, h_l, conserve, k_lig, keep_from, kept_theta, kept_m, kept_l, fail_max, fail_sum_sq, fail_rms,
+          n_mask, max_err, sum_sq, peak, sat_steps):
     n = r0.shape[0]
     B = theta0.shape[0]
     for j in range(B):
-        jr = j if r0.shape[1] > 1 else 0
-        jb = j if base.shape[1] > 1 else 0
+        jr = src_r[j]  # the reference column row j follows
+        jb = src_b[j]
         jd = j if drive.shape[1] > 1 else 0
         jk = j if dep_m.shape[1] > 1 else 0
         jK = j if K1.shape[0] > 1 else 0
@@ -81,6 +81,13 @@ def _loop(theta0, omega0, r0, r1, base, drive, t_max, rho, inv_eps, use_layer, k
                 if ae > me:
                     me = ae
                 ss += ae * ae
+                # rejected whatever follows (max |e| and the sum of squares only grow): stop the row
+                if me > fail_max[j] or (ss > fail_sum_sq[j] and math.sqrt(ss / n_mask) > fail_rms):
+                    if keep_from >= 0:
+                        kept_theta[j, :] = math.nan
+                        kept_m[j, :] = math.nan
+                        kept_l[j, :] = math.nan
+                    break
             ac = abs(command)
             if ac > pk:
                 pk = ac
@@ -144,8 +151,20 @@ def _kernel():
     return _KERNEL
 
 
-def run(setup, drive, theta, omega, t_max, rho, eps, use_layer: bool, keep_from) -> dict:
-    """The batch's metrics (and kept last-cycle θ, MCF, LCF) from the compiled loop; see simulate_batch."""
+def _sources(columns: int, B: int, row_source) -> np.ndarray:
+    """Per row the column of a per-step (n, columns) array it reads: shared, one per row, or ``row_source``."""
+    if columns == 1:
+        return np.zeros(B, dtype=np.int64)
+    if row_source is not None and columns != B:
+        return np.ascontiguousarray(row_source, dtype=np.int64)
+    return np.arange(B, dtype=np.int64)
+
+
+def run(setup, drive, theta, omega, t_max, rho, eps, use_layer: bool, keep_from, stop_failed=False) -> dict:
+    """The batch's metrics (and kept last-cycle θ, MCF, LCF) from the compiled loop; see simulate_batch.
+
+    ``stop_failed`` rows end at the step they fail the acceptance (:func:`pipeline.control.simulate.accepted`).
+    """
     cfg, gains, I = setup.cfg, setup.gains, setup.inertia
     n, B = setup.time.size, theta.size
     ref, knee = setup.ref, setup.knee
@@ -168,15 +187,25 @@ def run(setup, drive, theta, omega, t_max, rho, eps, use_layer: bool, keep_from)
     kept = {k: np.empty((B, n - keep if keep >= 0 else 0)) for k in ("theta", "MCF", "LCF")}
     max_err, sum_sq, peak, sat = np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B)
     mask = setup.metric_mask
+    n_mask = max(int(mask.sum()), 1)
+    max_rad, rms_rad = math.radians(cfg.max_error_deg), math.radians(cfg.rms_error_deg)
+    stopping = np.broadcast_to(np.asarray(stop_failed, dtype=bool), (B,))
+    fail_max = np.where(stopping, max_rad, math.inf)
+    # a cheap pre-check of the sum of squares; the exact test is the acceptance's sqrt(ss / n) > rms
+    fail_sum_sq = np.where(stopping, rms_rad * rms_rad * n_mask * (1.0 - 1e-9), math.inf)
+    r0, r1, base = _column(ref[0], n), _column(ref[1], n), _column(base, n)
+    src_r = _sources(r0.shape[1], B, setup.row_source)
+    src_b = _sources(base.shape[1], B, setup.row_source)
     _kernel()(
         np.ascontiguousarray(theta, dtype=float), np.ascontiguousarray(omega, dtype=float),
-        _column(ref[0], n), _column(ref[1], n), _column(base, n), _column(drive, n),
+        r0, r1, base, src_r, src_b, _column(drive, n),
         _row(t_max, B), _row(rho, B), _row(inv_eps, B), bool(use_layer), float(gains.kp), float(gains.kd),
         float(gains.lam), float(setup.dt), float(1.0 / I.frontal), grav_coef, float(I.frontal), float(setup.hard_stop),
         np.ascontiguousarray(mask), knee is not None, np.ascontiguousarray(kn[0], dtype=float), *kn[1:],
-        keep, kept["theta"], kept["MCF"], kept["LCF"], max_err, sum_sq, peak, sat,
+        keep, kept["theta"], kept["MCF"], kept["LCF"], fail_max, fail_sum_sq, rms_rad, float(n_mask),
+        max_err, sum_sq, peak, sat,
     )
-    out = dict(max_abs_error_rad=max_err, rms_error_rad=np.sqrt(sum_sq / max(int(mask.sum()), 1)),
+    out = dict(max_abs_error_rad=max_err, rms_error_rad=np.sqrt(sum_sq / n_mask),
                saturated_time_s=sat * setup.dt, peak_command_nm=peak)
     if keep_from is not None:
         out["kept"] = kept

@@ -132,6 +132,9 @@ class ClosedLoopSetup:
     margin: float | np.ndarray = 0.0  # nominal knee: τ change for the accepted tracking error
     stiffness_bound: float = 0.0  # the same over the uncertainty box (what ρ covers)
     boundary_layer: float | np.ndarray = 0.0
+    # (B,) int: the column of ``ref``/``feedforward`` that row i follows, when they hold one column per
+    # target instead of one per row (:func:`stack_setups`); None: one column per row, or one shared
+    row_source: np.ndarray | None = None
 
     @property
     def dt(self) -> float:
@@ -232,12 +235,22 @@ def stack_setups(setups: list[ClosedLoopSetup], repeats) -> ClosedLoopSetup:
     for other in setups[1:]:
         if other.time.size != first.time.size or not math.isclose(other.period, first.period):
             raise UnloaderError("stacked setups need the same time grid")
-    col = lambda x, r: np.repeat(np.broadcast_to(np.asarray(x, dtype=float), first.time.shape)[:, None], r, axis=1)  # noqa: E731
-    ref = np.concatenate([np.repeat(s.ref[:, :, None], r, axis=2) for s, r in zip(setups, repeats)], axis=2)
-    ff = np.concatenate([col(s.feedforward, r) for s, r in zip(setups, repeats)], axis=1)
+    col = lambda x: np.broadcast_to(np.asarray(x, dtype=float), first.time.shape)  # noqa: E731
+    ref = np.stack([s.ref for s in setups], axis=2)  # one column per setup, ``row_source`` says which row follows which
+    ff = np.stack([col(s.feedforward) for s in setups], axis=1)
     per_row = lambda name: np.concatenate([np.full(r, float(getattr(s, name))) for s, r in zip(setups, repeats)])  # noqa: E731
     return dataclasses.replace(first, ref=ref, feedforward=ff, rho=per_row("rho"), model_bound=per_row("model_bound"),
-                               margin=per_row("margin"), boundary_layer=per_row("boundary_layer"))
+                               margin=per_row("margin"), boundary_layer=per_row("boundary_layer"),
+                               row_source=np.repeat(np.arange(len(setups)), repeats))
+
+
+def _one_column_per_row(setup: ClosedLoopSetup) -> ClosedLoopSetup:
+    """``setup`` with ``ref``/``feedforward`` repeated to one column per row (``row_source`` resolved)."""
+    if setup.row_source is None:
+        return setup
+    src = setup.row_source
+    return dataclasses.replace(setup, ref=setup.ref[:, :, src], feedforward=np.asarray(setup.feedforward)[:, src],
+                               row_source=None)
 
 
 def _metrics(setup: ClosedLoopSetup, error, command, t_max):
@@ -294,12 +307,16 @@ def simulate_aba(setup: ClosedLoopSetup, d: np.ndarray, *, t_max: float | None =
 
 
 def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=None, theta0=None, record: bool = False,
-                   keep_from: int | None = None) -> dict:
+                   keep_from: int | None = None, stop_failed=False) -> dict:
     """Vectorised closed loop over a batch (numpy); d has shape (B, n) or (n,).
 
     ``t_max``, ``rho``, ``theta0`` (initial error, rad) may be scalars or (B,) arrays. Returns
     the summary metrics as (B,) arrays, plus histories (B, n) when ``record``; with
     ``keep_from`` = k the angle θ, MCF and LCF of steps ≥ k (e.g. the last cycle) as (B, n − k).
+    ``stop_failed`` (bool or (B,) bool): rows whose only use is :func:`accepted` — the compiled
+    loop may stop such a row at the step its max |e| or RMS e already exceeds the acceptance
+    (both only grow), so its metrics are those of the steps run (still rejected) and its kept
+    cycle nan; the acceptance of every row is the same as without.
 
     Example
     -------
@@ -315,13 +332,16 @@ def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=Non
     cfg, gains, I = setup.cfg, setup.gains, setup.inertia
     d = np.asarray(d, dtype=float)
     n = setup.time.size
-    rows = [d.shape[0] if d.ndim == 2 else 1, setup.ref.shape[2] if setup.ref.ndim == 3 else 1]
+    compact = setup.row_source is not None and not record and compiled.available()
+    if not compact:
+        setup = _one_column_per_row(setup)
+    columns = setup.row_source.size if setup.row_source is not None else (setup.ref.shape[2] if setup.ref.ndim == 3 else 1)
+    rows = [d.shape[0] if d.ndim == 2 else 1, columns]
     if setup.knee is not None and setup.knee.batch:
         rows.append(setup.knee.batch)
     for name, value in (("t_max", t_max), ("rho", rho), ("theta0", theta0)):
         rows.append(np.size(value) if value is not None else 1)
     B = max(rows)
-    dT = np.ascontiguousarray(np.broadcast_to(d if d.ndim == 2 else d[None, :], (B, n)).T)  # time-major
     t_max = np.broadcast_to(np.asarray(cfg.t_max_nm if t_max is None else t_max, dtype=float), (B,))
     rho = np.broadcast_to(np.asarray(setup.rho if rho is None else rho, dtype=float), (B,))
     eps = np.broadcast_to(np.asarray(setup.boundary_layer, dtype=float), (B,))
@@ -329,11 +349,14 @@ def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=Non
     dt, g, stop = setup.dt, setup.gravity, setup.hard_stop
     ref, knee = setup.ref, setup.knee
     ff = np.asarray(setup.feedforward, dtype=float)
-    theta = ref[0, 0] + theta0.copy()
-    omega = np.broadcast_to(ref[1, 0], (B,)).copy()
+    start = ref[:, 0][:, setup.row_source] if compact else ref[:, 0]  # θ_des, θ̇_des at the first step, per row
+    theta = start[0] + theta0.copy()
+    omega = np.broadcast_to(start[1], (B,)).copy()
     if not record and compiled.available():  # the same loop, row by row in compiled code
         drive = (d.T if d.ndim == 2 else d[:, None]) - setup.nonlinear[:, None]
-        return compiled.run(setup, drive, theta, omega, t_max, rho, eps, bool(np.all(eps > 0)), keep_from)
+        return compiled.run(setup, drive, theta, omega, t_max, rho, eps, bool(np.all(eps > 0)), keep_from,
+                            stop_failed=stop_failed)
+    dT = np.ascontiguousarray(np.broadcast_to(d if d.ndim == 2 else d[None, :], (B, n)).T)  # time-major
     u = np.zeros(B)
     mask = setup.metric_mask
     hist = {k: np.empty((n, B)) for k in _HISTORIES} if record else None  # time-major while simulating

@@ -109,3 +109,29 @@ def test_compiled_bisection_settling_equals_the_numpy_halvings(monkeypatch):
     assert np.allclose(fast, slow, rtol=0, atol=1e-15)
     total = elastic_force(d_m + fast, cfg, cfg.h_s1) + elastic_force(d_l + fast, cfg, cfg.h_lateral)
     assert np.allclose(total[:390], F[:390], rtol=1e-9)
+
+
+def test_rows_stopped_once_failed_keep_their_acceptance():
+    """stop_failed: a row may end at the step it already fails; every row's acceptance is that of the full run,
+    the rows that pass (and the rows not allowed to stop) keep every metric, and failing rows did stop early."""
+    from pipeline.control.simulate import accepted, stack_setups
+
+    _, kc, t, theta_des, theta_s = synthetic_knee()
+    cfg = config(n_cycles=2)
+    targets = [prepare(t, target, cfg, inertia=INERTIA, knee=kc) for target in (theta_des, theta_des - theta_s)]
+    d = default_disturbance(targets[0].time, targets[0].period, cfg.disturbance, cfg.rho_nm)
+    levels = np.tile(np.linspace(0.0, 1.5, 8) * np.max(np.abs(targets[1].feedforward)), 2)
+    may_stop = np.repeat([False, True], 8)
+    full = simulate_batch(stack_setups(targets, [8, 8]), d, t_max=levels, keep_from=targets[0].steps_per_cycle)
+    short = simulate_batch(stack_setups(targets, [8, 8]), d, t_max=levels, keep_from=targets[0].steps_per_cycle,
+                           stop_failed=may_stop)
+    ok_full = accepted(cfg, full["max_abs_error_rad"], full["rms_error_rad"])
+    ok_short = accepted(cfg, short["max_abs_error_rad"], short["rms_error_rad"])
+    assert np.array_equal(ok_full, ok_short) and ok_full.any() and not ok_full.all()
+    same = ~may_stop | ok_full
+    for key in ("max_abs_error_rad", "rms_error_rad", "peak_command_nm"):
+        assert np.array_equal(full[key][same], short[key][same]), key
+    assert np.array_equal(full["kept"]["theta"][same], short["kept"]["theta"][same])
+    stopped = may_stop & ~ok_full
+    assert stopped.any() and np.all(np.isnan(short["kept"]["theta"][stopped]))
+    assert np.all(short["peak_command_nm"][stopped] <= full["peak_command_nm"][stopped])
