@@ -157,7 +157,28 @@ def prepare(time, theta_des, cfg: ControlConfig, *, omega_eta=None, omega_zeta=N
     ``knee``: the nominal knee over the cycle (:func:`pipeline.control.knee.knee_cycle`), used by
     the controller and, unless ``plant_knee`` (e.g. perturbed rows) is given, by the plant;
     ignored when ``cfg.knee_coupling`` is off. ``hard_stop``: [brace] hard_stop (rad).
+
+    The last setup is remembered: a call with the same inputs (the same knee, inertia and
+    ω arrays, equal time, θ_des and config; e.g. the control stage and then the sweep of one
+    trial) gets a copy of it instead of a second fit and robust-bound evaluation.
     """
+    key = (cfg, id(knee), id(plant_knee), id(inertia), id(omega_eta), id(omega_zeta), hard_stop, n_cycles)
+    if _PREPARED and _PREPARED[0] == key and all(a is b for a, b in zip(_PREPARED[1], (knee, plant_knee, inertia, omega_eta, omega_zeta))) \
+            and np.array_equal(_PREPARED[2], time) and np.array_equal(_PREPARED[3], theta_des):
+        return dataclasses.replace(_PREPARED[4])
+    setup = _prepare(time, theta_des, cfg, omega_eta=omega_eta, omega_zeta=omega_zeta, inertia=inertia, knee=knee,
+                     plant_knee=plant_knee, hard_stop=hard_stop, n_cycles=n_cycles)
+    _PREPARED[:] = [key, (knee, plant_knee, inertia, omega_eta, omega_zeta), np.array(time, dtype=float, copy=True),
+                    np.array(theta_des, dtype=float, copy=True), setup]
+    return dataclasses.replace(setup)
+
+
+_PREPARED: list = []  # [key, the objects compared by identity, time, θ_des, setup]: the last prepare's
+
+
+def _prepare(time, theta_des, cfg: ControlConfig, *, omega_eta, omega_zeta, inertia, knee, plant_knee, hard_stop,
+             n_cycles) -> ClosedLoopSetup:
+    """:func:`prepare` without the memory of the last call."""
     inertia = as_brace_inertia(inertia) or brace_inertia(cfg)
     reference = PeriodicSignal.fit(time, theta_des)
     cycles = cfg.n_cycles if n_cycles is None else int(n_cycles)

@@ -135,3 +135,23 @@ def test_rows_stopped_once_failed_keep_their_acceptance():
     stopped = may_stop & ~ok_full
     assert stopped.any() and np.all(np.isnan(short["kept"]["theta"][stopped]))
     assert np.all(short["peak_command_nm"][stopped] <= full["peak_command_nm"][stopped])
+
+
+def test_prepare_remembers_only_the_same_inputs():
+    """The last setup is reused for the same inputs (a copy: reassigning a field does not leak back)
+    and recomputed as soon as θ_des changes, even in place."""
+    from pipeline.control import simulate
+
+    _, kc, t, theta_des, theta_s = synthetic_knee()
+    cfg = config(n_cycles=1)
+    theta_des = np.array(theta_des, dtype=float)
+    first = prepare(t, theta_des, cfg, inertia=INERTIA, knee=kc)
+    first.rho = -1.0
+    again = prepare(t, theta_des, cfg, inertia=INERTIA, knee=kc)
+    assert again.rho > 0 and np.array_equal(again.feedforward, simulate._PREPARED[4].feedforward)
+    theta_des -= theta_s  # in place: the same array object, other values
+    other = prepare(t, theta_des, cfg, inertia=INERTIA, knee=kc)
+    fresh = simulate._prepare(t, theta_des, cfg, omega_eta=None, omega_zeta=None, inertia=INERTIA, knee=kc,
+                              plant_knee=None, hard_stop=None, n_cycles=None)
+    assert not np.allclose(other.feedforward, again.feedforward)
+    assert np.array_equal(other.feedforward, fresh.feedforward) and other.rho == fresh.rho
