@@ -52,6 +52,21 @@ def sha256(path: str | Path) -> str:
     return digest.hexdigest()
 
 
+_COMPRESS_FROM = 16384  # elements: smaller arrays are stored as they are
+
+
+def _compression(value: np.ndarray) -> dict:
+    """Dataset options: large arrays byte-shuffled and deflated (level 1), others uncompressed.
+
+    Float histories gain little from deflate (~15 %) and it cost half of a file's write time;
+    shuffle + level 1 compresses them better than level 4 alone did, at a fraction of the time.
+    Any HDF5 reader opens both (deflate and shuffle are built into the library).
+    """
+    if value.size < _COMPRESS_FROM or value.dtype.kind not in "fiub":
+        return {}
+    return {"compression": "gzip", "compression_opts": 1, "shuffle": True}
+
+
 def _write_value(group: h5py.Group, name: str, value: Any, meta: typing.Mapping) -> None:
     if value is None:
         group.attrs[name] = _NONE
@@ -63,7 +78,7 @@ def _write_value(group: h5py.Group, name: str, value: Any, meta: typing.Mapping)
         for key, item in value.items():
             _write_value(sub, str(key), item, {})
     elif isinstance(value, np.ndarray):
-        dataset = group.create_dataset(name, data=value, compression="gzip" if value.size > 256 else None)
+        dataset = group.create_dataset(name, data=value, **_compression(value))
         if "unit" in meta:  # a declared quantity: "" is dimensionless, stored as "1"
             dataset.attrs["units"] = meta["unit"] or "1"
         if meta.get("frame"):
