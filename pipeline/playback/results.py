@@ -320,9 +320,9 @@ def playback_scene(h5_path: str | Path, *, model=None, brace_model=None, fps: fl
     """
     trial = read_trial(Path(h5_path), model)
     if brace_model is None:
-        from pipeline.model import load_model  # the model stage: loaded only when needed
+        from pipeline.playback.display_geometry import display_model  # loaded only when needed, meshes not parsed
 
-        brace_model = load_model(trial["model"], brace=True, geometry=True, side=trial["side"])
+        brace_model = display_model(trial["model"], side=trial["side"])
     q = trial_configurations(brace_model, trial)
     # Everything at the display rate first: a long trial costs its frames at fps, not its samples.
     t = scene.frame_times(trial["time"], fps)
@@ -360,10 +360,10 @@ def playback_from_results(
         from pipeline.playback.server import serve_scene
 
         if brace_model is None:  # loaded first: the live page's view panel names the knee's body
-            from pipeline.model import load_model
+            from pipeline.playback.display_geometry import display_model
 
             trial = read_trial(Path(h5_path), model)
-            brace_model = load_model(trial["model"], brace=True, geometry=True, side=trial["side"])
+            brace_model = display_model(trial["model"], side=trial["side"])
         return serve_scene(lambda vis: playback_scene(h5_path, model=model, brace_model=brace_model, fps=fps, vis=vis, **options),
                            views=knee_view(brace_model), legend=LEGEND)
     vis, trial, views = playback_scene(h5_path, model=model, brace_model=brace_model, fps=fps, **options)

@@ -408,7 +408,8 @@ def test_playback_from_results_writes_a_page(fake_model, tmp_path):
     coordinates = np.column_stack([q[:, 1], np.zeros(21), q[:, 0]])
     results = _results(tmp_path / "walk.h5", time=time, coordinates=coordinates, names=names)
     path, size = playback_results.playback_from_results(results, html=tmp_path / "walk.html", fps=20)
-    assert fake_model.requested == [("leg", {"brace": True, "geometry": True, "side": "r"})]  # no side: right
+    # no side: right; no GeometryModel from Pinocchio (the page reads the visuals from the URDF)
+    assert fake_model.requested == [("leg", {"brace": True, "geometry": False, "side": "r"})]
     assert fake_model.calls == [["hip_flexion_r", "knee_angle_r"]]
     html = path.read_text()
     assert size == path.stat().st_size and "<title>unloader: walk_test</title>" in html

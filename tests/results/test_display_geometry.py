@@ -1,0 +1,67 @@
+"""The page's visual geometry read from the URDF (pipeline/playback/display_geometry.py) is the
+GeometryModel Pinocchio's own URDF reader builds — names, order, joints, frames, placements, mesh
+paths and scales, colours — without loading a mesh."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pipeline.model.loader import load_model
+from pipeline.playback.display_geometry import display_model, visual_geometry
+
+PRIMITIVES = """<?xml version="1.0"?>
+<robot name="prims">
+  <material name="blue"><color rgba="0.1 0.2 0.8 1.0"/></material>
+  <link name="base">
+    <visual><origin xyz="0.1 0 0" rpy="0.3 0.2 0.1"/><geometry><box size="0.1 0.2 0.3"/></geometry></visual>
+    <visual><geometry><sphere radius="0.05"/></geometry><material name="blue"/></visual>
+  </link>
+  <link name="b_arm">
+    <visual><origin xyz="0 0 0.2"/><geometry><cylinder radius="0.02" length="0.4"/></geometry>
+      <material name="red"><color rgba="1 0 0 0.5"/></material></visual>
+  </link>
+  <link name="a_arm"><visual><geometry><sphere radius="0.01"/></geometry></visual></link>
+  <joint name="z_joint" type="revolute"><parent link="base"/><child link="b_arm"/>
+    <origin xyz="0 0.1 0" rpy="0 0 0.5"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="a_joint" type="revolute"><parent link="base"/><child link="a_arm"/>
+    <origin xyz="0 -0.1 0"/><axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>
+"""
+
+
+def _assert_same(mine: pin.GeometryModel, reference: pin.GeometryModel) -> None:
+    assert mine.ngeoms == reference.ngeoms > 0
+    for a, b in zip(mine.geometryObjects, reference.geometryObjects):
+        assert (a.name, a.parentJoint, a.parentFrame, a.meshPath, a.overrideMaterial) == \
+               (b.name, b.parentJoint, b.parentFrame, b.meshPath, b.overrideMaterial), b.name
+        assert np.allclose(a.meshScale, b.meshScale) and np.allclose(a.meshColor, b.meshColor), b.name
+        assert np.allclose(a.placement.homogeneous, b.placement.homogeneous, atol=1e-12), b.name
+
+
+@pytest.mark.parametrize("name", ["subject01", "lenhart2015"])
+def test_shipped_visuals_equal_pinocchios(name):
+    km = load_model(name, geometry=False)
+    dirs = [km.urdf_path.parent.parent, km.urdf_path.parent]
+    reference = pin.buildGeomFromUrdf(km.model, str(km.urdf_path), pin.GeometryType.VISUAL, package_dirs=[str(d) for d in dirs])
+    _assert_same(visual_geometry(km.model, km.urdf_path, dirs), reference)
+
+
+def test_primitives_materials_and_child_order_equal_pinocchios(tmp_path):
+    urdf = tmp_path / "prims.urdf"
+    urdf.write_text(PRIMITIVES)
+    model = pin.buildModelFromUrdf(str(urdf))
+    reference = pin.buildGeomFromUrdf(model, str(urdf), pin.GeometryType.VISUAL, package_dirs=[str(tmp_path)])
+    mine = visual_geometry(model, urdf, [tmp_path])
+    _assert_same(mine, reference)
+    assert [g.name for g in mine.geometryObjects] == ["base_0", "base_1", "a_arm_0", "b_arm_0"]  # children by joint name
+    sizes = [np.asarray(g.geometry.halfSide) for g in mine.geometryObjects[:1]]
+    assert np.allclose(sizes[0], [0.05, 0.1, 0.15])
+
+
+def test_display_model_carries_the_brace_and_no_collision_geometry():
+    km = display_model("subject01", side="r")
+    names = [g.name for g in km.visual_model.geometryObjects]
+    assert names[-3:] == ["brace_upper_cuff_visual", "brace_lower_cuff_visual", "brace_hinge_visual"]
+    assert km.collision_model is None
