@@ -46,15 +46,15 @@ def _row(a, B: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), (B,)))
 
 
-def _loop(theta0, omega0, r0, r1, base, drive, t_max, rho, inv_eps, use_layer, kp, kd, lam, dt, inv_I,
+def _loop(theta0, omega0, r0, r1, base, src_r, src_b, drive, t_max, rho, inv_eps, use_layer, kp, kd, lam, dt, inv_I,
           grav_coef, inertia, stop, mask, has_knee, tn, dep_m, dep_l, r_m, r_l, f_total, moment0, K1, K2,
-          law_n, h_m, h_l, conserve, k_lig, keep_from, kept_theta, kept_m, kept_l,
-          max_err, sum_sq, peak, sat_steps):
+          law_n, h_m, h_l, conserve, k_lig, keep_from, kept_theta, kept_m, kept_l, fail_max, fail_sum_sq, fail_rms,
+          n_mask, max_err, sum_sq, peak, sat_steps):
     n = r0.shape[0]
     B = theta0.shape[0]
     for j in range(B):
-        jr = j if r0.shape[1] > 1 else 0
-        jb = j if base.shape[1] > 1 else 0
+        jr = src_r[j]  # the reference column row j follows
+        jb = src_b[j]
         jd = j if drive.shape[1] > 1 else 0
         jk = j if dep_m.shape[1] > 1 else 0
         jK = j if K1.shape[0] > 1 else 0
@@ -81,6 +81,13 @@ def _loop(theta0, omega0, r0, r1, base, drive, t_max, rho, inv_eps, use_layer, k
                 if ae > me:
                     me = ae
                 ss += ae * ae
+                # rejected whatever follows (max |e| and the sum of squares only grow): stop the row
+                if me > fail_max[j] or (ss > fail_sum_sq[j] and math.sqrt(ss / n_mask) > fail_rms):
+                    if keep_from >= 0:
+                        kept_theta[j, :] = math.nan
+                        kept_m[j, :] = math.nan
+                        kept_l[j, :] = math.nan
+                    break
             ac = abs(command)
             if ac > pk:
                 pk = ac
@@ -144,8 +151,20 @@ def _kernel():
     return _KERNEL
 
 
-def run(setup, drive, theta, omega, t_max, rho, eps, use_layer: bool, keep_from) -> dict:
-    """The batch's metrics (and kept last-cycle θ, MCF, LCF) from the compiled loop; see simulate_batch."""
+def _sources(columns: int, B: int, row_source) -> np.ndarray:
+    """Per row the column of a per-step (n, columns) array it reads: shared, one per row, or ``row_source``."""
+    if columns == 1:
+        return np.zeros(B, dtype=np.int64)
+    if row_source is not None and columns != B:
+        return np.ascontiguousarray(row_source, dtype=np.int64)
+    return np.arange(B, dtype=np.int64)
+
+
+def run(setup, drive, theta, omega, t_max, rho, eps, use_layer: bool, keep_from, stop_failed=False) -> dict:
+    """The batch's metrics (and kept last-cycle θ, MCF, LCF) from the compiled loop; see simulate_batch.
+
+    ``stop_failed`` rows end at the step they fail the acceptance (:func:`pipeline.control.simulate.accepted`).
+    """
     cfg, gains, I = setup.cfg, setup.gains, setup.inertia
     n, B = setup.time.size, theta.size
     ref, knee = setup.ref, setup.knee
@@ -168,15 +187,25 @@ def run(setup, drive, theta, omega, t_max, rho, eps, use_layer: bool, keep_from)
     kept = {k: np.empty((B, n - keep if keep >= 0 else 0)) for k in ("theta", "MCF", "LCF")}
     max_err, sum_sq, peak, sat = np.zeros(B), np.zeros(B), np.zeros(B), np.zeros(B)
     mask = setup.metric_mask
+    n_mask = max(int(mask.sum()), 1)
+    max_rad, rms_rad = math.radians(cfg.max_error_deg), math.radians(cfg.rms_error_deg)
+    stopping = np.broadcast_to(np.asarray(stop_failed, dtype=bool), (B,))
+    fail_max = np.where(stopping, max_rad, math.inf)
+    # a cheap pre-check of the sum of squares; the exact test is the acceptance's sqrt(ss / n) > rms
+    fail_sum_sq = np.where(stopping, rms_rad * rms_rad * n_mask * (1.0 - 1e-9), math.inf)
+    r0, r1, base = _column(ref[0], n), _column(ref[1], n), _column(base, n)
+    src_r = _sources(r0.shape[1], B, setup.row_source)
+    src_b = _sources(base.shape[1], B, setup.row_source)
     _kernel()(
         np.ascontiguousarray(theta, dtype=float), np.ascontiguousarray(omega, dtype=float),
-        _column(ref[0], n), _column(ref[1], n), _column(base, n), _column(drive, n),
+        r0, r1, base, src_r, src_b, _column(drive, n),
         _row(t_max, B), _row(rho, B), _row(inv_eps, B), bool(use_layer), float(gains.kp), float(gains.kd),
         float(gains.lam), float(setup.dt), float(1.0 / I.frontal), grav_coef, float(I.frontal), float(setup.hard_stop),
         np.ascontiguousarray(mask), knee is not None, np.ascontiguousarray(kn[0], dtype=float), *kn[1:],
-        keep, kept["theta"], kept["MCF"], kept["LCF"], max_err, sum_sq, peak, sat,
+        keep, kept["theta"], kept["MCF"], kept["LCF"], fail_max, fail_sum_sq, rms_rad, float(n_mask),
+        max_err, sum_sq, peak, sat,
     )
-    out = dict(max_abs_error_rad=max_err, rms_error_rad=np.sqrt(sum_sq / max(int(mask.sum()), 1)),
+    out = dict(max_abs_error_rad=max_err, rms_error_rad=np.sqrt(sum_sq / n_mask),
                saturated_time_s=sat * setup.dt, peak_command_nm=peak)
     if keep_from is not None:
         out["kept"] = kept
@@ -185,62 +214,149 @@ def run(setup, drive, theta, omega, t_max, rho, eps, use_layer: bool, keep_from)
 
 def _settle_loop(dm, dl, F, K1, K2, hm, hl, law_n, tol, iterations, out):
     """Per element the safeguarded Newton of :func:`pipeline.control.knee.settle_newton` (same steps)."""
-    inv_n = 1.0 / law_n
     for i in range(dm.shape[0]):
-        f = F[i]
-        if not f > 0.0:
-            out[i] = 0.0
-            continue
-        k1, k2, h_m, h_l = K1[i], K2[i], hm[i], hl[i]
-        lo = -max(dm[i], dl[i])
-        hi = lo + abs(dm[i] - dl[i]) + 2.0 * (h_m + h_l) + (f / k2) ** inv_n + (f / k1) ** inv_n
-        u = min(max(0.0, lo), hi)
-        for _ in range(iterations):
-            x = dm[i] + u
-            c = min(max(x, 0.0), h_m)
-            b = max(x - h_m, 0.0)
-            if law_n == 1.5:
-                sc, sb = math.sqrt(c), math.sqrt(b)
-                f_m, g_m = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
-            else:
-                f_m, g_m = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
-            x = dl[i] + u
-            c = min(max(x, 0.0), h_l)
-            b = max(x - h_l, 0.0)
-            if law_n == 1.5:
-                sc, sb = math.sqrt(c), math.sqrt(b)
-                f_l, g_l = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
-            else:
-                f_l, g_l = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
-            r = f_m + f_l - f
-            if r > 0:
-                hi = u
-            else:
-                lo = u
-            slope = g_m + g_l
-            step = u - r / slope if slope != 0.0 else math.nan
-            if (not (step > lo and step < hi)) or slope <= 0:
-                new = 0.5 * (lo + hi)
-            else:
-                new = step
-            done = abs(new - u) < tol
-            u = new
-            if done:
-                break
-        out[i] = u
+        out[i] = _newton_settle(dm[i], dl[i], F[i], K1[i], K2[i], hm[i], hl[i], law_n, tol, iterations)
 
 
-_SETTLE = None
+def _newton_settle(dm, dl, f, k1, k2, h_m, h_l, law_n, tol, iterations):
+    """One element of :func:`_settle_loop`: u (m) with F(dm + u) + F(dl + u) = f (0 for f ≤ 0)."""
+    if not f > 0.0:
+        return 0.0
+    inv_n = 1.0 / law_n
+    lo = -max(dm, dl)
+    hi = lo + abs(dm - dl) + 2.0 * (h_m + h_l) + (f / k2) ** inv_n + (f / k1) ** inv_n
+    u = min(max(0.0, lo), hi)
+    for _ in range(iterations):
+        x = dm + u
+        c = min(max(x, 0.0), h_m)
+        b = max(x - h_m, 0.0)
+        if law_n == 1.5:
+            sc, sb = math.sqrt(c), math.sqrt(b)
+            f_m, g_m = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
+        else:
+            f_m, g_m = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
+        x = dl + u
+        c = min(max(x, 0.0), h_l)
+        b = max(x - h_l, 0.0)
+        if law_n == 1.5:
+            sc, sb = math.sqrt(c), math.sqrt(b)
+            f_l, g_l = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
+        else:
+            f_l, g_l = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
+        r = f_m + f_l - f
+        if r > 0:
+            hi = u
+        else:
+            lo = u
+        slope = g_m + g_l
+        step = u - r / slope if slope != 0.0 else math.nan
+        if (not (step > lo and step < hi)) or slope <= 0:
+            new = 0.5 * (lo + hi)
+        else:
+            new = step
+        done = abs(new - u) < tol
+        u = new
+        if done:
+            break
+    return u
+
+
+def _force(x, k1, k2, law_n, h):
+    """The two-layer law's elastic force (N) at depth ``x`` (m): :func:`pipeline.contact.elastic_force`."""
+    c = min(max(x, 0.0), h)
+    b = max(x - h, 0.0)
+    if law_n == 1.5:  # x^1.5 as x·√x: 5x cheaper than pow, equal to rounding
+        return k1 * c * math.sqrt(c) + k2 * b * math.sqrt(b)
+    return k1 * c**law_n + k2 * b**law_n
+
+
+def _knee_torque_loop(d_M, d_L, r_MA, r_LA, s, K1, K2, f_total, moment0, law_n, h_m, h_l, k_lig, conserve, tol,
+                      iterations, torque, mcf, lcf, settling):
+    """Per element :func:`pipeline.control.knee.knee_torque` from the unbraced load and moment: settling,
+    forces and τ_knee in one pass."""
+    for i in range(d_M.shape[0]):
+        k1, k2, si = K1[i], K2[i], s[i]
+        dm = d_M[i] - si * r_MA[i]
+        dl = d_L[i] + si * r_LA[i]
+        u = _newton_settle(dm, dl, f_total[i], k1, k2, h_m, h_l, law_n, tol, iterations) if conserve else 0.0
+        fm = _force(dm + u, k1, k2, law_n, h_m)
+        fl = _force(dl + u, k1, k2, law_n, h_l)
+        torque[i] = moment0[i] - (fm * r_MA[i] - fl * r_LA[i]) + k_lig * si
+        mcf[i], lcf[i], settling[i] = fm, fl, u
+
+
+_JIT: dict = {}
+
+
+def _jit(name: str):
+    """The compiled loop ``name``; the per-element helpers are compiled first and rebound here, so the loops call them."""
+    if not _JIT:
+        import numba
+
+        jit = numba.njit(cache=True, nogil=True)
+        g = globals()
+        for helper in ("_force", "_newton_settle"):
+            g[helper] = jit(g[helper])
+        _JIT.update((loop, jit(g[loop])) for loop in ("_settle_loop", "_knee_torque_loop", "_bisect_settle_loop"))
+    return _JIT[name]
 
 
 def settle(dm, dl, F, K1, K2, hm, hl, law_n: float, tol: float, iterations: int) -> np.ndarray:
     """Flat (N,) float arrays in, the settling u (m) per element out; see settle_newton."""
-    global _SETTLE
-    if _SETTLE is None:
-        import numba
-
-        _SETTLE = numba.njit(cache=True, nogil=True)(_settle_loop)
     out = np.empty(dm.shape[0])
     arrays = (np.ascontiguousarray(a, dtype=float) for a in (dm, dl, F, K1, K2, hm, hl))
-    _SETTLE(*arrays, float(law_n), float(tol), int(iterations), out)
+    _jit("_settle_loop")(*arrays, float(law_n), float(tol), int(iterations), out)
     return out
+
+
+def knee_torque(kc, s, f_total, moment0, tol: float = 1e-13, iterations: int = 60) -> dict:
+    """:func:`pipeline.control.knee.knee_torque` compiled: τ_knee, MCF', LCF', u on the broadcast shape of ``kc`` and ``s``.
+
+    ``f_total``, ``moment0``: F(δ_M) + F(δ_L) and F(δ_M) r_MA − F(δ_L) r_LA of the unbraced knee
+    (numpy's, so that the settling solves exactly the numpy path's equation).
+    """
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (kc.delta_M, kc.delta_L, kc.r_MA, kc.r_LA, s,
+                                                                         kc.K1, kc.K2, f_total, moment0)))
+    shape = arrays[0].shape
+    flat = [np.ascontiguousarray(a).ravel() for a in arrays]
+    out = {key: np.empty(flat[0].size) for key in ("torque", "MCF", "LCF", "settling")}
+    _jit("_knee_torque_loop")(*flat, float(kc.n), float(kc.h_medial), float(kc.h_lateral), float(kc.ligament_stiffness),
+                              bool(kc.conserve), float(tol), int(iterations), out["torque"], out["MCF"], out["LCF"],
+                              out["settling"])
+    return {key: value.reshape(shape) for key, value in out.items()}
+
+
+def _bisect_settle_loop(dm, dl, F, K1, K2, law_n, h_m, h_l, iterations, out):
+    """Per element the bisection of :func:`pipeline.load_shift.settle` (same bracket, same halvings).
+
+    A bracket that has collapsed to one float cannot change any more: the loop stops there,
+    with the value the remaining halvings would have returned.
+    """
+    inv_n = 1.0 / law_n
+    for i in range(dm.shape[0]):
+        f = F[i]
+        lo = -max(dm[i], dl[i])
+        hi = lo + abs(dm[i] - dl[i]) + 2.0 * (h_m + h_l) + (f / K2) ** inv_n + (f / K1) ** inv_n
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            total = _force(dm[i] + mid, K1, K2, law_n, h_m) + _force(dl[i] + mid, K1, K2, law_n, h_l)
+            if total < f:
+                lo = mid
+            else:
+                hi = mid
+            if lo == hi:
+                break
+        out[i] = 0.5 * (lo + hi) if f > 0.0 else 0.0
+
+
+def bisect_settle(d_m, d_l, F, K1: float, K2: float, law_n: float, h_m: float, h_l: float, iterations: int) -> np.ndarray:
+    """The axial settling u (m) of :func:`pipeline.load_shift.settle`, compiled: arrays (any one shape) in, u out.
+
+    ``F`` is the (clipped, ≥ 0) total load; the law's parameters are scalars.
+    """
+    d_m, d_l, F = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (d_m, d_l, F)))
+    shape = d_m.shape
+    out = np.empty(d_m.size)
+    flat = (np.ascontiguousarray(a).ravel() for a in (d_m, d_l, F))
+    _jit("_bisect_settle_loop")(*flat, float(K1), float(K2), float(law_n), float(h_m), float(h_l), int(iterations), out)
+    return out.reshape(shape)

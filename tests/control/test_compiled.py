@@ -90,3 +90,68 @@ def test_combined_robust_bounds_equal_the_separate_ones():
     assert margin == pytest.approx(tracking_margin(kc, theta_s, e), rel=1e-12)
     assert bound == pytest.approx(model_error_bound(kc, theta_s, unc, 16), rel=1e-12)
     assert box_margin == pytest.approx(tracking_margin(box, theta_s, e), rel=1e-12)
+
+
+def test_compiled_bisection_settling_equals_the_numpy_halvings(monkeypatch):
+    """load_shift.settle (the unloading stage's settling): both compartments open, one open, both closed,
+    no load; the compiled halvings land on the numpy ones to rounding and keep the total load."""
+    from pipeline.contact import ContactConfig, elastic_force
+    from pipeline.load_shift import settle
+
+    cfg = ContactConfig()
+    rng = np.random.default_rng(3)
+    d_m, d_l = rng.uniform(-1e-3, 2e-3, 400), rng.uniform(-1e-3, 2e-3, 400)
+    F = np.concatenate([rng.uniform(0.0, 5000.0, 390), np.zeros(5), -np.ones(5)])
+    fast = settle(d_m, d_l, F, cfg, cfg.h_s1, cfg.h_lateral)
+    _numpy_path(monkeypatch)
+    slow = settle(d_m, d_l, F, cfg, cfg.h_s1, cfg.h_lateral)
+    assert np.ptp(slow) > 1e-4 and np.all(slow[-10:] == 0.0)
+    assert np.allclose(fast, slow, rtol=0, atol=1e-15)
+    total = elastic_force(d_m + fast, cfg, cfg.h_s1) + elastic_force(d_l + fast, cfg, cfg.h_lateral)
+    assert np.allclose(total[:390], F[:390], rtol=1e-9)
+
+
+def test_rows_stopped_once_failed_keep_their_acceptance():
+    """stop_failed: a row may end at the step it already fails; every row's acceptance is that of the full run,
+    the rows that pass (and the rows not allowed to stop) keep every metric, and failing rows did stop early."""
+    from pipeline.control.simulate import accepted, stack_setups
+
+    _, kc, t, theta_des, theta_s = synthetic_knee()
+    cfg = config(n_cycles=2)
+    targets = [prepare(t, target, cfg, inertia=INERTIA, knee=kc) for target in (theta_des, theta_des - theta_s)]
+    d = default_disturbance(targets[0].time, targets[0].period, cfg.disturbance, cfg.rho_nm)
+    levels = np.tile(np.linspace(0.0, 1.5, 8) * np.max(np.abs(targets[1].feedforward)), 2)
+    may_stop = np.repeat([False, True], 8)
+    full = simulate_batch(stack_setups(targets, [8, 8]), d, t_max=levels, keep_from=targets[0].steps_per_cycle)
+    short = simulate_batch(stack_setups(targets, [8, 8]), d, t_max=levels, keep_from=targets[0].steps_per_cycle,
+                           stop_failed=may_stop)
+    ok_full = accepted(cfg, full["max_abs_error_rad"], full["rms_error_rad"])
+    ok_short = accepted(cfg, short["max_abs_error_rad"], short["rms_error_rad"])
+    assert np.array_equal(ok_full, ok_short) and ok_full.any() and not ok_full.all()
+    same = ~may_stop | ok_full
+    for key in ("max_abs_error_rad", "rms_error_rad", "peak_command_nm"):
+        assert np.array_equal(full[key][same], short[key][same]), key
+    assert np.array_equal(full["kept"]["theta"][same], short["kept"]["theta"][same])
+    stopped = may_stop & ~ok_full
+    assert stopped.any() and np.all(np.isnan(short["kept"]["theta"][stopped]))
+    assert np.all(short["peak_command_nm"][stopped] <= full["peak_command_nm"][stopped])
+
+
+def test_prepare_remembers_only_the_same_inputs():
+    """The last setup is reused for the same inputs (a copy: reassigning a field does not leak back)
+    and recomputed as soon as θ_des changes, even in place."""
+    from pipeline.control import simulate
+
+    _, kc, t, theta_des, theta_s = synthetic_knee()
+    cfg = config(n_cycles=1)
+    theta_des = np.array(theta_des, dtype=float)
+    first = prepare(t, theta_des, cfg, inertia=INERTIA, knee=kc)
+    first.rho = -1.0
+    again = prepare(t, theta_des, cfg, inertia=INERTIA, knee=kc)
+    assert again.rho > 0 and np.array_equal(again.feedforward, simulate._PREPARED[4].feedforward)
+    theta_des -= theta_s  # in place: the same array object, other values
+    other = prepare(t, theta_des, cfg, inertia=INERTIA, knee=kc)
+    fresh = simulate._prepare(t, theta_des, cfg, omega_eta=None, omega_zeta=None, inertia=INERTIA, knee=kc,
+                              plant_knee=None, hard_stop=None, n_cycles=None)
+    assert not np.allclose(other.feedforward, again.feedforward)
+    assert np.array_equal(other.feedforward, fresh.feedforward) and other.rho == fresh.rho
