@@ -327,7 +327,11 @@ class RunForces:
 
 
 def read_run(path) -> RunForces:
-    """MCF, LCF, F_axial (N), mass and gait cycle of a results file written by ``unloader run``."""
+    """MCF, LCF and their sum (N), mass and gait cycle of a results file written by ``unloader run``.
+
+    The total is MCF + LCF, what an instrumented tibial tray measures: at condylar lift-off it
+    exceeds F_axial by the collateral tissue's tension, which the loaded condyle carries too.
+    """
     import h5py
 
     path = Path(path)
@@ -337,7 +341,7 @@ def read_run(path) -> RunForces:
             events = ingest["events"].attrs if "events" in ingest else {}
             return RunForces(
                 time=contact["time"][:],
-                curves={"medial": contact["MCF"][:], "lateral": contact["LCF"][:], "total": contact["F_axial"][:]},
+                curves={"medial": contact["MCF"][:], "lateral": contact["LCF"][:], "total": contact["MCF"][:] + contact["LCF"][:]},
                 mass_kg=float(ingest.attrs["subject_mass"]),
                 cycle_start=float(events["cycle_start"]) if "cycle_start" in events else None,
                 cycle_end=float(events["cycle_end"]) if "cycle_end" in events else None,

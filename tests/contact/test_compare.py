@@ -173,3 +173,14 @@ def test_run_forces_in_bw():
 
     meas = MeasuredForces(x, "percent", {"medial": 1.0 - np.abs(x - 50) / 50}, "BW", {})
     assert compare_run(run, meas).metrics["medial"].rmse_bw == pytest.approx(0.0, abs=1e-12)
+
+
+def test_total_is_what_a_tibial_tray_measures(tmp_path):
+    """At lift-off the loaded condyle carries the tissue's tension too: the run's total is MCF + LCF
+    (what an instrumented tray measures), not F_axial."""
+    t = np.linspace(0.0, 1.0, 11)
+    mcf, lcf = 1500.0 + 100 * t, np.zeros(11)
+    h5 = fake_results(tmp_path / "run.h5", t, mcf, lcf, mcf - 200.0, mass=60.0)
+    rows = "\n".join(f"{a:.3f},{m:.3f}" for a, m in zip(t, mcf))
+    measured = read_measured(write(tmp_path / "m.csv", "time,total_N\n" + rows + "\n"))
+    assert compare_run(read_run(h5), measured).metrics["total"].rmse_bw == pytest.approx(0.0, abs=1e-9)
