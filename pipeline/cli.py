@@ -32,21 +32,58 @@ class Terminated(KeyboardInterrupt):
 _terminated = False  # set by the SIGTERM handler: a command that caught the interruption still exits 143
 
 
+def _in_native_callback(frame) -> bool:
+    """Whether the signal arrived inside a C library's callback into Python (llvmlite writing
+    numba's compiled-kernel cache): an exception raised there cannot unwind the program, Python
+    prints it as "Exception ignored ..." with a traceback and carries on."""
+    while frame is not None:
+        if "llvmlite" in frame.f_code.co_filename:
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _redeliver_later(signum: int, delay_s: float = 0.05) -> None:
+    """Send ``signum`` to this process again in ``delay_s`` s, once the callback has returned."""
+    import os
+    import threading
+
+    timer = threading.Timer(delay_s, os.kill, (os.getpid(), signum))
+    timer.daemon = True
+    timer.start()
+
+
 def _raise_terminated(signum, frame) -> None:
     global _terminated
     _terminated = True
+    if _in_native_callback(frame):
+        _redeliver_later(signum)
+        return
     raise Terminated()
 
 
+def _raise_interrupted(signum, frame) -> None:
+    """Ctrl-C as Python's default handler has it (KeyboardInterrupt), deferred out of a native callback."""
+    if _in_native_callback(frame):
+        _redeliver_later(signum)
+        return
+    raise KeyboardInterrupt()
+
+
 def _handle_sigterm():
-    """Turn SIGTERM into :class:`Terminated` in the main thread (where signals are delivered);
-    returns the previous handler (None off the main thread, where none is installed)."""
+    """Turn SIGTERM into :class:`Terminated` and SIGINT into KeyboardInterrupt in the main thread
+    (where signals are delivered), never inside a native callback; returns the previous handlers
+    (None off the main thread, where none is installed)."""
     import signal
     import threading
 
     if threading.current_thread() is not threading.main_thread():
         return None
-    return signal.signal(signal.SIGTERM, _raise_terminated)
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # leave a caller's own handler alone
+        signal.signal(signal.SIGINT, _raise_interrupted)
+        return previous, signal.default_int_handler
+    return previous, None
 
 
 def _add_common(parser: argparse.ArgumentParser, *, top: bool = False) -> None:
@@ -619,7 +656,9 @@ def main(argv: list[str] | None = None) -> int:
         if previous is not None:
             import signal
 
-            signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGTERM, previous[0])
+            if previous[1] is not None:
+                signal.signal(signal.SIGINT, previous[1])
 
 
 def _run_command(args: argparse.Namespace) -> int:

@@ -246,3 +246,26 @@ def test_not_a_results_file_refused(make, command, tmp_path, capsys):
     args = ["plot", path, "-o", tmp_path / "plots"] if command == "plot" else ["view", path, "--html", tmp_path / "p.html"]
     assert_refused(run_inprocess(capsys, *args), str(path))
     assert REFUSAL_TIMEOUT_S  # decided at once: no computing happens
+
+
+def test_a_signal_inside_a_native_callback_is_delivered_again_after_it(monkeypatch):
+    """SIGTERM or Ctrl-C while llvmlite calls back into Python (numba writing its kernel cache):
+    an exception raised there would be printed as "Exception ignored ... Traceback" and lost, so
+    the handler sends the signal again once the callback has returned; elsewhere it raises."""
+    import signal
+    import sys as _sys
+
+    from pipeline import cli
+
+    namespace = {"sys": _sys}
+    exec(compile("def callback():\n    return sys._getframe()\n", "/site-packages/llvmlite/binding/executionengine.py", "exec"), namespace)
+    inside, outside = namespace["callback"](), _sys._getframe()
+    sent = []
+    monkeypatch.setattr(cli, "_redeliver_later", lambda signum, delay_s=0.05: sent.append(signum))
+    cli._raise_terminated(signal.SIGTERM, inside)
+    cli._raise_interrupted(signal.SIGINT, inside)
+    assert sent == [signal.SIGTERM, signal.SIGINT] and cli._terminated
+    with pytest.raises(cli.Terminated):
+        cli._raise_terminated(signal.SIGTERM, outside)
+    with pytest.raises(KeyboardInterrupt):
+        cli._raise_interrupted(signal.SIGINT, outside)
