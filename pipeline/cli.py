@@ -656,7 +656,8 @@ def main(argv: list[str] | None = None) -> int:
         if previous is not None:
             import signal
 
-            signal.signal(signal.SIGTERM, previous[0])
+            if previous[0] is not None:  # None: the earlier handler was not installed from Python
+                signal.signal(signal.SIGTERM, previous[0])
             if previous[1] is not None:
                 signal.signal(signal.SIGINT, previous[1])
 

@@ -480,9 +480,12 @@ def _has_knee_columns(table, side: str, joint_name: str | None, tibia_body: str 
         return True  # refused with the fix by knee_loads_from_joint_reaction
     knee_like = [c for c in table.columns if c.endswith("_fy") and "knee" in c.lower()]
     where = f"{table.path}: " if getattr(table, "path", None) else ""
+    hint = ""
+    if any(c.startswith(f"{joint}_on_") for c in knee_like):
+        hint = f" (the braced knee is reported on another body or frame: re-run JointReaction with apply_on_bodies = child, express_in_frame = child)"
     log.warning(
-        "%sthe JointReaction file has no columns of the braced knee (%s_on_%s_in_%s_fy/mx; knee columns present: %s): "
-        "F_axial from the muscle-group estimate", where, joint, body, body, ", ".join(knee_like) or "none",
+        "%sthe JointReaction file has no columns of the braced knee (%s_on_%s_in_%s_fy/mx; knee columns present: %s)%s: "
+        "F_axial from the muscle-group estimate", where, joint, body, body, ", ".join(knee_like) or "none", hint,
     )
     return False
 
@@ -516,6 +519,7 @@ def knee_loads_from_trial(
     dynamics=None,
     joint_name: str | None = None,
     tibia_body: str | None = None,
+    leg_senses: dict[str, float] | None = None,
 ) -> KneeLoads:
     """The knee's F_axial (N) and M_add (N·m) for the contact stage, recording their source.
 
@@ -532,7 +536,8 @@ def knee_loads_from_trial(
     ``moment_source == 'joint_reaction'`` and a JointReaction table gives its frontal moment
     (``moment_source`` defaults to ``cfg.moment_source``, or to the table's own moment when it is
     given alone, without ``dynamics`` or ``knee_adduction_moment``). Everything is on the JointReaction
-    time when its force is used, else on ``time`` (``dynamics.time``).
+    time (its frames inside the analysed window) when its force is used, else on ``time``
+    (``dynamics.time``). ``leg_senses``: :func:`pipeline.knee_compression.leg_coordinate_senses`.
 
     Example
     -------
@@ -549,6 +554,8 @@ def knee_loads_from_trial(
     moment_source = moment_source or cfg.moment_source
     if moment_source not in ("joint_reaction", "net"):
         raise UnloaderError(f"moment_source must be 'joint_reaction' or 'net', not {moment_source!r}")
+    if cfg.axial_source == "joint_reaction" and table is None:
+        raise UnloaderError("contact.axial_source = 'joint_reaction' needs a JointReaction file (--joint-reaction)")
     if dynamics is not None:
         time = dynamics.time if time is None else time
         knee_adduction_moment = dynamics.kam if knee_adduction_moment is None else knee_adduction_moment
@@ -556,28 +563,17 @@ def knee_loads_from_trial(
     jr_axial = cfg.axial_source == "joint_reaction" or nothing_to_estimate_from  # a table alone: its force
     if table is not None and cfg.axial_source == "auto" and not jr_axial:
         jr_axial = _has_knee_columns(table, side, joint_name, tibia_body)
+    elif table is not None and cfg.axial_source == "estimate":
+        log.info("contact.axial_source = 'estimate': the JointReaction file's force is not used (archived with the results)")
     if table is not None and (jr_axial or moment_source == "joint_reaction"):
         jr = knee_loads_from_joint_reaction(table, side, joint_name, tibia_body)
     else:
         jr = None
+    estimate = None
+    if dynamics is not None and cfg.estimate == "muscle_groups":
+        estimate = compression_from_dynamics(dynamics, side, cfg.compression, leg_senses)
     if jr is not None and jr_axial:
-        loads = jr
-        if time is not None:
-            _warn_if_jointreaction_is_shorter(table, loads.time, np.asarray(time, dtype=float))
-        if moment_source == "net":
-            if time is None or knee_adduction_moment is None:
-                raise UnloaderError("moment_source = 'net' needs time and knee_adduction_moment")
-            loads.M_add = np.interp(loads.time, np.asarray(time, dtype=float), np.asarray(knee_adduction_moment, dtype=float))
-            loads.sources["M_add"] = "RNEA net knee adduction moment (interpolated onto the JointReaction time)"
-            if dynamics is not None and cfg.muscle_frontal_moment and cfg.estimate == "muscle_groups":
-                forces, _ = compression_from_dynamics(dynamics, side, cfg.compression)
-                loads.M_muscle = np.interp(loads.time, np.asarray(time, dtype=float), forces.frontal_moment)
-                loads.M_add = loads.M_add + loads.M_muscle
-                loads.sources["M_add"] += " + the muscle-group estimate's frontal moment"
-        if dynamics is not None and cfg.estimate == "muscle_groups":  # the IK + GRF answer, for comparison
-            forces, _ = compression_from_dynamics(dynamics, side, cfg.compression)
-            loads.F_estimate = np.interp(loads.time, np.asarray(dynamics.time, dtype=float), forces.F_axial)
-        return loads
+        return _loads_from_joint_reaction_force(jr, table, cfg, moment_source, time, knee_adduction_moment, dynamics, estimate)
     if time is None or knee_adduction_moment is None:
         raise UnloaderError(
             "no JointReaction table: give the dynamics stage's result (dynamics=) or time, "
@@ -585,8 +581,8 @@ def knee_loads_from_trial(
         )
     t = np.asarray(time, dtype=float)
     M_muscle = None
-    if dynamics is not None and cfg.estimate == "muscle_groups":
-        forces, axial = compression_from_dynamics(dynamics, side, cfg.compression)
+    if estimate is not None:
+        forces, axial = estimate
         F_axial = forces.F_axial
         M_muscle = forces.frontal_moment if cfg.muscle_frontal_moment else None
     else:
@@ -607,6 +603,32 @@ def knee_loads_from_trial(
         M_add = M_add + M_muscle
         sources["M_add"] += " + the muscle groups' frontal moment (pipeline.knee_compression)"
     return KneeLoads(t, np.asarray(F_axial, dtype=float), M_add, sources, M_muscle)
+
+
+def _loads_from_joint_reaction_force(jr: KneeLoads, table, cfg: ContactConfig, moment_source: str, time,
+                                     knee_adduction_moment, dynamics, estimate) -> KneeLoads:
+    """F_axial from a JointReaction table, on its frames inside the analysed window (``time``);
+    M_add the net moment (+ the estimate's muscle moment) there, or the table's own mx."""
+    loads = jr
+    if time is not None:
+        t = np.asarray(time, dtype=float)
+        _warn_if_jointreaction_is_shorter(table, loads.time, t)
+        step = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+        inside = (loads.time >= t[0] - step) & (loads.time <= t[-1] + step)  # the analysed window (--start/--end)
+        if inside.sum() >= 2 and not inside.all():
+            loads = KneeLoads(loads.time[inside], loads.F_axial[inside], loads.M_add[inside], loads.sources)
+    if moment_source == "net":
+        if time is None or knee_adduction_moment is None:
+            raise UnloaderError("moment_source = 'net' needs time and knee_adduction_moment")
+        loads.M_add = np.interp(loads.time, np.asarray(time, dtype=float), np.asarray(knee_adduction_moment, dtype=float))
+        loads.sources["M_add"] = "RNEA net knee adduction moment (interpolated onto the JointReaction time)"
+        if estimate is not None and cfg.muscle_frontal_moment:
+            loads.M_muscle = np.interp(loads.time, np.asarray(dynamics.time, dtype=float), estimate[0].frontal_moment)
+            loads.M_add = loads.M_add + loads.M_muscle
+            loads.sources["M_add"] += " + the muscle-group estimate's frontal moment"
+    if estimate is not None:  # the IK + GRF answer, for comparison
+        loads.F_estimate = np.interp(loads.time, np.asarray(dynamics.time, dtype=float), estimate[0].F_axial)
+    return loads
 
 
 # --------------------------------------------------------------------------- penetration dynamics

@@ -115,7 +115,7 @@ class TrialSummary:
     peak_tissue_moment_nm: float = float("nan")  # frontal moment the collateral soft tissue carries at lift-off, in stance
     lift_off_fraction: float = float("nan")  # stance frames (braced foot loaded) with one condyle lifted off
     axial_source: str = ""  # where F_axial came from: "joint_reaction" (the trial's file) or "estimate" (IK + GRF)
-    peak_total_bw: float = float("nan")  # unbraced peak compressive force MCF + LCF
+    peak_total_bw: float = float("nan")  # unbraced peak compressive force F_axial
     peak_estimate_bw: float = float("nan")  # the IK + GRF estimate's peak, also when F_axial is a JointReaction's
 
     @classmethod
@@ -255,10 +255,14 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
     """Contact: the knee's axial force and frontal moment, the arms, the compartment loads."""
     from pipeline.contact import contact_stage, knee_loads_from_trial
     from pipeline.contact_arms import arms_for_run
-    from pipeline.knee_compression import coupler_constraints, with_consistent_couplers
+    from pipeline.knee_compression import (coupler_constraints, leg_coordinate_senses, leg_moment_columns,
+                                           with_consistent_couplers)
 
     # the estimate's hip and ankle moments with coupled coordinates (the patella) as constrained
     loads_dynamics, _ = with_consistent_couplers(dynamics, kmodel, coupler_constraints(spec.model))
+    senses = None
+    if config.contact.estimate == "muscle_groups":  # the model's own sense of its hip and ankle coordinates
+        senses = leg_coordinate_senses(kmodel, spec.side, leg_moment_columns(loads_dynamics, spec.side))
     loads = knee_loads_from_trial(
         trial,
         side=spec.side,
@@ -266,6 +270,7 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
         dynamics=loads_dynamics,
         joint_name=getattr(kmodel.knee, "joint_name", f"knee_{spec.side}"),
         tibia_body=kmodel.knee.tibia_body,
+        leg_senses=senses,
     )
     arms = arms_for_run(kmodel, dynamics, loads, config.contact)
     return contact_stage(loads.time, loads.F_axial, loads.M_add, config.contact, M_muscle=loads.M_muscle,
@@ -454,8 +459,8 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         peak_tissue_moment_nm=float(np.max(np.abs(contact.tissue_moment[stance]), initial=0.0)),
         lift_off_fraction=float(np.mean((contact.lift_off_lateral | contact.lift_off_medial)[stance])) if stance.any() else 0.0,
         axial_source="joint_reaction" if contact.sources.get("F_axial", "").startswith("OpenSim JointReaction") else "estimate",
-        peak_total_bw=float(np.max(contact.MCF + contact.LCF) / body_weight),
-        peak_estimate_bw=float(np.max(contact.F_estimate if contact.F_estimate is not None else contact.F_axial) / body_weight),
+        peak_total_bw=float(np.max(contact.F_axial) / body_weight),
+        peak_estimate_bw=_peak_estimate_bw(contact, body_weight),
     )
 
 
@@ -553,11 +558,20 @@ def _stance_frames(contact, trial, side: str, threshold_n: float = 20.0) -> np.n
     return mask
 
 
+def _peak_estimate_bw(contact, body_weight: float) -> float:
+    """The IK + GRF muscle-group estimate's peak, BW: F_axial itself when it is the estimate, the
+    stored F_estimate beside a JointReaction force, NaN without one (the single-muscle estimate)."""
+    if contact.sources.get("F_axial", "").startswith("muscle-group estimate"):
+        return float(np.max(contact.F_axial) / body_weight)
+    return float(np.max(contact.F_estimate) / body_weight) if contact.F_estimate is not None else float("nan")
+
+
 def _axial_source_line(row: TrialSummary) -> str:
     """Where the compressive force came from, and the other source's peak when there is one."""
     if row.axial_source == "joint_reaction":
-        return (f"compressive force   from the JointReaction file: peak {row.peak_total_bw:.2f} BW (the IK + GRF "
-                f"muscle-group estimate: {row.peak_estimate_bw:.2f} BW; [contact] axial_source = \"estimate\" uses it)")
+        beside = (f" (the IK + GRF muscle-group estimate: {row.peak_estimate_bw:.2f} BW; [contact] axial_source = "
+                  f"\"estimate\" uses it)" if np.isfinite(row.peak_estimate_bw) else "")
+        return f"compressive force   from the JointReaction file: peak {row.peak_total_bw:.2f} BW{beside}"
     return f"compressive force   muscle-group estimate from IK + GRF: peak {row.peak_total_bw:.2f} BW"
 
 

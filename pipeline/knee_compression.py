@@ -41,9 +41,11 @@ Sign conventions (SI: N, N·m): ``M_ke`` is the dynamics stage's ``kfm`` (+ = in
 extensor moment); the hip flexion, hip adduction and ankle coordinates' generalized forces
 are taken from the OpenSim ID column names (``hip_flexion_r_moment``, ``hip_flex_r_moment``;
 ``hip_adduction_r_moment``, ``hip_add_r_moment``; ``ankle_angle_r_moment``,
-``ankle_flex_r_moment``), + = hip flexor, + = hip adductor, + = ankle dorsiflexor, on both
-sides, as in every OpenSim gait model (Gait2354/2392, Rajagopal, Lenhart). A model without a
-hip adduction coordinate (a planar model) gets no iliotibial-band force. The intersegmental axial force
+``ankle_flex_r_moment``), + = hip flexor, + = hip adductor, + = ankle dorsiflexor, as
+in Gait2354/2392 and Rajagopal models on both legs; a model that turns a coordinate the other
+way (JAM's lenhart2015 and DM: ``hip_add_l`` + abducts) is read with the sense its own
+kinematics give (:func:`leg_coordinate_senses`). A model without a hip adduction coordinate (a
+planar model) gets no iliotibial-band force. The intersegmental axial force
 is ``−fy`` of the femur's force on the tibia in the tibia frame (Y proximal), so swing-phase
 distraction counts negative.
 
@@ -177,6 +179,12 @@ class CompressionConfig:
                 raise UnloaderError(
                     f"contact.compression.{name} must be within ±{MAX_MUSCLE_OFFSET_M} m of the knee centre, not {getattr(self, name)}"
                 )
+        for name in ("y_gas_medial_m", "y_ham_medial_m"):  # + medial: a sign slip would swap the compartments
+            if getattr(self, name) < 0:
+                raise UnloaderError(f"contact.compression.{name} is a medial place (+ medial): it must be >= 0, not {getattr(self, name)}")
+        for name in ("y_gas_lateral_m", "y_ham_lateral_m", "y_itb_m"):
+            if getattr(self, name) > 0:
+                raise UnloaderError(f"contact.compression.{name} is a lateral place (+ medial): it must be <= 0, not {getattr(self, name)}")
 
     @property
     def y_gastrocnemius_m(self) -> float:
@@ -284,15 +292,68 @@ def leg_moments(dynamics, side: str) -> dict[str, np.ndarray]:
     }
 
 
-def compression_from_dynamics(dynamics, side: str, cfg: CompressionConfig | None = None) -> tuple[MuscleGroupForces, str]:
-    """The muscle-group estimate on a :class:`~pipeline.dynamics.DynamicsResult`, and its source line."""
+def leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], delta_rad: float = 1e-3) -> dict[str, float]:
+    """±1 per leg moment so that sense × generalized force is the anatomical internal moment.
+
+    Most OpenSim models give the left leg's coordinates the right leg's anatomical sense (+ hip
+    flexion, + adduction, + dorsiflexion), but not all: JAM's lenhart2015 and DM turn
+    ``hip_add_l`` about +X, so + abducts the left hip. The sense is read off the model itself,
+    by forward kinematics from the default pose (OpenSim ground: X anterior, Y up, Z right):
+    +δ of the hip flexion coordinate moves the knee anteriorly, of the hip adduction
+    coordinate medially (−Z right, +Z left), of the ankle coordinate tilts the foot's anterior
+    axis up. ``columns``: {"hip_flex", "hip_add", "ankle_dorsi"} → ID column (None: no such
+    coordinate). Senses default to +1 where the motion says nothing (a coordinate that moves
+    neither body).
+    """
+    from pipeline.model.kinematics import body_poses
+
+    names = list(kmodel.coordinate_names)
+    knee = kmodel.knees.get(side) if getattr(kmodel, "knees", None) else None
+    tibia = getattr(knee, "tibia_body", None) or f"tibia_{side}"
+    bodies = kmodel.body_names
+    medial = np.array([0.0, 0.0, -1.0 if side == "r" else 1.0])
+    base = np.asarray(kmodel.defaults, dtype=float)[None, :]
+    origins0, rotations0, _ = body_poses(kmodel, base)
+    senses = {}
+    for key, column in columns.items():
+        coordinate = re.sub(r"_(moment|force)$", "", column) if column else None
+        if coordinate not in names:
+            senses[key] = 1.0
+            continue
+        moved = base.copy()
+        moved[0, names.index(coordinate)] += delta_rad
+        origins, rotations, _ = body_poses(kmodel, moved)
+        if key == "ankle_dorsi":
+            turned = [b for b in range(len(bodies)) if not np.allclose(rotations[0, b], rotations0[0, b], atol=1e-12)]
+            change = rotations[0, turned[0], 1, 0] - rotations0[0, turned[0], 1, 0] if turned else 0.0  # anterior axis' Y
+        elif tibia in bodies:
+            shift = origins[0, bodies.index(tibia)] - origins0[0, bodies.index(tibia)]
+            change = shift[0] if key == "hip_flex" else float(shift @ medial)
+        else:
+            change = 0.0
+        senses[key] = -1.0 if change < 0 else 1.0
+    return senses
+
+
+def compression_from_dynamics(
+    dynamics, side: str, cfg: CompressionConfig | None = None, senses: dict[str, float] | None = None,
+) -> tuple[MuscleGroupForces, str]:
+    """The muscle-group estimate on a :class:`~pipeline.dynamics.DynamicsResult`, and its source line.
+
+    ``senses`` (:func:`leg_coordinate_senses`): ±1 per leg moment (``hip_flex``, ``hip_add``,
+    ``ankle_dorsi``) turning the model's generalized forces into anatomical moments; default +1
+    (the OpenSim convention of Gait2354/2392 and Rajagopal models on both legs).
+    """
     cfg = cfg or CompressionConfig()
+    senses = {"hip_flex": 1.0, "hip_add": 1.0, "ankle_dorsi": 1.0, **(senses or {})}
     legs = leg_moments(dynamics, side)
-    hip_add = legs["hip_add"] if legs["hip_add"] is not None else 0.0
+    hip_add = senses["hip_add"] * legs["hip_add"] if legs["hip_add"] is not None else 0.0
     forces = muscle_group_forces(
-        -np.asarray(dynamics.f_knee_tibia)[:, 1], dynamics.kfm, legs["hip_flex"], legs["ankle_dorsi"], cfg, M_hip_add=hip_add,
+        -np.asarray(dynamics.f_knee_tibia)[:, 1], dynamics.kfm, senses["hip_flex"] * legs["hip_flex"],
+        senses["ankle_dorsi"] * legs["ankle_dorsi"], cfg, M_hip_add=hip_add,
     )
     hip, ankle = legs["columns"]
+    flipped = [k for k, v in senses.items() if v < 0]
     itb = (
         f"tensor fasciae latae {cfg.tfl_share:g} of hip abduction ({legs['hip_add_column']})"
         if legs["hip_add_column"] else "no iliotibial band (the model has no hip adduction coordinate)"
@@ -301,8 +362,16 @@ def compression_from_dynamics(dynamics, side: str, cfg: CompressionConfig | None
         f"muscle-group estimate from RNEA moments (knee kfm, {hip}, {ankle}): gastrocnemius {cfg.gastroc_share:g} "
         f"of plantarflexion, hamstrings {cfg.hamstring_share:g} of hip extension, rectus femoris "
         f"{cfg.rectus_share:g} of hip flexion, {itb}, co-contraction {cfg.cocontraction:g}"
+        + (f"; the model's {', '.join(flipped)} coordinate turned the other way (sense from its kinematics)" if flipped else "")
     )
     return forces, source
+
+
+def leg_moment_columns(dynamics, side: str) -> dict[str, str | None]:
+    """The ID columns of the side's hip flexion, hip adduction and ankle moments (for :func:`leg_coordinate_senses`)."""
+    legs = leg_moments(dynamics, side)
+    hip, ankle = legs["columns"]
+    return {"hip_flex": hip, "hip_add": legs["hip_add_column"], "ankle_dorsi": ankle}
 
 
 # --------------------------------------------------------------------------- coupled coordinates

@@ -262,6 +262,7 @@ def test_a_signal_inside_a_native_callback_is_delivered_again_after_it(monkeypat
     inside, outside = namespace["callback"](), _sys._getframe()
     sent = []
     monkeypatch.setattr(cli, "_redeliver_later", lambda signum, delay_s=0.05: sent.append(signum))
+    monkeypatch.setattr(cli, "_terminated", False)
     cli._raise_terminated(signal.SIGTERM, inside)
     cli._raise_interrupted(signal.SIGINT, inside)
     assert sent == [signal.SIGTERM, signal.SIGINT] and cli._terminated
