@@ -203,3 +203,21 @@ def test_a_jointreaction_file_shorter_than_the_trial_is_said(caplog):
     with caplog.at_level("WARNING"):
         loads = knee_loads_from_trial(SimpleNamespace(joint_reaction=table("r", [-2500.0] * 4, [0.0] * 4)), dynamics=dyn)
     assert len(loads.time) == 4 and "covers 0-0.03 s of the analysed 0-0.08 s" in caplog.text
+
+
+def test_a_jointreaction_file_longer_than_the_window_is_cropped_to_it():
+    """run --start/--end: the JointReaction frames outside the analysed window are left out (one
+    frame of margin each side), not held at the window's end values."""
+    dyn = _stance_dynamics(n=4)
+    dyn.time = dyn.time + 0.03  # the analysed window 0.03-0.06 s of a file over 0-0.10 s
+    loads = knee_loads_from_trial(SimpleNamespace(joint_reaction=table("r", [-2500.0] * 11, [0.0] * 11)), dynamics=dyn)
+    np.testing.assert_allclose(loads.time, [0.02, 0.03, 0.04, 0.05, 0.06, 0.07])
+    assert len(loads.M_add) == len(loads.F_estimate) == len(loads.M_muscle) == 6
+
+
+def test_joint_reaction_source_without_a_file_is_a_user_error():
+    from pipeline.contact import ContactConfig
+
+    with pytest.raises(UnloaderError, match="needs a JointReaction file"):
+        knee_loads_from_trial(SimpleNamespace(joint_reaction=None), dynamics=_stance_dynamics(),
+                              cfg=ContactConfig(axial_source="joint_reaction"))
