@@ -180,20 +180,29 @@ def read_storage(
     -0.9642
     """
     path = Path(path)
-    lines = _read_lines(path)
+    text = _read_text(path)
+    lines, body = _head(text)  # the lines up to the column names, the numbers' text after them
+    if lines is None:
+        lines = _split_lines(text)
     end = _endheader_index(lines, path)
     header, key_lines = _parse_header(lines[:end], path)
     column_index = _column_line_index(lines, end, path)
     separator = _separator_of(lines[column_index])
     raw_names = _split_fields(lines[column_index], separator)
     names = _column_names(raw_names, path, column_index + 1)
-    rows = [(number, text) for number, text in enumerate(lines[column_index + 1 :], column_index + 2) if text.strip()]
-    values = _parse_numbers(rows, separator, names, path)
-    _check_counts(header, key_lines, len(rows), len(names), path, column_index + 1)
-    row_lines = np.array([number for number, _ in rows], dtype=int)
-    if len(rows) < min_rows:
+    fast = _parse_block(body, separator, len(names)) if body is not None else None
+    if fast is not None:  # one compiled pass over the block (pipeline.opensim.fast_numbers)
+        values, block_lines = fast
+        row_lines = block_lines + (column_index + 1)
+    else:
+        lines = lines if body is None else _split_lines(text)
+        rows = [(number, text) for number, text in enumerate(lines[column_index + 1 :], column_index + 2) if text.strip()]
+        values = _parse_numbers(rows, separator, names, path)
+        row_lines = np.array([number for number, _ in rows], dtype=int)
+    _check_counts(header, key_lines, len(row_lines), len(names), path, column_index + 1)
+    if len(row_lines) < min_rows:
         raise UnloaderError(
-            f"only {len(rows)} data row(s); at least {min_rows} needed", file=path, line=column_index + 1
+            f"only {len(row_lines)} data row(s); at least {min_rows} needed", file=path, line=column_index + 1
         )
     time = values[:, 0].copy()
     _check_time_increasing(time, row_lines, path)
@@ -221,7 +230,40 @@ def read_storage(
     )
 
 
-def _read_lines(path: Path) -> list[str]:
+def _split_lines(text: str) -> list[str]:
+    return [line.rstrip("\r") for line in text.split("\n")]
+
+
+_HEAD_LINES = 64  # lines split off first to find the header and the column names
+
+
+def _head(text: str) -> tuple[list[str] | None, bytes | None]:
+    """(the lines through the column-name line, the UTF-8 text after it) when both are found
+    in the file's first lines and more lines follow; else (None, None): split the whole file."""
+    parts = text.split("\n", _HEAD_LINES)
+    if len(parts) <= _HEAD_LINES:
+        return None, None
+    lines = [line.rstrip("\r") for line in parts[:-1]]
+    end = next((i for i, line in enumerate(lines) if _strip_header_line(line).lower() == "endheader"), None)
+    if end is None:
+        return None, None
+    column = next((i for i in range(end + 1, len(lines)) if lines[i].strip()), None)
+    if column is None:
+        return None, None
+    offset = sum(len(part) + 1 for part in parts[: column + 1])
+    return lines[: column + 1], text[offset:].encode("utf-8")
+
+
+def _parse_block(body: bytes, separator: str | None, n_columns: int):
+    """The compiled parse of the numeric block, or None (not available, or anything unusual)."""
+    from pipeline.opensim import fast_numbers
+
+    if not fast_numbers.available():
+        return None
+    return fast_numbers.parse_block(body, separator, n_columns)
+
+
+def _read_text(path: Path) -> str:
     raw = read_input_bytes(path, "a storage file")
     try:
         text = raw.decode("utf-8")
@@ -234,7 +276,7 @@ def _read_lines(path: Path) -> list[str]:
     if "\x00" in text:
         before = text[: text.index("\x00")]
         raise UnloaderError("not a text file (NUL byte)", file=path, line=before.count("\n") + 1)
-    return [line.rstrip("\r") for line in text.split("\n")]
+    return text
 
 
 def _endheader_index(lines: list[str], path: Path) -> int:
