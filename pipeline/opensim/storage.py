@@ -615,8 +615,10 @@ def write_storage(path: str | os.PathLike, table: Table, *, name: str | None = N
         "endheader",
         "\t".join(["time", *table.columns]),
     ]
-    body = np.column_stack([time, data]).tolist()
-    lines.extend("\t".join(map(repr, row)) for row in body)
+    body = np.column_stack([time, data])
+    if len(body):  # one %-format over every number: the same repr text as row by row, without a join per row
+        row = "\t".join(["%r"] * body.shape[1])
+        lines.append("\n".join([row] * len(body)) % tuple(body.ravel().tolist()))
     _write_atomically(path, "\n".join(lines) + "\n")
     return path
 
