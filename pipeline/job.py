@@ -541,9 +541,9 @@ def _plot_concurrently(stages: dict, out_dir: Path):
     """
     import multiprocessing
 
-    from pipeline.plots import plot_all
-
     if "fork" not in multiprocessing.get_all_start_methods():
+        from pipeline.plots import plot_all
+
         figures = plot_all(stages, out_dir)
         return lambda: figures
     context = multiprocessing.get_context("fork")
@@ -551,6 +551,8 @@ def _plot_concurrently(stages: dict, out_dir: Path):
 
     def child() -> None:
         try:
+            from pipeline.plots import plot_all  # imported here: pyplot's import overlaps the page too
+
             send.send(("ok", [str(p) for p in plot_all(stages, out_dir)]))
         except BaseException as exc:  # reported by the parent
             send.send(("error", f"{type(exc).__name__}: {exc}"))

@@ -315,14 +315,16 @@ def simulate_aba(setup: ClosedLoopSetup, d: np.ndarray, *, t_max: float | None =
     ds = np.asarray(d, dtype=float).tolist()
     knee = KneeFloat(setup.knee) if setup.knee is not None else None
     u, tau_k, f_m, f_l = 0.0, 0.0, 0.0, 0.0
+    h_theta, h_omega, h_command, h_torque, h_robust, h_knee, h_mcf, h_lcf = (out[name] for name in _HISTORIES)
+    with_gravity = bool(setup.gravity)
     for k in range(n):
-        grav = plant.gravity(theta) if setup.gravity else 0.0
+        grav = plant.gravity(theta) if with_gravity else 0.0
         command, v = brace_command_float(theta, omega, r0s[k], r1s[k], r2s[k], nonlinear[k] + grav + ff[k], gains, rho, eps)
         torque = t_max if command > t_max else (-t_max if command < -t_max else command)
         if knee is not None:
             tau_k, f_m, f_l, u = knee.step(k, theta, u)
-        for name, value in zip(_HISTORIES, (theta, omega, command, torque, v, tau_k, f_m, f_l)):
-            out[name][k] = value
+        h_theta[k], h_omega[k], h_command[k], h_torque[k] = theta, omega, command, torque
+        h_robust[k], h_knee[k], h_mcf[k], h_lcf[k] = v, tau_k, f_m, f_l
         theta, omega = hard_stop_float(*plant.step(theta, omega, torque + ds[k] - nonlinear[k] + tau_k, dt), stop)
     return {k: np.array(v) for k, v in out.items()}
 
