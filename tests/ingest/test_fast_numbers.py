@@ -75,3 +75,13 @@ def test_shipped_files_read_the_same_with_and_without_the_compiled_parse(name, m
     slow = read_storage(path)
     assert np.array_equal(fast.data, slow.data) and np.array_equal(fast.time, slow.time)
     assert np.array_equal(fast.row_lines, slow.row_lines) and fast.columns == slow.columns
+
+
+@pytest.mark.parametrize("fmt", [repr, "%.17e".__mod__, "%.19g".__mod__, "%.15g".__mod__, "%.3e".__mod__])
+def test_every_exponent_range_and_subnormals_are_strtods(fmt):
+    """Random bit patterns (every binary exponent, subnormals included) in 17-19 and fewer digits:
+    the Eisel-Lemire path, Clinger's and strtod's agree with Python's float on every value."""
+    rng = np.random.default_rng(5)
+    x = rng.integers(0, 2**63 - 2**52, 60000, dtype=np.int64).view(np.float64)
+    x = np.concatenate([x[np.abs(x) < 1.7e308], [5e-324, 2.2250738585072009e-308, 2.2250738585072014e-308, 9007199254740993.0]])
+    _same("\n".join(fmt(float(v)) for v in x), None, 1)
