@@ -249,10 +249,13 @@ def _kernel():
 
 
 def available() -> bool:
-    """True when the compiled parser can run (numba installed and not disabled)."""
-    from pipeline.control import compiled
+    """True when the compiled parser can run: numba installed and not disabled (UNLOADER_NUMBA=0),
+    as for the other compiled loops (:func:`pipeline.control.compiled.available`, not imported
+    here: the control package costs a reader half a second)."""
+    import importlib.util
+    import os
 
-    return compiled.available()
+    return os.environ.get("UNLOADER_NUMBA", "1") != "0" and importlib.util.find_spec("numba") is not None
 
 
 def parse_block(body: bytes, separator: str | None, n_columns: int) -> tuple[np.ndarray, np.ndarray] | None:

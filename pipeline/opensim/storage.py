@@ -254,11 +254,21 @@ def _head(text: str) -> tuple[list[str] | None, bytes | None]:
     return lines[: column + 1], text[offset:].encode("utf-8")
 
 
+_COMPILED_FROM_BYTES = 32 << 20  # a block this large pays for starting numba in a process without it
+
+
 def _parse_block(body: bytes, separator: str | None, n_columns: int):
-    """The compiled parse of the numeric block, or None (not available, or anything unusual)."""
+    """The compiled parse of the numeric block, or None (not available, not worth it, or anything unusual).
+
+    Starting numba costs a process 0.5-1 s once (a fresh ``unloader id`` does not otherwise use
+    it); the compiled parse saves ~15 ns per byte. So it runs where numba is already loaded
+    (a batch worker, a run past its first trial) or on a block large enough to pay for it.
+    """
+    import sys
+
     from pipeline.opensim import fast_numbers
 
-    if not fast_numbers.available():
+    if not fast_numbers.available() or ("numba" not in sys.modules and len(body) < _COMPILED_FROM_BYTES):
         return None
     return fast_numbers.parse_block(body, separator, n_columns)
 

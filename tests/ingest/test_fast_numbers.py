@@ -69,8 +69,13 @@ def test_anything_unusual_is_left_to_the_general_path(text, separator, n):
 
 @pytest.mark.parametrize("name", ["subject01/subject01_walk1_ik.mot", "subject01/subject01_walk1_grf.mot"])
 def test_shipped_files_read_the_same_with_and_without_the_compiled_parse(name, monkeypatch):
+    import numba  # noqa: F401  (loaded: the reader then takes the compiled path whatever the size)
+
     path = shipped_file("datasets", name)
+    calls, original = [], fast_numbers.parse_block
+    monkeypatch.setattr(fast_numbers, "parse_block", lambda *args: calls.append(1) or original(*args))
     fast = read_storage(path)
+    assert calls == [1]
     monkeypatch.setattr(fast_numbers, "available", lambda: False)
     slow = read_storage(path)
     assert np.array_equal(fast.data, slow.data) and np.array_equal(fast.time, slow.time)
