@@ -11,8 +11,8 @@ every frame); the shipped trial is only 1.2 s.
 Measured, in one process, alternating rounds:
 
 - **page**: ``pipeline.playback.results.playback_from_results`` from the results file to the
-  written standalone page (the model loaded once beforehand, as ``unloader run`` reuses
-  it): read, resample to the 30 fps display rate, kinematics, arrows, meshes, encoding;
+  written standalone page (the model loaded once beforehand, as the page loads it:
+  :func:`pipeline.playback.display_geometry.display_model`): read, resample to the 30 fps display rate, kinematics, arrows, meshes, encoding;
 - **baseline**: the same scene with the animation lowered by meshcat's own
   ``meshcat.animation.Animation`` (one key dict per frame and property, float64), the
   encoding the page used before.
@@ -128,9 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--rounds", type=int, default=5)
     args = parser.parse_args(argv)
-    from pipeline.model import load_model
+    from pipeline.playback.display_geometry import display_model
 
-    brace_model = load_model("subject01", brace=True, geometry=True)
+    brace_model = display_model("subject01")  # what the page loads: visuals read from the URDF, no BVHs
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         results = synthetic_results(tmp / "long.h5", brace_model)
