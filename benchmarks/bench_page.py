@@ -12,7 +12,8 @@ Measured, in one process, alternating rounds:
 
 - **page**: ``pipeline.playback.results.playback_from_results`` from the results file to the
   written standalone page (the model loaded once beforehand, as the page loads it:
-  :func:`pipeline.playback.display_geometry.display_model`): read, resample to the 30 fps display rate, kinematics, arrows, meshes, encoding;
+  :func:`pipeline.playback.display_geometry.display_model`): read, resample to the 30 fps
+  display rate, kinematics, arrows, meshes, encoding;
 - **baseline**: the same scene with the animation lowered by meshcat's own
   ``meshcat.animation.Animation`` (one key dict per frame and property, float64), the
   encoding the page used before.
