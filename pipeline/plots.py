@@ -32,8 +32,12 @@ def _cycle(events, time, values):
 def _save(fig, path: Path) -> Path:
     """Write a figure atomically (temporary name, then rename) and close it."""
     temporary = temporary_beside(path, suffix=".png")
+    # fixed margins in inches (title above, tick labels and axis label below and left) instead of
+    # bbox_inches="tight": its layout pass was a third of the plots' time
+    width, height = fig.get_size_inches()
+    fig.subplots_adjust(left=1.0 / width, right=1 - 0.2 / width, top=1 - 0.4 / height, bottom=0.55 / height)
     try:
-        fig.savefig(temporary, dpi=110, bbox_inches="tight")
+        fig.savefig(temporary, dpi=110)
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
