@@ -29,15 +29,19 @@ def _cycle(events, time, values):
     return percent, resampled
 
 
-def _save(fig, path: Path) -> Path:
-    """Write a figure atomically (temporary name, then rename) and close it."""
+def _save(fig, path: Path, *, fixed_margins: bool = False) -> Path:
+    """Write a figure atomically (temporary name, then rename) and close it.
+
+    ``fixed_margins``: one column of axes with a title above — margins in inches instead of
+    ``bbox_inches="tight"``, whose layout pass is a third of such a figure's time (the run's
+    plots); other figures (suptitles, grids of axes) keep the tight bounding box.
+    """
     temporary = temporary_beside(path, suffix=".png")
-    # fixed margins in inches (title above, tick labels and axis label below and left) instead of
-    # bbox_inches="tight": its layout pass was a third of the plots' time
-    width, height = fig.get_size_inches()
-    fig.subplots_adjust(left=1.0 / width, right=1 - 0.2 / width, top=1 - 0.4 / height, bottom=0.55 / height)
+    if fixed_margins:
+        width, height = fig.get_size_inches()
+        fig.subplots_adjust(left=1.0 / width, right=1 - 0.2 / width, top=1 - 0.4 / height, bottom=0.55 / height)
     try:
-        fig.savefig(temporary, dpi=110)
+        fig.savefig(temporary, dpi=110, **({} if fixed_margins else {"bbox_inches": "tight"}))
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
@@ -65,7 +69,7 @@ def knee_moments(events, dynamics, out: Path) -> Path:
     ax1.set_ylabel("adduction [N·m/kg]")
     ax2.plot(pct, kfm, "tab:blue")
     ax2.set_ylabel("flexion [N·m/kg]")
-    return _save(fig, out)
+    return _save(fig, out, fixed_margins=True)
 
 
 def penetration(events, contact, unloading, out: Path) -> Path:
@@ -82,7 +86,7 @@ def penetration(events, contact, unloading, out: Path) -> Path:
     ax1.set_ylabel("medial δ [mm]")
     ax2.set_ylabel("lateral δ [mm]")
     ax1.legend(fontsize=7, ncol=3)
-    return _save(fig, out)
+    return _save(fig, out, fixed_margins=True)
 
 
 def compartment_forces(events, contact, unloading, out: Path) -> Path:
@@ -98,7 +102,7 @@ def compartment_forces(events, contact, unloading, out: Path) -> Path:
     ax1.set_ylabel("MCF [BW]")
     ax2.set_ylabel("LCF [BW]")
     ax1.legend(fontsize=7, ncol=3)
-    return _save(fig, out)
+    return _save(fig, out, fixed_margins=True)
 
 
 def separation_angle(events, contact, unloading, out: Path) -> Path:
@@ -109,7 +113,7 @@ def separation_angle(events, contact, unloading, out: Path) -> Path:
         pct, theta = _cycle(events, contact.time, np.rad2deg(case.theta_s))
         ax.plot(pct, theta, color=colour, ls=style, label=name)
     ax.legend(fontsize=7, ncol=3)
-    return _save(fig, out)
+    return _save(fig, out, fixed_margins=True)
 
 
 def _last_cycle(control):
@@ -129,7 +133,7 @@ def adduction_tracking(control, out: Path) -> Path:
     ax1.legend(fontsize=8)
     ax2.plot(pct, np.rad2deg(control.error[mask]), "tab:red")
     ax2.set_ylabel("error [deg]")
-    return _save(fig, out)
+    return _save(fig, out, fixed_margins=True)
 
 
 def brace_torque(control, out: Path) -> Path:
@@ -142,7 +146,7 @@ def brace_torque(control, out: Path) -> Path:
         ax.axhline(sign * control.t_max_nm, color="tab:red", ls=":", lw=1)
     ax.plot([], [], color="tab:red", ls=":", label=f"±T_max = {control.t_max_nm:g} N·m")
     ax.legend(fontsize=8)
-    return _save(fig, out)
+    return _save(fig, out, fixed_margins=True)
 
 
 def torque_sweep(sweep, out: Path) -> Path:
@@ -161,7 +165,7 @@ def torque_sweep(sweep, out: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title("Torque saturation sweep")
-    return _save(fig, out)
+    return _save(fig, out, fixed_margins=True)
 
 
 def unloading_per_torque(curve, out: Path) -> Path:
@@ -189,7 +193,7 @@ def unloading_per_torque(curve, out: Path) -> Path:
     ax2.semilogy(curve.t_max_nm, np.maximum(np.rad2deg(curve.max_abs_error_rad), 1e-4), "o-", ms=3, color="tab:green")
     ax2.set_ylabel("max |e| [deg]")
     ax2.set_xlabel("saturation T_max [N·m]")
-    return _save(fig, out)
+    return _save(fig, out, fixed_margins=True)
 
 
 def plot_all(stages: dict, out_dir: str | Path) -> list[Path]:
