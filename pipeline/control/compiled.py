@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 
 import numpy as np
 
@@ -286,18 +287,22 @@ def _knee_torque_loop(d_M, d_L, r_MA, r_LA, s, K1, K2, f_total, moment0, law_n, 
 
 
 _JIT: dict = {}
+_JIT_LOCK = threading.Lock()  # threaded workers (dask) may ask for the loops at the same time
 
 
 def _jit(name: str):
     """The compiled loop ``name``; the per-element helpers are compiled first and rebound here, so the loops call them."""
     if not _JIT:
-        import numba
+        with _JIT_LOCK:
+            if not _JIT:
+                import numba
 
-        jit = numba.njit(cache=True, nogil=True)
-        g = globals()
-        for helper in ("_force", "_newton_settle"):
-            g[helper] = jit(g[helper])
-        _JIT.update((loop, jit(g[loop])) for loop in ("_settle_loop", "_knee_torque_loop", "_bisect_settle_loop"))
+                jit = numba.njit(cache=True, nogil=True)
+                g = globals()
+                for helper in ("_force", "_newton_settle"):
+                    g[helper] = jit(getattr(g[helper], "py_func", g[helper]))
+                loops = {loop: jit(g[loop]) for loop in ("_settle_loop", "_knee_torque_loop", "_bisect_settle_loop")}
+                _JIT.update(loops)  # filled in one step: another thread sees all of it or none
     return _JIT[name]
 
 

@@ -18,6 +18,8 @@ None, and the reader's general path (which names the problem) takes over.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 _KERNEL = None
@@ -235,16 +237,21 @@ def _scan(buf, separator, n_columns, powers, t_hi, t_lo, values, bits, row_start
     return row, slow, length
 
 
+_KERNEL_LOCK = threading.Lock()  # threaded workers may parse at the same time
+
+
 def _kernel():
     global _KERNEL
     if _KERNEL is None:
-        import numba
+        with _KERNEL_LOCK:
+            if _KERNEL is None:
+                import numba
 
-        jit = numba.njit(cache=True, nogil=True)
-        g = globals()
-        for helper in ("_full_multiplication", "_eisel_lemire"):  # compiled first: the scan calls them
-            g[helper] = jit(g[helper])
-        _KERNEL = jit(_scan)
+                jit = numba.njit(cache=True, nogil=True)
+                g = globals()
+                for helper in ("_full_multiplication", "_eisel_lemire"):  # compiled first: the scan calls them
+                    g[helper] = jit(getattr(g[helper], "py_func", g[helper]))
+                _KERNEL = jit(_scan)
     return _KERNEL
 
 
