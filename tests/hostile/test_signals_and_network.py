@@ -66,7 +66,7 @@ def test_sigterm_of_run_cleans_up_and_keeps_the_previous_set(tmp_path):
     config.write_text("[contact]\noa_fraction = 0.6\n")
     process = _start(*own_trial_args(trial, out, "-c", config), log=tmp_path / "run.log")
     _wait_for(lambda: any(out.glob(f"{STAGING_PREFIX}*")), process)  # computing, its staging folder made
-    time.sleep(0.1)  # inside the run (a whole default run may now take ~1 s after the staging folder appears)
+    time.sleep(0.5)
     assert _terminate(process) == 143
     text = (tmp_path / "run.log").read_text()
     assert "Traceback" not in text and "terminated" in text, text
