@@ -191,7 +191,7 @@ def read_storage(
     raw_names = _split_fields(lines[column_index], separator)
     names = _column_names(raw_names, path, column_index + 1)
     fast = _parse_block(body, separator, len(names)) if body is not None else None
-    if fast is not None:  # one compiled pass over the block (pipeline.opensim.fast_numbers)
+    if fast is not None:  # a large plain block, by pandas' C reader
         values, block_lines = fast
         row_lines = block_lines + (column_index + 1)
     else:
@@ -254,23 +254,42 @@ def _head(text: str) -> tuple[list[str] | None, bytes | None]:
     return lines[: column + 1], text[offset:].encode("utf-8")
 
 
-_COMPILED_FROM_BYTES = 32 << 20  # a block this large pays for starting numba in a process without it
+_PANDAS_FROM_BYTES = 24 << 20  # a block this large pays for importing pandas (~0.3 s) in a process without it
+_PANDAS_LOADED_FROM_BYTES = 1 << 20  # with pandas already imported (a batch worker), any large block
 
 
 def _parse_block(body: bytes, separator: str | None, n_columns: int):
-    """The compiled parse of the numeric block, or None (not available, not worth it, or anything unusual).
+    """(values, 1-based line of each row within the block) by pandas' C reader, or None.
 
-    Starting numba costs a process 0.5-1 s once (a fresh ``unloader id`` does not otherwise use
-    it); the compiled parse saves ~15 ns per byte. So it runs where numba is already loaded
-    (a batch worker, a run past its first trial) or on a block large enough to pay for it.
+    For large numeric blocks (a 10,000-frame trial's 600 Hz GRF is ~30 MB) pandas' C parser is
+    ~4x faster than ``np.fromstring``, with correctly rounded doubles. It is used only where it
+    pays (pandas already imported, or a block large enough for its import) and only for a plain
+    block: every line a row of ``n_columns`` finite numbers, no blank lines. Anything else —
+    a short or long row, a word, ``nan``, a blank line — returns None and the reader's general
+    path, which names the problem with its line, takes over.
     """
     import sys
 
-    from pipeline.opensim import fast_numbers
-
-    if not fast_numbers.available() or ("numba" not in sys.modules and len(body) < _COMPILED_FROM_BYTES):
+    if len(body) < (_PANDAS_LOADED_FROM_BYTES if "pandas" in sys.modules else _PANDAS_FROM_BYTES):
         return None
-    return fast_numbers.parse_block(body, separator, n_columns)
+    n_lines = body.count(b"\n") + (0 if body.endswith(b"\n") else 1)
+    import io
+    import warnings
+
+    import pandas as pd
+
+    sep = {"\t": "\t", ",": ","}.get(separator, r"\s+")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # float_precision: deprecated in pandas 3, where round trip is the default
+            frame = pd.read_csv(io.BytesIO(body), sep=sep, header=None, engine="c", skip_blank_lines=False,
+                                float_precision="round_trip", dtype=float)
+    except (ValueError, pd.errors.ParserError):
+        return None
+    values = frame.to_numpy(dtype=float)
+    if values.shape != (n_lines, n_columns) or not np.isfinite(values).all():
+        return None
+    return values, np.arange(1, n_lines + 1)
 
 
 def _read_text(path: Path) -> str:

@@ -1,0 +1,59 @@
+"""A large numeric block (a 10,000-frame trial's 600 Hz GRF) is parsed by pandas' C reader: the
+same numbers, bit for bit, as the reader's general path; anything unusual is left to the general
+path, which names the problem with its line."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.opensim import storage
+from pipeline.opensim.storage import read_storage
+from pipeline.paths import shipped_file
+
+
+@pytest.fixture
+def always_large(monkeypatch):
+    """Every block counts as large (the shipped files are small)."""
+    monkeypatch.setattr(storage, "_PANDAS_FROM_BYTES", 0)
+    monkeypatch.setattr(storage, "_PANDAS_LOADED_FROM_BYTES", 0)
+
+
+@pytest.mark.parametrize("name", ["subject01/subject01_walk1_ik.mot", "subject01/subject01_walk1_grf.mot",
+                                  "rajagopal_walk/grf_walk.mot"])
+def test_shipped_files_read_the_same_through_pandas(name, monkeypatch, always_large):
+    path = shipped_file("datasets", name)
+    calls, original = [], storage._parse_block
+    monkeypatch.setattr(storage, "_parse_block", lambda *args: calls.append(original(*args)) or calls[-1])
+    fast = read_storage(path)
+    assert calls and calls[0] is not None
+    monkeypatch.setattr(storage, "_parse_block", lambda *args: None)
+    slow = read_storage(path)
+    assert np.array_equal(fast.data.view(np.int64), slow.data.view(np.int64))
+    assert np.array_equal(fast.time, slow.time) and np.array_equal(fast.row_lines, slow.row_lines)
+
+
+def test_random_doubles_in_every_format_are_correctly_rounded(always_large):
+    rng = np.random.default_rng(7)
+    x = np.concatenate([rng.normal(0, 1, 30000) * 10.0 ** rng.integers(-300, 300, 30000), rng.uniform(-2000, 2000, 30000)])
+    rows = x.reshape(-1, 6)
+    for fmt in (repr, "%.8f".__mod__, "%.6e".__mod__, "%.17g".__mod__):
+        text = "\n".join("\t".join(fmt(float(v)) for v in row) for row in rows) + "\n"
+        values, lines = storage._parse_block(text.encode(), "\t", 6)
+        expected = np.array([float(cell) for cell in text.split()]).reshape(-1, 6)
+        assert np.array_equal(values.view(np.int64), expected.view(np.int64)) and lines[-1] == len(rows)
+
+
+@pytest.mark.parametrize("text, separator, n", [
+    ("1 2\n3\n", None, 2), ("1 2 3\n", None, 2), ("1 nan\n", None, 2), ("1 inf\n", None, 2), ("1 2x\n", None, 2),
+    ("1 2\n\n3 4\n", None, 2), ("1\t2\t\n", "\t", 2), ("1,,2\n", ",", 3),
+])
+def test_anything_unusual_is_left_to_the_general_path(text, separator, n, always_large):
+    assert storage._parse_block(text.encode(), separator, n) is None
+
+
+def test_small_blocks_do_not_import_pandas(monkeypatch):
+    import sys
+
+    monkeypatch.delitem(sys.modules, "pandas", raising=False)
+    assert storage._parse_block(b"1 2\n3 4\n", None, 2) is None and "pandas" not in sys.modules
