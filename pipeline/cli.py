@@ -32,12 +32,17 @@ class Terminated(KeyboardInterrupt):
 _terminated = False  # set by the SIGTERM handler: a command that caught the interruption still exits 143
 
 
+# Code that swallows an exception raised in it: llvmlite's callbacks into Python (numba writing its
+# kernel cache: "Exception ignored ..." with a traceback) and trimesh's package import, which
+# wraps its optional subpackages in ``except BaseException`` (an interruption there is lost and
+# the run goes on to publish its results).
+_SWALLOWING_CODE = ("llvmlite", f"trimesh{os.sep}__init__.py")
+
+
 def _in_native_callback(frame) -> bool:
-    """Whether the signal arrived inside a C library's callback into Python (llvmlite writing
-    numba's compiled-kernel cache): an exception raised there cannot unwind the program, Python
-    prints it as "Exception ignored ..." with a traceback and carries on."""
+    """Whether the signal arrived inside code that would swallow the exception (:data:`_SWALLOWING_CODE`)."""
     while frame is not None:
-        if "llvmlite" in frame.f_code.co_filename:
+        if any(marker in frame.f_code.co_filename for marker in _SWALLOWING_CODE):
             return True
         frame = frame.f_back
     return False

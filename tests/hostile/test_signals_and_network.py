@@ -56,7 +56,8 @@ def _terminate(process: subprocess.Popen) -> int:
         raise AssertionError(f"no exit within {SIGTERM_EXIT_BOUND_S} s of SIGTERM") from None
 
 
-def test_sigterm_of_run_cleans_up_and_keeps_the_previous_set(tmp_path):
+@pytest.mark.parametrize("delay_s", [0.1, 0.5])  # 0.1 s: during the imports of the contact stage (trimesh)
+def test_sigterm_of_run_cleans_up_and_keeps_the_previous_set(tmp_path, delay_s):
     from pipeline.cli import main
 
     trial, out = copy_trial(tmp_path / "trial"), tmp_path / "out"
@@ -66,7 +67,7 @@ def test_sigterm_of_run_cleans_up_and_keeps_the_previous_set(tmp_path):
     config.write_text("[contact]\noa_fraction = 0.6\n")
     process = _start(*own_trial_args(trial, out, "-c", config), log=tmp_path / "run.log")
     _wait_for(lambda: any(out.glob(f"{STAGING_PREFIX}*")), process)  # computing, its staging folder made
-    time.sleep(0.5)
+    time.sleep(delay_s)
     assert _terminate(process) == 143
     text = (tmp_path / "run.log").read_text()
     assert "Traceback" not in text and "terminated" in text, text
@@ -248,17 +249,19 @@ def test_not_a_results_file_refused(make, command, tmp_path, capsys):
     assert REFUSAL_TIMEOUT_S  # decided at once: no computing happens
 
 
-def test_a_signal_inside_a_native_callback_is_delivered_again_after_it(monkeypatch):
-    """SIGTERM or Ctrl-C while llvmlite calls back into Python (numba writing its kernel cache):
-    an exception raised there would be printed as "Exception ignored ... Traceback" and lost, so
-    the handler sends the signal again once the callback has returned; elsewhere it raises."""
+@pytest.mark.parametrize("swallower", ["/site-packages/llvmlite/binding/executionengine.py", "/site-packages/trimesh/__init__.py"])
+def test_a_signal_inside_code_that_swallows_it_is_delivered_again_after_it(monkeypatch, swallower):
+    """SIGTERM or Ctrl-C while llvmlite calls back into Python (numba writing its kernel cache: an
+    exception there is printed as "Exception ignored ... Traceback" and lost) or while trimesh's
+    package imports its subpackages under ``except BaseException`` (the run went on and published
+    its results): the handler sends the signal again once that code has returned; elsewhere it raises."""
     import signal
     import sys as _sys
 
     from pipeline import cli
 
     namespace = {"sys": _sys}
-    exec(compile("def callback():\n    return sys._getframe()\n", "/site-packages/llvmlite/binding/executionengine.py", "exec"), namespace)
+    exec(compile("def callback():\n    return sys._getframe()\n", swallower, "exec"), namespace)
     inside, outside = namespace["callback"](), _sys._getframe()
     sent = []
     monkeypatch.setattr(cli, "_redeliver_later", lambda signum, delay_s=0.05: sent.append(signum))
