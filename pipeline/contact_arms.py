@@ -206,6 +206,21 @@ def arm_geometry_from_meshes(
     )
 
 
+def _knee_placements(kmodel, femur_joint: int, tibia_joint: int) -> tuple[np.ndarray, np.ndarray]:
+    """(knee frame in the tibia joint's frame, femur joint's frame in the knee frame), 4×4, at the
+    model's default pose: where the knee surfaces sit relative to the knee frame."""
+    import pinocchio as pin
+
+    frame = kmodel.model.frames[kmodel.knee_frame_id]
+    if frame.parentJoint != tibia_joint:
+        raise UnloaderError(f"model {kmodel.name!r}: the tibia surface is not on the knee frame's joint")
+    data = kmodel.data()
+    pin.forwardKinematics(kmodel.model, data, kmodel.default_configuration())
+    knee_in_tibia = _homogeneous(frame.placement.rotation, frame.placement.translation)
+    relative = data.oMi[tibia_joint].inverse() * data.oMi[femur_joint]
+    return knee_in_tibia, np.linalg.inv(knee_in_tibia) @ _homogeneous(relative.rotation, relative.translation)
+
+
 def _joint_mesh(kmodel, label: str) -> tuple[trimesh.Trimesh, int]:
     """A collision mesh of the model in its parent joint's frame (m), and that joint."""
     from pipeline.model.meshes import _collision_mesh, _mesh_arrays
@@ -219,20 +234,11 @@ def arm_geometry(kmodel) -> ArmGeometry:
 
     The condyles are split at the model's default pose (as ``condyle_geometry`` does).
     """
-    import pinocchio as pin
-
     if kmodel.collision_model is None:
         raise UnloaderError(f"model {kmodel.name!r} was loaded without geometry: load_model(..., geometry=True)")
     femur, femur_joint = _joint_mesh(kmodel, "femur_subchondral")
     tibia, tibia_joint = _joint_mesh(kmodel, "tibia_subchondral")
-    frame = kmodel.model.frames[kmodel.knee_frame_id]
-    if frame.parentJoint != tibia_joint:
-        raise UnloaderError(f"model {kmodel.name!r}: the tibia surface is not on the knee frame's joint")
-    data = kmodel.data()
-    pin.forwardKinematics(kmodel.model, data, kmodel.default_configuration())
-    knee_in_tibia = _homogeneous(frame.placement.rotation, frame.placement.translation)
-    femur_in_tibia = data.oMi[tibia_joint].inverse() * data.oMi[femur_joint]
-    femur_in_knee = np.linalg.inv(knee_in_tibia) @ _homogeneous(femur_in_tibia.rotation, femur_in_tibia.translation)
+    knee_in_tibia, femur_in_knee = _knee_placements(kmodel, femur_joint, tibia_joint)
     return arm_geometry_from_meshes(femur, tibia, knee_in_tibia=knee_in_tibia, femur_in_knee=femur_in_knee,
                                     lateral_sign=kmodel.knee.lateral_sign, femur_joint=femur_joint,
                                     tibia_joint=tibia_joint)
@@ -300,21 +306,12 @@ def knee_arm_geometry(kmodel) -> ArmGeometry | None:
     (path, size, modification time), their placement and the knee frame: a batch worker
     running many trials of one model reads and prepares the meshes once.
     """
-    import pinocchio as pin
-
     meshes = _urdf_knee_meshes(kmodel)
     if meshes is None:
         return None
     femur_file, femur_scale, femur_pose, femur_joint = meshes["femur_subchondral"]
     tibia_file, tibia_scale, tibia_pose, tibia_joint = meshes["tibia_subchondral"]
-    frame = kmodel.model.frames[kmodel.knee_frame_id]
-    if frame.parentJoint != tibia_joint:
-        raise UnloaderError(f"model {kmodel.name!r}: the tibia surface is not on the knee frame's joint")
-    data = kmodel.data()
-    pin.forwardKinematics(kmodel.model, data, kmodel.default_configuration())
-    knee_in_tibia = _homogeneous(frame.placement.rotation, frame.placement.translation)
-    relative = data.oMi[tibia_joint].inverse() * data.oMi[femur_joint]
-    femur_in_knee = np.linalg.inv(knee_in_tibia) @ _homogeneous(relative.rotation, relative.translation)
+    knee_in_tibia, femur_in_knee = _knee_placements(kmodel, femur_joint, tibia_joint)
     stats = [(str(f.resolve()), f.stat().st_size, f.stat().st_mtime_ns) for f in (femur_file, tibia_file)]
     key = (tuple(stats), femur_scale.tobytes(), femur_pose.tobytes(), tibia_scale.tobytes(), tibia_pose.tobytes(),
            femur_in_knee.round(12).tobytes(), knee_in_tibia.round(12).tobytes(), float(kmodel.knee.lateral_sign),
