@@ -426,9 +426,7 @@ def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | Non
     (3000.0, 60.0)
     """
     sign = frontal_moment_sign(side)
-    joint = joint_name or f"knee_{side}"
-    body = tibia_body or f"tibia_{side}"
-    prefix = f"{joint}_on_{body}_in_{body}_"
+    joint, body, prefix = _knee_reaction_columns(side, joint_name, tibia_body)
     wanted = [prefix + c for c in ("fy", "mx")]
     file = getattr(table, "path", None)
     if not all(c in table.columns for c in wanted):
@@ -449,6 +447,14 @@ def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | Non
     M_add = sign * np.asarray(table.column(prefix + "mx"), dtype=float)
     source = f"OpenSim JointReaction {prefix}fy (F_axial = -fy), {prefix}mx (M_add = {'-' if sign < 0 else '+'}mx)"
     return KneeLoads(np.asarray(table.time, dtype=float), F_axial, M_add, {"F_axial": source, "M_add": source})
+
+
+def _knee_reaction_columns(side: str, joint_name: str | None, tibia_body: str | None) -> tuple[str, str, str]:
+    """(joint, child body, column prefix) of the knee's reaction on the tibia in the tibia:
+    ``<joint>_on_<tibia>_in_<tibia>_``; default ``knee_<side>`` on ``tibia_<side>``."""
+    joint = joint_name or f"knee_{side}"
+    body = tibia_body or f"tibia_{side}"
+    return joint, body, f"{joint}_on_{body}_in_{body}_"
 
 
 def _warn_if_jointreaction_is_shorter(table, jr_time: np.ndarray, time: np.ndarray) -> None:
@@ -472,9 +478,8 @@ def _has_knee_columns(table, side: str, joint_name: str | None, tibia_body: str 
     estimate is used; a table of this knee expressed in ground is an error with its fix
     (:func:`knee_loads_from_joint_reaction`), since the user meant it for this knee.
     """
-    joint = joint_name or f"knee_{side}"
-    body = tibia_body or f"tibia_{side}"
-    if all(f"{joint}_on_{body}_in_{body}_{c}" in table.columns for c in ("fy", "mx")):
+    joint, body, prefix = _knee_reaction_columns(side, joint_name, tibia_body)
+    if all(prefix + c in table.columns for c in ("fy", "mx")):
         return True
     if f"{joint}_on_{body}_in_ground_fy" in table.columns:
         return True  # refused with the fix by knee_loads_from_joint_reaction

@@ -219,6 +219,16 @@ def _settle_loop(dm, dl, F, K1, K2, hm, hl, law_n, tol, iterations, out):
         out[i] = _newton_settle(dm[i], dl[i], F[i], K1[i], K2[i], hm[i], hl[i], law_n, tol, iterations)
 
 
+def _force_and_slope(x, k1, k2, law_n, h):
+    """The two-layer law's elastic force (N) at depth ``x`` (m) and its slope dF/dx (N/m)."""
+    c = min(max(x, 0.0), h)
+    b = max(x - h, 0.0)
+    if law_n == 1.5:
+        sc, sb = math.sqrt(c), math.sqrt(b)
+        return k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
+    return k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
+
+
 def _newton_settle(dm, dl, f, k1, k2, h_m, h_l, law_n, tol, iterations):
     """One element of :func:`_settle_loop`: u (m) with F(dm + u) + F(dl + u) = f (0 for f ≤ 0)."""
     if not f > 0.0:
@@ -228,22 +238,8 @@ def _newton_settle(dm, dl, f, k1, k2, h_m, h_l, law_n, tol, iterations):
     hi = lo + abs(dm - dl) + 2.0 * (h_m + h_l) + (f / k2) ** inv_n + (f / k1) ** inv_n
     u = min(max(0.0, lo), hi)
     for _ in range(iterations):
-        x = dm + u
-        c = min(max(x, 0.0), h_m)
-        b = max(x - h_m, 0.0)
-        if law_n == 1.5:
-            sc, sb = math.sqrt(c), math.sqrt(b)
-            f_m, g_m = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
-        else:
-            f_m, g_m = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
-        x = dl + u
-        c = min(max(x, 0.0), h_l)
-        b = max(x - h_l, 0.0)
-        if law_n == 1.5:
-            sc, sb = math.sqrt(c), math.sqrt(b)
-            f_l, g_l = k1 * c * sc + k2 * b * sb, 1.5 * (k1 * sc + k2 * sb)
-        else:
-            f_l, g_l = k1 * c**law_n + k2 * b**law_n, law_n * (k1 * c ** (law_n - 1) + k2 * b ** (law_n - 1))
+        f_m, g_m = _force_and_slope(dm + u, k1, k2, law_n, h_m)
+        f_l, g_l = _force_and_slope(dl + u, k1, k2, law_n, h_l)
         r = f_m + f_l - f
         if r > 0:
             hi = u
@@ -299,7 +295,7 @@ def _jit(name: str):
 
                 jit = numba.njit(cache=True, nogil=True)
                 g = globals()
-                for helper in ("_force", "_newton_settle"):
+                for helper in ("_force", "_force_and_slope", "_newton_settle"):  # callees before callers
                     g[helper] = jit(getattr(g[helper], "py_func", g[helper]))
                 loops = {loop: jit(g[loop]) for loop in ("_settle_loop", "_knee_torque_loop", "_bisect_settle_loop")}
                 _JIT.update(loops)  # filled in one step: another thread sees all of it or none
