@@ -403,7 +403,8 @@ def frontal_moment_sign(side: str) -> float:
     return -1.0 if side == "r" else 1.0
 
 
-def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | None = None, tibia_body: str | None = None) -> KneeLoads:
+def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | None = None, tibia_body: str | None = None,
+                                   need_moment: bool = True) -> KneeLoads:
     """F_axial and M_add from an OpenSim JointReaction table (knee reaction on the tibia, in the tibia).
 
     Columns ``<joint>_on_<tibia>_in_<tibia>_fy`` and ``..._mx``, with the joint and child body
@@ -412,8 +413,10 @@ def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | Non
     compressive force is ``F_axial = −fy``; ``M_add = s·mx`` with s from :func:`frontal_moment_sign`.
     Check: subject01 walk1 peaks at fy = −3125 N, mx = −71 N·m at 1.2 s (late stance,
     adduction). A table expressed in ground (``..._in_ground_``) is refused with the fix: its
-    components need the tibia's orientation, which JointReaction gives directly with
-    ``express_in_frame = child``. ``table`` has ``time``, ``columns`` and ``column(name)``.
+    components need the tibia's orientation (a run re-expresses it with the model's kinematics
+    first: :mod:`pipeline.joint_reaction_frames`). ``need_moment=False``: only ``fy`` is needed
+    (M_add comes from elsewhere) and a table without ``mx`` gives M_add = NaN.
+    ``table`` has ``time``, ``columns`` and ``column(name)``.
 
     Example
     -------
@@ -427,8 +430,14 @@ def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | Non
     """
     sign = frontal_moment_sign(side)
     joint, body, prefix = _knee_reaction_columns(side, joint_name, tibia_body)
-    wanted = [prefix + c for c in ("fy", "mx")]
+    wanted = [prefix + c for c in (("fy", "mx") if need_moment else ("fy",))]
     file = getattr(table, "path", None)
+    if need_moment and prefix + "fy" in table.columns and prefix + "mx" not in table.columns:
+        raise UnloaderError(
+            f"the JointReaction file gives {joint}'s force but not its moment on {body} (a load on the femur is about "
+            f"the femur's joint frame): moment_source = 'joint_reaction' needs the load on the tibia, re-run "
+            f"JointReaction with apply_on_bodies = child", file=file,
+        )
     if not all(c in table.columns for c in wanted):
         in_ground = f"{joint}_on_{body}_in_ground_fy"
         if in_ground in table.columns:
@@ -444,7 +453,10 @@ def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | Non
             file=file,
         )
     F_axial = -np.asarray(table.column(prefix + "fy"), dtype=float)
-    M_add = sign * np.asarray(table.column(prefix + "mx"), dtype=float)
+    if prefix + "mx" in table.columns:
+        M_add = sign * np.asarray(table.column(prefix + "mx"), dtype=float)
+    else:
+        M_add = np.full_like(F_axial, np.nan)  # not given (a load on the femur); the net moment is used
     source = f"OpenSim JointReaction {prefix}fy (F_axial = -fy), {prefix}mx (M_add = {'-' if sign < 0 else '+'}mx)"
     return KneeLoads(np.asarray(table.time, dtype=float), F_axial, M_add, {"F_axial": source, "M_add": source})
 
@@ -479,7 +491,7 @@ def _has_knee_columns(table, side: str, joint_name: str | None, tibia_body: str 
     (:func:`knee_loads_from_joint_reaction`), since the user meant it for this knee.
     """
     joint, body, prefix = _knee_reaction_columns(side, joint_name, tibia_body)
-    if all(prefix + c in table.columns for c in ("fy", "mx")):
+    if prefix + "fy" in table.columns:
         return True
     if f"{joint}_on_{body}_in_ground_fy" in table.columns:
         return True  # refused with the fix by knee_loads_from_joint_reaction
@@ -571,7 +583,7 @@ def knee_loads_from_trial(
     elif table is not None and cfg.axial_source == "estimate":
         log.info("contact.axial_source = 'estimate': the JointReaction file's force is not used (archived with the results)")
     if table is not None and (jr_axial or moment_source == "joint_reaction"):
-        jr = knee_loads_from_joint_reaction(table, side, joint_name, tibia_body)
+        jr = knee_loads_from_joint_reaction(table, side, joint_name, tibia_body, need_moment=moment_source == "joint_reaction")
     else:
         jr = None
     estimate = None

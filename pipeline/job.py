@@ -255,6 +255,7 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
     """Contact: the knee's axial force and frontal moment, the arms, the compartment loads."""
     from pipeline.contact import contact_stage, knee_loads_from_trial
     from pipeline.contact_arms import arms_for_run
+    from pipeline.joint_reaction_frames import knee_reaction_in_tibia
     from pipeline.knee_compression import (coupler_constraints, leg_coordinate_senses, leg_moment_columns,
                                            with_consistent_couplers)
 
@@ -263,6 +264,8 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
     senses = None
     if config.contact.estimate == "muscle_groups":  # the model's own sense of its hip and ankle coordinates
         senses = leg_coordinate_senses(kmodel, spec.side, leg_moment_columns(loads_dynamics, spec.side))
+    if getattr(trial, "joint_reaction", None) is not None:  # OpenSim's other layouts (ground, the femur) → the tibia's
+        trial = dataclasses.replace(trial, joint_reaction=knee_reaction_in_tibia(trial.joint_reaction, kmodel, dynamics, spec.side))
     loads = knee_loads_from_trial(
         trial,
         side=spec.side,
