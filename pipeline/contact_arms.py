@@ -806,7 +806,7 @@ def arms_for_run(kmodel, dynamics, loads, cfg) -> dict:
                                   coal=cfg.mesh_point == "closest")
     inputs = mesh.contact_inputs(loads.time, sources)
     if cfg.arms == "auto":
-        reason = implausible_mesh_arms(inputs["r_MA"], inputs["r_LA"])
+        reason = implausible_mesh_arms(inputs["r_MA"], inputs["r_LA"], loaded_frames(loads.F_axial))
         if reason:  # the MR surfaces do not sit on this knee as they should (e.g. an implant, an odd frame)
             log.warning("%s: mesh contact arms %s; using the fixed %g-mm split (contact.arms = 'mesh' forces them)",
                         getattr(kmodel, "name", "model"), reason, cfg.intercondylar_distance_m * 1e3)
@@ -816,18 +816,32 @@ def arms_for_run(kmodel, dynamics, loads, cfg) -> dict:
     return inputs
 
 
-ARM_RANGE_M = (0.012, 0.035)  # mean compartment arm, m: half of a 24–70 mm condyle-centre spacing
-ARM_RATIO_MAX = 2.0  # mean lateral/medial arm ratio either way
+ARM_RANGE_M = (0.012, 0.035)  # compartment arm, m: half of a 24–70 mm condyle-centre spacing
+ARM_RATIO_MAX = 2.0  # lateral/medial arm ratio either way
+LOADED_FRACTION = 0.5  # a frame is loaded when F_axial is at least this fraction of its peak
+MAX_IMPLAUSIBLE_LOADED = 0.10  # share of loaded frames whose arms may be out of range
 
 
-def implausible_mesh_arms(r_MA, r_LA) -> str:
+def loaded_frames(F_axial) -> np.ndarray:
+    """Frames where the knee carries at least half of its peak compressive force (stance peaks):
+    where the arms decide the compartment loads."""
+    f = np.asarray(F_axial, dtype=float)
+    peak = np.nanmax(f) if f.size else 0.0
+    return f >= LOADED_FRACTION * peak if peak > 0 else np.ones(f.shape, dtype=bool)
+
+
+def implausible_mesh_arms(r_MA, r_LA, loaded=None) -> str:
     """Why per-frame mesh arms cannot be a knee's (empty string when they can).
 
     The medial and lateral contact centres of natural and implanted knees sit roughly symmetric
     about the knee centre, 40–50 mm apart (Lerner et al. 2015; Kutzner's instrumented implants):
     a mean arm outside 12–35 mm or one arm more than twice the other means the MR-derived
     surfaces are not registered on this knee (an implant model, a knee frame far from the
-    condyles), and the fixed split is the better estimate.
+    condyles), and the fixed split is the better estimate. The same holds frame by frame where
+    the knee is loaded (``loaded``, a mask; default every frame): kinematics that move the tibia
+    off the femur's condyles (a 6-DOF knee's plain IK, say) give arms of a few millimetres there,
+    and with them a lift-off the knee does not have. More than 10 % of loaded frames out of
+    range is implausible.
 
     Example
     -------
@@ -835,11 +849,24 @@ def implausible_mesh_arms(r_MA, r_LA) -> str:
     ''
     >>> implausible_mesh_arms([0.0096], [0.0361])
     'mean medial arm 9.6 mm, lateral 36.1 mm'
+    >>> implausible_mesh_arms([0.020, 0.020, 0.005, 0.021], [0.022, 0.021, 0.013, 0.022])
+    'medial 5.0-21.0 mm, lateral 13.0-22.0 mm on loaded frames: out of 12-35 mm or unbalanced on 25 % of them'
     """
+    r_MA, r_LA = np.asarray(r_MA, dtype=float), np.asarray(r_LA, dtype=float)
     m, l = float(np.nanmean(r_MA)), float(np.nanmean(r_LA))
     low, high = ARM_RANGE_M
     if not (low <= m <= high and low <= l <= high and max(m, l) <= ARM_RATIO_MAX * min(m, l)):
         return f"mean medial arm {m * 1e3:.1f} mm, lateral {l * 1e3:.1f} mm"
+    mask = np.ones(r_MA.shape, dtype=bool) if loaded is None else np.broadcast_to(np.asarray(loaded, dtype=bool), r_MA.shape)
+    if mask.any():
+        a, b = r_MA[mask], r_LA[mask]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            bad = ~((a >= low) & (a <= high) & (b >= low) & (b <= high) & (np.maximum(a, b) <= ARM_RATIO_MAX * np.minimum(a, b)))
+        share = float(np.mean(bad))
+        if share > MAX_IMPLAUSIBLE_LOADED:
+            return (f"medial {np.nanmin(a) * 1e3:.1f}-{np.nanmax(a) * 1e3:.1f} mm, lateral {np.nanmin(b) * 1e3:.1f}-"
+                    f"{np.nanmax(b) * 1e3:.1f} mm on loaded frames: out of {low * 1e3:.0f}-{high * 1e3:.0f} mm or "
+                    f"unbalanced on {100 * share:.0f} % of them")
     return ""
 
 
