@@ -849,10 +849,15 @@ def implausible_mesh_arms(r_MA, r_LA, loaded=None) -> str:
     ''
     >>> implausible_mesh_arms([0.0096], [0.0361])
     'mean medial arm 9.6 mm, lateral 36.1 mm'
+    >>> implausible_mesh_arms([0.020, -0.001], [0.022, 0.021])
+    'no valid arm on 1 of 2 frames (a contact point at or across the knee centre)'
     >>> implausible_mesh_arms([0.020, 0.020, 0.005, 0.021], [0.022, 0.021, 0.013, 0.022])
     'medial 5.0-21.0 mm, lateral 13.0-22.0 mm on loaded frames: out of 12-35 mm or unbalanced on 25 % of them'
     """
     r_MA, r_LA = np.asarray(r_MA, dtype=float), np.asarray(r_LA, dtype=float)
+    invalid = ~((r_MA > 0) & (r_LA > 0))  # NaN or a contact point across the knee centre: the split cannot use it
+    if invalid.any():
+        return f"no valid arm on {int(invalid.sum())} of {invalid.size} frames (a contact point at or across the knee centre)"
     m, l = float(np.nanmean(r_MA)), float(np.nanmean(r_LA))
     low, high = ARM_RANGE_M
     if not (low <= m <= high and low <= l <= high and max(m, l) <= ARM_RATIO_MAX * min(m, l)):
