@@ -20,9 +20,11 @@ group at a time, biarticular groups first because a moment at the hip or ankle r
 5. **Co-contraction** — antagonists add a moment ``c |M_ke|`` each way (extensors and flexors),
    i.e. ``c |M_ke| (1/r_pt + 1/r_ham_knee)`` of extra compression. Inverse-dynamics-based
    estimates (and static optimisation) predict none; EMG shows some. Default ``c = 0``.
-6. **Tensor fasciae latae / iliotibial band** — its share of the internal hip abductor moment
-   over its hip abduction arm: ``F_itb = s_tfl max(−M_hadd, 0)/r_tfl_hip``. It crosses the knee
-   on the lateral side (Gerdy's tubercle), compressing it and holding the lateral side closed.
+6. **Iliotibial band** — the tract of the tensor fasciae latae and of most of gluteus maximus,
+   whose superior part abducts the hip: its share of the internal hip abductor moment over the
+   abductors' arm, ``F_itb = s_itb max(−M_hadd, 0)/r_itb_hip``. It crosses the knee on the
+   lateral side (Gerdy's tubercle), compressing it and holding the lateral side closed: it keeps
+   the lateral compartment loaded through single support, as instrumented implants measure.
 
 **Frontal plane.** Each muscle pulls the tibia towards the femur at its own mediolateral
 place ``y`` (m, + medial) where it crosses the joint line, so besides compressing the knee it
@@ -121,14 +123,16 @@ class CompressionConfig:
         "healthy gait are 0.1-0.3 (e.g. Hubley-Kozey et al. 2009), larger in knee OA",
     )
 
-    tfl_share: float = param(
-        0.074, "", "tensor fasciae latae's share of the internal hip abductor moment",
-        "Gait2392 (Delp et al. 1990) maximum isometric forces: tensor fasciae latae 233 N of 3156 N "
-        "with gluteus medius and minimus",
+    itb_share: float = param(
+        0.178, "", "the iliotibial band's share of the internal hip abductor moment",
+        "the tract takes the tensor fasciae latae and three quarters of gluteus maximus, its superior "
+        "(abducting) part among them (Gray's Anatomy, Standring 2016; Stecco et al. 2013); with Gait2392's "
+        "(Delp et al. 1990) maximum isometric forces: (tfl 233 N + 0.75 x glut_max1 573 N) of 3729 N with "
+        "gluteus medius, minimus and glut_max1",
     )
-    r_tfl_hip_m: float = param(
-        0.040, "m", "tensor fasciae latae's hip abduction moment arm",
-        "Dostal & Andrews 1981; Arnold et al. 2000 (gluteus medius and TFL 3-5 cm)",
+    r_itb_hip_m: float = param(
+        0.040, "m", "hip abduction moment arm of the muscles pulling on the iliotibial band",
+        "Dostal & Andrews 1981; Arnold et al. 2000 (gluteus medius, TFL and superior gluteus maximus 3-5 cm)",
     )
     y_patellar_tendon_m: float = param(
         -0.005, "m", "mediolateral place of the quadriceps' pull (+ medial) at the joint line",
@@ -166,10 +170,10 @@ class CompressionConfig:
     )
 
     def __post_init__(self):
-        for name in ("r_pt_m", "r_ham_knee_m", "r_ham_hip_m", "r_rf_hip_m", "r_achilles_m", "r_gas_knee_m", "r_tfl_hip_m"):
+        for name in ("r_pt_m", "r_ham_knee_m", "r_ham_hip_m", "r_rf_hip_m", "r_achilles_m", "r_gas_knee_m", "r_itb_hip_m"):
             if not getattr(self, name) > 0:
                 raise UnloaderError(f"contact.compression.{name} must be positive, not {getattr(self, name)}")
-        for name in ("hamstring_share", "rectus_share", "gastroc_share", "tfl_share", "gastroc_medial_fraction", "hamstring_medial_fraction"):
+        for name in ("hamstring_share", "rectus_share", "gastroc_share", "itb_share", "gastroc_medial_fraction", "hamstring_medial_fraction"):
             if not 0 <= getattr(self, name) <= 1:
                 raise UnloaderError(f"contact.compression.{name} must be in [0, 1], not {getattr(self, name)}")
         if not self.cocontraction >= 0:
@@ -244,7 +248,7 @@ def muscle_group_forces(
     gas = cfg.gastroc_share * np.maximum(m_pf, 0.0) / cfg.r_achilles_m
     ham = cfg.hamstring_share * np.maximum(-m_hf, 0.0) / cfg.r_ham_hip_m
     rf = cfg.rectus_share * np.maximum(m_hf, 0.0) / cfg.r_rf_hip_m
-    itb = cfg.tfl_share * np.maximum(m_habd, 0.0) / cfg.r_tfl_hip_m
+    itb = cfg.itb_share * np.maximum(m_habd, 0.0) / cfg.r_itb_hip_m
     biarticular_moment = rf * cfg.r_pt_m - ham * cfg.r_ham_knee_m - gas * cfg.r_gas_knee_m
     residual = m_ke - biarticular_moment
     vasti = np.maximum(residual, 0.0) / cfg.r_pt_m
@@ -355,7 +359,7 @@ def compression_from_dynamics(
     hip, ankle = legs["columns"]
     flipped = [k for k, v in senses.items() if v < 0]
     itb = (
-        f"tensor fasciae latae {cfg.tfl_share:g} of hip abduction ({legs['hip_add_column']})"
+        f"iliotibial band {cfg.itb_share:g} of hip abduction ({legs['hip_add_column']})"
         if legs["hip_add_column"] else "no iliotibial band (the model has no hip adduction coordinate)"
     )
     source = (

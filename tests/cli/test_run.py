@@ -151,7 +151,7 @@ def test_run_on_your_own_files(tmp_path, capsys):
 
 def test_run_with_your_jointreaction_file_uses_it_and_prints_the_estimate_beside_it(tmp_path, capsys):
     """A user's JointReaction file gives F_axial (axial_source 'auto'); the summary prints both peaks:
-    subject01's SO JointReaction 4.39 BW (its file's peak −fy, 3125 N), the IK + GRF estimate 3.94 BW."""
+    subject01's SO JointReaction 4.39 BW (its file's peak −fy, 3125 N), the IK + GRF estimate 4.07 BW."""
     import shutil
 
     files = trial_files("subject01_walk1")
@@ -164,7 +164,7 @@ def test_run_with_your_jointreaction_file_uses_it_and_prints_the_estimate_beside
             "--joint-reaction", str(tmp_path / files.joint_reaction.name), "--no-html", "--no-plots"]
     assert main(argv) == 0
     out = capsys.readouterr().out
-    assert "from the JointReaction file: peak 4.39 BW" in out and "muscle-group estimate: 3.94 BW" in out
+    assert "from the JointReaction file: peak 4.39 BW" in out and "muscle-group estimate: 4.07 BW" in out
     contact = read_stage(tmp_path / "out" / "me" / "subject01_walk1.h5", "contact", ContactResult)
     assert contact.sources["F_axial"].startswith("OpenSim JointReaction")
     assert np.max(contact.F_axial) == pytest.approx(3125.28, abs=0.01) and contact.F_estimate is not None

@@ -13,15 +13,15 @@ from pipeline.units import STANDARD_GRAVITY
 
 # README table: (trial, axial, arms, M_add) -> total peak, medial 1st/2nd peak, lateral peak, lateral min in stance (BW)
 TABLE = {
-    ("subject01_walk1", "joint_reaction", "fixed40", "net"): (4.39, 1.76, 2.88, 1.51, 0.27),
-    ("subject01_walk1", "joint_reaction", "mesh", "net"): (4.39, 1.71, 3.01, 1.43, 0.24),
-    ("subject01_walk1", "estimate", "fixed40", "net"): (3.94, 1.95, 2.64, 1.47, 0.25),
-    ("subject01_walk1", "estimate", "mesh", "net"): (3.94, 1.90, 2.73, 1.52, 0.18),
-    ("subject01_walk1", "estimate", "mesh", "kam"): (3.94, 2.04, 2.48, 1.50, 0.18),
+    ("subject01_walk1", "joint_reaction", "fixed40", "net"): (4.39, 1.69, 2.78, 1.61, 0.32),
+    ("subject01_walk1", "joint_reaction", "mesh", "net"): (4.39, 1.66, 2.92, 1.47, 0.24),
+    ("subject01_walk1", "estimate", "fixed40", "net"): (4.07, 1.93, 2.60, 1.59, 0.25),
+    ("subject01_walk1", "estimate", "mesh", "net"): (4.07, 1.90, 2.73, 1.61, 0.18),
+    ("subject01_walk1", "estimate", "mesh", "kam"): (4.07, 2.08, 2.56, 1.55, 0.18),
     ("subject01_walk1", "joint_reaction", "fixed40", "joint_reaction"): (4.39, 2.83, 4.70, 1.80, 0.00),
-    ("lenhart2015_overground17", "estimate", "fixed40", "net"): (3.89, 2.98, 3.23, 1.51, 0.00),
-    ("lenhart2015_overground17", "estimate", "mesh", "net"): (3.89, 2.73, 3.39, 1.36, 0.00),
-    ("lenhart2015_overground17", "estimate", "mesh", "kam"): (3.89, 2.88, 3.29, 1.53, 0.00),
+    ("lenhart2015_overground17", "estimate", "fixed40", "net"): (4.19, 2.91, 3.16, 1.51, 0.04),
+    ("lenhart2015_overground17", "estimate", "mesh", "net"): (4.19, 2.64, 3.28, 1.36, 0.15),
+    ("lenhart2015_overground17", "estimate", "mesh", "kam"): (4.19, 3.00, 3.44, 1.53, 0.00),
 }
 
 
@@ -37,7 +37,7 @@ def test_evidence_table_row(key):
 
 def test_estimate_against_opensim_static_optimisation_jointreaction():
     """subject01 (Gait2354): the estimate follows OpenSim's SO JointReaction (r 0.96, RMSE 0.35 BW)
-    and peaks 10 % below it (3.94 vs 4.39 BW), the side the in-vivo data lie on."""
+    and peaks 7 % below it (4.07 vs 4.39 BW), the side the in-vivo data lie on."""
     r = row("subject01_walk1", "estimate", "mesh")
     rmse, corr = r.total_vs_reference["opensim_so_jr"]
     assert corr >= 0.95 and rmse <= 0.40
@@ -46,16 +46,18 @@ def test_estimate_against_opensim_static_optimisation_jointreaction():
 
 def test_estimate_against_jam_comak():
     """lenhart2015 overground_17 vs JAM's COMAK (smith2019 knee, same trial): total r 0.96, RMSE
-    0.62 BW (COMAK peaks at 4.64 BW, the estimate at 3.89); medial r 0.98, RMSE 0.39 BW; lateral
-    r 0.69, RMSE 0.28 BW. The muscles' frontal moment brings the medial curve nearer COMAK's
-    (RMSE 0.43 BW with the net adduction moment alone) at the cost of the lateral shape (r 0.75)."""
+    0.55 BW (COMAK peaks at 4.64 BW, the estimate at 4.19); medial r 0.98, RMSE 0.42 BW; lateral
+    r 0.76, RMSE 0.23 BW. The muscles' frontal moment (the iliotibial band's above all) keeps the
+    lateral compartment loaded through stance (≥ 0.15 BW), which the net adduction moment alone
+    does not (lift-off on 4 % of stance), for a medial RMSE of 0.42 against its 0.40 BW."""
     r = row("lenhart2015_overground17", "estimate", "mesh")
     rmse, corr = r.total_vs_reference["jam_comak"]
-    assert corr >= 0.95 and rmse <= 0.65
-    assert r.medial_vs_jam[1] >= 0.97 and r.medial_vs_jam[0] <= 0.40
-    assert r.lateral_vs_jam[1] >= 0.65 and r.lateral_vs_jam[0] <= 0.30
+    assert corr >= 0.95 and rmse <= 0.60
+    assert r.medial_vs_jam[1] >= 0.97 and r.medial_vs_jam[0] <= 0.45
+    assert r.lateral_vs_jam[1] >= 0.72 and r.lateral_vs_jam[0] <= 0.25
     kam_only = row("lenhart2015_overground17", "estimate", "mesh", "kam")
-    assert r.medial_vs_jam[0] < kam_only.medial_vs_jam[0] - 0.02
+    assert r.lateral_min_stance_bw >= 0.10 and kam_only.lateral_min_stance_bw <= 0.0
+    assert r.lateral_vs_jam[0] <= kam_only.lateral_vs_jam[0]
 
 
 @pytest.mark.parametrize("name", ["subject01_walk1", "lenhart2015_overground17"])
@@ -115,7 +117,7 @@ def test_gait2392_static_optimisation_jointreaction_runs_high_too():
 def test_default_axial_source_is_the_one_nearer_the_in_vivo_range():
     """The shipped trials run from the estimate: on subject01 (default mesh arms) OpenSim's SO
     JointReaction of the generic model puts the medial peak at 3.01 BW and the total at 4.39 BW,
-    the estimate at 2.73 and 3.94 BW: both above the in-vivo ranges (medial 1.2-2.6 BW: 60-80 % of
+    the estimate at 2.73 and 4.07 BW: both above the in-vivo ranges (medial 1.2-2.6 BW: 60-80 % of
     2.2-2.6 BW total, Kutzner et al. 2010, Erhart et al. 2010), the estimate the nearer on both.
     Gait2392's SO JointReaction runs as high (4.26 BW, test above). A user's own JointReaction
     file is used when given (axial_source 'auto', tests/contact/test_knee_loads.py)."""

@@ -119,13 +119,13 @@ def _dynamics(side: str, hip_add: bool = True):
 
 
 def test_iliotibial_band_from_the_hip_abductors_loads_the_lateral_condyle():
-    """Single support: internal hip abductor moment 80 N·m → ITB 0.074·80/0.040 = 148 N, 30 mm
+    """Single support: internal hip abductor moment 80 N·m → ITB 0.178·80/0.040 = 356 N, 30 mm
     lateral. With the condyles 30 mm either side and no external moment, moment balance about the
     medial contact point puts its whole pull on the lateral condyle (closed form: MCF = 0)."""
     from pipeline.contact import frontal_balance
 
     f = muscle_group_forces(0.0, 0.0, 0.0, 0.0, M_hip_add=-80.0)
-    assert float(f.iliotibial_band) == pytest.approx(0.074 * 80.0 / 0.040)
+    assert float(f.iliotibial_band) == pytest.approx(0.178 * 80.0 / 0.040)
     assert float(f.F_axial) == pytest.approx(float(f.iliotibial_band))
     assert float(f.frontal_moment) == pytest.approx(-0.030 * float(f.iliotibial_band))
     b = frontal_balance(f.F_axial, 0.0 + f.frontal_moment, 0.030, 0.030)

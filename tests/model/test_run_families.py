@@ -61,21 +61,23 @@ class RunCase:
     def test_compartment_forces_are_those_of_walking(self, run):
         """Peaks of level walking. In vivo (instrumented implants, Kutzner et al. 2010): total
         2.2-2.6 BW (up to ~3.5 in single subjects), medial 60-80 % of it (Erhart et al. 2010).
-        The estimate (no JointReaction here) runs below OpenSim's static optimisation on subject01
-        (docs/compressive_force.md): total ≤ 4.2 BW. Medial ≤ 3.3 BW: the muscles' frontal moment
-        (the gastrocnemius' medial head) puts Gait2392's left knee at 3.13 BW with the fixed split."""
+        The estimate (no JointReaction here) stays within OpenSim's static optimisation of the generic
+        models (4.39 BW on subject01, docs/compressive_force.md): total ≤ 4.4 BW (Gait2392's right knee
+        4.26). Medial ≤ 3.3 BW: the muscles' frontal moment (the gastrocnemius' medial head) puts
+        Gait2392's left knee at 3.13 BW with the fixed split. Medial share ≥ 50 %: DM's implanted
+        right knee, with a net adduction moment of 0.12 N·m/kg, shares its load 54/46."""
         spec, (contact, _) = run
         body_weight = spec.mass * STANDARD_GRAVITY
         mcf, total = contact.MCF.max() / body_weight, (contact.MCF + contact.LCF).max() / body_weight
         medial_share = contact.MCF.sum() / (contact.MCF + contact.LCF).sum()
-        assert 1.2 < mcf < 3.3 and 2.0 < total < 4.2, (mcf, total)
-        assert 0.55 < medial_share < 0.9, medial_share
+        assert 1.2 < mcf < 3.3 and 2.0 < total < 4.4, (mcf, total)
+        assert 0.5 < medial_share < 0.9, medial_share
 
-    def test_lateral_compartment_stays_loaded_through_most_of_stance(self, run):
+    def test_lateral_compartment_stays_loaded_through_stance(self, run):
         """In vivo the lateral compartment carries load through stance (Kutzner et al. 2010). Here
-        the muscles' frontal moment keeps it loaded on all but at most 12 % of the stance frames
-        (mid-stance of lenhart2015 and Gait2392's left knee, the fixed split: measured 11.8 % and
-        10.6 %); the soft tissue carries the moment there."""
+        the muscles' frontal moment, the iliotibial band's above all, keeps it loaded on every
+        stance frame of every family and knee (with the tensor fasciae latae alone in the band it
+        lifted off on up to 11.8 % of them: lenhart2015 and Gait2392's left knee, fixed split)."""
         spec, (contact, extra) = run
         events = extra if hasattr(extra, "heel_strikes") else extra.stages["ingest"].events
         t = contact.time
@@ -85,7 +87,7 @@ class RunCase:
             stance |= (t >= hs) & (t <= to)
         stance &= contact.F_axial > 0
         assert stance.sum() > 10
-        assert np.mean(contact.LCF[stance] <= 0) <= 0.12
+        assert np.mean(contact.LCF[stance] <= 0) == 0, np.mean(contact.LCF[stance] <= 0)
 
     def test_stance_has_two_peaks_and_a_valley(self, run):
         """The in-vivo curve shape (Kutzner et al. 2010): a loading-response peak, a mid-stance
