@@ -590,7 +590,19 @@ def knee_loads_from_trial(
     if dynamics is not None and cfg.estimate == "muscle_groups":
         estimate = compression_from_dynamics(dynamics, side, cfg.compression, leg_senses)
     if jr is not None and jr_axial:
-        return _loads_from_joint_reaction_force(jr, table, cfg, moment_source, time, knee_adduction_moment, dynamics, estimate)
+        loads = _loads_from_joint_reaction_force(jr, table, cfg, moment_source, time, knee_adduction_moment, dynamics, estimate)
+        reason = implausible_joint_reaction(loads.F_axial, loads.F_estimate) if loads.F_estimate is not None else ""
+        if not reason:
+            return loads
+        where = f"{table.path}: " if getattr(table, "path", None) else ""
+        if cfg.axial_source == "joint_reaction":
+            log.warning("%sthe JointReaction file is used as asked (axial_source = 'joint_reaction'), but %s: was it made "
+                        "without the static optimisation's muscle forces (forces_file)?", where, reason)
+            return loads
+        log.warning("%sthe JointReaction file is set aside: %s (made without the static optimisation's muscle forces, "
+                    "forces_file?); F_axial from the muscle-group estimate (axial_source = 'joint_reaction' uses the file)",
+                    where, reason)
+        jr = None
     if time is None or knee_adduction_moment is None:
         raise UnloaderError(
             "no JointReaction table: give the dynamics stage's result (dynamics=) or time, "
@@ -624,21 +636,33 @@ def knee_loads_from_trial(
 
 def _loads_from_joint_reaction_force(jr: KneeLoads, table, cfg: ContactConfig, moment_source: str, time,
                                      knee_adduction_moment, dynamics, estimate) -> KneeLoads:
-    """F_axial from a JointReaction table, on its frames inside the analysed window (``time``);
-    M_add the net moment (+ the estimate's muscle moment) there, or the table's own mx."""
+    """F_axial from a JointReaction table on the analysed frames (``time``, the dynamics') it spans,
+    interpolated linearly, so that the results do not depend on the file's sampling rate; M_add
+    the net moment (+ the estimate's muscle moment) there, or the table's own mx. Without
+    ``time``: the table's own frames."""
     loads = jr
     if time is not None:
         t = np.asarray(time, dtype=float)
         _warn_if_jointreaction_is_shorter(table, loads.time, t)
-        step = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-        inside = (loads.time >= t[0] - step) & (loads.time <= t[-1] + step)  # the analysed window (--start/--end)
-        if inside.sum() >= 2 and not inside.all():
-            loads = KneeLoads(loads.time[inside], loads.F_axial[inside], loads.M_add[inside], loads.sources)
+        step = float(np.median(np.diff(loads.time))) if len(loads.time) > 1 else 0.0
+        spanned = (t >= loads.time[0] - 1e-9) & (t <= loads.time[-1] + 1e-9)
+        if spanned.sum() < 2:
+            raise UnloaderError(
+                f"the JointReaction file covers {loads.time[0]:.3g}-{loads.time[-1]:.3g} s, outside the analysed "
+                f"{t[0]:.3g}-{t[-1]:.3g} s", file=getattr(table, "path", None),
+            )
+        on = t[spanned]
+        if step > 0 and np.any(np.diff(loads.time) > 3 * step):
+            log.warning("%sthe JointReaction file has gaps in time (steps up to %.3g s): interpolated across them",
+                        f"{table.path}: " if getattr(table, "path", None) else "", float(np.max(np.diff(loads.time))))
+        loads = KneeLoads(on, np.interp(on, loads.time, loads.F_axial), np.interp(on, loads.time, loads.M_add),
+                          dict(loads.sources))
+        loads.sources["F_axial"] += " (interpolated onto the analysed frames)"
     if moment_source == "net":
         if time is None or knee_adduction_moment is None:
             raise UnloaderError("moment_source = 'net' needs time and knee_adduction_moment")
         loads.M_add = np.interp(loads.time, np.asarray(time, dtype=float), np.asarray(knee_adduction_moment, dtype=float))
-        loads.sources["M_add"] = "RNEA net knee adduction moment (interpolated onto the JointReaction time)"
+        loads.sources["M_add"] = "RNEA net knee adduction moment"
         if estimate is not None and cfg.muscle_frontal_moment:
             loads.M_muscle = np.interp(loads.time, np.asarray(dynamics.time, dtype=float), estimate[0].frontal_moment)
             loads.M_add = loads.M_add + loads.M_muscle
@@ -646,6 +670,31 @@ def _loads_from_joint_reaction_force(jr: KneeLoads, table, cfg: ContactConfig, m
     if estimate is not None:  # the IK + GRF answer, for comparison
         loads.F_estimate = np.interp(loads.time, np.asarray(dynamics.time, dtype=float), estimate[0].F_axial)
     return loads
+
+
+IMPLAUSIBLE_JR_RATIO = 2.5  # JointReaction peak / estimate peak: SO of generic models runs 1.0-1.3x (subject01 1.11, Gait2392 1.05)
+
+
+def implausible_joint_reaction(jr_force, estimate_force) -> str:
+    """Why a JointReaction file's compressive force cannot be the knee's (empty when it can).
+
+    Static optimisation's JointReaction runs at most ~30 % above the muscle-group estimate on the
+    shipped trials (subject01 4.39 vs 4.07 BW, Gait2392 4.26 vs 4.07); a file made without the
+    optimisation's muscle forces (OpenSim then applies the muscles' default states) peaks at tens
+    of body weights. A peak more than 2.5 times the estimate's is implausible.
+
+    Example
+    -------
+    >>> implausible_joint_reaction([3000.0], [2800.0])
+    ''
+    >>> implausible_joint_reaction([30000.0], [2800.0])
+    'its compressive peak is 10.7 times the IK + GRF estimate (30000 N against 2800 N)'
+    """
+    jr_peak, est_peak = float(np.nanmax(jr_force)), float(np.nanmax(estimate_force))
+    if est_peak > 0 and jr_peak > IMPLAUSIBLE_JR_RATIO * est_peak:
+        return (f"its compressive peak is {jr_peak / est_peak:.1f} times the IK + GRF estimate "
+                f"({jr_peak:.0f} N against {est_peak:.0f} N)")
+    return ""
 
 
 # --------------------------------------------------------------------------- penetration dynamics

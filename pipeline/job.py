@@ -269,7 +269,7 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
     loads = knee_loads_from_trial(
         trial,
         side=spec.side,
-        cfg=config.contact,
+        cfg=_contact_config_for_jointreaction_coverage(spec, config, kmodel, trial, dynamics),
         dynamics=loads_dynamics,
         joint_name=getattr(kmodel.knee, "joint_name", f"knee_{spec.side}"),
         tibia_body=kmodel.knee.tibia_body,
@@ -278,6 +278,36 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
     arms = arms_for_run(kmodel, dynamics, loads, config.contact)
     return contact_stage(loads.time, loads.F_axial, loads.M_add, config.contact, M_muscle=loads.M_muscle,
                          F_estimate=loads.F_estimate, **arms)
+
+
+def _contact_config_for_jointreaction_coverage(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
+    """The contact configuration, with ``axial_source = 'estimate'`` when the trial's JointReaction
+    file (with the braced knee's columns) covers less of the braced gait cycle, inside the analysed
+    window, than ``unloading.min_cycle_coverage_pct``: the contact stage runs on the file's frames
+    only, so a file of one stance would leave the correction and the torque to part of the cycle.
+    ``axial_source = 'joint_reaction'`` refuses such a file instead."""
+    from pipeline.contact import _knee_reaction_columns
+    from pipeline.ingest import cycle_coverage
+
+    table, cfg = getattr(trial, "joint_reaction", None), config.contact
+    if table is None or cfg.axial_source == "estimate" or len(table.time) < 2:
+        return cfg
+    _, _, prefix = _knee_reaction_columns(spec.side, getattr(kmodel.knee, "joint_name", None), kmodel.knee.tibia_body)
+    if prefix + "fy" not in table.columns:
+        return cfg  # not this knee's file: the contact stage sets it aside with its own warning
+    t = np.asarray(dynamics.time, dtype=float)
+    spanned = t[(t >= table.time[0] - 1e-9) & (t <= table.time[-1] + 1e-9)]
+    start, end = cycle_coverage(spanned, trial.events) if len(spanned) > 1 else (0.0, 0.0)
+    needed = config.unloading.min_cycle_coverage_pct
+    if end - start >= needed:
+        return cfg
+    where = (f"the JointReaction file covers {table.time[0]:.3f}-{table.time[-1]:.3f} s, {end - start:.0f} % of the "
+             f"{spec.side} gait cycle ({trial.events.cycle_start:.3f}-{trial.events.cycle_end:.3f} s); {needed:g} % is needed")
+    path = getattr(table, "path", None) or spec.joint_reaction
+    if cfg.axial_source == "joint_reaction":
+        raise UnloaderError(f"{where} (unloading.min_cycle_coverage_pct)", file=path)
+    log.warning("%s: %s: F_axial from the muscle-group estimate (IK + GRF) instead", path, where)
+    return dataclasses.replace(cfg, axial_source="estimate")
 
 
 def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics, unloading, contact) -> dict[str, Any]:
@@ -362,6 +392,14 @@ def _check_cycle_coverage(spec: TrialSpec, config: RunConfig, trial, time) -> fl
     return covered
 
 
+def _cycle_coverage_pct(trial, time) -> float:
+    """Percent of the braced foot's gait cycle that ``time`` (s) covers."""
+    from pipeline.ingest import cycle_coverage
+
+    start, end = cycle_coverage(np.asarray(time), trial.events)
+    return float(end - start)
+
+
 def _analysed_time(trial, config: RunConfig) -> np.ndarray:
     """The kinematics' time stamps inside the configured analysis window (the dynamics stage's)."""
     t = np.asarray(trial.time)
@@ -391,6 +429,7 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     coverage = _check_cycle_coverage(spec, config, trial, _analysed_time(trial, config))  # before the costly stages
     dynamics = inverse_dynamics(trial, kmodel, config.dynamics)
     contact = _contact(spec, config, kmodel, trial, dynamics)
+    coverage = min(coverage, _cycle_coverage_pct(trial, contact.time))  # a JointReaction file may cover less
     events = trial.events  # always a complete cycle (pipeline.gait_events), even with one heel strike
     angle, angle_source = adduction_angle_for_trial(
         trial, contact.time, side=spec.side, heel_strike=events.heel_strike, stride_time=events.stride_time,

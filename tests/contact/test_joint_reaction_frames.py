@@ -130,7 +130,8 @@ for on, frame in %r:
 
 @pytest.fixture(scope="module")
 def walker_knee_layouts(tmp_path_factory):
-    """OpenSim 4.6's JointReaction of walk_armless's walker_knee_r (0.5-0.8 s) in five layouts."""
+    """OpenSim 4.6's JointReaction of walk_armless's walker_knee_r (0.3-1.5 s: more than half of its
+    gait cycle) in five layouts, made without a forces file (the muscles' default states)."""
     from tests._opensim import require_opensim
 
     require_opensim()
@@ -139,7 +140,7 @@ def walker_knee_layouts(tmp_path_factory):
     script.write_text(_MAKE_LAYOUTS)
     args = [sys.executable, str(script), str(WALK_ARMLESS / "subject_walk_armless_18musc.osim"),
             str(WALK_ARMLESS / "subject_walk_armless_coordinates.mot"),
-            str(WALK_ARMLESS / "subject_walk_armless_external_loads.xml"), "walker_knee_r", "0.5", "0.8", str(out)]
+            str(WALK_ARMLESS / "subject_walk_armless_external_loads.xml"), "walker_knee_r", "0.3", "1.5", str(out)]
     subprocess.run(args, check=True, capture_output=True, timeout=300)
     return {layout: out / f"{layout[0]}_{layout[1]}_JR_ReactionLoads.sto" for layout in LAYOUTS}
 
@@ -177,13 +178,17 @@ def test_walker_knee_layouts_agree_with_openSims_own_tibia_frame_output(walker_k
 
 def test_run_with_the_load_on_the_femur_in_ground_uses_its_force(walker_knee_layouts, tmp_path, capsys):
     """Through the CLI: a walker knee's JointReaction on the femur, in ground (both away from the
-    tibia), gives the run of OpenSim's on-tibia-in-tibia file; the frontal moment is the net one."""
+    tibia), gives the run of OpenSim's on-tibia-in-tibia file; the frontal moment is the net one.
+    (Made without static optimisation, the files' force is not a knee's: ``axial_source =
+    'joint_reaction'`` uses them anyway.)"""
     from pipeline.cli import main
     from pipeline.contact import ContactResult
     from pipeline.job import shipped_spec
     from pipeline.results import read_stage
 
     spec = shipped_spec("walk_armless")
+    config = tmp_path / "use_the_file.toml"
+    config.write_text('[contact]\naxial_source = "joint_reaction"\n[control]\nhinge_stops = false\n')
     results = {}
     for layout in (("parent", "ground"), ("child", "child")):
         out = tmp_path / "_".join(layout)
@@ -191,7 +196,7 @@ def test_run_with_the_load_on_the_femur_in_ground_uses_its_force(walker_knee_lay
                 "--loads", str(WALK_ARMLESS / "subject_walk_armless_external_loads.xml"),
                 "--model", str(WALK_ARMLESS / "subject_walk_armless_18musc.osim"), "--side", "r",
                 "--mass", str(spec.mass), "--height", str(spec.height), "--subject", "me", "-o", str(out),
-                "--joint-reaction", str(walker_knee_layouts[layout]), "--no-html", "--no-plots"]
+                "--joint-reaction", str(walker_knee_layouts[layout]), "-c", str(config), "--no-html", "--no-plots"]
         assert main(argv) == 0, capsys.readouterr().err
         results[layout] = read_stage(next((out / "me").glob("*.h5")), "contact", ContactResult)
     femur, tibia = results.values()

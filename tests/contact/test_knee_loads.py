@@ -61,9 +61,10 @@ def test_muscle_equivalent_estimate_and_source():
 
 def test_net_moment_option_keeps_the_joint_reaction_force():
     trial = SimpleNamespace(joint_reaction=table("r", [-3000.0, -2000.0], [-70.0, -50.0]))
-    loads = knee_loads_from_trial(trial, time=[0.0, 0.02], knee_adduction_moment=[10.0, 20.0], moment_source="net")
+    loads = knee_loads_from_trial(trial, time=[0.0, 0.01, 0.02], knee_adduction_moment=[10.0, 15.0, 20.0], moment_source="net")
+    np.testing.assert_allclose(loads.time, [0.0, 0.01])  # the analysed frames the table spans
     np.testing.assert_allclose(loads.F_axial, [3000.0, 2000.0])
-    np.testing.assert_allclose(loads.M_add, [10.0, 15.0])  # interpolated onto the table's 0, 0.01 s
+    np.testing.assert_allclose(loads.M_add, [10.0, 15.0])
     assert loads.sources["M_add"].startswith("RNEA") and "JointReaction" in loads.sources["F_axial"]
     with pytest.raises(UnloaderError):
         knee_loads_from_trial(trial, moment_source="net")
@@ -206,13 +207,13 @@ def test_a_jointreaction_file_shorter_than_the_trial_is_said(caplog):
 
 
 def test_a_jointreaction_file_longer_than_the_window_is_cropped_to_it():
-    """run --start/--end: the JointReaction frames outside the analysed window are left out (one
-    frame of margin each side), not held at the window's end values."""
+    """run --start/--end: the loads are on the analysed frames; the JointReaction frames outside the
+    window are left out, not held at the window's end values."""
     dyn = _stance_dynamics(n=4)
     dyn.time = dyn.time + 0.03  # the analysed window 0.03-0.06 s of a file over 0-0.10 s
     loads = knee_loads_from_trial(SimpleNamespace(joint_reaction=table("r", [-2500.0] * 11, [0.0] * 11)), dynamics=dyn)
-    np.testing.assert_allclose(loads.time, [0.02, 0.03, 0.04, 0.05, 0.06, 0.07])
-    assert len(loads.M_add) == len(loads.F_estimate) == len(loads.M_muscle) == 6
+    np.testing.assert_allclose(loads.time, [0.03, 0.04, 0.05, 0.06])
+    assert len(loads.M_add) == len(loads.F_estimate) == len(loads.M_muscle) == 4
 
 
 def test_joint_reaction_source_without_a_file_is_a_user_error():
