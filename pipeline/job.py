@@ -357,6 +357,47 @@ def _check_sample_rates(spec: TrialSpec, trial) -> None:
                 "interpolated between coarse samples (export the GRF at its recorded rate)",
                 spec.external_loads, load.name, grf_hz, kinematics_hz,
             )
+MASS_MISMATCH = 0.15  # relative difference between the subject's mass and the model's that gets a warning
+
+
+def _check_subject_and_loads(spec: TrialSpec, trial, kmodel) -> None:
+    """Warn about inputs that run but mislead: a subject mass far from the scaled model's (every BW
+    figure, and ``unloader compare``, divides by it), and a vertical ground reaction mostly
+    downward (a force plate's sign convention: OpenSim wants the force of the ground on the foot,
+    +Y up in ground; with it negated no heel strike is found and the loads are wrong)."""
+    model_mass = float(sum(inertia.mass for inertia in kmodel.model.inertias))
+    if model_mass > 0 and abs(spec.mass - model_mass) > MASS_MISMATCH * model_mass:
+        log.warning("%s: the subject's mass %.1f kg differs from the model's %.1f kg by %.0f %%: the BW figures use %.1f kg "
+                    "(--mass)", spec.kinematics, spec.mass, model_mass, 100 * abs(spec.mass - model_mass) / model_mass, spec.mass)
+    vertical = [np.asarray(load.force, dtype=float)[:, 1] for load in trial.external_loads
+                if load.force_expressed_in == "ground" and len(load.force)]
+    if vertical:
+        up, down = max(float(np.max(v)) for v in vertical), -min(float(np.min(v)) for v in vertical)
+        if down > 0.5 * spec.mass * STANDARD_GRAVITY and down > 2.0 * max(up, 0.0):
+            log.warning("%s: the vertical ground reaction is mostly downward (down to %.0f N, up to %.0f N): OpenSim wants the "
+                        "force of the ground on the foot, +Y up; is the force plates' sign flipped?", spec.external_loads,
+                        -down, up)
+
+
+def _unloading_text(bw: float) -> str:
+    """Medial unloading (BW) in words: a negative value is more medial load, not unloading."""
+    if round(bw, 2) < 0:
+        return f"no medial unloading ({-bw:.2f} BW more medial load than unbraced)"
+    return f"{_no_negative_zero(bw, 2):.2f} BW of medial unloading"
+
+
+def _paper_torque_line(curve) -> str:
+    """What the paper's saturation and half the required torque deliver. Below ~25 N·m the closed
+    loop can leave more medial load than the unbraced knee (a saturated brace rings on the contact
+    stiffness), which is said as such rather than as a negative unloading."""
+    paper, half = curve.paper_t_max_medial_unloading_bw, curve.half_required_medial_unloading_bw
+    line = (f"the paper's {curve.paper_t_max_nm:g} N·m delivers {_unloading_text(paper)} here "
+            f"(half the required torque: {_unloading_text(half)})")
+    if min(round(paper, 2), round(half, 2)) < 0:
+        line += "; below ~25 N·m a saturated brace rings on the knee's contact stiffness"
+    return line
+
+
 def neutral_adduction(kmodel, side: str) -> float:
     """The model's default ``knee_add_<side>`` (rad), its neutral knee alignment; 0 without one."""
     name = f"knee_add_{side}"
@@ -425,6 +466,7 @@ def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
              len(kmodel.coordinate_names), kmodel.knee.joint_name)
     trial = _load_trial(spec, config, kmodel)
     _check_sample_rates(spec, trial)
+    _check_subject_and_loads(spec, trial, kmodel)
     _check_knee_coordinates(spec, kmodel, trial)
     coverage = _check_cycle_coverage(spec, config, trial, _analysed_time(trial, config))  # before the costly stages
     dynamics = inverse_dynamics(trial, kmodel, config.dynamics)
@@ -573,8 +615,7 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep
             "  (closed loop, knee-coupled plant; per correction: "
             + ", ".join(f"{n} {t:.1f} N·m" if np.isfinite(t) else f"{n} not reached (past the hinge stops or beyond the sweep)"
                        for n, t in zip(sweep.case_names, sweep.case_required_t_max_nm)) + ")",
-            f"the paper's {curve.paper_t_max_nm:g} N·m delivers {curve.paper_t_max_medial_unloading_bw:.2f} BW of medial "
-            f"unloading here (half the required torque: {curve.half_required_medial_unloading_bw:.2f} BW)",
+            _paper_torque_line(curve),
         ]
     if row.error:
         lines += ["", f"note: {row.error}"]

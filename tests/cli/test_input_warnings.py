@@ -1,0 +1,70 @@
+"""Inputs that run but mislead get a warning: a subject mass far from the scaled model's, and a
+vertical ground reaction with the force plates' sign flipped (OpenSim wants +Y up, the force of
+the ground on the foot). Through the CLI, on subject01 (Gait2354, 72.6 kg model)."""
+
+from __future__ import annotations
+
+import logging
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+SUBJECT01 = ROOT / "datasets" / "subject01"
+
+
+def _run(tmp_path, *args, loads=None, mass="72.6"):
+    from pipeline.cli import main
+
+    return main(["-q", "run", "--kinematics", str(SUBJECT01 / "subject01_walk1_ik.mot"),
+                 "--loads", str(loads or SUBJECT01 / "subject01_walk1_grf.xml"),
+                 "--model", str(SUBJECT01 / "subject01_simbody.osim"), "--mass", mass, "--height", "1.8",
+                 "--subject", "me", "-o", str(tmp_path / "out"), "--no-html", "--no-plots", *args])
+
+
+def test_a_mass_far_from_the_models_is_said(tmp_path, caplog):
+    with caplog.at_level(logging.WARNING, logger="pipeline.job"):
+        assert _run(tmp_path, mass="50") == 0
+    assert any("differs from the model's 72.6 kg by 31 %" in r.message for r in caplog.records)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="pipeline.job"):
+        assert _run(tmp_path / "near", mass="75") == 0  # 3 %: a scaled model's mass is seldom exact
+    assert not any("differs from the model's" in r.message for r in caplog.records)
+
+
+def test_a_downward_vertical_ground_reaction_is_said(tmp_path, caplog):
+    from pipeline.opensim.storage import read_storage, write_storage
+
+    grf = read_storage(SUBJECT01 / "subject01_walk1_grf.mot")
+    data = grf.data.copy()
+    for j, name in enumerate(grf.columns):
+        if name.endswith("force_vy"):
+            data[:, j] = -data[:, j]
+    assert np.min(data) < -500
+    folder = tmp_path / "flipped"
+    folder.mkdir()
+    shutil.copy(SUBJECT01 / "subject01_walk1_grf.xml", folder / "subject01_walk1_grf.xml")
+    import dataclasses
+
+    write_storage(folder / "subject01_walk1_grf.mot", dataclasses.replace(grf, data=data))
+    with caplog.at_level(logging.WARNING, logger="pipeline.job"):
+        code = _run(tmp_path, loads=folder / "subject01_walk1_grf.xml")
+    assert code in (0, 2)  # whatever follows, a one-line answer, not a traceback
+    assert any("vertical ground reaction is mostly downward" in r.message for r in caplog.records)
+
+
+def test_a_torque_that_leaves_more_medial_load_is_not_printed_as_negative_unloading():
+    """Below ~25 N·m a saturated brace can leave more medial load than the unbraced knee
+    (walk_armless' left knee at the paper's 27.6 N·m: MCF 2127 N against 2114 N)."""
+    from types import SimpleNamespace
+
+    from pipeline.job import _paper_torque_line
+
+    worse = _paper_torque_line(SimpleNamespace(paper_t_max_nm=27.6, paper_t_max_medial_unloading_bw=-0.13,
+                                               half_required_medial_unloading_bw=0.2))
+    assert "-0.13" not in worse and "no medial unloading (0.13 BW more medial load than unbraced)" in worse
+    assert "0.20 BW of medial unloading" in worse and "rings" in worse
+    better = _paper_torque_line(SimpleNamespace(paper_t_max_nm=27.6, paper_t_max_medial_unloading_bw=0.58,
+                                                half_required_medial_unloading_bw=-0.001))
+    assert "0.58 BW of medial unloading" in better and "0.00 BW of medial unloading" in better and "rings" not in better
