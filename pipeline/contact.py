@@ -457,8 +457,9 @@ def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | Non
         M_add = sign * np.asarray(table.column(prefix + "mx"), dtype=float)
     else:
         M_add = np.full_like(F_axial, np.nan)  # not given (a load on the femur); the net moment is used
-    source = f"OpenSim JointReaction {prefix}fy (F_axial = -fy), {prefix}mx (M_add = {'-' if sign < 0 else '+'}mx)"
-    return KneeLoads(np.asarray(table.time, dtype=float), F_axial, M_add, {"F_axial": source, "M_add": source})
+    sources = {"F_axial": f"OpenSim JointReaction {prefix}fy (F_axial = -fy)",
+               "M_add": f"OpenSim JointReaction {prefix}mx (M_add = {'-' if sign < 0 else '+'}mx)"}
+    return KneeLoads(np.asarray(table.time, dtype=float), F_axial, M_add, sources)
 
 
 def _knee_reaction_columns(side: str, joint_name: str | None, tibia_body: str | None) -> tuple[str, str, str]:

@@ -116,7 +116,7 @@ def test_gait2392_static_optimisation_jointreaction_runs_high_too():
 
 def test_default_axial_source_is_the_one_nearer_the_in_vivo_range():
     """The shipped trials run from the estimate: on subject01 (default mesh arms) OpenSim's SO
-    JointReaction of the generic model puts the medial peak at 3.01 BW and the total at 4.39 BW,
+    JointReaction of the generic model puts the medial peak at 2.92 BW and the total at 4.39 BW,
     the estimate at 2.73 and 4.07 BW: both above the in-vivo ranges (medial 1.2-2.6 BW: 60-80 % of
     2.2-2.6 BW total, Kutzner et al. 2010, Erhart et al. 2010), the estimate the nearer on both.
     Gait2392's SO JointReaction runs as high (4.26 BW, test above). A user's own JointReaction
