@@ -361,3 +361,134 @@ def bisect_settle(d_m, d_l, F, K1: float, K2: float, law_n: float, h_m: float, h
     flat = (np.ascontiguousarray(a).ravel() for a in (d_m, d_l, F))
     _jit("_bisect_settle_loop")(*flat, float(K1), float(K2), float(law_n), float(h_m), float(h_l), int(iterations), out)
     return out.reshape(shape)
+
+
+def _scalar_loop(theta, omega, r0s, r1s, r2s, nonlinear, ff, ds, t_max, rho, eps, inertia, wn, zeta, lam, dt, dinv,
+                 stop, has_knee, tn, dM, dL, rM, rL, F_total, moment0, K1, K2, law_n, h_m, h_l, cap_m, cap_l, conserve,
+                 k_lig, h_theta, h_omega, h_command, h_torque, h_robust, h_knee, h_mcf, h_lcf):
+    """:func:`pipeline.control.simulate.simulate_aba_python` step for step (no gravity): the same floating-point
+    operations in the same order (the controller of ``brace_command_float``, the knee of ``KneeFloat.step``,
+    θ̈ = D⁻¹ τ, which is Pinocchio's ABA on the 1-DOF frontal model bit for bit, the hinge stops)."""
+    u, tau_k, f_m, f_l = 0.0, 0.0, 0.0, 0.0
+    e_n = law_n - 1.0
+    for k in range(r0s.shape[0]):
+        # brace_command_float with known = nonlinear + grav (0) + ff
+        known = nonlinear[k] + 0.0 + ff[k]
+        e = theta - r0s[k]
+        ed = omega - r1s[k]
+        sigma = ed + lam * e
+        if eps > 0.0:
+            x = sigma / eps
+            v = rho * (1.0 if x > 1.0 else (-1.0 if x < -1.0 else x))
+        else:
+            v = rho if sigma > 0.0 else (-rho if sigma < 0.0 else 0.0)
+        command = inertia * (r2s[k] - wn * wn * e - 2.0 * zeta * wn * ed) + known - v
+        torque = t_max if command > t_max else (-t_max if command < -t_max else command)
+        if has_knee:
+            tau_k, f_m, f_l, u = _knee_float_step(k, theta, u, tn, dM, dL, rM, rL, F_total, moment0, K1, K2, law_n, e_n,
+                                                  h_m, h_l, cap_m, cap_l, conserve, k_lig)
+        h_theta[k], h_omega[k], h_command[k], h_torque[k] = theta, omega, command, torque
+        h_robust[k], h_knee[k], h_mcf[k], h_lcf[k] = v, tau_k, f_m, f_l
+        # FrontalPlant.step: semi-implicit Euler on ABA's θ̈
+        omega = omega + dt * ((torque + ds[k] - nonlinear[k] + tau_k) * dinv)
+        theta = theta + dt * omega
+        if stop > 0.0:  # hard_stop_float
+            if theta > stop:
+                theta, omega = stop, (omega if omega < 0.0 else 0.0)
+            elif theta < -stop:
+                theta, omega = -stop, (omega if omega > 0.0 else 0.0)
+
+
+def _knee_float(x, h, cap, K1, K2, law_n, e_n):
+    """``KneeFloat._f``: the two-layer force (N) at depth ``x`` and its slope."""
+    if x <= 0.0:
+        return 0.0, 0.0
+    if x <= h:
+        p = x**e_n
+        return K1 * p * x, law_n * K1 * p
+    b = x - h
+    p = b**e_n
+    return cap + K2 * p * b, law_n * K2 * p
+
+
+def _knee_float_step(k, theta, u, tn, dM, dL, rM, rL, F_total, moment0, K1, K2, law_n, e_n, h_m, h_l, cap_m, cap_l,
+                     conserve, k_lig):
+    """``KneeFloat.step``: τ_knee, MCF', LCF', u at step ``k`` (Newton to 1e-13 m inside the bracket)."""
+    s = tn[k] - theta
+    open_m, close_l = s * rM[k], s * rL[k]
+    d_m, d_l = dM[k] - open_m, dL[k] + close_l
+    if conserve:
+        if -close_l < open_m:
+            lo, hi = -close_l, open_m
+        else:
+            lo, hi = open_m, -close_l
+        u = min(max(u, lo), hi)
+        target = F_total[k]
+        for _ in range(60):
+            f_m, g_m = _knee_float(d_m + u, h_m, cap_m, K1, K2, law_n, e_n)
+            f_l, g_l = _knee_float(d_l + u, h_l, cap_l, K1, K2, law_n, e_n)
+            r = f_m + f_l - target
+            if r > 0.0:
+                hi = u
+            else:
+                lo = u
+            slope = g_m + g_l
+            nxt = u - r / slope if slope > 0.0 else 0.5 * (lo + hi)
+            if not (lo <= nxt and nxt <= hi):
+                nxt = 0.5 * (lo + hi)
+            if abs(nxt - u) < 1e-13 or hi - lo < 1e-13:
+                u = nxt
+                break
+            u = nxt
+    else:
+        u = 0.0
+    f_m = _knee_float(d_m + u, h_m, cap_m, K1, K2, law_n, e_n)[0]
+    f_l = _knee_float(d_l + u, h_l, cap_l, K1, K2, law_n, e_n)[0]
+    torque = moment0[k] - (f_m * rM[k] - f_l * rL[k]) + k_lig * s
+    return torque, f_m, f_l, u
+
+
+_SCALAR: list = []
+
+
+def _scalar_kernel():
+    if not _SCALAR:
+        with _JIT_LOCK:
+            if not _SCALAR:
+                import numba
+
+                jit = numba.njit(cache=True, nogil=True)
+                g = globals()
+                for helper in ("_knee_float", "_knee_float_step"):  # callees before callers
+                    g[helper] = jit(getattr(g[helper], "py_func", g[helper]))
+                _SCALAR.append(jit(_scalar_loop))
+    return _SCALAR[0]
+
+
+def run_scalar(setup, d, *, t_max: float, rho: float, eps: float, theta: float, omega: float, dinv: float, knee) -> dict:
+    """The histories of :func:`pipeline.control.simulate.simulate_aba` (no gravity) from the compiled loop.
+
+    ``dinv``: Pinocchio's ABA of the frontal model for τ = 1 (1/s² per N·m); ``knee`` the plant's
+    :class:`pipeline.control.knee.KneeGrid` (1-D) or None. The law's scalars are formed as
+    :class:`pipeline.control.knee.KneeFloat` forms them.
+    """
+    gains = setup.gains
+    n = setup.time.size
+    out = {key: np.empty(n) for key in ("theta", "omega", "command", "torque", "robust", "knee_torque", "MCF", "LCF")}
+    vec = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), (n,)))  # noqa: E731
+    if knee is not None:
+        K1, K2, law_n = float(knee.K1), float(knee.K2), float(knee.n)
+        h_m, h_l = float(knee.h_medial), float(knee.h_lateral)
+        kn = (vec(knee.theta_natural), vec(knee.delta_M), vec(knee.delta_L), vec(knee.r_MA), vec(knee.r_LA),
+              vec(knee.F_total), vec(knee.moment0), K1, K2, law_n, h_m, h_l, K1 * h_m**law_n, K1 * h_l**law_n,
+              bool(knee.conserve), float(knee.ligament_stiffness))
+    else:
+        z = np.zeros(n)
+        kn = (z, z, z, z, z, z, z, 1.0, 1.0, 1.5, 0.0, 0.0, 0.0, 0.0, False, 0.0)
+    ref = setup.ref
+    _scalar_kernel()(
+        float(theta), float(omega), vec(ref[0]), vec(ref[1]), vec(ref[2]), vec(setup.nonlinear), vec(setup.feedforward),
+        vec(d), float(t_max), float(rho), float(eps), float(gains.inertia), float(gains.wn), float(gains.zeta),
+        float(gains.lam), float(setup.dt), float(dinv), float(setup.hard_stop), knee is not None, *kn, *out.values(),
+    )
+    return out

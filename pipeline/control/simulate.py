@@ -297,7 +297,31 @@ _HISTORIES = ("theta", "omega", "command", "torque", "robust", "knee_torque", "M
 
 def simulate_aba(setup: ClosedLoopSetup, d: np.ndarray, *, t_max: float | None = None, rho: float | None = None,
                  theta0: float | None = None) -> dict:
-    """Scalar closed loop with Pinocchio ABA, plain floats per step; histories as a dict of arrays (SI)."""
+    """Scalar closed loop with Pinocchio ABA, plain floats per step; histories as a dict of arrays (SI).
+
+    Without gravity the plant's θ̈ is D⁻¹τ exactly (the bias of a rotation about the hinge axis
+    is zero), so the loop runs compiled (:func:`pipeline.control.compiled.run_scalar`) with D⁻¹
+    taken from ``pin.aba`` at τ = 1: the same floating-point operations as
+    :func:`simulate_aba_python`, which stays the reference (and the path with gravity or
+    without numba).
+    """
+    cfg = setup.cfg
+    if setup.ref.ndim != 2:
+        raise UnloaderError("the scalar path simulates one reference, not a batch")
+    if setup.gravity or not compiled.available() or (setup.knee is not None and setup.knee.batch is not None):
+        return simulate_aba_python(setup, d, t_max=t_max, rho=rho, theta0=theta0)
+    plant = FrontalPlant(setup.inertia, 0.0)
+    return compiled.run_scalar(
+        setup, d, t_max=float(cfg.t_max_nm if t_max is None else t_max), rho=float(setup.rho if rho is None else rho),
+        eps=float(setup.boundary_layer), theta=float(setup.ref[0, 0] + (cfg.initial_error_rad if theta0 is None else theta0)),
+        omega=float(setup.ref[1, 0]), dinv=plant.acceleration(0.0, 0.0, 1.0),
+        knee=setup.knee,
+    )
+
+
+def simulate_aba_python(setup: ClosedLoopSetup, d: np.ndarray, *, t_max: float | None = None, rho: float | None = None,
+                        theta0: float | None = None) -> dict:
+    """:func:`simulate_aba` in Python: one ``pin.aba`` call and plain floats per step (the reference path)."""
     cfg, gains, I = setup.cfg, setup.gains, setup.inertia
     if setup.ref.ndim != 2:
         raise UnloaderError("the scalar path simulates one reference, not a batch")
