@@ -50,10 +50,17 @@ def _row(a, B: int) -> np.ndarray:
 def _loop(theta0, omega0, r0, r1, base, src_r, src_b, drive, t_max, rho, inv_eps, use_layer, kp, kd, lam, dt, inv_I,
           grav_coef, inertia, stop, mask, has_knee, tn, dep_m, dep_l, r_m, r_l, f_total, moment0, K1, K2,
           law_n, h_m, h_l, conserve, k_lig, keep_from, kept_theta, kept_m, kept_l, fail_max, fail_sum_sq, fail_rms,
-          n_mask, max_err, sum_sq, peak, sat_steps):
+          n_mask, max_err, sum_sq, peak, sat_steps, group, group_passed, pass_max):
     n = r0.shape[0]
     B = theta0.shape[0]
     for j in range(B):
+        if group[j] >= 0 and group_passed[group[j]]:  # a lower level of its group passed: not simulated
+            max_err[j], sum_sq[j], peak[j], sat_steps[j] = math.nan, math.nan, math.nan, math.nan
+            if keep_from >= 0:
+                kept_theta[j, :] = math.nan
+                kept_m[j, :] = math.nan
+                kept_l[j, :] = math.nan
+            continue
         jr = src_r[j]  # the reference column row j follows
         jb = src_b[j]
         jd = j if drive.shape[1] > 1 else 0
@@ -141,6 +148,8 @@ def _loop(theta0, omega0, r0, r1, base, src_r, src_b, drive, t_max, rho, inv_eps
                     if omega < 0.0:
                         omega = 0.0
         max_err[j], sum_sq[j], peak[j], sat_steps[j] = me, ss, pk, st
+        if group[j] >= 0 and me <= pass_max and math.sqrt(ss / n_mask) <= fail_rms:  # the acceptance of accepted()
+            group_passed[group[j]] = True
 
 
 def _kernel():
@@ -161,10 +170,13 @@ def _sources(columns: int, B: int, row_source) -> np.ndarray:
     return np.arange(B, dtype=np.int64)
 
 
-def run(setup, drive, theta, omega, t_max, rho, eps, use_layer: bool, keep_from, stop_failed=False) -> dict:
+def run(setup, drive, theta, omega, t_max, rho, eps, use_layer: bool, keep_from, stop_failed=False,
+        first_pass=None) -> dict:
     """The batch's metrics (and kept last-cycle θ, MCF, LCF) from the compiled loop; see simulate_batch.
 
     ``stop_failed`` rows end at the step they fail the acceptance (:func:`pipeline.control.simulate.accepted`).
+    ``first_pass`` (B,) int: the rows run in order, and a row whose group (≥ 0) already has an
+    accepted row is not simulated (nan metrics and kept cycle); −1: always simulated.
     """
     cfg, gains, I = setup.cfg, setup.gains, setup.inertia
     n, B = setup.time.size, theta.size
@@ -194,6 +206,7 @@ def run(setup, drive, theta, omega, t_max, rho, eps, use_layer: bool, keep_from,
     fail_max = np.where(stopping, max_rad, math.inf)
     # a cheap pre-check of the sum of squares; the exact test is the acceptance's sqrt(ss / n) > rms
     fail_sum_sq = np.where(stopping, rms_rad * rms_rad * n_mask * (1.0 - 1e-9), math.inf)
+    group = np.full(B, -1, dtype=np.int64) if first_pass is None else np.ascontiguousarray(first_pass, dtype=np.int64)
     r0, r1, base = _column(ref[0], n), _column(ref[1], n), _column(base, n)
     src_r = _sources(r0.shape[1], B, setup.row_source)
     src_b = _sources(base.shape[1], B, setup.row_source)
@@ -204,7 +217,7 @@ def run(setup, drive, theta, omega, t_max, rho, eps, use_layer: bool, keep_from,
         float(gains.lam), float(setup.dt), float(1.0 / I.frontal), grav_coef, float(I.frontal), float(setup.hard_stop),
         np.ascontiguousarray(mask), knee is not None, np.ascontiguousarray(kn[0], dtype=float), *kn[1:],
         keep, kept["theta"], kept["MCF"], kept["LCF"], fail_max, fail_sum_sq, rms_rad, float(n_mask),
-        max_err, sum_sq, peak, sat,
+        max_err, sum_sq, peak, sat, group, np.zeros(int(group.max(initial=-1)) + 1, dtype=np.bool_), max_rad,
     )
     out = dict(max_abs_error_rad=max_err, rms_error_rad=np.sqrt(sum_sq / n_mask),
                saturated_time_s=sat * setup.dt, peak_command_nm=peak)
@@ -492,3 +505,126 @@ def run_scalar(setup, d, *, t_max: float, rho: float, eps: float, theta: float, 
         float(gains.lam), float(setup.dt), float(dinv), float(setup.hard_stop), knee is not None, *kn, *out.values(),
     )
     return out
+
+
+def _settle_start(dm, dl, f, k1, k2, h_m, h_l, law_n):
+    """The start of :func:`_newton_settle`: (u, lo, hi, exact, active); not active (u = 0) for f ≤ 0.
+
+    The bracket's upper end ``hi`` = (lo + |dm − dl| + 2(h_m + h_l)) + (f/k2)^(1/n) + (f/k1)^(1/n)
+    costs two powers; as long as ``exact`` is False ``hi`` holds only the first sum, a lower
+    bound of it (rounding is monotone and the powers are ≥ 0), and the powers are taken only
+    when a comparison or a bisection needs the exact value: the steps are those of
+    :func:`_newton_settle`.
+    """
+    if not f > 0.0:
+        return 0.0, 0.0, 0.0, True, False
+    lo = -max(dm, dl)
+    hi = lo + abs(dm - dl) + 2.0 * (h_m + h_l)
+    u = max(0.0, lo)
+    if u > hi:
+        hi = _exact_hi(hi, f, k1, k2, law_n)
+        return min(u, hi), lo, hi, True, True
+    return u, lo, hi, False, True
+
+
+def _exact_hi(partial, f, k1, k2, law_n):
+    inv_n = 1.0 / law_n
+    return partial + (f / k2) ** inv_n + (f / k1) ** inv_n
+
+
+def _settle_iteration(u, lo, hi, exact, dm, dl, f, k1, k2, h_m, h_l, law_n, tol):
+    """One iteration of :func:`_newton_settle`'s loop: (u, lo, hi, exact, active)."""
+    f_m, g_m = _force_and_slope(dm + u, k1, k2, law_n, h_m)
+    f_l, g_l = _force_and_slope(dl + u, k1, k2, law_n, h_l)
+    r = f_m + f_l - f
+    if r > 0:
+        hi, exact = u, True
+    else:
+        lo = u
+    slope = g_m + g_l
+    step = u - r / slope if slope != 0.0 else math.nan
+    if not exact and not (step < hi):  # the comparison with the bracket's exact end decides: take the powers
+        hi, exact = _exact_hi(hi, f, k1, k2, law_n), True
+    if (not (step > lo and step < hi)) or slope <= 0:
+        if not exact:
+            hi, exact = _exact_hi(hi, f, k1, k2, law_n), True
+        new = 0.5 * (lo + hi)
+    else:
+        new = step
+    return new, lo, hi, exact, not abs(new - u) < tol
+
+
+def _three_torques(d_M, d_L, r_MA, r_LA, s0, s1, s2, k1, k2, f_total, moment0, law_n, h_m, h_l, k_lig, conserve, tol,
+                   iterations):
+    """τ_knee of :func:`_knee_torque_loop` at three separations of one knee sample, the three settlings
+    iterated side by side (independent chains the processor overlaps; each the same steps as alone)."""
+    dm0, dl0 = d_M - s0 * r_MA, d_L + s0 * r_LA
+    dm1, dl1 = d_M - s1 * r_MA, d_L + s1 * r_LA
+    dm2, dl2 = d_M - s2 * r_MA, d_L + s2 * r_LA
+    u0 = u1 = u2 = 0.0
+    if conserve:
+        u0, lo0, hi0, x0, a0 = _settle_start(dm0, dl0, f_total, k1, k2, h_m, h_l, law_n)
+        u1, lo1, hi1, x1, a1 = _settle_start(dm1, dl1, f_total, k1, k2, h_m, h_l, law_n)
+        u2, lo2, hi2, x2, a2 = _settle_start(dm2, dl2, f_total, k1, k2, h_m, h_l, law_n)
+        for _ in range(iterations):
+            if not (a0 or a1 or a2):
+                break
+            if a0:
+                u0, lo0, hi0, x0, a0 = _settle_iteration(u0, lo0, hi0, x0, dm0, dl0, f_total, k1, k2, h_m, h_l, law_n, tol)
+            if a1:
+                u1, lo1, hi1, x1, a1 = _settle_iteration(u1, lo1, hi1, x1, dm1, dl1, f_total, k1, k2, h_m, h_l, law_n, tol)
+            if a2:
+                u2, lo2, hi2, x2, a2 = _settle_iteration(u2, lo2, hi2, x2, dm2, dl2, f_total, k1, k2, h_m, h_l, law_n, tol)
+    t0 = moment0 - (_force(dm0 + u0, k1, k2, law_n, h_m) * r_MA - _force(dl0 + u0, k1, k2, law_n, h_l) * r_LA) + k_lig * s0
+    t1 = moment0 - (_force(dm1 + u1, k1, k2, law_n, h_m) * r_MA - _force(dl1 + u1, k1, k2, law_n, h_l) * r_LA) + k_lig * s1
+    t2 = moment0 - (_force(dm2 + u2, k1, k2, law_n, h_m) * r_MA - _force(dl2 + u2, k1, k2, law_n, h_l) * r_LA) + k_lig * s2
+    return t0, t1, t2
+
+
+def _robust_bounds_loop(d_M, d_L, r_MA, r_LA, K1, K2, f_total, moment0, s3, base, law_n, h_m, h_l, k_lig, conserve, tol,
+                        iterations):
+    """max |τ_b(s) − base(s)| and max |τ_b(s ± e) − τ_b(s)| over the rows b and samples of a (B, n) knee."""
+    model_bound, margin, finite = 0.0, 0.0, True
+    for b in range(d_M.shape[0]):
+        k1, k2 = K1[b], K2[b]
+        for j in range(d_M.shape[1]):
+            t0, t1, t2 = _three_torques(d_M[b, j], d_L[b, j], r_MA[b, j], r_LA[b, j], s3[0, j], s3[1, j], s3[2, j], k1, k2,
+                                        f_total[b, j], moment0[b, j], law_n, h_m, h_l, k_lig, conserve, tol, iterations)
+            finite = finite and math.isfinite(t0 - base[j]) and math.isfinite(t1 - t0) and math.isfinite(t2 - t0)
+            model_bound = max(model_bound, abs(t0 - base[j]))
+            margin = max(margin, abs(t1 - t0), abs(t2 - t0))
+    return (model_bound, margin) if finite else (math.nan, math.nan)
+
+
+_BOUNDS: list = []
+
+
+def _bounds_kernel():
+    if not _BOUNDS:
+        _jit("_settle_loop")  # the shared helpers compiled and rebound first
+        with _JIT_LOCK:
+            if not _BOUNDS:
+                import numba
+
+                jit = numba.njit(cache=True, nogil=True)
+                g = globals()
+                for helper in ("_exact_hi", "_settle_start", "_settle_iteration", "_three_torques"):  # callees before callers
+                    g[helper] = jit(getattr(g[helper], "py_func", g[helper]))
+                _BOUNDS.append(jit(_robust_bounds_loop))
+    return _BOUNDS[0]
+
+
+def box_bounds(box, s3, base, f_total, moment0, tol: float = 1e-13, iterations: int = 60) -> tuple[float, float]:
+    """(model-error bound, stiffness margin) of :func:`pipeline.control.knee.robust_bounds` over a (B, n) ``box``.
+
+    ``s3`` (3, n): s_des, s_des + e, s_des − e; ``base`` (n,) the nominal τ_knee at s_des;
+    ``f_total``, ``moment0`` (B, n) the box's unbraced F(δ_M) + F(δ_L) and moment (numpy's).
+    Every τ is the one :func:`knee_torque` gives, element for element; the maxima are exact.
+    """
+    arr = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
+    B, n = np.shape(box.delta_M)
+    per_row = lambda k: np.ascontiguousarray(np.broadcast_to(np.ravel(np.asarray(k, dtype=float)), (B,)))  # noqa: E731
+    return _bounds_kernel()(
+        arr(box.delta_M), arr(box.delta_L), arr(box.r_MA), arr(box.r_LA), per_row(box.K1), per_row(box.K2),
+        arr(f_total), arr(moment0), arr(s3), arr(base), float(box.n), float(box.h_medial), float(box.h_lateral),
+        float(box.ligament_stiffness), bool(box.conserve), float(tol), int(iterations))

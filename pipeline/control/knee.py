@@ -283,15 +283,36 @@ def robust_bounds(kc: KneeCycle, box: KneeCycle, s_des, error_rad: float) -> tup
     perturbed knee of the latter), from one evaluation of the nominal and one of the perturbed
     knee at the three separations s_des, s_des ± e (each separation's τ is shared by both bounds).
     """
+    from pipeline.control import compiled
+
     s_des = np.asarray(s_des, dtype=float)
     s3 = np.stack([s_des, s_des + error_rad, s_des - error_rad])
     base, plus, minus = knee_torque(kc, s3)["torque"]
     margin = float(max(np.max(np.abs(plus - base)), np.max(np.abs(minus - base))))
+    if compiled.available() and s_des.ndim == 1 and np.ndim(box.delta_M) == 2 and np.ndim(box.h_medial) == 0 \
+            and np.ndim(box.h_lateral) == 0:  # the same τ per element, compiled, without the (3, B, n) arrays
+        model_bound, box_margin = compiled.box_bounds(box, s3, base, *_unbraced(box))
+        return margin, float(model_bound), float(box_margin)
     shape = (3,) + (1,) * max(np.ndim(box.delta_M) - s_des.ndim, 0) + s_des.shape
     box_base, box_plus, box_minus = knee_torque(box, s3.reshape(shape))["torque"]
     model_bound = float(np.max(np.abs(box_base - base[None, :])))
     box_margin = float(max(np.max(np.abs(box_plus - box_base)), np.max(np.abs(box_minus - box_base))))
     return margin, model_bound, box_margin
+
+
+_UNBRACED: list = []  # [(knee, F(δ_M) + F(δ_L), F(δ_M) r_MA − F(δ_L) r_LA)] of the last box
+
+
+def _unbraced(kc: KneeCycle) -> tuple[np.ndarray, np.ndarray]:
+    """The unbraced compartment load and moment of ``kc`` as :func:`knee_torque` forms them (the last one kept:
+    the uncertainty box is the same for every correction of a trial)."""
+    if _UNBRACED and _UNBRACED[0][0] is kc:
+        return _UNBRACED[0][1], _UNBRACED[0][2]
+    law = _law(np.asarray(kc.K1), np.asarray(kc.K2), kc.n)
+    f_m0 = elastic_force(kc.delta_M, law, kc.h_medial)
+    f_l0 = elastic_force(kc.delta_L, law, kc.h_lateral)
+    _UNBRACED[:] = [(kc, f_m0 + f_l0, f_m0 * kc.r_MA - f_l0 * kc.r_LA)]
+    return _UNBRACED[0][1], _UNBRACED[0][2]
 
 
 # --------------------------------------------------------------------------- simulation grid

@@ -158,41 +158,39 @@ def prepare(time, theta_des, cfg: ControlConfig, *, omega_eta=None, omega_zeta=N
     the controller and, unless ``plant_knee`` (e.g. perturbed rows) is given, by the plant;
     ignored when ``cfg.knee_coupling`` is off. ``hard_stop``: [brace] hard_stop (rad).
 
-    The last setup is remembered: a call with the same inputs (the same knee, inertia and
+    The last few setups are remembered: a call with the same inputs (the same knee, inertia and
     ω arrays, equal time, θ_des and config; e.g. the control stage and then the sweep of one
-    trial) gets a copy of it instead of a second fit and robust-bound evaluation.
+    trial, or a case whose θ_des is the tracked one) gets a copy of one instead of a second fit
+    and robust-bound evaluation. What does not depend on θ_des (grid, gains, gyroscopic term,
+    the knee on the grid) is shared by the setups of one trial.
     """
-    key = (cfg, id(knee), id(plant_knee), id(inertia), id(omega_eta), id(omega_zeta), hard_stop, n_cycles)
-    if _PREPARED and _PREPARED[0] == key and all(a is b for a, b in zip(_PREPARED[1], (knee, plant_knee, inertia, omega_eta, omega_zeta))) \
-            and np.array_equal(_PREPARED[2], time) and np.array_equal(_PREPARED[3], theta_des):
-        return dataclasses.replace(_PREPARED[4])
+    objects = (knee, plant_knee, inertia, omega_eta, omega_zeta)
+    key = (cfg, *map(id, objects), hard_stop, n_cycles)
+    for i, (k, objs, t, th, setup) in enumerate(_PREPARED):
+        if k == key and all(a is b for a, b in zip(objs, objects)) and np.array_equal(t, time) and np.array_equal(th, theta_des):
+            _PREPARED.insert(0, _PREPARED.pop(i))
+            return dataclasses.replace(setup)
     setup = _prepare(time, theta_des, cfg, omega_eta=omega_eta, omega_zeta=omega_zeta, inertia=inertia, knee=knee,
                      plant_knee=plant_knee, hard_stop=hard_stop, n_cycles=n_cycles)
-    _PREPARED[:] = [key, (knee, plant_knee, inertia, omega_eta, omega_zeta), np.array(time, dtype=float, copy=True),
-                    np.array(theta_des, dtype=float, copy=True), setup]
+    _PREPARED.insert(0, (key, objects, np.array(time, dtype=float, copy=True), np.array(theta_des, dtype=float, copy=True),
+                         setup))
+    del _PREPARED[_REMEMBERED:]
     return dataclasses.replace(setup)
 
 
-_PREPARED: list = []  # [key, the objects compared by identity, time, θ_des, setup]: the last prepare's
+_REMEMBERED = 6  # setups kept: a trial's tracked correction and its cases
+_PREPARED: list = []  # (key, the objects compared by identity, time, θ_des, setup), the most recent first
 
 
 def _prepare(time, theta_des, cfg: ControlConfig, *, omega_eta, omega_zeta, inertia, knee, plant_knee, hard_stop,
              n_cycles) -> ClosedLoopSetup:
-    """:func:`prepare` without the memory of the last call."""
-    inertia = as_brace_inertia(inertia) or brace_inertia(cfg)
+    """:func:`prepare` without the memory of the last call (the parts shared by a trial's setups aside)."""
     reference = PeriodicSignal.fit(time, theta_des)
-    cycles = cfg.n_cycles if n_cycles is None else int(n_cycles)
-    n = int(round(cycles * reference.period * cfg.sample_rate_hz))
-    grid = np.arange(n) / cfg.sample_rate_hz
+    inertia, gains, grid, nonlinear, knee_grids = _trial_parts(time, reference, cfg, omega_eta=omega_eta,
+                                                               omega_zeta=omega_zeta, inertia=inertia, knee=knee,
+                                                               plant_knee=plant_knee, n_cycles=n_cycles)
     t_abs = reference.t0 + grid
     ref = np.stack([reference(t_abs, k) for k in range(3)])
-    nonlinear = np.zeros(n)
-    if omega_eta is not None and omega_zeta is not None:
-        w_eta = PeriodicSignal.fit(time, omega_eta)(t_abs)
-        w_zeta = PeriodicSignal.fit(time, omega_zeta)(t_abs)
-        nonlinear = inertia.gyro_coefficient * w_eta * w_zeta
-    elif (omega_eta is None) != (omega_zeta is None):
-        raise UnloaderError("give both omega_eta and omega_zeta, or neither")
     stop = hinge_stop(cfg, hard_stop)
     reach = float(np.max(np.abs(ref[0])))
     if stop > 0 and reach >= stop:
@@ -201,27 +199,61 @@ def _prepare(time, theta_des, cfg: ControlConfig, *, omega_eta, omega_zeta, iner
             f"±{math.degrees(stop):.2f}°: the brace cannot track it ([control] hinge_stops = false disables the stops)"
         )
     setup = ClosedLoopSetup(
-        cfg=cfg, inertia=inertia, gains=design_gains(cfg, inertia), time=grid, ref=ref,
+        cfg=cfg, inertia=inertia, gains=gains, time=grid, ref=ref,
         nonlinear=nonlinear, period=reference.period, t0=reference.t0,
         gravity=cfg.gravity_m_s2 if cfg.include_gravity else 0.0, hard_stop=stop,
         rho=cfg.rho_nm, rho_disturbance=cfg.rho_nm,
     )
     if knee is not None and cfg.knee_coupling:
-        _add_knee(setup, reference, knee, plant_knee)
+        _add_knee(setup, reference, knee, *knee_grids)
     h = setup.dt
     eps = cfg.boundary_layer_rad_s
     setup.boundary_layer = max(eps, setup.rho * h / inertia.frontal) if eps > 0 else 0.0
     return setup
 
 
-def _add_knee(setup: ClosedLoopSetup, reference: PeriodicSignal, knee: KneeCycle, plant_knee: KneeCycle | None) -> None:
-    """The knee on the grid, the nominal feedforward at θ_des, and ρ sized from the model's uncertainty."""
+def _trial_parts(time, reference: PeriodicSignal, cfg: ControlConfig, *, omega_eta, omega_zeta, inertia, knee, plant_knee,
+                 n_cycles) -> tuple:
+    """(inertia, gains, grid, gyroscopic torque, (nominal knee, plant knee) on the grid): what a setup does not
+    take from θ_des. The last trial's are kept (equal time and ω values, the same knee and inertia objects)."""
+    objects = (inertia, knee, plant_knee)
+    key = (cfg, *map(id, objects), n_cycles)
+    if _SHARED and _SHARED[0] == key and all(a is b for a, b in zip(_SHARED[1], objects)) \
+            and all(np.array_equal(a, b) for a, b in zip(_SHARED[2], (time, omega_eta, omega_zeta))):
+        return _SHARED[3]
+    inertia_used = as_brace_inertia(inertia) or brace_inertia(cfg)
+    cycles = cfg.n_cycles if n_cycles is None else int(n_cycles)
+    n = int(round(cycles * reference.period * cfg.sample_rate_hz))
+    grid = np.arange(n) / cfg.sample_rate_hz
+    t_abs = reference.t0 + grid
+    nonlinear = np.zeros(n)
+    if omega_eta is not None and omega_zeta is not None:
+        w_eta = PeriodicSignal.fit(time, omega_eta)(t_abs)
+        w_zeta = PeriodicSignal.fit(time, omega_zeta)(t_abs)
+        nonlinear = inertia_used.gyro_coefficient * w_eta * w_zeta
+    elif (omega_eta is None) != (omega_zeta is None):
+        raise UnloaderError("give both omega_eta and omega_zeta, or neither")
+    knees = (None, None)
+    if knee is not None and cfg.knee_coupling:
+        nominal = knee_grid(knee, t_abs)
+        knees = (nominal, nominal if plant_knee is None else knee_grid(plant_knee, t_abs))
+    parts = (inertia_used, design_gains(cfg, inertia_used), grid, nonlinear, knees)
+    copy = lambda a: None if a is None else np.array(a, dtype=float, copy=True)  # noqa: E731
+    _SHARED[:] = [key, objects, (copy(time), copy(omega_eta), copy(omega_zeta)), parts]
+    return parts
+
+
+_SHARED: list = []  # [key, the objects compared by identity, (time, ω_η, ω_ζ), parts]: the last trial's
+
+
+def _add_knee(setup: ClosedLoopSetup, reference: PeriodicSignal, knee: KneeCycle, nominal: KneeGrid,
+              plant: KneeGrid) -> None:
+    """The nominal feedforward at θ_des and ρ sized from the model's uncertainty (``nominal``, ``plant``: the
+    nominal and the plant's knee on the grid)."""
     cfg = setup.cfg
-    t_abs = setup.t0 + setup.time
-    nominal = knee_grid(knee, t_abs)
     s_des = nominal.theta_natural - setup.ref[0]
     setup.feedforward = -knee_torque(nominal, s_des)["torque"]
-    setup.knee = nominal if plant_knee is None else knee_grid(plant_knee, t_abs)
+    setup.knee = plant
     s_cycle = knee.theta_natural - reference(knee.time)
     e_max = math.radians(cfg.max_error_deg)
     if cfg.size_rho_from_model:  # tracking_margin(knee), model_error_bound, tracking_margin(box) in one go
@@ -354,7 +386,7 @@ def simulate_aba_python(setup: ClosedLoopSetup, d: np.ndarray, *, t_max: float |
 
 
 def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=None, theta0=None, record: bool = False,
-                   keep_from: int | None = None, stop_failed=False) -> dict:
+                   keep_from: int | None = None, stop_failed=False, first_pass=None) -> dict:
     """Vectorised closed loop over a batch (numpy); d has shape (B, n) or (n,).
 
     ``t_max``, ``rho``, ``theta0`` (initial error, rad) may be scalars or (B,) arrays. Returns
@@ -363,7 +395,11 @@ def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=Non
     ``stop_failed`` (bool or (B,) bool): rows whose only use is :func:`accepted` — the compiled
     loop may stop such a row at the step its max |e| or RMS e already exceeds the acceptance
     (both only grow), so its metrics are those of the steps run (still rejected) and its kept
-    cycle nan; the acceptance of every row is the same as without.
+    cycle nan; the acceptance of every row is the same as without. ``first_pass`` ((B,) int, or
+    None): rows of one group (≥ 0; its rows contiguous, e.g. one target's levels in ascending
+    order) are run in order and those after the group's first accepted row are not simulated
+    by the compiled loop (nan metrics: not accepted), so the first accepted row of each group is
+    the same as without; −1: always simulated. The numpy path simulates every row.
 
     Example
     -------
@@ -402,7 +438,7 @@ def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=Non
     if not record and compiled.available():  # the same loop, row by row in compiled code
         drive = (d.T if d.ndim == 2 else d[:, None]) - setup.nonlinear[:, None]
         return compiled.run(setup, drive, theta, omega, t_max, rho, eps, bool(np.all(eps > 0)), keep_from,
-                            stop_failed=stop_failed)
+                            stop_failed=stop_failed, first_pass=first_pass)
     dT = np.ascontiguousarray(np.broadcast_to(d if d.ndim == 2 else d[None, :], (B, n)).T)  # time-major
     u = np.zeros(B)
     mask = setup.metric_mask

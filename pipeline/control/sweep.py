@@ -166,10 +166,12 @@ def torque_sweep(
     # round 1: a grid from 0 to each target's peak; the tracked rows are the unloading curve
     hi = free_peak * (1 + 1e-9) + 1e-9
     levels1 = np.linspace(0.0, 1.0, grid)[None, :] * hi[:, None]
-    # only the tracked rows' errors and cycles are kept: the other rows may stop once they fail
+    # only the tracked rows' errors and cycles are kept: the other rows may stop once they fail, and only
+    # their first passing level matters (the levels above it are not simulated)
     not_tracked = np.repeat(np.arange(T), grid) > 0
+    groups = np.where(not_tracked, np.repeat(np.arange(T), grid), -1)
     r1 = simulate_batch(stack_setups(targets, [grid] * T), d, t_max=levels1.ravel(), keep_from=keep_from,
-                        stop_failed=not_tracked)
+                        stop_failed=not_tracked, first_pass=groups)
     ok1 = accepted(cfg, r1["max_abs_error_rad"], r1["rms_error_rad"]).reshape(T, grid)
     j = _first_pass(ok1)
     lo2 = levels1[np.arange(T), np.maximum(j - 1, 0)]
@@ -177,7 +179,8 @@ def torque_sweep(
 
     # round 2: the same grid inside each bracket
     levels2 = lo2[:, None] + np.linspace(0.0, 1.0, grid)[None, :] * (hi2 - lo2)[:, None]
-    r2 = simulate_batch(stack_setups(targets, [grid] * T), d, t_max=levels2.ravel(), stop_failed=True)  # acceptance only
+    r2 = simulate_batch(stack_setups(targets, [grid] * T), d, t_max=levels2.ravel(), stop_failed=True,
+                        first_pass=groups)  # acceptance only; the tracked rows all (verified_above)
     ok2 = accepted(cfg, r2["max_abs_error_rad"], r2["rms_error_rad"]).reshape(T, grid)
     required = levels2[np.arange(T), _first_pass(ok2)]
     required = np.where(free_ok & ok1.any(axis=1), required, np.nan)
