@@ -286,13 +286,23 @@ def robust_bounds(kc: KneeCycle, box: KneeCycle, s_des, error_rad: float) -> tup
     from pipeline.control import compiled
 
     s_des = np.asarray(s_des, dtype=float)
+    if not (compiled.available() and s_des.ndim == 1 and np.ndim(box.delta_M) == 2 and np.ndim(box.h_medial) == 0
+            and np.ndim(box.h_lateral) == 0):
+        return robust_bounds_arrays(kc, box, s_des, error_rad)
+    # the same τ per element as knee_torque, compiled, without the (3, B, n) arrays
     s3 = np.stack([s_des, s_des + error_rad, s_des - error_rad])
     base, plus, minus = knee_torque(kc, s3)["torque"]
     margin = float(max(np.max(np.abs(plus - base)), np.max(np.abs(minus - base))))
-    if compiled.available() and s_des.ndim == 1 and np.ndim(box.delta_M) == 2 and np.ndim(box.h_medial) == 0 \
-            and np.ndim(box.h_lateral) == 0:  # the same τ per element, compiled, without the (3, B, n) arrays
-        model_bound, box_margin = compiled.box_bounds(box, s3, base, *_unbraced(box))
-        return margin, float(model_bound), float(box_margin)
+    model_bound, box_margin = compiled.box_bounds(box, s3, base, *_unbraced(box))
+    return margin, float(model_bound), float(box_margin)
+
+
+def robust_bounds_arrays(kc: KneeCycle, box: KneeCycle, s_des, error_rad: float) -> tuple[float, float, float]:
+    """:func:`robust_bounds` from :func:`knee_torque` on the whole (3, B, n) box (the reference path)."""
+    s_des = np.asarray(s_des, dtype=float)
+    s3 = np.stack([s_des, s_des + error_rad, s_des - error_rad])
+    base, plus, minus = knee_torque(kc, s3)["torque"]
+    margin = float(max(np.max(np.abs(plus - base)), np.max(np.abs(minus - base))))
     shape = (3,) + (1,) * max(np.ndim(box.delta_M) - s_des.ndim, 0) + s_des.shape
     box_base, box_plus, box_minus = knee_torque(box, s3.reshape(shape))["torque"]
     model_bound = float(np.max(np.abs(box_base - base[None, :])))

@@ -164,22 +164,30 @@ def prepare(time, theta_des, cfg: ControlConfig, *, omega_eta=None, omega_zeta=N
     and robust-bound evaluation. What does not depend on θ_des (grid, gains, gyroscopic term,
     the knee on the grid) is shared by the setups of one trial.
     """
-    objects = (knee, plant_knee, inertia, omega_eta, omega_zeta)
+    objects = (knee, plant_knee, inertia)
     key = (cfg, *map(id, objects), hard_stop, n_cycles)
-    for i, (k, objs, t, th, setup) in enumerate(_PREPARED):
-        if k == key and all(a is b for a, b in zip(objs, objects)) and np.array_equal(t, time) and np.array_equal(th, theta_des):
+    values = (time, theta_des, omega_eta, omega_zeta)  # compared by value (an array may change in place)
+    for i, (k, objs, vals, setup) in enumerate(_PREPARED):
+        if k == key and all(a is b for a, b in zip(objs, objects)) and all(_same(a, b) for a, b in zip(vals, values)):
             _PREPARED.insert(0, _PREPARED.pop(i))
             return dataclasses.replace(setup)
     setup = _prepare(time, theta_des, cfg, omega_eta=omega_eta, omega_zeta=omega_zeta, inertia=inertia, knee=knee,
                      plant_knee=plant_knee, hard_stop=hard_stop, n_cycles=n_cycles)
-    _PREPARED.insert(0, (key, objects, np.array(time, dtype=float, copy=True), np.array(theta_des, dtype=float, copy=True),
-                         setup))
+    _PREPARED.insert(0, (key, objects, tuple(map(_copy, values)), setup))
     del _PREPARED[_REMEMBERED:]
     return dataclasses.replace(setup)
 
 
 _REMEMBERED = 6  # setups kept: a trial's tracked correction and its cases
-_PREPARED: list = []  # (key, the objects compared by identity, time, θ_des, setup), the most recent first
+_PREPARED: list = []  # (key, the objects compared by identity, (time, θ_des, ω_η, ω_ζ), setup), the most recent first
+
+
+def _copy(a):
+    return None if a is None else np.array(a, dtype=float, copy=True)
+
+
+def _same(kept, given) -> bool:
+    return given is None if kept is None else (given is not None and np.array_equal(kept, given))
 
 
 def _prepare(time, theta_des, cfg: ControlConfig, *, omega_eta, omega_zeta, inertia, knee, plant_knee, hard_stop,
@@ -219,7 +227,7 @@ def _trial_parts(time, reference: PeriodicSignal, cfg: ControlConfig, *, omega_e
     objects = (inertia, knee, plant_knee)
     key = (cfg, *map(id, objects), n_cycles)
     if _SHARED and _SHARED[0] == key and all(a is b for a, b in zip(_SHARED[1], objects)) \
-            and all(np.array_equal(a, b) for a, b in zip(_SHARED[2], (time, omega_eta, omega_zeta))):
+            and all(_same(a, b) for a, b in zip(_SHARED[2], (time, omega_eta, omega_zeta))):
         return _SHARED[3]
     inertia_used = as_brace_inertia(inertia) or brace_inertia(cfg)
     cycles = cfg.n_cycles if n_cycles is None else int(n_cycles)
@@ -238,8 +246,7 @@ def _trial_parts(time, reference: PeriodicSignal, cfg: ControlConfig, *, omega_e
         nominal = knee_grid(knee, t_abs)
         knees = (nominal, nominal if plant_knee is None else knee_grid(plant_knee, t_abs))
     parts = (inertia_used, design_gains(cfg, inertia_used), grid, nonlinear, knees)
-    copy = lambda a: None if a is None else np.array(a, dtype=float, copy=True)  # noqa: E731
-    _SHARED[:] = [key, objects, (copy(time), copy(omega_eta), copy(omega_zeta)), parts]
+    _SHARED[:] = [key, objects, (_copy(time), _copy(omega_eta), _copy(omega_zeta)), parts]
     return parts
 
 

@@ -148,7 +148,7 @@ def test_prepare_remembers_only_the_same_inputs():
     first = prepare(t, theta_des, cfg, inertia=INERTIA, knee=kc)
     first.rho = -1.0
     again = prepare(t, theta_des, cfg, inertia=INERTIA, knee=kc)
-    assert again.rho > 0 and np.array_equal(again.feedforward, simulate._PREPARED[0][4].feedforward)
+    assert again.rho > 0 and np.array_equal(again.feedforward, simulate._PREPARED[0][3].feedforward)
     theta_des -= theta_s  # in place: the same array object, other values
     other = prepare(t, theta_des, cfg, inertia=INERTIA, knee=kc)
     fresh = simulate._prepare(t, theta_des, cfg, omega_eta=None, omega_zeta=None, inertia=INERTIA, knee=kc,

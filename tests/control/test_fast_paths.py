@@ -1,0 +1,174 @@
+"""The fast paths of the control stage and the torque sweep give the reference paths' numbers to the bit.
+
+- the compiled scalar closed loop (:func:`pipeline.control.compiled.run_scalar`) against the
+  Python loop with one ``pin.aba`` call per step (:func:`simulate_aba_python`);
+- the compiled robust bounds against :func:`knee_torque` on the whole (3, B, n) uncertainty box;
+- the sweep's rows above a case's first passing level, left out, against the full grid;
+- the setups remembered and shared within a trial against fresh ones;
+- on the shipped trials: the control stage and the whole sweep (table, required torque per
+  case, unloading curve) against the reference paths with every memory cleared.
+
+Equality is asserted exactly (``np.array_equal``, ``==``): the fast paths do the same
+floating-point operations in the same order.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.control import compiled, default_disturbance, prepare, simulate_batch, torque_sweep
+from pipeline.control import knee as knee_module
+from pipeline.control import simulate
+from pipeline.control.knee import corners_and_samples, perturbed_cycle, robust_bounds, robust_bounds_arrays
+from pipeline.control.simulate import _HISTORIES, accepted, simulate_aba, simulate_aba_python, stack_setups
+
+from test_knee import INERTIA, config, synthetic_knee
+
+pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
+
+
+def _forget():
+    """Clear every memory of the control stage (setups, shared parts, box, its unbraced loads)."""
+    simulate._PREPARED.clear()
+    simulate._SHARED.clear()
+    simulate._BOX.clear()
+    knee_module._UNBRACED.clear()
+
+
+@pytest.mark.parametrize("total_load, ligament, t_max, stop, layer, knee", [
+    ("conserved", 0.0, 200.0, None, 0.05, True),  # the default: knee, settling, unsaturated
+    ("conserved", 90.0, 6.0, 0.045, 0.05, True),  # saturated, on the hinge stops, ligament
+    ("law", 0.0, 20.0, None, 0.0, True),  # the paper's literal law, sign instead of the boundary layer
+    ("conserved", 0.0, 8.0, 0.045, 0.05, False),  # the free plant
+])
+def test_compiled_scalar_loop_equals_the_pinocchio_loop(total_load, ligament, t_max, stop, layer, knee):
+    _, kc, t, theta_des, _ = synthetic_knee(total_load=total_load, ligament=ligament)
+    cfg = config(n_cycles=2, initial_error_rad=0.004, boundary_layer_rad_s=layer, knee_coupling=knee)
+    setup = prepare(t, theta_des, cfg, inertia=INERTIA, knee=kc, hard_stop=stop)
+    d = default_disturbance(setup.time, setup.period, cfg.disturbance, cfg.rho_nm)[0]
+    fast = simulate_aba(setup, d, t_max=t_max)
+    slow = simulate_aba_python(setup, d, t_max=t_max)
+    for name in _HISTORIES:
+        assert np.array_equal(fast[name], slow[name]), name
+    if t_max < 10.0:
+        assert np.max(np.abs(slow["command"])) > t_max  # the low levels saturate
+    if stop is not None:
+        assert np.any(np.abs(slow["theta"]) == setup.hard_stop)  # and reach the stops
+    if knee:
+        assert np.ptp(slow["knee_torque"]) > 1.0 and np.ptp(slow["MCF"]) > 10.0
+
+
+def test_compiled_robust_bounds_equal_the_whole_box():
+    _, kc, _, _, theta_s = synthetic_knee()
+    unc = config().uncertainty
+    box = perturbed_cycle(kc, corners_and_samples(unc, 24))
+    e = math.radians(0.5)
+    for s in (theta_s, 4.0 * theta_s, -theta_s):  # up to separations where the settling bisects
+        fast = robust_bounds(kc, box, s, e)
+        assert fast == robust_bounds_arrays(kc, box, s, e)
+        assert min(fast) > 0
+
+
+def test_rows_above_the_first_pass_are_left_out_and_the_first_pass_is_unchanged():
+    _, kc, t, theta_des, theta_s = synthetic_knee()
+    cfg = config(n_cycles=1)
+    targets = [prepare(t, target, cfg, inertia=INERTIA, knee=kc) for target in (theta_des, theta_des - theta_s)]
+    d = default_disturbance(targets[0].time, targets[0].period, cfg.disturbance, cfg.rho_nm)[0]
+    grid = 10
+    peak = np.max(np.abs(targets[1].feedforward))
+    levels = np.tile(np.linspace(0.2, 1.6, grid) * peak, 2)
+    groups = np.repeat([-1, 1], grid)  # the first target all, the second up to its first pass
+    batch = stack_setups(targets, [grid, grid])
+    full = simulate_batch(batch, d, t_max=levels, stop_failed=True)
+    short = simulate_batch(batch, d, t_max=levels, stop_failed=True, first_pass=groups)
+    ok_full = accepted(cfg, full["max_abs_error_rad"], full["rms_error_rad"]).reshape(2, grid)
+    ok_short = accepted(cfg, short["max_abs_error_rad"], short["rms_error_rad"]).reshape(2, grid)
+    assert ok_full[1].any() and not ok_full[1, 0]  # a real first pass inside the grid
+    assert np.array_equal(np.argmax(ok_full, axis=1), np.argmax(ok_short, axis=1))
+    assert np.array_equal(ok_full[0], ok_short[0])  # a row outside a group is never left out
+    first = int(np.argmax(ok_full[1]))
+    assert np.all(np.isnan(short["max_abs_error_rad"][grid + first + 1:]))  # left out above the first pass
+    for key in ("max_abs_error_rad", "rms_error_rad", "peak_command_nm"):
+        assert np.array_equal(full[key][:grid + first + 1], short[key][:grid + first + 1]), key
+
+
+def test_a_remembered_or_shared_setup_equals_a_fresh_one():
+    _, kc, t, theta_des, theta_s = synthetic_knee()
+    cfg = config(n_cycles=1)
+    w_eta, w_zeta = np.sin(2 * np.pi * t / t[-1]), np.cos(2 * np.pi * t / t[-1])
+    kw = dict(inertia=INERTIA, knee=kc, omega_eta=w_eta, omega_zeta=w_zeta)
+    _forget()
+    tracked = prepare(t, theta_des, cfg, **kw)
+    case = prepare(t, theta_des - theta_s, cfg, **kw)  # shares grid, gains, gyroscopic term, knee grid
+    again = prepare(t, np.array(theta_des), cfg, **kw)  # another array, the same values: remembered
+    assert again.feedforward is tracked.feedforward and case.knee is tracked.knee
+    w_eta *= 2.0  # in place: the same object, other values
+    changed = prepare(t, theta_des, cfg, **kw)
+    assert np.allclose(changed.nonlinear, 2.0 * tracked.nonlinear, rtol=1e-12, atol=1e-15)
+    assert np.max(np.abs(tracked.nonlinear)) > 0
+    for setup, target, w in ((case, theta_des - theta_s, 0.5 * w_eta), (changed, theta_des, w_eta)):
+        _forget()
+        fresh = simulate._prepare(t, target, cfg, omega_eta=w, omega_zeta=w_zeta, inertia=INERTIA, knee=kc,
+                                  plant_knee=None, hard_stop=None, n_cycles=None)
+        for f in ("ref", "nonlinear", "feedforward", "rho", "model_bound", "margin", "stiffness_bound", "boundary_layer"):
+            assert np.array_equal(getattr(setup, f), getattr(fresh, f)), f
+
+
+# --------------------------------------------------------------------------- the shipped trials
+
+
+@pytest.fixture(scope="module", params=["subject01_walk1", "lenhart2015_overground17"])
+def shipped_inputs(request):
+    from pipeline.config import default_config
+    from pipeline.job import compute_stages, shipped_spec
+
+    config = default_config()
+    return config.control, dict(compute_stages(shipped_spec(request.param), config).control_inputs)
+
+
+def _fields(result) -> dict:
+    return {f.name: getattr(result, f.name) for f in dataclasses.fields(result)}
+
+
+def _assert_same(fast, slow):
+    for name, value in _fields(slow).items():
+        other = getattr(fast, name)
+        if isinstance(value, np.ndarray):
+            assert np.array_equal(other, value, equal_nan=True), name
+        elif isinstance(value, float):
+            assert other == value or (math.isnan(other) and math.isnan(value)), name
+        elif name not in ("gains", "inertia"):
+            assert other == value, name
+
+
+def test_control_and_sweep_equal_the_reference_paths_on_the_shipped_trials(shipped_inputs, monkeypatch):
+    from pipeline.control import control_stage
+    from pipeline.control import sweep as sweep_module
+
+    cfg, inputs = shipped_inputs
+    time, theta_des = inputs.pop("time"), inputs.pop("theta_des")
+    _forget()
+    fast_control = control_stage(time, theta_des, cfg, **inputs)
+    fast_sweep = torque_sweep(time, theta_des, cfg, **inputs)
+
+    # the reference: the Pinocchio loop, the bounds on the whole box, every grid level, nothing remembered
+    full_batch = simulate.simulate_batch
+    monkeypatch.setattr(simulate, "simulate_aba", simulate_aba_python)
+    monkeypatch.setattr(simulate, "robust_bounds", robust_bounds_arrays)
+    monkeypatch.setattr(sweep_module, "simulate_batch", lambda *a, first_pass=None, **k: full_batch(*a, **k))
+    monkeypatch.setattr(simulate, "_REMEMBERED", 0)
+    parts = simulate._trial_parts
+    monkeypatch.setattr(simulate, "_trial_parts", lambda *a, **k: (simulate._SHARED.clear(), parts(*a, **k))[1])
+    _forget()
+    slow_control = control_stage(time, theta_des, cfg, **inputs)
+    slow_sweep = torque_sweep(time, theta_des, cfg, **inputs)
+    _forget()
+
+    assert fast_control.method == "aba" and fast_sweep.knee_coupled
+    assert np.isfinite(slow_sweep.smallest_t_max_nm) and np.sum(np.isfinite(slow_sweep.case_required_t_max_nm)) >= 2
+    _assert_same(fast_control, slow_control)
+    _assert_same(fast_sweep, slow_sweep)
