@@ -3,7 +3,8 @@
 The unloading stage covers only the trial's window; a controller repeats a full cycle. This
 module puts a trial's signals on the braced foot's gait cycle (:func:`on_cycle`, tapered
 where the trial does not cover it), smooths them periodically (:func:`periodic_lowpass`) and
-builds the desired adduction angle θ_des = θ − θ_s of a case (:func:`desired_cycle`).
+builds the desired adduction angle θ_des = θ − θ_s of a case (:func:`desired_cycle`, several
+cases at once: :func:`desired_cycles`).
 """
 
 from __future__ import annotations
@@ -100,13 +101,31 @@ def desired_cycle(result: UnloadingResult, trial, events, *, n: int = 400, side:
     else the medial minimum) selects the correction. Returns ``(time, theta_des, theta_s)``:
     (n,) s, rad, rad; the natural (unbraced) angle on the cycle is ``theta_des + theta_s``.
     """
-    case = case or result.chosen or result.medial_minimum
-    cfg = result.config
+    t, theta = _natural_cycle(result, trial, events, n=n, side=side, neutral=neutral)
+    theta_s = _correction_cycle(result, t, case or result.chosen or result.medial_minimum)
+    return t, theta - theta_s, theta_s
+
+
+def desired_cycles(result: UnloadingResult, trial, events, case_names, *, n: int = 400, side: str = "r",
+                   neutral: float = 0.0):
+    """:func:`desired_cycle` of the tracked case and of each case of ``case_names`` at once (the natural
+    angle on the cycle taken once). Returns ``(time, theta_des, theta_s, {name: theta_des of the case})``."""
+    t, theta = _natural_cycle(result, trial, events, n=n, side=side, neutral=neutral)
+    theta_s = _correction_cycle(result, t, result.chosen or result.medial_minimum)
+    cases = {name: theta - _correction_cycle(result, t, result.cases[name]) for name in case_names}
+    return t, theta - theta_s, theta_s, cases
+
+
+def _natural_cycle(result: UnloadingResult, trial, events, *, n: int, side: str, neutral: float):
+    """(time, θ) of :func:`desired_cycle`: the cycle's samples (s) and its smoothed natural angle (rad)."""
     start, end = float(events.cycle_start), float(events.cycle_end)
     t = np.linspace(start, end, n)
     theta, _ = adduction_angle_for_trial(trial, t, side=side, heel_strike=start, stride_time=end - start, neutral=neutral)
+    return t, _periodic_smooth(theta, t[1] - t[0], result.config.desired_cutoff_hz)
+
+
+def _correction_cycle(result: UnloadingResult, t, case) -> np.ndarray:
+    """θ_s of ``case`` on the cycle ``t`` as :func:`desired_cycle` forms it (rad)."""
+    cfg = result.config
     theta_s = on_cycle(t, result.time, case.theta_s, cfg.desired_taper_s)
-    dt = t[1] - t[0]
-    theta = _periodic_smooth(theta, dt, cfg.desired_cutoff_hz)
-    theta_s = _periodic_smooth(theta_s, dt, cfg.desired_cutoff_hz)
-    return t, theta - theta_s, theta_s
+    return _periodic_smooth(theta_s, t[1] - t[0], cfg.desired_cutoff_hz)

@@ -283,12 +283,11 @@ def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics,
     from pipeline.control.disturbance import disturbance_from_sto
     from pipeline.control.knee import knee_cycle
     from pipeline.control.plant import femur_angular_velocity, gyroscopic_rates, inertia_from_knee_model
-    from pipeline.unloading import desired_cycle, on_cycle
+    from pipeline.unloading import desired_cycles, on_cycle
 
     neutral = neutral_adduction(kmodel, spec.side)
-    cycle_time, theta_des, theta_s = desired_cycle(unloading, trial, trial.events, side=spec.side, neutral=neutral)
-    cases = {name: desired_cycle(unloading, trial, trial.events, side=spec.side, case=unloading.cases[name], neutral=neutral)[1]
-             for name in ("case1", "case2", "case3")}
+    cycle_time, theta_des, theta_s, cases = desired_cycles(unloading, trial, trial.events, ("case1", "case2", "case3"),
+                                                           side=spec.side, neutral=neutral)
     cases[(unloading.chosen or unloading.medial_minimum).name] = theta_des  # "chosen" or "medial_minimum"
     q, v, _ = kmodel.configuration(dynamics.q, dynamics.qd)
     omega_eta, omega_zeta = gyroscopic_rates(femur_angular_velocity(kmodel, q, v), kmodel.knee.side)

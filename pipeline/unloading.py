@@ -42,7 +42,7 @@ from pipeline.load_shift import (  # noqa: F401
 from pipeline.normative_adduction import (  # noqa: F401
     adduction_angle_for_trial, load_normative_adduction, normative_adduction_angle, normative_curve_path,
 )
-from pipeline.control_cycle import desired_cycle, on_cycle, periodic_lowpass  # noqa: F401
+from pipeline.control_cycle import desired_cycle, desired_cycles, on_cycle, periodic_lowpass  # noqa: F401
 
 
 #: Table 1 of the paper and its text (METHOD.md, "Numbers the paper reports"); None = not reported.

@@ -162,12 +162,12 @@ def knee_torque(kc, s) -> dict[str, np.ndarray]:
     """
     from pipeline.control import compiled
 
-    law = _law(np.asarray(kc.K1), np.asarray(kc.K2), kc.n)
     s = np.asarray(s, dtype=float)
+    if compiled.available() and np.ndim(kc.h_medial) == 0 and np.ndim(kc.h_lateral) == 0:  # the same steps, compiled
+        return compiled.knee_torque(kc, s, *_unbraced(kc))
+    law = _law(np.asarray(kc.K1), np.asarray(kc.K2), kc.n)
     f_m0 = elastic_force(kc.delta_M, law, kc.h_medial)
     f_l0 = elastic_force(kc.delta_L, law, kc.h_lateral)
-    if compiled.available() and np.ndim(kc.h_medial) == 0 and np.ndim(kc.h_lateral) == 0:  # the same steps, compiled
-        return compiled.knee_torque(kc, s, f_m0 + f_l0, f_m0 * kc.r_MA - f_l0 * kc.r_LA)
     d_m = kc.delta_M - s * kc.r_MA
     d_l = kc.delta_L + s * kc.r_LA
     if kc.conserve:
@@ -310,19 +310,24 @@ def robust_bounds_arrays(kc: KneeCycle, box: KneeCycle, s_des, error_rad: float)
     return margin, model_bound, box_margin
 
 
-_UNBRACED: list = []  # [(knee, F(δ_M) + F(δ_L), F(δ_M) r_MA − F(δ_L) r_LA)] of the last box
+_UNBRACED: list = []  # (knee, F(δ_M) + F(δ_L), F(δ_M) r_MA − F(δ_L) r_LA), the most recent first
 
 
-def _unbraced(kc: KneeCycle) -> tuple[np.ndarray, np.ndarray]:
-    """The unbraced compartment load and moment of ``kc`` as :func:`knee_torque` forms them (the last one kept:
-    the uncertainty box is the same for every correction of a trial)."""
-    if _UNBRACED and _UNBRACED[0][0] is kc:
-        return _UNBRACED[0][1], _UNBRACED[0][2]
+def _unbraced(kc) -> tuple[np.ndarray, np.ndarray]:
+    """The unbraced compartment load and moment of a :class:`KneeCycle` or :class:`KneeGrid` as
+    :func:`knee_torque` forms them. The last few knees' are kept: a trial's nominal knee, its grid and
+    its uncertainty box are the same for every correction."""
+    for i, (knee, total, moment) in enumerate(_UNBRACED):
+        if knee is kc:
+            _UNBRACED.insert(0, _UNBRACED.pop(i))
+            return total, moment
     law = _law(np.asarray(kc.K1), np.asarray(kc.K2), kc.n)
     f_m0 = elastic_force(kc.delta_M, law, kc.h_medial)
     f_l0 = elastic_force(kc.delta_L, law, kc.h_lateral)
-    _UNBRACED[:] = [(kc, f_m0 + f_l0, f_m0 * kc.r_MA - f_l0 * kc.r_LA)]
-    return _UNBRACED[0][1], _UNBRACED[0][2]
+    total, moment = f_m0 + f_l0, f_m0 * kc.r_MA - f_l0 * kc.r_LA
+    _UNBRACED.insert(0, (kc, total, moment))
+    del _UNBRACED[4:]
+    return total, moment
 
 
 # --------------------------------------------------------------------------- simulation grid

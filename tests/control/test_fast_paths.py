@@ -122,12 +122,43 @@ def test_a_remembered_or_shared_setup_equals_a_fresh_one():
 
 
 @pytest.fixture(scope="module", params=["subject01_walk1", "lenhart2015_overground17"])
-def shipped_inputs(request):
+def shipped(request):
+    """(control config, control inputs, the arguments job._control_inputs was called with) of a shipped trial."""
+    from pipeline import job
     from pipeline.config import default_config
-    from pipeline.job import compute_stages, shipped_spec
 
-    config = default_config()
-    return config.control, dict(compute_stages(shipped_spec(request.param), config).control_inputs)
+    config, called = default_config(), {}
+    inputs_of = job._control_inputs
+
+    def remember(*args, **kwargs):
+        called.update(zip(("spec", "config", "kmodel", "trial", "dynamics", "unloading", "contact"), args))
+        return inputs_of(*args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(job, "_control_inputs", remember)
+        outputs = job.compute_stages(job.shipped_spec(request.param), config)
+    return config.control, dict(outputs.control_inputs), called
+
+
+@pytest.fixture()
+def shipped_inputs(shipped):
+    cfg, inputs, _ = shipped
+    return cfg, dict(inputs)
+
+
+def test_the_cases_desired_cycles_at_once_are_each_cases_own(shipped):
+    from pipeline.job import neutral_adduction
+    from pipeline.unloading import desired_cycle
+
+    _, inputs, c = shipped
+    unloading, trial, side = c["unloading"], c["trial"], c["spec"].side
+    neutral = neutral_adduction(c["kmodel"], side)
+    time, theta_des, _ = desired_cycle(unloading, trial, trial.events, side=side, neutral=neutral)
+    assert np.array_equal(inputs["time"], time) and np.array_equal(inputs["theta_des"], theta_des)
+    for name in ("case1", "case2", "case3"):
+        alone = desired_cycle(unloading, trial, trial.events, side=side, case=unloading.cases[name], neutral=neutral)[1]
+        assert np.array_equal(inputs["cases"][name], alone), name
+    assert np.ptp(inputs["cases"]["case2"] - inputs["cases"]["case1"]) > 1e-3  # the cases differ
 
 
 def _fields(result) -> dict:
