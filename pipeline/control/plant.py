@@ -16,6 +16,8 @@ Euler with a fixed step h, θ̇ₖ₊₁ = θ̇ₖ + h θ̈ₖ, θₖ₊₁ = θ
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pinocchio as pin
 
@@ -136,11 +138,29 @@ def inertia_from_knee_model(kmodel) -> BraceInertia:
     >>> I = inertia_from_knee_model(load_model("subject01", geometry=False))
     >>> I.mass > 5 and 0.1 < I.com_height < 0.4
     True
+
+    The last few models' are remembered (by identity: a loaded model is not changed afterwards),
+    so that the trials of one subject's model take it once.
     """
+    for i, (known, inertia) in enumerate(_INERTIA):
+        if known is kmodel:
+            _INERTIA.insert(0, _INERTIA.pop(i))
+            return inertia
+    inertia = _inertia_from_knee_model(kmodel)
+    _INERTIA.insert(0, (kmodel, inertia))
+    del _INERTIA[4:]
+    return inertia
+
+
+_INERTIA: list = []  # (model, its BraceInertia), the most recent first
+
+
+def _inertia_from_knee_model(kmodel) -> BraceInertia:
+    """:func:`inertia_from_knee_model` without the memory."""
     from pipeline.model.brace import BraceConfig, brace_parts, frontal_inertia
 
     i_zeta, i_eta, i_xi = frontal_inertia(kmodel)
-    model, data = kmodel.model, kmodel.data()
+    model, data = kmodel.model, scratch_data(kmodel)
     pin.framesForwardKinematics(model, data, kmodel.default_configuration())
     knee = data.oMf[kmodel.knee_frame_id]
     femur_joint = model.frames[kmodel.body_frame(kmodel.knee.femur_body)].parentJoint
@@ -170,7 +190,7 @@ def femur_angular_velocity(kmodel, q, v) -> np.ndarray:
     >>> femur_angular_velocity(km, q, np.zeros((1, km.model.nv))).tolist()
     [[0.0, 0.0, 0.0]]
     """
-    model, data = kmodel.model, kmodel.data()
+    model, data = kmodel.model, scratch_data(kmodel)
     frame = kmodel.body_frame(kmodel.knee.femur_body)
     q, v = np.atleast_2d(q), np.atleast_2d(v)
     out = np.empty((len(q), 3))
@@ -178,6 +198,18 @@ def femur_angular_velocity(kmodel, q, v) -> np.ndarray:
         pin.forwardKinematics(model, data, q[k], v[k])
         out[k] = pin.getFrameVelocity(model, data, frame, pin.ReferenceFrame.LOCAL).angular
     return out
+
+
+_SCRATCH = threading.local()  # per thread: (model, pin.Data) of the last model
+
+
+def scratch_data(kmodel) -> pin.Data:
+    """A ``pin.Data`` of ``kmodel`` for this thread, reused from call to call (creating one for a large
+    model costs milliseconds); every function here overwrites what it reads (forward kinematics first)."""
+    kept = getattr(_SCRATCH, "kept", None)
+    if kept is None or kept[0] is not kmodel:
+        kept = _SCRATCH.kept = (kmodel, kmodel.data())
+    return kept[1]
 
 
 def gyroscopic_rates(omega_femur: np.ndarray, side: str = "r", axes=None) -> tuple[np.ndarray, np.ndarray]:

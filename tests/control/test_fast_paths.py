@@ -203,3 +203,27 @@ def test_control_and_sweep_equal_the_reference_paths_on_the_shipped_trials(shipp
     assert np.isfinite(slow_sweep.smallest_t_max_nm) and np.sum(np.isfinite(slow_sweep.case_required_t_max_nm)) >= 2
     _assert_same(fast_control, slow_control)
     _assert_same(fast_sweep, slow_sweep)
+
+
+def test_the_models_inertia_and_scratch_data_reused_give_the_fresh_numbers():
+    from pipeline.control import plant
+    from pipeline.model import load_model
+
+    kmodel = load_model("subject01", geometry=False)
+    plant._INERTIA.clear()
+    first = plant.inertia_from_knee_model(kmodel)
+    assert plant.inertia_from_knee_model(kmodel) is first  # remembered for the model object
+    assert first == plant._inertia_from_knee_model(kmodel)
+    q0 = kmodel.default_configuration()
+    rng = np.random.default_rng(5)
+    q = np.tile(q0, (6, 1))
+    v = rng.normal(0.0, 1.0, (6, kmodel.model.nv))
+    reused = plant.femur_angular_velocity(kmodel, q, v)  # on the thread's scratch data, used above
+    fresh = np.empty_like(reused)
+    data = kmodel.data()
+    import pinocchio as pin
+    frame = kmodel.body_frame(kmodel.knee.femur_body)
+    for k in range(len(q)):
+        pin.forwardKinematics(kmodel.model, data, q[k], v[k])
+        fresh[k] = pin.getFrameVelocity(kmodel.model, data, frame, pin.ReferenceFrame.LOCAL).angular
+    assert np.array_equal(reused, fresh) and np.ptp(fresh) > 0.1
