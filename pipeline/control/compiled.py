@@ -1,4 +1,13 @@
-"""The vectorised closed loop of :func:`pipeline.control.simulate.simulate_batch` as one compiled loop (numba).
+"""The control stage's loops compiled (numba): the vectorised closed loop, the scalar (ABA) loop, the settling.
+
+- :func:`run` — :func:`pipeline.control.simulate.simulate_batch`'s closed loop, row by row;
+- :func:`run_scalar` — :func:`pipeline.control.simulate.simulate_aba_python` step for step;
+- :func:`knee_torque`, :func:`settle`, :func:`bisect_settle`, :func:`box_bounds` — the knee's
+  settling and torque per element, and the robust bounds over the uncertainty box.
+
+Each does the floating-point operations of the path it replaces in the same order: the
+scalar loop, the settling, the torques and the bounds equal theirs to the bit, the batch loop
+the numpy path's to rounding (its sums of squares run in another order); tests compare them.
 
 The rows of a batch are independent, so the compiled loop runs each row through all steps
 with plain floats: the same operations in the same order as the numpy path (controller,

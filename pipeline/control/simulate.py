@@ -4,7 +4,8 @@ Two paths with the same arithmetic:
 
 - :func:`control_stage` — one disturbance realisation, forward dynamics by Pinocchio's ABA on
   the 1-DOF frontal model (:mod:`pipeline.control.plant`), full time histories, plain floats
-  per step.
+  per step (compiled when there is no gravity: θ̈ = D⁻¹τ with D⁻¹ from ``pin.aba``, the same
+  operations as the Python loop :func:`simulate_aba_python`).
 - :func:`simulate_batch` — many rows (seeds, saturation levels, cases, perturbed knees) at
   once as numpy arrays, θ̈ = (τ − g(θ))/I evaluated for the whole batch per step; keeps only
   the summary metrics unless ``record``. Used by the sweep, the Monte Carlo and the torque search.

@@ -8,7 +8,9 @@ Everything here is one vectorised batch per round (:func:`~pipeline.control.simu
   unloading-per-torque curve: the last simulated cycle of θ is kept); round 2: the same grid
   inside the bracket round 1 found. The smallest acceptable T_max (the required torque) is
   then known to (peak/(grid − 1))/(grid − 1), and "verified_above" says that every grid level
-  above it passed (the error does not increase with T_max on that grid).
+  above it passed (the error does not increase with T_max on that grid). The other cases' rows
+  run in ascending order and stop at their first passing level (the levels above it do not
+  change the first pass: they are not simulated), and a row stops at the step it fails.
 - :func:`monte_carlo` — the plant's knee drawn from [control.uncertainty] (K1, K2, arms,
   axial load) and d(t) from its seed, the controller nominal; the required torque per sample
   by vectorised bisection.
