@@ -310,16 +310,15 @@ def robust_bounds_arrays(kc: KneeCycle, box: KneeCycle, s_des, error_rad: float)
     return margin, model_bound, box_margin
 
 
-_UNBRACED: list = []  # (knee, F(δ_M) + F(δ_L), F(δ_M) r_MA − F(δ_L) r_LA), the most recent first
+_UNBRACED: list = []  # (knee, F(δ_M) + F(δ_L), F(δ_M) r_MA − F(δ_L) r_LA), the newest first
 
 
 def _unbraced(kc) -> tuple[np.ndarray, np.ndarray]:
     """The unbraced compartment load and moment of a :class:`KneeCycle` or :class:`KneeGrid` as
     :func:`knee_torque` forms them. The last few knees' are kept: a trial's nominal knee, its grid and
     its uncertainty box are the same for every correction."""
-    for i, (knee, total, moment) in enumerate(_UNBRACED):
+    for knee, total, moment in list(_UNBRACED):
         if knee is kc:
-            _UNBRACED.insert(0, _UNBRACED.pop(i))
             return total, moment
     law = _law(np.asarray(kc.K1), np.asarray(kc.K2), kc.n)
     f_m0 = elastic_force(kc.delta_M, law, kc.h_medial)

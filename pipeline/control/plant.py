@@ -142,9 +142,8 @@ def inertia_from_knee_model(kmodel) -> BraceInertia:
     The last few models' are remembered (by identity: a loaded model is not changed afterwards),
     so that the trials of one subject's model take it once.
     """
-    for i, (known, inertia) in enumerate(_INERTIA):
+    for known, inertia in list(_INERTIA):
         if known is kmodel:
-            _INERTIA.insert(0, _INERTIA.pop(i))
             return inertia
     inertia = _inertia_from_knee_model(kmodel)
     _INERTIA.insert(0, (kmodel, inertia))
@@ -152,7 +151,7 @@ def inertia_from_knee_model(kmodel) -> BraceInertia:
     return inertia
 
 
-_INERTIA: list = []  # (model, its BraceInertia), the most recent first
+_INERTIA: list = []  # (model, its BraceInertia), the newest first
 
 
 def _inertia_from_knee_model(kmodel) -> BraceInertia:

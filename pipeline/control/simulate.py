@@ -168,9 +168,8 @@ def prepare(time, theta_des, cfg: ControlConfig, *, omega_eta=None, omega_zeta=N
     objects = (knee, plant_knee, inertia)
     key = (cfg, *map(id, objects), hard_stop, n_cycles)
     values = (time, theta_des, omega_eta, omega_zeta)  # compared by value (an array may change in place)
-    for i, (k, objs, vals, setup) in enumerate(_PREPARED):
+    for k, objs, vals, setup in list(_PREPARED):  # entries are whole tuples: threads may add one meanwhile
         if k == key and all(a is b for a, b in zip(objs, objects)) and all(_same(a, b) for a, b in zip(vals, values)):
-            _PREPARED.insert(0, _PREPARED.pop(i))
             return dataclasses.replace(setup)
     setup = _prepare(time, theta_des, cfg, omega_eta=omega_eta, omega_zeta=omega_zeta, inertia=inertia, knee=knee,
                      plant_knee=plant_knee, hard_stop=hard_stop, n_cycles=n_cycles)
@@ -180,7 +179,7 @@ def prepare(time, theta_des, cfg: ControlConfig, *, omega_eta=None, omega_zeta=N
 
 
 _REMEMBERED = 6  # setups kept: a trial's tracked correction and its cases
-_PREPARED: list = []  # (key, the objects compared by identity, (time, θ_des, ω_η, ω_ζ), setup), the most recent first
+_PREPARED: list = []  # (key, the objects compared by identity, (time, θ_des, ω_η, ω_ζ), setup), the newest first
 
 
 def _copy(a):
