@@ -62,8 +62,9 @@ def test_compiled_scalar_loop_equals_the_pinocchio_loop(total_load, ligament, t_
         assert np.ptp(slow["knee_torque"]) > 1.0 and np.ptp(slow["MCF"]) > 10.0
 
 
-def test_compiled_robust_bounds_equal_the_whole_box():
-    _, kc, _, _, theta_s = synthetic_knee()
+@pytest.mark.parametrize("total_load, ligament", [("conserved", 0.0), ("law", 90.0)])
+def test_compiled_robust_bounds_equal_the_whole_box(total_load, ligament):
+    _, kc, _, _, theta_s = synthetic_knee(total_load=total_load, ligament=ligament)
     unc = config().uncertainty
     box = perturbed_cycle(kc, corners_and_samples(unc, 24))
     e = math.radians(0.5)
@@ -71,6 +72,32 @@ def test_compiled_robust_bounds_equal_the_whole_box():
         fast = robust_bounds(kc, box, s, e)
         assert fast == robust_bounds_arrays(kc, box, s, e)
         assert min(fast) > 0
+
+
+def test_compiled_bounds_take_the_brackets_powers_exactly_when_the_settling_needs_them():
+    """Depths both negative under a load (the settling starts where the slope is 0 and bisects) and soft
+    rows under large loads (Newton steps beyond the bracket's cheap part): the lazily taken bracket end
+    gives the per-element settling of knee_torque to the bit."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(11)
+    B, n = 6, 40
+    box = SimpleNamespace(
+        delta_M=rng.uniform(-2e-3, 1e-3, (B, n)), delta_L=rng.uniform(-2e-3, 1e-3, (B, n)),
+        r_MA=rng.uniform(0.015, 0.03, (B, n)), r_LA=rng.uniform(0.015, 0.03, (B, n)),
+        K1=np.array([8e7, 1e6, 8e7, 3e6, 8e7, 1e7])[:, None], K2=np.array([1.6e9, 2e7, 1.6e9, 5e7, 1.6e9, 1e8])[:, None],
+        n=1.5, h_medial=5e-4, h_lateral=2e-3, conserve=True, ligament_stiffness=50.0)
+    f_total = rng.uniform(100.0, 3000.0, (B, n))  # a load on depths that need not carry it: the settling must
+    moment0 = rng.uniform(-20.0, 20.0, (B, n))
+    s = rng.uniform(-0.05, 0.05, n)
+    s3 = np.stack([s, s + 0.01, s - 0.01])
+    base = rng.uniform(-5.0, 5.0, n)
+    tau = [compiled.knee_torque(box, s3[k][None, :], f_total, moment0) for k in range(3)]
+    assert np.any((box.delta_M - s * box.r_MA < 0) & (box.delta_L + s * box.r_LA < 0))  # both open under a load
+    assert np.ptp(tau[0]["settling"]) > 1e-3  # soft rows settle by millimetres
+    model_bound = np.max(np.abs(tau[0]["torque"] - base[None, :]))
+    margin = max(np.max(np.abs(tau[1]["torque"] - tau[0]["torque"])), np.max(np.abs(tau[2]["torque"] - tau[0]["torque"])))
+    assert compiled.box_bounds(box, s3, base, f_total, moment0) == (model_bound, margin)
 
 
 def test_rows_above_the_first_pass_are_left_out_and_the_first_pass_is_unchanged():
