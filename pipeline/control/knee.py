@@ -162,12 +162,12 @@ def knee_torque(kc, s) -> dict[str, np.ndarray]:
     """
     from pipeline.control import compiled
 
-    law = _law(np.asarray(kc.K1), np.asarray(kc.K2), kc.n)
     s = np.asarray(s, dtype=float)
+    if compiled.available() and np.ndim(kc.h_medial) == 0 and np.ndim(kc.h_lateral) == 0:  # the same steps, compiled
+        return compiled.knee_torque(kc, s, *_unbraced(kc))
+    law = _law(np.asarray(kc.K1), np.asarray(kc.K2), kc.n)
     f_m0 = elastic_force(kc.delta_M, law, kc.h_medial)
     f_l0 = elastic_force(kc.delta_L, law, kc.h_lateral)
-    if compiled.available() and np.ndim(kc.h_medial) == 0 and np.ndim(kc.h_lateral) == 0:  # the same steps, compiled
-        return compiled.knee_torque(kc, s, f_m0 + f_l0, f_m0 * kc.r_MA - f_l0 * kc.r_LA)
     d_m = kc.delta_M - s * kc.r_MA
     d_l = kc.delta_L + s * kc.r_LA
     if kc.conserve:
@@ -283,6 +283,22 @@ def robust_bounds(kc: KneeCycle, box: KneeCycle, s_des, error_rad: float) -> tup
     perturbed knee of the latter), from one evaluation of the nominal and one of the perturbed
     knee at the three separations s_des, s_des ± e (each separation's τ is shared by both bounds).
     """
+    from pipeline.control import compiled
+
+    s_des = np.asarray(s_des, dtype=float)
+    if not (compiled.available() and s_des.ndim == 1 and np.ndim(box.delta_M) == 2 and np.ndim(box.h_medial) == 0
+            and np.ndim(box.h_lateral) == 0):
+        return robust_bounds_arrays(kc, box, s_des, error_rad)
+    # the same τ per element as knee_torque, compiled, without the (3, B, n) arrays
+    s3 = np.stack([s_des, s_des + error_rad, s_des - error_rad])
+    base, plus, minus = knee_torque(kc, s3)["torque"]
+    margin = float(max(np.max(np.abs(plus - base)), np.max(np.abs(minus - base))))
+    model_bound, box_margin = compiled.box_bounds(box, s3, base, *_unbraced(box))
+    return margin, float(model_bound), float(box_margin)
+
+
+def robust_bounds_arrays(kc: KneeCycle, box: KneeCycle, s_des, error_rad: float) -> tuple[float, float, float]:
+    """:func:`robust_bounds` from :func:`knee_torque` on the whole (3, B, n) box (the reference path)."""
     s_des = np.asarray(s_des, dtype=float)
     s3 = np.stack([s_des, s_des + error_rad, s_des - error_rad])
     base, plus, minus = knee_torque(kc, s3)["torque"]
@@ -292,6 +308,25 @@ def robust_bounds(kc: KneeCycle, box: KneeCycle, s_des, error_rad: float) -> tup
     model_bound = float(np.max(np.abs(box_base - base[None, :])))
     box_margin = float(max(np.max(np.abs(box_plus - box_base)), np.max(np.abs(box_minus - box_base))))
     return margin, model_bound, box_margin
+
+
+_UNBRACED: list = []  # (knee, F(δ_M) + F(δ_L), F(δ_M) r_MA − F(δ_L) r_LA), the newest first
+
+
+def _unbraced(kc) -> tuple[np.ndarray, np.ndarray]:
+    """The unbraced compartment load and moment of a :class:`KneeCycle` or :class:`KneeGrid` as
+    :func:`knee_torque` forms them. The last few knees' are kept: a trial's nominal knee, its grid and
+    its uncertainty box are the same for every correction."""
+    for knee, total, moment in list(_UNBRACED):
+        if knee is kc:
+            return total, moment
+    law = _law(np.asarray(kc.K1), np.asarray(kc.K2), kc.n)
+    f_m0 = elastic_force(kc.delta_M, law, kc.h_medial)
+    f_l0 = elastic_force(kc.delta_L, law, kc.h_lateral)
+    total, moment = f_m0 + f_l0, f_m0 * kc.r_MA - f_l0 * kc.r_LA
+    _UNBRACED.insert(0, (kc, total, moment))
+    del _UNBRACED[4:]
+    return total, moment
 
 
 # --------------------------------------------------------------------------- simulation grid

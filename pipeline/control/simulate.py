@@ -4,7 +4,8 @@ Two paths with the same arithmetic:
 
 - :func:`control_stage` — one disturbance realisation, forward dynamics by Pinocchio's ABA on
   the 1-DOF frontal model (:mod:`pipeline.control.plant`), full time histories, plain floats
-  per step.
+  per step (compiled when there is no gravity: θ̈ = D⁻¹τ with D⁻¹ from ``pin.aba``, the same
+  operations as the Python loop :func:`simulate_aba_python`).
 - :func:`simulate_batch` — many rows (seeds, saturation levels, cases, perturbed knees) at
   once as numpy arrays, θ̈ = (τ − g(θ))/I evaluated for the whole batch per step; keeps only
   the summary metrics unless ``record``. Used by the sweep, the Monte Carlo and the torque search.
@@ -158,41 +159,46 @@ def prepare(time, theta_des, cfg: ControlConfig, *, omega_eta=None, omega_zeta=N
     the controller and, unless ``plant_knee`` (e.g. perturbed rows) is given, by the plant;
     ignored when ``cfg.knee_coupling`` is off. ``hard_stop``: [brace] hard_stop (rad).
 
-    The last setup is remembered: a call with the same inputs (the same knee, inertia and
+    The last few setups are remembered: a call with the same inputs (the same knee, inertia and
     ω arrays, equal time, θ_des and config; e.g. the control stage and then the sweep of one
-    trial) gets a copy of it instead of a second fit and robust-bound evaluation.
+    trial, or a case whose θ_des is the tracked one) gets a copy of one instead of a second fit
+    and robust-bound evaluation. What does not depend on θ_des (grid, gains, gyroscopic term,
+    the knee on the grid) is shared by the setups of one trial.
     """
-    key = (cfg, id(knee), id(plant_knee), id(inertia), id(omega_eta), id(omega_zeta), hard_stop, n_cycles)
-    if _PREPARED and _PREPARED[0] == key and all(a is b for a, b in zip(_PREPARED[1], (knee, plant_knee, inertia, omega_eta, omega_zeta))) \
-            and np.array_equal(_PREPARED[2], time) and np.array_equal(_PREPARED[3], theta_des):
-        return dataclasses.replace(_PREPARED[4])
+    objects = (knee, plant_knee, inertia)
+    key = (cfg, *map(id, objects), hard_stop, n_cycles)
+    values = (time, theta_des, omega_eta, omega_zeta)  # compared by value (an array may change in place)
+    for k, objs, vals, setup in list(_PREPARED):  # entries are whole tuples: threads may add one meanwhile
+        if k == key and all(a is b for a, b in zip(objs, objects)) and all(_same(a, b) for a, b in zip(vals, values)):
+            return dataclasses.replace(setup)
     setup = _prepare(time, theta_des, cfg, omega_eta=omega_eta, omega_zeta=omega_zeta, inertia=inertia, knee=knee,
                      plant_knee=plant_knee, hard_stop=hard_stop, n_cycles=n_cycles)
-    _PREPARED[:] = [key, (knee, plant_knee, inertia, omega_eta, omega_zeta), np.array(time, dtype=float, copy=True),
-                    np.array(theta_des, dtype=float, copy=True), setup]
+    _PREPARED.insert(0, (key, objects, tuple(map(_copy, values)), setup))
+    del _PREPARED[_REMEMBERED:]
     return dataclasses.replace(setup)
 
 
-_PREPARED: list = []  # [key, the objects compared by identity, time, θ_des, setup]: the last prepare's
+_REMEMBERED = 6  # setups kept: a trial's tracked correction and its cases
+_PREPARED: list = []  # (key, the objects compared by identity, (time, θ_des, ω_η, ω_ζ), setup), the newest first
+
+
+def _copy(a):
+    return None if a is None else np.array(a, dtype=float, copy=True)
+
+
+def _same(kept, given) -> bool:
+    return given is None if kept is None else (given is not None and np.array_equal(kept, given))
 
 
 def _prepare(time, theta_des, cfg: ControlConfig, *, omega_eta, omega_zeta, inertia, knee, plant_knee, hard_stop,
              n_cycles) -> ClosedLoopSetup:
-    """:func:`prepare` without the memory of the last call."""
-    inertia = as_brace_inertia(inertia) or brace_inertia(cfg)
+    """:func:`prepare` without the memory of the last call (the parts shared by a trial's setups aside)."""
     reference = PeriodicSignal.fit(time, theta_des)
-    cycles = cfg.n_cycles if n_cycles is None else int(n_cycles)
-    n = int(round(cycles * reference.period * cfg.sample_rate_hz))
-    grid = np.arange(n) / cfg.sample_rate_hz
+    inertia, gains, grid, nonlinear, knee_grids = _trial_parts(time, reference, cfg, omega_eta=omega_eta,
+                                                               omega_zeta=omega_zeta, inertia=inertia, knee=knee,
+                                                               plant_knee=plant_knee, n_cycles=n_cycles)
     t_abs = reference.t0 + grid
     ref = np.stack([reference(t_abs, k) for k in range(3)])
-    nonlinear = np.zeros(n)
-    if omega_eta is not None and omega_zeta is not None:
-        w_eta = PeriodicSignal.fit(time, omega_eta)(t_abs)
-        w_zeta = PeriodicSignal.fit(time, omega_zeta)(t_abs)
-        nonlinear = inertia.gyro_coefficient * w_eta * w_zeta
-    elif (omega_eta is None) != (omega_zeta is None):
-        raise UnloaderError("give both omega_eta and omega_zeta, or neither")
     stop = hinge_stop(cfg, hard_stop)
     reach = float(np.max(np.abs(ref[0])))
     if stop > 0 and reach >= stop:
@@ -201,27 +207,60 @@ def _prepare(time, theta_des, cfg: ControlConfig, *, omega_eta, omega_zeta, iner
             f"±{math.degrees(stop):.2f}°: the brace cannot track it ([control] hinge_stops = false disables the stops)"
         )
     setup = ClosedLoopSetup(
-        cfg=cfg, inertia=inertia, gains=design_gains(cfg, inertia), time=grid, ref=ref,
+        cfg=cfg, inertia=inertia, gains=gains, time=grid, ref=ref,
         nonlinear=nonlinear, period=reference.period, t0=reference.t0,
         gravity=cfg.gravity_m_s2 if cfg.include_gravity else 0.0, hard_stop=stop,
         rho=cfg.rho_nm, rho_disturbance=cfg.rho_nm,
     )
     if knee is not None and cfg.knee_coupling:
-        _add_knee(setup, reference, knee, plant_knee)
+        _add_knee(setup, reference, knee, *knee_grids)
     h = setup.dt
     eps = cfg.boundary_layer_rad_s
     setup.boundary_layer = max(eps, setup.rho * h / inertia.frontal) if eps > 0 else 0.0
     return setup
 
 
-def _add_knee(setup: ClosedLoopSetup, reference: PeriodicSignal, knee: KneeCycle, plant_knee: KneeCycle | None) -> None:
-    """The knee on the grid, the nominal feedforward at θ_des, and ρ sized from the model's uncertainty."""
+def _trial_parts(time, reference: PeriodicSignal, cfg: ControlConfig, *, omega_eta, omega_zeta, inertia, knee, plant_knee,
+                 n_cycles) -> tuple:
+    """(inertia, gains, grid, gyroscopic torque, (nominal knee, plant knee) on the grid): what a setup does not
+    take from θ_des. The last trial's are kept (equal time and ω values, the same knee and inertia objects)."""
+    objects = (inertia, knee, plant_knee)
+    key = (cfg, *map(id, objects), n_cycles)
+    if _SHARED and _SHARED[0] == key and all(a is b for a, b in zip(_SHARED[1], objects)) \
+            and all(_same(a, b) for a, b in zip(_SHARED[2], (time, omega_eta, omega_zeta))):
+        return _SHARED[3]
+    inertia_used = as_brace_inertia(inertia) or brace_inertia(cfg)
+    cycles = cfg.n_cycles if n_cycles is None else int(n_cycles)
+    n = int(round(cycles * reference.period * cfg.sample_rate_hz))
+    grid = np.arange(n) / cfg.sample_rate_hz
+    t_abs = reference.t0 + grid
+    nonlinear = np.zeros(n)
+    if omega_eta is not None and omega_zeta is not None:
+        w_eta = PeriodicSignal.fit(time, omega_eta)(t_abs)
+        w_zeta = PeriodicSignal.fit(time, omega_zeta)(t_abs)
+        nonlinear = inertia_used.gyro_coefficient * w_eta * w_zeta
+    elif (omega_eta is None) != (omega_zeta is None):
+        raise UnloaderError("give both omega_eta and omega_zeta, or neither")
+    knees = (None, None)
+    if knee is not None and cfg.knee_coupling:
+        nominal = knee_grid(knee, t_abs)
+        knees = (nominal, nominal if plant_knee is None else knee_grid(plant_knee, t_abs))
+    parts = (inertia_used, design_gains(cfg, inertia_used), grid, nonlinear, knees)
+    _SHARED[:] = [key, objects, (_copy(time), _copy(omega_eta), _copy(omega_zeta)), parts]
+    return parts
+
+
+_SHARED: list = []  # [key, the objects compared by identity, (time, ω_η, ω_ζ), parts]: the last trial's
+
+
+def _add_knee(setup: ClosedLoopSetup, reference: PeriodicSignal, knee: KneeCycle, nominal: KneeGrid,
+              plant: KneeGrid) -> None:
+    """The nominal feedforward at θ_des and ρ sized from the model's uncertainty (``nominal``, ``plant``: the
+    nominal and the plant's knee on the grid)."""
     cfg = setup.cfg
-    t_abs = setup.t0 + setup.time
-    nominal = knee_grid(knee, t_abs)
     s_des = nominal.theta_natural - setup.ref[0]
     setup.feedforward = -knee_torque(nominal, s_des)["torque"]
-    setup.knee = nominal if plant_knee is None else knee_grid(plant_knee, t_abs)
+    setup.knee = plant
     s_cycle = knee.theta_natural - reference(knee.time)
     e_max = math.radians(cfg.max_error_deg)
     if cfg.size_rho_from_model:  # tracking_margin(knee), model_error_bound, tracking_margin(box) in one go
@@ -297,7 +336,31 @@ _HISTORIES = ("theta", "omega", "command", "torque", "robust", "knee_torque", "M
 
 def simulate_aba(setup: ClosedLoopSetup, d: np.ndarray, *, t_max: float | None = None, rho: float | None = None,
                  theta0: float | None = None) -> dict:
-    """Scalar closed loop with Pinocchio ABA, plain floats per step; histories as a dict of arrays (SI)."""
+    """Scalar closed loop with Pinocchio ABA, plain floats per step; histories as a dict of arrays (SI).
+
+    Without gravity the plant's θ̈ is D⁻¹τ exactly (the bias of a rotation about the hinge axis
+    is zero), so the loop runs compiled (:func:`pipeline.control.compiled.run_scalar`) with D⁻¹
+    taken from ``pin.aba`` at τ = 1: the same floating-point operations as
+    :func:`simulate_aba_python`, which stays the reference (and the path with gravity or
+    without numba).
+    """
+    cfg = setup.cfg
+    if setup.ref.ndim != 2:
+        raise UnloaderError("the scalar path simulates one reference, not a batch")
+    if setup.gravity or not compiled.available() or (setup.knee is not None and setup.knee.batch is not None):
+        return simulate_aba_python(setup, d, t_max=t_max, rho=rho, theta0=theta0)
+    plant = FrontalPlant(setup.inertia, 0.0)
+    return compiled.run_scalar(
+        setup, d, t_max=float(cfg.t_max_nm if t_max is None else t_max), rho=float(setup.rho if rho is None else rho),
+        eps=float(setup.boundary_layer), theta=float(setup.ref[0, 0] + (cfg.initial_error_rad if theta0 is None else theta0)),
+        omega=float(setup.ref[1, 0]), dinv=plant.acceleration(0.0, 0.0, 1.0),
+        knee=setup.knee,
+    )
+
+
+def simulate_aba_python(setup: ClosedLoopSetup, d: np.ndarray, *, t_max: float | None = None, rho: float | None = None,
+                        theta0: float | None = None) -> dict:
+    """:func:`simulate_aba` in Python: one ``pin.aba`` call and plain floats per step (the reference path)."""
     cfg, gains, I = setup.cfg, setup.gains, setup.inertia
     if setup.ref.ndim != 2:
         raise UnloaderError("the scalar path simulates one reference, not a batch")
@@ -330,7 +393,7 @@ def simulate_aba(setup: ClosedLoopSetup, d: np.ndarray, *, t_max: float | None =
 
 
 def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=None, theta0=None, record: bool = False,
-                   keep_from: int | None = None, stop_failed=False) -> dict:
+                   keep_from: int | None = None, stop_failed=False, first_pass=None) -> dict:
     """Vectorised closed loop over a batch (numpy); d has shape (B, n) or (n,).
 
     ``t_max``, ``rho``, ``theta0`` (initial error, rad) may be scalars or (B,) arrays. Returns
@@ -339,7 +402,11 @@ def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=Non
     ``stop_failed`` (bool or (B,) bool): rows whose only use is :func:`accepted` — the compiled
     loop may stop such a row at the step its max |e| or RMS e already exceeds the acceptance
     (both only grow), so its metrics are those of the steps run (still rejected) and its kept
-    cycle nan; the acceptance of every row is the same as without.
+    cycle nan; the acceptance of every row is the same as without. ``first_pass`` ((B,) int, or
+    None): rows of one group (≥ 0; its rows contiguous, e.g. one target's levels in ascending
+    order) are run in order and those after the group's first accepted row are not simulated
+    by the compiled loop (nan metrics: not accepted), so the first accepted row of each group is
+    the same as without; −1: always simulated. The numpy path simulates every row.
 
     Example
     -------
@@ -378,7 +445,7 @@ def simulate_batch(setup: ClosedLoopSetup, d: np.ndarray, *, t_max=None, rho=Non
     if not record and compiled.available():  # the same loop, row by row in compiled code
         drive = (d.T if d.ndim == 2 else d[:, None]) - setup.nonlinear[:, None]
         return compiled.run(setup, drive, theta, omega, t_max, rho, eps, bool(np.all(eps > 0)), keep_from,
-                            stop_failed=stop_failed)
+                            stop_failed=stop_failed, first_pass=first_pass)
     dT = np.ascontiguousarray(np.broadcast_to(d if d.ndim == 2 else d[None, :], (B, n)).T)  # time-major
     u = np.zeros(B)
     mask = setup.metric_mask
