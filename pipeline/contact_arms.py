@@ -349,6 +349,7 @@ def femur_in_tibia(kmodel, q_frames, geometry: ArmGeometry) -> np.ndarray:
 
 EXACT_ROWS_MAX = 4  # frames on which the nearest femur vertices are found exactly (k-d tree), spread evenly
 EXACT_EVERY = 128  # frames: at least one exact frame per 128 (up to EXACT_ROWS_MAX)
+SKIP_MARGIN_M = 0.5e-3  # m: a plateau vertex is skipped while its gap bound clears the patch level by this much
 _GAP_KERNEL = None
 
 
@@ -363,40 +364,92 @@ def vertex_adjacency(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np
     return indptr.astype(np.int64), np.ascontiguousarray(codes % n_vertices, dtype=np.int64)
 
 
-def _gap_loop(vertices, normals, indptr, neighbours, tibia, rotation, translation, nearest, exact, edge, gap):
+def _gap_loop(vertices, normals, femur_medial, indptr, neighbours, tibia, rotation, translation, travel, nearest, exact,
+              edge, band, margin, gap):
     """Frames t in order; per plateau vertex k, placed in the femur frame (p = Rᵀ (p_tibia − t)):
     unless ``exact[t]`` (``nearest[t, k]`` given), start at its nearest vertex of frame t − 1 and
-    move to the closest neighbour while that is closer; then the gap of :func:`gap_field`."""
+    move to the closest neighbour while that is closer; then the gap of :func:`gap_field`.
+
+    Far vertices are skipped (see :func:`gap_field`). ``travel[t]`` (m) bounds how far any plateau
+    vertex has moved relative to the femur from frame 0 to t along the way, so a vertex last
+    computed on frame r with gap g_r has, on frame t, a gap of at least
+    ``g_r − (travel[t] − travel[r])`` (the gap changes no faster than the point moves). While that
+    bound exceeds the patch level (``g_min + band`` of either condyle, of the frame before, plus
+    ``margin``) the vertex can be in neither patch nor hold a condyle's smallest gap: the bound is
+    stored instead. When the frame's own level turns out above a stored bound, that vertex is
+    computed after all (a second pass), so a stored bound always exceeds the frame's level."""
+    n_tibia = tibia.shape[0]
+    reach = np.zeros(n_tibia)  # g_r + travel[r] of the vertex's last computed frame r
+    skipped = np.zeros(n_tibia, dtype=np.bool_)
+    level = math.inf
     for t in range(rotation.shape[0]):
         R = rotation[t]
-        for k in range(tibia.shape[0]):
-            ax, ay, az = tibia[k, 0] - translation[t, 0], tibia[k, 1] - translation[t, 1], tibia[k, 2] - translation[t, 2]
-            x = R[0, 0] * ax + R[1, 0] * ay + R[2, 0] * az
-            y = R[0, 1] * ax + R[1, 1] * ay + R[2, 1] * az
-            z = R[0, 2] * ax + R[1, 2] * ay + R[2, 2] * az
-            current = nearest[t, k] if exact[t] else nearest[t - 1, k]
-            dx, dy, dz = x - vertices[current, 0], y - vertices[current, 1], z - vertices[current, 2]
-            best = dx * dx + dy * dy + dz * dz
-            if not exact[t]:
-                while True:
-                    step = -1
-                    for e in range(indptr[current], indptr[current + 1]):
-                        j = neighbours[e]
-                        ex, ey, ez = x - vertices[j, 0], y - vertices[j, 1], z - vertices[j, 2]
-                        d = ex * ex + ey * ey + ez * ez
-                        if d < best:
-                            best, step = d, j
-                    if step < 0:
-                        break
-                    current = step
-                nearest[t, k] = current
+        descend = not exact[t]
+        threshold = level + margin + travel[t]
+        low_medial, low_lateral, low_skipped = math.inf, math.inf, math.inf
+        for second in range(2):
+            for k in range(n_tibia):
+                if second:
+                    if not skipped[k] or gap[t, k] > level:
+                        continue
+                    current = nearest[t, k]
+                else:
+                    current = nearest[t - 1, k] if descend else nearest[t, k]
+                    if descend and reach[k] > threshold:
+                        bound = reach[k] - travel[t]
+                        gap[t, k], nearest[t, k], skipped[k] = bound, current, True
+                        low_skipped = min(low_skipped, bound)
+                        continue
+                skipped[k] = False
+                ax, ay, az = tibia[k, 0] - translation[t, 0], tibia[k, 1] - translation[t, 1], tibia[k, 2] - translation[t, 2]
+                x = R[0, 0] * ax + R[1, 0] * ay + R[2, 0] * az
+                y = R[0, 1] * ax + R[1, 1] * ay + R[2, 1] * az
+                z = R[0, 2] * ax + R[1, 2] * ay + R[2, 2] * az
                 dx, dy, dz = x - vertices[current, 0], y - vertices[current, 1], z - vertices[current, 2]
-            normal = dx * normals[current, 0] + dy * normals[current, 1] + dz * normals[current, 2]
-            if best - normal * normal > edge * edge:  # off the femur surface's edge: Euclidean
-                distance = math.sqrt(best)
-                gap[t, k] = distance if normal > 0 else (-distance if normal < 0 else 0.0)
-            else:
-                gap[t, k] = normal
+                best = dx * dx + dy * dy + dz * dz
+                if descend:
+                    while True:
+                        step = -1
+                        for e in range(indptr[current], indptr[current + 1]):
+                            j = neighbours[e]
+                            ex, ey, ez = x - vertices[j, 0], y - vertices[j, 1], z - vertices[j, 2]
+                            d = ex * ex + ey * ey + ez * ez
+                            if d < best:
+                                best, step = d, j
+                        if step < 0:
+                            break
+                        current = step
+                    nearest[t, k] = current
+                    dx, dy, dz = x - vertices[current, 0], y - vertices[current, 1], z - vertices[current, 2]
+                normal = dx * normals[current, 0] + dy * normals[current, 1] + dz * normals[current, 2]
+                if best - normal * normal > edge * edge:  # off the femur surface's edge: Euclidean
+                    distance = math.sqrt(best)
+                    g = distance if normal > 0 else (-distance if normal < 0 else 0.0)
+                else:
+                    g = normal
+                gap[t, k], reach[k] = g, g + travel[t]
+                if femur_medial[current]:
+                    low_medial = min(low_medial, g)
+                else:
+                    low_lateral = min(low_lateral, g)
+            level = max(low_medial, low_lateral) + band
+            if low_skipped > level:  # every stored bound clears the frame's level
+                break
+
+
+def plateau_travel(tibia: np.ndarray, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    """(N,) m: a bound on how far any plateau vertex has moved in the femur frame from frame 0 to
+    each frame, summed frame to frame. p = Rᵀ (p_tibia − t) = Rᵀ (p_tibia − c) + Rᵀ (c − t), so from
+    one frame to the next p moves by at most ‖ΔR‖_F·max|p_tibia − c| plus the motion of the
+    plateau's centre c (enlarged by 1e-9 relative and 1e-15 m against round-off)."""
+    if len(rotation) < 2:
+        return np.zeros(len(rotation))
+    centre = tibia.mean(axis=0)
+    radius = float(np.max(np.linalg.norm(tibia - centre, axis=1)))
+    centre_path = np.einsum("nji,nj->ni", rotation, centre[None] - translation)  # Rᵀ (c − t)
+    step = (np.linalg.norm(np.diff(rotation, axis=0), axis=(1, 2)) * radius
+            + np.linalg.norm(np.diff(centre_path, axis=0), axis=1))
+    return np.concatenate([[0.0], np.cumsum(step * (1.0 + 1e-9) + 1e-15)])
 
 
 def _gap_kernel():
@@ -414,7 +467,7 @@ def exact_rows(n_frames: int) -> np.ndarray:
     return np.unique(np.linspace(0, n_frames - 1, count).round().astype(int)) if n_frames else np.zeros(0, int)
 
 
-def gap_field(geometry: ArmGeometry, poses: np.ndarray, *, exact: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def gap_field(geometry: ArmGeometry, poses: np.ndarray, *, exact: bool = False, band_m: float = DEFAULT_BAND_M) -> tuple[np.ndarray, np.ndarray]:
     """Gap (N, n_tibia) m of every plateau vertex to the femur, and its condyle (True = medial).
 
     ``g = (p − v)·n``: p the plateau vertex in the femur frame, v the nearest femur vertex, n
@@ -431,6 +484,14 @@ def gap_field(geometry: ArmGeometry, poses: np.ndarray, *, exact: bool = False) 
     trial: 0.01 % of the points; arms within 0.002 mm of the exact query, 10-50× faster;
     tests/contact/test_contact_arms.py). ``exact=True``, or without numba or the femur's faces:
     the k-d tree on every frame.
+
+    On the descent path a plateau vertex far from both patches is not recomputed on every frame:
+    its gap is bounded below by its gap when last computed less how far it has moved since
+    (relative to the femur), and while that bound is above the patch level (``g_min + band_m`` of
+    the frame before, plus SKIP_MARGIN_M; and above the frame's own level, checked after) the
+    bound is stored in ``gap`` instead: such a vertex is in neither patch and holds no condyle's
+    smallest gap, so :func:`patch_centroids` gives the same result (tests/contact/test_fast_arms.py).
+    On the shipped trials a third to a half of the plateau vertices are skipped on a frame.
     """
     from pipeline.control.compiled import available
 
@@ -441,13 +502,14 @@ def gap_field(geometry: ArmGeometry, poses: np.ndarray, *, exact: bool = False) 
         rows = exact_rows(n)
         p = np.matmul(tibia[None] - t[rows, None, :], R[rows])  # p_femur = Rᵀ (p_tibia − t)
         nearest = np.zeros((n, len(tibia)), dtype=np.int64)
-        nearest[rows] = geometry.femur_tree.query(p.reshape(-1, 3), workers=-1)[1].reshape(len(rows), -1)
+        nearest[rows] = geometry.femur_tree.query(p.reshape(-1, 3))[1].reshape(len(rows), -1)  # one thread: a batch runs a trial per core
         is_exact = np.zeros(n, dtype=bool)
         is_exact[rows] = True
         gap = np.empty(nearest.shape)
         _gap_kernel()(np.ascontiguousarray(geometry.femur_vertices), np.ascontiguousarray(geometry.femur_normals),
-                      adjacency[0], adjacency[1], np.ascontiguousarray(tibia), np.ascontiguousarray(R),
-                      np.ascontiguousarray(t), nearest, is_exact, float(geometry.edge_m), gap)
+                      np.ascontiguousarray(geometry.femur_medial), adjacency[0], adjacency[1], np.ascontiguousarray(tibia),
+                      np.ascontiguousarray(R), np.ascontiguousarray(t), plateau_travel(tibia, R, t), nearest, is_exact,
+                      float(geometry.edge_m), float(band_m), SKIP_MARGIN_M, gap)
         return gap, geometry.femur_medial[nearest]
     p = np.matmul(geometry.tibia_vertices[None] - t[:, None, :], R)  # p_femur = Rᵀ (p_tibia − t), all frames
     dist, idx = geometry.femur_tree.query(p.reshape(-1, 3), workers=-1)
@@ -653,7 +715,7 @@ def contact_arms_from_poses(
     if not coal and point != "patch":
         raise UnloaderError("point = 'closest' needs the coal queries (coal=True)")
     poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
-    gap, medial = gap_field(geometry, poses, exact=exact)
+    gap, medial = gap_field(geometry, poses, exact=exact, band_m=band_m)
     patches = patch_centroids(geometry, gap, medial, band_m)
     if coal:
         distance, closest, hit = _coal_points(geometry, poses)

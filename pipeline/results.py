@@ -67,59 +67,139 @@ def _compression(value: np.ndarray) -> dict:
     return {"compression": "gzip", "compression_opts": 1, "shuffle": True}
 
 
-def _write_value(group: h5py.Group, name: str, value: Any, meta: typing.Mapping) -> None:
+class _Writer:
+    """The low-level h5py calls the high-level ``attrs[...] =``, ``create_group`` and
+    ``create_dataset`` make, with their types, dataspaces and property lists made once.
+
+    A results file holds ~200 datasets and ~500 attributes; h5py's high-level API rebuilds
+    the HDF5 type, dataspace and property lists of every one (3/4 of the file's write time).
+    The calls and their arguments are the same, so the file's bytes are the same
+    (``tests/results/test_fast_writer.py`` compares them with h5py's own high-level writer).
+    What is not one of the common cases below (a non-ASCII name, a string dataset, a
+    compressed array, an unusual scalar type) goes through the high-level API as before.
+    """
+
+    def __init__(self) -> None:
+        from h5py import h5d, h5p, h5s, h5t
+
+        self.h5a, self.h5d, self.h5g, self.h5s = h5py.h5a, h5d, h5py.h5g, h5s
+        self.scalar = h5s.create_simple(())  # what h5py makes for a 0-d value
+        self.lcpl = h5p.create(h5p.LINK_CREATE)  # as h5py's Group._e(name, lcpl=True) for an ASCII name
+        self.lcpl.set_create_intermediate_group(True)
+        self.lcpl.set_char_encoding(h5t.CSET_ASCII)
+        self.gcpl = h5p.create(h5p.GROUP_CREATE)  # Group.create_group: no creation order, no times
+        self.gcpl.set_obj_track_times(False)
+        self.dcpl = h5p.create(h5p.DATASET_CREATE)  # make_new_dset without chunks or filters
+        self.dcpl.set_obj_track_times(False)
+        self.dcpl.set_attr_creation_order(0)
+        self.types: dict[Any, tuple] = {}  # numpy dtype → (file type, memory type)
+
+    def _types(self, dtype: np.dtype) -> tuple:
+        key = (dtype, h5py.check_string_dtype(dtype))  # a vlen str dtype equals dtype(object)
+        if key not in self.types:
+            self.types[key] = (h5py.h5t.py_create(dtype, logical=True), h5py.h5t.py_create(dtype))
+        return self.types[key]
+
+    @staticmethod
+    def _ascii(name: str) -> bytes | None:
+        try:
+            return name.encode("ascii")
+        except UnicodeEncodeError:
+            return None
+
+    def attribute(self, node: h5py.HLObject, name: str, value: Any) -> None:
+        """``node.attrs[name] = value`` (a str, bool, int, float or numpy scalar)."""
+        key = self._ascii(name)
+        if type(value) is str:
+            data = np.array(value, dtype=_STRING)
+        elif type(value) in (bool, int, float) or isinstance(value, np.generic):
+            data = np.asarray(value)
+        else:
+            key = None
+        if key is None or data.dtype.kind not in "fiubO":
+            node.attrs[name] = value
+            return
+        file_type, memory_type = self._types(data.dtype)
+        if self.h5a.exists(node.id, key):
+            self.h5a.delete(node.id, key)
+        attr = self.h5a.create(node.id, key, file_type, self.scalar)
+        try:
+            attr.write(data, mtype=memory_type)
+        finally:
+            attr.close()
+
+    def group(self, parent: h5py.Group, name: str) -> h5py.Group:
+        """``parent.create_group(name)``."""
+        key = self._ascii(name)
+        if key is None or "/" in name:
+            return parent.create_group(name)
+        return h5py.Group(self.h5g.create(parent.id, key, lcpl=self.lcpl, gcpl=self.gcpl))
+
+    def dataset(self, parent: h5py.Group, name: str, value: np.ndarray, **options) -> h5py.Dataset:
+        """``parent.create_dataset(name, data=value, **options)``."""
+        key = self._ascii(name)
+        if options or key is None or "/" in name or value.dtype.kind not in "fiub" or value.dtype.hasobject:
+            return parent.create_dataset(name, data=value, **options)
+        data = np.asarray(value, order="C")
+        space = self.scalar if data.ndim == 0 else self.h5s.create_simple(data.shape)
+        dataset = self.h5d.create(parent.id, key, self._types(data.dtype)[0], space, dcpl=self.dcpl)
+        dataset.write(self.h5s.ALL, self.h5s.ALL, data)
+        return h5py.Dataset(dataset)
+
+
+def _write_value(writer: _Writer, group: h5py.Group, name: str, value: Any, meta: typing.Mapping) -> None:
     if value is None:
-        group.attrs[name] = _NONE
+        writer.attribute(group, name, _NONE)
     elif dataclasses.is_dataclass(value):
-        _write_dataclass(group.create_group(name), value)
+        _write_dataclass(writer, writer.group(group, name), value)
     elif isinstance(value, dict):
-        sub = group.create_group(name)
-        sub.attrs["__kind__"] = "dict"
+        sub = writer.group(group, name)
+        writer.attribute(sub, "__kind__", "dict")
         for key, item in value.items():
-            _write_value(sub, str(key), item, {})
+            _write_value(writer, sub, str(key), item, {})
     elif isinstance(value, np.ndarray):
-        dataset = group.create_dataset(name, data=value, **_compression(value))
+        dataset = writer.dataset(group, name, value, **_compression(value))
         if "unit" in meta:  # a declared quantity: "" is dimensionless, stored as "1"
-            dataset.attrs["units"] = meta["unit"] or "1"
+            writer.attribute(dataset, "units", meta["unit"] or "1")
         if meta.get("frame"):
-            dataset.attrs["frame"] = meta["frame"]
+            writer.attribute(dataset, "frame", meta["frame"])
     elif isinstance(value, (list, tuple)) and value and all(dataclasses.is_dataclass(v) for v in value):
-        sub = group.create_group(name)
-        sub.attrs["__kind__"] = "list"
+        sub = writer.group(group, name)
+        writer.attribute(sub, "__kind__", "list")
         for index, item in enumerate(value):
-            _write_dataclass(sub.create_group(str(index)), item)
+            _write_dataclass(writer, writer.group(sub, str(index)), item)
     elif isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
         dataset = group.create_dataset(name, data=np.array(value, dtype=object), dtype=_STRING)
-        dataset.attrs["__kind__"] = type(value).__name__
+        writer.attribute(dataset, "__kind__", type(value).__name__)
     elif isinstance(value, (list, tuple)):
-        dataset = group.create_dataset(name, data=np.asarray(value))
-        dataset.attrs["__kind__"] = type(value).__name__
+        dataset = writer.dataset(group, name, np.asarray(value))
+        writer.attribute(dataset, "__kind__", type(value).__name__)
     elif isinstance(value, Path):
-        group.attrs[name] = str(value)
+        writer.attribute(group, name, str(value))
     elif isinstance(value, (bool, int, float, str, np.generic)):
-        group.attrs[name] = value
+        writer.attribute(group, name, value)
     else:
         raise TypeError(f"cannot store {name}={value!r} of type {type(value).__name__} in HDF5")
 
 
-def _write_dataclass(group: h5py.Group, instance: Any) -> None:
+def _write_dataclass(writer: _Writer, group: h5py.Group, instance: Any) -> None:
     """The fields as datasets, attributes and subgroups; the fields' docs and the scalars' units
     as one JSON attribute each (``__docs__``, ``__units__``: {field: text}, see :func:`field_metadata`)."""
     import json
 
-    group.attrs["__class__"] = f"{type(instance).__module__}.{type(instance).__qualname__}"
+    writer.attribute(group, "__class__", f"{type(instance).__module__}.{type(instance).__qualname__}")
     docs, units = {}, {}
     for f in dataclasses.fields(instance):
         value = getattr(instance, f.name)
-        _write_value(group, f.name, value, f.metadata)
+        _write_value(writer, group, f.name, value, f.metadata)
         if f.metadata.get("doc") and isinstance(value, np.ndarray):
             docs[f.name] = f.metadata["doc"]
         if f.metadata.get("unit") and isinstance(value, (bool, int, float, str, np.generic)):
             units[f.name] = f.metadata["unit"]
     if docs:
-        group.attrs["__docs__"] = json.dumps(docs, ensure_ascii=False)
+        writer.attribute(group, "__docs__", json.dumps(docs, ensure_ascii=False))
     if units:
-        group.attrs["__units__"] = json.dumps(units, ensure_ascii=False)
+        writer.attribute(group, "__units__", json.dumps(units, ensure_ascii=False))
 
 
 def field_metadata(group: h5py.Group, name: str) -> dict[str, str]:
@@ -224,27 +304,27 @@ def results_image(
     """The bytes of a results file (see :func:`write_results`), built in memory."""
     import io
 
-    buffer = io.BytesIO()
+    buffer, writer = io.BytesIO(), _Writer()
     with h5py.File(buffer, "w") as h5:
-        _write_provenance(h5, trial=trial, config_toml=config_toml, inputs=inputs, extra=extra or {})
+        _write_provenance(writer, h5, trial=trial, config_toml=config_toml, inputs=inputs, extra=extra or {})
         for name, output in stages.items():
-            _write_dataclass(h5.create_group(name), output)
+            _write_dataclass(writer, writer.group(h5, name), output)
     return buffer.getvalue()
 
 
-def _write_provenance(h5: h5py.File, *, trial: str, config_toml: str, inputs: dict, extra: dict) -> None:
-    group = h5.create_group("provenance")
-    group.attrs["package_version"] = __version__
-    group.attrs["created_utc"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-    group.attrs["trial"] = trial
+def _write_provenance(writer: _Writer, h5: h5py.File, *, trial: str, config_toml: str, inputs: dict, extra: dict) -> None:
+    group = writer.group(h5, "provenance")
+    writer.attribute(group, "package_version", __version__)
+    writer.attribute(group, "created_utc", _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
+    writer.attribute(group, "trial", trial)
     group.create_dataset("config_toml", data=config_toml, dtype=_STRING)
-    files = group.create_group("inputs")
+    files = writer.group(group, "inputs")
     for role, file in inputs.items():
-        entry = files.create_group(role)
-        entry.attrs["path"] = str(Path(file).resolve())
-        entry.attrs["sha256"] = sha256(file)
+        entry = writer.group(files, role)
+        writer.attribute(entry, "path", str(Path(file).resolve()))
+        writer.attribute(entry, "sha256", sha256(file))
     for key, value in extra.items():
-        _write_value(group, key, value, {})
+        _write_value(writer, group, key, value, {})
 
 
 def read_stage(path: str | Path, stage: str, cls: type) -> Any:

@@ -55,6 +55,39 @@ def test_run_path_arms_equal_the_exact_query(name, monkeypatch):
     assert np.max(np.abs(fast.LCF - exact.LCF)) / bw < 0.01
 
 
+@pytest.mark.parametrize("name", shipped_trials())
+def test_skipping_far_plateau_vertices_changes_nothing(name, monkeypatch):
+    """The descent skips plateau vertices whose gap bound clears the patch level
+    (:func:`pipeline.contact_arms.gap_field`); without skipping (an infinite margin) the patches,
+    hence the arms, smallest gaps and patch areas, are the same to round-off on every frame."""
+    from pipeline import contact_arms, job
+    from pipeline.model.checked import load_checked_model
+
+    spec = job.shipped_spec(name)
+    km = load_checked_model(spec.model, geometry=False, side=spec.side)
+    geometry = knee_arm_geometry(km)
+    poses = _trial_poses(name, km, geometry)
+    skipped = contact_arms.contact_arms_from_poses(geometry, poses, coal=False)
+    monkeypatch.setattr(contact_arms, "SKIP_MARGIN_M", np.inf)
+    every = contact_arms.contact_arms_from_poses(geometry, poses, coal=False)
+    for field in ("r_MA", "r_LA", "medial_point", "lateral_point", "gap_min", "patch_area"):
+        np.testing.assert_allclose(getattr(skipped, field), getattr(every, field), rtol=0, atol=1e-12)
+    gap, _ = contact_arms.gap_field(geometry, poses)
+    monkeypatch.setattr(contact_arms, "SKIP_MARGIN_M", 0.5e-3)
+    assert np.mean(gap != contact_arms.gap_field(geometry, poses)[0]) > 0.1  # vertices were skipped
+
+
+def _trial_poses(name, km, geometry):
+    """The femur-in-tibia poses of a shipped trial's kinematics (every frame, as recorded)."""
+    from pipeline import job
+    from pipeline.contact_arms import femur_in_tibia
+
+    spec = job.shipped_spec(name)
+    trial = job._load_trial(spec, job.config_for(spec, default_config()), km)
+    q, _, _ = km.configuration(dict(zip(trial.coordinate_names, np.asarray(trial.coordinates, dtype=float).T)))
+    return femur_in_tibia(km, q, geometry)
+
+
 def test_compiled_patch_sums_equal_numpy(monkeypatch):
     from pipeline.model import load_model
 
