@@ -40,26 +40,53 @@ _STRING = h5py.string_dtype("utf-8")
 _NONE = "__none__"
 
 
+_DIGESTS: dict = {}  # per process: (path, device, inode, size, mtime, ctime) → SHA-256 of a settled file
+_DIGESTS_SIZE = 512
+SETTLED_S = 2.0  # a file last changed longer ago than this is remembered by its stat
+
+
 def sha256(path: str | Path) -> str:
-    """SHA-256 of a file's bytes, hex; a FIFO, device or oversized file is refused unopened."""
+    """SHA-256 of a file's bytes, hex; a FIFO, device or oversized file is refused unopened.
+
+    A batch hashes each trial's inputs (the model too, shared by many trials) for its input key and
+    again for the results file's provenance: the digest of a file is remembered per process by its
+    path, device, inode, size and modification and change times (nanoseconds), but only once the
+    file is older than SETTLED_S, so that a rewrite within the file system's time resolution cannot
+    go unnoticed (git's "racy" rule).
+    """
+    import os
+    import time
+
     from pipeline.errors import check_input_file
 
     check_input_file(path, "an input file")
+    status = os.stat(path)
+    key = (os.path.abspath(path), status.st_dev, status.st_ino, status.st_size, status.st_mtime_ns, status.st_ctime_ns)
+    if key in _DIGESTS:
+        return _DIGESTS[key]
     digest = hashlib.sha256()
     with open(path, "rb") as handle:
         for block in iter(lambda: handle.read(1 << 20), b""):
             digest.update(block)
-    return digest.hexdigest()
+    text = digest.hexdigest()
+    if time.time_ns() - max(status.st_mtime_ns, status.st_ctime_ns) > SETTLED_S * 1e9:
+        if len(_DIGESTS) >= _DIGESTS_SIZE:
+            _DIGESTS.pop(next(iter(_DIGESTS)))
+        _DIGESTS[key] = text
+    return text
 
 
-_COMPRESS_FROM = 16384  # elements: smaller arrays are stored as they are
+_COMPRESS_FROM = 1 << 18  # elements (2 MB of float64): smaller arrays are stored as they are
 
 
 def _compression(value: np.ndarray) -> dict:
     """Dataset options: large arrays byte-shuffled and deflated (level 1), others uncompressed.
 
-    Float histories gain little from deflate (~15 %) and it cost half of a file's write time;
-    shuffle + level 1 compresses them better than level 4 alone did, at a fraction of the time.
+    Float histories gain little from deflate (15-35 %, shuffle + level 1 the best measured) and
+    deflating cost about as much as writing the rest of the file (~40 MB/s, 10-45 ms for a typical
+    trial's few compressed arrays): a typical trial's arrays (a 1,350-frame × 33-coordinate
+    history, the torque sweep's 32 × 2,500 angles) are stored plain, the file ~11 % larger (2.1
+    instead of 1.9 MB for subject01); a long trial's histories (10,000 frames) are still deflated.
     Any HDF5 reader opens both (deflate and shuffle are built into the library).
     """
     if value.size < _COMPRESS_FROM or value.dtype.kind not in "fiub":

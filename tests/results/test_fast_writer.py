@@ -143,7 +143,7 @@ def _everything() -> Everything:
     t = np.linspace(0.0, 1.0, 11)
     return Everything(
         time=t, force=np.column_stack([t, 2 * t, 3 * t]), ratio=t / 2,
-        big=np.sin(np.linspace(0.0, 30.0, 40_000)).reshape(2000, 20),
+        big=np.sin(np.linspace(0.0, 30.0, 300_000)).reshape(10_000, 30),  # above _COMPRESS_FROM: deflated
         settings=Inner(gain=1.5, label="butterworth"),
         cases=[Inner(gain=1.0, label="a"), Inner(gain=2.0, label="b", flag=False)],
         extras={"order": 3, "cutoff_hz": 6.0, "ünïcode key": "x", "nested": {"a": np.ones(3)},
@@ -185,6 +185,8 @@ def test_every_kind_of_value_gives_the_same_bytes(tmp_path, fixed_clock):
     assert back.extras["order"] == 3 and back.cases[1].flag is False and back.np_bool and back.missing is None
     np.testing.assert_array_equal(back.strided, np.arange(20.0).reshape(4, 5)[:, ::2])
     assert read_provenance(path)["created_utc"] == fixed_clock
+    with h5py.File(path, "r") as h5:
+        assert h5["contact/big"].compression == "gzip" and h5["contact/force"].compression is None
 
 
 def test_a_shipped_trial_gives_the_same_bytes(tmp_path, fixed_clock):

@@ -129,3 +129,30 @@ def test_lists_and_dicts_of_dataclasses_round_trip(tmp_path):
     rebuilt = back.by_name["x"]  # no type hint inside a dict: rebuilt from the stored class name
     assert isinstance(rebuilt, GaitEvents)
     np.testing.assert_array_equal(rebuilt.heel_strikes, events.heel_strikes)
+
+
+def test_a_remembered_digest_follows_the_file(tmp_path, monkeypatch):
+    """sha256 remembers the digest of a settled file by its stat; a rewrite (same size, even with
+    the old modification time put back) changes the change time and is hashed again; a file
+    changed within SETTLED_S is never remembered."""
+    import hashlib
+    import os
+
+    from pipeline import results
+
+    path = tmp_path / "model.osim"
+    path.write_bytes(b"a" * 100)
+    old = path.stat()
+    os.utime(path, ns=(old.st_atime_ns - 10**10, old.st_mtime_ns - 10**10))
+    monkeypatch.setattr(results, "SETTLED_S", 0.0)
+    assert sha256(path) == hashlib.sha256(b"a" * 100).hexdigest()
+    assert any(key[0] == os.path.abspath(path) for key in results._DIGESTS)
+    settled = path.stat()
+    path.write_bytes(b"b" * 100)
+    os.utime(path, ns=(settled.st_atime_ns, settled.st_mtime_ns))  # size and mtime as before: ctime differs
+    assert sha256(path) == hashlib.sha256(b"b" * 100).hexdigest()
+    monkeypatch.setattr(results, "SETTLED_S", 3600.0)
+    fresh = tmp_path / "fresh.mot"
+    fresh.write_bytes(b"c")
+    sha256(fresh)
+    assert not any(key[0] == os.path.abspath(fresh) for key in results._DIGESTS)
