@@ -229,10 +229,26 @@ def _written_meanwhile(todo, results, config, out_dir: Path) -> list[TrialSummar
     return pending_trials(unreported, config, out_dir)[1]
 
 
+def longest_first(specs: list[TrialSpec]) -> list[TrialSpec]:
+    """The trials in the order to submit them: the largest kinematics file (most frames) first.
+
+    The pool hands each free worker the next trial, so a long trial submitted last would run
+    alone at the end while the other workers idle; longest-first (LPT) scheduling leaves only
+    short trials for the end. The summary keeps the cohort's order whatever the order of runs.
+    """
+    def size(spec: TrialSpec) -> int:
+        try:
+            return os.stat(spec.kinematics).st_size
+        except (OSError, TypeError, ValueError):
+            return 0
+
+    return sorted(specs, key=size, reverse=True)
+
+
 def _run_all(pool: cf.Executor, todo, config, out_dir, results: list, progress: bool) -> None:
-    """Submit every trial, append each summary to ``results`` as it completes, show progress."""
+    """Submit every trial (longest first), append each summary to ``results`` as it completes, show progress."""
     level = min(logging.INFO, logging.getLogger("pipeline").getEffectiveLevel())
-    futures = {pool.submit(_run_one, spec, config, out_dir, level): spec for spec in todo}
+    futures = {pool.submit(_run_one, spec, config, out_dir, level): spec for spec in longest_first(todo)}
     failed = 0
     with logging_redirect_tqdm(), tqdm(total=len(todo), unit="trial", disable=not progress, dynamic_ncols=True) as bar:
         for count, future in enumerate(cf.as_completed(futures), start=1):

@@ -124,3 +124,33 @@ def test_failure_rows_keep_subject_and_mass(cohort_dir):
     spec = batch.discover_cohort(cohort_dir)[0]
     row = TrialSummary.failure(spec, "x")
     assert (row.subject, row.trial, row.status, row.mass_kg) == (spec.subject, spec.trial, "failed", spec.mass)
+
+
+def test_trials_run_longest_first_and_are_reported_in_cohort_order(tmp_path, cohort_dir, config):
+    """Submission order: the largest kinematics file first (LPT), a missing file last; the
+    summary keeps the cohort's order."""
+    import dataclasses
+
+    from pipeline.job import TrialSpec
+
+    files = {name: tmp_path / f"{name}.mot" for name in ("short", "long", "middle")}
+    for size, path in zip((10, 1000, 100), files.values()):
+        path.write_text("x" * size)
+    specs = [TrialSpec(subject=name, trial="walk", kinematics=path, external_loads=path, mass=70.0, height=1.7)
+             for name, path in files.items()]
+    missing = dataclasses.replace(specs[0], subject="gone", kinematics=tmp_path / "absent.mot")
+    order = [s.subject for s in batch.longest_first([missing, *specs])]
+    assert order == ["long", "middle", "short", "gone"]
+
+    cohort = batch.discover_cohort(cohort_dir)
+    submitted = []
+
+    class Recording(batch.cf.ThreadPoolExecutor):
+        def submit(self, fn, *args, **kwargs):
+            submitted.append((args[0].subject, args[0].trial))
+            return super().submit(fn, *args, **kwargs)
+
+    with Recording(max_workers=1) as pool:
+        report = batch.run_batch(cohort, config, tmp_path / "out", executor=pool, progress=False)
+    assert submitted == [(s.subject, s.trial) for s in batch.longest_first(cohort)]
+    assert [(s.subject, s.trial) for s in report.summaries] == [(s.subject, s.trial) for s in cohort]
