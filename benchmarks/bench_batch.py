@@ -22,7 +22,13 @@ Measured:
    ≤ 0.2 s per trial for every stage including the torque sweep and the HDF5 file — checked
    on the median trial total (printed also without the sweep);
 2. throughput with 1, 2, ... workers (:func:`pipeline.batch.run_batch` in a fresh process,
-   pool start included) and the speed-up against 1 worker in the same run; goal ≥ 1.85× for 2.
+   pool start and summary included; the configuration, whose sections import the stages'
+   modules, is made before the clock starts, as the CLI makes it before the batch), ``--batch-rounds`` batches per worker count alternating,
+   median (min-max), and the speed-up of the medians against 1 worker; goal ≥ 1.85× for 2.
+   Where the serial time goes is printed too: from the batch's start to the first trial's
+   start (pool start), after the last trial's end (the cohort summary), and the speed-up of
+   the busy span alone. The batch makes no plots or pages (``unloader batch`` draws the
+   cohort plots and page after it, optionally): neither is measured here.
 
 Prints the ratios checked and exits 1 when a goal is missed. Other processes on a shared
 machine skew timings: the load average is printed before and after.
@@ -174,7 +180,8 @@ def cohort(specs: dict, subjects: int) -> list:
 
 
 def run_once(specs_file: Path, out: Path, jobs: int) -> dict:
-    """One batch in this process (the specs as JSON); returns wall time, statuses, children's peak RSS."""
+    """One batch in this process (the specs as JSON); returns wall time, statuses, children's peak RSS,
+    and from the trials' logs when the first trial started and the last ended (s after the batch began)."""
     import resource
 
     from pipeline.batch import run_batch
@@ -184,12 +191,30 @@ def run_once(specs_file: Path, out: Path, jobs: int) -> dict:
     rows = json.loads(specs_file.read_text())
     specs = [TrialSpec(**{k: (Path(v) if k in ("kinematics", "external_loads", "inverse_dynamics", "joint_reaction",
                                                 "muscle_forces") and v else v) for k, v in row.items()}) for row in rows]
+    config = default_config()  # imports the stages' modules, as the CLI does before the batch: not timed
+    began = time.time()
     started = time.perf_counter()
-    report = run_batch(specs, default_config(), out, jobs=jobs, progress=False)
+    report = run_batch(specs, config, out, jobs=jobs, progress=False)
     elapsed = time.perf_counter() - started
     statuses = sorted({s.status for s in report.summaries})
     peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return {"jobs": jobs, "trials": len(specs), "elapsed_s": elapsed, "statuses": statuses, "worker_peak_mb": peak_kb / 1024}
+    first, last = _trial_span(out)
+    return {"jobs": jobs, "trials": len(specs), "elapsed_s": elapsed, "statuses": statuses, "worker_peak_mb": peak_kb / 1024,
+            "first_start_s": first - began, "last_end_s": last - began}
+
+
+def _trial_span(out: Path) -> tuple[float, float]:
+    """(first, last) time stamp (s since the epoch) of the trials' log files: the batch's busy span."""
+    import datetime
+
+    stamps = []
+    for log in out.glob("*/*.log"):
+        for line in log.read_text().splitlines():
+            try:
+                stamps.append(datetime.datetime.strptime(line[:23], "%Y-%m-%d %H:%M:%S,%f").timestamp())
+            except ValueError:
+                continue
+    return (min(stamps), max(stamps)) if stamps else (float("nan"), float("nan"))
 
 
 def measure(specs_file: Path, out: Path, jobs: int) -> dict:
@@ -198,6 +223,32 @@ def measure(specs_file: Path, out: Path, jobs: int) -> dict:
     command = [sys.executable, __file__, "--_run", str(specs_file), str(out), str(jobs)]
     result = subprocess.run(command, capture_output=True, text=True, check=True)
     return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def report_batches(runs: dict) -> tuple[float, list[str]]:
+    """Print throughput per worker count (median, min, max over rounds) and where the serial time
+    goes; return the median 2-worker speed-up against 1 worker (nan without both) and the problems."""
+    problems = []
+    print(f"{'workers':>7} {'wall [s]':>9} {'trials/s (min-max)':>22} {'speed-up':>9} {'to 1st trial':>13} "
+          f"{'after last':>11} {'peak MB/worker':>15}")
+    rates = {}
+    for jobs, rows in runs.items():
+        per = [row["trials"] / row["elapsed_s"] for row in rows]
+        rates[jobs] = float(np.median(per))
+        base = rates[min(runs)]
+        first = np.median([row["first_start_s"] for row in rows])
+        after = np.median([row["elapsed_s"] - row["last_end_s"] for row in rows])
+        print(f"{jobs:>7} {np.median([r['elapsed_s'] for r in rows]):9.2f} {rates[jobs]:8.2f} ({min(per):.2f}-{max(per):.2f})"
+              f"{rates[jobs] / base:>10.2f} {first:12.2f}s {after:10.2f}s {max(r['worker_peak_mb'] for r in rows):15.0f}"
+              f"   {sorted({s for r in rows for s in r['statuses']})}")
+        if any(row["statuses"] != ["done"] for row in rows):
+            problems.append(f"{jobs} worker(s): statuses {sorted({s for r in rows for s in r['statuses']})}")
+    speedup = rates[2] / rates[1] if 1 in rates and 2 in rates else float("nan")
+    if 1 in runs and 2 in runs:
+        busy = {j: np.median([r["last_end_s"] - r["first_start_s"] for r in runs[j]]) for j in (1, 2)}
+        print(f"speed-up of the busy span alone (first trial's start to last trial's end, without the pool start "
+              f"and the summary): {busy[1] / busy[2]:.2f}x")
+    return speedup, problems
 
 
 def report_stages(medians: dict) -> tuple[float, float]:
@@ -220,6 +271,7 @@ def main() -> None:
     parser.add_argument("--subjects", type=int, default=4, help="subjects per distinct trial in the batch cohort")
     parser.add_argument("--jobs", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--rounds", type=int, default=5, help="rounds of the per-stage measurement (median)")
+    parser.add_argument("--batch-rounds", type=int, default=3, help="batches per worker count, alternating (median)")
     parser.add_argument("--keep", type=Path, default=None, help="work here and keep the files")
     parser.add_argument("--_run", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -246,16 +298,14 @@ def main() -> None:
     specs_file = work / "cohort.json"
     specs_file.write_text(json.dumps([{k: (str(v) if isinstance(v, Path) else v) for k, v in vars(s).items()} for s in batch]))
     print(f"\nbatch cohort: {len(runnable)} distinct trials × {args.subjects} subjects = {len(batch)} trials")
-    rows = [(jobs, measure(specs_file, work / f"out_j{jobs}", jobs)) for jobs in args.jobs]
-    base = rows[0][1]["trials"] / rows[0][1]["elapsed_s"]
-    print(f"{'workers':>7} {'wall [s]':>9} {'trials/s':>9} {'speed-up':>9} {'peak MB/worker':>15}")
-    for jobs, row in rows:
-        rate = row["trials"] / row["elapsed_s"]
-        print(f"{jobs:>7} {row['elapsed_s']:9.2f} {rate:9.2f} {rate / base:9.2f} {row['worker_peak_mb']:15.0f}   {row['statuses']}")
-        if row["statuses"] != ["done"]:
-            missed.append(f"{jobs} worker(s): statuses {row['statuses']}")
-        if jobs == 2 and rows[0][0] == 1 and rate / base < SCALING_GOAL:
-            missed.append(f"2-worker speed-up {rate / base:.2f}x < {SCALING_GOAL}x")
+    runs = {jobs: [] for jobs in args.jobs}
+    for _ in range(args.batch_rounds):  # worker counts alternate within a round
+        for jobs in args.jobs:
+            runs[jobs].append(measure(specs_file, work / f"out_j{jobs}", jobs))
+    speedup, problems = report_batches(runs)
+    missed += problems
+    if speedup == speedup and speedup < SCALING_GOAL:
+        missed.append(f"2-worker speed-up {speedup:.2f}x < {SCALING_GOAL}x")
     print("load average after: %.2f %.2f %.2f" % os.getloadavg())
     if args.keep is None:
         shutil.rmtree(work, ignore_errors=True)

@@ -55,12 +55,57 @@ def summary_table(rows: list[dict]):
 
 
 def write_summaries(out_dir: Path, summaries: list[TrialSummary], specs: list[TrialSpec] | None = None) -> Path:
-    """``OUT/cohort_summary.csv`` (and ``.parquet`` when pyarrow is installed); returns the CSV."""
-    table = summary_table(summary_rows(summaries, specs))
-    path = write_summary_csv(Path(out_dir) / SUMMARY_NAME, table)
+    """``OUT/cohort_summary.csv`` (and ``.parquet`` when pyarrow is installed); returns the CSV.
+
+    The CSV is written without pandas (:func:`csv_text`, the same text as ``DataFrame.to_csv``):
+    importing pandas took half a second at the end of every batch, after the last trial.
+    """
+    rows = summary_rows(summaries, specs)
+    columns = list(rows[0]) if rows else [f.name for f in dataclasses.fields(TrialSummary)]
+    path = Path(out_dir) / SUMMARY_NAME
+    _atomic_write(path, lambda temporary: _write_csv(temporary, rows, columns))
     if importlib.util.find_spec("pyarrow") is not None:
-        write_summary_parquet(Path(out_dir) / PARQUET_NAME, table)
+        write_summary_parquet(Path(out_dir) / PARQUET_NAME, summary_table(rows))
     return path
+
+
+def _write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
+    with open(path, "w", encoding="utf-8", newline="") as stream:
+        stream.write(csv_text(rows, columns))
+
+
+def _missing(value) -> bool:
+    return value is None or (isinstance(value, float) and value != value)
+
+
+def _column_cells(values: list) -> list[str]:
+    """One column's cells as pandas writes them (``to_csv(index=False, na_rep="nan")``): a column of
+    bools as True/False; of ints without gaps as ints; of numbers (or numbers and gaps) as floats
+    in their shortest repr, gaps ``nan``; anything else as ``str``, gaps ``nan``."""
+    present = [v for v in values if not _missing(v)]
+    if present and len(present) == len(values) and all(isinstance(v, bool) for v in present):
+        return [str(v) for v in values]
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present):
+        if present and len(present) == len(values) and all(isinstance(v, int) for v in present):
+            return [str(v) for v in values]
+        return ["nan" if _missing(v) else repr(float(v)) for v in values]
+    return ["nan" if _missing(v) else str(v) for v in values]
+
+
+def csv_text(rows: list[dict], columns: list[str]) -> str:
+    """The summary rows as CSV text, cell for cell what ``summary_table(rows).to_csv(index=False,
+    na_rep="nan")`` writes (tests/batch/test_summary.py compares them)."""
+    cells = [_column_cells([_plain(row.get(name)) for row in rows]) for name in columns]
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(columns)
+    writer.writerows(zip(*cells))
+    return buffer.getvalue()
+
+
+def _plain(value):
+    """numpy scalars as the Python numbers they hold."""
+    return value.item() if hasattr(value, "item") and not isinstance(value, (str, bytes)) else value
 
 
 def _atomic_write(path: Path, write) -> Path:

@@ -10,7 +10,7 @@ import pytest
 
 from batch_cohort import BROKEN_TRIALS
 from batch_helpers import comparable, temporary_files
-from pipeline import batch
+from pipeline import batch, cohort_summary
 
 
 def test_summary_csv_is_replaced_atomically(serial_run, tmp_path, monkeypatch):
@@ -19,12 +19,12 @@ def test_summary_csv_is_replaced_atomically(serial_run, tmp_path, monkeypatch):
     path = batch.write_summaries(tmp_path, report.summaries)
     previous = path.read_bytes()
 
-    def fail_half_way(self, path, **options):
+    def fail_half_way(path, rows, columns):
         with open(path, "w") as stream:
-            stream.write(",".join(self.columns) + "\n")
+            stream.write(",".join(columns) + "\n")
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(pd.DataFrame, "to_csv", fail_half_way)
+    monkeypatch.setattr(cohort_summary, "_write_csv", fail_half_way)
     with pytest.raises(KeyboardInterrupt):
         batch.write_summaries(tmp_path, report.summaries[:1])
     assert path.read_bytes() == previous
@@ -51,3 +51,33 @@ def test_report_names_each_failure_and_its_log(serial_run):
     assert text.splitlines()[0].endswith("3 done, 0 unchanged (skipped), 2 failed")
     for subject, trial in BROKEN_TRIALS:
         assert f"FAILED   {subject}/{trial}: " in text and str(out / subject / f"{trial}.log") in text
+
+
+def test_summary_csv_is_what_pandas_writes(serial_run, tmp_path):
+    """The CSV is written without pandas; its text is the DataFrame's ``to_csv`` of the same rows:
+    done and failed trials (gaps as nan), skipped ones, spec columns given, absent and mixed, ints,
+    bools, numpy scalars, and text that needs quoting."""
+    import dataclasses
+
+    import numpy as np
+
+    from pipeline.job import TrialSpec
+
+    report, _ = serial_run
+    specs = [TrialSpec(subject=s.subject, trial=s.trial, kinematics="k.mot", external_loads="g.xml", mass=s.mass_kg,
+                       height=1.7 + 0.01 * i, oa_fraction=(None if i % 2 else 0.25 * i)) for i, s in enumerate(report.summaries)]
+    odd = dataclasses.replace(report.summaries[0], status="skipped", error='a "quoted", comma\nline', elapsed_s=np.float64(1e-5),
+                              peak_mcf_n=12345678901234567.0)
+    for summaries, given in ((report.summaries, specs), (report.summaries + [odd], None), (report.summaries[:1], specs),
+                             ([], None)):
+        rows = cohort_summary.summary_rows(summaries, given)
+        columns = list(rows[0]) if rows else [f.name for f in dataclasses.fields(batch.TrialSummary)]
+        expected = pd.DataFrame(rows, columns=columns).to_csv(index=False, na_rep="nan")
+        assert cohort_summary.csv_text(rows, columns) == expected
+    extra = [{"a": 1, "b": True, "c": 1.5, "d": None, "e": "x"}, {"a": 2, "b": False, "c": float("nan"), "d": 3, "e": None}]
+    assert cohort_summary.csv_text(extra, list(extra[0])) == pd.DataFrame(extra).to_csv(index=False, na_rep="nan")
+    gaps = [{"a": 1, "b": True}, {"a": None, "b": None}]
+    assert cohort_summary.csv_text(gaps, ["a", "b"]) == pd.DataFrame(gaps).to_csv(index=False, na_rep="nan")
+    path = batch.write_summaries(tmp_path, report.summaries, specs)
+    assert path.read_text() == cohort_summary.summary_table(cohort_summary.summary_rows(report.summaries, specs)).to_csv(
+        index=False, na_rep="nan")
