@@ -71,6 +71,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -206,6 +207,24 @@ def arm_geometry_from_meshes(
     )
 
 
+_SCRATCH = threading.local()  # per thread: id(pin.Model) → (the model, a pin.Data for it)
+
+
+def _scratch_data(kmodel):
+    """A ``pin.Data`` of ``kmodel.model`` reused by this thread's calls: a full-body model's takes
+    5-35 ms to create, twice a trial. Each use starts with ``forwardKinematics``, which sets the
+    joint placements read after it. The model is held with its data, so its id is not reused."""
+    cache = getattr(_SCRATCH, "data", None)
+    if cache is None:
+        cache = _SCRATCH.data = {}
+    entry = cache.get(id(kmodel.model))
+    if entry is None or entry[0] is not kmodel.model:
+        if len(cache) >= _GEOMETRY_CACHE_SIZE:
+            cache.pop(next(iter(cache)))
+        entry = cache[id(kmodel.model)] = (kmodel.model, kmodel.model.createData())
+    return entry[1]
+
+
 def _knee_placements(kmodel, femur_joint: int, tibia_joint: int) -> tuple[np.ndarray, np.ndarray]:
     """(knee frame in the tibia joint's frame, femur joint's frame in the knee frame), 4×4, at the
     model's default pose: where the knee surfaces sit relative to the knee frame."""
@@ -214,7 +233,7 @@ def _knee_placements(kmodel, femur_joint: int, tibia_joint: int) -> tuple[np.nda
     frame = kmodel.model.frames[kmodel.knee_frame_id]
     if frame.parentJoint != tibia_joint:
         raise UnloaderError(f"model {kmodel.name!r}: the tibia surface is not on the knee frame's joint")
-    data = kmodel.data()
+    data = _scratch_data(kmodel)
     pin.forwardKinematics(kmodel.model, data, kmodel.default_configuration())
     knee_in_tibia = _homogeneous(frame.placement.rotation, frame.placement.translation)
     relative = data.oMi[tibia_joint].inverse() * data.oMi[femur_joint]
@@ -252,8 +271,6 @@ def _urdf_knee_meshes(kmodel) -> dict | None:
     """The braced knee's femur/tibia subchondral collision meshes as the model's URDF declares
     them: label → (mesh file, scale (3,), pose in the parent joint's frame (4, 4), joint id).
     None when the URDF declares either without the file existing or not at all."""
-    import xml.etree.ElementTree as ET
-
     import pinocchio as pin
 
     from pipeline.model.loader import _mesh_path
@@ -266,10 +283,35 @@ def _urdf_knee_meshes(kmodel) -> dict | None:
     bodies = kmodel.sidecar.get("bodies", {})
     body_of = {"femur": knee.femur_body, "tibia": knee.tibia_body}
     links = {role: bodies.get(body, {}).get("link") for role, body in body_of.items()}
-    package_dirs = [urdf.parent.parent, urdf.parent]
+    found = {}
+    for label, role, filename, xyz, rpy, scale in _urdf_collisions(urdf, tuple(sorted(links.items(), key=str))):
+        path = _mesh_path(filename, urdf, [urdf.parent.parent, urdf.parent])
+        if path is None or not path.is_file():
+            return None
+        frame = kmodel.model.frames[kmodel.body_frame(body_of[role])]
+        in_joint = frame.placement * pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz)
+        found[label] = (path, np.broadcast_to(scale, (3,)).astype(float),
+                        _homogeneous(in_joint.rotation, in_joint.translation), int(frame.parentJoint))
+    return found if len(found) == 2 else None
+
+
+_COLLISIONS_CACHE: dict = {}  # per process: (URDF path, size, mtime, links) → its knee collision meshes
+
+
+def _urdf_collisions(urdf: Path, links: tuple) -> list[tuple]:
+    """The femur/tibia subchondral collision meshes the URDF declares on the links
+    ``links`` ((role, link name), ...): (label, role, file name, xyz, rpy, scale) each, the first
+    of each label. Parsed once per process and URDF version (path, size, modification time)."""
+    import xml.etree.ElementTree as ET
+
+    status = urdf.stat()
+    key = (str(urdf.resolve()), status.st_size, status.st_mtime_ns, links)
+    if key in _COLLISIONS_CACHE:
+        return _COLLISIONS_CACHE[key]
+    roles = dict(links)
     found = {}
     for link in ET.parse(urdf).getroot().iter("link"):
-        role = next((r for r, name in links.items() if name == link.get("name")), None)
+        role = next((r for r, name in roles.items() if name == link.get("name")), None)
         if role is None:
             continue
         label = f"{role}_subchondral"
@@ -277,18 +319,14 @@ def _urdf_knee_meshes(kmodel) -> dict | None:
             mesh = collision.find("geometry/mesh")
             if mesh is None or label not in Path(mesh.get("filename", "")).name or label in found:
                 continue
-            path = _mesh_path(mesh.get("filename", ""), urdf, package_dirs)
-            if path is None or not path.is_file():
-                return None
             origin = collision.find("origin")
             xyz = np.fromstring(origin.get("xyz", "0 0 0"), sep=" ") if origin is not None else np.zeros(3)
             rpy = np.fromstring(origin.get("rpy", "0 0 0"), sep=" ") if origin is not None else np.zeros(3)
-            frame = kmodel.model.frames[kmodel.body_frame(body_of[role])]
-            in_joint = frame.placement * pin.SE3(pin.rpy.rpyToMatrix(*rpy), xyz)
-            scale = np.fromstring(mesh.get("scale", "1 1 1"), sep=" ")
-            found[label] = (path, np.broadcast_to(scale, (3,)).astype(float),
-                            _homogeneous(in_joint.rotation, in_joint.translation), int(frame.parentJoint))
-    return found if len(found) == 2 else None
+            found[label] = (label, role, mesh.get("filename", ""), xyz, rpy, np.fromstring(mesh.get("scale", "1 1 1"), sep=" "))
+    if len(_COLLISIONS_CACHE) >= _GEOMETRY_CACHE_SIZE:
+        _COLLISIONS_CACHE.pop(next(iter(_COLLISIONS_CACHE)))
+    _COLLISIONS_CACHE[key] = list(found.values())
+    return _COLLISIONS_CACHE[key]
 
 
 def _placed_mesh(path: Path, scale: np.ndarray, pose: np.ndarray) -> trimesh.Trimesh:
@@ -335,7 +373,7 @@ def femur_in_tibia(kmodel, q_frames, geometry: ArmGeometry) -> np.ndarray:
     q = np.atleast_2d(np.asarray(q_frames, dtype=float))
     if q.shape[1] != kmodel.model.nq:
         raise UnloaderError(f"q_frames must be (N, {kmodel.model.nq}) Pinocchio configurations, got {q.shape}")
-    data = kmodel.data()
+    data = _scratch_data(kmodel)
     out = np.empty((len(q), 4, 4))
     for k, qk in enumerate(q):
         pin.forwardKinematics(kmodel.model, data, qk)
