@@ -137,3 +137,22 @@ def test_geometry_cache_follows_the_mesh_file(tmp_path):
     (folder / "meshes" / "knee_femur_subchondral_r.stl").unlink()
     assert knee_arm_geometry(km) is None  # a missing mesh: no mesh arms (the fixed split)
     assert len(_GEOMETRY_CACHE) <= 16
+
+
+def test_the_urdf_is_read_again_when_it_changes(tmp_path):
+    """The knee meshes the URDF declares are parsed once per URDF version: renaming the tibia
+    mesh in the URDF (a new size and modification time) is seen on the next call."""
+    from pipeline.model import load_model
+    from pipeline.paths import data_dir
+
+    folder = tmp_path / "subject01"
+    shutil.copytree(data_dir("models") / "subject01", folder)
+    km = load_model(folder / "subject01.urdf", geometry=False)
+    assert knee_arm_geometry(km) is not None
+    urdf = folder / "subject01.urdf"
+    text = urdf.read_text()
+    assert "knee_tibia_subchondral_r.stl" in text
+    urdf.write_text(text.replace("knee_tibia_subchondral_r.stl", "knee_tibia_subchondral_r_absent.stl"))
+    stat = urdf.stat()
+    os.utime(urdf, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    assert knee_arm_geometry(km) is None  # the URDF now names a mesh file that does not exist
