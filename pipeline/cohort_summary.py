@@ -1,9 +1,10 @@
 """The cohort summary table: one row per trial, as CSV (and Parquet when pyarrow is installed).
 
-The table is a pandas DataFrame (pandas imported when a summary is written): every
-:class:`pipeline.job.TrialSummary` field and, from the trial specs, the subject's
-``height_m``, ``oa_fraction`` and braced ``side`` after ``mass_kg``. Both files are written
-to a temporary name and renamed into place.
+The table: every :class:`pipeline.job.TrialSummary` field and, from the trial specs, the
+subject's ``height_m``, ``oa_fraction`` and braced ``side`` after ``mass_kg``. The batch writes
+the CSV with the ``csv`` module (the text pandas' ``to_csv`` writes, without importing pandas
+after the last trial); :func:`summary_table` is the same table as a pandas DataFrame (the
+Parquet file's). Both files are written to a temporary name and renamed into place.
 """
 
 from __future__ import annotations
