@@ -14,7 +14,8 @@ A stage output is a dataclass; arrays become datasets, scalars and strings attri
 lists of strings string datasets, nested dataclasses and dicts subgroups.
 :func:`read_stage` rebuilds the same dataclass from its group.
 
-The file is built in memory (h5py on a BytesIO), then its bytes are written to a temporary
+The file is built in memory (h5py on a BytesIO, through the same low-level calls h5py's
+high-level API makes, :class:`_Writer`), then its bytes are written to a temporary
 name in the same directory and renamed into place only when complete: an interrupted run
 never leaves a truncated file and never destroys an earlier good one, and a full disk is an
 ordinary ``OSError`` from ``write`` (HDF5 itself never meets it; it is not fail-safe there).
