@@ -55,6 +55,39 @@ def test_run_path_arms_equal_the_exact_query(name, monkeypatch):
     assert np.max(np.abs(fast.LCF - exact.LCF)) / bw < 0.01
 
 
+@pytest.mark.parametrize("name", shipped_trials())
+def test_skipping_far_plateau_vertices_changes_nothing(name, monkeypatch):
+    """The descent skips plateau vertices whose gap bound clears the patch level
+    (:func:`pipeline.contact_arms.gap_field`); without skipping (an infinite margin) the patches,
+    hence the arms, smallest gaps and patch areas, are the same to round-off on every frame."""
+    from pipeline import contact_arms, job
+    from pipeline.model.checked import load_checked_model
+
+    spec = job.shipped_spec(name)
+    km = load_checked_model(spec.model, geometry=False, side=spec.side)
+    geometry = knee_arm_geometry(km)
+    poses = _trial_poses(name, km, geometry)
+    skipped = contact_arms.contact_arms_from_poses(geometry, poses, coal=False)
+    monkeypatch.setattr(contact_arms, "SKIP_MARGIN_M", np.inf)
+    every = contact_arms.contact_arms_from_poses(geometry, poses, coal=False)
+    for field in ("r_MA", "r_LA", "medial_point", "lateral_point", "gap_min", "patch_area"):
+        np.testing.assert_allclose(getattr(skipped, field), getattr(every, field), rtol=0, atol=1e-12)
+    gap, _ = contact_arms.gap_field(geometry, poses)
+    monkeypatch.setattr(contact_arms, "SKIP_MARGIN_M", 0.5e-3)
+    assert np.mean(gap != contact_arms.gap_field(geometry, poses)[0]) > 0.1  # vertices were skipped
+
+
+def _trial_poses(name, km, geometry):
+    """The femur-in-tibia poses of a shipped trial's kinematics (every frame, as recorded)."""
+    from pipeline import job
+    from pipeline.contact_arms import femur_in_tibia
+
+    spec = job.shipped_spec(name)
+    trial = job._load_trial(spec, job.config_for(spec, default_config()), km)
+    q, _, _ = km.configuration(dict(zip(trial.coordinate_names, np.asarray(trial.coordinates, dtype=float).T)))
+    return femur_in_tibia(km, q, geometry)
+
+
 def test_compiled_patch_sums_equal_numpy(monkeypatch):
     from pipeline.model import load_model
 
@@ -104,3 +137,22 @@ def test_geometry_cache_follows_the_mesh_file(tmp_path):
     (folder / "meshes" / "knee_femur_subchondral_r.stl").unlink()
     assert knee_arm_geometry(km) is None  # a missing mesh: no mesh arms (the fixed split)
     assert len(_GEOMETRY_CACHE) <= 16
+
+
+def test_the_urdf_is_read_again_when_it_changes(tmp_path):
+    """The knee meshes the URDF declares are parsed once per URDF version: renaming the tibia
+    mesh in the URDF (a new size and modification time) is seen on the next call."""
+    from pipeline.model import load_model
+    from pipeline.paths import data_dir
+
+    folder = tmp_path / "subject01"
+    shutil.copytree(data_dir("models") / "subject01", folder)
+    km = load_model(folder / "subject01.urdf", geometry=False)
+    assert knee_arm_geometry(km) is not None
+    urdf = folder / "subject01.urdf"
+    text = urdf.read_text()
+    assert "knee_tibia_subchondral_r.stl" in text
+    urdf.write_text(text.replace("knee_tibia_subchondral_r.stl", "knee_tibia_subchondral_r_absent.stl"))
+    stat = urdf.stat()
+    os.utime(urdf, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    assert knee_arm_geometry(km) is None  # the URDF now names a mesh file that does not exist
