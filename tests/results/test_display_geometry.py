@@ -65,3 +65,30 @@ def test_display_model_carries_the_brace_and_no_collision_geometry():
     names = [g.name for g in km.visual_model.geometryObjects]
     assert names[-3:] == ["brace_upper_cuff_visual", "brace_lower_cuff_visual", "brace_hinge_visual"]
     assert km.collision_model is None
+
+
+@pytest.mark.parametrize("name", ["subject01", "lenhart2015"])
+def test_stl_meshes_read_as_trimesh_loads_them(name):
+    """The playback's direct STL reader gives trimesh.load's vertices and faces, for every mesh the page shows."""
+    import trimesh
+
+    from pipeline.playback.meshes import _load_stl
+
+    km = display_model(name)
+    paths = sorted({g.meshPath for g in km.visual_model.geometryObjects if g.meshPath.lower().endswith(".stl")})
+    assert len(paths) >= 10
+    for path in paths:
+        mine, reference = _load_stl(path), trimesh.load(path, force="mesh")
+        assert np.array_equal(mine.vertices, reference.vertices) and np.array_equal(mine.faces, reference.faces), path
+
+
+def test_ascii_stl_read_as_trimesh_loads_it(tmp_path):
+    import trimesh
+
+    from pipeline.playback.meshes import _load_stl
+
+    path = tmp_path / "box.stl"
+    trimesh.creation.box(extents=[0.1, 0.2, 0.3]).export(path, file_type="stl_ascii")
+    assert path.read_bytes().startswith(b"solid")
+    mine, reference = _load_stl(str(path)), trimesh.load(path, force="mesh")
+    assert np.array_equal(mine.vertices, reference.vertices) and np.array_equal(mine.faces, reference.faces)
