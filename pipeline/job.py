@@ -588,45 +588,102 @@ def _write_inverse_dynamics(spec: TrialSpec, outputs: TrialOutputs, path: Path) 
     return write_id_sto(path, in_opensim_order(outputs.stages["dynamics"], outputs.id_column_order))
 
 
-def _plot_concurrently(stages: dict, out_dir: Path):
-    """Start the PNG plots in a forked process (the page is built meanwhile); returns wait() → the paths.
+class _PlotProcess:
+    """The PNG plots in a process forked before the trial is computed.
 
-    Without ``fork`` (not Linux/macOS) the plots are drawn here, before the page. A failure in
-    the plotting process is raised by wait() as an UnloaderError with the child's message.
+    The child imports matplotlib and draws a warm-up figure (:func:`pipeline.plots.warm_up`)
+    while this process computes the trial, on the other core; :meth:`draw` then sends it the
+    stages (pickled) and it draws them while this process writes the page; :meth:`wait`
+    returns the paths, a failure in the child raised as an UnloaderError with its message.
+    Without ``fork`` (not Linux/macOS), or with stages that cannot be pickled, the plots are
+    drawn here. :meth:`stop` ends the child if the run stops first (before the staging folder
+    it writes into is removed).
+
+    One process, not two each drawing half: on the 2-core machine the second one's imports
+    slow the trial's computation as much as it saves on the plots, and under load it loses.
     """
-    import multiprocessing
 
-    if "fork" not in multiprocessing.get_all_start_methods():
-        from pipeline.plots import plot_all
+    def __init__(self) -> None:
+        import multiprocessing
 
-        figures = plot_all(stages, out_dir)
-        return lambda: figures
-    context = multiprocessing.get_context("fork")
-    receive, send = context.Pipe(duplex=False)
+        self.process, self.figures = None, None
+        if "fork" not in multiprocessing.get_all_start_methods():
+            return
+        context = multiprocessing.get_context("fork")
+        self._stages_in, self._stages_out = context.Pipe(duplex=False)
+        self._result_in, self._result_out = context.Pipe(duplex=False)
+        self.process = context.Process(target=self._child, daemon=True)
+        self.process.start()
+        self._stages_in.close()
+        self._result_out.close()
 
-    def child() -> None:
+    def _child(self) -> None:
+        import pickle
+
+        self._stages_out.close()
+        self._result_in.close()
         try:
-            from pipeline.plots import plot_all  # imported here: pyplot's import overlaps the page too
+            from pipeline.plots import plot_all, warm_up
 
-            send.send(("ok", [str(p) for p in plot_all(stages, out_dir)]))
+            warm_up()
+            stages, out_dir = pickle.loads(self._stages_in.recv_bytes())
+            result = ("ok", [str(p) for p in plot_all(stages, out_dir)])
+        except EOFError:  # the run ended before its plots: nothing to draw
+            return
         except BaseException as exc:  # reported by the parent
-            send.send(("error", f"{type(exc).__name__}: {exc}"))
-
-    process = context.Process(target=child, daemon=True)
-    process.start()
-    send.close()
-
-    def wait() -> list[Path]:
+            result = ("error", f"{type(exc).__name__}: {exc}")
         try:
-            status, value = receive.recv()
-        except EOFError:
-            status, value = "error", f"the plotting process exited with code {process.exitcode}"
-        process.join()
-        if status != "ok":
-            raise UnloaderError(f"plots in {out_dir}: {value}")
-        return [Path(p) for p in value]
+            self._result_out.send(result)
+        except OSError:  # the parent stopped waiting
+            pass
 
-    return wait
+    def draw(self, stages: dict, out_dir: Path) -> None:
+        """Draw every plot of ``stages`` into ``out_dir`` (in the child when there is one)."""
+        import pickle
+
+        payload, self.out_dir = None, out_dir
+        if self.process is not None:
+            try:
+                payload = pickle.dumps((stages, out_dir), protocol=pickle.HIGHEST_PROTOCOL)
+            except Exception as error:  # noqa: BLE001 - any object pickle refuses; drawn here instead
+                log.debug("stages not picklable (%s): plots drawn in this process", error)
+                self.stop()
+        if payload is None:
+            from pipeline.plots import plot_all
+
+            self.figures = plot_all(stages, out_dir)
+            return
+        try:
+            self._stages_out.send_bytes(payload)
+        except OSError:  # the child failed before: wait() reads its message
+            pass
+        finally:
+            self._stages_out.close()
+
+    def wait(self) -> list[Path]:
+        if self.figures is not None:
+            return self.figures
+        try:
+            status, value = self._result_in.recv()
+        except EOFError:
+            status, value = "error", f"the plotting process exited with code {self.process.exitcode}"
+        self.process.join()
+        self.process = None
+        if status != "ok":
+            raise UnloaderError(f"plots in {self.out_dir}: {value}")
+        self.figures = [Path(p) for p in value]
+        return self.figures
+
+    def stop(self) -> None:
+        """End the child now unless it has finished (idempotent)."""
+        if self.process is None:
+            return
+        for end in (self._stages_out, self._result_in):
+            end.close()
+        if self.process.is_alive():
+            self.process.kill()  # it holds nothing but files in the staging folder, removed next
+        self.process.join()
+        self.process = None
 
 
 def run_trial(
@@ -689,11 +746,22 @@ def _publish_trial(staging: Path, out_dir: Path, final: Path) -> None:
 
 def _compute_and_stage(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, *, plots: bool, html: bool) -> RunOutcome:
     """Compute the trial and write its whole set under ``staging``; the outcome names the final paths."""
+    plotter = _PlotProcess() if plots else None  # forked now: matplotlib loads while the trial is computed
+    try:
+        return _stage_outputs(spec, config, out_dir, staging, plotter=plotter, html=html)
+    finally:
+        if plotter is not None:
+            plotter.stop()
+
+
+def _stage_outputs(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, *, plotter, html: bool) -> RunOutcome:
     from pipeline.config import save_config
     from pipeline.results import export_sto
     from pipeline.unloading import table1_rows
 
     outputs, staged, row = compute_and_write(spec, config, out_dir, write_dir=staging)
+    if plotter is not None:  # drawn from here on, while the rest is written
+        plotter.draw(outputs.stages, staged.parent / f"{staged.stem}_plots")
     final = result_path(out_dir, spec)
 
     def moved(path: Path) -> Path:
@@ -702,16 +770,13 @@ def _compute_and_stage(spec: TrialSpec, config: RunConfig, out_dir: Path, stagin
     config_file = save_config(config_for(spec, config), staged.with_suffix(".config.toml"))
     sto_files = export_sto(outputs.stages, staged.with_suffix(""))
     sto_files.append(_write_inverse_dynamics(spec, outputs, staged.with_name(f"{staged.stem}_inverse_dynamics.sto")))
-    figures: list[Path] = []
-    pending = _plot_concurrently(outputs.stages, staged.parent / f"{staged.stem}_plots") if plots else None
     page, size = None, 0
     if html:
         from pipeline.report import write_trial_report
 
         brace_model = outputs.model if getattr(outputs.model, "visual_model", None) is not None else None
         page, size = write_trial_report(staged, brace_model=brace_model)  # <trial>.html: the page, playback embedded
-    if pending is not None:
-        figures = pending()
+    figures = plotter.wait() if plotter is not None else []
     text = _summary_table(spec, row, table1_rows(outputs.stages["unloading"]), outputs.stages["control_sweep"],
                           outputs.stages["brace_unloading"])
     text += f"\n\nresults  {final}\nconfig   {moved(config_file)}"

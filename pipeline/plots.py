@@ -8,6 +8,8 @@ degrees and penetration depths in mm (edges only: the data stay SI).
 
 from __future__ import annotations
 
+import contextlib
+import gc
 from pathlib import Path
 
 import matplotlib
@@ -22,6 +24,48 @@ from pipeline.ingest import normalise_to_gait_cycle  # noqa: E402
 
 _CASE_STYLE = {"unbraced": ("k", "-"), "case1": ("tab:blue", "--"), "case2": ("tab:green", "-"),
                "case3": ("tab:red", "-."), "eq8": ("tab:purple", ":")}
+
+
+PNG_OPTIONS = {"compress_level": 1}  # zlib's fastest level: the same pixels, files ~10 % larger, encoding 3x faster
+
+
+@contextlib.contextmanager
+def _drawing():
+    """How the figures are drawn, the same pixels at half the cost (``tests/results/test_plots.py``):
+
+    - the cyclic garbage collector paused: matplotlib's artists make many reference cycles, and
+      each full collection walks every object of the process (in the run's plotting process,
+      the whole pipeline's), which was half of the plots' time; the figures are closed as they
+      are written, their memory collected once collection resumes;
+    - each title at y = 1 (``axes.titley``) instead of matplotlib's automatic placement, which
+      measures every tick label to clear those above the axes — there are none here, so the
+      automatic place is y = 1 too — a third of a figure's drawing time.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        with matplotlib.rc_context({"axes.titley": 1.0}):
+            yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def warm_up() -> None:
+    """Draw a throwaway figure in memory: the one-time costs of a process's first figure (fonts
+    loaded, the mathtext parser of the log axes' labels built, Agg's first canvas) paid now,
+    e.g. while the trial is being computed, instead of on the first real plot."""
+    import io
+
+    with _drawing():
+        fig, ax = plt.subplots(figsize=(2, 1.5))
+        ax.semilogy([0, 1], [1e-2, 1e1], "o-", label="a")
+        ax.set_title("warm-up")
+        ax.set_xlabel("x [%]")
+        ax.legend(fontsize=7)
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=50, pil_kwargs=PNG_OPTIONS)
+        plt.close(fig)
 
 
 def _cycle(events, time, values):
@@ -41,7 +85,7 @@ def _save(fig, path: Path, *, fixed_margins: bool = False) -> Path:
         width, height = fig.get_size_inches()
         fig.subplots_adjust(left=1.0 / width, right=1 - 0.2 / width, top=1 - 0.4 / height, bottom=0.55 / height)
     try:
-        fig.savefig(temporary, dpi=110, **({} if fixed_margins else {"bbox_inches": "tight"}))
+        fig.savefig(temporary, dpi=110, pil_kwargs=PNG_OPTIONS, **({} if fixed_margins else {"bbox_inches": "tight"}))
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
@@ -196,32 +240,38 @@ def unloading_per_torque(curve, out: Path) -> Path:
     return _save(fig, out, fixed_margins=True)
 
 
+def figures_for(stages: dict) -> list[tuple[str, callable]]:
+    """(file name, draw(path) → path) of every figure for which the stage outputs are present, in order."""
+    events = stages["ingest"].events
+    figures = []
+    if "dynamics" in stages:
+        figures.append(("knee_moments.png", lambda out: knee_moments(events, stages["dynamics"], out)))
+    if "contact" in stages and "unloading" in stages:
+        c, u = stages["contact"], stages["unloading"]
+        figures += [("penetration_depth.png", lambda out: penetration(events, c, u, out)),
+                    ("compartment_forces.png", lambda out: compartment_forces(events, c, u, out)),
+                    ("separation_angle.png", lambda out: separation_angle(events, c, u, out))]
+    if "control" in stages:
+        figures += [("adduction_tracking.png", lambda out: adduction_tracking(stages["control"], out)),
+                    ("brace_torque.png", lambda out: brace_torque(stages["control"], out))]
+    if "control_sweep" in stages:
+        figures.append(("torque_sweep.png", lambda out: torque_sweep(stages["control_sweep"], out)))
+    if "brace_unloading" in stages:
+        figures.append(("unloading_per_torque.png", lambda out: unloading_per_torque(stages["brace_unloading"], out)))
+    return figures
+
+
 def plot_all(stages: dict, out_dir: str | Path) -> list[Path]:
     """Every figure for which the stage outputs are present; returns the files written.
 
     ``stages`` maps stage names to outputs, as in the results file: ``ingest`` (Trial,
     whose ``events`` give the gait cycle), ``dynamics``, ``contact``, ``unloading``,
-    ``control``, ``control_sweep``.
+    ``control``, ``control_sweep``, ``brace_unloading``.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    events = stages["ingest"].events
-    written = []
-    if "dynamics" in stages:
-        written.append(knee_moments(events, stages["dynamics"], out_dir / "knee_moments.png"))
-    if "contact" in stages and "unloading" in stages:
-        c, u = stages["contact"], stages["unloading"]
-        written.append(penetration(events, c, u, out_dir / "penetration_depth.png"))
-        written.append(compartment_forces(events, c, u, out_dir / "compartment_forces.png"))
-        written.append(separation_angle(events, c, u, out_dir / "separation_angle.png"))
-    if "control" in stages:
-        written.append(adduction_tracking(stages["control"], out_dir / "adduction_tracking.png"))
-        written.append(brace_torque(stages["control"], out_dir / "brace_torque.png"))
-    if "control_sweep" in stages:
-        written.append(torque_sweep(stages["control_sweep"], out_dir / "torque_sweep.png"))
-    if "brace_unloading" in stages:
-        written.append(unloading_per_torque(stages["brace_unloading"], out_dir / "unloading_per_torque.png"))
-    return written
+    with _drawing():
+        return [draw(out_dir / name) for name, draw in figures_for(stages)]
 
 
 def plot_results(path: str | Path, out_dir: str | Path) -> list[Path]:

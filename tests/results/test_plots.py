@@ -1,0 +1,43 @@
+"""The run's PNG plots (pipeline.plots) drawn the fast way are pixel for pixel matplotlib's default.
+
+``plot_all`` pauses the garbage collector, fixes each title at y = 1 instead of matplotlib's
+automatic placement, and writes PNGs at zlib level 1, after a warm-up figure (``warm_up``, as the
+run's plotting process does while the trial is computed). None of these may change a pixel:
+the figures are compared with the same ones drawn with matplotlib's defaults in this process.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from pipeline import plots
+
+
+@pytest.fixture(scope="module")
+def stages():
+    from pipeline.config import default_config
+    from pipeline.job import compute_stages, config_for, shipped_spec
+
+    spec = shipped_spec("subject01_walk1")
+    return compute_stages(spec, config_for(spec, default_config())).stages
+
+
+def _pixels(path) -> np.ndarray:
+    with Image.open(path) as image:
+        return np.asarray(image.convert("RGBA"))
+
+
+def test_fast_plots_have_matplotlibs_default_pixels(stages, tmp_path, monkeypatch):
+    with monkeypatch.context() as m:  # the former way: collector on, automatic titles, default compression
+        m.setattr(plots, "_drawing", contextlib.nullcontext)
+        m.setattr(plots, "PNG_OPTIONS", {})
+        reference = plots.plot_all(stages, tmp_path / "default")
+    plots.warm_up()
+    fast = plots.plot_all(stages, tmp_path / "fast")
+    assert [p.name for p in fast] == [p.name for p in reference] and len(fast) == 8
+    for a, b in zip(reference, fast):
+        assert np.array_equal(_pixels(a), _pixels(b)), a.name
