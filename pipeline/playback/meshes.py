@@ -4,14 +4,20 @@
 frame (metres, ``meshScale`` applied): its mesh file when it has one, else its coal shape.
 :func:`decimate_for_display` keeps at most ``max_faces`` triangles (quadric decimation with
 fast-simplification; vertex clustering as the fallback). :func:`display_mesh` does both and
-remembers the result per (file, scale, face budget), so a batch of pages decimates each
-mesh once. Display only: nothing physical is computed from these meshes.
+remembers the result per (file, scale, face budget): in the process, so a batch of pages
+decimates each mesh once, and on disk (:func:`display_cache_dir`, keyed by the file's bytes,
+the scale, the budget and the versions of this code, trimesh and fast-simplification), so a
+run does not read and decimate the model's meshes again (~0.5 s of a page). Display only:
+nothing physical is computed from these meshes.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 import logging
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -161,9 +167,76 @@ def display_mesh(geometry_object: pin.GeometryObject, max_faces: int = MAX_FACES
 
 @functools.lru_cache(maxsize=512)
 def _cached_file_mesh(path: str, mtime_ns: int, size: int, scale: tuple, max_faces: int) -> trimesh.Trimesh | None:
+    key = _disk_key(path, scale, max_faces)
+    stored = _read_stored(key)
+    if stored is not None:
+        return stored
     mesh = _mesh_from_file(path)
     if mesh is None:
         return None
     if not np.allclose(scale, 1.0):
         mesh.apply_transform(np.diag([*scale, 1.0]))
-    return decimate_for_display(mesh, max_faces)
+    mesh = decimate_for_display(mesh, max_faces)
+    _store(key, mesh)
+    return mesh
+
+
+def display_cache_dir() -> Path:
+    """Where decimated display meshes are kept between runs: ``$UNLOADER_CACHE_DIR/display-meshes``,
+    else ``$XDG_CACHE_HOME/unloader/display-meshes``, else ``~/.cache/unloader/display-meshes``."""
+    if os.environ.get("UNLOADER_CACHE_DIR"):
+        return Path(os.environ["UNLOADER_CACHE_DIR"]) / "display-meshes"
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "unloader" / "display-meshes"
+
+
+@functools.lru_cache(maxsize=1)
+def _code_digest() -> str:
+    """This module's source and the versions of the libraries that decimate: a change makes new entries."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    h = hashlib.sha256(Path(__file__).read_bytes())
+    for package in ("trimesh", "fast-simplification", "numpy"):
+        try:
+            h.update(f"{package}={version(package)}".encode())
+        except PackageNotFoundError:
+            h.update(f"{package}=none".encode())
+    return h.hexdigest()[:12]
+
+
+def _disk_key(path: str, scale: tuple, max_faces: int) -> str:
+    h = hashlib.sha256(Path(path).read_bytes())
+    h.update(repr((tuple(round(s, 12) for s in scale), int(max_faces))).encode())
+    return f"{h.hexdigest()[:24]}-{_code_digest()}"
+
+
+def _read_stored(key: str) -> trimesh.Trimesh | None:
+    """The stored mesh of ``key`` (None when absent or unreadable: it is then made again)."""
+    path = display_cache_dir() / f"{key}.npz"
+    try:
+        with np.load(path, allow_pickle=False) as stored:
+            vertices, faces = stored["vertices"], stored["faces"]
+    except FileNotFoundError:
+        return None
+    except Exception as error:  # noqa: BLE001 - a damaged entry is only a cache miss
+        log.debug("display mesh cache entry %s unreadable (%s); made again", path, error)
+        return None
+    if vertices.ndim != 2 or vertices.shape[1:] != (3,) or faces.ndim != 2 or faces.shape[1:] != (3,) or (
+            len(faces) and (faces.min() < 0 or faces.max() >= len(vertices))):
+        return None
+    return trimesh.Trimesh(vertices, faces, process=False)
+
+
+def _store(key: str, mesh: trimesh.Trimesh) -> None:
+    """Keep ``mesh`` under ``key``: written to a temporary file and renamed (readers never see half
+    a file); a cache that cannot be written is skipped."""
+    folder = display_cache_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(prefix=f".{key}-", suffix=".npz", dir=folder)
+        with os.fdopen(handle, "wb") as file:
+            np.savez(file, vertices=np.asarray(mesh.vertices), faces=np.asarray(mesh.faces))
+        os.replace(temporary, folder / f"{key}.npz")
+    except OSError as error:
+        log.debug("display mesh cache not written (%s)", error)
+        if "temporary" in locals():
+            Path(temporary).unlink(missing_ok=True)

@@ -92,3 +92,33 @@ def test_ascii_stl_read_as_trimesh_loads_it(tmp_path):
     assert path.read_bytes().startswith(b"solid")
     mine, reference = _load_stl(str(path)), trimesh.load(path, force="mesh")
     assert np.array_equal(mine.vertices, reference.vertices) and np.array_equal(mine.faces, reference.faces)
+
+
+def test_display_meshes_kept_on_disk_are_the_ones_made(tmp_path, monkeypatch):
+    """A run reads the decimated display meshes the previous one stored: the same arrays, no
+    mesh file parsed nor decimated; a damaged entry is made again."""
+    from pipeline.playback import meshes
+
+    monkeypatch.setenv("UNLOADER_CACHE_DIR", str(tmp_path / "cache"))
+    geometries = [g for g in display_model("subject01").visual_model.geometryObjects if g.meshPath]
+    meshes._cached_file_mesh.cache_clear()  # as in a new process
+    made = [meshes.display_mesh(g) for g in geometries]
+    entries = sorted((tmp_path / "cache" / "display-meshes").glob("*.npz"))
+    assert len(entries) == len({(g.meshPath, tuple(g.meshScale)) for g in geometries}) >= 10
+    meshes._cached_file_mesh.cache_clear()
+
+    def not_again(*args, **kwargs):
+        raise AssertionError("a stored mesh was made again")
+
+    with monkeypatch.context() as m:
+        m.setattr(meshes, "_mesh_from_file", not_again)
+        m.setattr(meshes, "decimate_for_display", not_again)
+        stored = [meshes.display_mesh(g) for g in geometries]
+    for a, b in zip(made, stored):
+        assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
+        assert a.vertices.dtype == b.vertices.dtype and a.faces.dtype == b.faces.dtype
+    entries[0].write_bytes(b"not an npz file")
+    meshes._cached_file_mesh.cache_clear()
+    again = [meshes.display_mesh(g) for g in geometries]
+    assert all(np.array_equal(a.faces, b.faces) for a, b in zip(made, again))
+    meshes._cached_file_mesh.cache_clear()
