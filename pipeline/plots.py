@@ -29,6 +29,10 @@ _CASE_STYLE = {"unbraced": ("k", "-"), "case1": ("tab:blue", "--"), "case2": ("t
 PNG_OPTIONS = {"compress_level": 1}  # zlib's fastest level: the same pixels, files ~10 % larger, encoding 3x faster
 
 
+_pooling = [False]  # True while plot_all draws
+_POOL: dict = {}  # nrows -> (figure, axes) of _axes, reused while plot_all draws (see _reused)
+
+
 @contextlib.contextmanager
 def _drawing():
     """How the figures are drawn, the same pixels at half the cost (``tests/results/test_plots.py``):
@@ -39,14 +43,20 @@ def _drawing():
       are written, their memory collected once collection resumes;
     - each title at y = 1 (``axes.titley``) instead of matplotlib's automatic placement, which
       measures every tick label to clear those above the axes — there are none here, so the
-      automatic place is y = 1 too — a third of a figure's drawing time.
+      automatic place is y = 1 too — a third of a figure's drawing time;
+    - the gait-cycle figures of one layout drawn into one figure, emptied in between (:func:`_reused`).
     """
     enabled = gc.isenabled()
     gc.disable()
+    _pooling[0] = True
     try:
         with matplotlib.rc_context({"axes.titley": 1.0}):
             yield
     finally:
+        _pooling[0] = False
+        for fig, _ in _POOL.values():
+            plt.close(fig)
+        _POOL.clear()
         if enabled:
             gc.enable()
 
@@ -90,12 +100,49 @@ def _save(fig, path: Path, *, fixed_margins: bool = False) -> Path:
         temporary.unlink(missing_ok=True)
         raise
     finally:
-        plt.close(fig)
+        if not any(fig is pooled for pooled, _ in _POOL.values()):
+            plt.close(fig)
     return publish(temporary, path)
 
 
+def _reused(nrows: int):
+    """A figure of ``nrows`` gait-cycle axes from the pool, emptied; None outside plot_all or the first time.
+
+    Drawing into the same figure again keeps its axes and their tick objects, whose creation is
+    a third of a figure's time; everything drawn is removed and the axes are as new: limits,
+    colour cycle, titles, labels (pixel for pixel a new figure's, ``tests/results/test_plots.py``).
+    """
+    pooled = _POOL.get(nrows)
+    if pooled is None:
+        return None
+    fig, axes = pooled
+    for ax in axes:
+        for artist in [*ax.lines, *ax.collections, *ax.patches, *ax.texts]:
+            artist.remove()
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+        ax.set_prop_cycle(None)
+        ax.ignore_existing_data_limits = True
+        ax.set_autoscale_on(True)
+        ax.set_title("")
+        ax.set_ylabel("")
+        ax.set_xlabel("")
+        ax.relim()
+    return fig, axes
+
+
 def _axes(title: str, ylabel: str, nrows: int = 1):
+    reused = _reused(nrows) if _pooling[0] else None
+    if reused is not None:
+        fig, axes = reused
+        axes[0].set_title(title)
+        for ax in axes:
+            ax.set_ylabel(ylabel)
+        axes[-1].set_xlabel("gait cycle [%]")
+        return fig, axes
     fig, axes = plt.subplots(nrows, 1, figsize=(7, 3.2 * nrows), sharex=True, squeeze=False)
+    if _pooling[0]:
+        _POOL[nrows] = (fig, axes[:, 0])
     axes[0, 0].set_title(title)
     for ax in axes[:, 0]:
         ax.set_ylabel(ylabel)

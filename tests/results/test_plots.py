@@ -1,9 +1,11 @@
 """The run's PNG plots (pipeline.plots) drawn the fast way are pixel for pixel matplotlib's default.
 
 ``plot_all`` pauses the garbage collector, fixes each title at y = 1 instead of matplotlib's
-automatic placement, and writes PNGs at zlib level 1, after a warm-up figure (``warm_up``, as the
-run's plotting process does while the trial is computed). None of these may change a pixel:
-the figures are compared with the same ones drawn with matplotlib's defaults in this process.
+automatic placement, draws the gait-cycle figures of one layout into one reused figure and
+writes PNGs at zlib level 1, after a warm-up figure (``warm_up``, as the run's plotting process
+does while the trial is computed). None of these may change a pixel: the figures of both
+shipped trials are compared with the same ones drawn the plain way (a new figure each, the
+collector on, matplotlib's defaults) in this process.
 """
 
 from __future__ import annotations
@@ -17,12 +19,12 @@ from PIL import Image
 from pipeline import plots
 
 
-@pytest.fixture(scope="module")
-def stages():
+@pytest.fixture(scope="module", params=["subject01_walk1", "lenhart2015_overground17"])
+def stages(request):
     from pipeline.config import default_config
     from pipeline.job import compute_stages, config_for, shipped_spec
 
-    spec = shipped_spec("subject01_walk1")
+    spec = shipped_spec(request.param)
     return compute_stages(spec, config_for(spec, default_config())).stages
 
 
@@ -32,7 +34,7 @@ def _pixels(path) -> np.ndarray:
 
 
 def test_fast_plots_have_matplotlibs_default_pixels(stages, tmp_path, monkeypatch):
-    with monkeypatch.context() as m:  # the former way: collector on, automatic titles, default compression
+    with monkeypatch.context() as m:  # the plain way: collector on, automatic titles, new figures, default compression
         m.setattr(plots, "_drawing", contextlib.nullcontext)
         m.setattr(plots, "PNG_OPTIONS", {})
         reference = plots.plot_all(stages, tmp_path / "default")
