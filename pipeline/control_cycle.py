@@ -84,6 +84,38 @@ def _periodic_smooth(values, dt: float, cutoff_hz: float) -> np.ndarray:
     return out
 
 
+HINGE_MARGIN_RAD = np.radians(0.2)  # how far inside the hinge stops a held θ_des is aimed
+
+
+def within_hinge_stops(theta_des, dt: float, stop_rad: float, cutoff_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """θ_des (rad, one cycle with its end point repeated, sampled every ``dt`` s) held inside the
+    brace's hinge stops ±``stop_rad``, and the mask of the samples it changed.
+
+    A hinge cannot turn past its stops: where θ_des reaches them (a natural knee adduction angle
+    of several degrees in swing, say) the brace can only hold near the stop. The part beyond
+    ``stop − 0.2°`` is taken off and that difference low-passed like the cycle
+    (``cutoff_hz``), so the held cycle stays smooth and, away from the stops, unchanged; the
+    level is lowered until the result is inside the stops. ``stop_rad <= 0``: no stops.
+
+    Example
+    -------
+    >>> t = np.linspace(0.0, 1.0, 201)
+    >>> held, changed = within_hinge_stops(np.radians(5.0) * np.sin(2 * np.pi * t), t[1] - t[0], np.radians(4.0), 6.0)
+    >>> bool(np.degrees(np.abs(held).max()) < 4.0), bool(changed[0]), bool(changed[50])
+    (True, False, True)
+    """
+    theta = np.asarray(theta_des, dtype=float)
+    if stop_rad <= 0 or np.max(np.abs(theta)) < stop_rad - 0.25 * HINGE_MARGIN_RAD:
+        return theta.copy(), np.zeros(theta.shape, dtype=bool)
+    level = stop_rad - HINGE_MARGIN_RAD
+    for _ in range(8):
+        held = theta + _periodic_smooth(np.clip(theta, -level, level) - theta, dt, cutoff_hz)
+        if np.max(np.abs(held)) < stop_rad - 0.25 * HINGE_MARGIN_RAD:
+            break
+        level -= HINGE_MARGIN_RAD
+    return held, np.abs(held - theta) > np.radians(0.01)
+
+
 def desired_cycle(result: UnloadingResult, trial, events, *, n: int = 400, side: str = "r", case=None, neutral: float = 0.0):
     """The desired adduction angle over one whole gait cycle, for the controller.
 

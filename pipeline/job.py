@@ -321,6 +321,8 @@ def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics,
     neutral = neutral_adduction(kmodel, spec.side)
     cycle_time, theta_des, theta_s, cases = desired_cycles(unloading, trial, trial.events, ("case1", "case2", "case3"),
                                                            side=spec.side, neutral=neutral)
+    hard_stop = config.brace.hard_stop if "brace" in config.sections else None
+    theta_des = _held_inside_hinge_stops(spec, config, cycle_time, theta_des, hard_stop)
     cases[(unloading.chosen or unloading.medial_minimum).name] = theta_des  # "chosen" or "medial_minimum"
     q, v, _ = kmodel.configuration(dynamics.q, dynamics.qd)
     omega_eta, omega_zeta = gyroscopic_rates(femur_angular_velocity(kmodel, q, v), kmodel.knee.side)
@@ -334,12 +336,33 @@ def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics,
         "omega_zeta": on_cycle(cycle_time, dynamics.time, omega_zeta, taper),
         "knee": knee_cycle(contact, cycle_time, theta_des + theta_s, taper_s=taper, total_load=config.unloading.total_load,
                            ligament_stiffness=np.degrees(control.ligament_stiffness_nm_per_deg)),
-        "hard_stop": config.brace.hard_stop if "brace" in config.sections else None,
+        "hard_stop": hard_stop,
         "cases": cases,
     }
     if control.disturbance_file:
         inputs["disturbance"] = disturbance_from_sto(control.disturbance_file, float(cycle_time[0]))
     return inputs
+
+
+def _held_inside_hinge_stops(spec: TrialSpec, config: RunConfig, cycle_time, theta_des, hard_stop):
+    """The tracked θ_des, held inside the brace's hinge stops where it reaches them (with a warning
+    saying where and how far); the paper's cases are left as they are (the sweep reports a case
+    past the stops as not reachable)."""
+    from pipeline.control.config import hinge_stop
+    from pipeline.control_cycle import within_hinge_stops
+
+    stop = hinge_stop(config.control, hard_stop)
+    held, changed = within_hinge_stops(theta_des, float(cycle_time[1] - cycle_time[0]), stop,
+                                       config.unloading.desired_cutoff_hz)
+    if changed.any():
+        worst = int(np.argmax(np.abs(theta_des)))
+        phase = 100.0 * (cycle_time[worst] - cycle_time[0]) / (cycle_time[-1] - cycle_time[0])
+        log.warning(
+            "%s: the tracked θ_des reaches %.2f° at %.3f s (%.0f %% of the gait cycle), past the brace's hinge stops ±%.2f°: "
+            "the brace is asked to hold inside them there (%.0f %% of the cycle changed; [control] hinge_stops = false "
+            "removes the stops)", spec.kinematics,
+            np.degrees(theta_des[worst]), cycle_time[worst], phase, np.degrees(stop), 100.0 * np.mean(changed))
+    return held
 
 
 def _check_sample_rates(spec: TrialSpec, trial) -> None:
