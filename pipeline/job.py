@@ -97,7 +97,8 @@ class TrialSummary:
     subject: str
     trial: str
     status: str  # "done", "skipped" or "failed"
-    error: str = ""
+    error: str = ""  # why a trial failed (empty for a done one)
+    note: str = ""  # what a done trial's reader must know: no correction meets both limits
     result_file: str = ""
     mass_kg: float = float("nan")
     peak_mcf_n: float = float("nan")
@@ -547,7 +548,7 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         subject=spec.subject,
         trial=spec.trial,
         status="done",
-        error="" if unloading.chosen is not None else unloading.message,
+        note="" if unloading.chosen is not None else unloading.message,
         result_file=str(path),
         mass_kg=spec.mass,
         peak_mcf_n=float(np.max(contact.MCF)),
@@ -639,8 +640,8 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep
                        for n, t in zip(sweep.case_names, sweep.case_required_t_max_nm)) + ")",
             _paper_torque_line(curve),
         ]
-    if row.error:
-        lines += ["", f"note: {row.error}"]
+    if row.note or row.error:
+        lines += ["", f"note: {row.note or row.error}"]
     lines += ["", "case        sep [deg]  medial unloading [BW]  lateral overloading [BW]  contact-moment change [N·m/kg]  meets limits"]
     for r in table1:
         cells = [_no_negative_zero(r[k], 2) for k in ("peak_separation_deg", "medial_unloading_bw", "lateral_overloading_bw",

@@ -145,12 +145,9 @@ def summary_rows(data: dict) -> list[tuple[str, str]]:
 def warnings_of(data: dict) -> list[str]:
     """What the reader must know before trusting the numbers."""
     notes = []
-    message = data["unloading"].get("message") or data["provenance"].get("unloading_message")
-    if message:
-        notes.append(str(message))
-    error = data["summary"].get("error")
-    if error and error != message:
-        notes.append(str(error))
+    note = data["summary"].get("note") or data["summary"].get("error")  # results files before "note" kept it in "error"
+    if note:  # no correction meets both limits (the unloading message of a chosen correction is no warning)
+        notes.append(str(note))
     coverage = data["provenance"].get("cycle_coverage_pct")
     if coverage is not None and np.isfinite(coverage) and coverage < 99.5:
         notes.append(f"the trial covers {coverage:.0f} % of the gait cycle: the gait-cycle curves are blank elsewhere")
@@ -300,6 +297,9 @@ def trial_page_html(path: str | Path, *, brace_model=None, playback: bool = True
         notes.append(missing)
     body = [f"<h1>unloader report: {escape(name)}</h1>", f'<p class="sub">{" · ".join(facts)}</p>',
             "<h2>Summary</h2>", table(["quantity", "value"], summary_rows(data), text_columns=(0,))]
+    message = data["unloading"].get("message") or p.get("unloading_message")
+    if message and message not in notes:  # the unloading stage's verdict on the chosen correction
+        body.append(f'<p class="sub">{escape(str(message))}</p>')
     if notes:
         body += ["<h2>Warnings</h2>"] + [f'<div class="warning">{escape(n)}</div>' for n in notes]
     if iframe:

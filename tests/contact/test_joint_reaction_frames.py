@@ -188,7 +188,7 @@ def test_run_with_the_load_on_the_femur_in_ground_uses_its_force(walker_knee_lay
 
     spec = shipped_spec("walk_armless")
     config = tmp_path / "use_the_file.toml"
-    config.write_text('[contact]\naxial_source = "joint_reaction"\n[control]\nhinge_stops = false\n')
+    config.write_text('[contact]\naxial_source = "joint_reaction"\n')
     results = {}
     for layout in (("parent", "ground"), ("child", "child")):
         out = tmp_path / "_".join(layout)

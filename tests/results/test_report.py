@@ -70,7 +70,7 @@ def test_trial_page_shows_the_results_files_numbers(subject01_page):
     assert f"{s['peak_mcf_n']:.0f} N ({s['peak_mcf_bw']:.2f} BW)" in text
     assert f"{s['peak_mcf_after_n']:.0f} N ({s['peak_mcf_after_bw']:.2f} BW)" in text
     assert f"{s['correction_deg']:.2f} deg" in text and f"{s['required_torque_nm']:.1f} N·m" in text
-    assert html.escape(message, quote=True) in text  # the stage's warning, verbatim
+    assert html.escape(message, quote=True) in text  # the stage's message, verbatim (a warning only when no correction is chosen)
     assert sha in text and "subject01_walk1_ik.mot" in text  # provenance: the inputs with their hashes
     assert "[control]" in text  # the resolved configuration
 
