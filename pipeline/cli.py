@@ -337,8 +337,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     from pipeline import compare
 
-    measured = compare.read_measured(args.measured, compare.parse_columns(args.columns), args.unit, args.x)
-    result = compare.compare_run(compare.read_run(args.results), measured)
+    run = compare.read_run(args.results)
+    measured = compare.read_measured(args.measured, compare.parse_columns(args.columns), args.unit, args.x,
+                                     body_weight_n=run.mass_kg * compare.STANDARD_GRAVITY, side=run.side)
+    result = compare.compare_run(run, measured, time_offset=args.time_offset)
     print(compare.format_comparison(result))
     if not args.no_plot:
         figure = args.figure or Path(args.results).with_name(Path(args.results).stem + "_compare.png")
@@ -545,8 +547,13 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.add_argument("results", type=Path, help="a results .h5 file written by `unloader run`")
     cmp.add_argument("measured", type=Path, help=".sto/.mot/.csv with medial/lateral/total columns over time (s) or %% cycle")
     cmp.add_argument("--columns", default=None, help="medial=NAME,lateral=NAME,total=NAME,x=NAME [default: detected by name]")
-    cmp.add_argument("--unit", choices=("N", "BW", "%BW"), default=None, help="unit of the measured forces [default: detected]")
-    cmp.add_argument("--x", choices=("time", "percent"), default=None, help="abscissa: time in s or %% gait cycle [default: detected]")
+    cmp.add_argument("--unit", choices=("N", "kN", "lbf", "kgf", "BW", "%BW"), default=None,
+                     help="unit of the measured forces [default: from labels (medial_N, (kN), [%%BW], a units row), "
+                          "else the one plausible for the run's body weight]")
+    cmp.add_argument("--x", choices=("time", "percent", "fraction"), default=None,
+                     help="abscissa: time in s, %% gait cycle or a 0-1 fraction of it [default: detected]")
+    cmp.add_argument("--time-offset", type=float, default=None, metavar="S",
+                     help="seconds added to the measured time (a file on its own clock: its 0 at the trial's S)")
     cmp.add_argument("--figure", type=Path, default=None, help="PNG path [default: beside the results file]")
     cmp.add_argument("--no-plot", action="store_true", help="skip the figure")
     _add_common(cmp)

@@ -135,10 +135,12 @@ class Comparison:
 
 
 def compare_forces(model_x, model_curves: dict, measured_x, measured_curves: dict, loaded_fraction: float = 0.2,
-                   x_kind: str = "time") -> Comparison:
+                   x_kind: str = "time", min_fraction: float = 0.5) -> Comparison:
     """Every compartment present in both: the model interpolated onto the measured x inside its range.
 
-    Curves in BW; ``model_x`` and ``measured_x`` in the same unit (s, or % cycle).
+    Curves in BW; ``model_x`` and ``measured_x`` in the same unit (s, or % cycle). A NaN in a
+    measured curve is a missing sample (a telemetry dropout): each compartment is compared on
+    its own samples with a number, refused when fewer than ``min_fraction`` of them are left.
 
     Example
     -------
@@ -161,8 +163,19 @@ def compare_forces(model_x, model_curves: dict, measured_x, measured_curves: dic
     x = sx[inside]
     model = {k: np.interp(x, mx, np.asarray(model_curves[k], dtype=float)) for k in common}
     measured = {k: np.asarray(measured_curves[k], dtype=float)[inside] for k in common}
-    metrics = {k: compare_curves(x, model[k], measured[k], loaded_fraction) for k in common}
     notes = [] if inside.all() else [f"{int((~inside).sum())} measured samples outside the run's window were left out"]
+    metrics = {}
+    for k in common:
+        ok = np.isfinite(measured[k])
+        if ok.sum() < max(3, min_fraction * len(x)):
+            raise UnloaderError(
+                f"the measured {k} curve has numbers in {int(ok.sum())} of its {len(x)} samples in the run's window: "
+                f"too few to compare (at least {100 * min_fraction:.0f} % are needed)")
+        if not ok.all():
+            widest = float(np.max(np.diff(x[ok]))) if ok.sum() > 1 else 0.0
+            notes.append(f"{k}: compared on the {int(ok.sum())} of {len(x)} samples with a number "
+                         f"(widest interval without one {widest:.3g} {'s' if x_kind == 'time' else '% cycle'})")
+        metrics[k] = compare_curves(x[ok], model[k][ok], measured[k][ok], loaded_fraction)
     return Comparison(x, x_kind, model, measured, metrics, notes)
 
 
@@ -176,29 +189,138 @@ def percent_of_cycle(time, cycle_start: float, cycle_end: float) -> np.ndarray:
 # --------------------------------------------------------------------------- I/O
 
 
+LBF_N = 4.4482216152605  # N per pound-force (exact: 0.45359237 kg · 9.80665 m/s²)
+
+# unit → (family, factor): a value v in the unit is v·factor newtons (family "N") or body weights ("BW")
+FORCE_UNITS = {
+    "N": ("N", 1.0),
+    "kN": ("N", 1000.0),
+    "lbf": ("N", LBF_N),
+    "kgf": ("N", STANDARD_GRAVITY),
+    "BW": ("BW", 1.0),
+    "%BW": ("BW", 0.01),
+}
+# labels as written in files (lower case, without spaces, '_', '-', '.') → unit
+_FORCE_LABELS = {
+    **dict.fromkeys(("n", "newton", "newtons"), "N"),
+    **dict.fromkeys(("kn", "kilonewton", "kilonewtons"), "kN"),
+    **dict.fromkeys(("lbf", "lb", "lbs", "pound", "pounds", "poundforce"), "lbf"),
+    **dict.fromkeys(("kgf", "kg", "kp", "kilopond", "kilogramforce"), "kgf"),
+    **dict.fromkeys(("bw", "xbw", "×bw", "*bw", "timesbw", "bodyweight", "bodyweights", "bws"), "BW"),
+    **dict.fromkeys(("%bw", "pctbw", "percbw", "percentbw", "%bodyweight", "percentbodyweight", "%"), "%BW"),
+}
+# labels of the abscissa → its kind: seconds, milliseconds, % of the gait cycle, fraction of it
+_X_LABELS = {
+    **dict.fromkeys(("s", "sec", "secs", "second", "seconds"), "s"),
+    **dict.fromkeys(("ms", "msec", "millisecond", "milliseconds"), "ms"),
+    **dict.fromkeys(("%", "%gc", "%cycle", "%gaitcycle", "%stride", "pct", "percent", "%ofgaitcycle", "gc%"), "percent"),
+    **dict.fromkeys(("fraction", "frac", "01", "0to1"), "fraction"),
+}
+# words in brackets that are not units: ignored (anything else in brackets must be a unit)
+_NOT_UNITS = {"mean", "avg", "average", "median", "filtered", "raw", "measured", "model", "predicted",
+              "left", "right", "l", "r", "invivo", "implant", "tibial", "knee"}
+# names of columns that are not the compartment forces themselves
+_NOT_FORCE = {"sd", "std", "stdev", "stddev", "se", "sem", "ci", "var", "min", "max", "lower", "upper",
+              "moment", "moments", "torque", "mx", "my", "mz", "time", "grf", "ground", "cop", "plate"}
+# a walking knee's peak tibiofemoral forces (BW): total 1-6 (in vivo 2-3.5, models up to 4.5),
+# each compartment up to the total; used only to read a file without unit labels
+PLAUSIBLE_PEAK_BW = {"total": (1.0, 6.0), "medial": (0.5, 5.0), "lateral": (0.1, 3.5)}
+GUESSED_UNITS = ("BW", "%BW", "N", "lbf")  # kN and kgf are read from labels only
+_MASS_RANGE_KG = (30.0, 200.0)  # body mass range assumed when the run's is not known
+_MISSING = {"", "na", "n/a", "#n/a", "nan", "null", "none", "-", "--"}
+_ACCEPTED = "N, kN, lbf, kgf (or kg), BW, %BW"
+
+
+def _label_key(label: str) -> str:
+    return re.sub(r"[\s_\-.]", "", label.lower())
+
+
+def _tokens(name: str) -> list[str]:
+    """Lower-case words of a column name: split at non-letters and at camelCase (``Fmed`` → f, med)."""
+    plain = [t for t in re.split(r"[^a-z0-9%]+", name.lower()) if t]
+    camel = [t.lower() for t in re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+", name)]
+    words = plain + [t for t in camel if t not in plain]
+    return words + [w[1:] for w in words if w.startswith("f") and len(w) > 3]  # Fmed, Flat, Ftot
+
+
+def split_label(name: str, labels: dict[str, str]) -> tuple[str, str | None, str | None]:
+    """A column name's base, its unit label as written and the unit it means (None: no label).
+
+    A label is what is in trailing brackets (``medial (kN)``, ``MCF [%BW]``; must then be a
+    unit of ``labels`` or a word of ``_NOT_UNITS``, else refused by the caller) or a last word
+    after ``_`` or a space that is one (``MCF_N``, ``medial %BW``, ``time_ms``).
+
+    Example
+    -------
+    >>> split_label("medial (kN)", _FORCE_LABELS), split_label("Fz_medial", _FORCE_LABELS)
+    (('medial', 'kN', 'kN'), ('Fz_medial', None, None))
+    """
+    bracket = re.match(r"^(.*?)[\s_]*[\(\[\{]([^\)\]\}]*)[\)\]\}]\s*$", name)
+    if bracket:
+        base, label = bracket.group(1).strip(), bracket.group(2).strip()
+        key = _label_key(label)
+        if key in _NOT_UNITS:
+            return base, None, None
+        return base, label, labels.get(key, "?")
+    word = re.match(r"^(.+?)[\s_]+(\S+)$", name)
+    if word and _label_key(word.group(2)) in labels:
+        return word.group(1).strip(), word.group(2), labels[_label_key(word.group(2))]
+    return name.strip(), None, None
+
+
+def _float_cell(cell: str, decimal_comma: bool) -> float:
+    text = cell.strip()
+    if text.lower() in _MISSING:
+        return float("nan")
+    if decimal_comma:
+        text = text.replace(",", ".")
+    return float(text)
+
+
 @dataclass
-class MeasuredForces:
-    """Compartment forces read from a file: x (s or % cycle) and curves, with what was detected."""
+class Table:
+    """A measured file's columns: names, numbers (NaN where blank), the line of each row, its units row."""
 
-    x: np.ndarray
-    x_kind: str
-    curves: dict[str, np.ndarray]
-    unit: str  # "N" or "BW"
-    columns: dict[str, str]
-    path: Path | None = None
+    names: list[str]
+    data: np.ndarray
+    lines: list[int]
+    units_row: list[str] | None = None
+    header_unit: str | None = None
+    notes: list[str] = field(default_factory=list)
 
 
-def _read_table(path: Path) -> tuple[list[str], np.ndarray]:
-    """Column names and numbers of an OpenSim storage (after ``endheader``) or a CSV file."""
+def _header_unit(lines: list[str], path: Path) -> str | None:
+    """A force unit stated in an OpenSim storage header (``units=N``, or 'S.I. units ... Newtons')."""
+    for number, line in enumerate(lines, start=1):
+        m = re.match(r"^\s*(?:force_?)?units?\s*[=:]\s*(.+?)\s*$", line, re.I)
+        if m:
+            unit = _FORCE_LABELS.get(_label_key(m.group(1)))
+            if unit is None and "newton" not in m.group(1).lower():
+                raise UnloaderError(f"header unit {m.group(1)!r} is not one I read ({_ACCEPTED})", file=path, line=number)
+            return unit or "N"
+        if re.search(r"S\.?I\.? units.*newton", line, re.I):
+            return "N"
+    return None
+
+
+def read_table(path: Path) -> Table:
+    """Column names and numbers of an OpenSim storage (after ``endheader``) or a CSV/TSV file.
+
+    Delimiter: tab, comma, semicolon or white space, from the column line; with ``;`` or tabs a
+    decimal comma (``0,5``) is read as a point. Blank cells and NA/NaN/null/- are NaN (telemetry
+    dropouts), anything else that is not a number is refused with its line and column. A row of
+    words right under the column line is a units row.
+    """
     try:
         text = path.read_text(errors="replace")
     except OSError as error:
         raise UnloaderError(f"cannot read: {error.strerror}", file=path) from None
-    lines = text.splitlines()
-    start = 0
+    lines = text.lstrip("\ufeff").splitlines()
+    start, header_unit = 0, None
     for i, line in enumerate(lines):
         if line.strip().lower() == "endheader":
             start = i + 1
+            header_unit = _header_unit(lines[:i], path)
             break
     rows = [(n + 1, line) for n, line in enumerate(lines) if n >= start and line.strip() and not line.lstrip().startswith("#")]
     if len(rows) < 2:
@@ -207,19 +329,35 @@ def _read_table(path: Path) -> tuple[list[str], np.ndarray]:
     delimiter = next((d for d in ("\t", ",", ";") if d in header), None)
     split = (lambda s: next(csv.reader([s], delimiter=delimiter))) if delimiter else str.split
     names = [c.strip() for c in split(header)]
-    data = []
-    for number, line in rows[1:]:
+    if all(_is_number(c) for c in names if c):
+        raise UnloaderError("the first line is numbers, not a column line: add one naming the columns "
+                            "(e.g. time,medial,lateral,total)", file=path, line=rows[0][0])
+    body = rows[1:]
+    units_row = None
+    first = [c.strip() for c in split(body[0][1])]
+    if any(first) and not any(_is_number(c.replace(",", ".")) for c in first if c):
+        units_row, body = first, body[1:]
+    decimal_comma = delimiter in ("\t", ";") and any(re.fullmatch(r"[+-]?\d+,\d*([eE][+-]?\d+)?", c.strip())
+                                                      for _, line in body[:5] for c in split(line))
+    data, numbers = [], []
+    for number, line in body:
         cells = [c.strip() for c in split(line)]
         while cells and cells[-1] == "" and len(cells) > len(names):
             cells.pop()
         if len(cells) != len(names):
             raise UnloaderError(f"{len(cells)} values where the column line has {len(names)}", file=path, line=number)
-        try:
-            data.append([float(c) for c in cells])
-        except ValueError:
-            bad = next(c for c in cells if not _is_number(c))
-            raise UnloaderError(f"not a number: {bad!r}", file=path, line=number) from None
-    return names, np.asarray(data, dtype=float)
+        row = []
+        for name, cell in zip(names, cells):
+            try:
+                row.append(_float_cell(cell, decimal_comma))
+            except ValueError:
+                raise UnloaderError(f"not a number: {cell!r}", file=path, line=number, column=name) from None
+        data.append(row)
+        numbers.append(number)
+    if not data:
+        raise UnloaderError("no data rows", file=path)
+    notes = ["decimal commas read as points"] if decimal_comma else []
+    return Table(names, np.asarray(data, dtype=float), numbers, units_row, header_unit, notes)
 
 
 def _is_number(text: str) -> bool:
@@ -231,14 +369,9 @@ def _is_number(text: str) -> bool:
 
 
 def _unit_of(name: str) -> str | None:
-    low = name.lower()
-    if "%bw" in low or "pctbw" in low or "percent_bw" in low:
-        return "%BW"
-    if re.search(r"(^|[^a-z])bw([^a-z]|$)", low):
-        return "BW"
-    if re.search(r"(_n$|\(n\)|\[n\]|\bn$|newton)", low):
-        return "N"
-    return None
+    """The force unit a column name's label states (``MCF_N`` → N, ``medial (kN)`` → kN), or None."""
+    unit = split_label(name, _FORCE_LABELS)[2]
+    return None if unit == "?" else unit
 
 
 def parse_columns(spec: str | None) -> dict[str, str]:
@@ -255,79 +388,314 @@ def parse_columns(spec: str | None) -> dict[str, str]:
     return out
 
 
-def read_measured(path, columns: dict[str, str] | None = None, unit: str | None = None, x_kind: str | None = None) -> MeasuredForces:
-    """Measured medial/lateral/total forces from a ``.sto``/``.mot`` or ``.csv``.
+# how strongly a name says "total": explicit total > axial component > resultant
+_TOTAL_WORDS = {
+    3: {"total", "tot", "sum", "tcf", "ftot", "ktot"},
+    2: {"axial", "fz", "compressive", "compression", "tibiofemoral", "kcf", "jcf", "contact", "tf"},
+    1: {"resultant", "fres", "magnitude"},
+}
+_TOTAL_ALONE = {("f",), ("fr",), ("f", "res"), ("res",)}  # rank 1 only as the whole name
+
+
+def _compartment_of(name: str) -> tuple[str, int] | None:
+    """Which compartment a column name says (with a rank for total names), or None.
+
+    medial: a word starting ``med`` or ``mcf`` anywhere; lateral: ``lat``, ``lcf``; total: see
+    ``_TOTAL_WORDS`` (TCF, Fz, axial, F_res, ...). A name saying two is none of them.
+    """
+    words = _tokens(name)
+    compact = re.sub(r"[^a-z]", "", name.lower())
+    if set(words) & _NOT_FORCE:
+        return None
+    medial = any(w.startswith("med") and w != "median" for w in words) or "mcf" in compact
+    lateral = any(w.startswith("lat") for w in words) or "lcf" in compact
+    if medial and not lateral:
+        return "medial", 0
+    if lateral and not medial:
+        return "lateral", 0
+    if medial or lateral:
+        return None
+    rank = max((r for r, ws in _TOTAL_WORDS.items() if set(words) & ws or (r == 3 and "tcf" in compact)), default=0)
+    plain = tuple(t for t in re.split(r"[^a-z0-9%]+", name.lower()) if t)
+    rank = rank or (1 if plain in _TOTAL_ALONE else 0)
+    return ("total", rank) if rank else None
+
+
+def _side_of(name: str) -> str | None:
+    words = set(_tokens(name))
+    if words & {"l", "left", "lt", "li"}:
+        return "l"
+    if words & {"r", "right", "rt", "re"}:
+        return "r"
+    return None
+
+
+def _find_columns(names: list[str], x_name: str, side: str | None, path: Path,
+                  chosen: dict[str, str]) -> tuple[dict[str, str], list[str]]:
+    """Compartment → column by name; notes on choices among several (the run's knee, the surer name)."""
+    bases = {n: split_label(n, _FORCE_LABELS)[0] for n in names}
+    candidates: dict[str, list[tuple[int, str]]] = {k: [] for k in COMPARTMENTS}
+    for n in names:
+        if n == x_name or n in chosen.values():
+            continue
+        found = _compartment_of(bases[n])
+        if found and found[0] not in chosen:
+            candidates[found[0]].append((found[1], n))
+    out, notes = {}, []
+    for key, cands in candidates.items():
+        if not cands:
+            continue
+        pool = [n for _, n in cands]
+        if len(pool) > 1 and side is not None:
+            mine = [n for n in pool if _side_of(bases[n]) == side]
+            if mine and len(mine) < len(pool):
+                notes.append(f"{key}: {', '.join(mine)} for the run's {'left' if side == 'l' else 'right'} knee, not "
+                             f"{', '.join(n for n in pool if n not in mine)}")
+                pool = mine
+        if len(pool) > 1:
+            best = max(r for r, n in cands if n in pool)
+            top = [n for r, n in cands if n in pool and r == best]
+            if len(top) == 1:
+                notes.append(f"{key}: {top[0]} rather than {', '.join(n for n in pool if n != top[0])}")
+                pool = top
+        if len(pool) > 1:
+            raise UnloaderError(f"several {key} columns ({', '.join(pool)}): choose one with --columns {key}=NAME", file=path)
+        out[key] = pool[0]
+        if side is not None and _side_of(bases[pool[0]]) not in (None, side):
+            notes.append(f"{key}: column {pool[0]!r} names the other knee than the run's ({side})")
+    return out, notes
+
+
+def _x_kind(name: str, label_kind: str | None, values: np.ndarray, declared: str | None, path: Path) -> str:
+    """time (s), ms, percent (of the gait cycle) or fraction (0-1 of it), from --x, the label, the name, the span."""
+    finite = values[np.isfinite(values)]
+    spans_unit = len(finite) > 1 and finite.min() >= -1e-9 and finite.max() <= 1.0 + 1e-9
+    if declared is not None:
+        return declared
+    words = set(_tokens(name))
+    if words & {"stance"}:
+        raise UnloaderError(f"column {name!r} is over stance, the run over the gait cycle: give time or % gait cycle "
+                            "(--columns x=NAME to choose another column)", file=path)
+    if label_kind is not None:
+        if label_kind == "percent" and spans_unit:
+            return "fraction"
+        return label_kind
+    if words & {"frame", "frames", "sample", "samples", "index", "idx", "row"}:
+        raise UnloaderError(f"column {name!r} counts frames, not time (s) or % gait cycle: give a time column, "
+                            "or --x percent / --x fraction if it is the gait cycle", file=path)
+    if words & {"fraction", "frac"}:
+        return "fraction"
+    normalised = words & {"percent", "pct", "%", "cycle", "gc", "stride", "phase", "normalised", "normalized", "norm", "gait"}
+    if normalised or "%" in name:
+        return "fraction" if spans_unit else "percent"
+    return "time"
+
+
+def _unit_from_peaks(peaks: dict[str, float], body_weight_n: float | None) -> tuple[str | None, list[str]]:
+    """The one reading (of ``GUESSED_UNITS``) putting every peak in ``PLAUSIBLE_PEAK_BW``, and all plausible ones.
+
+    Newton-family readings need a body weight: the run's, else any of 30-200 kg.
+    """
+    weights = (body_weight_n, body_weight_n) if body_weight_n else tuple(m * STANDARD_GRAVITY for m in _MASS_RANGE_KG)
+    plausible = []
+    for unit in GUESSED_UNITS:
+        family, factor = FORCE_UNITS[unit]
+        if family == "BW":
+            ok = all(PLAUSIBLE_PEAK_BW[k][0] <= p * factor <= PLAUSIBLE_PEAK_BW[k][1] for k, p in peaks.items())
+        else:  # some weight W in range with lo <= p·factor/W <= hi for every column
+            w_lo = max([weights[0]] + [p * factor / PLAUSIBLE_PEAK_BW[k][1] for k, p in peaks.items()])
+            w_hi = min([weights[1]] + [p * factor / PLAUSIBLE_PEAK_BW[k][0] for k, p in peaks.items()])
+            ok = w_lo <= w_hi
+        if ok:
+            plausible.append(unit)
+    return (plausible[0] if len(plausible) == 1 else None), plausible
+
+
+def _reading(peaks: dict[str, float], unit: str, body_weight_n: float | None) -> str:
+    family, factor = FORCE_UNITS[unit]
+    if family == "BW":
+        return ", ".join(f"{k} {p * factor:.2f}" for k, p in peaks.items()) + " BW"
+    if body_weight_n:
+        return ", ".join(f"{k} {p * factor / body_weight_n:.2f}" for k, p in peaks.items()) + " BW"
+    return ", ".join(f"{k} {p * factor:.0f}" for k, p in peaks.items()) + " N"
+
+
+def _column_units(table: Table, found: dict[str, str], curves: dict[str, np.ndarray], declared: str | None,
+                  body_weight_n: float | None, path: Path) -> tuple[dict[str, str], str]:
+    """Each compartment's unit: --unit, else its label (name, units row, storage header), else from the peaks."""
+    labelled, how = {}, {}
+    for key, name in found.items():
+        _, label, unit = split_label(name, _FORCE_LABELS)
+        where = "the column names"
+        if label is None and table.units_row is not None:
+            cell = table.units_row[table.names.index(name)]
+            if cell:
+                label = cell
+                unit = _FORCE_LABELS.get(_label_key(cell.strip("()[]{} ")), "?")
+                where = "the units row"
+        if label is None and table.header_unit is not None:
+            label, unit, where = table.header_unit, table.header_unit, "the file header"
+        if unit == "?":
+            raise UnloaderError(f"unit {label!r} is not one I read ({_ACCEPTED}): declare one with --unit",
+                                file=path, column=name)
+        if unit is not None:
+            if declared is not None and unit != declared:
+                raise UnloaderError(f"--unit {declared} but the column says {label!r} ({unit})", file=path, column=name)
+            labelled[key], how[key] = unit, where
+    if declared is not None:
+        return {k: declared for k in found}, f"{declared} (declared)"
+    if len(labelled) == len(found):
+        units = sorted(set(labelled.values()))
+        return labelled, f"{'/'.join(units)} (from {', '.join(sorted(set(how.values())))})"
+    if labelled and len(set(labelled.values())) == 1:
+        unit = next(iter(labelled.values()))
+        return {k: unit for k in found}, f"{unit} (from {next(iter(how.values()))}; unlabelled columns taken alike)"
+    if labelled:
+        missing = [found[k] for k in found if k not in labelled]
+        raise UnloaderError(f"columns {', '.join(missing)} have no unit while others differ: declare one with --unit", file=path)
+    peaks = {k: float(np.nanmax(v)) for k, v in curves.items()}
+    unit, plausible = _unit_from_peaks(peaks, body_weight_n)
+    weight = f"{body_weight_n:.0f} N body weight" if body_weight_n else "a 30-200 kg body"
+    if unit is None and plausible:
+        readings = "; ".join(f"as {u}: {_reading(peaks, u, body_weight_n)}" for u in plausible)
+        raise UnloaderError(f"no unit label and the peaks read plausibly in more than one unit for {weight} ({readings}): "
+                            f"declare one with --unit ({'/'.join(plausible)}) or label the columns (e.g. medial_N)", file=path)
+    if unit is None:
+        readings = "; ".join(f"as {u}: {_reading(peaks, u, body_weight_n)}" for u in GUESSED_UNITS)
+        raise UnloaderError(f"no unit label and no unit gives a walking knee's peaks (total 1-6 BW) for {weight} "
+                            f"({readings}): declare one with --unit", file=path)
+    return {k: unit for k in found}, (f"{unit} (assumed from the values: the only one of {'/'.join(GUESSED_UNITS)} giving "
+                                      f"plausible peaks for {weight}: {_reading(peaks, unit, body_weight_n)})")
+
+
+@dataclass
+class MeasuredForces:
+    """Compartment forces read from a file: x (s or % cycle) and curves (N or BW), with what was detected.
+
+    ``unit`` is "N" or "BW" (or "mixed": see ``column_units``); NaN marks a missing sample.
+    """
+
+    x: np.ndarray
+    x_kind: str
+    curves: dict[str, np.ndarray]
+    unit: str  # "N", "BW" or "mixed"
+    columns: dict[str, str]
+    path: Path | None = None
+    notes: list[str] = field(default_factory=list)
+    column_units: dict[str, str] = field(default_factory=dict)
+
+
+def read_measured(path, columns: dict[str, str] | None = None, unit: str | None = None, x_kind: str | None = None,
+                  body_weight_n: float | None = None, side: str | None = None) -> MeasuredForces:
+    """Measured medial/lateral/total forces from a ``.sto``/``.mot`` or ``.csv`` (``.txt``, ``.tsv``).
 
     Columns: given (``columns``: compartment → name, ``x`` → the abscissa) or found by name
-    (medial: ``med``/``mcf``; lateral: ``lat``/``lcf``; total: ``tot``/``axial``/``resultant``/``sum``;
-    x: the first column). x is % gait cycle when its name says so (``percent``, ``%``,
-    ``cycle``, ``gc``) or ``x_kind = "percent"``, else time in s. Unit: ``unit`` ("N", "BW",
-    "%BW"), else from the column names (``_N``, ``(BW)``, ``%BW``), else "BW" if every value is
-    below 20 and "N" otherwise (the detection is recorded in ``columns['unit']``).
+    (medial: a word ``med...``/``MCF``; lateral: ``lat...``/``LCF``; total: ``total``/``TCF``/``sum``,
+    else ``axial``/``Fz``/``KCF``, else ``F_res``/``force``; SD/min/max/moment columns never; with
+    several, the one naming the run's ``side`` (``medial_l``, ``left_medial``)); x: the first column.
+
+    x: ``x_kind`` ("time", "percent", "fraction"), else the label (``(s)``, ``(ms)``, ``[%]``), else
+    the name (percent/pct/%/cycle/gc/stride: % gait cycle, or a fraction of it when its values span
+    0-1; frame/sample/index and stance refused), else time in s. Fractions become percent, ms s.
+
+    Unit per column: ``unit`` (any of ``FORCE_UNITS``), else a label (``_N``, ``(kN)``, ``[%BW]``,
+    ``(lbf)``, ``[kg]`` = kgf; a units row under the names; a storage header's ``units=``), else
+    the one of BW/%BW/N/lbf that gives a walking knee's peaks (``PLAUSIBLE_PEAK_BW``) for
+    ``body_weight_n`` (N; unknown: any 30-200 kg), else refused. Curves come out in N or BW.
+    A column whose values are mostly negative (compression negative) is flipped, with a note.
     """
     path = Path(path)
-    if path.suffix.lower() not in (".sto", ".mot", ".csv", ".txt"):
+    if path.suffix.lower() not in (".sto", ".mot", ".csv", ".txt", ".tsv"):
         raise UnloaderError("measured forces must be a .sto, .mot or .csv file", file=path)
-    names, data = _read_table(path)
+    if unit is not None and unit not in FORCE_UNITS:
+        raise UnloaderError(f"unit must be one of {', '.join(FORCE_UNITS)}, not {unit!r}")
+    if x_kind is not None and x_kind not in ("time", "percent", "fraction"):
+        raise UnloaderError(f"x must be 'time', 'percent' or 'fraction', not {x_kind!r}")
+    table = read_table(path)
+    names = table.names
     chosen = dict(columns or {})
     for key, name in chosen.items():
         if name not in names:
             raise UnloaderError(f"no column {name!r} for {key} (columns: {', '.join(names)})", file=path)
     x_name = chosen.pop("x", names[0])
-    found = {}
-    for key in COMPARTMENTS:
-        if key in chosen:
-            found[key] = chosen[key]
-            continue
-        matches = [n for n in names if n != x_name and _NAME_PATTERNS[key].search(n)
-                   and not any(_NAME_PATTERNS[o].search(n) for o in COMPARTMENTS if o != key)]
-        if len(matches) > 1:
-            raise UnloaderError(f"several {key} columns ({', '.join(matches)}): choose one with --columns {key}=NAME", file=path)
-        if matches:
-            found[key] = matches[0]
+    found, notes = _find_columns(names, x_name, side, path, chosen)
+    found = {k: chosen.get(k, found.get(k)) for k in COMPARTMENTS if chosen.get(k, found.get(k))}
     if not found:
         raise UnloaderError(
             f"no medial, lateral or total column among {', '.join(names)}: name them with "
             "--columns medial=NAME,lateral=NAME,total=NAME", file=path)
-    kind = x_kind or ("percent" if _PERCENT_X.search(x_name) else "time")
-    if kind not in ("time", "percent"):
-        raise UnloaderError(f"x must be 'time' or 'percent', not {kind!r}")
-    x = data[:, names.index(x_name)]
-    if np.any(np.diff(x) <= 0):
-        raise UnloaderError(f"column {x_name!r} must increase strictly", file=path)
-    curves = {k: data[:, names.index(n)] for k, n in found.items()}
-    units = {_unit_of(n) for n in found.values()} - {None}
-    if unit is not None:
-        detected, how = unit, "declared"
-    elif len(units) == 1:
-        detected, how = units.pop(), "from the column names"
-    elif len(units) > 1:
-        raise UnloaderError(f"the columns mix units {sorted(units)}: declare one with --unit", file=path)
-    else:
-        peak = max(float(np.nanmax(np.abs(c))) for c in curves.values())
-        detected, how = ("BW" if peak < 20 else "N"), f"assumed from the values (peak {peak:.3g})"
-    if detected not in ("N", "BW", "%BW"):
-        raise UnloaderError(f"unit must be N, BW or %BW, not {detected!r}")
-    if detected == "%BW":
-        curves = {k: v / 100.0 for k, v in curves.items()}
-        detected = "BW"
-    found = {**found, "x": x_name, "unit": f"{detected} ({how})"}
-    return MeasuredForces(x, kind, curves, detected, found, path)
+    unused = [n for n in names if n != x_name and n not in found.values()]
+    x_label, x_label_kind = split_label(x_name, _X_LABELS)[1:]
+    if x_label is None and table.units_row is not None and table.units_row[names.index(x_name)]:
+        x_label = table.units_row[names.index(x_name)]
+        x_label_kind = _X_LABELS.get(_label_key(x_label.strip("()[]{} ")), "?")
+    if x_label_kind == "?":
+        raise UnloaderError(f"unit {x_label!r} of the abscissa is not one I read (s, ms, %, fraction)", file=path, column=x_name)
+    x = table.data[:, names.index(x_name)]
+    kind = _x_kind(x_name, x_label_kind, x, x_kind, path)
+    rows = np.isfinite(x)
+    if rows.sum() < len(x):
+        notes.append(f"{int((~rows).sum())} rows without {x_name!r} left out")
+    x = x[rows]
+    if len(x) < 2:
+        raise UnloaderError(f"column {x_name!r} has fewer than 2 numbers", file=path)
+    steps = np.diff(x)
+    if np.any(steps <= 0):
+        line = table.lines[int(np.flatnonzero(rows)[int(np.argmax(steps <= 0)) + 1])]
+        raise UnloaderError(f"column {x_name!r} must increase strictly", file=path, line=line)
+    if kind == "ms":
+        x, kind = x / 1000.0, "time"
+        notes.append(f"{x_name!r} in ms, read as s")
+    elif kind == "s":
+        kind = "time"
+    elif kind == "fraction":
+        if x.max() > 1.0 + 1e-9 or x.min() < -1e-9:
+            raise UnloaderError(f"column {x_name!r} is a fraction of the gait cycle but spans {x.min():g}-{x.max():g}, "
+                                "not 0-1: give --x percent", file=path)
+        x, kind = 100.0 * x, "percent"
+        notes.append(f"{x_name!r} read as a 0-1 fraction of the gait cycle (×100 → %)")
+    curves = {}
+    for key, name in found.items():
+        values = table.data[rows, names.index(name)]
+        finite = values[np.isfinite(values)]
+        if len(finite) == 0:
+            raise UnloaderError("the column has no numbers", file=path, column=name)
+        if finite.max() < 0.2 * -finite.min():
+            values = -values
+            notes.append(f"{name!r} is negative in compression: sign flipped")
+        curves[key] = values
+    units, how = _column_units(table, found, curves, unit, body_weight_n, path)
+    column_units = {}
+    for key in found:
+        family, factor = FORCE_UNITS[units[key]]
+        curves[key] = curves[key] * factor
+        column_units[key] = family
+    families = set(column_units.values())
+    detected = families.pop() if len(families) == 1 else "mixed"
+    used = ", ".join(f"{k} = {found[k]!r}" for k in COMPARTMENTS if k in found)
+    x_says = {"time": "time, s", "percent": "% gait cycle"}[kind]
+    notes = [f"columns: {used}; x = {x_name!r} ({x_says})", f"unit: {how}"] + table.notes + notes
+    if unused:
+        notes.append(f"columns not used: {', '.join(unused)}")
+    found = {**found, "x": x_name, "unit": how}
+    return MeasuredForces(x, kind, curves, detected, found, path, notes, column_units)
 
 
 @dataclass
 class RunForces:
-    """A run's compartment forces (N) on its time (s), the subject's mass and gait cycle."""
+    """A run's compartment forces (N) on its time (s), the subject's mass, gait cycle, knee and first frame."""
 
     time: np.ndarray
     curves: dict[str, np.ndarray]
     mass_kg: float
     cycle_start: float | None
     cycle_end: float | None
+    side: str | None = None
+    trial_start: float | None = None  # the kinematics' first frame (s): the trial's clock
 
 
 def read_run(path) -> RunForces:
-    """MCF, LCF and their sum (N), mass and gait cycle of a results file written by ``unloader run``.
+    """MCF, LCF and their sum (N), mass, gait cycle, knee side and first frame of a results file of ``unloader run``.
 
     The total is MCF + LCF, what an instrumented tibial tray measures: at condylar lift-off it
     exceeds F_axial by the collateral tissue's tension, which the loaded condyle carries too.
@@ -339,29 +707,93 @@ def read_run(path) -> RunForces:
         with h5py.File(path, "r") as h5:
             contact, ingest = h5["contact"], h5["ingest"]
             events = ingest["events"].attrs if "events" in ingest else {}
+            side = events.get("side")
             return RunForces(
                 time=contact["time"][:],
                 curves={"medial": contact["MCF"][:], "lateral": contact["LCF"][:], "total": contact["MCF"][:] + contact["LCF"][:]},
                 mass_kg=float(ingest.attrs["subject_mass"]),
                 cycle_start=float(events["cycle_start"]) if "cycle_start" in events else None,
                 cycle_end=float(events["cycle_end"]) if "cycle_end" in events else None,
+                side=side.decode() if isinstance(side, bytes) else (str(side) if side is not None else None),
+                trial_start=float(ingest["time"][0]) if "time" in ingest else None,
             )
     except (OSError, KeyError) as error:
         raise UnloaderError(f"not a complete results file of `unloader run` ({error})", file=path) from None
 
 
-def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float = 0.2) -> Comparison:
-    """The run against the measured curves, both in BW, on the measured x (s or % cycle)."""
+# measured peaks outside this range (BW) mean a wrong unit, not a knee
+_SANE_PEAK_BW = (0.02, 20.0)
+MIN_OVERLAP = 0.5  # share of the measured curve's span, and of the gait cycle, that must lie in the run
+
+
+def _overlap(a0: float, a1: float, b0: float, b1: float) -> float:
+    return max(0.0, min(a1, b1) - max(a0, b0))
+
+
+def check_time_base(run_x, measured_x, x_kind: str, reference: tuple[float, float], path=None) -> None:
+    """Refuse a measured curve mostly outside the run: overlap < MIN_OVERLAP of its span or of ``reference``.
+
+    ``reference`` is the gait cycle on the run's x (0-100 % or the cycle's s); a measured curve
+    of a full cycle in the wrong unit (0-1 as s, 0-100 as s, ms as s) lies mostly outside.
+    """
+    lo, hi = float(np.min(measured_x)), float(np.max(measured_x))
+    r0, r1 = float(np.min(run_x)), float(np.max(run_x))
+    shared = _overlap(lo, hi, r0, r1)
+    of_cycle = _overlap(lo, hi, *reference) / (reference[1] - reference[0])
+    if shared >= MIN_OVERLAP * (hi - lo) and of_cycle >= MIN_OVERLAP:
+        return
+    unit = "s" if x_kind == "time" else "%"
+    raise UnloaderError(
+        f"the measured x ({lo:g}-{hi:g} {unit}) and the run ({r0:.3g}-{r1:.3g} {unit}, gait cycle {reference[0]:.3g}-"
+        f"{reference[1]:.3g}) overlap over {100 * shared / max(hi - lo, 1e-12):.0f} % of the measured span and "
+        f"{100 * of_cycle:.0f} % of the cycle (at least {100 * MIN_OVERLAP:.0f} % needed): check the time base "
+        f"(--x percent or --x fraction for the gait cycle, 'time (ms)' for ms, --time-offset S for another clock)",
+        file=path)
+
+
+def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float = 0.2,
+                time_offset: float | None = None) -> Comparison:
+    """The run against the measured curves, both in BW, on the measured x (s or % cycle).
+
+    ``time_offset`` (s) is added to a measured time. Without it, a measured time starting at 0
+    while the trial's first frame is later is refused: that file runs on its own clock.
+    """
     weight = run.mass_kg * STANDARD_GRAVITY
     model = {k: v / weight for k, v in run.curves.items()}
-    meas = measured.curves if measured.unit == "BW" else {k: v / weight for k, v in measured.curves.items()}
+    units = measured.column_units or {k: measured.unit for k in measured.curves}
+    meas = {k: v if units[k] == "BW" else v / weight for k, v in measured.curves.items()}
+    for k, v in meas.items():
+        peak = float(np.nanmax(v))
+        if not _SANE_PEAK_BW[0] <= peak <= _SANE_PEAK_BW[1]:
+            raise UnloaderError(
+                f"the measured {k} force peaks at {peak:.3g} BW for the run's {run.mass_kg:g} kg "
+                f"(read as {measured.columns.get('unit', measured.unit)}): not a knee's load; check the unit (--unit)",
+                file=measured.path, column=measured.columns.get(k))
     x = run.time
+    sx = np.asarray(measured.x, dtype=float)
+    notes = list(measured.notes)
     if measured.x_kind == "percent":
         if run.cycle_start is None or run.cycle_end is None:
             raise UnloaderError("the measured curve is over % gait cycle but the results file has no gait cycle")
         x = percent_of_cycle(run.time, run.cycle_start, run.cycle_end)
-    out = compare_forces(x, model, measured.x, meas, loaded_fraction, measured.x_kind)
-    out.notes.insert(0, f"measured columns {measured.columns}")
+        reference = (0.0, 100.0)
+        if time_offset is not None:
+            raise UnloaderError("--time-offset applies to a measured time (s), not to % gait cycle")
+    else:
+        start = run.trial_start if run.trial_start is not None else float(run.time[0])
+        if time_offset is not None:
+            sx = sx + time_offset
+            notes.append(f"measured time shifted by {time_offset:+g} s")
+        elif abs(sx[0]) < 1e-9 and start > max(1e-6, 2 * float(np.median(np.diff(sx)))):
+            raise UnloaderError(
+                f"the measured time starts at 0 s, the trial at {start:g} s: on its own clock it would be compared "
+                f"with the wrong part of the run; give --time-offset {start:g} if its 0 is the trial's first frame, "
+                "--time-offset 0 if it is on the trial's clock", file=measured.path)
+        known = run.cycle_start is not None and run.cycle_end is not None and run.cycle_end > run.cycle_start
+        reference = (run.cycle_start, run.cycle_end) if known else (float(x.min()), float(x.max()))
+    check_time_base(x, sx, measured.x_kind, reference, measured.path)
+    out = compare_forces(x, model, sx, meas, loaded_fraction, measured.x_kind)
+    out.notes[:0] = notes
     return out
 
 

@@ -1,0 +1,356 @@
+"""`unloader compare` on measured files as labs write them: units, dropouts, time bases, column names.
+
+Closed forms throughout: a measured file holding the run's own curves, in any unit or layout,
+must give RMSE 0 and r 1 once read; a file with dropouts must give the metrics of the same file
+without them (within what the missing samples carry); what cannot be read unambiguously is refused
+with one line naming the file, the column and what to do.
+"""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+
+from pipeline.compare import LBF_N, compare_run, read_measured, read_run
+from pipeline.errors import UnloaderError
+from pipeline.units import STANDARD_GRAVITY
+
+MASS = 72.6
+BW = MASS * STANDARD_GRAVITY
+T = np.linspace(0.5, 2.5, 121)  # the run: 60 Hz, trial clock from 0.5 s
+CYCLE = (1.2452, 2.4588)
+
+
+def two_peaks(t):
+    """A knee-like total curve over the gait cycle (BW): peaks 2.6 and 2.3 BW, a valley, swing ~0.3 BW."""
+    p = (np.asarray(t) - CYCLE[0]) / (CYCLE[1] - CYCLE[0]) % 1.0
+    stance = 2.6 * np.exp(-((p - 0.15) / 0.07) ** 2) + 2.3 * np.exp(-((p - 0.47) / 0.07) ** 2) + 1.2 * np.exp(-((p - 0.3) / 0.12) ** 2)
+    return 0.3 + stance
+
+
+MEDIAL_BW = 0.68 * two_peaks(T)
+LATERAL_BW = 0.32 * two_peaks(T) + 0.05 * np.sin(2 * np.pi * (T - 0.5))
+TOTAL_BW = MEDIAL_BW + LATERAL_BW
+
+
+@pytest.fixture
+def run_file(tmp_path):
+    return make_run(tmp_path / "run.h5")
+
+
+def make_run(path, side="l", trial_start=0.5):
+    with h5py.File(path, "w") as f:
+        c = f.create_group("contact")
+        c["time"], c["MCF"], c["LCF"], c["F_axial"] = T, MEDIAL_BW * BW, LATERAL_BW * BW, TOTAL_BW * BW
+        ingest = f.create_group("ingest")
+        ingest.attrs["subject_mass"] = MASS
+        ingest["time"] = np.linspace(trial_start, 4.0, 211)
+        ingest.create_group("events").attrs.update({"cycle_start": CYCLE[0], "cycle_end": CYCLE[1], "side": side})
+    return path
+
+
+def write_csv(path, names, columns, delimiter=",", fmt="{:.10g}", units_row=None):
+    lines = [delimiter.join(names)]
+    if units_row:
+        lines.append(delimiter.join(units_row))
+    for row in zip(*columns):
+        lines.append(delimiter.join(fmt.format(v) if isinstance(v, float) and np.isfinite(v) else ("" if v != v else str(v)) for v in row))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def compare_file(run_file, path, **kwargs):
+    run = read_run(run_file)
+    offset = kwargs.pop("time_offset", None)
+    measured = read_measured(path, body_weight_n=run.mass_kg * STANDARD_GRAVITY, side=run.side, **kwargs)
+    return compare_run(run, measured, time_offset=offset)
+
+
+def assert_identical(result, compartments=("medial", "lateral", "total")):
+    assert set(result.metrics) == set(compartments)
+    for m in result.metrics.values():
+        assert m.rmse_bw == pytest.approx(0.0, abs=1e-6) and m.r == pytest.approx(1.0, abs=1e-9)
+        assert m.first_peak_error_bw == pytest.approx(0.0, abs=1e-6) and m.second_peak_error_bw == pytest.approx(0.0, abs=1e-6)
+
+
+# --------------------------------------------------------------------------- units
+
+
+PER_UNIT = {"N": BW, "kN": BW / 1000.0, "lbf": BW / LBF_N, "kgf": MASS, "BW": 1.0, "%BW": 100.0}  # one BW in each
+
+
+@pytest.mark.parametrize(
+    "names, unit",
+    [
+        (("medial_N", "lateral_N", "total_N"), "N"),
+        (("medial (kN)", "lateral (kN)", "total (kN)"), "kN"),
+        (("medial (lbf)", "lateral (lbf)", "total (lbf)"), "lbf"),
+        (("medial [kg]", "lateral [kg]", "total [kg]"), "kgf"),
+        (("medial [kgf]", "lateral [kgf]", "total [kgf]"), "kgf"),
+        (("MCF_BW", "LCF_BW", "TCF_BW"), "BW"),
+        (("Medial [%BW]", "Lateral [%BW]", "Total [%BW]"), "%BW"),
+        (("medial %BW", "lateral %BW", "total %BW"), "%BW"),
+        (("medial_pctBW", "lateral_pctBW", "total_pctBW"), "%BW"),
+    ],
+)
+def test_labelled_units_give_the_run_back(run_file, tmp_path, names, unit):
+    """The run's own curves written in N, kN, lbf, kgf, BW or %BW and labelled: RMSE 0, r 1."""
+    k = PER_UNIT[unit]
+    p = write_csv(tmp_path / "m.csv", ("time", *names), (T, MEDIAL_BW * k, LATERAL_BW * k, TOTAL_BW * k))
+    result = compare_file(run_file, p)
+    assert_identical(result)
+    assert any(f"unit: {unit} (from the column names)" in n for n in result.notes)
+
+
+def test_a_measured_curve_in_kn_with_an_offset_keeps_its_offset(run_file, tmp_path):
+    """0.1 BW above the run, written in kN: RMSE 0.1 BW exactly (kN read as BW would give ~0.1·(1 − 0.71) off)."""
+    k = BW / 1000.0
+    p = write_csv(tmp_path / "m.csv", ("time", "medial (kN)"), (T, (MEDIAL_BW - 0.1) * k))
+    m = compare_file(run_file, p).metrics["medial"]
+    assert m.rmse_bw == pytest.approx(0.1, abs=1e-9) and m.r == pytest.approx(1.0)
+
+
+def test_units_row_and_storage_header(run_file, tmp_path):
+    p = write_csv(tmp_path / "m.csv", ("time", "medial", "lateral"), (T, MEDIAL_BW * BW / 1000, LATERAL_BW * BW / 1000),
+                  units_row=("s", "kN", "kN"))
+    result = compare_file(run_file, p)
+    assert_identical(result, ("medial", "lateral"))
+    assert any("kN (from the units row)" in n for n in result.notes)
+    rows = "\n".join(f"{t:.8f}\t{m:.10g}" for t, m in zip(T, MEDIAL_BW * BW / LBF_N))
+    sto = tmp_path / "m.sto"
+    sto.write_text(f"implant\nversion=1\nunits=lbf\nendheader\ntime\tmedial\n{rows}\n")
+    assert_identical(compare_file(run_file, sto), ("medial",))
+
+
+def test_unlabelled_units_inferred_only_when_one_reading_is_plausible(run_file, tmp_path):
+    """No labels: N and BW are each the only reading giving a walking knee's peaks for 72.6 kg;
+    %BW peaks (100-600) read as 1-6 BW in %BW and as 1.6-9 BW·0.62 in lbf: refused, with --unit as the way out."""
+    for k, unit in ((BW, "N"), (1.0, "BW")):
+        p = write_csv(tmp_path / f"{unit}.csv", ("time", "medial", "lateral", "total"), (T, MEDIAL_BW * k, LATERAL_BW * k, TOTAL_BW * k))
+        result = compare_file(run_file, p)
+        assert_identical(result)
+        assert any(f"unit: {unit} (assumed from the values" in n for n in result.notes)
+    pct = write_csv(tmp_path / "pct.csv", ("percent", "medial", "lateral", "total"),
+                    (100 * np.linspace(0, 1, 101), *(100 * np.interp(CYCLE[0] + np.linspace(0, 1, 101) * (CYCLE[1] - CYCLE[0]), T, c)
+                                                     for c in (MEDIAL_BW, LATERAL_BW, TOTAL_BW))))
+    with pytest.raises(UnloaderError, match=r"more than one unit.*as %BW: .*total 3\.\d\d BW.*as lbf.*--unit \(%BW/lbf\)") as err:
+        compare_file(run_file, pct)
+    assert "\n" not in str(err.value) and "pct.csv" in str(err.value)
+    result = compare_file(run_file, pct, unit="%BW")
+    for m in result.metrics.values():  # the run sampled at 1 % of the cycle: only interpolation error
+        assert m.rmse_bw < 0.02 and m.r > 0.999
+
+
+def test_newtons_are_not_taken_for_percent_body_weight(run_file, tmp_path):
+    """The red-team case: %BW without a label was read as N. Now N needs the run's weight to give 1-6 BW:
+    1000 (as N: 1.4 BW; as %BW: 10 BW, too high) is N; 300 (as N: 0.42 BW, too low) is not."""
+    total = TOTAL_BW / TOTAL_BW.max()
+    p = write_csv(tmp_path / "n.csv", ("time", "total"), (T, 1000.0 * total))
+    result = compare_file(run_file, p)
+    assert result.metrics["total"].model_peaks_bw[0] > 0 and "unit: N (assumed" in result.notes[1]
+    q = write_csv(tmp_path / "q.csv", ("time", "total"), (T, 300.0 * total))
+    assert "unit: N" not in compare_file(run_file, q, unit="%BW").notes[1]
+    with pytest.raises(UnloaderError, match="more than one unit"):
+        compare_file(run_file, q)  # 3 BW as %BW, 3·4.45/7.12 = 1.9 BW as lbf
+
+
+@pytest.mark.parametrize("label", ["kips", "N/BW", "dyn", "volts"])
+def test_unknown_unit_labels_are_refused(run_file, tmp_path, label):
+    p = write_csv(tmp_path / "m.csv", ("time", f"medial ({label})"), (T, MEDIAL_BW * BW))
+    with pytest.raises(UnloaderError, match=r"not one I read \(N, kN, lbf") as err:
+        compare_file(run_file, p)
+    assert label in str(err.value) and f"column medial ({label})" in str(err.value) and "m.csv" in str(err.value)
+
+
+def test_declared_unit_must_agree_with_a_label_and_absurd_peaks_are_refused(run_file, tmp_path):
+    p = write_csv(tmp_path / "m.csv", ("time", "medial_N"), (T, MEDIAL_BW * BW))
+    with pytest.raises(UnloaderError, match="--unit kN but the column says 'N'"):
+        compare_file(run_file, p, unit="kN")
+    wrong = write_csv(tmp_path / "w.csv", ("time", "medial_BW"), (T, MEDIAL_BW * BW))  # newtons labelled BW
+    with pytest.raises(UnloaderError, match=r"peaks at 1\.5\de\+03 BW.*not a knee's load"):
+        compare_file(run_file, wrong)
+
+
+def test_compression_negative_is_flipped(run_file, tmp_path):
+    p = write_csv(tmp_path / "m.csv", ("time", "MCF_N", "LCF_N"), (T, -MEDIAL_BW * BW, -LATERAL_BW * BW))
+    result = compare_file(run_file, p)
+    assert_identical(result, ("medial", "lateral"))
+    assert any("'MCF_N' is negative in compression: sign flipped" in n for n in result.notes)
+
+
+# --------------------------------------------------------------------------- dropouts
+
+
+def measured_with_error():
+    """A measured curve that differs from the run (an offset and a wobble): metrics not trivially 0."""
+    return MEDIAL_BW * 0.9 + 0.1 + 0.08 * np.sin(9 * T), LATERAL_BW + 0.05 * np.cos(7 * T)
+
+
+@pytest.mark.parametrize("blank", ["", "NaN", "NA", "nan", "-"])
+def test_dropouts_are_left_out_per_column(run_file, tmp_path, blank):
+    """Telemetry dropouts in the medial column only: lateral keeps all its samples and its exact metrics;
+    medial's metrics move no more than the 9 missing samples (of 121) can move them."""
+    medial, lateral = measured_with_error()
+    full = compare_file(run_file, write_csv(tmp_path / "full.csv", ("time", "medial_N", "lateral_N"), (T, medial * BW, lateral * BW)))
+    cells = [f"{v:.10g}" for v in medial * BW]
+    for i in (3, 40, 41, 42, 43, 44, 80, 81, 110):
+        cells[i] = blank
+    p = write_csv(tmp_path / "gap.csv", ("time", "medial_N", "lateral_N"), (T, cells, lateral * BW))
+    gapped = compare_file(run_file, p)
+    assert gapped.metrics["lateral"].samples == 121 and gapped.metrics["medial"].samples == 112
+    assert gapped.metrics["lateral"].rmse_bw == full.metrics["lateral"].rmse_bw
+    assert gapped.metrics["medial"].rmse_bw == pytest.approx(full.metrics["medial"].rmse_bw, rel=0.05)
+    assert gapped.metrics["medial"].r == pytest.approx(full.metrics["medial"].r, abs=0.005)
+    for a, b in zip(gapped.metrics["medial"].measured_peaks_bw, full.metrics["medial"].measured_peaks_bw):
+        assert a == pytest.approx(b, abs=0.02)
+    assert any("medial: compared on the 112 of 121 samples" in n for n in gapped.notes)
+
+
+def test_a_single_nan_leaves_the_metrics_and_too_many_are_refused(run_file, tmp_path):
+    medial = MEDIAL_BW.copy()
+    medial[60] = np.nan
+    assert_identical(compare_file(run_file, write_csv(tmp_path / "one.csv", ("time", "medial_BW"), (T, medial))), ("medial",))
+    medial[:80] = np.nan
+    with pytest.raises(UnloaderError, match="numbers in 41 of its 121 samples.*too few"):
+        compare_file(run_file, write_csv(tmp_path / "many.csv", ("time", "medial_BW"), (T, medial)))
+
+
+def test_words_in_cells_are_refused_with_line_and_column(run_file, tmp_path):
+    cells = [f"{v:.10g}" for v in MEDIAL_BW]
+    cells[40] = "n.a"
+    with pytest.raises(UnloaderError, match=r"m\.csv:42:column medial_BW: not a number: 'n\.a'"):
+        compare_file(run_file, write_csv(tmp_path / "m.csv", ("time", "medial_BW"), (T, cells)))
+
+
+def test_decimal_commas_with_semicolons(run_file, tmp_path):
+    rows = "\n".join(f"{t:.8f};{m:.8f}".replace(".", ",") for t, m in zip(T, MEDIAL_BW * BW))
+    p = tmp_path / "eu.csv"
+    p.write_text("time;medial_N\n" + rows + "\n")
+    result = compare_file(run_file, p)
+    assert result.metrics["medial"].rmse_bw < 1e-6 and "decimal commas read as points" in result.notes
+
+
+# --------------------------------------------------------------------------- time base
+
+
+def on_cycle(fraction, curve):
+    return np.interp(CYCLE[0] + fraction * (CYCLE[1] - CYCLE[0]), T, curve)
+
+
+@pytest.mark.parametrize("name", ["stride_fraction", "cycle", "gait_cycle", "fraction"])
+def test_a_0_1_fraction_of_the_cycle_is_percent(run_file, tmp_path, name):
+    f = np.linspace(0, 1, 101)
+    frac = compare_file(run_file, write_csv(tmp_path / "f.csv", (name, "medial_BW"), (f, on_cycle(f, MEDIAL_BW))))
+    pct = compare_file(run_file, write_csv(tmp_path / "p.csv", ("percent", "medial_BW"), (100 * f, on_cycle(f, MEDIAL_BW))))
+    assert frac.x_kind == "percent" and frac.x.max() == pytest.approx(100.0)
+    assert frac.metrics["medial"].rmse_bw == pytest.approx(pct.metrics["medial"].rmse_bw, abs=1e-12)
+    assert frac.metrics["medial"].rmse_bw < 0.01
+    assert frac.metrics["medial"].r > 0.999
+
+
+def test_percent_given_as_time_is_refused_then_read_with_x_percent(run_file, tmp_path):
+    f = np.linspace(0, 1, 101)
+    p = write_csv(tmp_path / "m.csv", ("time", "medial_BW"), (100 * f, on_cycle(f, MEDIAL_BW)))
+    with pytest.raises(UnloaderError, match=r"overlap over 2 % of the measured span.*--x percent"):
+        compare_file(run_file, p)
+    assert compare_file(run_file, p, x_kind="percent").metrics["medial"].r > 0.999
+
+
+def test_a_time_on_its_own_clock_is_refused_then_aligned_with_an_offset(run_file, tmp_path):
+    """Measured time from 0 while the trial starts at 0.5 s: compared as is, the curves would be
+    0.5 s apart (the red-team's r = -0.55); refused, and --time-offset 0.5 gives RMSE 0."""
+    p = write_csv(tmp_path / "m.csv", ("time", "medial_N"), (T - 0.5, MEDIAL_BW * BW))
+    with pytest.raises(UnloaderError, match=r"starts at 0 s, the trial at 0\.5 s.*--time-offset 0\.5"):
+        compare_file(run_file, p)
+    assert_identical(compare_file(run_file, p, time_offset=0.5), ("medial",))
+    as_is = compare_file(run_file, p, time_offset=0.0)  # the user says: same clock
+    assert as_is.metrics["medial"].r < 0.5 and any("shifted by +0 s" in n for n in as_is.notes)
+    # a trial whose own clock starts at 0 is not suspect
+    assert_identical(compare_file(make_run(tmp_path / "zero.h5", trial_start=0.0), write_csv(tmp_path / "z.csv", ("time", "medial_N"), (T, MEDIAL_BW * BW))), ("medial",))
+
+
+def test_milliseconds_and_frames(run_file, tmp_path):
+    assert_identical(compare_file(run_file, write_csv(tmp_path / "ms.csv", ("time (ms)", "medial_N"), (1000 * T, MEDIAL_BW * BW))), ("medial",))
+    with pytest.raises(UnloaderError, match="overlap.*'time \\(ms\\)' for ms"):
+        compare_file(run_file, write_csv(tmp_path / "ms2.csv", ("time", "medial_N"), (1000 * T, MEDIAL_BW * BW)))
+    with pytest.raises(UnloaderError, match="column 'frame' counts frames"):
+        compare_file(run_file, write_csv(tmp_path / "fr.csv", ("frame", "medial_N"), (np.arange(121.0), MEDIAL_BW * BW)))
+    with pytest.raises(UnloaderError, match="over stance"):
+        compare_file(run_file, write_csv(tmp_path / "st.csv", ("percent_stance", "medial_N"), (np.linspace(0, 100, 121), MEDIAL_BW * BW)))
+
+
+def test_a_measured_curve_covering_under_half_the_cycle_is_refused(run_file, tmp_path):
+    inside = (T > 1.3) & (T < 1.8)  # 41 % of the gait cycle
+    p = write_csv(tmp_path / "m.csv", ("time", "medial_N"), (T[inside], MEDIAL_BW[inside] * BW))
+    with pytest.raises(UnloaderError, match=r"of the cycle \(at least 50 % needed\)"):
+        compare_file(run_file, p)
+
+
+# --------------------------------------------------------------------------- column names
+
+
+@pytest.mark.parametrize(
+    "names",
+    [
+        ("MCF", "LCF", "TCF"),
+        ("Fz_medial", "Fz_lateral", "Fz"),
+        ("Fmed", "Flat", "Ftot"),
+        ("medial_force", "lateral_force", "total_force"),
+        ("MEDIAL", "LATERAL", "TOTAL"),
+        ("Med", "Lat", "Tot"),
+        ("medial", "lateral", "axial"),
+        ("medial_l", "lateral_l", "F_res"),
+        ("left_medial", "left_lateral", "knee_contact_force"),
+        ("medialContactForce", "lateralContactForce", "tibiofemoral"),
+    ],
+)
+def test_column_names_as_labs_write_them(run_file, tmp_path, names):
+    p = write_csv(tmp_path / "m.csv", ("Time", *names), (T, MEDIAL_BW * BW, LATERAL_BW * BW, TOTAL_BW * BW))
+    result = compare_file(run_file, p, unit="N")
+    assert_identical(result)
+    used = result.notes[0]
+    assert f"medial = {names[0]!r}" in used and f"lateral = {names[1]!r}" in used and f"total = {names[2]!r}" in used
+
+
+@pytest.mark.parametrize("side, other", [("l", "r"), ("r", "l")])
+def test_both_knees_in_one_file_the_runs_knee_is_used(tmp_path, side, other):
+    run_file = make_run(tmp_path / "run.h5", side=side)
+    names = ("time", f"medial_{other}", f"lateral_{other}", f"medial_{side}", f"lateral_{side}")
+    p = write_csv(tmp_path / "m.csv", names, (T, 2 * MEDIAL_BW, 2 * LATERAL_BW, MEDIAL_BW, LATERAL_BW))
+    result = compare_file(run_file, p, unit="BW")
+    assert_identical(result, ("medial", "lateral"))
+    assert f"medial = 'medial_{side}'" in result.notes[0]
+
+
+def test_sd_and_moment_columns_are_not_forces_and_a_surer_total_wins(run_file, tmp_path):
+    names = ("time", "medial_mean", "medial_sd", "lateral_mean", "lateral_sd", "Fz", "F", "Mx", "total")
+    cols = (T, MEDIAL_BW, 0 * T + 0.1, LATERAL_BW, 0 * T + 0.1, 0.95 * TOTAL_BW, 1.05 * TOTAL_BW, 0 * T + 0.02, TOTAL_BW)
+    result = compare_file(run_file, write_csv(tmp_path / "m.csv", names, cols), unit="BW")
+    assert_identical(result)
+    assert "total = 'total'" in result.notes[0]
+    assert any("columns not used: medial_sd, lateral_sd, Fz, F, Mx" in n for n in result.notes)
+    with pytest.raises(UnloaderError, match=r"several total columns \(Fz, axial\)"):
+        compare_file(run_file, write_csv(tmp_path / "t.csv", ("time", "Fz", "axial"), (T, TOTAL_BW, TOTAL_BW)), unit="BW")
+
+
+def test_a_file_without_a_column_line_is_refused(run_file, tmp_path):
+    p = tmp_path / "m.csv"
+    p.write_text("\n".join(f"{t},{m}" for t, m in zip(T, MEDIAL_BW * BW)) + "\n")
+    with pytest.raises(UnloaderError, match=r"m\.csv:1: the first line is numbers, not a column line"):
+        compare_file(run_file, p)
+
+
+def test_command_line(run_file, tmp_path, capsys):
+    from pipeline.cli import main
+
+    p = write_csv(tmp_path / "m.csv", ("time", "MCF", "LCF", "TCF"), (T - 0.5, MEDIAL_BW * 100, LATERAL_BW * 100, TOTAL_BW * 100))
+    assert main(["compare", str(run_file), str(p), "--no-plot"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--unit" in err and "Traceback" not in err
+    assert main(["compare", str(run_file), str(p), "--no-plot", "--unit", "%BW"]) == 2
+    assert "--time-offset 0.5" in capsys.readouterr().err
+    assert main(["compare", str(run_file), str(p), "--no-plot", "--unit", "%BW", "--time-offset", "0.5"]) == 0
+    out = capsys.readouterr().out
+    assert float(next(line for line in out.splitlines() if line.startswith("lateral")).split()[1]) == pytest.approx(0.0, abs=1e-6)
+    assert "columns: medial = 'MCF', lateral = 'LCF', total = 'TCF'" in out and "unit: %BW (declared)" in out
