@@ -723,7 +723,8 @@ def read_run(path) -> RunForces:
 
 # measured peaks outside this range (BW) mean a wrong unit, not a knee
 _SANE_PEAK_BW = (0.02, 20.0)
-MIN_OVERLAP = 0.5  # share of the measured curve's span, and of the gait cycle, that must lie in the run
+MIN_CYCLE_COVER = 0.5  # share of the run's gait cycle the measured curve must span
+MIN_SAMPLES_IN_CYCLE = 10  # ... with at least this many samples
 
 
 def _overlap(a0: float, a1: float, b0: float, b1: float) -> float:
@@ -731,24 +732,49 @@ def _overlap(a0: float, a1: float, b0: float, b1: float) -> float:
 
 
 def check_time_base(run_x, measured_x, x_kind: str, reference: tuple[float, float], path=None) -> None:
-    """Refuse a measured curve mostly outside the run: overlap < MIN_OVERLAP of its span or of ``reference``.
+    """Refuse a measured curve that is not on the run's x: it must span ``MIN_CYCLE_COVER`` of the
+    gait cycle ``reference`` (0-100 %, or the cycle's s) inside the run with ``MIN_SAMPLES_IN_CYCLE`` samples.
 
-    ``reference`` is the gait cycle on the run's x (0-100 % or the cycle's s); a measured curve
-    of a full cycle in the wrong unit (0-1 as s, 0-100 as s, ms as s) lies mostly outside.
+    A full cycle in the wrong unit (0-1 or 0-100 taken as s, ms as s) fails both; a long recording
+    on the run's clock that contains the run passes.
     """
-    lo, hi = float(np.min(measured_x)), float(np.max(measured_x))
+    sx = np.asarray(measured_x, dtype=float)
+    lo, hi = float(np.min(sx)), float(np.max(sx))
     r0, r1 = float(np.min(run_x)), float(np.max(run_x))
-    shared = _overlap(lo, hi, r0, r1)
-    of_cycle = _overlap(lo, hi, *reference) / (reference[1] - reference[0])
-    if shared >= MIN_OVERLAP * (hi - lo) and of_cycle >= MIN_OVERLAP:
+    c0, c1 = max(reference[0], r0), min(reference[1], r1)
+    cover = _overlap(lo, hi, c0, c1) / (reference[1] - reference[0])
+    samples = int(np.count_nonzero((sx >= c0) & (sx <= c1)))
+    if cover >= MIN_CYCLE_COVER and samples >= MIN_SAMPLES_IN_CYCLE:
         return
     unit = "s" if x_kind == "time" else "%"
     raise UnloaderError(
-        f"the measured x ({lo:g}-{hi:g} {unit}) and the run ({r0:.3g}-{r1:.3g} {unit}, gait cycle {reference[0]:.3g}-"
-        f"{reference[1]:.3g}) overlap over {100 * shared / max(hi - lo, 1e-12):.0f} % of the measured span and "
-        f"{100 * of_cycle:.0f} % of the cycle (at least {100 * MIN_OVERLAP:.0f} % needed): check the time base "
+        f"the measured x ({lo:g}-{hi:g} {unit}) covers {100 * cover:.0f} % of the run's gait cycle "
+        f"({reference[0]:.4g}-{reference[1]:.4g} {unit}, run {r0:.4g}-{r1:.4g}) with {samples} samples "
+        f"(at least {100 * MIN_CYCLE_COVER:.0f} % and {MIN_SAMPLES_IN_CYCLE} needed): check the time base "
         f"(--x percent or --x fraction for the gait cycle, 'time (ms)' for ms, --time-offset S for another clock)",
         file=path)
+
+
+def best_lag(x, model, measured, max_lag: float) -> tuple[float, float, float]:
+    """The shift of the measured curve (x units, |shift| ≤ ``max_lag``) that best correlates it with
+    the model: (shift, r at that shift, r as given). A diagnostic of the time base, not a fit."""
+    x, a, b = (np.asarray(v, dtype=float) for v in (x, model, measured))
+    ok = np.isfinite(b)
+    x, a, b = x[ok], a[ok], b[ok]
+    step = float(np.median(np.diff(x))) if len(x) > 1 else 0.0
+
+    def r_at(shift):
+        inside = (x + shift >= x[0]) & (x + shift <= x[-1])
+        if inside.sum() < max(3, len(x) // 2):
+            return -np.inf
+        moved = np.interp(x[inside] + shift, x, a)  # model at x + shift vs measured at x
+        return float(np.corrcoef(moved, b[inside])[0, 1]) if np.std(moved) > 0 and np.std(b[inside]) > 0 else -np.inf
+
+    n = int(max_lag // step) if step > 0 else 0
+    shifts = step * np.arange(-n, n + 1)
+    rs = np.array([r_at(s) for s in shifts])
+    i = int(np.argmax(rs))
+    return float(shifts[i]), float(rs[i]), r_at(0.0)
 
 
 def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float = 0.2,
@@ -793,6 +819,12 @@ def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float
         reference = (run.cycle_start, run.cycle_end) if known else (float(x.min()), float(x.max()))
     check_time_base(x, sx, measured.x_kind, reference, measured.path)
     out = compare_forces(x, model, sx, meas, loaded_fraction, measured.x_kind)
+    key = next(k for k in ("total", "medial", "lateral") if k in out.metrics)
+    shift, r_best, r_given = best_lag(out.x, out.model[key], out.measured[key], 0.25 * (reference[1] - reference[0]))
+    if abs(shift) > 0.05 * (reference[1] - reference[0]) and r_best - r_given > 0.2:
+        unit = "s" if measured.x_kind == "time" else "% cycle"
+        notes.append(f"time base? the {key} curves agree best with the measured x moved by {shift:+.3g} {unit} "
+                     f"(r {r_best:.2f} against {r_given:.2f} as given)")
     out.notes[:0] = notes
     return out
 

@@ -252,7 +252,7 @@ def test_a_0_1_fraction_of_the_cycle_is_percent(run_file, tmp_path, name):
 def test_percent_given_as_time_is_refused_then_read_with_x_percent(run_file, tmp_path):
     f = np.linspace(0, 1, 101)
     p = write_csv(tmp_path / "m.csv", ("time", "medial_BW"), (100 * f, on_cycle(f, MEDIAL_BW)))
-    with pytest.raises(UnloaderError, match=r"overlap over 2 % of the measured span.*--x percent"):
+    with pytest.raises(UnloaderError, match=r"covers 100 % of the run's gait cycle .* with 1 samples.*--x percent"):
         compare_file(run_file, p)
     assert compare_file(run_file, p, x_kind="percent").metrics["medial"].r > 0.999
 
@@ -266,13 +266,14 @@ def test_a_time_on_its_own_clock_is_refused_then_aligned_with_an_offset(run_file
     assert_identical(compare_file(run_file, p, time_offset=0.5), ("medial",))
     as_is = compare_file(run_file, p, time_offset=0.0)  # the user says: same clock
     assert as_is.metrics["medial"].r < 0.5 and any("shifted by +0 s" in n for n in as_is.notes)
+    assert any(n.startswith("time base? the medial curves agree best with the measured x moved by +") for n in as_is.notes)
     # a trial whose own clock starts at 0 is not suspect
     assert_identical(compare_file(make_run(tmp_path / "zero.h5", trial_start=0.0), write_csv(tmp_path / "z.csv", ("time", "medial_N"), (T, MEDIAL_BW * BW))), ("medial",))
 
 
 def test_milliseconds_and_frames(run_file, tmp_path):
     assert_identical(compare_file(run_file, write_csv(tmp_path / "ms.csv", ("time (ms)", "medial_N"), (1000 * T, MEDIAL_BW * BW))), ("medial",))
-    with pytest.raises(UnloaderError, match="overlap.*'time \\(ms\\)' for ms"):
+    with pytest.raises(UnloaderError, match="covers 0 % of the run's gait cycle.*'time \\(ms\\)' for ms"):
         compare_file(run_file, write_csv(tmp_path / "ms2.csv", ("time", "medial_N"), (1000 * T, MEDIAL_BW * BW)))
     with pytest.raises(UnloaderError, match="column 'frame' counts frames"):
         compare_file(run_file, write_csv(tmp_path / "fr.csv", ("frame", "medial_N"), (np.arange(121.0), MEDIAL_BW * BW)))
@@ -280,10 +281,25 @@ def test_milliseconds_and_frames(run_file, tmp_path):
         compare_file(run_file, write_csv(tmp_path / "st.csv", ("percent_stance", "medial_N"), (np.linspace(0, 100, 121), MEDIAL_BW * BW)))
 
 
+def test_a_long_recording_on_the_runs_clock_is_compared_where_they_overlap(run_file, tmp_path):
+    t = np.arange(0.0, 8.0, 0.005)  # 200 Hz from 0 s to 8 s; the trial on the same clock from 0.5 s
+    p = write_csv(tmp_path / "m.csv", ("time", "medial_N"), (t, np.interp(t, T, MEDIAL_BW * BW)))
+    result = compare_file(run_file, p, time_offset=0.0)
+    assert result.metrics["medial"].rmse_bw < 1e-9 and result.metrics["medial"].samples == 401
+    assert not any(n.startswith("time base?") for n in result.notes)
+
+
+def test_a_late_measured_curve_is_flagged(run_file, tmp_path):
+    """Measured 0.1 s late (8 % of the cycle): compared as given, with a note naming the shift that fixes it."""
+    p = write_csv(tmp_path / "m.csv", ("time", "total_N"), (T + 0.1, TOTAL_BW * BW))
+    note = next(n for n in compare_file(run_file, p).notes if n.startswith("time base?"))
+    assert "moved by -0.1 s (r 1.00 against" in note
+
+
 def test_a_measured_curve_covering_under_half_the_cycle_is_refused(run_file, tmp_path):
-    inside = (T > 1.3) & (T < 1.8)  # 41 % of the gait cycle
+    inside = (T > 1.3) & (T < 1.8)  # 38 % of the gait cycle
     p = write_csv(tmp_path / "m.csv", ("time", "medial_N"), (T[inside], MEDIAL_BW[inside] * BW))
-    with pytest.raises(UnloaderError, match=r"of the cycle \(at least 50 % needed\)"):
+    with pytest.raises(UnloaderError, match=r"covers 38 % of the run's gait cycle.*at least 50 % and 10 needed"):
         compare_file(run_file, p)
 
 
