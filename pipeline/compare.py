@@ -287,6 +287,7 @@ class Table:
     units_row: list[str] | None = None
     header_unit: str | None = None
     notes: list[str] = field(default_factory=list)
+    by_position: bool = False  # no column line: names are "1", "2", ...
 
 
 def _header_unit(lines: list[str], path: Path) -> str | None:
@@ -325,18 +326,28 @@ def read_table(path: Path) -> Table:
     rows = [(n + 1, line) for n, line in enumerate(lines) if n >= start and line.strip() and not line.lstrip().startswith("#")]
     if len(rows) < 2:
         raise UnloaderError("no column line and data rows", file=path)
-    header = rows[0][1]
-    delimiter = next((d for d in ("\t", ",", ";") if d in header), None)
+    first_data = next((i for i, (_, line) in enumerate(rows) if _is_numeric_row(line)), None)
+    if first_data is None:
+        raise UnloaderError("no data rows (lines of numbers)", file=path)
+    notes = []
+    if first_data == 0:  # no column line: columns named by position, usable with --columns x=1,medial=2
+        header_at, units_at = None, None
+        header = rows[0][1]
+    else:
+        header_at, units_at = first_data - 1, None
+        if first_data >= 2 and _looks_like_units(rows[first_data - 1][1], rows[first_data - 2][1]):
+            header_at, units_at = first_data - 2, first_data - 1
+        header = rows[header_at][1]
+        if header_at:
+            notes.append(f"{header_at} line(s) before the column line (line {rows[header_at][0]}) skipped")
+    delimiter = _delimiter(header)
     split = (lambda s: next(csv.reader([s], delimiter=delimiter))) if delimiter else str.split
-    names = [c.strip() for c in split(header)]
-    if all(_is_number(c) for c in names if c):
-        raise UnloaderError("the first line is numbers, not a column line: add one naming the columns "
-                            "(e.g. time,medial,lateral,total)", file=path, line=rows[0][0])
-    body = rows[1:]
-    units_row = None
-    first = [c.strip() for c in split(body[0][1])]
-    if any(first) and not any(_is_number(c.replace(",", ".")) for c in first if c):
-        units_row, body = first, body[1:]
+    if header_at is None:
+        names = [str(i + 1) for i in range(len(split(header)))]
+    else:
+        names = [c.strip() for c in split(header)]
+    units_row = [c.strip() for c in split(rows[units_at][1])] if units_at is not None else None
+    body = rows[first_data:]
     decimal_comma = delimiter in ("\t", ";") and any(re.fullmatch(r"[+-]?\d+,\d*([eE][+-]?\d+)?", c.strip())
                                                       for _, line in body[:5] for c in split(line))
     data, numbers = [], []
@@ -354,10 +365,30 @@ def read_table(path: Path) -> Table:
                 raise UnloaderError(f"not a number: {cell!r}", file=path, line=number, column=name) from None
         data.append(row)
         numbers.append(number)
-    if not data:
-        raise UnloaderError("no data rows", file=path)
-    notes = ["decimal commas read as points"] if decimal_comma else []
-    return Table(names, np.asarray(data, dtype=float), numbers, units_row, header_unit, notes)
+    if decimal_comma:
+        notes.append("decimal commas read as points")
+    return Table(names, np.asarray(data, dtype=float), numbers, units_row, header_unit, notes, header_at is None)
+
+
+def _delimiter(line: str) -> str | None:
+    return next((d for d in ("\t", ",", ";") if d in line), None)
+
+
+def _is_numeric_row(line: str) -> bool:
+    """A line of numbers (blank/NaN cells allowed; decimal commas too)."""
+    tokens = [t for t in re.split(r"[\s,;]+", line.strip()) if t]
+    return any(_is_number(t) for t in tokens) and all(_is_number(t) or t.lower() in _MISSING for t in tokens)
+
+
+def _looks_like_units(line: str, above: str) -> bool:
+    """A row under the column line with as many cells, one of them a unit we know, none a force's name."""
+    d = _delimiter(above)
+    split = (lambda s: next(csv.reader([s], delimiter=d))) if d else str.split
+    cells, names = [c.strip() for c in split(line)], split(above)
+    if len(cells) != len(names):
+        return False
+    known = [c for c in cells if _label_key(c.strip("()[]{} ")) in _FORCE_LABELS or _label_key(c.strip("()[]{} ")) in _X_LABELS]
+    return bool(known) and not any(c and _compartment_of(c) for c in cells)
 
 
 def _is_number(text: str) -> bool:
@@ -614,6 +645,10 @@ def read_measured(path, columns: dict[str, str] | None = None, unit: str | None 
     table = read_table(path)
     names = table.names
     chosen = dict(columns or {})
+    if table.by_position and not chosen:
+        raise UnloaderError("the first line is numbers, not a column line: add one naming the columns "
+                            "(e.g. time,medial,lateral,total) or name them by position (--columns x=1,medial=2,lateral=3)",
+                            file=path, line=table.lines[0])
     for key, name in chosen.items():
         if name not in names:
             raise UnloaderError(f"no column {name!r} for {key} (columns: {', '.join(names)})", file=path)

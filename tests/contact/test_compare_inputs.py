@@ -370,3 +370,32 @@ def test_command_line(run_file, tmp_path, capsys):
     out = capsys.readouterr().out
     assert float(next(line for line in out.splitlines() if line.startswith("lateral")).split()[1]) == pytest.approx(0.0, abs=1e-6)
     assert "columns: medial = 'MCF', lateral = 'LCF', total = 'TCF'" in out and "unit: %BW (declared)" in out
+
+
+def test_a_title_line_and_a_units_row_around_the_column_line(run_file, tmp_path):
+    rows = "\n".join(f"{t:.8f},{m:.10g},{l:.10g}" for t, m, l in zip(T, MEDIAL_BW * BW / LBF_N, LATERAL_BW * BW / LBF_N))
+    p = tmp_path / "m.csv"
+    p.write_text(f"eTibia subject 5, walk 3\nsampled at 60 Hz\nTime,Medial,Lateral\ns,lbf,lbf\n{rows}\n")
+    result = compare_file(run_file, p)
+    assert_identical(result, ("medial", "lateral"))
+    assert "2 line(s) before the column line (line 3) skipped" in result.notes and "unit: lbf (from the units row)" in result.notes
+
+
+def test_columns_by_position_in_a_file_without_a_column_line(run_file, tmp_path):
+    p = tmp_path / "m.csv"
+    p.write_text("\n".join(f"{t},{m},{l}" for t, m, l in zip(T, MEDIAL_BW * BW, LATERAL_BW * BW)) + "\n")
+    result = compare_file(run_file, p, columns={"x": "1", "medial": "2", "lateral": "3"})
+    assert_identical(result, ("medial", "lateral"))
+
+
+def test_an_orthoload_style_file_gives_its_axial_force_as_the_total(run_file, tmp_path):
+    """Whitespace columns Time[s] Fx[N] Fy[N] Fz[N] F[N] Mx[Nm]: Fz (the axial force) is the total,
+    the resultant F and the moment are reported as not used; Mx's Nm is no force unit but is not read."""
+    fz = TOTAL_BW * BW
+    cols = (T, 0.05 * fz, 0.1 * fz, fz, 1.01 * fz, 0 * T + 3.0)
+    rows = "\n".join(" ".join(f"{v:.8f}" for v in row) for row in zip(*cols))
+    p = tmp_path / "K5R_walk.txt"
+    p.write_text("Time[s] Fx[N] Fy[N] Fz[N] F[N] Mx[Nm]\n" + rows + "\n")
+    result = compare_file(run_file, p)
+    assert_identical(result, ("total",))
+    assert "total = 'Fz[N]'" in result.notes[0] and "columns not used: Fx[N], Fy[N], F[N], Mx[Nm]" in result.notes
