@@ -1,11 +1,11 @@
 """Compare a run's compartment forces with measured (or modelled) ones: RMSE, Pearson r, peak errors.
 
 What researchers do with instrumented-implant and Grand Challenge data: the medial, lateral
-and total tibiofemoral forces of a results file (``/contact``: MCF, LCF, F_axial, N) against a
-``.sto``/``.mot`` or ``.csv`` with medial/lateral/total columns over time (s) or percent of
-the gait cycle, in N or body weights. Everything is compared in BW (``mass ·
+and total tibiofemoral forces of a results file (``/contact``: MCF, LCF, MCF + LCF, N) against a
+``.sto``/``.mot`` or ``.csv`` with medial/lateral/total columns over time (s) or the gait cycle
+(% or 0-1), in N, kN, lbf, kgf, BW or %BW. Everything is compared in BW (``mass ·
 STANDARD_GRAVITY`` from the results file) on the measured samples inside the run's window
-(the model curve interpolated linearly onto them).
+(the model curve interpolated linearly onto them); docs/compare.md says how a file is read.
 
 Metrics per compartment (closed forms in tests/contact/test_compare.py):
 
@@ -14,6 +14,11 @@ Metrics per compartment (closed forms in tests/contact/test_compare.py):
   of its maximum) is split at its middle; each half's maximum, model and measured found
   separately in that half; ``*_peak_error_bw`` = model peak − measured peak,
   ``*_peak_dt`` = model peak position − measured peak position (s or % cycle).
+
+Reading (tests/contact/test_compare_inputs.py): units from labels or, without any, the one
+reading plausible for the run's body weight (else refused); dropouts (NaN, blank) left out per
+compartment; a measured x not on the run's (fractions, ms, a clock starting at 0) converted or
+refused, never compared silently.
 
 Computation (:func:`compare_curves`, :func:`compare_forces`) is apart from the I/O
 (:func:`read_measured`, :func:`read_run`, :func:`plot_comparison`).
