@@ -176,6 +176,8 @@ def compare_forces(model_x, model_curves: dict, measured_x, measured_curves: dic
             raise UnloaderError(
                 f"the measured {k} curve has numbers in {int(ok.sum())} of its {len(x)} samples in the run's window: "
                 f"too few to compare (at least {100 * min_fraction:.0f} % are needed)")
+        if not np.max(measured[k][ok]) > 0:
+            raise UnloaderError(f"the measured {k} curve is never loaded in the run's window: no peaks to compare")
         if not ok.all():
             widest = float(np.max(np.diff(x[ok]))) if ok.sum() > 1 else 0.0
             notes.append(f"{k}: compared on the {int(ok.sum())} of {len(x)} samples with a number "
@@ -229,7 +231,7 @@ _NOT_FORCE = {"sd", "std", "stdev", "stddev", "se", "sem", "ci", "var", "min", "
               "moment", "moments", "torque", "mx", "my", "mz", "time", "grf", "ground", "cop", "plate"}
 # a walking knee's peak tibiofemoral forces (BW): total 1-6 (in vivo 2-3.5, models up to 4.5),
 # each compartment up to the total; used only to read a file without unit labels
-PLAUSIBLE_PEAK_BW = {"total": (1.0, 6.0), "medial": (0.5, 5.0), "lateral": (0.1, 3.5)}
+PLAUSIBLE_PEAK_BW = {"total": (1.0, 6.0), "medial": (0.5, 5.0), "lateral": (0.05, 3.5)}
 GUESSED_UNITS = ("BW", "%BW", "N", "lbf")  # kN and kgf are read from labels only
 _MASS_RANGE_KG = (30.0, 200.0)  # body mass range assumed when the run's is not known
 _MISSING = {"", "na", "n/a", "#n/a", "nan", "null", "none", "-", "--"}
@@ -527,6 +529,18 @@ def _x_kind(name: str, label_kind: str | None, values: np.ndarray, declared: str
     return "time"
 
 
+_X_WORDS = {"time", "t", "sec", "seconds", "zeit", "percent", "pct", "%", "cycle", "gc", "stride", "phase",
+            "fraction", "frac", "stance"}
+_FRAME_WORDS = {"frame", "frames", "sample", "samples", "index", "idx"}
+
+
+def _x_column(names: list[str]) -> str:
+    """The abscissa: the first column named like time or % cycle, else like frames, else the first."""
+    def named(words):
+        return [n for n in names if set(_tokens(split_label(n, _X_LABELS)[0])) & words and _compartment_of(n) is None]
+    return next(iter(named(_X_WORDS) + named(_FRAME_WORDS)), names[0])
+
+
 def _unit_from_peaks(peaks: dict[str, float], body_weight_n: float | None) -> tuple[str | None, list[str]]:
     """The one reading (of ``GUESSED_UNITS``) putting every peak in ``PLAUSIBLE_PEAK_BW``, and all plausible ones.
 
@@ -657,14 +671,14 @@ def read_measured(path, columns: dict[str, str] | None = None, unit: str | None 
     for key, name in chosen.items():
         if name not in names:
             raise UnloaderError(f"no column {name!r} for {key} (columns: {', '.join(names)})", file=path)
-    x_name = chosen.pop("x", names[0])
+    x_name = chosen.pop("x", None) or _x_column(names)
     found, notes = _find_columns(names, x_name, side, path, chosen)
     found = {k: chosen.get(k, found.get(k)) for k in COMPARTMENTS if chosen.get(k, found.get(k))}
     if not found:
         raise UnloaderError(
             f"no medial, lateral or total column among {', '.join(names)}: name them with "
             "--columns medial=NAME,lateral=NAME,total=NAME", file=path)
-    unused = [n for n in names if n != x_name and n not in found.values()]
+    unused = [n for n in names if n and n != x_name and n not in found.values()]
     x_label, x_label_kind = split_label(x_name, _X_LABELS)[1:]
     if x_label is None and table.units_row is not None and table.units_row[names.index(x_name)]:
         x_label = table.units_row[names.index(x_name)]
@@ -761,8 +775,8 @@ def read_run(path) -> RunForces:
         raise UnloaderError(f"not a complete results file of `unloader run` ({error})", file=path) from None
 
 
-# measured peaks outside this range (BW) mean a wrong unit, not a knee
-_SANE_PEAK_BW = (0.02, 20.0)
+# a measured peak above this (BW), or all of them below the floor, mean a wrong unit, not a knee
+_SANE_PEAK_BW = (0.1, 20.0)
 MIN_CYCLE_COVER = 0.5  # share of the run's gait cycle the measured curve must span
 MIN_SAMPLES_IN_CYCLE = 10  # ... with at least this many samples
 
@@ -828,9 +842,9 @@ def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float
     model = {k: v / weight for k, v in run.curves.items()}
     units = measured.column_units or {k: measured.unit for k in measured.curves}
     meas = {k: v if units[k] == "BW" else v / weight for k, v in measured.curves.items()}
-    for k, v in meas.items():
-        peak = float(np.nanmax(v))
-        if not _SANE_PEAK_BW[0] <= peak <= _SANE_PEAK_BW[1]:
+    peaks = {k: float(np.nanmax(v)) for k, v in meas.items()}
+    for k, peak in peaks.items():
+        if peak > _SANE_PEAK_BW[1] or max(peaks.values()) < _SANE_PEAK_BW[0]:
             raise UnloaderError(
                 f"the measured {k} force peaks at {peak:.3g} BW for the run's {run.mass_kg:g} kg "
                 f"(read as {measured.columns.get('unit', measured.unit)}): not a knee's load; check the unit (--unit)",

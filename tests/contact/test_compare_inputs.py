@@ -399,3 +399,20 @@ def test_an_orthoload_style_file_gives_its_axial_force_as_the_total(run_file, tm
     result = compare_file(run_file, p)
     assert_identical(result, ("total",))
     assert "total = 'Fz[N]'" in result.notes[0] and "columns not used: Fx[N], Fy[N], F[N], Mx[Nm]" in result.notes
+
+
+def test_time_found_by_name_wherever_it_is_and_mixed_units(run_file, tmp_path):
+    """x need not be the first column; medial in N beside lateral in %BW, each converted by its label."""
+    p = write_csv(tmp_path / "m.csv", ("frame", "medial_N", "lateral [%BW]", "Time (s)"),
+                  (np.arange(121.0), MEDIAL_BW * BW, 100 * LATERAL_BW, T))
+    result = compare_file(run_file, p)
+    assert_identical(result, ("medial", "lateral"))
+    assert "x = 'Time (s)'" in result.notes[0] and "unit: %BW/N (from the column names)" in result.notes[1]
+
+
+def test_an_unloaded_compartment_is_compared_but_a_file_of_zeros_is_not(run_file, tmp_path):
+    lateral = np.where(np.arange(121) % 2 == 0, 0.0, 0.04)  # a lifted-off lateral side, 0.04 BW at most
+    result = compare_file(run_file, write_csv(tmp_path / "m.csv", ("time", "medial_BW", "lateral_BW"), (T, MEDIAL_BW, lateral)))
+    assert result.metrics["lateral"].rmse_bw > 0.3
+    with pytest.raises(UnloaderError, match="not a knee's load"):
+        compare_file(run_file, write_csv(tmp_path / "z.csv", ("time", "medial_BW"), (T, 0.001 * MEDIAL_BW)))
