@@ -12,7 +12,7 @@ import h5py
 import numpy as np
 import pytest
 
-from pipeline.compare import LBF_N, compare_run, read_measured, read_run
+from pipeline.compare import compare_run, read_measured, read_run
 from pipeline.errors import UnloaderError
 from pipeline.units import STANDARD_GRAVITY
 
@@ -20,6 +20,7 @@ MASS = 72.6
 BW = MASS * STANDARD_GRAVITY
 T = np.linspace(0.5, 2.5, 121)  # the run: 60 Hz, trial clock from 0.5 s
 CYCLE = (1.2452, 2.4588)
+LBF_N = 0.45359237 * 9.80665  # the pound-force by definition (avoirdupois pound × standard gravity), not the module's
 
 
 def two_peaks(t):
