@@ -438,15 +438,16 @@ _TOTAL_ALONE = {("f",), ("fr",), ("f", "res"), ("res",)}  # rank 1 only as the w
 def _compartment_of(name: str) -> tuple[str, int] | None:
     """Which compartment a column name says (with a rank for total names), or None.
 
-    medial: a word starting ``med`` or ``mcf`` anywhere; lateral: ``lat``, ``lcf``; total: see
+    medial: a word starting ``med``, ``MCF``/``MKCF`` anywhere, the word ``MF``; lateral: ``lat``,
+    ``LCF``/``LKCF``, ``LF``; total: see
     ``_TOTAL_WORDS`` (TCF, Fz, axial, F_res, ...). A name saying two is none of them.
     """
     words = _tokens(name)
     compact = re.sub(r"[^a-z]", "", name.lower())
     if set(words) & _NOT_FORCE:
         return None
-    medial = any(w.startswith("med") and w != "median" for w in words) or "mcf" in compact
-    lateral = any(w.startswith("lat") for w in words) or "lcf" in compact
+    medial = any(w.startswith("med") and w != "median" for w in words) or "mcf" in compact or "mkcf" in compact or "mf" in words
+    lateral = any(w.startswith("lat") for w in words) or "lcf" in compact or "lkcf" in compact or "lf" in words
     if medial and not lateral:
         return "medial", 0
     if lateral and not medial:

@@ -320,6 +320,8 @@ def test_a_measured_curve_covering_under_half_the_cycle_is_refused(run_file, tmp
         ("medial_l", "lateral_l", "F_res"),
         ("left_medial", "left_lateral", "knee_contact_force"),
         ("medialContactForce", "lateralContactForce", "tibiofemoral"),
+        ("MF", "LF", "TF"),
+        ("MKCF_r", "LKCF_r", "KCF_r"),
     ],
 )
 def test_column_names_as_labs_write_them(run_file, tmp_path, names):
