@@ -550,8 +550,8 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.add_argument("--unit", choices=("N", "kN", "lbf", "kgf", "BW", "%BW"), default=None,
                      help="unit of the measured forces [default: from labels (medial_N, (kN), [%%BW], a units row), "
                           "else the one plausible for the run's body weight]")
-    cmp.add_argument("--x", choices=("time", "percent", "fraction"), default=None,
-                     help="abscissa: time in s, %% gait cycle or a 0-1 fraction of it [default: detected]")
+    cmp.add_argument("--x", choices=("time", "percent", "fraction", "stance"), default=None,
+                     help="abscissa: time in s, %% gait cycle, a 0-1 fraction of it or %% stance [default: detected]")
     cmp.add_argument("--time-offset", type=float, default=None, metavar="S",
                      help="seconds added to the measured time (a file on its own clock: its 0 at the trial's S)")
     cmp.add_argument("--figure", type=Path, default=None, help="PNG path [default: beside the results file]")

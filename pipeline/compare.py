@@ -132,7 +132,7 @@ class Comparison:
     """Model vs measured compartment forces on the measured samples (BW), with the metrics."""
 
     x: np.ndarray
-    x_kind: str  # "time" (s) or "percent" (% gait cycle)
+    x_kind: str  # "time" (s), "percent" (% gait cycle) or "stance" (% stance)
     model: dict[str, np.ndarray]
     measured: dict[str, np.ndarray]
     metrics: dict[str, CurveMetrics]
@@ -181,9 +181,12 @@ def compare_forces(model_x, model_curves: dict, measured_x, measured_curves: dic
         if not ok.all():
             widest = float(np.max(np.diff(x[ok]))) if ok.sum() > 1 else 0.0
             notes.append(f"{k}: compared on the {int(ok.sum())} of {len(x)} samples with a number "
-                         f"(widest interval without one {widest:.3g} {'s' if x_kind == 'time' else '% cycle'})")
+                         f"(widest interval without one {widest:.3g} {X_UNITS[x_kind]})")
         metrics[k] = compare_curves(x[ok], model[k][ok], measured[k][ok], loaded_fraction)
     return Comparison(x, x_kind, model, measured, metrics, notes)
+
+
+X_UNITS = {"time": "s", "percent": "% cycle", "stance": "% stance"}
 
 
 def percent_of_cycle(time, cycle_start: float, cycle_end: float) -> np.ndarray:
@@ -512,9 +515,8 @@ def _x_kind(name: str, label_kind: str | None, values: np.ndarray, declared: str
     if declared is not None:
         return declared
     words = set(_tokens(name))
-    if words & {"stance"}:
-        raise UnloaderError(f"column {name!r} is over stance, the run over the gait cycle: give time or % gait cycle "
-                            "(--columns x=NAME to choose another column)", file=path)
+    if words & {"stance"}:  # % (or a 0-1 fraction) of stance: heel strike to the same foot's toe-off
+        return "stance_fraction" if spans_unit else "stance"
     if label_kind is not None:
         if label_kind == "percent" and spans_unit:
             return "fraction"
@@ -660,8 +662,8 @@ def read_measured(path, columns: dict[str, str] | None = None, unit: str | None 
         raise UnloaderError("measured forces must be a .sto, .mot or .csv file", file=path)
     if unit is not None and unit not in FORCE_UNITS:
         raise UnloaderError(f"unit must be one of {', '.join(FORCE_UNITS)}, not {unit!r}")
-    if x_kind is not None and x_kind not in ("time", "percent", "fraction"):
-        raise UnloaderError(f"x must be 'time', 'percent' or 'fraction', not {x_kind!r}")
+    if x_kind is not None and x_kind not in ("time", "percent", "fraction", "stance"):
+        raise UnloaderError(f"x must be 'time', 'percent', 'fraction' or 'stance', not {x_kind!r}")
     table = read_table(path)
     names = table.names
     chosen = dict(columns or {})
@@ -709,6 +711,9 @@ def read_measured(path, columns: dict[str, str] | None = None, unit: str | None 
                                 "not 0-1: give --x percent", file=path)
         x, kind = 100.0 * x, "percent"
         notes.append(f"{x_name!r} read as a 0-1 fraction of the gait cycle (×100 → %)")
+    elif kind == "stance_fraction":
+        x, kind = 100.0 * x, "stance"
+        notes.append(f"{x_name!r} read as a 0-1 fraction of stance (×100 → %)")
     curves = {}
     for key, name in found.items():
         values = table.data[rows, names.index(name)]
@@ -728,7 +733,7 @@ def read_measured(path, columns: dict[str, str] | None = None, unit: str | None 
     families = set(column_units.values())
     detected = families.pop() if len(families) == 1 else "mixed"
     used = ", ".join(f"{k} = {found[k]!r}" for k in COMPARTMENTS if k in found)
-    x_says = {"time": "time, s", "percent": "% gait cycle"}[kind]
+    x_says = {"time": "time, s", "percent": "% gait cycle", "stance": "% stance"}[kind]
     notes = [f"columns: {used}; x = {x_name!r} ({x_says})", f"unit: {how}"] + table.notes + notes
     if unused:
         notes.append(f"columns not used: {', '.join(unused)}")
@@ -747,6 +752,7 @@ class RunForces:
     cycle_end: float | None
     side: str | None = None
     trial_start: float | None = None  # the kinematics' first frame (s): the trial's clock
+    stance_end: float | None = None  # the toe-off ending the cycle's stance (s)
 
 
 def read_run(path) -> RunForces:
@@ -763,6 +769,9 @@ def read_run(path) -> RunForces:
             contact, ingest = h5["contact"], h5["ingest"]
             events = ingest["events"].attrs if "events" in ingest else {}
             side = events.get("side")
+            start = float(events["cycle_start"]) if "cycle_start" in events else None
+            toe_offs = ingest["events"]["toe_offs"][:] if "events" in ingest and "toe_offs" in ingest["events"] else []
+            stance_end = next((float(t) for t in sorted(toe_offs) if start is not None and t > start), None)
             return RunForces(
                 time=contact["time"][:],
                 curves={"medial": contact["MCF"][:], "lateral": contact["LCF"][:], "total": contact["MCF"][:] + contact["LCF"][:]},
@@ -771,6 +780,7 @@ def read_run(path) -> RunForces:
                 cycle_end=float(events["cycle_end"]) if "cycle_end" in events else None,
                 side=side.decode() if isinstance(side, bytes) else (str(side) if side is not None else None),
                 trial_start=float(ingest["time"][0]) if "time" in ingest else None,
+                stance_end=stance_end,
             )
     except (OSError, KeyError) as error:
         raise UnloaderError(f"not a complete results file of `unloader run` ({error})", file=path) from None
@@ -801,7 +811,7 @@ def check_time_base(run_x, measured_x, x_kind: str, reference: tuple[float, floa
     samples = int(np.count_nonzero((sx >= c0) & (sx <= c1)))
     if cover >= MIN_CYCLE_COVER and samples >= MIN_SAMPLES_IN_CYCLE:
         return
-    unit = "s" if x_kind == "time" else "%"
+    unit = X_UNITS[x_kind]
     raise UnloaderError(
         f"the measured x ({lo:g}-{hi:g} {unit}) covers {100 * cover:.0f} % of the run's gait cycle "
         f"({reference[0]:.4g}-{reference[1]:.4g} {unit}, run {r0:.4g}-{r1:.4g}) with {samples} samples "
@@ -853,13 +863,15 @@ def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float
     x = run.time
     sx = np.asarray(measured.x, dtype=float)
     notes = list(measured.notes)
-    if measured.x_kind == "percent":
-        if run.cycle_start is None or run.cycle_end is None:
-            raise UnloaderError("the measured curve is over % gait cycle but the results file has no gait cycle")
-        x = percent_of_cycle(run.time, run.cycle_start, run.cycle_end)
+    if measured.x_kind in ("percent", "stance"):
+        end = run.cycle_end if measured.x_kind == "percent" else run.stance_end
+        if run.cycle_start is None or end is None:
+            what = "gait cycle" if measured.x_kind == "percent" else "toe-off after the cycle's heel strike"
+            raise UnloaderError(f"the measured curve is over {X_UNITS[measured.x_kind]} but the results file has no {what}")
+        x = percent_of_cycle(run.time, run.cycle_start, end)
         reference = (0.0, 100.0)
         if time_offset is not None:
-            raise UnloaderError("--time-offset applies to a measured time (s), not to % gait cycle")
+            raise UnloaderError("--time-offset applies to a measured time (s), not to % gait cycle or stance")
     else:
         start = run.trial_start if run.trial_start is not None else float(run.time[0])
         if time_offset is not None:
@@ -877,7 +889,7 @@ def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float
     key = next(k for k in ("total", "medial", "lateral") if k in out.metrics)
     shift, r_best, r_given = best_lag(out.x, out.model[key], out.measured[key], 0.25 * (reference[1] - reference[0]))
     if abs(shift) > 0.05 * (reference[1] - reference[0]) and r_best - r_given > 0.2:
-        unit = "s" if measured.x_kind == "time" else "% cycle"
+        unit = X_UNITS[measured.x_kind]
         notes.append(f"time base? the {key} curves agree best with the measured x moved by {shift:+.3g} {unit} "
                      f"(r {r_best:.2f} against {r_given:.2f} as given)")
     out.notes[:0] = notes
@@ -886,7 +898,7 @@ def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float
 
 def format_comparison(c: Comparison) -> str:
     """A plain-text table of the metrics."""
-    dx = "s" if c.x_kind == "time" else "% cycle"
+    dx = X_UNITS[c.x_kind]
     lines = [f"{'':8s} {'RMSE [BW]':>10s} {'r':>7s} {'1st peak err [BW]':>18s} {'2nd peak err [BW]':>18s} "
              f"{'1st dt [' + dx + ']':>14s} {'2nd dt [' + dx + ']':>14s} {'measured peaks [BW]':>20s}"]
     for k, m in c.metrics.items():
@@ -910,7 +922,7 @@ def plot_comparison(c: Comparison, path) -> Path:
         ax.plot(c.x, c.measured[k], "k-", label="measured")
         ax.plot(c.x, c.model[k], "C0--", label="unloader")
         ax.set_title(f"{k}: RMSE {m.rmse_bw:.2f} BW, r {m.r:.2f}")
-        ax.set_xlabel("time [s]" if c.x_kind == "time" else "gait cycle [%]")
+        ax.set_xlabel({"time": "time [s]", "percent": "gait cycle [%]", "stance": "stance [%]"}[c.x_kind])
         ax.set_ylabel("force [BW]")
         ax.legend(frameon=False)
     fig.tight_layout()

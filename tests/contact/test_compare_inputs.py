@@ -20,6 +20,7 @@ MASS = 72.6
 BW = MASS * STANDARD_GRAVITY
 T = np.linspace(0.5, 2.5, 121)  # the run: 60 Hz, trial clock from 0.5 s
 CYCLE = (1.2452, 2.4588)
+TOE_OFF = CYCLE[0] + 0.6 * (CYCLE[1] - CYCLE[0])
 LBF_N = 0.45359237 * 9.80665  # the pound-force by definition (avoirdupois pound × standard gravity), not the module's
 
 
@@ -47,7 +48,9 @@ def make_run(path, side="l", trial_start=0.5):
         ingest = f.create_group("ingest")
         ingest.attrs["subject_mass"] = MASS
         ingest["time"] = np.linspace(trial_start, 4.0, 211)
-        ingest.create_group("events").attrs.update({"cycle_start": CYCLE[0], "cycle_end": CYCLE[1], "side": side})
+        events = ingest.create_group("events")
+        events.attrs.update({"cycle_start": CYCLE[0], "cycle_end": CYCLE[1], "side": side})
+        events["toe_offs"] = [CYCLE[0] - 0.5, TOE_OFF]
     return path
 
 
@@ -278,8 +281,16 @@ def test_milliseconds_and_frames(run_file, tmp_path):
         compare_file(run_file, write_csv(tmp_path / "ms2.csv", ("time", "medial_N"), (1000 * T, MEDIAL_BW * BW)))
     with pytest.raises(UnloaderError, match="column 'frame' counts frames"):
         compare_file(run_file, write_csv(tmp_path / "fr.csv", ("frame", "medial_N"), (np.arange(121.0), MEDIAL_BW * BW)))
-    with pytest.raises(UnloaderError, match="over stance"):
-        compare_file(run_file, write_csv(tmp_path / "st.csv", ("percent_stance", "medial_N"), (np.linspace(0, 100, 121), MEDIAL_BW * BW)))
+
+
+@pytest.mark.parametrize("name, scale", [("percent_stance", 100.0), ("% stance", 100.0), ("stance_fraction", 1.0)])
+def test_percent_of_stance_runs_from_heel_strike_to_the_next_toe_off(run_file, tmp_path, name, scale):
+    f = np.linspace(0, 1, 101)
+    stance = np.interp(CYCLE[0] + f * (TOE_OFF - CYCLE[0]), T, MEDIAL_BW)  # the run over its stance
+    result = compare_file(run_file, write_csv(tmp_path / "st.csv", (name, "medial_BW"), (scale * f, stance)))
+    assert result.x_kind == "stance" and result.metrics["medial"].rmse_bw < 0.01 and result.metrics["medial"].r > 0.999
+    gait = compare_file(run_file, write_csv(tmp_path / "gc.csv", ("percent", "medial_BW"), (100 * f, stance)))
+    assert gait.metrics["medial"].rmse_bw > 0.3  # the same numbers over the gait cycle are another curve
 
 
 def test_a_long_recording_on_the_runs_clock_is_compared_where_they_overlap(run_file, tmp_path):
