@@ -715,11 +715,15 @@ def read_measured(path, columns: dict[str, str] | None = None, unit: str | None 
         x, kind = 100.0 * x, "stance"
         notes.append(f"{x_name!r} read as a 0-1 fraction of stance (×100 → %)")
     curves = {}
-    for key, name in found.items():
+    for key, name in list(found.items()):
         values = table.data[rows, names.index(name)]
         finite = values[np.isfinite(values)]
         if len(finite) == 0:
-            raise UnloaderError("the column has no numbers", file=path, column=name)
+            if len(found) == 1:
+                raise UnloaderError("the column has no numbers", file=path, column=name)
+            notes.append(f"{key} column {name!r} has no numbers: left out")
+            del found[key]
+            continue
         if finite.max() < 0.2 * -finite.min():
             values = -values
             notes.append(f"{name!r} is negative in compression: sign flipped")

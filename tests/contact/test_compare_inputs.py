@@ -430,3 +430,10 @@ def test_an_unloaded_compartment_is_compared_but_a_file_of_zeros_is_not(run_file
     assert result.metrics["lateral"].rmse_bw > 0.3
     with pytest.raises(UnloaderError, match="not a knee's load"):
         compare_file(run_file, write_csv(tmp_path / "z.csv", ("time", "medial_BW"), (T, 0.001 * MEDIAL_BW)))
+
+
+def test_an_empty_column_is_left_out_the_others_compared(run_file, tmp_path):
+    p = write_csv(tmp_path / "m.csv", ("time", "medial_N", "lateral_N", "total_N"), (T, MEDIAL_BW * BW, LATERAL_BW * BW, T * np.nan))
+    result = compare_file(run_file, p)
+    assert_identical(result, ("medial", "lateral"))
+    assert "total column 'total_N' has no numbers: left out" in result.notes
