@@ -225,6 +225,7 @@ _X_LABELS = {
     **dict.fromkeys(("ms", "msec", "millisecond", "milliseconds"), "ms"),
     **dict.fromkeys(("%", "%gc", "%cycle", "%gaitcycle", "%stride", "pct", "percent", "%ofgaitcycle", "gc%"), "percent"),
     **dict.fromkeys(("fraction", "frac", "01", "0to1"), "fraction"),
+    **dict.fromkeys(("%stance", "%st", "stance%"), "stance"),
 }
 # words in brackets that are not units: ignored (anything else in brackets must be a unit)
 _NOT_UNITS = {"mean", "avg", "average", "median", "filtered", "raw", "measured", "model", "predicted",
@@ -518,8 +519,8 @@ def _x_kind(name: str, label_kind: str | None, values: np.ndarray, declared: str
     if words & {"stance"}:  # % (or a 0-1 fraction) of stance: heel strike to the same foot's toe-off
         return "stance_fraction" if spans_unit else "stance"
     if label_kind is not None:
-        if label_kind == "percent" and spans_unit:
-            return "fraction"
+        if label_kind in ("percent", "stance") and spans_unit:
+            return "fraction" if label_kind == "percent" else "stance_fraction"
         return label_kind
     if words & {"frame", "frames", "sample", "samples", "index", "idx", "row"}:
         raise UnloaderError(f"column {name!r} counts frames, not time (s) or % gait cycle: give a time column, "
@@ -644,12 +645,14 @@ def read_measured(path, columns: dict[str, str] | None = None, unit: str | None 
 
     Columns: given (``columns``: compartment → name, ``x`` → the abscissa) or found by name
     (medial: a word ``med...``/``MCF``; lateral: ``lat...``/``LCF``; total: ``total``/``TCF``/``sum``,
-    else ``axial``/``Fz``/``KCF``, else ``F_res``/``force``; SD/min/max/moment columns never; with
-    several, the one naming the run's ``side`` (``medial_l``, ``left_medial``)); x: the first column.
+    else ``axial``/``Fz``/``KCF``, else ``F``/``F_res``; SD/min/max/moment columns never; with
+    several, the one naming the run's ``side`` (``medial_l``, ``left_medial``)); x: the first column
+    named like time or % cycle, else like frames, else the first column.
 
-    x: ``x_kind`` ("time", "percent", "fraction"), else the label (``(s)``, ``(ms)``, ``[%]``), else
-    the name (percent/pct/%/cycle/gc/stride: % gait cycle, or a fraction of it when its values span
-    0-1; frame/sample/index and stance refused), else time in s. Fractions become percent, ms s.
+    x: ``x_kind`` ("time", "percent", "fraction", "stance"), else the label (``(s)``, ``(ms)``,
+    ``[%]``), else the name (percent/pct/%/cycle/gc/stride: % gait cycle, or a fraction of it when
+    its values span 0-1; stance: % of stance, or a fraction; frame/sample/index refused), else
+    time in s. Fractions become percent, ms s.
 
     Unit per column: ``unit`` (any of ``FORCE_UNITS``), else a label (``_N``, ``(kN)``, ``[%BW]``,
     ``(lbf)``, ``[kg]`` = kgf; a units row under the names; a storage header's ``units=``), else
