@@ -1,11 +1,11 @@
 """Compare a run's compartment forces with measured (or modelled) ones: RMSE, Pearson r, peak errors.
 
 What researchers do with instrumented-implant and Grand Challenge data: the medial, lateral
-and total tibiofemoral forces of a results file (``/contact``: MCF, LCF, F_axial, N) against a
-``.sto``/``.mot`` or ``.csv`` with medial/lateral/total columns over time (s) or percent of
-the gait cycle, in N or body weights. Everything is compared in BW (``mass ·
+and total tibiofemoral forces of a results file (``/contact``: MCF, LCF, MCF + LCF, N) against a
+``.sto``/``.mot`` or ``.csv`` with medial/lateral/total columns over time (s) or the gait cycle
+(% or 0-1), in N, kN, lbf, kgf, BW or %BW. Everything is compared in BW (``mass ·
 STANDARD_GRAVITY`` from the results file) on the measured samples inside the run's window
-(the model curve interpolated linearly onto them).
+(the model curve interpolated linearly onto them); docs/compare.md says how a file is read.
 
 Metrics per compartment (closed forms in tests/contact/test_compare.py):
 
@@ -14,6 +14,11 @@ Metrics per compartment (closed forms in tests/contact/test_compare.py):
   of its maximum) is split at its middle; each half's maximum, model and measured found
   separately in that half; ``*_peak_error_bw`` = model peak − measured peak,
   ``*_peak_dt`` = model peak position − measured peak position (s or % cycle).
+
+Reading (tests/contact/test_compare_inputs.py): units from labels or, without any, the one
+reading plausible for the run's body weight (else refused); dropouts (NaN, blank) left out per
+compartment; a measured x not on the run's (fractions, ms, a clock starting at 0) converted or
+refused, never compared silently.
 
 Computation (:func:`compare_curves`, :func:`compare_forces`) is apart from the I/O
 (:func:`read_measured`, :func:`read_run`, :func:`plot_comparison`).
@@ -127,7 +132,7 @@ class Comparison:
     """Model vs measured compartment forces on the measured samples (BW), with the metrics."""
 
     x: np.ndarray
-    x_kind: str  # "time" (s) or "percent" (% gait cycle)
+    x_kind: str  # "time" (s), "percent" (% gait cycle) or "stance" (% stance)
     model: dict[str, np.ndarray]
     measured: dict[str, np.ndarray]
     metrics: dict[str, CurveMetrics]
@@ -135,10 +140,12 @@ class Comparison:
 
 
 def compare_forces(model_x, model_curves: dict, measured_x, measured_curves: dict, loaded_fraction: float = 0.2,
-                   x_kind: str = "time") -> Comparison:
+                   x_kind: str = "time", min_fraction: float = 0.5) -> Comparison:
     """Every compartment present in both: the model interpolated onto the measured x inside its range.
 
-    Curves in BW; ``model_x`` and ``measured_x`` in the same unit (s, or % cycle).
+    Curves in BW; ``model_x`` and ``measured_x`` in the same unit (s, or % cycle). A NaN in a
+    measured curve is a missing sample (a telemetry dropout): each compartment is compared on
+    its own samples with a number, refused when fewer than ``min_fraction`` of them are left.
 
     Example
     -------
@@ -161,9 +168,25 @@ def compare_forces(model_x, model_curves: dict, measured_x, measured_curves: dic
     x = sx[inside]
     model = {k: np.interp(x, mx, np.asarray(model_curves[k], dtype=float)) for k in common}
     measured = {k: np.asarray(measured_curves[k], dtype=float)[inside] for k in common}
-    metrics = {k: compare_curves(x, model[k], measured[k], loaded_fraction) for k in common}
     notes = [] if inside.all() else [f"{int((~inside).sum())} measured samples outside the run's window were left out"]
+    metrics = {}
+    for k in common:
+        ok = np.isfinite(measured[k])
+        if ok.sum() < max(3, min_fraction * len(x)):
+            raise UnloaderError(
+                f"the measured {k} curve has numbers in {int(ok.sum())} of its {len(x)} samples in the run's window: "
+                f"too few to compare (at least {100 * min_fraction:.0f} % are needed)")
+        if not np.max(measured[k][ok]) > 0:
+            raise UnloaderError(f"the measured {k} curve is never loaded in the run's window: no peaks to compare")
+        if not ok.all():
+            widest = float(np.max(np.diff(x[ok]))) if ok.sum() > 1 else 0.0
+            notes.append(f"{k}: compared on the {int(ok.sum())} of {len(x)} samples with a number "
+                         f"(widest interval without one {widest:.3g} {X_UNITS[x_kind]})")
+        metrics[k] = compare_curves(x[ok], model[k][ok], measured[k][ok], loaded_fraction)
     return Comparison(x, x_kind, model, measured, metrics, notes)
+
+
+X_UNITS = {"time": "s", "percent": "% cycle", "stance": "% stance"}
 
 
 def percent_of_cycle(time, cycle_start: float, cycle_end: float) -> np.ndarray:
@@ -176,50 +199,207 @@ def percent_of_cycle(time, cycle_start: float, cycle_end: float) -> np.ndarray:
 # --------------------------------------------------------------------------- I/O
 
 
+LBF_N = 4.4482216152605  # N per pound-force (exact: 0.45359237 kg · 9.80665 m/s²)
+
+# unit → (family, factor): a value v in the unit is v·factor newtons (family "N") or body weights ("BW")
+FORCE_UNITS = {
+    "N": ("N", 1.0),
+    "kN": ("N", 1000.0),
+    "lbf": ("N", LBF_N),
+    "kgf": ("N", STANDARD_GRAVITY),
+    "BW": ("BW", 1.0),
+    "%BW": ("BW", 0.01),
+}
+# labels as written in files (lower case, without spaces, '_', '-', '.') → unit
+_FORCE_LABELS = {
+    **dict.fromkeys(("n", "newton", "newtons"), "N"),
+    **dict.fromkeys(("kn", "kilonewton", "kilonewtons"), "kN"),
+    **dict.fromkeys(("lbf", "lb", "lbs", "pound", "pounds", "poundforce"), "lbf"),
+    **dict.fromkeys(("kgf", "kg", "kp", "kilopond", "kilogramforce"), "kgf"),
+    **dict.fromkeys(("bw", "xbw", "×bw", "*bw", "timesbw", "bodyweight", "bodyweights", "bws"), "BW"),
+    **dict.fromkeys(("%bw", "pctbw", "percbw", "percentbw", "%bodyweight", "percentbodyweight", "%"), "%BW"),
+}
+# labels of the abscissa → its kind: seconds, milliseconds, % of the gait cycle, fraction of it
+_X_LABELS = {
+    **dict.fromkeys(("s", "sec", "secs", "second", "seconds"), "s"),
+    **dict.fromkeys(("ms", "msec", "millisecond", "milliseconds"), "ms"),
+    **dict.fromkeys(("%", "%gc", "%cycle", "%gaitcycle", "%stride", "pct", "percent", "%ofgaitcycle", "gc%"), "percent"),
+    **dict.fromkeys(("fraction", "frac", "01", "0to1"), "fraction"),
+    **dict.fromkeys(("%stance", "%st", "stance%"), "stance"),
+}
+# words in brackets that are not units: ignored (anything else in brackets must be a unit)
+_NOT_UNITS = {"mean", "avg", "average", "median", "filtered", "raw", "measured", "model", "predicted",
+              "left", "right", "l", "r", "invivo", "implant", "tibial", "knee"}
+# names of columns that are not the compartment forces themselves
+_NOT_FORCE = {"sd", "std", "stdev", "stddev", "se", "sem", "ci", "var", "min", "max", "lower", "upper",
+              "moment", "moments", "torque", "mx", "my", "mz", "time", "grf", "ground", "cop", "plate"}
+# a walking knee's peak tibiofemoral forces (BW): total 1-6 (in vivo 2-3.5, models up to 4.5),
+# each compartment up to the total; used only to read a file without unit labels
+PLAUSIBLE_PEAK_BW = {"total": (1.0, 6.0), "medial": (0.5, 5.0), "lateral": (0.05, 3.5)}
+GUESSED_UNITS = ("BW", "%BW", "N", "lbf")  # kN and kgf are read from labels only
+_MASS_RANGE_KG = (30.0, 200.0)  # body mass range assumed when the run's is not known
+_MISSING = {"", "na", "n/a", "#n/a", "nan", "null", "none", "-", "--"}
+_ACCEPTED = "N, kN, lbf, kgf (or kg), BW, %BW"
+
+
+def _label_key(label: str) -> str:
+    return re.sub(r"[\s_\-.]", "", label.lower())
+
+
+def _tokens(name: str) -> list[str]:
+    """Lower-case words of a column name: split at non-letters and at camelCase (``Fmed`` → f, med)."""
+    plain = [t for t in re.split(r"[^a-z0-9%]+", name.lower()) if t]
+    camel = [t.lower() for t in re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+", name)]
+    words = plain + [t for t in camel if t not in plain]
+    return words + [w[1:] for w in words if w.startswith("f") and len(w) > 3]  # Fmed, Flat, Ftot
+
+
+def split_label(name: str, labels: dict[str, str]) -> tuple[str, str | None, str | None]:
+    """A column name's base, its unit label as written and the unit it means (None: no label).
+
+    A label is what is in trailing brackets (``medial (kN)``, ``MCF [%BW]``; must then be a
+    unit of ``labels`` or a word of ``_NOT_UNITS``, else refused by the caller) or a last word
+    after ``_`` or a space that is one (``MCF_N``, ``medial %BW``, ``time_ms``).
+
+    Example
+    -------
+    >>> split_label("medial (kN)", _FORCE_LABELS), split_label("Fz_medial", _FORCE_LABELS)
+    (('medial', 'kN', 'kN'), ('Fz_medial', None, None))
+    """
+    bracket = re.match(r"^(.*?)[\s_]*[\(\[\{]([^\)\]\}]*)[\)\]\}]\s*$", name)
+    if bracket:
+        base, label = bracket.group(1).strip(), bracket.group(2).strip()
+        key = _label_key(label)
+        if key in _NOT_UNITS:
+            return base, None, None
+        return base, label, labels.get(key, "?")
+    word = re.match(r"^(.+?)[\s_]+(\S+)$", name)
+    if word and _label_key(word.group(2)) in labels:
+        return word.group(1).strip(), word.group(2), labels[_label_key(word.group(2))]
+    return name.strip(), None, None
+
+
+def _float_cell(cell: str, decimal_comma: bool) -> float:
+    text = cell.strip()
+    if text.lower() in _MISSING:
+        return float("nan")
+    if decimal_comma:
+        text = text.replace(",", ".")
+    return float(text)
+
+
 @dataclass
-class MeasuredForces:
-    """Compartment forces read from a file: x (s or % cycle) and curves, with what was detected."""
+class Table:
+    """A measured file's columns: names, numbers (NaN where blank), the line of each row, its units row."""
 
-    x: np.ndarray
-    x_kind: str
-    curves: dict[str, np.ndarray]
-    unit: str  # "N" or "BW"
-    columns: dict[str, str]
-    path: Path | None = None
+    names: list[str]
+    data: np.ndarray
+    lines: list[int]
+    units_row: list[str] | None = None
+    header_unit: str | None = None
+    notes: list[str] = field(default_factory=list)
+    by_position: bool = False  # no column line: names are "1", "2", ...
 
 
-def _read_table(path: Path) -> tuple[list[str], np.ndarray]:
-    """Column names and numbers of an OpenSim storage (after ``endheader``) or a CSV file."""
+def _header_unit(lines: list[str], path: Path) -> str | None:
+    """A force unit stated in an OpenSim storage header (``units=N``, or 'S.I. units ... Newtons')."""
+    for number, line in enumerate(lines, start=1):
+        m = re.match(r"^\s*(?:force_?)?units?\s*[=:]\s*(.+?)\s*$", line, re.I)
+        if m:
+            unit = _FORCE_LABELS.get(_label_key(m.group(1)))
+            if unit is None and "newton" not in m.group(1).lower():
+                raise UnloaderError(f"header unit {m.group(1)!r} is not one I read ({_ACCEPTED})", file=path, line=number)
+            return unit or "N"
+        if re.search(r"S\.?I\.? units.*newton", line, re.I):
+            return "N"
+    return None
+
+
+def read_table(path: Path) -> Table:
+    """Column names and numbers of an OpenSim storage (after ``endheader``) or a CSV/TSV file.
+
+    Delimiter: tab, comma, semicolon or white space, from the column line; with ``;`` or tabs a
+    decimal comma (``0,5``) is read as a point. Blank cells and NA/NaN/null/- are NaN (telemetry
+    dropouts), anything else that is not a number is refused with its line and column. A row of
+    words right under the column line is a units row.
+    """
     try:
         text = path.read_text(errors="replace")
     except OSError as error:
         raise UnloaderError(f"cannot read: {error.strerror}", file=path) from None
-    lines = text.splitlines()
-    start = 0
+    lines = text.lstrip("\ufeff").splitlines()
+    start, header_unit = 0, None
     for i, line in enumerate(lines):
         if line.strip().lower() == "endheader":
             start = i + 1
+            header_unit = _header_unit(lines[:i], path)
             break
     rows = [(n + 1, line) for n, line in enumerate(lines) if n >= start and line.strip() and not line.lstrip().startswith("#")]
     if len(rows) < 2:
         raise UnloaderError("no column line and data rows", file=path)
-    header = rows[0][1]
-    delimiter = next((d for d in ("\t", ",", ";") if d in header), None)
+    first_data = next((i for i, (_, line) in enumerate(rows) if _is_numeric_row(line)), None)
+    if first_data is None:
+        raise UnloaderError("no data rows (lines of numbers)", file=path)
+    notes = []
+    if first_data == 0:  # no column line: columns named by position, usable with --columns x=1,medial=2
+        header_at, units_at = None, None
+        header = rows[0][1]
+    else:
+        header_at, units_at = first_data - 1, None
+        if first_data >= 2 and _looks_like_units(rows[first_data - 1][1], rows[first_data - 2][1]):
+            header_at, units_at = first_data - 2, first_data - 1
+        header = rows[header_at][1]
+        if header_at:
+            notes.append(f"{header_at} line(s) before the column line (line {rows[header_at][0]}) skipped")
+    delimiter = _delimiter(header)
     split = (lambda s: next(csv.reader([s], delimiter=delimiter))) if delimiter else str.split
-    names = [c.strip() for c in split(header)]
-    data = []
-    for number, line in rows[1:]:
+    if header_at is None:
+        names = [str(i + 1) for i in range(len(split(header)))]
+    else:
+        names = [c.strip() for c in split(header)]
+    units_row = [c.strip() for c in split(rows[units_at][1])] if units_at is not None else None
+    body = rows[first_data:]
+    decimal_comma = delimiter in ("\t", ";") and any(re.fullmatch(r"[+-]?\d+,\d*([eE][+-]?\d+)?", c.strip())
+                                                      for _, line in body[:5] for c in split(line))
+    data, numbers = [], []
+    for number, line in body:
         cells = [c.strip() for c in split(line)]
         while cells and cells[-1] == "" and len(cells) > len(names):
             cells.pop()
         if len(cells) != len(names):
             raise UnloaderError(f"{len(cells)} values where the column line has {len(names)}", file=path, line=number)
-        try:
-            data.append([float(c) for c in cells])
-        except ValueError:
-            bad = next(c for c in cells if not _is_number(c))
-            raise UnloaderError(f"not a number: {bad!r}", file=path, line=number) from None
-    return names, np.asarray(data, dtype=float)
+        row = []
+        for name, cell in zip(names, cells):
+            try:
+                row.append(_float_cell(cell, decimal_comma))
+            except ValueError:
+                raise UnloaderError(f"not a number: {cell!r}", file=path, line=number, column=name) from None
+        data.append(row)
+        numbers.append(number)
+    if decimal_comma:
+        notes.append("decimal commas read as points")
+    return Table(names, np.asarray(data, dtype=float), numbers, units_row, header_unit, notes, header_at is None)
+
+
+def _delimiter(line: str) -> str | None:
+    return next((d for d in ("\t", ",", ";") if d in line), None)
+
+
+def _is_numeric_row(line: str) -> bool:
+    """A line of numbers (blank/NaN cells allowed; decimal commas too)."""
+    tokens = [t for t in re.split(r"[\s,;]+", line.strip()) if t]
+    return any(_is_number(t) for t in tokens) and all(_is_number(t) or t.lower() in _MISSING for t in tokens)
+
+
+def _looks_like_units(line: str, above: str) -> bool:
+    """A row under the column line with as many cells, one of them a unit we know, none a force's name."""
+    d = _delimiter(above)
+    split = (lambda s: next(csv.reader([s], delimiter=d))) if d else str.split
+    cells, names = [c.strip() for c in split(line)], split(above)
+    if len(cells) != len(names):
+        return False
+    known = [c for c in cells if _label_key(c.strip("()[]{} ")) in _FORCE_LABELS or _label_key(c.strip("()[]{} ")) in _X_LABELS]
+    return bool(known) and not any(c and _compartment_of(c) for c in cells)
 
 
 def _is_number(text: str) -> bool:
@@ -231,14 +411,9 @@ def _is_number(text: str) -> bool:
 
 
 def _unit_of(name: str) -> str | None:
-    low = name.lower()
-    if "%bw" in low or "pctbw" in low or "percent_bw" in low:
-        return "%BW"
-    if re.search(r"(^|[^a-z])bw([^a-z]|$)", low):
-        return "BW"
-    if re.search(r"(_n$|\(n\)|\[n\]|\bn$|newton)", low):
-        return "N"
-    return None
+    """The force unit a column name's label states (``MCF_N`` → N, ``medial (kN)`` → kN), or None."""
+    unit = split_label(name, _FORCE_LABELS)[2]
+    return None if unit == "?" else unit
 
 
 def parse_columns(spec: str | None) -> dict[str, str]:
@@ -255,79 +430,340 @@ def parse_columns(spec: str | None) -> dict[str, str]:
     return out
 
 
-def read_measured(path, columns: dict[str, str] | None = None, unit: str | None = None, x_kind: str | None = None) -> MeasuredForces:
-    """Measured medial/lateral/total forces from a ``.sto``/``.mot`` or ``.csv``.
+# how strongly a name says "total": explicit total > axial component > resultant
+_TOTAL_WORDS = {
+    3: {"total", "tot", "sum", "tcf", "ftot", "ktot"},
+    2: {"axial", "fz", "compressive", "compression", "tibiofemoral", "kcf", "jcf", "contact", "tf"},
+    1: {"resultant", "fres", "magnitude"},
+}
+_TOTAL_ALONE = {("f",), ("fr",), ("f", "res"), ("res",)}  # rank 1 only as the whole name
+
+
+def _compartment_of(name: str) -> tuple[str, int] | None:
+    """Which compartment a column name says (with a rank for total names), or None.
+
+    medial: a word starting ``med``, ``MCF``/``MKCF`` anywhere, the word ``MF``; lateral: ``lat``,
+    ``LCF``/``LKCF``, ``LF``; total: see
+    ``_TOTAL_WORDS`` (TCF, Fz, axial, F_res, ...). A name saying two is none of them.
+    """
+    words = _tokens(name)
+    compact = re.sub(r"[^a-z]", "", name.lower())
+    if set(words) & _NOT_FORCE:
+        return None
+    medial = any(w.startswith("med") and w != "median" for w in words) or "mcf" in compact or "mkcf" in compact or "mf" in words
+    lateral = any(w.startswith("lat") for w in words) or "lcf" in compact or "lkcf" in compact or "lf" in words
+    if medial and not lateral:
+        return "medial", 0
+    if lateral and not medial:
+        return "lateral", 0
+    if medial or lateral:
+        return None
+    rank = max((r for r, ws in _TOTAL_WORDS.items() if set(words) & ws or (r == 3 and "tcf" in compact)), default=0)
+    plain = tuple(t for t in re.split(r"[^a-z0-9%]+", name.lower()) if t)
+    rank = rank or (1 if plain in _TOTAL_ALONE else 0)
+    return ("total", rank) if rank else None
+
+
+def _side_of(name: str) -> str | None:
+    words = set(_tokens(name))
+    if words & {"l", "left", "lt", "li"}:
+        return "l"
+    if words & {"r", "right", "rt", "re"}:
+        return "r"
+    return None
+
+
+def _find_columns(names: list[str], x_name: str, side: str | None, path: Path,
+                  chosen: dict[str, str]) -> tuple[dict[str, str], list[str]]:
+    """Compartment → column by name; notes on choices among several (the run's knee, the surer name)."""
+    bases = {n: split_label(n, _FORCE_LABELS)[0] for n in names}
+    candidates: dict[str, list[tuple[int, str]]] = {k: [] for k in COMPARTMENTS}
+    for n in names:
+        if n == x_name or n in chosen.values():
+            continue
+        found = _compartment_of(bases[n])
+        if found and found[0] not in chosen:
+            candidates[found[0]].append((found[1], n))
+    out, notes = {}, []
+    for key, cands in candidates.items():
+        if not cands:
+            continue
+        pool = [n for _, n in cands]
+        if len(pool) > 1 and side is not None:
+            mine = [n for n in pool if _side_of(bases[n]) == side]
+            if mine and len(mine) < len(pool):
+                notes.append(f"{key}: {', '.join(mine)} for the run's {'left' if side == 'l' else 'right'} knee, not "
+                             f"{', '.join(n for n in pool if n not in mine)}")
+                pool = mine
+        if len(pool) > 1:
+            best = max(r for r, n in cands if n in pool)
+            top = [n for r, n in cands if n in pool and r == best]
+            if len(top) == 1:
+                notes.append(f"{key}: {top[0]} rather than {', '.join(n for n in pool if n != top[0])}")
+                pool = top
+        if len(pool) > 1:
+            raise UnloaderError(f"several {key} columns ({', '.join(pool)}): choose one with --columns {key}=NAME", file=path)
+        out[key] = pool[0]
+        if side is not None and _side_of(bases[pool[0]]) not in (None, side):
+            notes.append(f"{key}: column {pool[0]!r} names the other knee than the run's ({side})")
+    return out, notes
+
+
+def _x_kind(name: str, label_kind: str | None, values: np.ndarray, declared: str | None, path: Path) -> str:
+    """time (s), ms, percent (of the gait cycle) or fraction (0-1 of it), from --x, the label, the name, the span."""
+    finite = values[np.isfinite(values)]
+    spans_unit = len(finite) > 1 and finite.min() >= -1e-9 and finite.max() <= 1.0 + 1e-9
+    if declared is not None:
+        return declared
+    words = set(_tokens(name))
+    if words & {"stance"}:  # % (or a 0-1 fraction) of stance: heel strike to the same foot's toe-off
+        return "stance_fraction" if spans_unit else "stance"
+    if label_kind is not None:
+        if label_kind in ("percent", "stance") and spans_unit:
+            return "fraction" if label_kind == "percent" else "stance_fraction"
+        return label_kind
+    if words & {"frame", "frames", "sample", "samples", "index", "idx", "row"}:
+        raise UnloaderError(f"column {name!r} counts frames, not time (s) or % gait cycle: give a time column, "
+                            "or --x percent / --x fraction if it is the gait cycle", file=path)
+    if words & {"fraction", "frac"}:
+        return "fraction"
+    normalised = words & {"percent", "pct", "%", "cycle", "gc", "stride", "phase", "normalised", "normalized", "norm", "gait"}
+    if normalised or "%" in name:
+        return "fraction" if spans_unit else "percent"
+    return "time"
+
+
+_X_WORDS = {"time", "t", "sec", "seconds", "zeit", "percent", "pct", "%", "cycle", "gc", "stride", "phase",
+            "fraction", "frac", "stance"}
+_FRAME_WORDS = {"frame", "frames", "sample", "samples", "index", "idx"}
+
+
+def _x_column(names: list[str]) -> str:
+    """The abscissa: the first column named like time or % cycle, else like frames, else the first."""
+    def named(words):
+        return [n for n in names if set(_tokens(split_label(n, _X_LABELS)[0])) & words and _compartment_of(n) is None]
+    return next(iter(named(_X_WORDS) + named(_FRAME_WORDS)), names[0])
+
+
+def _unit_from_peaks(peaks: dict[str, float], body_weight_n: float | None) -> tuple[str | None, list[str]]:
+    """The one reading (of ``GUESSED_UNITS``) putting every peak in ``PLAUSIBLE_PEAK_BW``, and all plausible ones.
+
+    Newton-family readings need a body weight: the run's, else any of 30-200 kg.
+    """
+    weights = (body_weight_n, body_weight_n) if body_weight_n else tuple(m * STANDARD_GRAVITY for m in _MASS_RANGE_KG)
+    plausible = []
+    for unit in GUESSED_UNITS:
+        family, factor = FORCE_UNITS[unit]
+        if family == "BW":
+            ok = all(PLAUSIBLE_PEAK_BW[k][0] <= p * factor <= PLAUSIBLE_PEAK_BW[k][1] for k, p in peaks.items())
+        else:  # some weight W in range with lo <= p·factor/W <= hi for every column
+            w_lo = max([weights[0]] + [p * factor / PLAUSIBLE_PEAK_BW[k][1] for k, p in peaks.items()])
+            w_hi = min([weights[1]] + [p * factor / PLAUSIBLE_PEAK_BW[k][0] for k, p in peaks.items()])
+            ok = w_lo <= w_hi
+        if ok:
+            plausible.append(unit)
+    return (plausible[0] if len(plausible) == 1 else None), plausible
+
+
+def _reading(peaks: dict[str, float], unit: str, body_weight_n: float | None) -> str:
+    family, factor = FORCE_UNITS[unit]
+    if family == "BW":
+        return ", ".join(f"{k} {p * factor:.2f}" for k, p in peaks.items()) + " BW"
+    if body_weight_n:
+        return ", ".join(f"{k} {p * factor / body_weight_n:.2f}" for k, p in peaks.items()) + " BW"
+    return ", ".join(f"{k} {p * factor:.0f}" for k, p in peaks.items()) + " N"
+
+
+def _column_units(table: Table, found: dict[str, str], curves: dict[str, np.ndarray], declared: str | None,
+                  body_weight_n: float | None, path: Path) -> tuple[dict[str, str], str]:
+    """Each compartment's unit: --unit, else its label (name, units row, storage header), else from the peaks."""
+    labelled, how = {}, {}
+    for key, name in found.items():
+        _, label, unit = split_label(name, _FORCE_LABELS)
+        where = "the column names"
+        if label is None and table.units_row is not None:
+            cell = table.units_row[table.names.index(name)]
+            if cell:
+                label = cell
+                unit = _FORCE_LABELS.get(_label_key(cell.strip("()[]{} ")), "?")
+                where = "the units row"
+        if label is None and table.header_unit is not None:
+            label, unit, where = table.header_unit, table.header_unit, "the file header"
+        if unit == "?":
+            raise UnloaderError(f"unit {label!r} is not one I read ({_ACCEPTED}): declare one with --unit",
+                                file=path, column=name)
+        if unit is not None:
+            if declared is not None and unit != declared:
+                raise UnloaderError(f"--unit {declared} but the column says {label!r} ({unit})", file=path, column=name)
+            labelled[key], how[key] = unit, where
+    if declared is not None:
+        return {k: declared for k in found}, f"{declared} (declared)"
+    if len(labelled) == len(found):
+        units = sorted(set(labelled.values()))
+        return labelled, f"{'/'.join(units)} (from {', '.join(sorted(set(how.values())))})"
+    if labelled and len(set(labelled.values())) == 1:
+        unit = next(iter(labelled.values()))
+        return {k: unit for k in found}, f"{unit} (from {next(iter(how.values()))}; unlabelled columns taken alike)"
+    if labelled:
+        missing = [found[k] for k in found if k not in labelled]
+        raise UnloaderError(f"columns {', '.join(missing)} have no unit while others differ: declare one with --unit", file=path)
+    peaks = {k: float(np.nanmax(v)) for k, v in curves.items()}
+    unit, plausible = _unit_from_peaks(peaks, body_weight_n)
+    weight = f"{body_weight_n:.0f} N body weight" if body_weight_n else "a 30-200 kg body"
+    if unit is None and plausible:
+        readings = "; ".join(f"as {u}: {_reading(peaks, u, body_weight_n)}" for u in plausible)
+        raise UnloaderError(f"no unit label and the peaks read plausibly in more than one unit for {weight} ({readings}): "
+                            f"declare one with --unit ({'/'.join(plausible)}) or label the columns (e.g. medial_N)", file=path)
+    if unit is None:
+        readings = "; ".join(f"as {u}: {_reading(peaks, u, body_weight_n)}" for u in GUESSED_UNITS)
+        raise UnloaderError(f"no unit label and no unit gives a walking knee's peaks (total 1-6 BW) for {weight} "
+                            f"({readings}): declare one with --unit", file=path)
+    return {k: unit for k in found}, (f"{unit} (assumed from the values: the only one of {'/'.join(GUESSED_UNITS)} giving "
+                                      f"plausible peaks for {weight}: {_reading(peaks, unit, body_weight_n)})")
+
+
+@dataclass
+class MeasuredForces:
+    """Compartment forces read from a file: x (s or % cycle) and curves (N or BW), with what was detected.
+
+    ``unit`` is "N" or "BW" (or "mixed": see ``column_units``); NaN marks a missing sample.
+    """
+
+    x: np.ndarray
+    x_kind: str
+    curves: dict[str, np.ndarray]
+    unit: str  # "N", "BW" or "mixed"
+    columns: dict[str, str]
+    path: Path | None = None
+    notes: list[str] = field(default_factory=list)
+    column_units: dict[str, str] = field(default_factory=dict)
+
+
+def read_measured(path, columns: dict[str, str] | None = None, unit: str | None = None, x_kind: str | None = None,
+                  body_weight_n: float | None = None, side: str | None = None) -> MeasuredForces:
+    """Measured medial/lateral/total forces from a ``.sto``/``.mot`` or ``.csv`` (``.txt``, ``.tsv``).
 
     Columns: given (``columns``: compartment → name, ``x`` → the abscissa) or found by name
-    (medial: ``med``/``mcf``; lateral: ``lat``/``lcf``; total: ``tot``/``axial``/``resultant``/``sum``;
-    x: the first column). x is % gait cycle when its name says so (``percent``, ``%``,
-    ``cycle``, ``gc``) or ``x_kind = "percent"``, else time in s. Unit: ``unit`` ("N", "BW",
-    "%BW"), else from the column names (``_N``, ``(BW)``, ``%BW``), else "BW" if every value is
-    below 20 and "N" otherwise (the detection is recorded in ``columns['unit']``).
+    (medial: a word ``med...``/``MCF``; lateral: ``lat...``/``LCF``; total: ``total``/``TCF``/``sum``,
+    else ``axial``/``Fz``/``KCF``, else ``F``/``F_res``; SD/min/max/moment columns never; with
+    several, the one naming the run's ``side`` (``medial_l``, ``left_medial``)); x: the first column
+    named like time or % cycle, else like frames, else the first column.
+
+    x: ``x_kind`` ("time", "percent", "fraction", "stance"), else the label (``(s)``, ``(ms)``,
+    ``[%]``), else the name (percent/pct/%/cycle/gc/stride: % gait cycle, or a fraction of it when
+    its values span 0-1; stance: % of stance, or a fraction; frame/sample/index refused), else
+    time in s. Fractions become percent, ms s.
+
+    Unit per column: ``unit`` (any of ``FORCE_UNITS``), else a label (``_N``, ``(kN)``, ``[%BW]``,
+    ``(lbf)``, ``[kg]`` = kgf; a units row under the names; a storage header's ``units=``), else
+    the one of BW/%BW/N/lbf that gives a walking knee's peaks (``PLAUSIBLE_PEAK_BW``) for
+    ``body_weight_n`` (N; unknown: any 30-200 kg), else refused. Curves come out in N or BW.
+    A column whose values are mostly negative (compression negative) is flipped, with a note.
     """
     path = Path(path)
-    if path.suffix.lower() not in (".sto", ".mot", ".csv", ".txt"):
+    if path.suffix.lower() not in (".sto", ".mot", ".csv", ".txt", ".tsv"):
         raise UnloaderError("measured forces must be a .sto, .mot or .csv file", file=path)
-    names, data = _read_table(path)
+    if unit is not None and unit not in FORCE_UNITS:
+        raise UnloaderError(f"unit must be one of {', '.join(FORCE_UNITS)}, not {unit!r}")
+    if x_kind is not None and x_kind not in ("time", "percent", "fraction", "stance"):
+        raise UnloaderError(f"x must be 'time', 'percent', 'fraction' or 'stance', not {x_kind!r}")
+    table = read_table(path)
+    names = table.names
     chosen = dict(columns or {})
+    if table.by_position and not chosen:
+        raise UnloaderError("the first line is numbers, not a column line: add one naming the columns "
+                            "(e.g. time,medial,lateral,total) or name them by position (--columns x=1,medial=2,lateral=3)",
+                            file=path, line=table.lines[0])
     for key, name in chosen.items():
         if name not in names:
             raise UnloaderError(f"no column {name!r} for {key} (columns: {', '.join(names)})", file=path)
-    x_name = chosen.pop("x", names[0])
-    found = {}
-    for key in COMPARTMENTS:
-        if key in chosen:
-            found[key] = chosen[key]
-            continue
-        matches = [n for n in names if n != x_name and _NAME_PATTERNS[key].search(n)
-                   and not any(_NAME_PATTERNS[o].search(n) for o in COMPARTMENTS if o != key)]
-        if len(matches) > 1:
-            raise UnloaderError(f"several {key} columns ({', '.join(matches)}): choose one with --columns {key}=NAME", file=path)
-        if matches:
-            found[key] = matches[0]
+    x_name = chosen.pop("x", None) or _x_column(names)
+    found, notes = _find_columns(names, x_name, side, path, chosen)
+    found = {k: chosen.get(k, found.get(k)) for k in COMPARTMENTS if chosen.get(k, found.get(k))}
     if not found:
         raise UnloaderError(
             f"no medial, lateral or total column among {', '.join(names)}: name them with "
             "--columns medial=NAME,lateral=NAME,total=NAME", file=path)
-    kind = x_kind or ("percent" if _PERCENT_X.search(x_name) else "time")
-    if kind not in ("time", "percent"):
-        raise UnloaderError(f"x must be 'time' or 'percent', not {kind!r}")
-    x = data[:, names.index(x_name)]
-    if np.any(np.diff(x) <= 0):
-        raise UnloaderError(f"column {x_name!r} must increase strictly", file=path)
-    curves = {k: data[:, names.index(n)] for k, n in found.items()}
-    units = {_unit_of(n) for n in found.values()} - {None}
-    if unit is not None:
-        detected, how = unit, "declared"
-    elif len(units) == 1:
-        detected, how = units.pop(), "from the column names"
-    elif len(units) > 1:
-        raise UnloaderError(f"the columns mix units {sorted(units)}: declare one with --unit", file=path)
-    else:
-        peak = max(float(np.nanmax(np.abs(c))) for c in curves.values())
-        detected, how = ("BW" if peak < 20 else "N"), f"assumed from the values (peak {peak:.3g})"
-    if detected not in ("N", "BW", "%BW"):
-        raise UnloaderError(f"unit must be N, BW or %BW, not {detected!r}")
-    if detected == "%BW":
-        curves = {k: v / 100.0 for k, v in curves.items()}
-        detected = "BW"
-    found = {**found, "x": x_name, "unit": f"{detected} ({how})"}
-    return MeasuredForces(x, kind, curves, detected, found, path)
+    unused = [n for n in names if n and n != x_name and n not in found.values()]
+    x_label, x_label_kind = split_label(x_name, _X_LABELS)[1:]
+    if x_label is None and table.units_row is not None and table.units_row[names.index(x_name)]:
+        x_label = table.units_row[names.index(x_name)]
+        x_label_kind = _X_LABELS.get(_label_key(x_label.strip("()[]{} ")), "?")
+    if x_label_kind == "?":
+        raise UnloaderError(f"unit {x_label!r} of the abscissa is not one I read (s, ms, %, fraction)", file=path, column=x_name)
+    x = table.data[:, names.index(x_name)]
+    kind = _x_kind(x_name, x_label_kind, x, x_kind, path)
+    rows = np.isfinite(x)
+    if rows.sum() < len(x):
+        notes.append(f"{int((~rows).sum())} rows without {x_name!r} left out")
+    x = x[rows]
+    if len(x) < 2:
+        raise UnloaderError(f"column {x_name!r} has fewer than 2 numbers", file=path)
+    steps = np.diff(x)
+    if np.any(steps <= 0):
+        line = table.lines[int(np.flatnonzero(rows)[int(np.argmax(steps <= 0)) + 1])]
+        raise UnloaderError(f"column {x_name!r} must increase strictly", file=path, line=line)
+    if kind == "ms":
+        x, kind = x / 1000.0, "time"
+        notes.append(f"{x_name!r} in ms, read as s")
+    elif kind == "s":
+        kind = "time"
+    elif kind == "fraction":
+        if x.max() > 1.0 + 1e-9 or x.min() < -1e-9:
+            raise UnloaderError(f"column {x_name!r} is a fraction of the gait cycle but spans {x.min():g}-{x.max():g}, "
+                                "not 0-1: give --x percent", file=path)
+        x, kind = 100.0 * x, "percent"
+        notes.append(f"{x_name!r} read as a 0-1 fraction of the gait cycle (×100 → %)")
+    elif kind == "stance_fraction":
+        x, kind = 100.0 * x, "stance"
+        notes.append(f"{x_name!r} read as a 0-1 fraction of stance (×100 → %)")
+    curves = {}
+    for key, name in list(found.items()):
+        values = table.data[rows, names.index(name)]
+        finite = values[np.isfinite(values)]
+        if len(finite) == 0:
+            if len(found) == 1:
+                raise UnloaderError("the column has no numbers", file=path, column=name)
+            notes.append(f"{key} column {name!r} has no numbers: left out")
+            del found[key]
+            continue
+        if finite.max() < 0.2 * -finite.min():
+            values = -values
+            notes.append(f"{name!r} is negative in compression: sign flipped")
+        curves[key] = values
+    units, how = _column_units(table, found, curves, unit, body_weight_n, path)
+    column_units = {}
+    for key in found:
+        family, factor = FORCE_UNITS[units[key]]
+        curves[key] = curves[key] * factor
+        column_units[key] = family
+    families = set(column_units.values())
+    detected = families.pop() if len(families) == 1 else "mixed"
+    used = ", ".join(f"{k} = {found[k]!r}" for k in COMPARTMENTS if k in found)
+    x_says = {"time": "time, s", "percent": "% gait cycle", "stance": "% stance"}[kind]
+    notes = [f"columns: {used}; x = {x_name!r} ({x_says})", f"unit: {how}"] + table.notes + notes
+    if unused:
+        notes.append(f"columns not used: {', '.join(unused)}")
+    found = {**found, "x": x_name, "unit": how}
+    return MeasuredForces(x, kind, curves, detected, found, path, notes, column_units)
 
 
 @dataclass
 class RunForces:
-    """A run's compartment forces (N) on its time (s), the subject's mass and gait cycle."""
+    """A run's compartment forces (N) on its time (s), the subject's mass, gait cycle, knee and first frame."""
 
     time: np.ndarray
     curves: dict[str, np.ndarray]
     mass_kg: float
     cycle_start: float | None
     cycle_end: float | None
+    side: str | None = None
+    trial_start: float | None = None  # the kinematics' first frame (s): the trial's clock
+    stance_end: float | None = None  # the toe-off ending the cycle's stance (s)
 
 
 def read_run(path) -> RunForces:
-    """MCF, LCF and their sum (N), mass and gait cycle of a results file written by ``unloader run``.
+    """MCF, LCF and their sum (N), mass, gait cycle, knee side and first frame of a results file of ``unloader run``.
 
     The total is MCF + LCF, what an instrumented tibial tray measures: at condylar lift-off it
     exceeds F_axial by the collateral tissue's tension, which the loaded condyle carries too.
@@ -339,35 +775,137 @@ def read_run(path) -> RunForces:
         with h5py.File(path, "r") as h5:
             contact, ingest = h5["contact"], h5["ingest"]
             events = ingest["events"].attrs if "events" in ingest else {}
+            side = events.get("side")
+            start = float(events["cycle_start"]) if "cycle_start" in events else None
+            toe_offs = ingest["events"]["toe_offs"][:] if "events" in ingest and "toe_offs" in ingest["events"] else []
+            stance_end = next((float(t) for t in sorted(toe_offs) if start is not None and t > start), None)
             return RunForces(
                 time=contact["time"][:],
                 curves={"medial": contact["MCF"][:], "lateral": contact["LCF"][:], "total": contact["MCF"][:] + contact["LCF"][:]},
                 mass_kg=float(ingest.attrs["subject_mass"]),
                 cycle_start=float(events["cycle_start"]) if "cycle_start" in events else None,
                 cycle_end=float(events["cycle_end"]) if "cycle_end" in events else None,
+                side=side.decode() if isinstance(side, bytes) else (str(side) if side is not None else None),
+                trial_start=float(ingest["time"][0]) if "time" in ingest else None,
+                stance_end=stance_end,
             )
     except (OSError, KeyError) as error:
         raise UnloaderError(f"not a complete results file of `unloader run` ({error})", file=path) from None
 
 
-def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float = 0.2) -> Comparison:
-    """The run against the measured curves, both in BW, on the measured x (s or % cycle)."""
+# a measured peak above this (BW), or all of them below the floor, mean a wrong unit, not a knee
+_SANE_PEAK_BW = (0.1, 20.0)
+MIN_CYCLE_COVER = 0.5  # share of the run's gait cycle the measured curve must span
+MIN_SAMPLES_IN_CYCLE = 10  # ... with at least this many samples
+
+
+def _overlap(a0: float, a1: float, b0: float, b1: float) -> float:
+    return max(0.0, min(a1, b1) - max(a0, b0))
+
+
+def check_time_base(run_x, measured_x, x_kind: str, reference: tuple[float, float], path=None) -> None:
+    """Refuse a measured curve that is not on the run's x: it must span ``MIN_CYCLE_COVER`` of the
+    gait cycle ``reference`` (0-100 %, or the cycle's s) inside the run with ``MIN_SAMPLES_IN_CYCLE`` samples.
+
+    A full cycle in the wrong unit (0-1 or 0-100 taken as s, ms as s) fails both; a long recording
+    on the run's clock that contains the run passes.
+    """
+    sx = np.asarray(measured_x, dtype=float)
+    lo, hi = float(np.min(sx)), float(np.max(sx))
+    r0, r1 = float(np.min(run_x)), float(np.max(run_x))
+    c0, c1 = max(reference[0], r0), min(reference[1], r1)
+    cover = _overlap(lo, hi, c0, c1) / (reference[1] - reference[0])
+    samples = int(np.count_nonzero((sx >= c0) & (sx <= c1)))
+    if cover >= MIN_CYCLE_COVER and samples >= MIN_SAMPLES_IN_CYCLE:
+        return
+    unit = X_UNITS[x_kind]
+    raise UnloaderError(
+        f"the measured x ({lo:g}-{hi:g} {unit}) covers {100 * cover:.0f} % of the run's gait cycle "
+        f"({reference[0]:.4g}-{reference[1]:.4g} {unit}, run {r0:.4g}-{r1:.4g}) with {samples} samples "
+        f"(at least {100 * MIN_CYCLE_COVER:.0f} % and {MIN_SAMPLES_IN_CYCLE} needed): check the time base "
+        f"(--x percent or --x fraction for the gait cycle, 'time (ms)' for ms, --time-offset S for another clock)",
+        file=path)
+
+
+def best_lag(x, model, measured, max_lag: float) -> tuple[float, float, float]:
+    """The shift of the measured curve (x units, |shift| ≤ ``max_lag``) that best correlates it with
+    the model: (shift, r at that shift, r as given). A diagnostic of the time base, not a fit."""
+    x, a, b = (np.asarray(v, dtype=float) for v in (x, model, measured))
+    ok = np.isfinite(b)
+    x, a, b = x[ok], a[ok], b[ok]
+    step = float(np.median(np.diff(x))) if len(x) > 1 else 0.0
+
+    def r_at(shift):
+        inside = (x + shift >= x[0]) & (x + shift <= x[-1])
+        if inside.sum() < max(3, len(x) // 2):
+            return -np.inf
+        moved = np.interp(x[inside] + shift, x, a)  # model at x + shift vs measured at x
+        return float(np.corrcoef(moved, b[inside])[0, 1]) if np.std(moved) > 0 and np.std(b[inside]) > 0 else -np.inf
+
+    n = int(max_lag // step) if step > 0 else 0
+    shifts = step * np.arange(-n, n + 1)
+    rs = np.array([r_at(s) for s in shifts])
+    i = int(np.argmax(rs))
+    return float(shifts[i]), float(rs[i]), r_at(0.0)
+
+
+def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float = 0.2,
+                time_offset: float | None = None) -> Comparison:
+    """The run against the measured curves, both in BW, on the measured x (s or % cycle).
+
+    ``time_offset`` (s) is added to a measured time. Without it, a measured time starting at 0
+    while the trial's first frame is later is refused: that file runs on its own clock.
+    """
     weight = run.mass_kg * STANDARD_GRAVITY
     model = {k: v / weight for k, v in run.curves.items()}
-    meas = measured.curves if measured.unit == "BW" else {k: v / weight for k, v in measured.curves.items()}
+    units = measured.column_units or {k: measured.unit for k in measured.curves}
+    meas = {k: v if units[k] == "BW" else v / weight for k, v in measured.curves.items()}
+    peaks = {k: float(np.nanmax(v)) for k, v in meas.items()}
+    for k, peak in peaks.items():
+        if peak > _SANE_PEAK_BW[1] or max(peaks.values()) < _SANE_PEAK_BW[0]:
+            raise UnloaderError(
+                f"the measured {k} force peaks at {peak:.3g} BW for the run's {run.mass_kg:g} kg "
+                f"(read as {measured.columns.get('unit', measured.unit)}): not a knee's load; check the unit (--unit)",
+                file=measured.path, column=measured.columns.get(k))
     x = run.time
-    if measured.x_kind == "percent":
-        if run.cycle_start is None or run.cycle_end is None:
-            raise UnloaderError("the measured curve is over % gait cycle but the results file has no gait cycle")
-        x = percent_of_cycle(run.time, run.cycle_start, run.cycle_end)
-    out = compare_forces(x, model, measured.x, meas, loaded_fraction, measured.x_kind)
-    out.notes.insert(0, f"measured columns {measured.columns}")
+    sx = np.asarray(measured.x, dtype=float)
+    notes = list(measured.notes)
+    if measured.x_kind in ("percent", "stance"):
+        end = run.cycle_end if measured.x_kind == "percent" else run.stance_end
+        if run.cycle_start is None or end is None:
+            what = "gait cycle" if measured.x_kind == "percent" else "toe-off after the cycle's heel strike"
+            raise UnloaderError(f"the measured curve is over {X_UNITS[measured.x_kind]} but the results file has no {what}")
+        x = percent_of_cycle(run.time, run.cycle_start, end)
+        reference = (0.0, 100.0)
+        if time_offset is not None:
+            raise UnloaderError("--time-offset applies to a measured time (s), not to % gait cycle or stance")
+    else:
+        start = run.trial_start if run.trial_start is not None else float(run.time[0])
+        if time_offset is not None:
+            sx = sx + time_offset
+            notes.append(f"measured time shifted by {time_offset:+g} s")
+        elif abs(sx[0]) < 1e-9 and start > max(1e-6, 2 * float(np.median(np.diff(sx)))):
+            raise UnloaderError(
+                f"the measured time starts at 0 s, the trial at {start:g} s: on its own clock it would be compared "
+                f"with the wrong part of the run; give --time-offset {start:g} if its 0 is the trial's first frame, "
+                "--time-offset 0 if it is on the trial's clock", file=measured.path)
+        known = run.cycle_start is not None and run.cycle_end is not None and run.cycle_end > run.cycle_start
+        reference = (run.cycle_start, run.cycle_end) if known else (float(x.min()), float(x.max()))
+    check_time_base(x, sx, measured.x_kind, reference, measured.path)
+    out = compare_forces(x, model, sx, meas, loaded_fraction, measured.x_kind)
+    key = next(k for k in ("total", "medial", "lateral") if k in out.metrics)
+    shift, r_best, r_given = best_lag(out.x, out.model[key], out.measured[key], 0.25 * (reference[1] - reference[0]))
+    if abs(shift) > 0.05 * (reference[1] - reference[0]) and r_best - r_given > 0.2:
+        unit = X_UNITS[measured.x_kind]
+        notes.append(f"time base? the {key} curves agree best with the measured x moved by {shift:+.3g} {unit} "
+                     f"(r {r_best:.2f} against {r_given:.2f} as given)")
+    out.notes[:0] = notes
     return out
 
 
 def format_comparison(c: Comparison) -> str:
     """A plain-text table of the metrics."""
-    dx = "s" if c.x_kind == "time" else "% cycle"
+    dx = X_UNITS[c.x_kind]
     lines = [f"{'':8s} {'RMSE [BW]':>10s} {'r':>7s} {'1st peak err [BW]':>18s} {'2nd peak err [BW]':>18s} "
              f"{'1st dt [' + dx + ']':>14s} {'2nd dt [' + dx + ']':>14s} {'measured peaks [BW]':>20s}"]
     for k, m in c.metrics.items():
@@ -391,7 +929,7 @@ def plot_comparison(c: Comparison, path) -> Path:
         ax.plot(c.x, c.measured[k], "k-", label="measured")
         ax.plot(c.x, c.model[k], "C0--", label="unloader")
         ax.set_title(f"{k}: RMSE {m.rmse_bw:.2f} BW, r {m.r:.2f}")
-        ax.set_xlabel("time [s]" if c.x_kind == "time" else "gait cycle [%]")
+        ax.set_xlabel({"time": "time [s]", "percent": "gait cycle [%]", "stance": "stance [%]"}[c.x_kind])
         ax.set_ylabel("force [BW]")
         ax.legend(frameon=False)
     fig.tight_layout()
