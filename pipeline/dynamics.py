@@ -340,28 +340,251 @@ def force_in_joint_frame(R: np.ndarray, p: np.ndarray, wrench: np.ndarray) -> np
     return np.hstack([linear, angular])
 
 
-_local = threading.local()  # one pin.Data per model and thread (createData costs ~0.4 ms)
+# --------------------------------------------------------------------------- batched kinematics
+
+#: One-DOF joints whose motion the batched kinematics below reproduces: (kind, axis in the joint frame).
+_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+_ONE_DOF = {f"JointModel{kind}{a}": (kind, axis) for kind in ("R", "P") for a, axis in _AXES.items()}
+
+
+@dataclass(frozen=True)
+class _Joint:
+    """What the batched kinematics needs of one Pinocchio joint (see :func:`joint_placements`)."""
+
+    parent: int
+    kind: str  # "R" revolute (rotation about ``axis``), "P" prismatic (translation along it)
+    axis: np.ndarray  # unit axis in the joint frame
+    rotation: np.ndarray  # jointPlacement: the joint frame in its parent's at q = 0
+    translation: np.ndarray
+    idx_q: int
+    idx_v: int
+
+    aligned: int | None  # i when the axis is exactly the coordinate axis e_i
+    identity_rotation: bool  # the joint placement does not rotate
+
+
+def _one_dof_joint(model: pin.Model, k: int) -> _Joint | None:
+    """The joint ``k`` as a :class:`_Joint`, or None for a type the batched kinematics does not cover."""
+    joint = model.joints[k]
+    name = joint.shortname()
+    if name in _ONE_DOF:
+        kind, axis = _ONE_DOF[name]
+    elif name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
+        kind, axis = name[10], tuple(joint.extract().axis)
+    else:
+        return None
+    axis = np.array(axis, dtype=float)
+    aligned = [i for i in range(3) if axis[i] == 1.0 and axis[(i + 1) % 3] == 0.0 and axis[(i + 2) % 3] == 0.0]
+    placement = model.jointPlacements[k]
+    rotation = placement.rotation.copy()
+    return _Joint(int(model.parents[k]), kind, axis, rotation, placement.translation.copy(), int(joint.idx_q),
+                  int(joint.idx_v), aligned[0] if aligned else None, bool(np.array_equal(rotation, np.eye(3))))
+
+
+class _Resources:
+    """Per model (by content) and thread: a pin.Data, a one-thread ModelPool, the supports of each
+    joint and the joints the batched kinematics covers (createData and ModelPool cost ~1–5 ms:
+    a model loaded again — an equal copy — reuses them)."""
+
+    def __init__(self, model: pin.Model):
+        self.model = pin.Model(model)  # a private copy: the caller's model may change later
+        self.data = self.model.createData()
+        self.pool = None
+        self.supports = [list(s) for s in self.model.supports]
+        self.joints = [None] + [_one_dof_joint(self.model, k) for k in range(1, self.model.njoints)]
+
+    def covers(self, joints) -> bool:
+        """Whether every joint between the world and each of ``joints`` is a one-DOF joint covered here."""
+        return all(self.joints[k] is not None for j in joints for k in self.supports[j] if k > 0)
+
+    def rnea_batch(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray | None:
+        """τ (N, nv) of the bare RNEA for all frames in one C++ call (``pin.rneaInParallel``, one
+        thread), or None where this Pinocchio has no such routine."""
+        if not hasattr(pin, "rneaInParallel"):
+            return None
+        if self.pool is None:
+            self.pool = pin.ModelPool(self.model, 1)
+        out = np.empty((self.model.nv, q.shape[0]), order="F")
+        pin.rneaInParallel(1, self.pool, np.asfortranarray(q.T), np.asfortranarray(v.T), np.asfortranarray(a.T), out)
+        return out.T
+
+
+_local = threading.local()
+_RESOURCES_PER_THREAD = 4
+
+
+def _resources_for(model: pin.Model) -> _Resources:
+    """The :class:`_Resources` of a model equal to ``model`` (pin.Model ==: every field, ~20 µs)."""
+    cache = getattr(_local, "resources", None)
+    if cache is None:
+        cache = _local.resources = []
+    for k, entry in enumerate(cache):
+        if entry.model == model:
+            if k:
+                cache.insert(0, cache.pop(k))
+            return entry
+    entry = _Resources(model)
+    cache.insert(0, entry)
+    del cache[_RESOURCES_PER_THREAD:]
+    return entry
 
 
 def _data_for(model: pin.Model) -> pin.Data:
-    cache = getattr(_local, "cache", None)
-    if cache is None or cache[0] is not model:
-        cache = _local.cache = (model, model.createData())
-    return cache[1]
+    """A pin.Data for ``model`` (reused per thread and model content)."""
+    return _resources_for(model).data
+
+
+# The batched kinematics keeps each frame-dependent quantity component-first — R (3, 3, N),
+# p (3, N) — so that every operation below runs over contiguous rows of N frames.
+
+
+def _rotate_columns(R: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """R · M for N frames: R (3, 3, N) component-first, M (3, 3) constant."""
+    return np.einsum("imn,mj->ijn", R, M, optimize=False)
+
+
+def _apply(R: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """R · x (3, N) for N frames: R (3, 3, N), x (3,) constant."""
+    return np.einsum("imn,m->in", R, x, optimize=False)
+
+
+def _times_rotation(R: np.ndarray, jt: _Joint, angle: np.ndarray) -> np.ndarray:
+    """R · R_joint(angle) for N frames, R (3, 3, N). About a coordinate axis e_i only the two
+    other columns mix (c, s as in Pinocchio's JointModelR*); otherwise Rodrigues,
+    R_joint = cI + s[u]× + (1 − c)uuᵀ (Pinocchio's toRotationMatrix)."""
+    c, s = np.cos(angle), np.sin(angle)
+    if jt.aligned is not None:
+        j, k = (jt.aligned + 1) % 3, (jt.aligned + 2) % 3
+        out = np.empty_like(R)
+        out[:, jt.aligned] = R[:, jt.aligned]
+        out[:, j] = c * R[:, j] + s * R[:, k]
+        out[:, k] = c * R[:, k] - s * R[:, j]
+        return out
+    u = jt.axis
+    ux = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+    Ru = _apply(R, u)  # (3, N)
+    return c * R + s * _rotate_columns(R, ux) + (1.0 - c) * (Ru[:, None, :] * u[None, :, None])
+
+
+def _world_axis(R: np.ndarray, jt: _Joint) -> np.ndarray:
+    """R u (3, N): the joint axis in ground."""
+    return R[:, jt.aligned] if jt.aligned is not None else _apply(R, jt.axis)
+
+
+def _placements_component_first(resources: _Resources, q: np.ndarray, joints) -> dict:
+    """{joint: (R (3, 3, N), p (3, N))} for every joint between the world and each of ``joints``."""
+    n = q.shape[0]
+    needed = sorted({k for j in joints for k in resources.supports[j] if k > 0})
+    out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    for k in needed:  # parents come first: Pinocchio numbers a joint after its parent
+        jt = resources.joints[k]
+        if jt.parent == 0:
+            R = np.repeat(jt.rotation[:, :, None], n, axis=2)
+            p = np.repeat(jt.translation[:, None], n, axis=1)
+        else:
+            R, p = out[jt.parent]
+            if jt.translation.any():
+                p = p + _apply(R, jt.translation)
+            if not jt.identity_rotation:
+                R = _rotate_columns(R, jt.rotation)
+        theta = q[:, jt.idx_q]
+        if jt.kind == "R":
+            R = _times_rotation(R, jt, theta)
+        else:
+            p = p + _world_axis(R, jt) * theta
+        out[k] = (R, p)
+    return out
+
+
+def joint_placements(resources: _Resources, q: np.ndarray, joints) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """oMi for N frames of each of ``joints``, computed for all frames at once.
+
+    ``{joint: (R (N, 3, 3), p (N, 3))}``, the joint frame's axes and origin in ground: the
+    forward kinematics oMi = oMparent · jointPlacement · M_joint(q) of one-DOF joints
+    (rotation about / translation along the joint's axis), evaluated with array operations
+    over all frames instead of one ``pin.forwardKinematics`` per frame (equal to it to
+    rounding: tests/dynamics/test_fext.py).
+    """
+    placements = _placements_component_first(resources, q, joints)
+    return {j: (np.moveaxis(placements[j][0], 2, 0), placements[j][1].T) for j in joints}
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b for (3, N) arrays (components first)."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _ground_load_torques(resources: _Resources, placements, wrenches: list[GroundWrench], nv: int, n: int) -> np.ndarray:
+    """Σ_b J_bᵀ w_b (N, nv): the generalized forces of the ground wrenches (about the ground origin,
+    in ground). A joint's column of J in ground is its motion subspace moved to the ground origin:
+    revolute (ω = R u, v = p × ω) → τ = ω · (M − p × F); prismatic (v = R u) → τ = v · F.
+    ``placements`` component-first, as :func:`_placements_component_first` returns them."""
+    out = np.zeros((nv, n))
+    axes: dict[int, np.ndarray] = {}
+    for w in wrenches:
+        F, M = np.ascontiguousarray(w.wrench[:, :3].T), np.ascontiguousarray(w.wrench[:, 3:].T)
+        for k in resources.supports[w.joint]:
+            if k == 0:
+                continue
+            jt = resources.joints[k]
+            R, p = placements[k]
+            if k not in axes:
+                axes[k] = _world_axis(R, jt)
+            arm = M - _cross_rows(p, F) if jt.kind == "R" else F
+            out[jt.idx_v] += np.einsum("in,in->n", axes[k], arm)
+    return out.T
+
+
+BATCH_FROM_FRAMES = 64  # from this many frames the RNEA runs in one C++ call (below, a loop costs less than the pool's set-up)
 
 
 def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list[GroundWrench], joints: list[int]):
     """RNEA for every frame with ground reaction wrenches: τ (N, nv), data.f and oMi of ``joints``.
 
-    τ is linear in the external wrenches, so the loop runs the bare RNEA and the joint
-    Jacobians (world frame, one C++ call each per frame) and the loads are added afterwards
-    for all frames at once: τ −= J_bᵀ w_b over the joints supporting each loaded body b
-    (w_b about the ground origin, in ground; J's columns are the joints' motion subspaces in
-    ground about its origin). The transmitted wrench of each requested joint loses the loads
-    its subtree carries, moved into its frame (oMi⁻¹ w). This equals RNEA with
-    :func:`external_wrenches_to_fext` (tested) with fewer Python calls per frame.
+    τ is linear in the external wrenches: the bare RNEA runs for all frames (one C++ call,
+    ``pin.rneaInParallel`` on one thread, or one ``pin.rnea`` per frame when the transmitted
+    wrenches data.f of ``joints`` are wanted), the joint placements of the loaded chains come
+    from :func:`joint_placements` for all frames at once, and the loads are added as
+    τ −= J_bᵀ w_b over the joints supporting each loaded body b (w_b about the ground origin,
+    in ground). The transmitted wrench of each requested joint loses the loads its subtree
+    carries, moved into its frame (oMi⁻¹ w). This equals RNEA with
+    :func:`external_wrenches_to_fext` (tests/dynamics/test_fext.py). A model with joints the
+    batched kinematics does not cover (not one-DOF revolute/prismatic) takes
+    :func:`run_rnea_per_frame`.
     Returns (tau, {joint: f (N, 6) [force, moment] in the joint frame}, {joint: (R, p)}).
     """
+    model = kmodel.model
+    res = _resources_for(model)
+    loaded = [w.joint for w in wrenches]
+    if not res.covers(loaded + list(joints)):
+        return run_rnea_per_frame(kmodel, q, v, a, wrenches, joints)
+    n = q.shape[0]
+    tau = None
+    f_out = {j: np.empty((n, 6)) for j in joints}
+    if not joints and n >= BATCH_FROM_FRAMES:
+        tau = res.rnea_batch(q, v, a)
+    if tau is None:
+        data, rnea = res.data, pin.rnea
+        tau = np.empty((n, model.nv))
+        f_data = data.f  # a view into data: refreshed by every call below
+        slots = [(j, f_out[j]) for j in joints]
+        for i in range(n):
+            tau[i] = rnea(model, data, q[i], v[i], a[i])
+            for j, f_j in slots:
+                f_j[i] = f_data[j].vector  # joint frame, from parent onto child
+    placements = _placements_component_first(res, q, loaded + list(joints))
+    if wrenches:
+        tau -= _ground_load_torques(res, placements, wrenches, model.nv, n)
+    oMi = {j: (np.moveaxis(placements[j][0], 2, 0), placements[j][1].T) for j in joints}  # (N, 3, 3), (N, 3)
+    for j in joints:
+        for w in wrenches:
+            if j in res.supports[w.joint]:  # the load acts on j's subtree
+                f_out[j] -= force_in_joint_frame(*oMi[j], w.wrench)  # ground → joint frame
+    return tau, f_out, oMi
+
+
+def run_rnea_per_frame(kmodel, q, v, a, wrenches: list[GroundWrench], joints: list[int]):
+    """:func:`run_rnea` with one RNEA and one joint-Jacobian call per frame (any joint type)."""
     model = kmodel.model
     data = _data_for(model)
     n = q.shape[0]

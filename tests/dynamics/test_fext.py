@@ -72,13 +72,15 @@ def test_grf_interpolation_is_natural_cubic():
     np.testing.assert_allclose(natural_cubic(t[:3], y[:3], [0.05]), [[0.5 * 0.001, 0.5 * np.sin(0.1)]])
 
 
-def test_batched_loads_equal_rnea_with_fext(kmodel):
-    """run_rnea (τ −= Jᵀw, corrected data.f) equals Pinocchio's RNEA with the converted fext."""
-    from pipeline.dynamics import GroundWrench, run_rnea
+@pytest.mark.parametrize("n", [5, 70])  # a per-frame RNEA loop, and one batched C++ call from BATCH_FROM_FRAMES on
+def test_batched_loads_equal_rnea_with_fext(kmodel, n):
+    """run_rnea (batched kinematics, τ −= Jᵀw, corrected data.f) and the per-frame reference
+    run_rnea_per_frame (one joint-Jacobian call per frame) equal Pinocchio's RNEA with the converted fext."""
+    from pipeline.dynamics import BATCH_FROM_FRAMES, GroundWrench, run_rnea, run_rnea_per_frame
 
+    assert 5 < BATCH_FROM_FRAMES <= 70
     model = kmodel.model
     rng = np.random.default_rng(0)
-    n = 5
     coords = rng.uniform(-0.5, 0.5, (n, len(kmodel.coordinate_names)))
     q, v, a = kmodel.configuration(coords, rng.normal(size=coords.shape), rng.normal(size=coords.shape))
     loads = [
@@ -88,11 +90,41 @@ def test_batched_loads_equal_rnea_with_fext(kmodel):
     knee = model.frames[kmodel.body_frame("tibia_r")].parentJoint
     hip = model.frames[kmodel.body_frame("femur_r")].parentJoint
     tau, f, placements = run_rnea(kmodel, q, v, a, loads, [knee, hip])
+    tau_alone, _, _ = run_rnea(kmodel, q, v, a, loads, [])  # no data.f wanted: the batched RNEA
+    reference = run_rnea_per_frame(kmodel, q, v, a, loads, [knee, hip])
     data = model.createData()
     for i in range(n):
         fext = external_wrenches_to_fext(model, data, q[i], [(w.joint, w.wrench[i]) for w in loads])
         expected = pin.rnea(model, data, q[i], v[i], a[i], fext)
-        np.testing.assert_allclose(tau[i], expected, atol=1e-9)
+        for result in (tau, tau_alone, reference[0]):
+            np.testing.assert_allclose(result[i], expected, rtol=1e-12, atol=1e-9)
         for j in (knee, hip):
-            np.testing.assert_allclose(f[j][i], data.f[j].vector, atol=1e-9)
-            np.testing.assert_allclose(placements[j][0][i], data.oMi[j].rotation, atol=1e-12)
+            for forces, oMi in ((f, placements), reference[1:]):
+                np.testing.assert_allclose(forces[j][i], data.f[j].vector, rtol=1e-12, atol=1e-9)
+                np.testing.assert_allclose(oMi[j][0][i], data.oMi[j].rotation, atol=1e-12)
+                np.testing.assert_allclose(oMi[j][1][i], data.oMi[j].translation, atol=1e-12)
+
+
+def test_joint_types_outside_the_batched_kinematics_take_the_per_frame_path():
+    """A spherical joint (not one-DOF): run_rnea falls back to one RNEA + Jacobian per frame, same τ as fext."""
+    from types import SimpleNamespace
+
+    from pipeline.dynamics import GroundWrench, run_rnea
+
+    model = pin.Model()
+    model.gravity = pin.Motion(np.array([0.0, -G, 0.0]), np.zeros(3))
+    j1 = model.addJoint(0, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([0.1, 0.9, 0.0])), "hinge")
+    model.appendBodyToJoint(j1, pin.Inertia(3.0, np.array([0.0, -0.2, 0.0]), np.eye(3) * 0.02), pin.SE3.Identity())
+    j2 = model.addJoint(j1, pin.JointModelSpherical(), pin.SE3(np.eye(3), np.array([0.0, -0.4, 0.0])), "ball")
+    model.appendBodyToJoint(j2, pin.Inertia(2.0, np.array([0.0, -0.2, 0.05]), np.eye(3) * 0.01), pin.SE3.Identity())
+    rng = np.random.default_rng(1)
+    n = 80
+    q = np.stack([pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq)) for _ in range(n)])
+    v, a = rng.normal(size=(n, model.nv)), rng.normal(size=(n, model.nv))
+    load = GroundWrench("shank", j2, rng.normal(scale=50, size=(n, 6)))
+    tau, f, _ = run_rnea(SimpleNamespace(model=model), q, v, a, [load], [j1])
+    data = model.createData()
+    for i in range(0, n, 7):
+        fext = external_wrenches_to_fext(model, data, q[i], [(j2, load.wrench[i])])
+        np.testing.assert_allclose(tau[i], pin.rnea(model, data, q[i], v[i], a[i], fext), rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(f[j1][i], data.f[j1].vector, rtol=1e-12, atol=1e-9)
