@@ -159,36 +159,72 @@ def natural_cubic(time: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.nd
     """
     time = np.asarray(time, dtype=float)
     values = np.asarray(values, dtype=float)
-    at = np.asarray(at, dtype=float)
+    return natural_cubic_rows(time, values.T, np.asarray(at, dtype=float)).T
+
+
+def natural_cubic_rows(time: np.ndarray, rows: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """:func:`natural_cubic` with the samples as rows: ``rows`` (C, M) at ``time`` (M,); returns (C, len(at)).
+
+    Each series is a contiguous row, so every step runs over contiguous memory and the
+    right-hand side goes to LAPACK without a copy (column-major (M, C) is row-major (C, M)).
+    """
     if len(time) == 1:
-        return np.repeat(values[:1], len(at), axis=0)
+        return np.repeat(rows[:, :1], len(at), axis=1)
     if len(time) < 4:
-        return np.stack([np.interp(at, time, values[:, j]) for j in range(values.shape[1])], axis=1)
+        return np.stack([np.interp(at, time, row) for row in rows])
     h = np.diff(time)
-    slope = np.diff(values, axis=0) / h[:, None]
+    slope = np.diff(rows, axis=1)
+    slope /= h
     n = len(time)
-    m = np.empty_like(values)  # second derivatives at the samples; natural ends: 0
-    m[0] = m[-1] = 0.0
+    rhs = np.diff(slope, axis=1)
+    rhs *= 6.0
     # the interior second derivatives solve a symmetric tridiagonal system (LAPACK dgtsv,
-    # Gaussian elimination with partial pivoting: O(n) per column)
-    _, _, _, solution, info = dgtsv(h[1:-1].copy(), 2.0 * (h[:-1] + h[1:]), h[1:-1].copy(), 6.0 * np.diff(slope, axis=0),
+    # Gaussian elimination with partial pivoting: O(n) per series); natural ends: m = 0
+    _, _, _, solution, info = dgtsv(h[1:-1].copy(), 2.0 * (h[:-1] + h[1:]), h[1:-1].copy(), rhs.T,
                                     overwrite_dl=1, overwrite_d=1, overwrite_du=1, overwrite_b=1)
     if info != 0:
         raise UnloaderError(f"GRF spline: singular system (LAPACK dgtsv info={info})")
-    m[1:-1] = solution
     k = np.clip(np.searchsorted(time, at, side="right") - 1, 0, n - 2)
-    hk = h[k][:, None]
-    left = (time[k + 1] - at)[:, None]
-    right = (at - time[k])[:, None]
-    mk, mk1 = m[k], m[k + 1]
+    inner = solution.T  # second derivatives at samples 1 … n − 2 (0 at both ends)
+
+    def m_at(index):
+        return np.where((index > 0) & (index < n - 1), inner[:, np.clip(index - 1, 0, n - 3)], 0.0)
+
+    mk, mk1 = m_at(k), m_at(k + 1)
+    hk = h[k]
+    left = time[k + 1] - at
+    right = at - time[k]
     return (
         (mk * left**3 + mk1 * right**3) / (6 * hk)
-        + (values[k] / hk - mk * hk / 6) * left
-        + (values[k + 1] / hk - mk1 * hk / 6) * right
+        + (rows[:, k] / hk - mk * hk / 6) * left
+        + (rows[:, k + 1] / hk - mk1 * hk / 6) * right
     )
 
 
 GRF_MARGIN = 40  # GRF samples kept beyond the window at each end (see resample_loads)
+GRF_BLOCK = 2048  # GRF samples per spline solve (a long record is splined block by block, see resample_loads)
+
+
+def natural_cubic_blocks(time: np.ndarray, series: list[np.ndarray], at: np.ndarray) -> np.ndarray:
+    """:func:`natural_cubic` of the columns of every array in ``series`` (each (M, c)) at ``at``
+    (sorted), one block of ``GRF_BLOCK`` samples at a time, each with ``GRF_MARGIN`` samples
+    either side: (len(at), Σc).
+
+    A natural cubic spline's dependence on a sample decays by 2 − √3 ≈ 0.27 per knot (also
+    for uneven knots: the system is diagonally dominant by the same factor 2), so the 40
+    knots beyond each block change its values by < 1e-22 of the data, below rounding
+    (tests/dynamics/test_fext.py checks against one global solve). Blocks keep the solve's
+    arrays in cache: a 10,000-frame trial's 600 Hz GRF is 100,000 samples.
+    """
+    idx = np.searchsorted(time, at)
+    out = np.empty((len(at), sum(x.shape[1] for x in series)))
+    bounds = np.unique(np.searchsorted(idx, np.arange(0, len(time) + GRF_BLOCK, GRF_BLOCK)))
+    for a0, a1 in zip(bounds[:-1], bounds[1:]):
+        i0 = max(int(idx[a0]) - GRF_MARGIN, 0)
+        i1 = min(int(idx[a1 - 1]) + GRF_MARGIN, len(time))
+        rows = np.concatenate([np.asarray(x[i0:i1], dtype=float).T for x in series])
+        out[a0:a1] = natural_cubic_rows(time[i0:i1], rows, at[a0:a1]).T
+    return out
 
 
 def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
@@ -196,9 +232,10 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
 
     Force, point and torque are each interpolated in time (natural cubic spline through
     every GRF sample, like OpenSim's ExternalForce), then combined. Only the GRF samples in
-    the window plus ``GRF_MARGIN`` on each side are used: a cubic spline's dependence on a
-    sample decays by 2 − √3 ≈ 0.27 per knot, so 40 knots change the values by < 1e-22 of
-    the data (below rounding) while a long GRF file is not solved whole.
+    the window plus ``GRF_MARGIN`` on each side are used, block by block
+    (:func:`natural_cubic_blocks`): a cubic spline's dependence on a sample decays by
+    2 − √3 ≈ 0.27 per knot, so 40 knots change the values by < 1e-22 of the data (below
+    rounding) while a long GRF file is not solved whole.
     """
     groups: list[tuple[np.ndarray, list]] = []  # loads sharing one time base share one spline solve
     for load in loads:
@@ -224,12 +261,9 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
             groups.append((lt, [load]))
     out = []
     for lt, members in groups:
-        i0 = max(int(np.searchsorted(lt, time[0])) - GRF_MARGIN, 0)
-        i1 = min(int(np.searchsorted(lt, time[-1])) + GRF_MARGIN, len(lt))
-        keep = slice(i0, i1)
-        # one spline through all columns: each column is interpolated on its own
-        stacked = np.hstack([np.asarray(x, dtype=float)[keep] for ld in members for x in (ld.force, ld.point, ld.torque)])
-        sampled = natural_cubic(lt[keep], stacked, np.clip(time, lt[0], lt[-1]))
+        # one spline through all series (each interpolated on its own), block by block
+        series = [np.asarray(x, dtype=float) for ld in members for x in (ld.force, ld.point, ld.torque)]
+        sampled = natural_cubic_blocks(lt, series, np.clip(time, lt[0], lt[-1]))
         for k, load in enumerate(members):
             force, point, torque = (sampled[:, 9 * k + 3 * c : 9 * k + 3 * c + 3] for c in range(3))
             joint = kmodel.model.frames[kmodel.body_frame(load.body)].parentJoint

@@ -128,3 +128,21 @@ def test_joint_types_outside_the_batched_kinematics_take_the_per_frame_path():
         fext = external_wrenches_to_fext(model, data, q[i], [(j2, load.wrench[i])])
         np.testing.assert_allclose(tau[i], pin.rnea(model, data, q[i], v[i], a[i], fext), rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(f[j1][i], data.f[j1].vector, rtol=1e-12, atol=1e-9)
+
+
+def test_grf_spline_by_blocks_equals_one_global_solve():
+    """natural_cubic_blocks (blocks of GRF_BLOCK samples, GRF_MARGIN beyond each) equals the
+    natural cubic spline through every sample in one solve, on an uneven 600 Hz record much
+    longer than a block: the truncation changes nothing above rounding."""
+    from pipeline.dynamics import GRF_BLOCK, natural_cubic_blocks
+
+    rng = np.random.default_rng(3)
+    n = 5 * GRF_BLOCK + 123
+    t = np.cumsum(rng.uniform(0.5, 1.5, n)) / 600.0
+    force = np.cumsum(rng.normal(size=(n, 3)), axis=0) * 10.0 + 700.0
+    point = np.sin(t[:, None] * [1.0, 2.0, 3.0])
+    at = np.sort(rng.uniform(t[0], t[-1], 1500))
+    at[0], at[-1] = t[0], t[-1]
+    got = natural_cubic_blocks(t, [force, point], at)
+    np.testing.assert_allclose(got[:, :3], natural_cubic(t, force, at), rtol=1e-13, atol=1e-12 * np.abs(force).max())
+    np.testing.assert_allclose(got[:, 3:], natural_cubic(t, point, at), rtol=1e-13, atol=1e-13)
