@@ -329,6 +329,69 @@ def _filter(time: np.ndarray, values: np.ndarray, cfg: FilterConfig) -> tuple[np
     return time, sosfiltfilt(sos, values, axis=0, padlen=padlen)
 
 
+SPLINE_MARGIN = 80  # knots kept beyond what a quintic spline is evaluated on (see _filter_for_window)
+_LOWPASS_DECAY = 1e-20  # what is left of a filter pass's start-up after the margin (see lowpass_margin)
+
+
+def lowpass_margin(a: np.ndarray) -> int:
+    """Samples after which a pass of the IIR filter with denominator ``a`` has forgotten its
+    start: ρⁿ ≤ 1e-20 with ρ the largest pole radius (ρ < 1: a stable low-pass).
+
+    Example
+    -------
+    >>> b, a = butterworth3_coefficients(0.01, 6.0)
+    >>> 100 < lowpass_margin(a) < 300
+    True
+    """
+    rho = float(np.max(np.abs(np.roots(a))))
+    return int(np.ceil(np.log(_LOWPASS_DECAY) / np.log(rho))) + 10
+
+
+def _filter_for_window(time: np.ndarray, values: np.ndarray, cfg: FilterConfig, window: tuple[float, float]):
+    """:func:`_filter` (OpenSim method) computed only where the window needs it.
+
+    Returns (time, values) of a stretch of the processed series and the processed series'
+    first and last time. OpenSim pads by half the trial at each end, resamples and filters
+    all of it; in the window, the result depends on what lies further away only through
+    decaying terms: a filter pass forgets its start-up as ρⁿ (:func:`lowpass_margin`) and a
+    quintic interpolating spline its far knots as 0.43ⁿ (80 knots: < 1e-29). So the stretch
+    is the window plus ``SPLINE_MARGIN`` + the filter margin at each end, on OpenSim's own
+    resampling grid, resampled from the samples around it: equal to the whole computation
+    to rounding (tests/dynamics/test_filtering.py), with the work of a long trial halved.
+    When the stretch is the whole series (a short trial) this is :func:`_filter` exactly.
+    """
+    time, values = pad_odd(time, values, len(time) // 2)
+    steps = np.diff(time)
+    dt = float(np.min(steps))
+    if dt < _EPS:
+        raise UnloaderError("time stamps repeat: the coordinates cannot be resampled")
+    uneven = (time[-1] - time[0]) / (len(time) - 1) - dt > _EPS  # resample_if_uneven's test
+    grid = opensim_grid(float(time[0]), float(time[-1]), dt) if uneven else time
+    check_cutoff(cfg.cutoff_hz, dt)
+    b, a = butterworth3_coefficients(dt, cfg.cutoff_hz)
+    margin = SPLINE_MARGIN + lowpass_margin(a)
+    i0, i1 = window_indices(grid, max(float(grid[0]), window[0]), min(float(grid[-1]), window[1]))
+    g0, g1 = max(i0 - margin, 0), min(i1 + margin, len(grid) - 1)
+    limits = (float(grid[0]), float(grid[-1]))
+    if g0 == 0 and g1 == len(grid) - 1:  # the whole series is needed
+        return (*_filter_resampled(time, values, grid, uneven, dt, cfg), limits)
+    part = grid[g0 : g1 + 1]
+    k0 = max(int(np.searchsorted(time, part[0])) - SPLINE_MARGIN, 0)
+    k1 = min(int(np.searchsorted(time, part[-1])) + SPLINE_MARGIN, len(time))
+    if uneven:
+        resampled = quintic_spline(time[k0:k1], values[k0:k1])(part)
+    else:
+        resampled = values[g0 : g1 + 1]
+    return part, lowpass_iir(resampled, dt, cfg.cutoff_hz), limits
+
+
+def _filter_resampled(time, values, grid, uneven: bool, dt: float, cfg: FilterConfig):
+    """Steps 2–3 of :func:`_filter` on the whole padded series."""
+    if uneven:
+        values = quintic_spline(time, values)(grid)
+    return grid, lowpass_iir(values, dt, cfg.cutoff_hz)
+
+
 def window_indices(time: np.ndarray, start: float, end: float) -> tuple[int, int]:
     """OpenSim Storage::findIndex for both ends: the last index with time ≤ t (≥ 0)."""
     first = max(int(np.searchsorted(time, start, side="right")) - 1, 0)
@@ -370,11 +433,15 @@ def process_coordinates(
         raise UnloaderError("coordinate time stamps are not strictly increasing")
     if window is None:
         window = (float(time[0]), float(time[-1]))
-    if cfg.filtered:
+    limits = (float(time[0]), float(time[-1]))
+    if cfg.filtered and cfg.method == "opensim":
+        time, values, limits = _filter_for_window(time, values, cfg, window)
+    elif cfg.filtered:
         time, values = _filter(time, values, cfg)
+        limits = (float(time[0]), float(time[-1]))
     spline = quintic_spline(time, values)
-    start = max(float(time[0]), window[0])  # OpenSim clips the window to the processed data
-    end = min(float(time[-1]), window[1])
+    start = max(limits[0], window[0])  # OpenSim clips the window to the processed data
+    end = min(limits[1], window[1])
     i0, i1 = window_indices(time, start, end)
     t_out = time[i0 : i1 + 1]
     return Kinematics(

@@ -103,3 +103,32 @@ def test_filtfilt_with_scipy_padding_and_higher_order(ref):
     _assert_close(k.q, ref["6hz_q"], 0.02, "filtfilt (scipy padding) q")
     with pytest.raises(UnloaderError, match="padding"):
         process_coordinates(ref["input_time"], ref["input_values"], FilterConfig(method="filtfilt", padding="mirror"))
+
+
+@pytest.mark.parametrize("rate_hz, seconds, cutoff_hz, window",
+                         [(60.0, 40.0, 6.0, None), (100.0, 20.0, 6.0, (3.0, 9.5)), (600.0, 12.0, 12.0, (1.0, 2.0))])
+def test_long_trial_filtered_only_where_the_window_needs_it(rate_hz, seconds, cutoff_hz, window):
+    """process_coordinates works on the window plus margins (SPLINE_MARGIN + lowpass_margin) of a
+    long trial: the same q, q̇, q̈ as padding, resampling and filtering the whole trial (OpenSim's
+    steps, :func:`_filter`) and one spline through all of it, to 1e-12 of each column's range
+    (q̈ 1e-10: rounding grows as 1/dt² at 600 Hz)."""
+    from pipeline.filtering import _filter, _filter_for_window, quintic_spline, window_indices
+
+    rng = np.random.default_rng(5)
+    n = int(seconds * rate_hz)
+    time = np.round(np.arange(n) / rate_hz + 0.2, 8)  # a file's 8 decimals: an uneven step, resampled
+    values = np.cumsum(rng.normal(size=(n, 4)), axis=0) * 0.01 + np.sin(2 * np.pi * 1.1 * time)[:, None]
+    cfg = FilterConfig(cutoff_hz=cutoff_hz)
+    win = window or (float(time[0]), float(time[-1]))
+    got = process_coordinates(time, values, cfg, win)
+    part, _, _ = _filter_for_window(time, values, cfg, win)
+    full_t, full_v = _filter(time, values, cfg)
+    assert len(part) < 0.8 * len(full_t)  # the margins are a small part of a long trial
+    spline = quintic_spline(full_t, full_v)
+    i0, i1 = window_indices(full_t, max(full_t[0], win[0]), min(full_t[-1], win[1]))
+    t_ref = full_t[i0 : i1 + 1]
+    np.testing.assert_array_equal(got.time, t_ref)
+    for k, x in enumerate((got.q, got.qd, got.qdd)):
+        ref = spline(t_ref, k)
+        scale = np.ptp(ref, axis=0)
+        assert np.max(np.abs(x - ref) / scale) < (1e-12, 1e-12, 1e-10)[k]
