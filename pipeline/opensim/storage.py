@@ -180,8 +180,13 @@ def read_storage(
     -0.9642
     """
     path = Path(path)
-    text = _read_text(path)
-    lines, body = _head(text)  # the lines up to the column names, the numbers' text after them
+    raw = read_input_bytes(path, "a storage file")
+    text = None
+    # a large ASCII file (valid UTF-8, no BOM) whose numbers pandas reads: only its head is decoded
+    lines, body = _head_of_ascii(raw) if len(raw) >= _PANDAS_LOADED_FROM_BYTES else (None, None)
+    if lines is None:
+        text = _decode_text(raw, path)
+        lines, body = _head(text)  # the lines up to the column names, the numbers' text after them
     if lines is None:
         lines = _split_lines(text)
     end = _endheader_index(lines, path)
@@ -195,6 +200,8 @@ def read_storage(
         values, block_lines = fast
         row_lines = block_lines + (column_index + 1)
     else:
+        if text is None:
+            text = _decode_text(raw, path)
         lines = lines if body is None else _split_lines(text)
         rows = [(number, text) for number, text in enumerate(lines[column_index + 1 :], column_index + 2) if text.strip()]
         values = _parse_numbers(rows, separator, names, path)
@@ -292,8 +299,25 @@ def _parse_block(body: bytes, separator: str | None, n_columns: int):
     return values, np.arange(1, n_lines + 1)
 
 
-def _read_text(path: Path) -> str:
-    raw = read_input_bytes(path, "a storage file")
+def _head_of_ascii(raw: bytes) -> tuple[list[str] | None, bytes | None]:
+    """:func:`_head` of a file's bytes without decoding the rest: (lines through the column
+    names, the bytes after them), or (None, None) when the file is not plain ASCII without NUL
+    (then decoding the whole file names any problem) or its head is not found."""
+    if not raw.isascii() or b"\x00" in raw:
+        return None, None
+    ends, position = [], 0
+    for _ in range(_HEAD_LINES):
+        position = raw.find(b"\n", position) + 1
+        if position == 0:
+            return None, None
+        ends.append(position)
+    lines, _ = _head(raw[: ends[-1]].decode("ascii") + "\n")
+    if lines is None:
+        return None, None
+    return lines, raw[ends[len(lines) - 1]:]
+
+
+def _decode_text(raw: bytes, path: Path) -> str:
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -57,3 +57,44 @@ def test_small_blocks_do_not_import_pandas(monkeypatch):
 
     monkeypatch.delitem(sys.modules, "pandas", raising=False)
     assert storage._parse_block(b"1 2\n3 4\n", None, 2) is None and "pandas" not in sys.modules
+
+
+def _large_file(tmp_path, bad_row=None, comment="Units are S.I."):
+    rng = np.random.default_rng(11)
+    rows = np.column_stack([np.arange(60000) / 600.0, rng.normal(size=(60000, 4)) * 100.0])
+    body = "\n".join("\t".join(repr(float(v)) for v in row) for row in rows)
+    if bad_row is not None:
+        lines = body.split("\n")
+        lines[bad_row] = lines[bad_row].replace("\t", "\tx", 1)
+        body = "\n".join(lines)
+    text = f"grf\nversion=1\nnRows={len(rows)}\nnColumns=5\ninDegrees=no\n{comment}\nendheader\ntime\ta\tb\tc\td\n{body}\n"
+    path = tmp_path / "grf.mot"
+    path.write_text(text, encoding="utf-8")
+    return path, rows
+
+
+def test_large_ascii_file_read_from_its_head_equals_the_whole_decode(tmp_path, monkeypatch):
+    """A large ASCII file: only the head is decoded (the numbers go to pandas as bytes); the same
+    table, bit for bit, as decoding the whole file."""
+    import pandas  # noqa: F401  (a batch worker has it: the large-block path applies from 1 MB)
+
+    path, rows = _large_file(tmp_path)
+    fast = read_storage(path)
+    monkeypatch.setattr(storage, "_head_of_ascii", lambda raw: (None, None))
+    slow = read_storage(path)
+    assert np.array_equal(fast.data.view(np.int64), slow.data.view(np.int64))
+    assert np.array_equal(fast.time, rows[:, 0]) and fast.header == slow.header and fast.columns == slow.columns
+    assert np.array_equal(fast.row_lines, slow.row_lines) and fast.row_lines[0] == 9
+
+
+def test_large_file_problems_still_name_their_line(tmp_path):
+    """A bad cell deep in a large file, or a non-ASCII header: the general path reads it and names the line."""
+    import pandas  # noqa: F401
+
+    from pipeline.errors import UnloaderError
+
+    path, _ = _large_file(tmp_path, bad_row=41234)
+    with pytest.raises(UnloaderError, match=r"line 41243"):
+        read_storage(path)
+    path, rows = _large_file(tmp_path, comment="Einheiten: SI (Grad → rad)")
+    assert np.array_equal(read_storage(path).data, rows[:, 1:])
