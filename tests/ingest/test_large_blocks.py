@@ -94,7 +94,7 @@ def test_large_file_problems_still_name_their_line(tmp_path):
     from pipeline.errors import UnloaderError
 
     path, _ = _large_file(tmp_path, bad_row=41234)
-    with pytest.raises(UnloaderError, match=r"line 41243"):
+    with pytest.raises(UnloaderError, match=r"grf.mot:41243:2: 'x"):
         read_storage(path)
     path, rows = _large_file(tmp_path, comment="Einheiten: SI (Grad → rad)")
     assert np.array_equal(read_storage(path).data, rows[:, 1:])
