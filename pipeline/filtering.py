@@ -368,11 +368,12 @@ def _filter_for_window(time: np.ndarray, values: np.ndarray, cfg: FilterConfig, 
     uneven = (time[-1] - time[0]) / (len(time) - 1) - dt > _EPS  # resample_if_uneven's test
     grid = opensim_grid(float(time[0]), float(time[-1]), dt) if uneven else time
     check_cutoff(cfg.cutoff_hz, dt)
-    b, a = butterworth3_coefficients(dt, cfg.cutoff_hz)
-    margin = SPLINE_MARGIN + lowpass_margin(a)
     i0, i1 = window_indices(grid, max(float(grid[0]), window[0]), min(float(grid[-1]), window[1]))
-    g0, g1 = max(i0 - margin, 0), min(i1 + margin, len(grid) - 1)
     limits = (float(grid[0]), float(grid[-1]))
+    g0, g1 = 0, len(grid) - 1
+    if i0 > SPLINE_MARGIN or i1 + SPLINE_MARGIN < len(grid) - 1:  # else the whole series is needed anyway
+        margin = SPLINE_MARGIN + lowpass_margin(butterworth3_coefficients(dt, cfg.cutoff_hz)[1])
+        g0, g1 = max(i0 - margin, 0), min(i1 + margin, len(grid) - 1)
     if g0 == 0 and g1 == len(grid) - 1:  # the whole series is needed
         return (*_filter_resampled(time, values, grid, uneven, dt, cfg), limits)
     part = grid[g0 : g1 + 1]
