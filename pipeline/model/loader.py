@@ -141,6 +141,7 @@ class KneeBraceModel:
     knees: dict = field(default_factory=dict)  # side -> KneeFrame of every knee the model has
     _dof_index: np.ndarray = field(default=None, repr=False)
     _coupled: list[_Coupled] = field(default_factory=list, repr=False)
+    _frame_ids: dict = field(default_factory=dict, repr=False)  # body_frame's answers (frames are only ever appended)
 
     # -- basic access -------------------------------------------------------------------
     def data(self) -> pin.Data:
@@ -165,9 +166,14 @@ class KneeBraceModel:
         >>> km.model.frames[km.body_frame("tibia_r")].name
         'tibia_r'
         """
+        known = self._frame_ids.get(osim_body)
+        if known is not None:
+            return known
         if osim_body not in self.sidecar["bodies"]:
             raise UnloaderError(f"model {self.name!r} has no body {osim_body!r} (bodies: {', '.join(self.body_names)})")
-        return self.model.getFrameId(self.sidecar["bodies"][osim_body]["link"], pin.FrameType.BODY)
+        frame = int(self.model.getFrameId(self.sidecar["bodies"][osim_body]["link"], pin.FrameType.BODY))
+        self._frame_ids[osim_body] = frame
+        return frame
 
     def joint_index(self, dof: str) -> int:
         """Index into q (= into v) of a coordinate, added DOF or coupled joint."""
