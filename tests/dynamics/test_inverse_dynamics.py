@@ -95,3 +95,38 @@ def test_kam_is_minus_the_frontal_dof_force(trial, kmodel):
     tau, _, _ = run_rnea(kmodel, q, v, a, resample_loads(trial.external_loads, r.time, kmodel), [])
     frontal = kmodel.coordinate_forces(tau, q, include_added=True)[:, kmodel.dof_names.index("knee_adduction_r")]
     np.testing.assert_allclose(-frontal, r.kam, atol=1e-9)
+
+
+def test_long_trial_fast_paths_equal_the_per_frame_whole_series_computation(trial, kmodel, monkeypatch):
+    """An 876-frame trial (the shipped one ×12, GRF at 600 Hz): the stage's batched paths — one
+    C++ RNEA call, batched kinematics, the GRF splined by blocks, the coordinates filtered only
+    where the window needs them — give the same generalized forces, knee/hip loads and KAM as
+    one RNEA + Jacobian per frame, one GRF spline and OpenSim's whole padded series (≤ 1e-10
+    of each column's peak; measured 1e-14)."""
+    from pipeline import dynamics, filtering
+    from pipeline.dynamics import DynamicsConfig, generalized_forces, inverse_dynamics, natural_cubic
+    from pipeline.trial import ExternalLoad, Trial
+
+    reps, per = 12, 10
+    dt = float(np.mean(np.diff(trial.time)))
+    n = reps * len(trial.time)
+    fine = trial.time[0] + (dt / per) * np.arange(len(trial.time) * per)
+    loads = []
+    for load in trial.external_loads:
+        at = lambda x: np.tile(natural_cubic(load.time, x, np.clip(fine, load.time[0], load.time[-1])), (reps, 1))  # noqa: E731
+        loads.append(ExternalLoad(load.name, load.body, trial.time[0] + (dt / per) * np.arange(n * per),
+                                  at(load.force), at(load.point), at(load.torque)))
+    long = Trial("long", trial.time[0] + dt * np.arange(n), list(trial.coordinate_names),
+                 np.tile(trial.coordinates, (reps, 1)), loads, trial.subject_mass, trial.subject_height)
+    cfg = DynamicsConfig(start_time=float(long.time[100]), end_time=float(long.time[-100]))
+    fast, fast_id = inverse_dynamics(long, kmodel, cfg), generalized_forces(long, kmodel, cfg)[2]
+    monkeypatch.setattr(dynamics, "run_rnea", dynamics.run_rnea_per_frame)
+    monkeypatch.setattr(dynamics, "GRF_BLOCK", 10**9)
+    monkeypatch.setattr(filtering, "SPLINE_MARGIN", 10**9)  # the whole padded series
+    slow, slow_id = inverse_dynamics(long, kmodel, cfg), generalized_forces(long, kmodel, cfg)[2]
+    np.testing.assert_array_equal(fast.time, slow.time)
+    for name in ("generalized_forces", "f_knee_tibia", "n_knee_tibia", "n_knee_ground", "f_hip_ground", "n_hip_femur",
+                 "kam", "kfm", "qdd"):
+        got, ref = getattr(fast, name), getattr(slow, name)
+        assert np.max(np.abs(got - ref) / np.maximum(np.abs(ref).max(axis=0), 1e-3)) < 1e-10, name
+    assert np.max(np.abs(fast_id - slow_id) / np.abs(slow_id).max(axis=0)) < 1e-10
