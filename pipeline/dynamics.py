@@ -569,7 +569,7 @@ def _ground_load_torques(resources: _Resources, placements, wrenches: list[Groun
     return out.T
 
 
-BATCH_FROM_FRAMES = 64  # from this many frames the RNEA runs in one C++ call (below, a loop costs less than the pool's set-up)
+BATCH_FROM_FRAMES = 256  # from this many frames the batched path pays for its fixed cost (~0.5 ms of array calls)
 
 
 def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list[GroundWrench], joints: list[int]):
@@ -583,19 +583,20 @@ def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list
     in ground). The transmitted wrench of each requested joint loses the loads its subtree
     carries, moved into its frame (oMi⁻¹ w). This equals RNEA with
     :func:`external_wrenches_to_fext` (tests/dynamics/test_fext.py). A model with joints the
-    batched kinematics does not cover (not one-DOF revolute/prismatic) takes
+    batched kinematics does not cover (not one-DOF revolute/prismatic), or fewer than
+    ``BATCH_FROM_FRAMES`` frames (where its fixed cost outweighs the loop's), takes
     :func:`run_rnea_per_frame`.
     Returns (tau, {joint: f (N, 6) [force, moment] in the joint frame}, {joint: (R, p)}).
     """
     model = kmodel.model
     res = _resources_for(model)
     loaded = [w.joint for w in wrenches]
-    if not res.covers(loaded + list(joints)):
-        return run_rnea_per_frame(kmodel, q, v, a, wrenches, joints)
     n = q.shape[0]
+    if n < BATCH_FROM_FRAMES or not res.covers(loaded + list(joints)):
+        return run_rnea_per_frame(kmodel, q, v, a, wrenches, joints)
     tau = None
     f_out = {j: np.empty((n, 6)) for j in joints}
-    if not joints and n >= BATCH_FROM_FRAMES:
+    if not joints:
         tau = res.rnea_batch(q, v, a)
     if tau is None:
         data, rnea = res.data, pin.rnea

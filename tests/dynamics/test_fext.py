@@ -72,13 +72,13 @@ def test_grf_interpolation_is_natural_cubic():
     np.testing.assert_allclose(natural_cubic(t[:3], y[:3], [0.05]), [[0.5 * 0.001, 0.5 * np.sin(0.1)]])
 
 
-@pytest.mark.parametrize("n", [5, 70])  # a per-frame RNEA loop, and one batched C++ call from BATCH_FROM_FRAMES on
+@pytest.mark.parametrize("n", [5, 260])  # the per-frame path, and the batched one from BATCH_FROM_FRAMES frames on
 def test_batched_loads_equal_rnea_with_fext(kmodel, n):
     """run_rnea (batched kinematics, τ −= Jᵀw, corrected data.f) and the per-frame reference
     run_rnea_per_frame (one joint-Jacobian call per frame) equal Pinocchio's RNEA with the converted fext."""
     from pipeline.dynamics import BATCH_FROM_FRAMES, GroundWrench, run_rnea, run_rnea_per_frame
 
-    assert 5 < BATCH_FROM_FRAMES <= 70
+    assert 5 < BATCH_FROM_FRAMES <= 260
     model = kmodel.model
     rng = np.random.default_rng(0)
     coords = rng.uniform(-0.5, 0.5, (n, len(kmodel.coordinate_names)))
@@ -118,7 +118,7 @@ def test_joint_types_outside_the_batched_kinematics_take_the_per_frame_path():
     j2 = model.addJoint(j1, pin.JointModelSpherical(), pin.SE3(np.eye(3), np.array([0.0, -0.4, 0.0])), "ball")
     model.appendBodyToJoint(j2, pin.Inertia(2.0, np.array([0.0, -0.2, 0.05]), np.eye(3) * 0.01), pin.SE3.Identity())
     rng = np.random.default_rng(1)
-    n = 80
+    n = 300
     q = np.stack([pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq)) for _ in range(n)])
     v, a = rng.normal(size=(n, model.nv)), rng.normal(size=(n, model.nv))
     load = GroundWrench("shank", j2, rng.normal(scale=50, size=(n, 6)))
