@@ -10,6 +10,7 @@ import dataclasses
 import hashlib
 import json
 import logging
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -474,8 +475,38 @@ def _analysed_time(trial, config: RunConfig) -> np.ndarray:
     return t[inside] if inside.any() else t
 
 
+class _TrialWarnings(logging.Handler):
+    """The warnings the pipeline logs while this thread computes one trial (a batch may run
+    trials in threads: records of other threads are not this trial's)."""
+
+    def __init__(self):
+        super().__init__(logging.WARNING)
+        self.thread = threading.get_ident()
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if record.thread == self.thread:
+            message = record.getMessage()
+            if message not in self.messages:
+                self.messages.append(message)
+
+
 def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
-    """Run ingest → model → dynamics → contact → unloading → control on one trial."""
+    """Run ingest → model → dynamics → contact → unloading → control on one trial; the warnings
+    logged meanwhile are kept in the provenance (``warnings``, one per line) for the report page."""
+    collector = _TrialWarnings()
+    logger = logging.getLogger("pipeline")
+    logger.addHandler(collector)
+    try:
+        outputs = _compute_stages(spec, config)
+    finally:
+        logger.removeHandler(collector)
+    outputs.provenance["warnings"] = "\n".join(collector.messages)
+    return outputs
+
+
+def _compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
+    """:func:`compute_stages` without the warnings' collection."""
     from pipeline.control import control_stage, torque_sweep, unloading_curve
     from pipeline.dynamics import inverse_dynamics
     from pipeline.gait_cycle import gait_cycle_curves

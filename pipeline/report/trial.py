@@ -148,6 +148,8 @@ def warnings_of(data: dict) -> list[str]:
     note = data["summary"].get("note") or data["summary"].get("error")  # results files before "note" kept it in "error"
     if note:  # no correction meets both limits (the unloading message of a chosen correction is no warning)
         notes.append(str(note))
+    logged = str(data["provenance"].get("warnings") or "")  # what the run warned about (JointReaction set aside, ...)
+    notes += [line for line in logged.splitlines() if line.strip() and line not in notes]
     coverage = data["provenance"].get("cycle_coverage_pct")
     if coverage is not None and np.isfinite(coverage) and coverage < 99.5:
         notes.append(f"the trial covers {coverage:.0f} % of the gait cycle: the gait-cycle curves are blank elsewhere")

@@ -32,3 +32,26 @@ def test_the_default_run_summary_has_no_error(tmp_path):
         summary = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f["summary"].attrs.items()}
     assert summary["status"] == "done" and summary.get("error", "") == "" and summary.get("note", "") == ""
     assert np.isfinite(float(summary["peak_mcf_n"]))
+
+
+def test_what_the_run_warned_about_is_on_its_page(tmp_path):
+    """A JointReaction file of the other knee (Gait2392's knee_r, the left knee braced) is set aside with a warning: the results file keeps
+    it (provenance ``warnings``) and the report page lists it under Warnings, once."""
+    import h5py
+
+    from pipeline.cli import main
+
+    folder = __import__("pathlib").Path(__file__).resolve().parents[2] / "datasets" / "gait2392"
+    argv = ["-q", "run", "--kinematics", str(folder / "subject01_walk1_ik.mot"), "--loads", str(folder / "subject01_walk1_grf.xml"),
+            "--model", str(folder / "subject01_gait2392.osim"), "--mass", "72.6", "--height", "1.8", "--subject", "me",
+            "--joint-reaction", str(folder / "subject01_walk1_jr_knee_in_tibia.sto"), "--side", "l", "-o", str(tmp_path),
+            "--no-plots"]
+    assert main(argv) == 0
+    with h5py.File(tmp_path / "me" / "subject01_walk1.h5") as f:
+        logged = f["provenance"].attrs["warnings"]
+    logged = logged.decode() if isinstance(logged, bytes) else str(logged)
+    assert "no columns of the braced knee" in logged
+    page = (tmp_path / "me" / "subject01_walk1.html").read_text()
+    warnings = page[page.index("<h2>Warnings</h2>"):]
+    assert warnings.count("no columns of the braced knee") == 1
+
