@@ -429,7 +429,7 @@ def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | Non
     (3000.0, 60.0)
     """
     sign = frontal_moment_sign(side)
-    joint, body, prefix = _knee_reaction_columns(side, joint_name, tibia_body)
+    joint, body, prefix = knee_reaction_columns(side, joint_name, tibia_body)
     wanted = [prefix + c for c in (("fy", "mx") if need_moment else ("fy",))]
     file = getattr(table, "path", None)
     if need_moment and prefix + "fy" in table.columns and prefix + "mx" not in table.columns:
@@ -462,7 +462,7 @@ def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | Non
     return KneeLoads(np.asarray(table.time, dtype=float), F_axial, M_add, sources)
 
 
-def _knee_reaction_columns(side: str, joint_name: str | None, tibia_body: str | None) -> tuple[str, str, str]:
+def knee_reaction_columns(side: str, joint_name: str | None, tibia_body: str | None) -> tuple[str, str, str]:
     """(joint, child body, column prefix) of the knee's reaction on the tibia in the tibia:
     ``<joint>_on_<tibia>_in_<tibia>_``; default ``knee_<side>`` on ``tibia_<side>``."""
     joint = joint_name or f"knee_{side}"
@@ -491,7 +491,7 @@ def _has_knee_columns(table, side: str, joint_name: str | None, tibia_body: str 
     estimate is used; a table of this knee expressed in ground is an error with its fix
     (:func:`knee_loads_from_joint_reaction`), since the user meant it for this knee.
     """
-    joint, body, prefix = _knee_reaction_columns(side, joint_name, tibia_body)
+    joint, body, prefix = knee_reaction_columns(side, joint_name, tibia_body)
     if prefix + "fy" in table.columns:
         return True
     if f"{joint}_on_{body}_in_ground_fy" in table.columns:

@@ -288,22 +288,21 @@ def _contact_config_for_jointreaction_coverage(spec: TrialSpec, config: RunConfi
     window, than ``unloading.min_cycle_coverage_pct``: the contact stage runs on the file's frames
     only, so a file of one stance would leave the correction and the torque to part of the cycle.
     ``axial_source = 'joint_reaction'`` refuses such a file instead."""
-    from pipeline.contact import _knee_reaction_columns
-    from pipeline.ingest import cycle_coverage
+    from pipeline.contact import knee_reaction_columns
 
     table, cfg = getattr(trial, "joint_reaction", None), config.contact
     if table is None or cfg.axial_source == "estimate" or len(table.time) < 2:
         return cfg
-    _, _, prefix = _knee_reaction_columns(spec.side, getattr(kmodel.knee, "joint_name", None), kmodel.knee.tibia_body)
+    _, _, prefix = knee_reaction_columns(spec.side, getattr(kmodel.knee, "joint_name", None), kmodel.knee.tibia_body)
     if prefix + "fy" not in table.columns:
         return cfg  # not this knee's file: the contact stage sets it aside with its own warning
     t = np.asarray(dynamics.time, dtype=float)
     spanned = t[(t >= table.time[0] - 1e-9) & (t <= table.time[-1] + 1e-9)]
-    start, end = cycle_coverage(spanned, trial.events) if len(spanned) > 1 else (0.0, 0.0)
+    covered = _cycle_coverage_pct(trial, spanned)
     needed = config.unloading.min_cycle_coverage_pct
-    if end - start >= needed:
+    if covered >= needed:
         return cfg
-    where = (f"the JointReaction file covers {table.time[0]:.3f}-{table.time[-1]:.3f} s, {end - start:.0f} % of the "
+    where = (f"the JointReaction file covers {table.time[0]:.3f}-{table.time[-1]:.3f} s, {covered:.0f} % of the "
              f"{spec.side} gait cycle ({trial.events.cycle_start:.3f}-{trial.events.cycle_end:.3f} s); {needed:g} % is needed")
     path = getattr(table, "path", None) or spec.joint_reaction
     if cfg.axial_source == "joint_reaction":
@@ -441,10 +440,7 @@ def _check_knee_coordinates(spec: TrialSpec, kmodel, trial) -> None:
 
 def _check_cycle_coverage(spec: TrialSpec, config: RunConfig, trial, time) -> float:
     """Percent of the braced foot's gait cycle the loads cover; too little is an error, little a warning."""
-    from pipeline.ingest import cycle_coverage
-
-    start, end = cycle_coverage(np.asarray(time), trial.events)
-    covered = end - start
+    covered = _cycle_coverage_pct(trial, time)
     if covered < config.unloading.min_cycle_coverage_pct:
         raise UnloaderError(
             f"the trial covers only {covered:.0f} % of the {spec.side} gait cycle "
@@ -458,9 +454,11 @@ def _check_cycle_coverage(spec: TrialSpec, config: RunConfig, trial, time) -> fl
 
 
 def _cycle_coverage_pct(trial, time) -> float:
-    """Percent of the braced foot's gait cycle that ``time`` (s) covers."""
+    """Percent of the braced foot's gait cycle that ``time`` (s) covers (0 for fewer than two frames)."""
     from pipeline.ingest import cycle_coverage
 
+    if len(time) < 2:
+        return 0.0
     start, end = cycle_coverage(np.asarray(time), trial.events)
     return float(end - start)
 

@@ -116,7 +116,6 @@ def knee_reaction_in_tibia(table, kmodel, dynamics, side: str):
     if table is None or all(c in table.columns for c in wanted):
         return table
     bodies = list(kmodel.body_names)
-    femur = _joint_parent(kmodel, joint, femur)
     layout = preferred_layout(reaction_layouts(table.columns, joint, bodies), tibia, femur)
     if layout is None:
         return table
@@ -130,7 +129,7 @@ def knee_reaction_in_tibia(table, kmodel, dynamics, side: str):
             f"kinematics' {time[0]:.3g}-{time[-1]:.3g} s: they cannot be re-expressed in the tibia frame", file=table.path,
         )
     q = np.column_stack([np.interp(t[inside], time, dynamics.q[:, j]) for j in range(dynamics.q.shape[1])])
-    _, rotations, names = body_poses(kmodel, _model_order(q, dynamics.coordinate_names, kmodel))
+    _, rotations, names = body_poses(kmodel, q)  # dynamics.q's columns are the model's coordinates
     R_tibia = rotations[:, names.index(tibia)]
     R_frame = None if frame == "ground" else rotations[:, names.index(frame)]
     prefix = f"{joint}_on_{on_body}_in_{frame}_"
@@ -149,21 +148,3 @@ def knee_reaction_in_tibia(table, kmodel, dynamics, side: str):
                    rotational=list(table.rotational or [False] * len(table.columns)) + [False] * len(added),
                    row_lines=None if table.row_lines is None else np.asarray(table.row_lines)[inside])
 
-
-def _joint_parent(kmodel, joint: str, default: str) -> str:
-    """The knee joint's parent body (the JointReaction's 'parent'), when the model records it."""
-    parents = getattr(kmodel, "joint_parents", None) or {}
-    return parents.get(joint, default)
-
-
-def _model_order(q, coordinate_names, kmodel) -> np.ndarray:
-    """Coordinates (N, C) from the dynamics' column order into the model's."""
-    names = list(coordinate_names)
-    model_names = list(kmodel.coordinate_names)
-    if names == model_names:
-        return q
-    out = np.tile(np.asarray(kmodel.defaults, dtype=float), (q.shape[0], 1))
-    for j, name in enumerate(names):
-        if name in model_names:
-            out[:, model_names.index(name)] = q[:, j]
-    return out

@@ -473,30 +473,10 @@ class KneeFloat:
             lo, hi = (-close_l, open_m) if -close_l < open_m else (open_m, -close_l)
             u = min(max(u, lo), hi)
             target = self.F_total[k]
-            n, e, K1, K2 = self.n, self.n - 1.0, self.K1, self.K2
             h_m, h_l, cap_m, cap_l = self.h_m, self.h_l, self.cap_m, self.cap_l
             for _ in range(60):
-                # self._f at both compartments, inlined (the same operations): most of the scalar loop's time
-                x = d_m + u
-                if x <= 0.0:
-                    f_m = g_m = 0.0
-                elif x <= h_m:
-                    p = x**e
-                    f_m, g_m = K1 * p * x, n * K1 * p
-                else:
-                    b = x - h_m
-                    p = b**e
-                    f_m, g_m = cap_m + K2 * p * b, n * K2 * p
-                x = d_l + u
-                if x <= 0.0:
-                    f_l = g_l = 0.0
-                elif x <= h_l:
-                    p = x**e
-                    f_l, g_l = K1 * p * x, n * K1 * p
-                else:
-                    b = x - h_l
-                    p = b**e
-                    f_l, g_l = cap_l + K2 * p * b, n * K2 * p
+                f_m, g_m = self._f(d_m + u, h_m, cap_m)
+                f_l, g_l = self._f(d_l + u, h_l, cap_l)
                 r = f_m + f_l - target
                 if r > 0.0:
                     hi = u

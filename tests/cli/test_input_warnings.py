@@ -26,7 +26,7 @@ def _run(tmp_path, *args, loads=None, mass="72.6"):
 def test_a_mass_far_from_the_models_is_said(tmp_path, caplog):
     with caplog.at_level(logging.WARNING, logger="pipeline.job"):
         assert _run(tmp_path, mass="50") == 0
-    assert any("differs from the model's 72.6 kg by 31 %" in r.message for r in caplog.records)
+    assert any("differs from the model's 72.6 kg by 31 %" in r.message for r in caplog.records)  # (72.6 - 50) / 72.6
     caplog.clear()
     with caplog.at_level(logging.WARNING, logger="pipeline.job"):
         assert _run(tmp_path / "near", mass="75") == 0  # 3 %: a scaled model's mass is seldom exact

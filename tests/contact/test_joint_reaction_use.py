@@ -79,7 +79,7 @@ def test_an_implausible_file_is_set_aside_unless_asked_for(tmp_path, caplog):
     with caplog.at_level(logging.WARNING):
         code, contact = _run(tmp_path, path, "-c", _config(tmp_path, '[contact]\naxial_source = "joint_reaction"\n'), name="asked")
     assert code == 0 and contact.sources["F_axial"].startswith("OpenSim JointReaction")
-    assert np.max(contact.F_axial) == pytest.approx(31252.8, abs=0.1)
+    assert np.max(contact.F_axial) == pytest.approx(31252.8, abs=0.1)  # 10 x the file's peak -fy, 3125.28 N
     assert any("used as asked" in r.message for r in caplog.records)
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -119,9 +121,9 @@ class KneeSideCase:
     side = "r"
 
     def table(self):
-        from conftest import read_joint_reaction
+        from pipeline.opensim.storage import read_storage
 
-        jr = read_joint_reaction()
+        jr = read_storage(Path(__file__).resolve().parents[2] / "datasets" / "subject01" / "subject01_walk1_jr_knee_in_tibia.sto")
         p = "knee_r_on_tibia_r_in_tibia_r_"
         if self.side == "r":
             return jr
