@@ -438,6 +438,45 @@ def _check_knee_coordinates(spec: TrialSpec, kmodel, trial) -> None:
         log.warning("%s: coordinates not in the kinematics, held at the model's defaults: %s", spec.kinematics, ", ".join(missing))
 
 
+ID_DISAGREEMENT = 0.10  # RMS difference / peak of the braced knee's flexion moment that earns a warning
+
+
+def _check_against_your_inverse_dynamics(spec: TrialSpec, kmodel, trial, dynamics) -> dict:
+    """Compare the user's own ID file (``--inverse-dynamics``) with the run's RNEA; log the outcome.
+
+    A warning when the file shares no column or frame with the run, or when the braced knee's
+    flexion moment differs by more than :data:`ID_DISAGREEMENT` of its peak (another filter,
+    model or GRF application). Returns the provenance entry: the compared columns (none when
+    not compared) with their RMS differences (N·m or N) and relative differences; {} without a file.
+    """
+    from pipeline.id_agreement import id_agreement
+
+    if trial.inverse_dynamics is None:
+        return {}
+    source = spec.inverse_dynamics or "the inverse-dynamics file"
+    agreement = id_agreement(trial.inverse_dynamics, dynamics.time, dynamics.force_names, dynamics.generalized_forces)
+    if agreement is None:
+        log.warning("%s: not compared with the run's inverse dynamics: no column named like the model's "
+                    "(%s, ...) over the analysed %.3f-%.3f s", source, dynamics.force_names[0],
+                    dynamics.time[0], dynamics.time[-1])
+        return {"columns": []}
+    worst = int(np.argmax(agreement.relative))
+    knee = f"{kmodel.knee.flexion_coordinate}_moment"
+    line = (f"{source} against the run's inverse dynamics ({len(agreement.columns)} columns, "
+            f"{agreement.start_time:.3f}-{agreement.end_time:.3f} s): ")
+    knee_diff = agreement.of(knee)
+    if knee_diff is not None:
+        line += f"{knee} RMS difference {knee_diff[0]:.2f} N·m ({100 * knee_diff[1]:.1f} % of its peak); "
+    line += (f"the largest: {agreement.columns[worst]} {agreement.rms_difference[worst]:.2f} "
+             f"({100 * agreement.relative[worst]:.1f} %)")
+    if knee_diff is not None and knee_diff[1] > ID_DISAGREEMENT:
+        log.warning("%s — check the filter ([dynamics] filter), the model and where the GRF is applied", line)
+    else:
+        log.info("%s", line)
+    return {"columns": agreement.columns, "rms_difference": agreement.rms_difference.tolist(),
+            "relative": agreement.relative.tolist()}
+
+
 def _check_cycle_coverage(spec: TrialSpec, config: RunConfig, trial, time) -> float:
     """Percent of the braced foot's gait cycle the loads cover; too little is an error, little a warning."""
     covered = _cycle_coverage_pct(trial, time)
@@ -522,6 +561,7 @@ def _compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     _check_knee_coordinates(spec, kmodel, trial)
     coverage = _check_cycle_coverage(spec, config, trial, _analysed_time(trial, config))  # before the costly stages
     dynamics = inverse_dynamics(trial, kmodel, config.dynamics)
+    id_check = _check_against_your_inverse_dynamics(spec, kmodel, trial, dynamics)
     contact = _contact(spec, config, kmodel, trial, dynamics)
     coverage = min(coverage, _cycle_coverage_pct(trial, contact.time))  # a JointReaction file may cover less
     events = trial.events  # always a complete cycle (pipeline.gait_events), even with one heel strike
@@ -551,6 +591,7 @@ def _compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
         "gait_cycle_source": events.cycle_source,
         "gait_cycle_anchor": events.cycle_anchor,
         "gait_cycle_s": [float(events.cycle_start), float(events.cycle_end)],
+        "inverse_dynamics_agreement": id_check,
     }
     stages = {
         "ingest": trial,
