@@ -185,7 +185,9 @@ def check_osim_numbers(path) -> None:
 
 
 def _own_trial(args: argparse.Namespace):
-    """A TrialSpec from `unloader run --kinematics ... --loads ...`, or None for a shipped trial."""
+    """A TrialSpec from `unloader run --kinematics ... --loads ...`, or None for a shipped trial.
+    Without --mass the subject's mass is the model's (a scaled model carries it); --height is optional."""
+    from pipeline import job
     from pipeline.job import TrialSpec
 
     given = [args.kinematics, args.loads]
@@ -198,23 +200,25 @@ def _own_trial(args: argparse.Namespace):
         if stray:
             raise UnloaderError(f"{', '.join(stray)} describe your own trial: give --kinematics and --loads too")
         return None
-    if not all(given) or args.mass is None or args.height is None:
-        raise UnloaderError("your own trial needs --kinematics IK.mot, --loads EXTERNAL_LOADS.xml, --mass KG and --height M")
+    if not all(given):
+        missing = "--loads EXTERNAL_LOADS.xml" if args.kinematics else "--kinematics IK.mot"
+        raise UnloaderError(f"your own trial needs {missing} too (--kinematics IK.mot and --loads EXTERNAL_LOADS.xml)")
     for path in (args.kinematics, args.loads, args.joint_reaction, args.muscle_forces, args.inverse_dynamics):
         if path is not None:
             _input_file(path, "an input file")
     model = _model_argument(args.model)
     if model.endswith((".osim", ".urdf")):
         model = str(Path(model).resolve())
+    side = args.side or "r"
     return TrialSpec(
         subject=args.subject or args.kinematics.parent.resolve().name,
         trial=args.name or args.kinematics.stem.removesuffix("_ik"),
         kinematics=args.kinematics.resolve(),
         external_loads=args.loads.resolve(),
-        mass=args.mass,
+        mass=args.mass if args.mass is not None else job.mass_of_model(model, side),
         height=args.height,
         model=model,
-        side=args.side or "r",
+        side=side,
         joint_reaction=args.joint_reaction.resolve() if args.joint_reaction else None,
         muscle_forces=args.muscle_forces.resolve() if args.muscle_forces else None,
         inverse_dynamics=args.inverse_dynamics.resolve() if args.inverse_dynamics else None,
@@ -478,8 +482,8 @@ def build_parser() -> argparse.ArgumentParser:
     own.add_argument("--kinematics", type=Path, default=None, help="OpenSim IK .mot (or states .sto)")
     own.add_argument("--loads", type=Path, default=None, help="OpenSim ExternalLoads .xml (its datafile: the GRF .mot)")
     own.add_argument("--model", default="subject01", help="shipped model name, URDF or .osim [default: subject01]")
-    own.add_argument("--mass", type=float, default=None, help="subject mass, kg")
-    own.add_argument("--height", type=float, default=None, help="subject height, m")
+    own.add_argument("--mass", type=float, default=None, help="subject mass, kg [default: the model's total mass]")
+    own.add_argument("--height", type=float, default=None, help="subject height, m (optional: stored, used by nothing)")
     own.add_argument("--side", choices=("r", "l"), default=None, help="braced knee: r or l [default: r, or the shipped trial's]; the knee is found in the model's structure (override: [model] knee_joint_<side>)")
     own.add_argument("--joint-reaction", type=Path, default=None, help="OpenSim JointReaction .sto (knee on tibia, in tibia)")
     own.add_argument("--muscle-forces", type=Path, default=None, help="muscle forces .sto (e.g. static optimization)")

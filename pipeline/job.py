@@ -43,7 +43,7 @@ class TrialSpec:
     kinematics: Path
     external_loads: Path
     mass: float  # kg
-    height: float  # m
+    height: float | None  # m (None: not given; nothing is computed from it)
     model: str = "subject01"
     side: str = "r"  # the braced knee
     inverse_dynamics: Path | None = None
@@ -72,9 +72,21 @@ MASS_RANGE_KG = (1.0, 700.0)  # an infant to the heaviest person recorded; 1e308
 HEIGHT_RANGE_M = (0.3, 3.0)  # the shortest and tallest people recorded lie inside
 
 
+def mass_of_model(model: str, side: str = "r") -> float:
+    """The subject's mass (kg) when none is given: the total mass of the model's bodies (an OpenSim
+    scaled model carries the subject's), said in a warning since every BW figure divides by it."""
+    from pipeline.inverse_dynamics_tool import model_mass
+
+    mass = model_mass(load_checked_model(model, geometry=False, side=side))
+    log.warning("no --mass given: the body-weight figures use the model's total mass, %.2f kg (%s)", mass, model)
+    return mass
+
+
 def _check_subject(spec: TrialSpec) -> None:
     """Subject values a body weight and a scaled model can be made from, and a braced side r or l."""
     for label, value, (low, high), unit in (("mass", spec.mass, MASS_RANGE_KG, "kg"), ("height", spec.height, HEIGHT_RANGE_M, "m")):
+        if label == "height" and value is None:  # not given: stored as unknown, used by nothing
+            continue
         if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
             raise UnloaderError(f"subject {label} must be a number, not {value!r}")
         if not low <= float(value) <= high:
