@@ -382,6 +382,7 @@ class KneeLoads:
     sources: dict[str, str]
     M_muscle: np.ndarray | None = None
     F_estimate: np.ndarray | None = None  # N, the muscle-group estimate when F_axial is a JointReaction file's
+    from_file: np.ndarray | None = None  # per frame: F_axial from the JointReaction file (else the estimate)
 
 
 def frontal_moment_sign(side: str) -> float:
@@ -470,18 +471,19 @@ def knee_reaction_columns(side: str, joint_name: str | None, tibia_body: str | N
     return joint, body, f"{joint}_on_{body}_in_{body}_"
 
 
-def _warn_if_jointreaction_is_shorter(table, jr_time: np.ndarray, time: np.ndarray) -> None:
-    """One warning when the JointReaction file covers less than the analysed window (the contact
-    stage, and everything after it, then run on the file's part only)."""
+def _warn_if_jointreaction_is_shorter(table, jr_time: np.ndarray, time: np.ndarray, filled: bool) -> None:
+    """One warning when the JointReaction file covers less than the analysed window: outside it
+    F_axial is the muscle-group estimate (``filled``), or the contact stage, and everything after
+    it, run on the file's part only (no estimate to fill with)."""
     if len(jr_time) == 0 or len(time) < 2:
         return
     step = float(np.median(np.diff(time)))
     if jr_time[0] > time[0] + step or jr_time[-1] < time[-1] - step:
         where = f"{table.path}: " if getattr(table, "path", None) else ""
-        log.warning(
-            "%sthe JointReaction file covers %.3g-%.3g s of the analysed %.3g-%.3g s: the compartment loads, the "
-            "correction and the brace torque are found on that part only", where, jr_time[0], jr_time[-1], time[0], time[-1],
-        )
+        rest = ("F_axial is the muscle-group estimate (IK + GRF) outside it" if filled else
+                "the compartment loads, the correction and the brace torque are found on that part only")
+        log.warning("%sthe JointReaction file covers %.3g-%.3g s of the analysed %.3g-%.3g s: %s",
+                    where, jr_time[0], jr_time[-1], time[0], time[-1], rest)
 
 
 def _has_knee_columns(table, side: str, joint_name: str | None, tibia_body: str | None) -> bool:
@@ -592,17 +594,16 @@ def knee_loads_from_trial(
         estimate = compression_from_dynamics(dynamics, side, cfg.compression, leg_senses)
     if jr is not None and jr_axial:
         loads = _loads_from_joint_reaction_force(jr, table, cfg, moment_source, time, knee_adduction_moment, dynamics, estimate)
-        reason = implausible_joint_reaction(loads.F_axial, loads.F_estimate) if loads.F_estimate is not None else ""
+        mine = loads.from_file if loads.from_file is not None else np.ones(loads.F_axial.shape, bool)
+        reason = implausible_joint_reaction(loads.F_axial[mine], loads.F_estimate[mine]) if loads.F_estimate is not None else ""
         if not reason:
             return loads
         where = f"{table.path}: " if getattr(table, "path", None) else ""
         if cfg.axial_source == "joint_reaction":
-            log.warning("%sthe JointReaction file is used as asked (axial_source = 'joint_reaction'), but %s: was it made "
-                        "without the static optimisation's muscle forces (forces_file)?", where, reason)
+            log.warning("%sthe JointReaction file is used as asked (axial_source = 'joint_reaction'), but %s", where, reason)
             return loads
-        log.warning("%sthe JointReaction file is set aside: %s (made without the static optimisation's muscle forces, "
-                    "forces_file?); F_axial from the muscle-group estimate (axial_source = 'joint_reaction' uses the file)",
-                    where, reason)
+        log.warning("%sthe JointReaction file is set aside: %s; F_axial from the muscle-group estimate "
+                    "(axial_source = 'joint_reaction' uses the file)", where, reason)
         jr = None
     if time is None or knee_adduction_moment is None:
         raise UnloaderError(
@@ -644,7 +645,6 @@ def _loads_from_joint_reaction_force(jr: KneeLoads, table, cfg: ContactConfig, m
     loads = jr
     if time is not None:
         t = np.asarray(time, dtype=float)
-        _warn_if_jointreaction_is_shorter(table, loads.time, t)
         step = float(np.median(np.diff(loads.time))) if len(loads.time) > 1 else 0.0
         spanned = (t >= loads.time[0] - 1e-9) & (t <= loads.time[-1] + 1e-9)
         if spanned.sum() < 2:
@@ -652,13 +652,20 @@ def _loads_from_joint_reaction_force(jr: KneeLoads, table, cfg: ContactConfig, m
                 f"the JointReaction file covers {loads.time[0]:.3g}-{loads.time[-1]:.3g} s, outside the analysed "
                 f"{t[0]:.3g}-{t[-1]:.3g} s", file=getattr(table, "path", None),
             )
-        on = t[spanned]
+        fill = estimate is not None and moment_source == "net" and not spanned.all()
+        _warn_if_jointreaction_is_shorter(table, loads.time, t, fill)
         if step > 0 and np.any(np.diff(loads.time) > 3 * step):
             log.warning("%sthe JointReaction file has gaps in time (steps up to %.3g s): interpolated across them",
                         f"{table.path}: " if getattr(table, "path", None) else "", float(np.max(np.diff(loads.time))))
-        loads = KneeLoads(on, np.interp(on, loads.time, loads.F_axial), np.interp(on, loads.time, loads.M_add),
-                          dict(loads.sources))
+        on = t if fill else t[spanned]
+        F_axial = np.interp(on, loads.time, loads.F_axial)
+        if fill:  # the file's force where it has frames, the IK + GRF estimate elsewhere
+            F_axial = np.where(spanned, F_axial, np.interp(t, np.asarray(dynamics.time, dtype=float), estimate[0].F_axial))
+        loads = KneeLoads(on, F_axial, np.interp(on, loads.time, loads.M_add), dict(loads.sources),
+                          from_file=spanned if fill else np.ones(on.shape, bool))
         loads.sources["F_axial"] += " (interpolated onto the analysed frames)"
+        if fill:
+            loads.sources["F_axial"] += (f"; the muscle-group estimate outside its {jr.time[0]:.3f}-{jr.time[-1]:.3f} s")
     if moment_source == "net":
         if time is None or knee_adduction_moment is None:
             raise UnloaderError("moment_source = 'net' needs time and knee_adduction_moment")
@@ -674,6 +681,7 @@ def _loads_from_joint_reaction_force(jr: KneeLoads, table, cfg: ContactConfig, m
 
 
 IMPLAUSIBLE_JR_RATIO = 2.5  # JointReaction peak / estimate peak: SO of generic models runs 1.0-1.3x (subject01 1.11, Gait2392 1.05)
+IMPLAUSIBLY_LOW_JR_RATIO = 0.4  # below it, a file in body weights or kN, or without the muscles: in vivo is ~0.6-0.8x the estimate
 
 
 def implausible_joint_reaction(jr_force, estimate_force) -> str:
@@ -682,19 +690,28 @@ def implausible_joint_reaction(jr_force, estimate_force) -> str:
     Static optimisation's JointReaction runs at most ~30 % above the muscle-group estimate on the
     shipped trials (subject01 4.39 vs 4.07 BW, Gait2392 4.26 vs 4.07); a file made without the
     optimisation's muscle forces (OpenSim then applies the muscles' default states) peaks at tens
-    of body weights. A peak more than 2.5 times the estimate's is implausible.
+    of body weights. A peak more than 2.5 times the estimate's is implausible, and so is one below
+    0.4 times it: the load of the bones and muscles is at least the estimate's ~60 % that
+    instrumented implants measure (2.2-2.6 BW against 3-4 BW), and a file divided by the body
+    weight or written in kN peaks at a thousandth.
 
     Example
     -------
     >>> implausible_joint_reaction([3000.0], [2800.0])
     ''
     >>> implausible_joint_reaction([30000.0], [2800.0])
-    'its compressive peak is 10.7 times the IK + GRF estimate (30000 N against 2800 N)'
+    "its compressive peak is 10.7 times the IK + GRF estimate (30000 N against 2800 N): made without the static optimisation's muscle forces (forces_file)?"
+    >>> implausible_joint_reaction([3.9], [2800.0])
+    'its compressive peak is 0.0014 times the IK + GRF estimate (3.9 N against 2800 N): a file in body weights or kN?'
     """
     jr_peak, est_peak = float(np.nanmax(jr_force)), float(np.nanmax(estimate_force))
     if est_peak > 0 and jr_peak > IMPLAUSIBLE_JR_RATIO * est_peak:
         return (f"its compressive peak is {jr_peak / est_peak:.1f} times the IK + GRF estimate "
-                f"({jr_peak:.0f} N against {est_peak:.0f} N)")
+                f"({jr_peak:.0f} N against {est_peak:.0f} N): made without the static optimisation's muscle forces "
+                f"(forces_file)?")
+    if est_peak > 0 and jr_peak < IMPLAUSIBLY_LOW_JR_RATIO * est_peak:
+        return (f"its compressive peak is {jr_peak / est_peak:.2g} times the IK + GRF estimate "
+                f"({jr_peak:.2g} N against {est_peak:.0f} N): a file in body weights or kN?")
     return ""
 
 

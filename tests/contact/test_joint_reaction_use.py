@@ -6,9 +6,12 @@ JointReaction of that walk (0.5-1.6 s, 79.6 % of the right gait cycle):
 - a file that covers less of the braced gait cycle than ``unloading.min_cycle_coverage_pct``
   (50 %) is set aside for the estimate (``axial_source = 'auto'``) or refused ('joint_reaction');
 - a file whose compressive peak is more than 2.5 times the IK + GRF estimate's (a JointReaction
-  made without the optimisation's muscle forces) is set aside, or used with a warning when asked;
+  made without the optimisation's muscle forces) or below 0.4 times it (a file in body weights or
+  kN) is set aside, or used with a warning when asked;
 - the contact stage runs on the analysed frames, so a file sampled at a third of the rate gives
-  the same estimate and nearly the same loads.
+  the same estimate and nearly the same loads;
+- where the file has no frames inside the analysed window, F_axial is the estimate: the loads
+  span the whole window (here 0.4-0.5 s, before the file's first frame).
 """
 
 from __future__ import annotations
@@ -93,7 +96,39 @@ def test_the_loads_do_not_depend_on_the_files_sampling_rate(tmp_path):
     _, full = _run(tmp_path, JR, name="full")
     _, thin = _run(tmp_path, path, name="thin")
     assert thin.sources["F_axial"].startswith("OpenSim JointReaction")
-    inside = (full.time >= thin.time[0] - 1e-9) & (full.time <= thin.time[-1] + 1e-9)
-    np.testing.assert_array_equal(thin.time, full.time[inside])
-    np.testing.assert_array_equal(thin.F_estimate, full.F_estimate[inside])
-    assert np.max(thin.MCF) == pytest.approx(np.max(full.MCF[inside]), rel=0.01)
+    np.testing.assert_array_equal(thin.time, full.time)
+    np.testing.assert_array_equal(thin.F_estimate, full.F_estimate)
+    inside = (full.time >= table.time[sparse][0] - 1e-9) & (full.time <= table.time[sparse][-1] + 1e-9)
+    assert np.max(thin.MCF[inside]) == pytest.approx(np.max(full.MCF[inside]), rel=0.01)
+
+
+def test_a_file_far_below_the_estimate_is_set_aside(tmp_path, caplog):
+    """The file divided by the body weight, as a MATLAB re-export in BW would be (peak 4.4)."""
+    table = read_storage(JR)
+    data = table.data / (72.6 * 9.80665)
+    path = _write(tmp_path, "in_bw.sto", dataclasses.replace(table, data=data))
+    with caplog.at_level(logging.WARNING):
+        code, contact = _run(tmp_path, path)
+    assert code == 0 and contact.sources["F_axial"].startswith("muscle-group estimate")
+    assert any("set aside" in r.message and "a file in body weights or kN?" in r.message for r in caplog.records)
+
+
+def test_frames_the_file_does_not_cover_get_the_estimate(tmp_path, caplog):
+    """subject01's IK starts at 0.4 s, its JointReaction file at 0.5 s; cut the file at 1.3 s too.
+    Every analysed frame keeps its loads: the file's force where it has frames (the same as the
+    whole file's there), the IK + GRF estimate elsewhere."""
+    table = read_storage(JR)
+    part = table.time <= 1.3
+    path = _write(tmp_path, "part.sto", dataclasses.replace(table, time=table.time[part], data=table.data[part], row_lines=None))
+    _, whole = _run(tmp_path, JR, name="whole")
+    with caplog.at_level(logging.WARNING):
+        code, cut = _run(tmp_path, path, name="cut")
+    assert code == 0
+    assert any("F_axial is the muscle-group estimate (IK + GRF) outside it" in r.message for r in caplog.records)
+    ik = read_storage(SUBJECT01 / "subject01_walk1_ik.mot")
+    assert cut.time[0] == pytest.approx(ik.time[0]) and cut.time[-1] == pytest.approx(ik.time[-1])
+    np.testing.assert_array_equal(cut.time, whole.time)
+    in_file = (cut.time >= table.time[0] - 1e-9) & (cut.time <= 1.3 + 1e-9)
+    np.testing.assert_allclose(cut.F_axial[in_file], whole.F_axial[in_file], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(cut.F_axial[~in_file], cut.F_estimate[~in_file], rtol=0, atol=1e-9)
+    assert (~in_file).sum() > 10 and "the muscle-group estimate outside" in cut.sources["F_axial"]
