@@ -509,3 +509,19 @@ def cycle_coverage(time: np.ndarray, events: GaitEvents) -> tuple[float, float]:
     lo = (max(float(time[0]), start) - start) / span * 100.0
     hi = (min(float(time[-1]), end) - start) / span * 100.0
     return round(lo, 6), round(max(hi, lo), 6)
+
+
+def stance_window(events: GaitEvents) -> tuple[float, float]:
+    """The braced foot's stance in its gait cycle (s): from the cycle's heel strike to the first toe
+    off after it, or to ``TOE_OFF_PHASE`` of the cycle when no toe off was found in it.
+
+    Example
+    -------
+    >>> ev = GaitEvents("r", np.array([1.0, 2.0]), np.array([1.62]), 20.0, 1.0, 2.0, "stride")
+    >>> stance_window(ev)
+    (1.0, 1.62)
+    """
+    start, end = float(events.cycle_start), float(events.cycle_end)
+    toe_offs = np.asarray(events.toe_offs, dtype=float)
+    inside = toe_offs[(toe_offs > start) & (toe_offs < end)]
+    return start, float(inside[0]) if inside.size else start + TOE_OFF_PHASE * (end - start)

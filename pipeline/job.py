@@ -559,6 +559,7 @@ def _compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     from pipeline.control import control_stage, torque_sweep, unloading_curve
     from pipeline.dynamics import inverse_dynamics
     from pipeline.gait_cycle import gait_cycle_curves
+    from pipeline.gait_events import stance_window
     from pipeline.model.kinematics import opensim_coordinate_order
     from pipeline.unloading import adduction_angle_for_trial, unloading_stage
 
@@ -581,7 +582,8 @@ def _compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
         trial, contact.time, side=spec.side, heel_strike=events.heel_strike, stride_time=events.stride_time,
         neutral=neutral_adduction(kmodel, spec.side),
     )
-    unloading = unloading_stage(contact, angle, config.unloading, body_mass=spec.mass, adduction_source=angle_source)
+    unloading = unloading_stage(contact, angle, config.unloading, body_mass=spec.mass, adduction_source=angle_source,
+                                stance=stance_window(events))
     inputs = _control_inputs(spec, config, kmodel, trial, dynamics, unloading, contact)
     cycle = {k: v for k, v in inputs.items() if k not in ("time", "theta_des")}
     control = control_stage(inputs["time"], inputs["theta_des"], config.control, **cycle)
@@ -620,12 +622,19 @@ def _compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
 
 
 def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: float) -> TrialSummary:
-    """The cohort-summary row of one computed trial."""
+    """The cohort-summary row of one computed trial. Peaks are over the braced gait cycle's frames
+    (all frames when fewer than two fall in it): a stance of another stride in the trial is not
+    this knee's cycle; lift-off and tissue moment over its stance frames."""
     contact, unloading = outputs.stages["contact"], outputs.stages["unloading"]
     sweep = outputs.stages["control_sweep"]
     case = unloading.chosen or unloading.medial_minimum
     body_weight = spec.mass * STANDARD_GRAVITY
     stance = _stance_frames(contact, outputs.stages["ingest"], spec.side)
+    cycle = _cycle_frames(contact.time, outputs.stages["ingest"].events)
+
+    def peak(values) -> float:
+        return float(np.max(np.asarray(values)[cycle]))
+
     return TrialSummary(
         subject=spec.subject,
         trial=spec.trial,
@@ -633,14 +642,14 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         note="" if unloading.chosen is not None else unloading.message,
         result_file=str(path),
         mass_kg=spec.mass,
-        peak_mcf_n=float(np.max(contact.MCF)),
-        peak_lcf_n=float(np.max(contact.LCF)),
-        peak_mcf_after_n=float(np.max(case.MCF)),
-        peak_lcf_after_n=float(np.max(case.LCF)),
-        peak_mcf_bw=float(np.max(contact.MCF) / body_weight),
-        peak_lcf_bw=float(np.max(contact.LCF) / body_weight),
-        peak_mcf_after_bw=float(np.max(case.MCF) / body_weight),
-        peak_lcf_after_bw=float(np.max(case.LCF) / body_weight),
+        peak_mcf_n=peak(contact.MCF),
+        peak_lcf_n=peak(contact.LCF),
+        peak_mcf_after_n=peak(case.MCF),
+        peak_lcf_after_n=peak(case.LCF),
+        peak_mcf_bw=peak(contact.MCF) / body_weight,
+        peak_lcf_bw=peak(contact.LCF) / body_weight,
+        peak_mcf_after_bw=peak(case.MCF) / body_weight,
+        peak_lcf_after_bw=peak(case.LCF) / body_weight,
         correction_deg=case.peak_separation_deg,
         required_torque_nm=float(sweep.smallest_t_max_nm),
         elapsed_s=elapsed_s,
@@ -648,9 +657,16 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         peak_tissue_moment_nm=float(np.max(np.abs(contact.tissue_moment[stance]), initial=0.0)),
         lift_off_fraction=float(np.mean((contact.lift_off_lateral | contact.lift_off_medial)[stance])) if stance.any() else 0.0,
         axial_source="joint_reaction" if contact.sources.get("F_axial", "").startswith("OpenSim JointReaction") else "estimate",
-        peak_total_bw=float(np.max(contact.F_axial) / body_weight),
-        peak_estimate_bw=_peak_estimate_bw(contact, body_weight),
+        peak_total_bw=peak(contact.F_axial) / body_weight,
+        peak_estimate_bw=_peak_estimate_bw(contact, body_weight, cycle),
     )
+
+
+def _cycle_frames(time, events) -> np.ndarray:
+    """Frames inside the braced gait cycle (``cycle_start``-``cycle_end``, s); all when fewer than two are."""
+    t = np.asarray(time, dtype=float)
+    inside = (t >= events.cycle_start - 1e-9) & (t <= events.cycle_end + 1e-9)
+    return inside if inside.sum() >= 2 else np.ones(t.shape, bool)
 
 
 def compute_and_write(
@@ -746,12 +762,12 @@ def _stance_frames(contact, trial, side: str, threshold_n: float = 20.0) -> np.n
     return mask
 
 
-def _peak_estimate_bw(contact, body_weight: float) -> float:
-    """The IK + GRF muscle-group estimate's peak, BW: F_axial itself when it is the estimate, the
-    stored F_estimate beside a JointReaction force, NaN without one (the single-muscle estimate)."""
+def _peak_estimate_bw(contact, body_weight: float, frames=slice(None)) -> float:
+    """The IK + GRF muscle-group estimate's peak over ``frames``, BW: F_axial itself when it is the
+    estimate, the stored F_estimate beside a JointReaction force, NaN without one (the single-muscle estimate)."""
     if contact.sources.get("F_axial", "").startswith("muscle-group estimate"):
-        return float(np.max(contact.F_axial) / body_weight)
-    return float(np.max(contact.F_estimate) / body_weight) if contact.F_estimate is not None else float("nan")
+        return float(np.max(contact.F_axial[frames]) / body_weight)
+    return float(np.max(contact.F_estimate[frames]) / body_weight) if contact.F_estimate is not None else float("nan")
 
 
 def _axial_source_line(row: TrialSummary) -> str:

@@ -146,10 +146,14 @@ def contact_moment(MCF, LCF, r_MA, r_LA) -> np.ndarray:
 # --------------------------------------------------------------------------- peaks, cases
 
 
-def mcf_peaks(time, MCF, prominence: float = 0.05) -> tuple[int, int]:
+def mcf_peaks(time, MCF, prominence: float = 0.05, window: tuple[float, float] | None = None) -> tuple[int, int]:
     """Indices of the first and second MCF peaks (the two most prominent maxima, in time order).
 
     Peaks need a prominence of ``prominence · max(MCF)``; with a single peak both indices are it.
+    ``window`` (s, from-to), the braced foot's stance of its gait cycle: the first peak is the
+    maximum of its first half, the second that of its second half, as the in-vivo literature
+    reads them (a heel-strike transient or another stride's stance is not taken); the frames
+    the trial has of it when it covers only part (all frames when fewer than three fall in it).
 
     Example
     -------
@@ -157,10 +161,20 @@ def mcf_peaks(time, MCF, prominence: float = 0.05) -> tuple[int, int]:
     >>> f = np.exp(-((t - 0.25) / 0.08) ** 2) + 1.3 * np.exp(-((t - 0.7) / 0.08) ** 2)
     >>> mcf_peaks(t, f)
     (25, 70)
+    >>> g = f + 0.8 * np.exp(-((t - 0.47) / 0.12) ** 2) + 0.6 * np.exp(-((t - 0.03) / 0.01) ** 2)  # heel-strike spike
+    >>> mcf_peaks(t, g), mcf_peaks(t, g, window=(0.0, 1.0))  # the most prominent / each half's highest
+    ((3, 70), (25, 70))
     """
     f = np.asarray(MCF, dtype=float)
     if f.max() <= 0:
         raise UnloaderError("the medial compartment is never loaded: no MCF peaks")
+    if window is not None:
+        t = np.asarray(time, dtype=float)
+        middle = 0.5 * (window[0] + window[1])
+        halves = [np.flatnonzero((t >= lo - 1e-9) & (t <= hi + 1e-9)) for lo, hi in ((window[0], middle), (middle, window[1]))]
+        found = [h[np.argmax(f[h])] for h in halves if h.size]
+        if sum(h.size for h in halves) >= 3 and max(f[i] for i in found) > 0:
+            return int(found[0]), int(found[-1])
     padded = np.concatenate([[0.0], f, [0.0]])  # a maximum at either end still counts
     idx, prominences = find_prominent_peaks(padded, prominence * f.max())
     idx = idx - 1

@@ -147,6 +147,7 @@ def unloading_stage(
     *,
     body_mass: float,
     adduction_source: str = "given",
+    stance: tuple[float, float] | None = None,
 ) -> UnloadingResult:
     """Unloading stage: the paper's cases, Eq. 8's correction and the smallest acceptable one.
 
@@ -154,6 +155,8 @@ def unloading_stage(
     curve, :func:`adduction_angle_for_trial`, whose source string goes to ``adduction_source``);
     ``body_mass`` kg. ``chosen`` is None when no correction meets both the medial and the
     lateral limits; ``message`` says why, and ``theta_des`` then follows the medial minimum.
+    ``stance`` (s, from-to; :func:`pipeline.gait_events.stance_window`): the braced stance the
+    first and second MCF peaks are looked for in; the limits hold on every frame.
 
     Example
     -------
@@ -172,7 +175,7 @@ def unloading_stage(
     bw = body_mass * G
     p_oa = contact.config.oa_fraction
     profile = eq8_separation(contact.delta_H, contact.r_MA, p_oa)
-    peaks = mcf_peaks(contact.time, contact.MCF, cfg.peak_prominence)
+    peaks = mcf_peaks(contact.time, contact.MCF, cfg.peak_prominence, window=stance)
     cases = {"unbraced": evaluate_case(contact, theta, profile, 0.0, "unbraced", cfg, bw, peaks)}
     for k, peak_deg in enumerate(cfg.case_peaks_deg, start=1):
         cases[f"case{k}"] = evaluate_case(contact, theta, profile, np.deg2rad(peak_deg), f"case{k}", cfg, bw, peaks)

@@ -144,9 +144,9 @@ def test_run_on_your_own_files(tmp_path, capsys):
     assert main(argv) == 0
     contact = read_stage(tmp_path / "out" / "me" / "subject01_walk1.h5", "contact", ContactResult)
     assert contact.sources["F_axial"].startswith("muscle-group estimate")  # no JointReaction given
-    without_mass = [a for a in argv if a not in ("--mass", "72.6")]
-    assert main(without_mass) == 2  # a user error, not a traceback
-    assert "--mass" in capsys.readouterr().err
+    without_kinematics = [a for a in argv if a not in ("--kinematics", str(tmp_path / files.kinematics.name))]
+    assert main(without_kinematics) == 2  # a user error, not a traceback
+    assert "--kinematics" in capsys.readouterr().err
 
 
 def test_run_with_your_jointreaction_file_uses_it_and_prints_the_estimate_beside_it(tmp_path, capsys):

@@ -205,7 +205,11 @@ def test_a_jointreaction_file_shorter_than_the_trial_is_said(caplog):
     dyn = _stance_dynamics(n=9)
     with caplog.at_level("WARNING"):
         loads = knee_loads_from_trial(SimpleNamespace(joint_reaction=table("r", [-2500.0] * 4, [0.0] * 4)), dynamics=dyn)
-    assert len(loads.time) == 4 and "covers 0-0.03 s of the analysed 0-0.08 s" in caplog.text
+    assert "covers 0-0.03 s of the analysed 0-0.08 s: F_axial is the muscle-group estimate" in caplog.text
+    np.testing.assert_array_equal(loads.time, dyn.time)  # every analysed frame keeps its loads
+    np.testing.assert_array_equal(loads.from_file, [True] * 4 + [False] * 5)
+    np.testing.assert_allclose(loads.F_axial[:4], 2500.0)
+    np.testing.assert_array_equal(loads.F_axial[4:], loads.F_estimate[4:])
 
 
 def test_a_jointreaction_file_longer_than_the_window_is_cropped_to_it():

@@ -1,0 +1,54 @@
+"""The peaks a run reports are its braced knee's, in its gait cycle: subject01 on Gait2392 analysed
+over 0.5-2.5 s holds the right knee's cycle (0.62-1.85 s) and part of the next stance, whose
+medial peak is higher. The summary's peaks are the cycle's, and the unloading stage's first and
+second MCF peaks (Table 1's "at the second peak") lie in the first and second half of the
+cycle's stance."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def gait2392_right(tmp_path_factory):
+    from pipeline.config import default_config
+    from pipeline.job import compute_stages, config_for, shipped_spec, summarise
+
+    spec = dataclasses.replace(shipped_spec("gait2392_walk1"), side="r", joint_reaction=None)
+    outputs = compute_stages(spec, config_for(spec, default_config()))
+    return spec, outputs, summarise(spec, outputs, tmp_path_factory.mktemp("s") / "x.h5", 0.0)
+
+
+def test_the_window_holds_a_higher_medial_peak_outside_the_cycle(gait2392_right):
+    _, outputs, _ = gait2392_right
+    contact, events = outputs.stages["contact"], outputs.stages["ingest"].events
+    outside = (contact.time < events.cycle_start) | (contact.time > events.cycle_end)
+    assert outside.sum() > 10
+    assert np.max(contact.MCF[outside]) > np.max(contact.MCF[~outside])  # what the test is about
+
+
+def test_the_summary_peaks_are_the_cycles(gait2392_right):
+    spec, outputs, row = gait2392_right
+    contact, events = outputs.stages["contact"], outputs.stages["ingest"].events
+    cycle = (contact.time >= events.cycle_start) & (contact.time <= events.cycle_end)
+    assert row.peak_mcf_n == pytest.approx(np.max(contact.MCF[cycle]), rel=1e-12)
+    assert row.peak_lcf_n == pytest.approx(np.max(contact.LCF[cycle]), rel=1e-12)
+    assert row.peak_total_bw * spec.mass * 9.80665 == pytest.approx(np.max(contact.F_axial[cycle]), rel=1e-9)
+
+
+def test_the_two_mcf_peaks_are_in_the_cycles_stance_halves(gait2392_right):
+    from pipeline.gait_events import stance_window
+
+    _, outputs, _ = gait2392_right
+    contact, events = outputs.stages["contact"], outputs.stages["ingest"].events
+    start, end = stance_window(events)
+    middle = 0.5 * (start + end)
+    first, second = (contact.time[i] for i in outputs.stages["unloading"].peaks)
+    assert start <= first <= middle <= second <= end
+    assert events.cycle_start <= start < end < events.cycle_end
