@@ -194,12 +194,13 @@ def side_of_body(body: str) -> str | None:
 
 
 def vertical_grf(loads: list[ExternalLoad], side: str) -> tuple[np.ndarray, np.ndarray] | None:
-    """Time (s) and summed vertical force (N, ground Y) of the loads on ``side``'s bodies (None if none).
+    """Time (s) and summed vertical force (N, ground Y) of the loads on ``side``'s bodies (None if none):
+    a load's ``side`` from the model's tree when ingest set it, else its body's name.
 
     Raises UnloaderError when such a force is not expressed in ground (its vertical part
     would need the body's orientation).
     """
-    chosen = [load for load in loads if side_of_body(load.body) == side]
+    chosen = [load for load in loads if (getattr(load, "side", "") or side_of_body(load.body)) == side]
     if not chosen:
         return None
     for load in chosen:

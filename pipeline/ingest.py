@@ -80,6 +80,7 @@ def load_trial(
     model_coordinates: Iterable[str] | Mapping[str, bool] | None = None,
     gait: GaitEventConfig = GaitEventConfig(),
     window: tuple[float | None, float | None] | None = None,
+    body_sides: Mapping[str, str | None] | None = None,
 ) -> Trial:
     """Read and validate a gait trial: kinematics, external loads, optional OpenSim outputs.
 
@@ -92,6 +93,8 @@ def load_trial(
     the analysed time range (s; ``--start/--end``, a setup's ``time_range``, None for an open
     end), clipped to the kinematics; the GRF must cover it, not the whole kinematics. The
     trial keeps every kinematics row (the filter sees the whole record, as OpenSim's does).
+    ``body_sides``: the model's body → leg (:func:`pipeline.model.sides.body_sides`), so that a
+    force on ``footL`` is the left foot's; without it the body's name decides (``calcn_l``).
 
     Example
     -------
@@ -113,6 +116,8 @@ def load_trial(
     analysed = restrict_to_grf(grf, kinematics_table, analysed, window)
     check_covers(grf, kinematics_table, what="GRF", window=analysed)
     loads = read_external_loads(xml_path, grf)
+    if body_sides:
+        loads = [dataclasses.replace(load, side=body_sides.get(load.body) or "") for load in loads]
     outputs = {
         "inverse_dynamics": inverse_dynamics,
         "joint_reaction": joint_reaction,

@@ -249,6 +249,7 @@ class TrialOutputs:
 def _load_trial(spec: TrialSpec, config: RunConfig, kmodel):
     """Ingest: the spec's files, validated against the model's coordinates."""
     from pipeline.ingest import load_trial
+    from pipeline.model.sides import body_sides
 
     return load_trial(
         spec.kinematics,
@@ -262,6 +263,7 @@ def _load_trial(spec: TrialSpec, config: RunConfig, kmodel):
         model_coordinates=dict(zip(kmodel.coordinate_names, kmodel.rotational.tolist())),
         gait=config.gait,  # config_for set its side to the spec's
         window=(config.dynamics.start_time, config.dynamics.end_time),  # the GRF must cover only this
+        body_sides=body_sides(kmodel),
     )
 
 

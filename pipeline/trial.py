@@ -76,6 +76,7 @@ class ExternalLoad:
     torque: np.ndarray = quantity("N·m", "free torque (M, 3), in force_expressed_in")
     force_expressed_in: str = "ground"
     point_expressed_in: str = "ground"
+    side: str = ""  # "r"/"l": the leg of ``body`` in the model's tree ("" when not known: from its name)
 
 
 @dataclass
