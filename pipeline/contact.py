@@ -702,7 +702,7 @@ def implausible_joint_reaction(jr_force, estimate_force) -> str:
     >>> implausible_joint_reaction([30000.0], [2800.0])
     "its compressive peak is 10.7 times the IK + GRF estimate (30000 N against 2800 N): made without the static optimisation's muscle forces (forces_file)?"
     >>> implausible_joint_reaction([3.9], [2800.0])
-    'its compressive peak is 0.0014 times the IK + GRF estimate (3.9 N against 2800 N): a file in body weights or kN?'
+    'its compressive peak is 0.0014 times the IK + GRF estimate (3.9 N against 2800 N): a file in body weights or kN, or a failed optimisation?'
     """
     jr_peak, est_peak = float(np.nanmax(jr_force)), float(np.nanmax(estimate_force))
     if est_peak > 0 and jr_peak > IMPLAUSIBLE_JR_RATIO * est_peak:
@@ -711,7 +711,7 @@ def implausible_joint_reaction(jr_force, estimate_force) -> str:
                 f"(forces_file)?")
     if est_peak > 0 and jr_peak < IMPLAUSIBLY_LOW_JR_RATIO * est_peak:
         return (f"its compressive peak is {jr_peak / est_peak:.2g} times the IK + GRF estimate "
-                f"({jr_peak:.2g} N against {est_peak:.0f} N): a file in body weights or kN?")
+                f"({jr_peak:.2g} N against {est_peak:.0f} N): a file in body weights or kN, or a failed optimisation?")
     return ""
 
 

@@ -123,7 +123,8 @@ def load_trial(
         "joint_reaction": joint_reaction,
         "muscle_forces": muscle_forces,
     }
-    tables = {role: _read_output(p, kinematics_table, gait, analysed) for role, p in outputs.items()}
+    tables = {role: _read_output(p, kinematics_table, gait, analysed, allow_nan=role == "joint_reaction")
+              for role, p in outputs.items()}
     events = detect_gait_events(loads, gait, window=analysed, xml_path=xml_path, kinematics=kinematics_table)
     sources = {"kinematics": Path(kinematics), "external_loads": xml_path}
     if grf.path is not None:
@@ -226,11 +227,15 @@ def _rotational_set(model_coordinates: Iterable[str] | Mapping[str, bool] | None
 
 
 def _read_output(
-    path: str | os.PathLike | None, kinematics: Table, gait: GaitEventConfig, window: tuple[float, float]
+    path: str | os.PathLike | None, kinematics: Table, gait: GaitEventConfig, window: tuple[float, float],
+    allow_nan: bool = False,
 ) -> Table | None:
+    """An OpenSim output (ID, JointReaction, forces) that overlaps the analysed window. A
+    JointReaction file may hold NaN rows where the static optimisation failed (``allow_nan``):
+    the contact stage leaves them out."""
     if path is None:
         return None
-    table = read_storage(path, rotational=(), min_rows=gait.min_rows)  # OpenSim outputs hold no angles
+    table = read_storage(path, rotational=(), min_rows=gait.min_rows, allow_nan=allow_nan)  # OpenSim outputs hold no angles
     k0, k1 = window
     if table.time[-1] < k0 - TIME_TOLERANCE_S or table.time[0] > k1 + TIME_TOLERANCE_S:
         raise UnloaderError(

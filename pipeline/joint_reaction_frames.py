@@ -31,6 +31,37 @@ from pipeline.errors import UnloaderError
 log = logging.getLogger(__name__)
 
 AXES = ("x", "y", "z")
+BROKEN_VALUE = 1e100  # |value| above it is no load: OpenSim writes ~1e304 (and nan) where an analysis failed
+
+
+def finite_knee_rows(table, joint: str):
+    """``table`` without the rows where a ``<joint>_on_…`` column is NaN, infinite or absurd
+    (> :data:`BROKEN_VALUE`): the frames where the static optimisation behind the file failed.
+    One warning says how many; every row broken is an error naming the file.
+
+    Example
+    -------
+    >>> from pipeline.trial import Table
+    >>> t = Table(time=np.array([0.0, 0.1, 0.2]), columns=["knee_r_on_tibia_r_in_tibia_r_fy", "hip_r_on_femur_r_in_femur_r_fy"],
+    ...           data=np.array([[-900.0, 1.0], [np.nan, 2.0], [-800.0, np.nan]]), in_degrees=False)
+    >>> finite_knee_rows(t, "knee_r").time.tolist()  # the hip's NaN does not matter
+    [0.0, 0.2]
+    """
+    mine = [j for j, c in enumerate(table.columns) if c.startswith(f"{joint}_on_")]
+    if not mine:
+        return table
+    values = np.asarray(table.data[:, mine], dtype=float)
+    good = np.all(np.isfinite(values) & (np.abs(values) < BROKEN_VALUE), axis=1)
+    if good.all():
+        return table
+    if not good.any():
+        raise UnloaderError(f"no row of the {joint} columns is a finite number", file=getattr(table, "path", None))
+    log.warning("%s: %d of %d rows of the %s columns are not finite numbers (frames where the static optimisation "
+                "failed?): left out, the load interpolated across them", getattr(table, "path", None) or "JointReaction",
+                int((~good).sum()), len(good), joint)
+    rows = getattr(table, "row_lines", None)
+    return replace(table, time=np.asarray(table.time)[good], data=np.asarray(table.data)[good],
+                   row_lines=None if rows is None else np.asarray(rows)[good])
 
 
 def reaction_layouts(columns, joint: str, bodies) -> list[tuple[str, str]]:
@@ -113,6 +144,8 @@ def knee_reaction_in_tibia(table, kmodel, dynamics, side: str):
     knee = kmodel.knee
     joint, tibia, femur = knee.joint_name or f"knee_{side}", knee.tibia_body, knee.femur_body
     wanted = [f"{joint}_on_{tibia}_in_{tibia}_f{a}" for a in AXES]
+    if table is not None:
+        table = finite_knee_rows(table, joint)
     if table is None or all(c in table.columns for c in wanted):
         return table
     bodies = list(kmodel.body_names)

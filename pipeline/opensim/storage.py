@@ -158,12 +158,15 @@ def read_storage(
     *,
     rotational: Iterable[str] | None = None,
     min_rows: int = 1,
+    allow_nan: bool = False,
 ) -> Table:
     """Read an OpenSim ``.mot``/``.sto`` file into a :class:`~pipeline.trial.Table` (SI units).
 
     ``rotational``: names of the rotational coordinates (the model knows them); None uses
     :func:`is_rotational_name`. Only rotational columns are converted to rad when the file
-    declares ``inDegrees=yes``. ``min_rows``: fewer data rows is an error.
+    declares ``inDegrees=yes``. ``min_rows``: fewer data rows is an error. ``allow_nan``: a
+    ``nan``/``inf`` data cell is read as NaN/inf (OpenSim writes them where an analysis failed
+    on a frame, e.g. a static optimisation) instead of being an error; time must stay finite.
 
     Raises UnloaderError (file, line, column) for: a missing file, no ``endheader``, a bad
     header value, legacy header counts OpenSim would misread (module docstring), a first column
@@ -195,7 +198,7 @@ def read_storage(
     separator = _separator_of(lines[column_index])
     raw_names = _split_fields(lines[column_index], separator)
     names = _column_names(raw_names, path, column_index + 1)
-    fast = _parse_block(body, separator, len(names)) if body is not None else None
+    fast = _parse_block(body, separator, len(names)) if body is not None and not allow_nan else None
     if fast is not None:  # a large plain block, by pandas' C reader
         values, block_lines = fast
         row_lines = block_lines + (column_index + 1)
@@ -204,7 +207,7 @@ def read_storage(
             text = _decode_text(raw, path)
         lines = lines if body is None else _split_lines(text)
         rows = [(number, text) for number, text in enumerate(lines[column_index + 1 :], column_index + 2) if text.strip()]
-        values = _parse_numbers(rows, separator, names, path)
+        values = _parse_numbers(rows, separator, names, path, allow_nan)
         row_lines = np.array([number for number, _ in rows], dtype=int)
     _check_counts(header, key_lines, len(row_lines), len(names), path, column_index + 1)
     if len(row_lines) < min_rows:
@@ -503,7 +506,8 @@ def _column_names(raw_names: list[str], path: Path, line: int) -> list[str]:
     return names
 
 
-def _parse_numbers(rows: list[tuple[int, str]], separator: str | None, names: list[str], path: Path) -> np.ndarray:
+def _parse_numbers(rows: list[tuple[int, str]], separator: str | None, names: list[str], path: Path,
+                   allow_nan: bool = False) -> np.ndarray:
     """The (rows, columns) numbers: numpy's C parser, then a line-by-line check to locate problems."""
     n_columns = len(names)
     if not rows:
@@ -511,7 +515,7 @@ def _parse_numbers(rows: list[tuple[int, str]], separator: str | None, names: li
     values = _parse_fast(rows, separator, n_columns)
     if values is not None:
         return values
-    return _parse_line_by_line(rows, separator, names, path)
+    return _parse_line_by_line(rows, separator, names, path, allow_nan)
 
 
 _NUMBER_CHARS = str.maketrans("", "", "0123456789+-.eE \t\r\n,")
@@ -545,7 +549,8 @@ def _parse_fast(rows: list[tuple[int, str]], separator: str | None, n_columns: i
     return values
 
 
-def _parse_line_by_line(rows: list[tuple[int, str]], separator: str | None, names: list[str], path: Path) -> np.ndarray:
+def _parse_line_by_line(rows: list[tuple[int, str]], separator: str | None, names: list[str], path: Path,
+                        allow_nan: bool = False) -> np.ndarray:
     values = np.empty((len(rows), len(names)))
     for index, (number, line) in enumerate(rows):
         cells = _split_fields(line, separator)
@@ -557,17 +562,19 @@ def _parse_line_by_line(rows: list[tuple[int, str]], separator: str | None, name
                 line=number,
             )
         for column, cell in enumerate(cells):
-            values[index, column] = _number(cell, path, number, column + 1, names[column])
+            values[index, column] = _number(cell, path, number, column + 1, names[column], allow_nan and column > 0)
     return values
 
 
-def _number(cell: str, path: Path, line: int, column: int, name: str) -> float:
+def _number(cell: str, path: Path, line: int, column: int, name: str, allow_nan: bool = False) -> float:
     if _NUMBER.fullmatch(cell):
         value = float(cell)
-        if math.isfinite(value):
+        if math.isfinite(value) or allow_nan:
             return value
         raise UnloaderError(f"{cell!r} in column {name!r} overflows to infinity", file=path, line=line, column=column)
     if _NON_FINITE.fullmatch(cell):
+        if allow_nan:
+            return float(cell)
         raise UnloaderError(f"{cell!r} in column {name!r} is not a finite number", file=path, line=line, column=column)
     if cell == "":
         raise UnloaderError(f"empty cell in column {name!r}", file=path, line=line, column=column)

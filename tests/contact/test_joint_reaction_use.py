@@ -110,7 +110,7 @@ def test_a_file_far_below_the_estimate_is_set_aside(tmp_path, caplog):
     with caplog.at_level(logging.WARNING):
         code, contact = _run(tmp_path, path)
     assert code == 0 and contact.sources["F_axial"].startswith("muscle-group estimate")
-    assert any("set aside" in r.message and "a file in body weights or kN?" in r.message for r in caplog.records)
+    assert any("set aside" in r.message and "a file in body weights or kN" in r.message for r in caplog.records)
 
 
 def test_frames_the_file_does_not_cover_get_the_estimate(tmp_path, caplog):
@@ -132,3 +132,42 @@ def test_frames_the_file_does_not_cover_get_the_estimate(tmp_path, caplog):
     np.testing.assert_allclose(cut.F_axial[in_file], whole.F_axial[in_file], rtol=0, atol=1e-9)
     np.testing.assert_allclose(cut.F_axial[~in_file], cut.F_estimate[~in_file], rtol=0, atol=1e-9)
     assert (~in_file).sum() > 10 and "the muscle-group estimate outside" in cut.sources["F_axial"]
+
+
+def _with_cells(tmp_path, name: str, edits: list[tuple[str, int, str]]) -> Path:
+    """The shipped JointReaction file with each (column, data row, cell text) of ``edits`` written in."""
+    lines = JR.read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.strip().lower() == "endheader") + 2
+    names = lines[start - 1].split("\t")
+    for column, row, cell in edits:
+        cells = lines[start + row].split("\t")
+        cells[names.index(column)] = cell
+        lines[start + row] = "\t".join(cells)
+    path = tmp_path / name
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_rows_where_the_optimisation_failed_are_left_out(tmp_path, caplog):
+    """OpenSim writes nan (and ~1e304) on the frames where static optimisation failed: those rows
+    of the knee's columns are left out and the load interpolated across them."""
+    table = read_storage(JR)
+    broken = [20, 21, 40]
+    path = _with_cells(tmp_path, "broken.sto", [(FY, 20, "nan"), (FY, 21, "-nan"),
+                                                ("knee_r_on_tibia_r_in_tibia_r_mx", 40, "4.4e304")])
+    with caplog.at_level(logging.WARNING):
+        code, contact = _run(tmp_path, path, name="nan")
+    assert code == 0 and contact.sources["F_axial"].startswith("OpenSim JointReaction")
+    assert any(f"3 of {len(table.time)} rows of the knee_r columns are not finite" in r.message for r in caplog.records)
+    keep = np.ones(len(table.time), bool)
+    keep[broken] = False
+    inside = (contact.time >= table.time[0]) & (contact.time <= table.time[-1])
+    expected = np.interp(contact.time[inside], table.time[keep], -table.column(FY)[keep])
+    np.testing.assert_allclose(contact.F_axial[inside], expected, rtol=1e-12)
+
+
+def test_a_nan_in_another_joints_column_does_not_matter(tmp_path, caplog):
+    path = _with_cells(tmp_path, "hip_nan.sto", [("hip_r_on_femur_r_in_femur_r_fy", 5, "nan")])
+    with caplog.at_level(logging.WARNING):
+        code, _ = _run(tmp_path, path, name="hip")
+    assert code == 0 and not any("not finite" in r.message for r in caplog.records)
