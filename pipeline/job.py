@@ -491,6 +491,25 @@ def _check_against_your_inverse_dynamics(spec: TrialSpec, kmodel, trial, dynamic
             "relative": agreement.relative.tolist()}
 
 
+def _check_wild_angles(spec: TrialSpec, config: RunConfig, kmodel, trial) -> None:
+    """A rotational coordinate the model moves by (not a coupler's dependent, which the model
+    recomputes) beyond ``[gait] max_abs_angle_rad`` is refused: one column written in degrees in a
+    radians file turns that joint by tens of radians and every load after it is wrong. (Ingest
+    only warns when a few columns are wild: they may be such dependents, e.g. a patella angle.)"""
+    from pipeline.knee_compression import coupler_constraints
+
+    dependent = {c.dependent for c in coupler_constraints(spec.model)}
+    rotational = dict(zip(kmodel.coordinate_names, kmodel.rotational.tolist()))
+    limit = config.gait.max_abs_angle_rad
+    for j, name in enumerate(trial.coordinate_names):
+        if rotational.get(name) and name not in dependent:
+            peak = float(np.max(np.abs(trial.coordinates[:, j]), initial=0.0))
+            if peak > limit:
+                raise UnloaderError(
+                    f"{name!r} reaches {peak:.4g} rad, more than {limit:.4g}: this column looks like degrees in a "
+                    f"file read as radians; convert it (or the whole file, with inDegrees=yes)", file=spec.kinematics)
+
+
 def _check_cycle_coverage(spec: TrialSpec, config: RunConfig, trial, time) -> float:
     """Percent of the braced foot's gait cycle the loads cover; too little is an error, little a warning."""
     covered = _cycle_coverage_pct(trial, time)
@@ -574,6 +593,7 @@ def _compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     _check_sample_rates(spec, trial)
     _check_subject_and_loads(spec, trial, kmodel)
     _check_knee_coordinates(spec, kmodel, trial)
+    _check_wild_angles(spec, config, kmodel, trial)
     coverage = _check_cycle_coverage(spec, config, trial, _analysed_time(trial, config))  # before the costly stages
     dynamics = inverse_dynamics(trial, kmodel, config.dynamics)
     id_check = _check_against_your_inverse_dynamics(spec, kmodel, trial, dynamics)
