@@ -681,6 +681,8 @@ def _loads_from_joint_reaction_force(jr: KneeLoads, table, cfg: ContactConfig, m
 
 
 IMPLAUSIBLE_JR_RATIO = 2.5  # JointReaction peak / estimate peak: SO of generic models runs 1.0-1.3x (subject01 1.11, Gait2392 1.05)
+MIN_SHAPE_CORRELATION = 0.3  # JointReaction vs estimate over the same frames: SO files give 0.96-0.97 (subject01, Gait2392)
+MIN_FRAMES_FOR_SHAPE = 10
 IMPLAUSIBLY_LOW_JR_RATIO = 0.4  # below it, a file in body weights or kN, or without the muscles: in vivo is ~0.6-0.8x the estimate
 
 
@@ -693,7 +695,8 @@ def implausible_joint_reaction(jr_force, estimate_force) -> str:
     of body weights. A peak more than 2.5 times the estimate's is implausible, and so is one below
     0.4 times it: the load of the bones and muscles is at least the estimate's ~60 % that
     instrumented implants measure (2.2-2.6 BW against 3-4 BW), and a file divided by the body
-    weight or written in kN peaks at a thousandth.
+    weight or written in kN peaks at a thousandth. A force whose course does not follow the
+    estimate's (Pearson r < 0.3; SO files give 0.96-0.97) is on another clock or of another trial.
 
     Example
     -------
@@ -712,6 +715,12 @@ def implausible_joint_reaction(jr_force, estimate_force) -> str:
     if est_peak > 0 and jr_peak < IMPLAUSIBLY_LOW_JR_RATIO * est_peak:
         return (f"its compressive peak is {jr_peak / est_peak:.2g} times the IK + GRF estimate "
                 f"({jr_peak:.2g} N against {est_peak:.0f} N): a file in body weights or kN, or a failed optimisation?")
+    jr, est = np.asarray(jr_force, dtype=float), np.asarray(estimate_force, dtype=float)
+    if jr.size >= MIN_FRAMES_FOR_SHAPE and np.std(jr) > 0 and np.std(est) > 0:
+        r = float(np.corrcoef(jr, est)[0, 1])
+        if r < MIN_SHAPE_CORRELATION:
+            return (f"its compressive force does not follow the IK + GRF estimate's course over the gait cycle "
+                    f"(r = {r:.2f}; static optimisation gives 0.9 or more): on another clock than the kinematics?")
     return ""
 
 

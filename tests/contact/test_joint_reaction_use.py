@@ -171,3 +171,17 @@ def test_a_nan_in_another_joints_column_does_not_matter(tmp_path, caplog):
     with caplog.at_level(logging.WARNING):
         code, _ = _run(tmp_path, path, name="hip")
     assert code == 0 and not any("not finite" in r.message for r in caplog.records)
+
+
+def test_a_file_on_another_clock_is_set_aside(tmp_path, caplog):
+    """The file's time shifted by a quarter of a stride (its 0 at the trial's 0.3 s, say): its force
+    no longer follows the IK + GRF estimate's course (r < 0.3; the true file gives 0.96)."""
+    table = read_storage(JR)
+    path = _write(tmp_path, "shifted.sto", dataclasses.replace(table, time=table.time + 0.3, row_lines=None))
+    _, true = _run(tmp_path, JR, name="true")
+    inside = (true.time >= table.time[0]) & (true.time <= table.time[-1])
+    assert np.corrcoef(true.F_axial[inside], true.F_estimate[inside])[0, 1] > 0.9
+    with caplog.at_level(logging.WARNING):
+        code, contact = _run(tmp_path, path, name="shifted")
+    assert code == 0 and contact.sources["F_axial"].startswith("muscle-group estimate")
+    assert any("does not follow the IK + GRF estimate" in r.message for r in caplog.records)
