@@ -177,7 +177,8 @@ def restrict_to_grf(
     recording's IK often runs longer than the force plates'); a user who gave no window means
     "the part the loads cover". An end given explicitly (``--start/--end``, a setup's
     ``time_range``) is kept: :func:`check_covers` then refuses it if the GRF does not cover it.
-    One warning when the window is restricted.
+    One warning when the window is restricted by more than a couple of kinematics frames (an
+    info line for the records' edges).
 
     Example
     -------
@@ -204,8 +205,12 @@ def restrict_to_grf(
         return analysed
     if not new_start < new_end:  # no overlap at all: check_covers says so, naming both records
         return analysed
-    log.warning(
-        "%s spans %g-%g s but the GRF (%s) only %g-%g s: analysing %g-%g s, the part the GRF covers "
+    cut = (new_start - start) + (end - new_end)
+    edges = step > 0 and cut <= 2.5 * step and cut <= 0.01 * (end - start)  # a frame or two of a long record
+    level = logging.INFO if edges else logging.WARNING
+    log.log(
+        level,
+        "%s spans %g-%g s but the GRF (%s) %g-%g s: analysing %g-%g s, the part the GRF covers "
         "(give --start/--end or the setup's time_range to choose another)",
         kinematics.path or "kinematics", float(kinematics.time[0]), float(kinematics.time[-1]),
         grf.path or "GRF", g0, g1, new_start, new_end,
