@@ -646,13 +646,13 @@ def _compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
 def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: float) -> TrialSummary:
     """The cohort-summary row of one computed trial. Peaks are over the braced gait cycle's frames
     (all frames when fewer than two fall in it): a stance of another stride in the trial is not
-    this knee's cycle; lift-off and tissue moment over its stance frames."""
+    this knee's cycle; lift-off and tissue moment over the cycle's stance frames."""
     contact, unloading = outputs.stages["contact"], outputs.stages["unloading"]
     sweep = outputs.stages["control_sweep"]
     case = unloading.chosen or unloading.medial_minimum
     body_weight = spec.mass * STANDARD_GRAVITY
-    stance = _stance_frames(contact, outputs.stages["ingest"], spec.side)
     cycle = _cycle_frames(contact.time, outputs.stages["ingest"].events)
+    stance = _stance_frames(contact, outputs.stages["ingest"], spec.side) & cycle
 
     def peak(values) -> float:
         return float(np.max(np.asarray(values)[cycle]))
