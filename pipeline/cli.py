@@ -340,7 +340,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     run = compare.read_run(args.results)
     measured = compare.read_measured(args.measured, compare.parse_columns(args.columns), args.unit, args.x,
                                      body_weight_n=run.mass_kg * compare.STANDARD_GRAVITY, side=run.side)
-    result = compare.compare_run(run, measured, time_offset=args.time_offset)
+    result = compare.compare_run(run, measured, time_offset=args.time_offset, over=args.over)
     print(compare.format_comparison(result))
     if not args.no_plot:
         figure = args.figure or Path(args.results).with_name(Path(args.results).stem + "_compare.png")
@@ -554,6 +554,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="abscissa: time in s, %% gait cycle, a 0-1 fraction of it or %% stance [default: detected]")
     cmp.add_argument("--time-offset", type=float, default=None, metavar="S",
                      help="seconds added to the measured time (a file on its own clock: its 0 at the trial's S)")
+    cmp.add_argument("--over", choices=("cycle", "stance", "window"), default="cycle",
+                     help="what is scored: the run's gait cycle (heel strike to heel strike), its stance, or every "
+                          "measured sample in the run's window [default: cycle]")
     cmp.add_argument("--figure", type=Path, default=None, help="PNG path [default: beside the results file]")
     cmp.add_argument("--no-plot", action="store_true", help="skip the figure")
     _add_common(cmp)

@@ -63,11 +63,23 @@ class CurveMetrics:
     samples: int
 
 
-def peak_pair(x, y, loaded_fraction: float = 0.2, span=None) -> tuple[int, int]:
-    """Indices of the first and second peak of ``y``: maxima of the two halves of its loaded span.
+PEAK_PROMINENCE = 0.1  # a local maximum is a peak when it stands out by this share of the curve's range
 
-    The span is where ``y`` exceeds ``loaded_fraction · max(y)`` (first to last such sample),
-    or ``span = (i0, i1)`` given; it is split at the middle of its x range.
+
+def peak_pair(x, y, loaded_fraction: float = 0.2, span=None, stance=None) -> tuple[int, int]:
+    """Indices of the first and second peak of ``y``: the maxima of the two halves of stance.
+
+    ``stance = (heel strike, toe off)`` in the units of ``x`` (s, % cycle or % stance): the first
+    peak is the highest local maximum in its first half (loading response, mid-stance), the
+    second in its second half (terminal stance), as the in-vivo literature defines them (Kutzner
+    et al. 2010, J Biomech 43:2164). A local maximum counts when its prominence is at least
+    ``PEAK_PROMINENCE`` of the curve's range (``scipy.signal.find_peaks``: noise and the rising
+    flank of the other peak at the middle of stance are not peaks); a half without one gives its
+    maximum. An empty half (no sample of ``x`` in it) gives -1.
+
+    Without ``stance`` (a curve with no gait events), the halves are those of ``y``'s loaded
+    span: where ``y`` exceeds ``loaded_fraction · max(y)`` (first to last such sample), or
+    ``span = (i0, i1)`` given; wrong when swing or heel strike carry more than that fraction.
 
     Example
     -------
@@ -75,9 +87,39 @@ def peak_pair(x, y, loaded_fraction: float = 0.2, span=None) -> tuple[int, int]:
     >>> y = np.exp(-((x - 0.25) / 0.08) ** 2) + 0.8 * np.exp(-((x - 0.7) / 0.08) ** 2)
     >>> peak_pair(x, y)
     (25, 70)
+
+    A gait cycle (0-1) with stance 0-0.6, peaks at 0.15 and 0.45 and 0.3 in swing: the loaded
+    span is the whole cycle, its middle 0.5, and its "second peak" the shoulder at 0.51.
+
+    >>> y = np.exp(-((x - 0.15) / 0.06) ** 2) + 0.9 * np.exp(-((x - 0.45) / 0.06) ** 2) + 0.3
+    >>> peak_pair(x, y), peak_pair(x, y, stance=(0.0, 0.6))
+    ((15, 51), (15, 45))
+
+    A first peak lower than the rising flank of the second at the middle of stance is still the
+    first peak (a local maximum), not the flank's end:
+
+    >>> y = 0.6 * np.exp(-((x - 0.12) / 0.05) ** 2) + 1.0 * np.exp(-((x - 0.40) / 0.08) ** 2)
+    >>> peak_pair(x, y, stance=(0.0, 0.6))
+    (12, 40)
     """
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
+    if stance is not None:
+        from scipy.signal import find_peaks
+
+        heel_strike, toe_off = stance
+        middle = 0.5 * (heel_strike + toe_off)
+        halves = (np.flatnonzero((x >= heel_strike) & (x <= middle)), np.flatnonzero((x > middle) & (x <= toe_off)))
+        maxima, _ = find_peaks(y, prominence=PEAK_PROMINENCE * (np.max(y) - np.min(y)))
+
+        def peak_in(half):
+            if len(half) == 0:
+                return -1
+            local = maxima[(maxima >= half[0]) & (maxima <= half[-1])]
+            candidates = local if len(local) else half
+            return int(candidates[np.argmax(y[candidates])])
+
+        return peak_in(halves[0]), peak_in(halves[1])
     if span is None:
         loaded = np.flatnonzero(y > loaded_fraction * np.max(y))
         if len(loaded) == 0:
@@ -92,8 +134,12 @@ def peak_pair(x, y, loaded_fraction: float = 0.2, span=None) -> tuple[int, int]:
     return int(first[np.argmax(y[first])]), int(second[np.argmax(y[second])])
 
 
-def compare_curves(x, model, measured, loaded_fraction: float = 0.2) -> CurveMetrics:
+def compare_curves(x, model, measured, loaded_fraction: float = 0.2, stance=None) -> CurveMetrics:
     """RMSE, Pearson r and the two peak errors of ``model`` against ``measured`` on the same x (BW).
+
+    Peaks (:func:`peak_pair`): with ``stance = (heel strike, toe off)`` (x units) each curve's
+    maxima over the first and the second half of stance, the same halves for both; without it the
+    halves of the measured curve's loaded span. A half without samples gives NaN peaks.
 
     Example
     -------
@@ -107,29 +153,39 @@ def compare_curves(x, model, measured, loaded_fraction: float = 0.2) -> CurveMet
     b = np.asarray(measured, dtype=float)
     if not (a.shape == b.shape == x.shape) or len(x) < 3:
         raise UnloaderError(f"curves to compare need the same >= 3 samples, got {a.shape}, {b.shape} on {x.shape}")
-    loaded = np.flatnonzero(b > loaded_fraction * np.max(b))
-    if len(loaded) == 0:
-        raise UnloaderError("the measured curve is never loaded: no peaks to compare")
-    span = (int(loaded[0]), int(loaded[-1]))
-    mb = peak_pair(x, b, span=span)
-    ma = peak_pair(x, a, span=span)
+    if stance is None:
+        loaded = np.flatnonzero(b > loaded_fraction * np.max(b))
+        if len(loaded) == 0:
+            raise UnloaderError("the measured curve is never loaded: no peaks to compare")
+        span = (int(loaded[0]), int(loaded[-1]))
+        mb, ma = peak_pair(x, b, span=span), peak_pair(x, a, span=span)
+    else:
+        mb, ma = peak_pair(x, b, stance=stance), peak_pair(x, a, stance=stance)
+
+    def at(values, i):
+        return float(values[i]) if i >= 0 else float("nan")
+
     r = float(np.corrcoef(a, b)[0, 1]) if np.std(a) > 0 and np.std(b) > 0 else float("nan")
     return CurveMetrics(
         rmse_bw=float(np.sqrt(np.mean((a - b) ** 2))),
         r=r,
-        first_peak_error_bw=float(a[ma[0]] - b[mb[0]]),
-        second_peak_error_bw=float(a[ma[1]] - b[mb[1]]),
-        first_peak_dt=float(x[ma[0]] - x[mb[0]]),
-        second_peak_dt=float(x[ma[1]] - x[mb[1]]),
-        measured_peaks_bw=(float(b[mb[0]]), float(b[mb[1]])),
-        model_peaks_bw=(float(a[ma[0]]), float(a[ma[1]])),
+        first_peak_error_bw=at(a, ma[0]) - at(b, mb[0]),
+        second_peak_error_bw=at(a, ma[1]) - at(b, mb[1]),
+        first_peak_dt=at(x, ma[0]) - at(x, mb[0]),
+        second_peak_dt=at(x, ma[1]) - at(x, mb[1]),
+        measured_peaks_bw=(at(b, mb[0]), at(b, mb[1])),
+        model_peaks_bw=(at(a, ma[0]), at(a, ma[1])),
         samples=len(x),
     )
 
 
 @dataclass
 class Comparison:
-    """Model vs measured compartment forces on the measured samples (BW), with the metrics."""
+    """Model vs measured compartment forces on the measured samples (BW), with the metrics.
+
+    ``over`` names the part of the gait cycle scored ("gait cycle", "stance", "run's window");
+    ``stance`` is the (heel strike, toe off) the peaks are taken in, x units (None: loaded span).
+    """
 
     x: np.ndarray
     x_kind: str  # "time" (s), "percent" (% gait cycle) or "stance" (% stance)
@@ -137,15 +193,21 @@ class Comparison:
     measured: dict[str, np.ndarray]
     metrics: dict[str, CurveMetrics]
     notes: list[str] = field(default_factory=list)
+    over: str = "run's window"
+    stance: tuple[float, float] | None = None
 
 
 def compare_forces(model_x, model_curves: dict, measured_x, measured_curves: dict, loaded_fraction: float = 0.2,
-                   x_kind: str = "time", min_fraction: float = 0.5) -> Comparison:
+                   x_kind: str = "time", min_fraction: float = 0.5, scored=None, over: str = "run's window",
+                   stance=None) -> Comparison:
     """Every compartment present in both: the model interpolated onto the measured x inside its range.
 
-    Curves in BW; ``model_x`` and ``measured_x`` in the same unit (s, or % cycle). A NaN in a
-    measured curve is a missing sample (a telemetry dropout): each compartment is compared on
-    its own samples with a number, refused when fewer than ``min_fraction`` of them are left.
+    Curves in BW; ``model_x`` and ``measured_x`` in the same unit (s, or % cycle). Only the
+    measured samples inside the run and inside ``scored = (x0, x1)`` (the part of the cycle
+    named ``over``; None: all) are compared; notes count those left out. ``stance`` (heel
+    strike, toe off; x units) places the peaks (:func:`compare_curves`). A NaN in a measured
+    curve is a missing sample (a telemetry dropout): each compartment is compared on its own
+    samples with a number, refused when fewer than ``min_fraction`` of them are left.
 
     Example
     -------
@@ -156,10 +218,13 @@ def compare_forces(model_x, model_curves: dict, measured_x, measured_curves: dic
     """
     mx = np.asarray(model_x, dtype=float)
     sx = np.asarray(measured_x, dtype=float)
-    inside = (sx >= mx.min()) & (sx <= mx.max())
+    in_run = (sx >= mx.min()) & (sx <= mx.max())
+    in_scored = np.ones_like(in_run) if scored is None else (sx >= scored[0]) & (sx <= scored[1])
+    inside = in_run & in_scored
     if inside.sum() < 3:
+        where = "the run" if scored is None else f"the run's {over} ({scored[0]:.4g}-{scored[1]:.4g})"
         raise UnloaderError(
-            f"the measured curve ({sx.min():g}-{sx.max():g}) and the run ({mx.min():g}-{mx.max():g}) "
+            f"the measured curve ({sx.min():g}-{sx.max():g}) and {where} (run {mx.min():g}-{mx.max():g}) "
             f"overlap in fewer than 3 samples: check the time base (s or % gait cycle)"
         )
     common = [k for k in COMPARTMENTS if k in model_curves and k in measured_curves]
@@ -168,22 +233,30 @@ def compare_forces(model_x, model_curves: dict, measured_x, measured_curves: dic
     x = sx[inside]
     model = {k: np.interp(x, mx, np.asarray(model_curves[k], dtype=float)) for k in common}
     measured = {k: np.asarray(measured_curves[k], dtype=float)[inside] for k in common}
-    notes = [] if inside.all() else [f"{int((~inside).sum())} measured samples outside the run's window were left out"]
+    notes = []
+    if not in_scored.all():
+        notes.append(f"{int((~in_scored).sum())} of {len(sx)} measured samples outside the run's {over} "
+                     f"({scored[0]:.4g}-{scored[1]:.4g} {X_UNITS[x_kind]}) were left out (--over chooses what is scored)")
+    if not in_run[in_scored].all():
+        notes.append(f"{int((~in_run & in_scored).sum())} measured samples outside the run's window were left out")
     metrics = {}
     for k in common:
         ok = np.isfinite(measured[k])
         if ok.sum() < max(3, min_fraction * len(x)):
             raise UnloaderError(
-                f"the measured {k} curve has numbers in {int(ok.sum())} of its {len(x)} samples in the run's window: "
+                f"the measured {k} curve has numbers in {int(ok.sum())} of its {len(x)} samples in the run's {over}: "
                 f"too few to compare (at least {100 * min_fraction:.0f} % are needed)")
         if not np.max(measured[k][ok]) > 0:
-            raise UnloaderError(f"the measured {k} curve is never loaded in the run's window: no peaks to compare")
+            raise UnloaderError(f"the measured {k} curve is never loaded in the run's {over}: no peaks to compare")
         if not ok.all():
             widest = float(np.max(np.diff(x[ok]))) if ok.sum() > 1 else 0.0
             notes.append(f"{k}: compared on the {int(ok.sum())} of {len(x)} samples with a number "
                          f"(widest interval without one {widest:.3g} {X_UNITS[x_kind]})")
-        metrics[k] = compare_curves(x[ok], model[k][ok], measured[k][ok], loaded_fraction)
-    return Comparison(x, x_kind, model, measured, metrics, notes)
+        metrics[k] = compare_curves(x[ok], model[k][ok], measured[k][ok], loaded_fraction, stance)
+        if stance is not None and not all(np.isfinite(metrics[k].measured_peaks_bw)):
+            notes.append(f"{k}: no measured sample in a half of the run's stance ({stance[0]:.4g}-{stance[1]:.4g} "
+                         f"{X_UNITS[x_kind]}): that peak is NaN")
+    return Comparison(x, x_kind, model, measured, metrics, notes, over, stance)
 
 
 X_UNITS = {"time": "s", "percent": "% cycle", "stance": "% stance"}
@@ -849,13 +922,94 @@ def best_lag(x, model, measured, max_lag: float) -> tuple[float, float, float]:
     return float(shifts[i]), float(rs[i]), r_at(0.0)
 
 
+#: what ``compare_run(over=...)`` / ``unloader compare --over`` scores
+OVER = {"cycle": "gait cycle", "stance": "stance", "window": "window"}
+
+
+def run_stance(run: RunForces) -> tuple[float | None, str | None]:
+    """Toe off (s) ending the stance of the run's gait cycle, and a note when it is estimated.
+
+    Stance is the braced foot's heel strike (``cycle_start``) to its next toe off, when that toe
+    off falls inside the cycle; otherwise it is placed at ``TOE_OFF_PHASE`` (62 %) of the cycle
+    (Whittle 2007, Fig. 2.2), with a note. None without a gait cycle.
+    """
+    if run.cycle_start is None or run.cycle_end is None or not run.cycle_end > run.cycle_start:
+        return None, None
+    if run.stance_end is not None and run.cycle_start < run.stance_end < run.cycle_end:
+        return float(run.stance_end), None
+    from pipeline.gait_events import TOE_OFF_PHASE
+
+    toe_off = run.cycle_start + TOE_OFF_PHASE * (run.cycle_end - run.cycle_start)
+    return toe_off, (f"no toe off of the braced foot inside the gait cycle: its stance taken as the first "
+                     f"{100 * TOE_OFF_PHASE:.0f} % of it (Whittle 2007), {run.cycle_start:.4g}-{toe_off:.4g} s")
+
+
+def _r_inside(x, model, sx, measured, lo: float, hi: float) -> float:
+    """Pearson r of the model (on ``x``) interpolated onto the measured samples ``sx`` within lo-hi."""
+    keep = (sx >= max(lo, x[0])) & (sx <= min(hi, x[-1])) & np.isfinite(measured)
+    if keep.sum() < MIN_SAMPLES_IN_CYCLE:
+        return float("nan")
+    a, b = np.interp(sx[keep], x, model), measured[keep]
+    return float(np.corrcoef(a, b)[0, 1]) if np.std(a) > 0 and np.std(b) > 0 else float("nan")
+
+
+def _clock_from_zero(run: RunForces, model: dict, sx: np.ndarray, meas: dict, path) -> tuple[float, str]:
+    """The offset (s) of a measured time starting at 0 while the trial starts later, and a note; or refused.
+
+    Readings of its 0: the trial's clock (offset 0), the trial's first frame (offset = trial
+    start), the cycle's heel strike (offset = cycle start); or the x is % cycle. The trial's
+    clock is taken when on it the file spans the run's gait cycle (within the run's window)
+    and no other reading correlates better with the run by more than 0.2 (what a synchronised
+    telemetry export is); otherwise the file is refused, naming every reading.
+    """
+    x = np.asarray(run.time, dtype=float)
+    start = run.trial_start if run.trial_start is not None else float(x[0])
+    known = run.cycle_start is not None and run.cycle_end is not None and run.cycle_end > run.cycle_start
+    c0, c1 = (run.cycle_start, run.cycle_end) if known else (float(x[0]), float(x[-1]))
+    lo, hi = max(c0, float(x[0])), min(c1, float(x[-1]))
+    dt = float(np.median(np.diff(sx)))
+    key = next(k for k in ("total", "medial", "lateral") if k in meas)
+    readings = {0.0: "on the trial's clock", start: "0 = the trial's first frame", c0: "0 = the cycle's heel strike"}
+    r = {offset: _r_inside(x, model[key], sx + offset, meas[key], lo, hi) for offset in readings}
+    span = f"{sx[0]:g}-{sx[-1]:g} s"
+    cycle = f"the run's gait cycle {c0:.4g}-{c1:.4g} s" if known else f"the run's window {c0:.4g}-{c1:.4g} s"
+    spans = sx[-1] >= hi - 2 * dt
+    others = {o: v for o, v in r.items() if o != 0.0 and np.isfinite(v)}
+    better = {o: v for o, v in others.items() if not np.isfinite(r[0.0]) or v > r[0.0] + 0.2}
+    if spans and not better:
+        alternatives = "; ".join(f"{readings[o]} r {v:.2f} (--time-offset {o:.4g})" for o, v in others.items())
+        return 0.0, (f"the measured time ({span}) starts at 0 s, the trial at {start:.4g} s: read on the trial's clock, "
+                     f"over which it spans {cycle} ({key} r {r[0.0]:.2f}"
+                     + (f"; {alternatives})" if alternatives else ")"))
+
+    def option(offset):
+        fit = f", {key} r {r[offset]:.2f}" if np.isfinite(r[offset]) else ""
+        return f"--time-offset {offset:.4g} if {readings[offset].replace('0 = ', 'its 0 is ')}{fit}"
+
+    why = (f"on the trial's clock it does not span {cycle}" if not spans else
+           f"another reading fits much better than the trial's clock")
+    length = f" (the file lasts {sx[-1] - sx[0]:.4g} s, the cycle {c1 - c0:.4g} s)" if known else ""
+    raise UnloaderError(
+        f"the measured time ({span}) starts at 0 s, the trial at {start:.4g} s, and {why}: say which 0 it has: "
+        f"{option(start)}, {option(c0)}{length}, {option(0.0).replace('if on', 'if it is on')}, "
+        "or --x percent if it is % of the gait cycle", file=path)
+
+
 def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float = 0.2,
-                time_offset: float | None = None) -> Comparison:
+                time_offset: float | None = None, over: str = "cycle") -> Comparison:
     """The run against the measured curves, both in BW, on the measured x (s or % cycle).
 
+    ``over`` is what is scored: ``"cycle"`` (the run's gait cycle, heel strike to heel strike:
+    the measured samples outside it are left out, with a note), ``"stance"`` (its heel strike to
+    toe off) or ``"window"`` (every measured sample inside the run's analysed window). The peaks
+    are always the maxima over the first and second half of the cycle's stance (:func:`run_stance`).
+
     ``time_offset`` (s) is added to a measured time. Without it, a measured time starting at 0
-    while the trial's first frame is later is refused: that file runs on its own clock.
+    while the trial's first frame is later is read on the trial's clock when it spans the run's
+    cycle there, and refused otherwise (:func:`_clock_from_zero`).
     """
+    if over not in OVER:
+        raise UnloaderError(f"over must be one of {', '.join(OVER)}, not {over!r}")
     weight = run.mass_kg * STANDARD_GRAVITY
     model = {k: v / weight for k, v in run.curves.items()}
     units = measured.column_units or {k: measured.unit for k in measured.curves}
@@ -870,6 +1024,8 @@ def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float
     x = run.time
     sx = np.asarray(measured.x, dtype=float)
     notes = list(measured.notes)
+    toe_off, stance_note = run_stance(run)
+    known = run.cycle_start is not None and run.cycle_end is not None and run.cycle_end > run.cycle_start
     if measured.x_kind in ("percent", "stance"):
         end = run.cycle_end if measured.x_kind == "percent" else run.stance_end
         if run.cycle_start is None or end is None:
@@ -879,24 +1035,40 @@ def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float
         reference = (0.0, 100.0)
         if time_offset is not None:
             raise UnloaderError("--time-offset applies to a measured time (s), not to % gait cycle or stance")
+        if measured.x_kind == "percent":
+            stance = (0.0, float(percent_of_cycle(toe_off, run.cycle_start, run.cycle_end)))
+        else:
+            stance, stance_note = (0.0, 100.0), None
     else:
-        start = run.trial_start if run.trial_start is not None else float(run.time[0])
         if time_offset is not None:
             sx = sx + time_offset
             notes.append(f"measured time shifted by {time_offset:+g} s")
-        elif abs(sx[0]) < 1e-9 and start > max(1e-6, 2 * float(np.median(np.diff(sx)))):
-            raise UnloaderError(
-                f"the measured time starts at 0 s, the trial at {start:g} s: on its own clock it would be compared "
-                f"with the wrong part of the run; give --time-offset {start:g} if its 0 is the trial's first frame, "
-                "--time-offset 0 if it is on the trial's clock", file=measured.path)
-        known = run.cycle_start is not None and run.cycle_end is not None and run.cycle_end > run.cycle_start
+        else:
+            start = run.trial_start if run.trial_start is not None else float(run.time[0])
+            if abs(sx[0]) < 1e-9 and start > max(1e-6, 2 * float(np.median(np.diff(sx)))):
+                offset, note = _clock_from_zero(run, model, sx, meas, measured.path)
+                sx = sx + offset
+                notes.append(note)
         reference = (run.cycle_start, run.cycle_end) if known else (float(x.min()), float(x.max()))
+        stance = (run.cycle_start, toe_off) if toe_off is not None else None
+    scored = {"cycle": reference if known or measured.x_kind != "time" else None, "stance": stance, "window": None}[over]
+    if over != "window" and scored is None:
+        notes.append(f"the results file has no gait cycle: scored over the run's window, not its {OVER[over]}")
+    if stance is None:
+        notes.append("the results file has no gait cycle: peaks are the halves of the measured curve's loaded span")
+    elif stance_note:
+        notes.append(stance_note)
     check_time_base(x, sx, measured.x_kind, reference, measured.path)
-    out = compare_forces(x, model, sx, meas, loaded_fraction, measured.x_kind)
+    name = OVER[over] if scored is not None else OVER["window"]
+    out = compare_forces(x, model, sx, meas, loaded_fraction, measured.x_kind, scored=scored, over=name, stance=stance)
+    unit = X_UNITS[measured.x_kind]
+    scored_text = f"the run's {name}" + (f" ({scored[0]:.4g}-{scored[1]:.4g} {unit})" if scored is not None else "")
+    peaks_text = (f"; peaks: maxima over the first and second half of stance ({stance[0]:.4g}-{stance[1]:.4g} {unit})"
+                  if stance is not None else "")
+    notes.append(f"scored over {scored_text}{peaks_text}")
     key = next(k for k in ("total", "medial", "lateral") if k in out.metrics)
     shift, r_best, r_given = best_lag(out.x, out.model[key], out.measured[key], 0.25 * (reference[1] - reference[0]))
     if abs(shift) > 0.05 * (reference[1] - reference[0]) and r_best - r_given > 0.2:
-        unit = X_UNITS[measured.x_kind]
         notes.append(f"time base? the {key} curves agree best with the measured x moved by {shift:+.3g} {unit} "
                      f"(r {r_best:.2f} against {r_given:.2f} as given)")
     out.notes[:0] = notes

@@ -66,9 +66,9 @@ def write_csv(path, names, columns, delimiter=",", fmt="{:.10g}", units_row=None
 
 def compare_file(run_file, path, **kwargs):
     run = read_run(run_file)
-    offset = kwargs.pop("time_offset", None)
+    offset, over = kwargs.pop("time_offset", None), kwargs.pop("over", "cycle")
     measured = read_measured(path, body_weight_n=run.mass_kg * STANDARD_GRAVITY, side=run.side, **kwargs)
-    return compare_run(run, measured, time_offset=offset)
+    return compare_run(run, measured, time_offset=offset, over=over)
 
 
 def assert_identical(result, compartments=("medial", "lateral", "total")):
@@ -194,14 +194,16 @@ def measured_with_error():
 @pytest.mark.parametrize("blank", ["", "NaN", "NA", "nan", "-"])
 def test_dropouts_are_left_out_per_column(run_file, tmp_path, blank):
     """Telemetry dropouts in the medial column only: lateral keeps all its samples and its exact metrics;
-    medial's metrics move no more than the 9 missing samples (of 121) can move them."""
+    medial's metrics move no more than the 9 missing samples (of 121) can move them. Scored over the
+    run's window (--over window: all 121 samples; the default, the gait cycle, is tested below)."""
     medial, lateral = measured_with_error()
-    full = compare_file(run_file, write_csv(tmp_path / "full.csv", ("time", "medial_N", "lateral_N"), (T, medial * BW, lateral * BW)))
+    full = compare_file(run_file, write_csv(tmp_path / "full.csv", ("time", "medial_N", "lateral_N"), (T, medial * BW, lateral * BW)),
+                        over="window")
     cells = [f"{v:.10g}" for v in medial * BW]
     for i in (3, 40, 41, 42, 43, 44, 80, 81, 110):
         cells[i] = blank
     p = write_csv(tmp_path / "gap.csv", ("time", "medial_N", "lateral_N"), (T, cells, lateral * BW))
-    gapped = compare_file(run_file, p)
+    gapped = compare_file(run_file, p, over="window")
     assert gapped.metrics["lateral"].samples == 121 and gapped.metrics["medial"].samples == 112
     assert gapped.metrics["lateral"].rmse_bw == full.metrics["lateral"].rmse_bw
     assert gapped.metrics["medial"].rmse_bw == pytest.approx(full.metrics["medial"].rmse_bw, rel=0.05)
@@ -215,9 +217,11 @@ def test_a_single_nan_leaves_the_metrics_and_too_many_are_refused(run_file, tmp_
     medial = MEDIAL_BW.copy()
     medial[60] = np.nan
     assert_identical(compare_file(run_file, write_csv(tmp_path / "one.csv", ("time", "medial_BW"), (T, medial))), ("medial",))
-    medial[:80] = np.nan
-    with pytest.raises(UnloaderError, match="numbers in 41 of its 121 samples.*too few"):
+    medial[:85] = np.nan  # the run's gait cycle is samples 45-117 (73): 33 of them left
+    with pytest.raises(UnloaderError, match="numbers in 33 of its 73 samples in the run's gait cycle.*too few"):
         compare_file(run_file, write_csv(tmp_path / "many.csv", ("time", "medial_BW"), (T, medial)))
+    with pytest.raises(UnloaderError, match="numbers in 36 of its 121 samples in the run's window.*too few"):
+        compare_file(run_file, write_csv(tmp_path / "many.csv", ("time", "medial_BW"), (T, medial)), over="window")
 
 
 def test_words_in_cells_are_refused_with_line_and_column(run_file, tmp_path):
@@ -297,8 +301,11 @@ def test_a_long_recording_on_the_runs_clock_is_compared_where_they_overlap(run_f
     t = np.arange(0.0, 8.0, 0.005)  # 200 Hz from 0 s to 8 s; the trial on the same clock from 0.5 s
     p = write_csv(tmp_path / "m.csv", ("time", "medial_N"), (t, np.interp(t, T, MEDIAL_BW * BW)))
     result = compare_file(run_file, p, time_offset=0.0)
-    assert result.metrics["medial"].rmse_bw < 1e-9 and result.metrics["medial"].samples == 401
+    in_cycle = np.count_nonzero((t >= CYCLE[0]) & (t <= CYCLE[1]))
+    assert result.metrics["medial"].rmse_bw < 1e-9 and result.metrics["medial"].samples == in_cycle == 242
     assert not any(n.startswith("time base?") for n in result.notes)
+    assert any(n.startswith(f"{len(t) - 242} of {len(t)} measured samples outside the run's gait cycle") for n in result.notes)
+    assert compare_file(run_file, p, time_offset=0.0, over="window").metrics["medial"].samples == 401
 
 
 def test_a_late_measured_curve_is_flagged(run_file, tmp_path):
