@@ -4,21 +4,23 @@ What researchers do with instrumented-implant and Grand Challenge data: the medi
 and total tibiofemoral forces of a results file (``/contact``: MCF, LCF, MCF + LCF, N) against a
 ``.sto``/``.mot`` or ``.csv`` with medial/lateral/total columns over time (s) or the gait cycle
 (% or 0-1), in N, kN, lbf, kgf, BW or %BW. Everything is compared in BW (``mass ·
-STANDARD_GRAVITY`` from the results file) on the measured samples inside the run's window
-(the model curve interpolated linearly onto them); docs/compare.md says how a file is read.
+STANDARD_GRAVITY`` from the results file) on the measured samples inside the run's gait
+cycle (heel strike to heel strike of the braced foot, ``ingest/events``; or its stance, or
+the whole analysed window: ``over``), the model curve interpolated linearly onto them;
+docs/compare.md says how a file is read.
 
-Metrics per compartment (closed forms in tests/contact/test_compare.py):
+Metrics per compartment (closed forms in tests/contact/test_compare.py and test_compare_cycle.py):
 
 * ``rmse_bw`` = sqrt(mean((model − measured)²)); ``r`` = Pearson correlation;
-* first and second peak: the measured curve's loaded span (samples above ``loaded_fraction``
-  of its maximum) is split at its middle; each half's maximum, model and measured found
-  separately in that half; ``*_peak_error_bw`` = model peak − measured peak,
+* first and second peak: the highest prominent local maximum in the first and in the second
+  half of the run's stance (heel strike to toe off), the same halves for model and measured
+  (:func:`peak_pair`); ``*_peak_error_bw`` = model peak − measured peak,
   ``*_peak_dt`` = model peak position − measured peak position (s or % cycle).
 
 Reading (tests/contact/test_compare_inputs.py): units from labels or, without any, the one
 reading plausible for the run's body weight (else refused); dropouts (NaN, blank) left out per
-compartment; a measured x not on the run's (fractions, ms, a clock starting at 0) converted or
-refused, never compared silently.
+compartment; a measured x not on the run's (fractions, ms, a clock starting at 0 that does not
+span the cycle on the trial's clock) converted or refused, never compared silently.
 
 Computation (:func:`compare_curves`, :func:`compare_forces`) is apart from the I/O
 (:func:`read_measured`, :func:`read_run`, :func:`plot_comparison`).
@@ -1087,7 +1089,8 @@ def format_comparison(c: Comparison) -> str:
 
 
 def plot_comparison(c: Comparison, path) -> Path:
-    """One panel per compartment, model and measured (BW), written to ``path`` (PNG)."""
+    """One panel per compartment, model and measured (BW) over the scored samples, the run's stance
+    shaded and split at its middle (the halves the peaks are taken in), written to ``path`` (PNG)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -1100,6 +1103,9 @@ def plot_comparison(c: Comparison, path) -> Path:
     for ax, (k, m) in zip(axes[0], c.metrics.items()):
         ax.plot(c.x, c.measured[k], "k-", label="measured")
         ax.plot(c.x, c.model[k], "C0--", label="unloader")
+        if c.stance is not None:  # the stance halves the peaks are taken in
+            ax.axvspan(*c.stance, color="0.92", zorder=0, label="stance")
+            ax.axvline(0.5 * (c.stance[0] + c.stance[1]), color="0.7", lw=0.8, zorder=0)
         ax.set_title(f"{k}: RMSE {m.rmse_bw:.2f} BW, r {m.r:.2f}")
         ax.set_xlabel({"time": "time [s]", "percent": "gait cycle [%]", "stance": "stance [%]"}[c.x_kind])
         ax.set_ylabel("force [BW]")
