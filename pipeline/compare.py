@@ -1065,7 +1065,7 @@ def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float
     out = compare_forces(x, model, sx, meas, loaded_fraction, measured.x_kind, scored=scored, over=name, stance=stance)
     unit = X_UNITS[measured.x_kind]
     scored_text = f"the run's {name}" + (f" ({scored[0]:.4g}-{scored[1]:.4g} {unit})" if scored is not None else "")
-    peaks_text = (f"; peaks: maxima over the first and second half of stance ({stance[0]:.4g}-{stance[1]:.4g} {unit})"
+    peaks_text = (f"; peaks: the highest in the first and in the second half of stance ({stance[0]:.4g}-{stance[1]:.4g} {unit})"
                   if stance is not None else "")
     notes.append(f"scored over {scored_text}{peaks_text}")
     key = next(k for k in ("total", "medial", "lateral") if k in out.metrics)
