@@ -119,13 +119,16 @@ def test_reader_errors_are_one_line_user_errors(tmp_path):
         parse_columns("medial")
 
 
-def fake_results(path, time, medial, lateral, total, mass=60.0, cycle=(0.0, 1.0)):
+def fake_results(path, time, medial, lateral, total, mass=60.0, cycle=(0.0, 1.0), toe_offs=None):
     with h5py.File(path, "w") as f:
         c = f.create_group("contact")
         c["time"], c["MCF"], c["LCF"], c["F_axial"] = time, medial, lateral, total
         ingest = f.create_group("ingest")
         ingest.attrs["subject_mass"] = mass
-        ingest.create_group("events").attrs.update({"cycle_start": cycle[0], "cycle_end": cycle[1]})
+        events = ingest.create_group("events")
+        events.attrs.update({"cycle_start": cycle[0], "cycle_end": cycle[1]})
+        if toe_offs is not None:
+            events["toe_offs"] = list(toe_offs)
     return path
 
 
@@ -150,20 +153,31 @@ def test_compare_command_end_to_end(tmp_path, capsys):
 
 def test_compare_against_jam_comak_curves(tmp_path):
     """The lenhart2015 run's estimate with mesh arms against JAM's COMAK regional forces, through
-    the file readers, gives the evidence table's numbers: medial RMSE 0.42 BW (r 0.98), lateral 0.23 BW (r 0.76)."""
+    the file readers. Over JAM's whole record inside the run (``--over window``, 101 samples) the
+    evidence table's numbers: medial RMSE 0.42 BW (r 0.98), lateral 0.23 BW (r 0.76); over the
+    run's gait cycle (the default; 2 of JAM's samples, 1.26 s and 2.32 s, lie just outside it)
+    medial 0.41 BW. Peaks in the halves of the right stance (heel strike 1.263 s, toe off 1.942 s)."""
     from contact_evidence import contact_for, jam_reference
 
     c = contact_for("lenhart2015_overground17", "estimate", "mesh")
-    h5 = fake_results(tmp_path / "run.h5", c.time, c.MCF, c.LCF, c.F_axial, mass=62.0, cycle=(1.2628, 2.3105))
+    h5 = fake_results(tmp_path / "run.h5", c.time, c.MCF, c.LCF, c.F_axial, mass=62.0, cycle=(1.2628, 2.3105),
+                      toe_offs=(1.9417,))
     jam = jam_reference()
     rows = "\n".join(f"{t:.4f},{m:.3f},{l:.3f},{s:.3f}" for t, m, l, s in zip(jam["time"], jam["medial"], jam["lateral"], jam["total"]))
     measured = read_measured(write(tmp_path / "jam.csv", "time,medial_N,lateral_N,total_N\n" + rows + "\n"))
+    window = compare_run(read_run(h5), measured, over="window")
+    assert window.metrics["medial"].rmse_bw == pytest.approx(0.42, abs=0.005) and window.metrics["medial"].r == pytest.approx(0.98, abs=0.01)
+    assert window.metrics["lateral"].rmse_bw == pytest.approx(0.23, abs=0.005) and window.metrics["lateral"].r == pytest.approx(0.76, abs=0.01)
+    assert window.metrics["medial"].samples == 101
     result = compare_run(read_run(h5), measured)
-    assert result.metrics["medial"].rmse_bw == pytest.approx(0.42, abs=0.01) and result.metrics["medial"].r == pytest.approx(0.98, abs=0.01)
-    assert result.metrics["lateral"].rmse_bw == pytest.approx(0.23, abs=0.01) and result.metrics["lateral"].r == pytest.approx(0.76, abs=0.01)
+    assert result.metrics["medial"].samples == 99 and result.metrics["medial"].rmse_bw == pytest.approx(0.41, abs=0.005)
+    assert result.metrics["lateral"].rmse_bw == pytest.approx(0.23, abs=0.005)
     assert result.metrics["total"].r == pytest.approx(0.96, abs=0.01)
     # JAM's second medial peak is higher than ours (COMAK's gastrocnemius carries the knee flexion)
     assert result.metrics["medial"].second_peak_error_bw < 0
+    # the first peak is in early stance, not the second's shoulder (the old loaded-span split gave 3.64 and 3.61 BW)
+    first, second = result.metrics["medial"].measured_peaks_bw
+    assert first < second - 0.5
 
 
 def test_run_forces_in_bw():
