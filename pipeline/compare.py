@@ -185,7 +185,7 @@ def compare_curves(x, model, measured, loaded_fraction: float = 0.2, stance=None
 class Comparison:
     """Model vs measured compartment forces on the measured samples (BW), with the metrics.
 
-    ``over`` names the part of the gait cycle scored ("gait cycle", "stance", "run's window");
+    ``over`` names the part of the run scored ("gait cycle", "stance", "window": :data:`OVER`);
     ``stance`` is the (heel strike, toe off) the peaks are taken in, x units (None: loaded span).
     """
 
@@ -195,12 +195,12 @@ class Comparison:
     measured: dict[str, np.ndarray]
     metrics: dict[str, CurveMetrics]
     notes: list[str] = field(default_factory=list)
-    over: str = "run's window"
+    over: str = "window"
     stance: tuple[float, float] | None = None
 
 
 def compare_forces(model_x, model_curves: dict, measured_x, measured_curves: dict, loaded_fraction: float = 0.2,
-                   x_kind: str = "time", min_fraction: float = 0.5, scored=None, over: str = "run's window",
+                   x_kind: str = "time", min_fraction: float = 0.5, scored=None, over: str = "window",
                    stance=None) -> Comparison:
     """Every compartment present in both: the model interpolated onto the measured x inside its range.
 
@@ -1004,7 +1004,8 @@ def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float
     ``over`` is what is scored: ``"cycle"`` (the run's gait cycle, heel strike to heel strike:
     the measured samples outside it are left out, with a note), ``"stance"`` (its heel strike to
     toe off) or ``"window"`` (every measured sample inside the run's analysed window). The peaks
-    are always the maxima over the first and second half of the cycle's stance (:func:`run_stance`).
+    are always the highest local maxima in the first and in the second half of the cycle's stance
+    (:func:`run_stance`, :func:`peak_pair`), for the run and the measured curve alike.
 
     ``time_offset`` (s) is added to a measured time. Without it, a measured time starting at 0
     while the trial's first frame is later is read on the trial's clock when it spans the run's
