@@ -69,15 +69,15 @@ PEAK_PROMINENCE = 0.1  # a local maximum is a peak when it stands out by this sh
 
 
 def peak_pair(x, y, loaded_fraction: float = 0.2, span=None, stance=None) -> tuple[int, int]:
-    """Indices of the first and second peak of ``y``: the maxima of the two halves of stance.
+    """Indices of the first and second peak of ``y``: the highest local maxima of the two halves of stance.
 
     ``stance = (heel strike, toe off)`` in the units of ``x`` (s, % cycle or % stance): the first
     peak is the highest local maximum in its first half (loading response, mid-stance), the
-    second in its second half (terminal stance), as the in-vivo literature defines them (Kutzner
-    et al. 2010, J Biomech 43:2164). A local maximum counts when its prominence is at least
-    ``PEAK_PROMINENCE`` of the curve's range (``scipy.signal.find_peaks``: noise and the rising
-    flank of the other peak at the middle of stance are not peaks); a half without one gives its
-    maximum. An empty half (no sample of ``x`` in it) gives -1.
+    second in its second half (terminal stance): the two stance peaks in-vivo studies report.
+    A local maximum counts when its prominence is at least ``PEAK_PROMINENCE`` of the curve's
+    range (``scipy.signal.find_peaks``: noise and the rising flank of the other peak at the
+    middle of stance are not peaks); a half without one gives its maximum. An empty half (no
+    sample of ``x`` in it) gives -1.
 
     Without ``stance`` (a curve with no gait events), the halves are those of ``y``'s loaded
     span: where ``y`` exceeds ``loaded_fraction · max(y)`` (first to last such sample), or
