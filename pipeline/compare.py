@@ -65,18 +65,15 @@ class CurveMetrics:
     samples: int
 
 
-PEAK_PROMINENCE = 0.1  # a local maximum is a peak when it stands out by this share of the curve's range
-
-
 def peak_pair(x, y, loaded_fraction: float = 0.2, span=None, stance=None) -> tuple[int, int]:
     """Indices of the first and second peak of ``y``: the highest local maxima of the two halves of stance.
 
     ``stance = (heel strike, toe off)`` in the units of ``x`` (s, % cycle or % stance): the first
     peak is the highest local maximum in its first half (loading response, mid-stance), the
     second in its second half (terminal stance): the two stance peaks in-vivo studies report.
-    A local maximum counts when its prominence is at least ``PEAK_PROMINENCE`` of the curve's
-    range (``scipy.signal.find_peaks``: noise and the rising flank of the other peak at the
-    middle of stance are not peaks); a half without one gives its maximum. An empty half (no
+    A local maximum counts when its prominence is at least 10 % of the curve's
+    range (:func:`pipeline.load_shift.stance_peaks`, the unloading stage's rule: noise and the
+    rising flank of the other peak at the middle of stance are not peaks); a half without one gives its maximum. An empty half (no
     sample of ``x`` in it) gives -1.
 
     Without ``stance`` (a curve with no gait events), the halves are those of ``y``'s loaded
@@ -107,21 +104,9 @@ def peak_pair(x, y, loaded_fraction: float = 0.2, span=None, stance=None) -> tup
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     if stance is not None:
-        from scipy.signal import find_peaks
+        from pipeline.load_shift import stance_peaks
 
-        heel_strike, toe_off = stance
-        middle = 0.5 * (heel_strike + toe_off)
-        halves = (np.flatnonzero((x >= heel_strike) & (x <= middle)), np.flatnonzero((x > middle) & (x <= toe_off)))
-        maxima, _ = find_peaks(y, prominence=PEAK_PROMINENCE * (np.max(y) - np.min(y)))
-
-        def peak_in(half):
-            if len(half) == 0:
-                return -1
-            local = maxima[(maxima >= half[0]) & (maxima <= half[-1])]
-            candidates = local if len(local) else half
-            return int(candidates[np.argmax(y[candidates])])
-
-        return peak_in(halves[0]), peak_in(halves[1])
+        return stance_peaks(x, y, stance)
     if span is None:
         loaded = np.flatnonzero(y > loaded_fraction * np.max(y))
         if len(loaded) == 0:

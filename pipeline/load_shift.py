@@ -150,10 +150,10 @@ def mcf_peaks(time, MCF, prominence: float = 0.05, window: tuple[float, float] |
     """Indices of the first and second MCF peaks (the two most prominent maxima, in time order).
 
     Peaks need a prominence of ``prominence · max(MCF)``; with a single peak both indices are it.
-    ``window`` (s, from-to), the braced foot's stance of its gait cycle: the first peak is the
-    maximum of its first half, the second that of its second half, as the in-vivo literature
-    reads them (a heel-strike transient or another stride's stance is not taken); the frames
-    the trial has of it when it covers only part (all frames when fewer than three fall in it).
+    ``window`` (s, from-to), the braced foot's stance of its gait cycle: the peaks of
+    :func:`stance_peaks` (the highest local maximum of each half of stance, as in-vivo studies
+    report them; a heel-strike transient or another stride's stance is not taken), all frames
+    when a half has none of the trial's frames.
 
     Example
     -------
@@ -169,12 +169,9 @@ def mcf_peaks(time, MCF, prominence: float = 0.05, window: tuple[float, float] |
     if f.max() <= 0:
         raise UnloaderError("the medial compartment is never loaded: no MCF peaks")
     if window is not None:
-        t = np.asarray(time, dtype=float)
-        middle = 0.5 * (window[0] + window[1])
-        halves = [np.flatnonzero((t >= lo - 1e-9) & (t <= hi + 1e-9)) for lo, hi in ((window[0], middle), (middle, window[1]))]
-        found = [h[np.argmax(f[h])] for h in halves if h.size]
-        if sum(h.size for h in halves) >= 3 and max(f[i] for i in found) > 0:
-            return int(found[0]), int(found[-1])
+        first, second = stance_peaks(time, f, window)
+        if first >= 0 and second >= 0:
+            return first, second
     padded = np.concatenate([[0.0], f, [0.0]])  # a maximum at either end still counts
     idx, prominences = find_prominent_peaks(padded, prominence * f.max())
     idx = idx - 1
@@ -184,6 +181,41 @@ def mcf_peaks(time, MCF, prominence: float = 0.05, window: tuple[float, float] |
     best = idx[np.argsort(prominences)[::-1][:2]]
     best = np.sort(best)
     return int(best[0]), int(best[-1])
+
+
+STANCE_PEAK_PROMINENCE = 0.1  # a local maximum is a peak when it stands out by this share of the curve's range
+
+
+def stance_peaks(x, y, stance: tuple[float, float]) -> tuple[int, int]:
+    """Indices of the first and second peak of ``y`` over ``x``: the highest local maxima of the
+    first and second half of ``stance = (heel strike, toe off)`` (units of ``x``: s, % cycle, ...).
+
+    A local maximum counts when its prominence is at least :data:`STANCE_PEAK_PROMINENCE` of
+    ``y``'s range (noise, and the rising flank of the other peak at mid-stance, are not peaks);
+    a half without one gives its maximum; a half with no sample of ``x`` gives -1. The unloading
+    stage's MCF peaks and ``unloader compare``'s peaks, for run and measured curves alike.
+
+    Example
+    -------
+    >>> x = np.linspace(0, 1, 101)
+    >>> y = 0.6 * np.exp(-((x - 0.12) / 0.05) ** 2) + 1.0 * np.exp(-((x - 0.40) / 0.08) ** 2)
+    >>> stance_peaks(x, y, (0.0, 0.6))  # the first peak is lower than the second's flank at 0.3
+    (12, 40)
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    heel_strike, toe_off = stance
+    middle = 0.5 * (heel_strike + toe_off)
+    halves = (np.flatnonzero((x >= heel_strike - 1e-9) & (x <= middle)), np.flatnonzero((x > middle) & (x <= toe_off + 1e-9)))
+    maxima, _ = find_prominent_peaks(y, STANCE_PEAK_PROMINENCE * (np.max(y) - np.min(y))) if y.size else (np.array([], int), None)
+
+    def peak_in(half):
+        if len(half) == 0:
+            return -1
+        local = maxima[(maxima >= half[0]) & (maxima <= half[-1])]
+        candidates = local if len(local) else half
+        return int(candidates[np.argmax(y[candidates])])
+
+    return peak_in(halves[0]), peak_in(halves[1])
 
 
 def _local_maxima(x: np.ndarray) -> np.ndarray:
