@@ -1068,9 +1068,13 @@ def format_comparison(c: Comparison) -> str:
     dx = X_UNITS[c.x_kind]
     lines = [f"{'':8s} {'RMSE [BW]':>10s} {'r':>7s} {'1st peak err [BW]':>18s} {'2nd peak err [BW]':>18s} "
              f"{'1st dt [' + dx + ']':>14s} {'2nd dt [' + dx + ']':>14s} {'measured peaks [BW]':>20s}"]
+    def shown(value: float, digits: int) -> float:
+        return round(value, digits) + 0.0  # -0.0004 prints 0.000, not -0.000
+
     for k, m in c.metrics.items():
-        lines.append(f"{k:8s} {m.rmse_bw:10.3f} {m.r:7.3f} {m.first_peak_error_bw:18.3f} {m.second_peak_error_bw:18.3f} "
-                     f"{m.first_peak_dt:14.3g} {m.second_peak_dt:14.3g} {m.measured_peaks_bw[0]:9.2f} {m.measured_peaks_bw[1]:9.2f}")
+        lines.append(f"{k:8s} {shown(m.rmse_bw, 3):10.3f} {m.r:7.3f} {shown(m.first_peak_error_bw, 3):18.3f} "
+                     f"{shown(m.second_peak_error_bw, 3):18.3f} {shown(m.first_peak_dt, 4):14.3g} "
+                     f"{shown(m.second_peak_dt, 4):14.3g} {m.measured_peaks_bw[0]:9.2f} {m.measured_peaks_bw[1]:9.2f}")
     return "\n".join(lines + [f"note: {n}" for n in c.notes])
 
 
