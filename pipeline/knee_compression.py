@@ -10,8 +10,20 @@ group at a time, biarticular groups first because a moment at the hip or ankle r
    ``M_pf`` over the Achilles-tendon arm: ``F_gas = s_gas max(M_pf, 0)/r_ach``. It crosses the
    knee and flexes it with arm ``r_gas_knee``: this is what makes the second (late-stance) peak,
    which the knee flexion moment alone does not reveal.
-2. **Hamstrings** — their share of the internal hip extensor moment: ``F_ham = s_ham max(M_he, 0)/r_ham_hip``;
-   they flex the knee with arm ``r_ham_knee``.
+2. **Hamstrings** — their part of the internal hip extensor moment ``M_he``, found as static
+   optimisation finds it (minimal sum of squared muscle stresses, Crowninshield & Brand 1981 —
+   OpenSim's criterion with forces ∝ cross-section): they share ``M_he`` with the uniarticular
+   hip extensors (gluteus maximus, adductor magnus: arm ``a_g``, cross-section ``A_g``), and
+   their knee flexion (arm ``b_h``) must be balanced by a uniarticular knee muscle ``k`` (the
+   vasti, arm ``r_pt``, when the knee needs extension; the short-head biceps, arm ``r_ham_knee``,
+   when it needs flexion). Minimising ``(F_h/A_h)² + (F_g/A_g)² + (F_k/A_k)²`` with both moments
+   balanced gives, in closed form (:func:`hamstring_force`),
+   ``F_h = (a_h M_he/(a_g A_g)² − b_h M_k/(r_k A_k)²) / (1/A_h² + (a_h/(a_g A_g))² + (b_h/(r_k A_k))²)``
+   in ``[0, M_he/a_h]``, with ``M_k`` the knee's internal extensor moment once the gastrocnemius
+   is counted. So while the knee needs extension (loading response) the hamstrings, antagonists
+   there, take less of the hip extension — as static optimisation gives it to gluteus maximus —
+   and while it needs flexion they take more. ``hamstring_rule = "share"`` keeps a fixed share
+   ``F_ham = s_ham max(M_he, 0)/r_ham_hip`` instead.
 3. **Rectus femoris** — its share of the internal hip flexor moment: ``F_rf = s_rf max(M_hf, 0)/r_rf_hip``;
    it extends the knee through the patellar tendon (arm ``r_pt``).
 4. **Knee balance** — the uniarticular muscles supply what the biarticular ones leave of the
@@ -94,10 +106,37 @@ class CompressionConfig:
     r_ham_hip_m: float = param(
         0.065, "m", "hamstrings' hip extension moment arm", "Németh & Ohlsén 1985 J Biomech 18:129 (5.5-7.5 cm)",
     )
+    hamstring_rule: str = param(
+        "minimal_stress", "", "how the hamstrings' force is found from the hip extensor and knee moments: "
+        "'minimal_stress' (static optimisation's criterion on the hip extensors and the uniarticular knee "
+        "muscles, closed form: hamstring_force) or 'share' (hamstring_share of the hip extensor moment, "
+        "whatever the knee needs)",
+        "Crowninshield & Brand 1981 J Biomech 14:793 (minimal sum of squared stresses); evidence: "
+        "docs/compressive_force.md 'The hamstrings at loading response'",
+    )
     hamstring_share: float = param(
-        0.5, "", "hamstrings' share of the internal hip extensor moment",
+        0.5, "", "hamstrings' share of the internal hip extensor moment (hamstring_rule = 'share')",
         "Ward et al. 2009 Clin Orthop 467:1074 PCSA: hamstrings 34.6 cm² of 89 cm² with gluteus maximus "
         "and adductor magnus; with their larger extension arm ≈ 0.5",
+    )
+    r_hip_extensors_m: float = param(
+        0.050, "m", "uniarticular hip extensors' (gluteus maximus, adductor magnus) hip extension moment arm",
+        "Gait2392 paths (Delp et al. 1990) at 20° hip flexion, weighted by maximum force and the two by "
+        "cross-section: gluteus maximus 57.6 mm, adductor magnus 40.3 mm",
+    )
+    pcsa_hamstrings_m2: float = param(
+        34.6e-4, "m²", "biarticular hamstrings' cross-section",
+        "Ward et al. 2009 PCSA: semimembranosus 18.4, semitendinosus 4.8, biceps femoris long head 11.3 cm²",
+    )
+    pcsa_hip_extensors_m2: float = param(
+        54.4e-4, "m²", "uniarticular hip extensors' cross-section (gluteus maximus, adductor magnus)",
+        "Ward et al. 2009 PCSA (89 cm² of hip extensors with the hamstrings' 34.6)",
+    )
+    pcsa_vasti_m2: float = param(
+        72.4e-4, "m²", "vasti's cross-section", "Ward et al. 2009 PCSA: lateralis 35.1, medialis 20.6, intermedius 16.7 cm²",
+    )
+    pcsa_knee_flexors_m2: float = param(
+        5.1e-4, "m²", "uniarticular knee flexors' cross-section (short-head biceps femoris)", "Ward et al. 2009 PCSA",
     )
     r_rf_hip_m: float = param(
         0.045, "m", "rectus femoris' hip flexion moment arm", "Németh & Ohlsén 1985; Arnold et al. 2000 (3.5-5 cm)",
@@ -170,7 +209,10 @@ class CompressionConfig:
     )
 
     def __post_init__(self):
-        for name in ("r_pt_m", "r_ham_knee_m", "r_ham_hip_m", "r_rf_hip_m", "r_achilles_m", "r_gas_knee_m", "r_itb_hip_m"):
+        if self.hamstring_rule not in ("minimal_stress", "share"):
+            raise UnloaderError(f"contact.compression.hamstring_rule must be 'minimal_stress' or 'share', not {self.hamstring_rule!r}")
+        for name in ("r_pt_m", "r_ham_knee_m", "r_ham_hip_m", "r_rf_hip_m", "r_achilles_m", "r_gas_knee_m", "r_itb_hip_m",
+                     "r_hip_extensors_m", "pcsa_hamstrings_m2", "pcsa_hip_extensors_m2", "pcsa_vasti_m2", "pcsa_knee_flexors_m2"):
             if not getattr(self, name) > 0:
                 raise UnloaderError(f"contact.compression.{name} must be positive, not {getattr(self, name)}")
         for name in ("hamstring_share", "rectus_share", "gastroc_share", "itb_share", "gastroc_medial_fraction", "hamstring_medial_fraction"):
@@ -219,6 +261,42 @@ class MuscleGroupForces:
     frontal_moment: np.ndarray  # N·m, Σ F y: + loads the medial compartment (like M_add)
 
 
+def hamstring_force(M_hip_ext, M_knee_ext, cfg: CompressionConfig | None = None) -> np.ndarray:
+    """The hamstrings' force, N, by minimal squared stress on the hip extensors and the knee (module docstring, step 2).
+
+    ``M_hip_ext`` N·m, the internal hip extensor moment; ``M_knee_ext`` N·m, the internal knee
+    extensor moment the knee's muscles must supply besides the hamstrings (the gastrocnemius'
+    flexion counted). The cost ``(F_h/A_h)² + (F_g/A_g)² + (F_k/A_k)²`` is convex in ``F_h`` (the
+    knee-only muscle ``k`` is the vasti or the short head as the knee needs): the minimiser is
+    the stationary point of the branch that holds, else the kink (no knee-only muscle), clipped
+    to ``[0, M_he/a_h]`` (no pushing hip extensor).
+
+    Example
+    -------
+    >>> cfg = CompressionConfig()
+    >>> [round(float(hamstring_force(60.0, m, cfg))) for m in (40.0, 0.0, -40.0)]  # knee extensor, none, flexor (923 = all of it)
+    [278, 354, 923]
+    >>> round(float(hamstring_force(60.0, 40.0, replace(cfg, hamstring_rule="share"))))  # 0.5 x 60 / 0.065
+    462
+    """
+    cfg = cfg or CompressionConfig()
+    m_he = np.maximum(np.asarray(M_hip_ext, dtype=float), 0.0)
+    m_k = np.asarray(M_knee_ext, dtype=float)
+    a_h, b_h = cfg.r_ham_hip_m, cfg.r_ham_knee_m
+    if cfg.hamstring_rule == "share":
+        return cfg.hamstring_share * m_he / a_h + 0.0 * m_k
+    hip = a_h / (cfg.r_hip_extensors_m * cfg.pcsa_hip_extensors_m2) ** 2
+    base = 1.0 / cfg.pcsa_hamstrings_m2**2 + a_h * hip
+    # knee-only muscle: vasti (extension, arm r_pt) or the short head (flexion, arm r_ham_knee)
+    w_ext = 1.0 / (cfg.r_pt_m * cfg.pcsa_vasti_m2) ** 2
+    w_flex = 1.0 / (cfg.r_ham_knee_m * cfg.pcsa_knee_flexors_m2) ** 2
+    with_vasti = (hip * m_he - b_h * w_ext * m_k) / (base + b_h**2 * w_ext)
+    with_flexors = (hip * m_he - b_h * w_flex * m_k) / (base + b_h**2 * w_flex)
+    kink = np.maximum(-m_k, 0.0) / b_h  # the hamstrings alone balance the knee
+    force = np.where(with_vasti >= kink, with_vasti, np.where(with_flexors <= kink, with_flexors, kink))
+    return np.clip(force, 0.0, m_he / a_h)
+
+
 def muscle_group_forces(
     intersegmental_axial, M_knee_ext, M_hip_flex, M_ankle_dorsi, cfg: CompressionConfig | None = None, M_hip_add=0.0,
 ) -> MuscleGroupForces:
@@ -246,7 +324,7 @@ def muscle_group_forces(
     m_pf = -np.asarray(M_ankle_dorsi, dtype=float)
     m_habd = -np.asarray(M_hip_add, dtype=float)
     gas = cfg.gastroc_share * np.maximum(m_pf, 0.0) / cfg.r_achilles_m
-    ham = cfg.hamstring_share * np.maximum(-m_hf, 0.0) / cfg.r_ham_hip_m
+    ham = hamstring_force(-m_hf, m_ke + gas * cfg.r_gas_knee_m, cfg)
     rf = cfg.rectus_share * np.maximum(m_hf, 0.0) / cfg.r_rf_hip_m
     itb = cfg.itb_share * np.maximum(m_habd, 0.0) / cfg.r_itb_hip_m
     biarticular_moment = rf * cfg.r_pt_m - ham * cfg.r_ham_knee_m - gas * cfg.r_gas_knee_m
@@ -364,11 +442,17 @@ def compression_from_dynamics(
     )
     source = (
         f"muscle-group estimate from RNEA moments (knee kfm, {hip}, {ankle}): gastrocnemius {cfg.gastroc_share:g} "
-        f"of plantarflexion, hamstrings {cfg.hamstring_share:g} of hip extension, rectus femoris "
+        f"of plantarflexion, hamstrings {_hamstring_source(cfg)}, rectus femoris "
         f"{cfg.rectus_share:g} of hip flexion, {itb}, co-contraction {cfg.cocontraction:g}"
         + (f"; the model's {', '.join(flipped)} coordinate turned the other way (sense from its kinematics)" if flipped else "")
     )
     return forces, source
+
+
+def _hamstring_source(cfg: CompressionConfig) -> str:
+    if cfg.hamstring_rule == "share":
+        return f"{cfg.hamstring_share:g} of hip extension"
+    return "from hip extension and the knee's need by minimal squared stress"
 
 
 def leg_moment_columns(dynamics, side: str) -> dict[str, str | None]:

@@ -83,18 +83,22 @@ def stance(time, events) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=None)
-def contact_for(name: str, axial: str, arms: str, moment: str = "net"):
+def contact_for(name: str, axial: str, arms: str, moment: str = "net", hamstring_rule: str = "minimal_stress"):
     """The contact stage as the job runs it, with one source/arm choice.
 
     ``moment``: 'net' (the default: net adduction moment + the muscle groups' frontal moment),
     'kam' (the net adduction moment alone) or 'joint_reaction' (the file's mx).
+    ``hamstring_rule``: the estimate's (CompressionConfig.hamstring_rule; 'share' is the rule before
+    the minimal-stress one).
     """
     from pipeline.contact import ContactConfig, contact_stage, knee_loads_from_trial
     from pipeline.contact_arms import arms_for_run
+    from pipeline.knee_compression import CompressionConfig
 
     spec, km, trial, dyn = trial_inputs(name)
     cfg = ContactConfig(axial_source=axial, moment_source="net" if moment == "kam" else moment,
-                        muscle_frontal_moment=moment != "kam", arms="fixed" if arms == "fixed40" else "mesh")
+                        muscle_frontal_moment=moment != "kam", arms="fixed" if arms == "fixed40" else "mesh",
+                        compression=CompressionConfig(hamstring_rule=hamstring_rule))
     loads = knee_loads_from_trial(trial, side=spec.side, cfg=cfg, dynamics=dyn, tibia_body=km.knee.tibia_body)
     return contact_stage(loads.time, loads.F_axial, loads.M_add, cfg, **arms_for_run(km, dyn, loads, cfg))
 
@@ -107,12 +111,12 @@ def _rmse_r(t, y, t_ref, y_ref, bw):
     return round(m.rmse_bw, 3), round(m.r, 3)
 
 
-def row(name: str, axial: str, arms: str, moment: str = "net") -> Row:
+def row(name: str, axial: str, arms: str, moment: str = "net", hamstring_rule: str = "minimal_stress") -> Row:
     from pipeline.compare import peak_pair
     from pipeline.units import STANDARD_GRAVITY
 
     spec, km, trial, dyn = trial_inputs(name)
-    c = contact_for(name, axial, arms, moment)
+    c = contact_for(name, axial, arms, moment, hamstring_rule)
     bw = spec.mass * STANDARD_GRAVITY
     st = stance(c.time, trial.events)
     i1, i2 = peak_pair(c.time[st], c.MCF[st])
@@ -142,6 +146,76 @@ def row(name: str, axial: str, arms: str, moment: str = "net") -> Row:
     )
 
 
+# OpenSim 4.6 static-optimisation JointReaction files (knee on the tibia, in the tibia frame): (trial, side) -> file, column
+SO_REFERENCES = {
+    ("subject01_walk1", "r"): ("subject01/subject01_walk1_jr_knee_in_tibia.sto", "knee_r_on_tibia_r_in_tibia_r_fy"),
+    ("gait2392_walk1", "r"): ("gait2392/subject01_walk1_jr_knee_in_tibia.sto", "knee_r_on_tibia_r_in_tibia_r_fy"),
+    ("gait2392_walk1", "l"): ("gait2392/subject01_walk1_jr_knee_l_in_tibia.sto", "knee_l_on_tibia_l_in_tibia_l_fy"),
+}
+
+
+@dataclass
+class Agreement:
+    """The estimate's total force against a model reference (BW): over the record and at the stance's landmarks."""
+
+    reference: str
+    rmse_bw: float  # over the reference's frames inside the analysed window
+    r: float
+    first_peak_bw: tuple[float, float]  # (estimate, reference): maxima of the first half of the braced stance
+    second_peak_bw: tuple[float, float]
+    valley_bw: tuple[float, float]  # minima between each curve's own peaks
+
+
+@functools.lru_cache(maxsize=None)
+def estimate_for(name: str, side: str, hamstring_rule: str):
+    """The muscle-group estimate (N) as the job computes it on a shipped trial braced on ``side``: (time, F, events, bw)."""
+    from pipeline.config import default_config
+    from pipeline.dynamics import inverse_dynamics
+    from pipeline.job import _load_trial, config_for, shipped_spec
+    from pipeline.knee_compression import (CompressionConfig, compression_from_dynamics, coupler_constraints,
+                                           leg_coordinate_senses, leg_moment_columns, with_consistent_couplers)
+    from pipeline.model import load_model
+    from pipeline.units import STANDARD_GRAVITY
+
+    spec = dataclasses.replace(shipped_spec(name), side=side, joint_reaction=None, muscle_forces=None, inverse_dynamics=None)
+    cfg = config_for(spec, default_config())
+    km = load_model(spec.model, geometry=False, side=side)
+    trial = _load_trial(spec, cfg, km)
+    dyn, _ = with_consistent_couplers(inverse_dynamics(trial, km, cfg.dynamics), km, coupler_constraints(spec.model))
+    senses = leg_coordinate_senses(km, side, leg_moment_columns(dyn, side))
+    forces, _ = compression_from_dynamics(dyn, side, CompressionConfig(hamstring_rule=hamstring_rule), senses)
+    return np.asarray(dyn.time), forces.F_axial, trial.events, spec.mass * STANDARD_GRAVITY
+
+
+def _landmarks(t, y):
+    from pipeline.compare import peak_pair
+
+    i1, i2 = peak_pair(t, y)
+    return float(y[i1]), float(y[i2]), float(np.min(y[i1 : i2 + 1]))
+
+
+def agreement(name: str, side: str, hamstring_rule: str = "minimal_stress") -> Agreement:
+    """The estimate against OpenSim's SO JointReaction (SO_REFERENCES) or, on lenhart2015, JAM COMAK's total contact force."""
+    from pipeline.opensim.storage import read_storage
+
+    t, F, events, bw = estimate_for(name, side, hamstring_rule)
+    if name.startswith("lenhart2015"):
+        jam = jam_reference()
+        reference, t_ref, y_ref = "jam_comak", jam["time"], jam["total"]
+    else:
+        file, column = SO_REFERENCES[(name, side)]
+        jr = read_storage(REPO / "datasets" / file)
+        reference, t_ref, y_ref = "opensim_so_jr", np.asarray(jr.time), -np.asarray(jr.column(column))
+    rmse, r = _rmse_r(t, F, t_ref, y_ref, bw)
+    st = stance(t, events) & (t >= t_ref.min()) & (t <= t_ref.max())
+    est, ref = _landmarks(t[st], F[st] / bw), _landmarks(t[st], np.interp(t[st], t_ref, y_ref) / bw)
+    pair = lambda k: (round(est[k], 3), round(ref[k], 3))  # noqa: E731
+    return Agreement(reference, rmse, r, pair(0), pair(1), pair(2))
+
+
+AGREEMENT_CASES = (*SO_REFERENCES, ("lenhart2015_overground17", "r"))
+
+
 def table() -> list[Row]:
     rows = []
     for name in TRIALS:
@@ -156,6 +230,18 @@ def table() -> list[Row]:
 
 
 if __name__ == "__main__":  # pragma: no cover - prints the README table
+    print("| trial | knee | reference | hamstrings | total RMSE | r | 1st peak est / ref | 2nd peak est / ref | valley est / ref |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for name, side in AGREEMENT_CASES:
+        for rule in ("share", "minimal_stress"):
+            a = agreement(name, side, rule)
+            print(f"| {name} | {side} | {a.reference} | {rule} | {a.rmse_bw:.2f} | {a.r:.3f} | {a.first_peak_bw[0]:.2f} / {a.first_peak_bw[1]:.2f} | "
+                  f"{a.second_peak_bw[0]:.2f} / {a.second_peak_bw[1]:.2f} | {a.valley_bw[0]:.2f} / {a.valley_bw[1]:.2f} |")
+    for rule in ("share", "minimal_stress"):
+        r = row("lenhart2015_overground17", "estimate", "mesh", "net", rule)
+        print(f"lenhart2015 vs JAM COMAK regional ({rule}, mesh arms): medial RMSE {r.medial_vs_jam[0]:.2f} BW r {r.medial_vs_jam[1]:.2f}, "
+              f"lateral RMSE {r.lateral_vs_jam[0]:.2f} BW r {r.lateral_vs_jam[1]:.2f}")
+    print()
     print("| trial | F_axial | arms | M_add | total peak | medial 1st/2nd peak | medial valley | lateral peak | lateral min (stance) | lateral lift-off | medial share | tissue max | total vs ref (RMSE, r) | medial / lateral vs JAM |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in table():

@@ -150,7 +150,7 @@ def test_compare_command_end_to_end(tmp_path, capsys):
 
 def test_compare_against_jam_comak_curves(tmp_path):
     """The lenhart2015 run's estimate with mesh arms against JAM's COMAK regional forces, through
-    the file readers, gives the evidence table's numbers: medial RMSE 0.42 BW (r 0.98), lateral 0.23 BW (r 0.76)."""
+    the file readers, gives the evidence table's numbers: medial RMSE 0.43 BW (r 0.98), lateral 0.20 BW (r 0.82)."""
     from contact_evidence import contact_for, jam_reference
 
     c = contact_for("lenhart2015_overground17", "estimate", "mesh")
@@ -159,9 +159,9 @@ def test_compare_against_jam_comak_curves(tmp_path):
     rows = "\n".join(f"{t:.4f},{m:.3f},{l:.3f},{s:.3f}" for t, m, l, s in zip(jam["time"], jam["medial"], jam["lateral"], jam["total"]))
     measured = read_measured(write(tmp_path / "jam.csv", "time,medial_N,lateral_N,total_N\n" + rows + "\n"))
     result = compare_run(read_run(h5), measured)
-    assert result.metrics["medial"].rmse_bw == pytest.approx(0.42, abs=0.01) and result.metrics["medial"].r == pytest.approx(0.98, abs=0.01)
-    assert result.metrics["lateral"].rmse_bw == pytest.approx(0.23, abs=0.01) and result.metrics["lateral"].r == pytest.approx(0.76, abs=0.01)
-    assert result.metrics["total"].r == pytest.approx(0.96, abs=0.01)
+    assert result.metrics["medial"].rmse_bw == pytest.approx(0.43, abs=0.01) and result.metrics["medial"].r == pytest.approx(0.98, abs=0.01)
+    assert result.metrics["lateral"].rmse_bw == pytest.approx(0.20, abs=0.01) and result.metrics["lateral"].r == pytest.approx(0.82, abs=0.01)
+    assert result.metrics["total"].r == pytest.approx(0.97, abs=0.01)
     # JAM's second medial peak is higher than ours (COMAK's gastrocnemius carries the knee flexion)
     assert result.metrics["medial"].second_peak_error_bw < 0
 

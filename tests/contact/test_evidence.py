@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from contact_evidence import REPO, contact_for, row, stance, trial_inputs
+from contact_evidence import AGREEMENT_CASES, REPO, agreement, contact_for, row, stance, trial_inputs
 
 from pipeline.knee_compression import compression_from_dynamics
 from pipeline.units import STANDARD_GRAVITY
@@ -15,13 +15,13 @@ from pipeline.units import STANDARD_GRAVITY
 TABLE = {
     ("subject01_walk1", "joint_reaction", "fixed40", "net"): (4.39, 1.69, 2.78, 1.61, 0.32),
     ("subject01_walk1", "joint_reaction", "mesh", "net"): (4.39, 1.66, 2.92, 1.47, 0.24),
-    ("subject01_walk1", "estimate", "fixed40", "net"): (4.07, 1.93, 2.60, 1.59, 0.25),
-    ("subject01_walk1", "estimate", "mesh", "net"): (4.07, 1.90, 2.73, 1.61, 0.18),
-    ("subject01_walk1", "estimate", "mesh", "kam"): (4.07, 2.08, 2.56, 1.55, 0.18),
+    ("subject01_walk1", "estimate", "fixed40", "net"): (4.07, 1.73, 2.60, 1.49, 0.25),
+    ("subject01_walk1", "estimate", "mesh", "net"): (4.07, 1.69, 2.73, 1.41, 0.18),
+    ("subject01_walk1", "estimate", "mesh", "kam"): (4.07, 1.88, 2.56, 1.55, 0.18),
     ("subject01_walk1", "joint_reaction", "fixed40", "joint_reaction"): (4.39, 2.83, 4.70, 1.80, 0.00),
-    ("lenhart2015_overground17", "estimate", "fixed40", "net"): (4.19, 2.91, 3.16, 1.51, 0.04),
-    ("lenhart2015_overground17", "estimate", "mesh", "net"): (4.19, 2.64, 3.28, 1.36, 0.15),
-    ("lenhart2015_overground17", "estimate", "mesh", "kam"): (4.19, 3.00, 3.44, 1.53, 0.00),
+    ("lenhart2015_overground17", "estimate", "fixed40", "net"): (4.19, 2.76, 3.16, 1.51, 0.01),
+    ("lenhart2015_overground17", "estimate", "mesh", "net"): (4.19, 2.51, 3.28, 1.36, 0.12),
+    ("lenhart2015_overground17", "estimate", "mesh", "kam"): (4.19, 2.88, 3.44, 1.53, 0.00),
 }
 
 
@@ -36,7 +36,7 @@ def test_evidence_table_row(key):
 
 
 def test_estimate_against_opensim_static_optimisation_jointreaction():
-    """subject01 (Gait2354): the estimate follows OpenSim's SO JointReaction (r 0.96, RMSE 0.35 BW)
+    """subject01 (Gait2354): the estimate follows OpenSim's SO JointReaction (r 0.975, RMSE 0.30 BW)
     and peaks 7 % below it (4.07 vs 4.39 BW), the side the in-vivo data lie on."""
     r = row("subject01_walk1", "estimate", "mesh")
     rmse, corr = r.total_vs_reference["opensim_so_jr"]
@@ -45,11 +45,11 @@ def test_estimate_against_opensim_static_optimisation_jointreaction():
 
 
 def test_estimate_against_jam_comak():
-    """lenhart2015 overground_17 vs JAM's COMAK (smith2019 knee, same trial): total r 0.96, RMSE
-    0.55 BW (COMAK peaks at 4.64 BW, the estimate at 4.19); medial r 0.98, RMSE 0.42 BW; lateral
-    r 0.76, RMSE 0.23 BW. The muscles' frontal moment (the iliotibial band's above all) keeps the
-    lateral compartment loaded through stance (≥ 0.15 BW), which the net adduction moment alone
-    does not (lift-off on 4 % of stance), for a medial RMSE of 0.42 against its 0.40 BW."""
+    """lenhart2015 overground_17 vs JAM's COMAK (smith2019 knee, same trial): total r 0.97, RMSE
+    0.55 BW (COMAK peaks at 4.64 BW, the estimate at 4.19); medial r 0.98, RMSE 0.43 BW; lateral
+    r 0.82, RMSE 0.20 BW. The muscles' frontal moment (the iliotibial band's above all) keeps the
+    lateral compartment loaded through stance (≥ 0.12 BW), which the net adduction moment alone
+    does not (lift-off on 6 % of stance), for a medial RMSE of 0.43 against its 0.40 BW."""
     r = row("lenhart2015_overground17", "estimate", "mesh")
     rmse, corr = r.total_vs_reference["jam_comak"]
     assert corr >= 0.95 and rmse <= 0.60
@@ -150,3 +150,41 @@ def test_fixed_split_distance_is_not_widened():
         loaded = st & (c.MCF + c.LCF > 0)
         shares.append(float(np.mean(c.MCF[loaded] / (c.MCF[loaded] + c.LCF[loaded]))))
     assert shares[1] < shares[0] < 0.60, shares  # measured 0.573, 0.556
+
+
+# (trial, knee) -> (RMSE, first peak) of the estimate with the hamstrings by minimal squared stress, then with the
+# fixed share of the hip extensor moment (the rule before), against the reference; the reference's first peak (BW)
+HAMSTRINGS = {
+    ("subject01_walk1", "r"): ((0.30, 3.09), (0.35, 3.50), 3.06),  # OpenSim 4.6 SO JointReaction, Gait2354
+    ("gait2392_walk1", "r"): ((0.37, 3.10), (0.47, 3.51), 2.55),  # OpenSim 4.6 SO JointReaction, Gait2392
+    ("gait2392_walk1", "l"): ((0.30, 3.13), (0.37, 3.52), 2.48),
+    ("lenhart2015_overground17", "r"): ((0.55, 3.28), (0.55, 3.58), 3.38),  # JAM COMAK total contact force
+}
+
+
+@pytest.mark.parametrize("case", AGREEMENT_CASES, ids=["-".join(c) for c in AGREEMENT_CASES])
+def test_hamstrings_by_minimal_stress_follow_the_model_references(case):
+    """The hamstrings' part of the hip extensor moment by minimal squared stress (static optimisation's
+    criterion on the hip extensors and the uniarticular knee muscles) against a fixed share of it: at the
+    first peak (loading response, where the knee needs its extensors and the hamstrings would oppose
+    them) the estimate moves onto OpenSim's static optimisation and JAM's COMAK — within 0.03 BW of
+    subject01's Gait2354 SO, 0.4 BW nearer on Gait2392's knees (still 0.55-0.66 BW above), JAM's first
+    peak crossed by 0.10 BW instead of 0.20 — with an RMSE over the record no larger and a higher r;
+    the second peak (the gastrocnemius', hip flexor moment: no hamstrings) does not move."""
+    (rmse, first), (rmse_share, first_share), first_ref = HAMSTRINGS[case]
+    after, before = agreement(*case), agreement(*case, "share")
+    assert after.first_peak_bw == pytest.approx((first, first_ref), abs=0.01)
+    assert before.first_peak_bw == pytest.approx((first_share, first_ref), abs=0.01)
+    assert (after.rmse_bw, before.rmse_bw) == pytest.approx((rmse, rmse_share), abs=0.01)
+    assert abs(after.first_peak_bw[0] - first_ref) < abs(before.first_peak_bw[0] - first_ref)
+    assert after.rmse_bw <= before.rmse_bw + 0.005 and after.r > before.r
+    assert after.second_peak_bw == pytest.approx(before.second_peak_bw, abs=0.005)
+
+
+def test_hamstrings_by_minimal_stress_against_jam_regional_forces():
+    """lenhart2015, mesh arms, against JAM COMAK's medial and lateral forces: lateral RMSE 0.23 → 0.20 BW
+    (r 0.76 → 0.82), medial 0.42 → 0.43 BW (r 0.98 both); the lateral compartment stays loaded through stance."""
+    after, before = row("lenhart2015_overground17", "estimate", "mesh"), row("lenhart2015_overground17", "estimate", "mesh", "net", "share")
+    assert after.lateral_vs_jam == pytest.approx((0.20, 0.82), abs=0.01) and before.lateral_vs_jam == pytest.approx((0.23, 0.76), abs=0.01)
+    assert after.medial_vs_jam == pytest.approx((0.43, 0.98), abs=0.01) and before.medial_vs_jam == pytest.approx((0.42, 0.98), abs=0.01)
+    assert after.lateral_lift_off_stance == 0

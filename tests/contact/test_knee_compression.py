@@ -9,7 +9,8 @@ import pytest
 
 from pipeline.contact import ContactConfig, knee_loads_from_trial
 from pipeline.errors import UnloaderError
-from pipeline.knee_compression import CompressionConfig, compression_from_dynamics, leg_moments, muscle_group_forces
+from pipeline.knee_compression import (CompressionConfig, compression_from_dynamics, hamstring_force, leg_moments,
+                                       muscle_group_forces)
 
 CFG = CompressionConfig()
 
@@ -33,13 +34,57 @@ def test_gastrocnemius_from_the_ankle_reduces_the_flexors_needed():
 
 
 def test_hamstrings_and_rectus_from_the_hip():
-    """Hip extensor 65 N·m → hamstrings 0.5·65/0.065 = 500 N (knee flexion 15 N·m balanced by the
-    vasti); hip flexor 45 N·m → rectus 0.3·45/0.045 = 300 N (knee extension 13.5 N·m balanced by flexors)."""
-    ext = muscle_group_forces(0.0, 0.0, -65.0, 0.0)
+    """hamstring_rule 'share': hip extensor 65 N·m → hamstrings 0.5·65/0.065 = 500 N (knee flexion
+    15 N·m balanced by the vasti); hip flexor 45 N·m → rectus 0.3·45/0.045 = 300 N (knee extension
+    13.5 N·m balanced by flexors)."""
+    ext = muscle_group_forces(0.0, 0.0, -65.0, 0.0, CompressionConfig(hamstring_rule="share"))
     assert float(ext.hamstrings) == pytest.approx(500.0) and float(ext.vasti) == pytest.approx(15.0 / 0.045)
+    stress = muscle_group_forces(0.0, 0.0, -65.0, 0.0)  # the default: the vasti balance whatever the hamstrings flex
+    assert float(stress.vasti) == pytest.approx(float(stress.hamstrings) * 0.030 / 0.045)
     flex = muscle_group_forces(0.0, 0.0, 45.0, 0.0)
     assert float(flex.rectus_femoris) == pytest.approx(300.0)
     assert float(flex.knee_flexors) == pytest.approx(300.0 * 0.045 / 0.03)
+
+
+def _least_squared_stress(m_hip_ext, m_knee_ext, cfg):
+    """Static optimisation of four lumped muscles with scipy (no closed form): hamstrings, uniarticular
+    hip extensors, vasti, short head; minimal Σ (F/PCSA)², both moments balanced, forces ≥ 0."""
+    from scipy.optimize import minimize
+
+    pcsa = np.array([cfg.pcsa_hamstrings_m2, cfg.pcsa_hip_extensors_m2, cfg.pcsa_vasti_m2, cfg.pcsa_knee_flexors_m2])
+    hip = np.array([cfg.r_ham_hip_m, cfg.r_hip_extensors_m, 0.0, 0.0])
+    knee = np.array([-cfg.r_ham_knee_m, 0.0, cfg.r_pt_m, -cfg.r_ham_knee_m])
+    scale = 1.0 / 1000.0  # kN: a well-scaled problem
+    result = minimize(
+        lambda f: float(np.sum((f / pcsa * 1e-4) ** 2)), np.full(4, 0.1), method="SLSQP", bounds=[(0, None)] * 4,
+        constraints=[{"type": "eq", "fun": lambda f: hip @ f - m_hip_ext * scale},
+                     {"type": "eq", "fun": lambda f: knee @ f - m_knee_ext * scale}],
+        options={"ftol": 1e-14, "maxiter": 500},
+    )
+    assert result.success, result.message
+    return result.x[0] / scale
+
+
+@pytest.mark.parametrize("m_hip_ext, m_knee_ext", [(60.0, 40.0), (60.0, 5.0), (60.0, 0.0), (60.0, -10.0), (30.0, -60.0),
+                                                   (80.0, 90.0), (5.0, 60.0)])
+def test_hamstring_force_is_the_minimal_squared_stress_solution(m_hip_ext, m_knee_ext):
+    """The closed form equals a numerical static optimisation (scipy SLSQP) of the same four lumped
+    muscles, on either side of the knee's need (extensor, none, flexor, the hamstrings alone)."""
+    assert float(hamstring_force(m_hip_ext, m_knee_ext, CFG)) == pytest.approx(_least_squared_stress(m_hip_ext, m_knee_ext, CFG), rel=1e-4, abs=0.05)
+
+
+def test_hamstrings_yield_the_hip_extension_while_the_knee_needs_extension():
+    """Loading response: the more the knee needs its extensors, the less of the hip extensor moment
+    the hamstrings (knee flexors, antagonists there) take — none once the knee's need is large —
+    and once the knee needs enough flexion (15 N·m here) they take more than the fixed share, all of it
+    beyond 28 N·m. No hip extension, no hamstrings."""
+    knee = np.linspace(-60.0, 200.0, 261)  # N·m; 60 N·m of hip extension is all the gluteals' beyond 186 N·m
+    f = hamstring_force(60.0, knee, CFG)
+    assert np.all(np.diff(f) <= 1e-9) and f[-1] == 0.0 and f[0] == pytest.approx(60.0 / CFG.r_ham_hip_m)
+    share = hamstring_force(60.0, knee, CompressionConfig(hamstring_rule="share"))
+    assert np.all(share == pytest.approx(0.5 * 60.0 / 0.065))
+    assert np.all(f[knee >= 0] < share[knee >= 0]) and np.all(f[knee <= -15] > share[knee <= -15])
+    assert float(hamstring_force(-20.0, -40.0, CFG)) == 0.0
 
 
 def test_cocontraction_adds_both_ways():
@@ -56,7 +101,8 @@ def test_muscles_only_add_compression():
     assert np.all(f.F_axial >= f.intersegmental)
 
 
-@pytest.mark.parametrize("bad", [dict(r_pt_m=0.0), dict(gastroc_share=1.5), dict(cocontraction=-0.1)])
+@pytest.mark.parametrize("bad", [dict(r_pt_m=0.0), dict(gastroc_share=1.5), dict(cocontraction=-0.1),
+                                 dict(hamstring_rule="minimal"), dict(pcsa_vasti_m2=0.0)])
 def test_bad_parameters_are_user_errors(bad):
     with pytest.raises(UnloaderError):
         CompressionConfig(**bad)
