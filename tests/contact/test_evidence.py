@@ -135,7 +135,7 @@ def test_fixed_split_distance_is_not_widened():
     """The fixed fallback stays 40 mm (TKA condyle centres 40-50 mm apart). A wider split lowers the
     medial share, and at 40 mm it is already below both references a wider one would move away
     from: JAM COMAK's regional forces (bias −4.8 %, test_contact_arms) and the in-vivo 60-80 %
-    medial share: subject01's estimate with the net moment and the muscles gives 57.3 % (40 mm) and 55.6 % (50 mm)."""
+    medial share: subject01 with the net moment and the muscles gives 55.6 % (40 mm) and 54.5 % (50 mm)."""
     from pipeline.contact import ContactConfig, contact_stage, knee_loads_from_trial
 
     assert ContactConfig().intercondylar_distance_m == pytest.approx(0.040)
@@ -149,7 +149,7 @@ def test_fixed_split_distance_is_not_widened():
         st = stance(c.time, trial.events) if st is None else st
         loaded = st & (c.MCF + c.LCF > 0)
         shares.append(float(np.mean(c.MCF[loaded] / (c.MCF[loaded] + c.LCF[loaded]))))
-    assert shares[1] < shares[0] < 0.60, shares  # measured 0.573, 0.556
+    assert shares[1] < shares[0] < 0.60, shares  # measured 0.556, 0.545 (the SO JointReaction force: the trial has its file, axial_source auto)
 
 
 # (trial, knee) -> (RMSE, first peak) of the estimate with the hamstrings by minimal squared stress, then with the
