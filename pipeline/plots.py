@@ -116,6 +116,9 @@ def _reused(nrows: int):
     if pooled is None:
         return None
     fig, axes = pooled
+    # a new figure's layout: the axes' place enters the data limits of axhline's blended transform
+    # (to the last bit), and with them the autoscaled limits
+    fig.subplots_adjust(**{k: matplotlib.rcParams[f"figure.subplot.{k}"] for k in ("left", "right", "top", "bottom", "hspace", "wspace")})
     for ax in axes:
         for artist in [*ax.lines, *ax.collections, *ax.patches, *ax.texts]:
             artist.remove()
