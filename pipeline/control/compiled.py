@@ -352,8 +352,10 @@ def knee_torque(kc, s, f_total, moment0, tol: float = 1e-13, iterations: int = 6
 def _bisect_settle_loop(dm, dl, F, K1, K2, law_n, h_m, h_l, iterations, out):
     """Per element the bisection of :func:`pipeline.load_shift.settle` (same bracket, same halvings).
 
-    A bracket that has collapsed to one float cannot change any more: the loop stops there,
-    with the value the remaining halvings would have returned.
+    A bracket that has collapsed to one float, or whose midpoint rounds to the end it would
+    replace (two adjacent floats: the same midpoint, the same comparison, on every halving
+    left), cannot change any more: the loop stops there, with the value the remaining halvings
+    would have returned (about 55 halvings instead of all 80 on the shipped trials).
     """
     inv_n = 1.0 / law_n
     for i in range(dm.shape[0]):
@@ -364,8 +366,12 @@ def _bisect_settle_loop(dm, dl, F, K1, K2, law_n, h_m, h_l, iterations, out):
             mid = 0.5 * (lo + hi)
             total = _force(dm[i] + mid, K1, K2, law_n, h_m) + _force(dl[i] + mid, K1, K2, law_n, h_l)
             if total < f:
+                if mid == lo:  # a fixed point
+                    break
                 lo = mid
             else:
+                if mid == hi:
+                    break
                 hi = mid
             if lo == hi:
                 break

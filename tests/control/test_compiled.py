@@ -111,6 +111,41 @@ def test_compiled_bisection_settling_equals_the_numpy_halvings(monkeypatch):
     assert np.allclose(total[:390], F[:390], rtol=1e-9)
 
 
+def _every_halving(dm, dl, f, K1, K2, law_n, h_m, h_l, iterations):
+    """The settling's bisection as first written: all ``iterations`` halvings (stopping only on a
+    bracket of one float), in plain Python floats with the compiled path's force law."""
+    force = getattr(compiled._force, "py_func", compiled._force)
+    lo = -max(dm, dl)
+    hi = lo + abs(dm - dl) + 2.0 * (h_m + h_l) + (f / K2) ** (1.0 / law_n) + (f / K1) ** (1.0 / law_n)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if force(dm + mid, K1, K2, law_n, h_m) + force(dl + mid, K1, K2, law_n, h_l) < f:
+            lo = mid
+        else:
+            hi = mid
+        if lo == hi:
+            break
+    return 0.5 * (lo + hi) if f > 0.0 else 0.0
+
+
+@pytest.mark.parametrize("law_n", [1.5, 2.0])
+def test_bisection_stopped_at_its_fixed_point_equals_every_halving(law_n):
+    """The compiled settling stops where the bracket is two adjacent floats (the midpoint rounds to
+    an end, nothing changes any more): the same u to the bit as running all 80 halvings."""
+    from pipeline.contact import ContactConfig
+
+    cfg = ContactConfig()
+    rng = np.random.default_rng(11)
+    d_m = np.concatenate([rng.uniform(-1e-3, 2e-3, 150), rng.uniform(-1e-2, 1e-2, 50), [0.0, 0.0, 1e-3]])
+    d_l = np.concatenate([rng.uniform(-1e-3, 2e-3, 150), rng.uniform(-1e-2, 1e-2, 50), [0.0, -1e-3, 1e-3]])
+    F = np.concatenate([rng.uniform(0.0, 5000.0, 150), 10.0 ** rng.uniform(-6, 5, 50), [0.0, 1e-300, 1e9]])
+    args = (cfg.K1, cfg.K2, law_n, cfg.h_s1, cfg.h_lateral, 80)
+    fast = compiled.bisect_settle(d_m, d_l, F, *args)
+    slow = np.array([_every_halving(a, b, f, *args) for a, b, f in zip(d_m, d_l, F)])
+    assert np.ptp(slow) > 1e-4
+    assert np.array_equal(fast.view(np.int64), slow.view(np.int64))
+
+
 def test_rows_stopped_once_failed_keep_their_acceptance():
     """stop_failed: a row may end at the step it already fails; every row's acceptance is that of the full run,
     the rows that pass (and the rows not allowed to stop) keep every metric, and failing rows did stop early."""
