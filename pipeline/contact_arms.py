@@ -402,11 +402,16 @@ def vertex_adjacency(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np
     return indptr.astype(np.int64), np.ascontiguousarray(codes % n_vertices, dtype=np.int64)
 
 
-def _gap_loop(vertices, normals, femur_medial, indptr, neighbours, tibia, rotation, translation, travel, nearest, exact,
-              edge, band, margin, gap):
+def _gap_loop(vertices, normals, femur_medial, indptr, neighbours, tibia, areas, rotation, translation, travel, exact_rows,
+              exact_row, edge, band, margin, keep_gap, keep_nearest, centre, g_min, area):
     """Frames t in order; per plateau vertex k, placed in the femur frame (p = Rᵀ (p_tibia − t)):
-    unless ``exact[t]`` (``nearest[t, k]`` given), start at its nearest vertex of frame t − 1 and
-    move to the closest neighbour while that is closer; then the gap of :func:`gap_field`.
+    on a frame with ``exact_row[t] = r ≥ 0`` its nearest femur vertex is ``exact_rows[r, k]``;
+    on the others, start at its nearest vertex of frame t − 1 and move to the closest neighbour
+    while that is closer; then the gap of :func:`gap_field`, and the frame's patches of
+    :func:`patch_centroids` (``centre``, ``g_min``, ``area``, the same sums in the same order).
+
+    Only the frame before and the current frame are held (rows of n_tibia); ``keep_gap`` and
+    ``keep_nearest`` (N, n_tibia), when not empty, receive every frame's gaps and nearest vertices.
 
     Far vertices are skipped (see :func:`gap_field`). ``travel[t]`` (m) bounds how far any plateau
     vertex has moved relative to the femur from frame 0 to t along the way, so a vertex last
@@ -417,25 +422,32 @@ def _gap_loop(vertices, normals, femur_medial, indptr, neighbours, tibia, rotati
     stored instead. When the frame's own level turns out above a stored bound, that vertex is
     computed after all (a second pass), so a stored bound always exceeds the frame's level."""
     n_tibia = tibia.shape[0]
+    keep = keep_gap.shape[0] > 0
     reach = np.zeros(n_tibia)  # g_r + travel[r] of the vertex's last computed frame r
     skipped = np.zeros(n_tibia, dtype=np.bool_)
+    gap = np.empty(n_tibia)  # this frame's gaps (or stored bounds)
+    previous = np.zeros(n_tibia, dtype=np.int64)  # the nearest femur vertices of the frame before
+    nearest = np.zeros(n_tibia, dtype=np.int64)  # and of this frame
+    medial = np.zeros(n_tibia, dtype=np.bool_)
     level = math.inf
     for t in range(rotation.shape[0]):
         R = rotation[t]
-        descend = not exact[t]
+        descend = exact_row[t] < 0
+        if not descend:
+            nearest[:] = exact_rows[exact_row[t]]
         threshold = level + margin + travel[t]
         low_medial, low_lateral, low_skipped = math.inf, math.inf, math.inf
         for second in range(2):
             for k in range(n_tibia):
                 if second:
-                    if not skipped[k] or gap[t, k] > level:
+                    if not skipped[k] or gap[k] > level:
                         continue
-                    current = nearest[t, k]
+                    current = nearest[k]
                 else:
-                    current = nearest[t - 1, k] if descend else nearest[t, k]
+                    current = previous[k] if descend else nearest[k]
                     if descend and reach[k] > threshold:
                         bound = reach[k] - travel[t]
-                        gap[t, k], nearest[t, k], skipped[k] = bound, current, True
+                        gap[k], nearest[k], skipped[k] = bound, current, True
                         low_skipped = min(low_skipped, bound)
                         continue
                 skipped[k] = False
@@ -457,7 +469,7 @@ def _gap_loop(vertices, normals, femur_medial, indptr, neighbours, tibia, rotati
                         if step < 0:
                             break
                         current = step
-                    nearest[t, k] = current
+                    nearest[k] = current
                     dx, dy, dz = x - vertices[current, 0], y - vertices[current, 1], z - vertices[current, 2]
                 normal = dx * normals[current, 0] + dy * normals[current, 1] + dz * normals[current, 2]
                 if best - normal * normal > edge * edge:  # off the femur surface's edge: Euclidean
@@ -465,7 +477,7 @@ def _gap_loop(vertices, normals, femur_medial, indptr, neighbours, tibia, rotati
                     g = distance if normal > 0 else (-distance if normal < 0 else 0.0)
                 else:
                     g = normal
-                gap[t, k], reach[k] = g, g + travel[t]
+                gap[k], reach[k] = g, g + travel[t]
                 if femur_medial[current]:
                     low_medial = min(low_medial, g)
                 else:
@@ -473,6 +485,13 @@ def _gap_loop(vertices, normals, femur_medial, indptr, neighbours, tibia, rotati
             level = max(low_medial, low_lateral) + band
             if low_skipped > level:  # every stored bound clears the frame's level
                 break
+        for k in range(n_tibia):
+            medial[k] = femur_medial[nearest[k]]
+        _frame_patches(gap, medial, areas, tibia, band, centre[t], g_min[t], area[t])
+        if keep:
+            keep_gap[t] = gap
+            keep_nearest[t] = nearest
+        previous, nearest = nearest, previous
 
 
 def plateau_travel(tibia: np.ndarray, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
@@ -493,16 +512,48 @@ def plateau_travel(tibia: np.ndarray, rotation: np.ndarray, translation: np.ndar
 def _gap_kernel():
     global _GAP_KERNEL
     if _GAP_KERNEL is None:
-        import numba
-
-        _GAP_KERNEL = numba.njit(cache=True, nogil=True)(_gap_loop)
+        _GAP_KERNEL = _compiled(_gap_loop)
     return _GAP_KERNEL
+
+
+def _compiled(loop):
+    """``loop`` compiled (numba), after the per-frame patch sums it calls (compiled once, rebound here)."""
+    import numba
+
+    global _frame_patches
+    if not hasattr(_frame_patches, "py_func"):
+        _frame_patches = numba.njit(cache=True, nogil=True)(_frame_patches)
+    return numba.njit(cache=True, nogil=True)(loop)
 
 
 def exact_rows(n_frames: int) -> np.ndarray:
     """The frames on which :func:`gap_field`'s descent is reset to the exact nearest vertices."""
     count = min(EXACT_ROWS_MAX, max(1, -(-n_frames // EXACT_EVERY)))
     return np.unique(np.linspace(0, n_frames - 1, count).round().astype(int)) if n_frames else np.zeros(0, int)
+
+
+def _descent(geometry: ArmGeometry, poses: np.ndarray, band_m: float, gap=None, nearest=None) -> dict:
+    """The compiled descent of :func:`gap_field` over ``poses`` (N, 4, 4), with each frame's
+    patches of :func:`patch_centroids` found as it goes (the same sums): {'medial', 'lateral'}:
+    (centre (N, 3), g_min (N,), area (N,)). ``gap``, ``nearest`` (N, n_tibia), if given, receive
+    every frame's gaps and nearest femur vertices; otherwise only two frames are held at a time."""
+    R, t = np.ascontiguousarray(poses[:, :3, :3]), np.ascontiguousarray(poses[:, :3, 3])
+    n, tibia = len(poses), np.ascontiguousarray(geometry.tibia_vertices)
+    indptr, neighbours = geometry.adjacency()
+    rows = exact_rows(n)
+    p = np.matmul(tibia[None] - t[rows, None, :], R[rows])  # p_femur = Rᵀ (p_tibia − t)
+    exact = geometry.femur_tree.query(p.reshape(-1, 3))[1].reshape(len(rows), -1)  # one thread: a batch runs a trial per core
+    exact_row = np.full(n, -1, dtype=np.int64)
+    exact_row[rows] = np.arange(len(rows))
+    empty = np.empty((0, 0))
+    centre, g_min, area = np.empty((n, 2, 3)), np.empty((n, 2)), np.empty((n, 2))
+    _gap_kernel()(np.ascontiguousarray(geometry.femur_vertices), np.ascontiguousarray(geometry.femur_normals),
+                  np.ascontiguousarray(geometry.femur_medial), indptr, neighbours, tibia,
+                  np.ascontiguousarray(geometry.tibia_areas), R, t, plateau_travel(tibia, R, t),
+                  np.ascontiguousarray(exact, dtype=np.int64), exact_row, float(geometry.edge_m), float(band_m),
+                  SKIP_MARGIN_M, empty if gap is None else gap, empty.astype(np.int64) if nearest is None else nearest,
+                  centre, g_min, area)
+    return {side: (centre[:, c], g_min[:, c], area[:, c]) for c, side in enumerate(("medial", "lateral"))}
 
 
 def gap_field(geometry: ArmGeometry, poses: np.ndarray, *, exact: bool = False, band_m: float = DEFAULT_BAND_M) -> tuple[np.ndarray, np.ndarray]:
@@ -533,22 +584,12 @@ def gap_field(geometry: ArmGeometry, poses: np.ndarray, *, exact: bool = False, 
     """
     from pipeline.control.compiled import available
 
-    R, t = poses[:, :3, :3], poses[:, :3, 3]
-    adjacency = None if exact or not available() else geometry.adjacency()
-    if adjacency is not None:
-        n, tibia = len(poses), geometry.tibia_vertices
-        rows = exact_rows(n)
-        p = np.matmul(tibia[None] - t[rows, None, :], R[rows])  # p_femur = Rᵀ (p_tibia − t)
-        nearest = np.zeros((n, len(tibia)), dtype=np.int64)
-        nearest[rows] = geometry.femur_tree.query(p.reshape(-1, 3))[1].reshape(len(rows), -1)  # one thread: a batch runs a trial per core
-        is_exact = np.zeros(n, dtype=bool)
-        is_exact[rows] = True
-        gap = np.empty(nearest.shape)
-        _gap_kernel()(np.ascontiguousarray(geometry.femur_vertices), np.ascontiguousarray(geometry.femur_normals),
-                      np.ascontiguousarray(geometry.femur_medial), adjacency[0], adjacency[1], np.ascontiguousarray(tibia),
-                      np.ascontiguousarray(R), np.ascontiguousarray(t), plateau_travel(tibia, R, t), nearest, is_exact,
-                      float(geometry.edge_m), float(band_m), SKIP_MARGIN_M, gap)
+    if not exact and available() and geometry.adjacency() is not None:
+        n, n_tibia = len(poses), len(geometry.tibia_vertices)
+        gap, nearest = np.empty((n, n_tibia)), np.empty((n, n_tibia), dtype=np.int64)
+        _descent(geometry, poses, band_m, gap, nearest)
         return gap, geometry.femur_medial[nearest]
+    R, t = poses[:, :3, :3], poses[:, :3, 3]
     p = np.matmul(geometry.tibia_vertices[None] - t[:, None, :], R)  # p_femur = Rᵀ (p_tibia − t), all frames
     dist, idx = geometry.femur_tree.query(p.reshape(-1, 3), workers=-1)
     idx, dist = idx.reshape(p.shape[:2]), dist.reshape(p.shape[:2])
@@ -560,31 +601,40 @@ def gap_field(geometry: ArmGeometry, poses: np.ndarray, *, exact: bool = False, 
     return gap, geometry.femur_medial[idx]
 
 
+def _frame_patches(gap, medial, areas, vertices, band, centre, g_min, area):
+    """One frame of :func:`_patch_loop`: ``gap``, ``medial`` (n_tibia,) in; ``centre`` (2, 3),
+    ``g_min`` (2,), ``area`` (2,) out (NaN for a condyle no plateau vertex faces)."""
+    low0, low1 = math.inf, math.inf
+    for k in range(gap.shape[0]):
+        if medial[k]:
+            low0 = min(low0, gap[k])
+        else:
+            low1 = min(low1, gap[k])
+    g_min[0], g_min[1] = low0, low1
+    for c in range(2):
+        sx = sy = sz = 0.0
+        total = patch = 0.0
+        level = g_min[c] + band
+        if level == math.inf:  # no vertex faces this condyle (the caller's error)
+            centre[c, 0], centre[c, 1], centre[c, 2], area[c] = math.nan, math.nan, math.nan, math.nan
+            continue
+        for k in range(gap.shape[0]):
+            if medial[k] == (c == 0) and gap[k] < level:
+                w = (level - gap[k]) * areas[k]
+                sx += w * vertices[k, 0]
+                sy += w * vertices[k, 1]
+                sz += w * vertices[k, 2]
+                total += w
+                patch += areas[k]
+        centre[c, 0], centre[c, 1], centre[c, 2] = sx / total, sy / total, sz / total
+        area[c] = patch
+
+
 def _patch_loop(gap, medial, areas, vertices, band, centre, g_min, area):
     """Per frame and condyle (0 medial, 1 lateral): the smallest gap, the weighted centroid and the
     patch area of :func:`patch_centroids`."""
     for t in range(gap.shape[0]):
-        low0, low1 = math.inf, math.inf
-        for k in range(gap.shape[1]):
-            if medial[t, k]:
-                low0 = min(low0, gap[t, k])
-            else:
-                low1 = min(low1, gap[t, k])
-        g_min[t, 0], g_min[t, 1] = low0, low1
-        for c in range(2):
-            sx = sy = sz = 0.0
-            total = patch = 0.0
-            level = g_min[t, c] + band
-            for k in range(gap.shape[1]):
-                if medial[t, k] == (c == 0) and gap[t, k] < level:
-                    w = (level - gap[t, k]) * areas[k]
-                    sx += w * vertices[k, 0]
-                    sy += w * vertices[k, 1]
-                    sz += w * vertices[k, 2]
-                    total += w
-                    patch += areas[k]
-            centre[t, c, 0], centre[t, c, 1], centre[t, c, 2] = sx / total, sy / total, sz / total
-            area[t, c] = patch
+        _frame_patches(gap[t], medial[t], areas, vertices, band, centre[t], g_min[t], area[t])
 
 
 _PATCH_KERNEL = None
@@ -606,9 +656,7 @@ def patch_centroids(geometry: ArmGeometry, gap: np.ndarray, medial: np.ndarray, 
     if available():
         global _PATCH_KERNEL
         if _PATCH_KERNEL is None:
-            import numba
-
-            _PATCH_KERNEL = numba.njit(cache=True, nogil=True)(_patch_loop)
+            _PATCH_KERNEL = _compiled(_patch_loop)
         n = len(gap)
         centre, g_min, area = np.empty((n, 2, 3)), np.empty((n, 2)), np.empty((n, 2))
         _PATCH_KERNEL(np.ascontiguousarray(gap), np.ascontiguousarray(medial), np.ascontiguousarray(geometry.tibia_areas),
@@ -622,6 +670,22 @@ def patch_centroids(geometry: ArmGeometry, gap: np.ndarray, medial: np.ndarray, 
         area = np.where(g < g_min[:, None] + band_m, geometry.tibia_areas[None], 0.0).sum(axis=1)
         out[side] = (w @ geometry.tibia_vertices / w.sum(axis=1, keepdims=True), g_min, area)
     return out
+
+
+def _patches(geometry: ArmGeometry, poses: np.ndarray, exact: bool, band_m: float) -> dict:
+    """:func:`patch_centroids` of :func:`gap_field`; on the compiled descent path found frame by
+    frame as the gaps are (:func:`_descent`: no (N, n_tibia) arrays, the same values to the bit,
+    tests/contact/test_fast_arms.py)."""
+    from pipeline.control.compiled import available
+
+    if exact or not available() or geometry.adjacency() is None:
+        gap, medial = gap_field(geometry, poses, exact=exact, band_m=band_m)
+        return patch_centroids(geometry, gap, medial, band_m)
+    patches = _descent(geometry, poses, band_m)
+    for side, (_, g_min, _) in patches.items():
+        if np.isinf(g_min).any():
+            raise UnloaderError(f"no tibial-plateau vertex faces the {side} condyle")
+    return patches
 
 
 def _coal_points(geometry: ArmGeometry, poses: np.ndarray):
@@ -753,8 +817,7 @@ def contact_arms_from_poses(
     if not coal and point != "patch":
         raise UnloaderError("point = 'closest' needs the coal queries (coal=True)")
     poses = np.asarray(poses, dtype=float).reshape(-1, 4, 4)
-    gap, medial = gap_field(geometry, poses, exact=exact, band_m=band_m)
-    patches = patch_centroids(geometry, gap, medial, band_m)
+    patches = _patches(geometry, poses, exact, band_m)
     if coal:
         distance, closest, hit = _coal_points(geometry, poses)
     else:

@@ -88,6 +88,26 @@ def _trial_poses(name, km, geometry):
     return femur_in_tibia(km, q, geometry)
 
 
+@pytest.mark.parametrize("name", shipped_trials())
+def test_patches_found_frame_by_frame_equal_the_gap_field_ones(name):
+    """The run path finds each frame's patches as its gaps are found, holding two frames
+    (pipeline.contact_arms._descent): the same centres, smallest gaps and areas to the bit as
+    :func:`patch_centroids` of the whole :func:`gap_field`."""
+    from pipeline import contact_arms, job
+    from pipeline.model.checked import load_checked_model
+
+    spec = job.shipped_spec(name)
+    km = load_checked_model(spec.model, geometry=False, side=spec.side)
+    geometry = knee_arm_geometry(km)
+    poses = _trial_poses(name, km, geometry)
+    gap, medial = gap_field(geometry, poses)
+    whole = patch_centroids(geometry, gap, medial, 1e-3)
+    by_frame = contact_arms._patches(geometry, poses, False, 1e-3)
+    for side in ("medial", "lateral"):
+        for a, b in zip(whole[side], by_frame[side]):
+            assert np.array_equal(a, b)
+
+
 def test_compiled_patch_sums_equal_numpy(monkeypatch):
     from pipeline.model import load_model
 
