@@ -76,7 +76,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import trimesh
 from scipy.spatial import cKDTree
 
 from pipeline.contact import arms_from_contact_points
@@ -175,6 +174,7 @@ def arm_geometry_from_meshes(
 
     Example
     -------
+    >>> import trimesh
     >>> fem = trimesh.creation.icosphere(3, radius=0.02).apply_translation((0.0, 0.023, 0.005))
     >>> geo = arm_geometry_from_meshes(fem, trimesh.creation.box((0.06, 0.002, 0.08)).subdivide().subdivide())
     >>> bool(0.3 < geo.femur_medial.mean() < 0.5)  # the sphere's part at ξ < 0 is "medial"
@@ -242,6 +242,8 @@ def _knee_placements(kmodel, femur_joint: int, tibia_joint: int) -> tuple[np.nda
 
 def _joint_mesh(kmodel, label: str) -> tuple[trimesh.Trimesh, int]:
     """A collision mesh of the model in its parent joint's frame (m), and that joint."""
+    import trimesh
+
     from pipeline.model.meshes import _collision_mesh, _mesh_arrays
 
     vertices, faces, joint = _mesh_arrays(_collision_mesh(kmodel, label))
@@ -331,6 +333,8 @@ def _urdf_collisions(urdf: Path, links: tuple) -> list[tuple]:
 
 def _placed_mesh(path: Path, scale: np.ndarray, pose: np.ndarray) -> trimesh.Trimesh:
     """A mesh file scaled and placed in its joint's frame (m), as :func:`_joint_mesh` reads it."""
+    import trimesh
+
     mesh = trimesh.load(path, force="mesh")
     return trimesh.Trimesh(_transform(pose, np.asarray(mesh.vertices) * scale), np.asarray(mesh.faces), process=False)
 
@@ -342,7 +346,10 @@ def knee_arm_geometry(kmodel) -> ArmGeometry | None:
     The same geometry as :func:`arm_geometry` on the model loaded with ``geometry=True``
     (tests/contact/test_contact_arms.py), cached per process by the URDF, the mesh files
     (path, size, modification time), their placement and the knee frame: a batch worker
-    running many trials of one model reads and prepares the meshes once.
+    running many trials of one model reads and prepares the meshes once. Its arrays (and the
+    femur's vertex adjacency) are also kept on disk (:func:`arm_cache_dir`), keyed by the mesh
+    files' bytes, the exact placements and this module's code: a new worker loads them in a few
+    milliseconds instead of reading and preparing the meshes (~0.1 s per model, and trimesh's import).
     """
     meshes = _urdf_knee_meshes(kmodel)
     if meshes is None:
@@ -356,14 +363,114 @@ def knee_arm_geometry(kmodel) -> ArmGeometry | None:
            femur_joint, tibia_joint)
     geometry = _GEOMETRY_CACHE.get(key)
     if geometry is None:
-        geometry = arm_geometry_from_meshes(
-            _placed_mesh(femur_file, femur_scale, femur_pose), _placed_mesh(tibia_file, tibia_scale, tibia_pose),
-            knee_in_tibia=knee_in_tibia, femur_in_knee=femur_in_knee, lateral_sign=kmodel.knee.lateral_sign,
-            femur_joint=femur_joint, tibia_joint=tibia_joint)
+        disk_key = _disk_key((femur_file, tibia_file), (femur_scale, femur_pose, tibia_scale, tibia_pose, femur_in_knee,
+                                                        knee_in_tibia), (float(kmodel.knee.lateral_sign), femur_joint, tibia_joint))
+        geometry = _read_geometry(disk_key, float(kmodel.knee.lateral_sign), femur_joint, tibia_joint)
+        if geometry is None:
+            geometry = arm_geometry_from_meshes(
+                _placed_mesh(femur_file, femur_scale, femur_pose), _placed_mesh(tibia_file, tibia_scale, tibia_pose),
+                knee_in_tibia=knee_in_tibia, femur_in_knee=femur_in_knee, lateral_sign=kmodel.knee.lateral_sign,
+                femur_joint=femur_joint, tibia_joint=tibia_joint)
+            _store_geometry(disk_key, geometry)
         if len(_GEOMETRY_CACHE) >= _GEOMETRY_CACHE_SIZE:
             _GEOMETRY_CACHE.pop(next(iter(_GEOMETRY_CACHE)))
         _GEOMETRY_CACHE[key] = geometry
     return geometry
+
+
+_STORED = ("femur_vertices", "femur_normals", "femur_medial", "tibia_vertices", "tibia_areas", "knee_in_tibia",
+           "femur_faces", "femur_medial_faces", "tibia_faces", "edge_m", "indptr", "neighbours")
+
+
+def arm_cache_dir() -> Path:
+    """Where prepared knee-arm geometries are kept between runs: ``$UNLOADER_CACHE_DIR/arm-geometry``,
+    else ``$XDG_CACHE_HOME/unloader/arm-geometry``, else ``~/.cache/unloader/arm-geometry``."""
+    import os
+
+    if os.environ.get("UNLOADER_CACHE_DIR"):
+        return Path(os.environ["UNLOADER_CACHE_DIR"]) / "arm-geometry"
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "unloader" / "arm-geometry"
+
+
+_CODE_DIGEST: list = []
+
+
+def _disk_key(files, arrays, scalars) -> str:
+    """SHA-256 of the mesh files' bytes, the placement arrays' exact bytes, the scalars, this
+    module's source and the trimesh and numpy versions (what the prepared geometry depends on)."""
+    import hashlib
+
+    if not _CODE_DIGEST:
+        from importlib.metadata import PackageNotFoundError, version
+
+        h = hashlib.sha256(Path(__file__).read_bytes())
+        for package in ("trimesh", "numpy"):
+            try:
+                h.update(f"{package}={version(package)}".encode())
+            except PackageNotFoundError:
+                h.update(f"{package}=none".encode())
+        _CODE_DIGEST.append(h.hexdigest())
+    h = hashlib.sha256(_CODE_DIGEST[0].encode())
+    for file in files:
+        h.update(Path(file).read_bytes())
+    for array in arrays:
+        a = np.ascontiguousarray(array, dtype=float)
+        h.update(repr(a.shape).encode() + a.tobytes())
+    h.update(repr(scalars).encode())
+    return h.hexdigest()[:32]
+
+
+def _read_geometry(key: str, lateral_sign: float, femur_joint: int, tibia_joint: int) -> ArmGeometry | None:
+    """The stored geometry of ``key``, None when absent or unreadable (it is then prepared again)."""
+    path = arm_cache_dir() / f"{key}.npz"
+    try:
+        with np.load(path, allow_pickle=False) as stored:
+            a = {name: stored[name] for name in _STORED}
+    except FileNotFoundError:
+        return None
+    except Exception as error:  # noqa: BLE001 - a damaged entry is only a cache miss
+        log.debug("arm geometry cache entry %s unreadable (%s); prepared again", path, error)
+        return None
+    n_femur, n_tibia = len(a["femur_vertices"]), len(a["tibia_vertices"])
+    faces_ok = all(f.ndim == 2 and f.shape[1:] == (3,) and (not f.size or (f.min() >= 0 and f.max() < n))
+                   for f, n in ((a["femur_faces"], n_femur), (a["tibia_faces"], n_tibia)))
+    if not (faces_ok and a["femur_vertices"].shape == a["femur_normals"].shape == (n_femur, 3)
+            and a["femur_medial"].shape == (n_femur,) and a["tibia_vertices"].shape == (n_tibia, 3)
+            and a["tibia_areas"].shape == (n_tibia,) and a["knee_in_tibia"].shape == (4, 4)
+            and a["femur_medial_faces"].shape == (len(a["femur_faces"]),) and a["indptr"].shape == (n_femur + 1,)
+            and a["neighbours"].shape == (int(a["indptr"][-1]),)
+            and (not a["neighbours"].size or 0 <= a["neighbours"].min() <= a["neighbours"].max() < n_femur)):
+        return None
+    return ArmGeometry(
+        femur_vertices=a["femur_vertices"], femur_normals=a["femur_normals"], femur_medial=a["femur_medial"],
+        tibia_vertices=a["tibia_vertices"], tibia_areas=a["tibia_areas"], knee_in_tibia=a["knee_in_tibia"],
+        lateral_sign=lateral_sign, edge_m=float(a["edge_m"]), femur_joint=femur_joint, tibia_joint=tibia_joint,
+        femur_faces=a["femur_faces"], femur_medial_faces=a["femur_medial_faces"], tibia_faces=a["tibia_faces"],
+        _adjacency=(a["indptr"], a["neighbours"]),
+    )
+
+
+def _store_geometry(key: str, geometry: ArmGeometry) -> None:
+    """Keep ``geometry``'s arrays under ``key``: written to a temporary file and renamed (readers never
+    see half a file); a cache that cannot be written is skipped."""
+    import os
+    import tempfile
+
+    indptr, neighbours = geometry.adjacency()
+    arrays = {name: getattr(geometry, name) for name in _STORED[:-3]}
+    arrays.update(edge_m=np.float64(geometry.edge_m), indptr=indptr, neighbours=neighbours)
+    folder = arm_cache_dir()
+    temporary = None
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        handle, temporary = tempfile.mkstemp(prefix=f".{key}-", suffix=".npz", dir=folder)
+        with os.fdopen(handle, "wb") as file:
+            np.savez(file, **{name: np.asarray(value) for name, value in arrays.items()})
+        os.replace(temporary, folder / f"{key}.npz")
+    except OSError as error:
+        log.debug("arm geometry cache not written (%s)", error)
+        if temporary is not None:
+            Path(temporary).unlink(missing_ok=True)
 
 
 def femur_in_tibia(kmodel, q_frames, geometry: ArmGeometry) -> np.ndarray:
@@ -799,6 +906,7 @@ def contact_arms_from_poses(
     -------
     Two spherical condyles (R = 20 mm) centred at ξ = ∓20 mm, 2 mm above a flat plateau:
 
+    >>> import trimesh
     >>> spheres = [trimesh.creation.icosphere(3, radius=0.02) for _ in range(2)]
     >>> for s, z in zip(spheres, (-0.02, 0.02)):
     ...     _ = s.apply_translation((0.0, 0.001 + 0.002 + 0.02, z))

@@ -176,3 +176,46 @@ def test_the_urdf_is_read_again_when_it_changes(tmp_path):
     stat = urdf.stat()
     os.utime(urdf, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
     assert knee_arm_geometry(km) is None  # the URDF now names a mesh file that does not exist
+
+
+def test_geometry_kept_on_disk_is_the_prepared_one(tmp_path, monkeypatch):
+    """A new process loads the knee's prepared arrays from the disk cache: the same arrays, dtypes and
+    vertex adjacency as preparing the meshes; a changed mesh file makes a new entry; a damaged
+    entry is prepared again."""
+    from pipeline import contact_arms
+    from pipeline.model import load_model
+    from pipeline.paths import data_dir
+
+    monkeypatch.setenv("UNLOADER_CACHE_DIR", str(tmp_path / "cache"))
+    folder = tmp_path / "subject01"
+    shutil.copytree(data_dir("models") / "subject01", folder)
+    km = load_model(folder / "subject01.urdf", geometry=False)
+    prepared = knee_arm_geometry(km)
+    entries = sorted(contact_arms.arm_cache_dir().glob("*.npz"))
+    assert len(entries) == 1
+    _GEOMETRY_CACHE.clear()  # as a new worker process
+    monkeypatch.setattr(contact_arms, "_placed_mesh", lambda *a: pytest.fail("meshes read again"))
+    loaded = knee_arm_geometry(km)
+    assert loaded is not prepared
+    for name in ("femur_vertices", "femur_normals", "femur_medial", "tibia_vertices", "tibia_areas", "knee_in_tibia",
+                 "femur_faces", "femur_medial_faces", "tibia_faces"):
+        a, b = getattr(prepared, name), getattr(loaded, name)
+        assert a.dtype == b.dtype and np.array_equal(a, b), name
+    assert (loaded.edge_m, loaded.lateral_sign, loaded.femur_joint, loaded.tibia_joint) == (
+        prepared.edge_m, prepared.lateral_sign, prepared.femur_joint, prepared.tibia_joint)
+    for a, b in zip(prepared.adjacency(), loaded.adjacency()):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+    monkeypatch.undo()
+    monkeypatch.setenv("UNLOADER_CACHE_DIR", str(tmp_path / "cache"))
+    entries[0].write_bytes(b"not an npz file")
+    _GEOMETRY_CACHE.clear()
+    again = knee_arm_geometry(km)
+    assert np.array_equal(again.femur_normals, prepared.femur_normals)
+    import trimesh
+
+    mesh = folder / "meshes" / "knee_tibia_subchondral_r.stl"
+    trimesh.load(mesh, force="mesh").apply_translation((0.0, 1e-4, 0.0)).export(mesh)  # the plateau 0.1 mm higher
+    _GEOMETRY_CACHE.clear()
+    moved = knee_arm_geometry(km)
+    assert len(list(contact_arms.arm_cache_dir().glob("*.npz"))) == 2  # a new entry, the old one untouched
+    assert not np.array_equal(moved.tibia_vertices, prepared.tibia_vertices)
