@@ -395,14 +395,39 @@ def coupler_constraints(model_file) -> list[Coupler]:
 
     Rajagopal-family models couple the patella's ``knee_angle_r_beta`` to ``knee_angle_r``
     (``LinearFunction 1 0``); JAM and Gait models have none.
-    """
-    import xml.etree.ElementTree as ET
 
-    from pipeline.model.coupling import function_from_xml
+    Parsed once per process and file version (path, device, inode, size, modification and change
+    times, once the file is older than 2 s, as :func:`pipeline.results.sha256` remembers digests): a
+    batch worker's trials of one model do not parse its ``.osim`` again (31 ms for a 0.9 MB model).
+    """
+    import os
+    import time
 
     path = Path(model_file)
     if path.suffix.lower() != ".osim" or not path.is_file():
         return []
+    status = os.stat(path)
+    key = (os.path.abspath(path), status.st_dev, status.st_ino, status.st_size, status.st_mtime_ns, status.st_ctime_ns)
+    if key in _COUPLERS:
+        return list(_COUPLERS[key])
+    couplers = _read_couplers(path)
+    if time.time_ns() - max(status.st_mtime_ns, status.st_ctime_ns) > SETTLED_S * 1e9:  # a rewrite changes the key
+        if len(_COUPLERS) >= 16:
+            _COUPLERS.pop(next(iter(_COUPLERS)))
+        _COUPLERS[key] = tuple(couplers)
+    return couplers
+
+
+_COUPLERS: dict = {}  # per process: the .osim's stat → its couplers (immutable)
+SETTLED_S = 2.0  # a file last changed longer ago than this is remembered by its stat
+
+
+def _read_couplers(path: Path) -> list[Coupler]:
+    """:func:`coupler_constraints` read from the file."""
+    import xml.etree.ElementTree as ET
+
+    from pipeline.model.coupling import function_from_xml
+
     couplers = []
     for element in ET.parse(path).getroot().iter("CoordinateCouplerConstraint"):
         if (element.findtext("isEnforced") or "true").strip().lower() in ("false", "0"):

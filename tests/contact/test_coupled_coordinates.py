@@ -106,3 +106,32 @@ def test_a_file_that_obeys_its_constraints_is_untouched():
 def test_models_without_couplers():
     assert coupler_constraints(data_dir("datasets") / "subject01/subject01_simbody.osim") == []
     assert coupler_constraints("model.urdf") == []
+
+
+def test_couplers_parsed_once_per_model_file_version(tmp_path, monkeypatch):
+    """A batch worker parses a model's couplers once; a rewritten file (new size and times) is read again,
+    and a file changed within the last SETTLED_S is not remembered (its times may not show the next rewrite)."""
+    import shutil
+
+    from pipeline import knee_compression
+
+    model = tmp_path / "model.osim"
+    shutil.copy(data_dir("datasets") / "rajagopal_walk/subject_walk_scaled.osim", model)
+    monkeypatch.setattr(knee_compression, "SETTLED_S", 0.0)  # the copy counts as settled
+    first = coupler_constraints(model)
+    assert len(first) >= 1
+    with monkeypatch.context() as m:
+        m.setattr(knee_compression, "_read_couplers", lambda path: pytest.fail("parsed again"))
+        assert coupler_constraints(model) == first
+    text = model.read_text()
+    model.write_text(text.replace("<CoordinateCouplerConstraint", "<CoordinateCouplerConstraintX", 1)
+                     .replace("</CoordinateCouplerConstraint>", "</CoordinateCouplerConstraintX>", 1))
+    assert len(coupler_constraints(model)) == len(first) - 1  # rewritten: read again
+    monkeypatch.setattr(knee_compression, "SETTLED_S", 2.0)
+    model.write_text(text)
+    assert coupler_constraints(model) == first
+    with monkeypatch.context() as m:
+        calls = []
+        m.setattr(knee_compression, "_read_couplers", lambda path: calls.append(path) or [])
+        coupler_constraints(model)
+    assert calls  # read again: the file changed less than 2 s ago, so it was not remembered
