@@ -308,7 +308,27 @@ def leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], del
     axis up. ``columns``: {"hip_flex", "hip_add", "ankle_dorsi"} → ID column (None: no such
     coordinate). Senses default to +1 where the motion says nothing (a coordinate that moves
     neither body).
+
+    Found once per model object and arguments (the senses are the model's; a batch worker's
+    loaded models are kept per process): four forward-kinematics sweeps of a full-body model
+    otherwise repeated on every trial.
     """
+    key = (id(kmodel), side, tuple(columns.items()), float(delta_rad))
+    kept = _SENSES.get(key)
+    if kept is not None and kept[0] is kmodel:
+        return dict(kept[1])
+    senses = _leg_coordinate_senses(kmodel, side, columns, delta_rad)
+    if len(_SENSES) >= 16:
+        _SENSES.pop(next(iter(_SENSES)))
+    _SENSES[key] = (kmodel, dict(senses))  # the model held: its id is not reused meanwhile
+    return senses
+
+
+_SENSES: dict = {}  # per process: (id(model), side, columns, δ) → (the model, its senses)
+
+
+def _leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], delta_rad: float) -> dict[str, float]:
+    """:func:`leg_coordinate_senses` computed."""
     from pipeline.model.kinematics import body_poses
 
     names = list(kmodel.coordinate_names)

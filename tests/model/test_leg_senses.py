@@ -76,3 +76,23 @@ def test_iliotibial_band_pulls_through_single_support(trial, side):
     single = (np.interp(t, *braced) > 100.0) & (np.interp(t, *free) < 20.0)
     assert single.sum() > 10
     assert np.mean(forces.iliotibial_band[single] > 0) >= 0.9
+
+
+def test_senses_found_once_per_model(monkeypatch):
+    """A batch worker finds a model's senses once: the kept senses are the computed ones, a copy each
+    time (a caller's change does not reach the next trial), another side or model is computed."""
+    from pipeline import knee_compression
+
+    _, kmodel, _, dynamics = _run("lenhart2015_overground17", "l")
+    columns = leg_moment_columns(dynamics, "l")
+    computed = knee_compression._leg_coordinate_senses(kmodel, "l", columns, 1e-3)
+    first = leg_coordinate_senses(kmodel, "l", columns)
+    assert first == computed and first["hip_add"] == -1.0  # JAM turns hip_add_l about +X
+    first["hip_add"] = 5.0
+    with monkeypatch.context() as m:
+        m.setattr(knee_compression, "_leg_coordinate_senses", lambda *a: pytest.fail("computed again"))
+        assert leg_coordinate_senses(kmodel, "l", columns) == computed
+    calls = []
+    monkeypatch.setattr(knee_compression, "_leg_coordinate_senses", lambda *a: calls.append(a[1]) or {})
+    leg_coordinate_senses(kmodel, "r", leg_moment_columns(dynamics, "r"))
+    assert calls == ["r"]
