@@ -18,7 +18,8 @@ Measured:
 
 1. per-stage cost in a warm process (model, ingest, dynamics, contact, unloading, control,
    torque sweep, gait cycle, HDF5 file; "(mesh arms)" is the part of contact spent on the
-   mesh contact arms), median of ``--rounds`` rounds per trial; the goal (issue 14) is
+   mesh contact arms; "CPU" the process's CPU time of the whole trial, less swayed by other load
+   than the wall times), median of ``--rounds`` rounds per trial; the goal (issue 14) is
    ≤ 0.2 s per trial for every stage including the torque sweep and the HDF5 file — checked
    on the median trial total (printed also without the sweep);
 2. throughput with 1, 2, ... workers (:func:`pipeline.batch.run_batch` in a fresh process,
@@ -154,10 +155,11 @@ def per_stage(specs: dict, out: Path, rounds: int) -> tuple[dict, dict]:
     for _ in range(rounds):
         for name, spec in runnable.items():  # trials alternate within a round
             spent = defaultdict(float)
-            started = time.perf_counter()
+            started, cpu = time.perf_counter(), time.process_time()
             with stage_timers(spent):
                 compute_and_write(spec, config, out / "rounds")
             spent["total"] = time.perf_counter() - started
+            spent["cpu"] = time.process_time() - cpu  # this process's CPU time: less swayed by other load
             for label, seconds in spent.items():
                 samples[name][label].append(seconds)
     medians = {name: {label: float(np.median(v)) for label, v in stages.items()} for name, stages in samples.items()}
@@ -255,14 +257,17 @@ def report_stages(medians: dict) -> tuple[float, float]:
     """Print the per-stage table; return the median over trials of the total, and without the sweep."""
     labels = [label for label in dict.fromkeys(label for _, _, label in STAGES)]
     print(f"\nper-stage cost in a warm process, median of rounds [ms]")
-    print(f"{'trial':26s}" + "".join(f"{label[:11]:>12s}" for label in labels) + f"{'total':>10s}{'w/o sweep':>11s}")
-    without, totals = [], []
+    print(f"{'trial':26s}" + "".join(f"{label[:11]:>12s}" for label in labels) + f"{'total':>10s}{'w/o sweep':>11s}"
+          f"{'CPU':>8s}")
+    without, totals, cpu = [], [], []
     for name, stages in medians.items():
         rest = stages["total"] - stages.get("torque sweep", 0.0)
         without.append(rest)
         totals.append(stages["total"])
+        cpu.append(stages["cpu"])
         print(f"{name:26s}" + "".join(f"{1e3 * stages.get(label, 0.0):12.1f}" for label in labels)
-              + f"{1e3 * stages['total']:10.1f}{1e3 * rest:11.1f}")
+              + f"{1e3 * stages['total']:10.1f}{1e3 * rest:11.1f}{1e3 * stages['cpu']:8.1f}")
+    print(f"(CPU: the process's CPU time per trial, median of rounds; median trial {1e3 * np.median(cpu):.0f} ms)")
     return float(np.median(totals)), float(np.median(without))
 
 
