@@ -360,6 +360,9 @@ def _bisect_settle_loop(dm, dl, F, K1, K2, law_n, h_m, h_l, iterations, out):
     inv_n = 1.0 / law_n
     for i in range(dm.shape[0]):
         f = F[i]
+        if not f > 0.0:  # no load, no settling: the halvings would not change the 0 returned
+            out[i] = 0.0
+            continue
         lo = -max(dm[i], dl[i])
         hi = lo + abs(dm[i] - dl[i]) + 2.0 * (h_m + h_l) + (f / K2) ** inv_n + (f / K1) ** inv_n
         for _ in range(iterations):
@@ -375,7 +378,7 @@ def _bisect_settle_loop(dm, dl, F, K1, K2, law_n, h_m, h_l, iterations, out):
                 hi = mid
             if lo == hi:
                 break
-        out[i] = 0.5 * (lo + hi) if f > 0.0 else 0.0
+        out[i] = 0.5 * (lo + hi)
 
 
 def bisect_settle(d_m, d_l, F, K1: float, K2: float, law_n: float, h_m: float, h_l: float, iterations: int) -> np.ndarray:
