@@ -386,7 +386,27 @@ def leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], del
     axis up. ``columns``: {"hip_flex", "hip_add", "ankle_dorsi"} → ID column (None: no such
     coordinate). Senses default to +1 where the motion says nothing (a coordinate that moves
     neither body).
+
+    Found once per model object and arguments (the senses are the model's; a batch worker's
+    loaded models are kept per process): four forward-kinematics sweeps of a full-body model
+    otherwise repeated on every trial.
     """
+    key = (id(kmodel), side, tuple(columns.items()), float(delta_rad))
+    kept = _SENSES.get(key)
+    if kept is not None and kept[0] is kmodel:
+        return dict(kept[1])
+    senses = _leg_coordinate_senses(kmodel, side, columns, delta_rad)
+    if len(_SENSES) >= 16:
+        _SENSES.pop(next(iter(_SENSES)))
+    _SENSES[key] = (kmodel, dict(senses))  # the model held: its id is not reused meanwhile
+    return senses
+
+
+_SENSES: dict = {}  # per process: (id(model), side, columns, δ) → (the model, its senses)
+
+
+def _leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], delta_rad: float) -> dict[str, float]:
+    """:func:`leg_coordinate_senses` computed."""
     from pipeline.model.kinematics import body_poses
 
     names = list(kmodel.coordinate_names)
@@ -479,14 +499,39 @@ def coupler_constraints(model_file) -> list[Coupler]:
 
     Rajagopal-family models couple the patella's ``knee_angle_r_beta`` to ``knee_angle_r``
     (``LinearFunction 1 0``); JAM and Gait models have none.
-    """
-    import xml.etree.ElementTree as ET
 
-    from pipeline.model.coupling import function_from_xml
+    Parsed once per process and file version (path, device, inode, size, modification and change
+    times, once the file is older than 2 s, as :func:`pipeline.results.sha256` remembers digests): a
+    batch worker's trials of one model do not parse its ``.osim`` again (31 ms for a 0.9 MB model).
+    """
+    import os
+    import time
 
     path = Path(model_file)
     if path.suffix.lower() != ".osim" or not path.is_file():
         return []
+    status = os.stat(path)
+    key = (os.path.abspath(path), status.st_dev, status.st_ino, status.st_size, status.st_mtime_ns, status.st_ctime_ns)
+    if key in _COUPLERS:
+        return list(_COUPLERS[key])
+    couplers = _read_couplers(path)
+    if time.time_ns() - max(status.st_mtime_ns, status.st_ctime_ns) > SETTLED_S * 1e9:  # a rewrite changes the key
+        if len(_COUPLERS) >= 16:
+            _COUPLERS.pop(next(iter(_COUPLERS)))
+        _COUPLERS[key] = tuple(couplers)
+    return couplers
+
+
+_COUPLERS: dict = {}  # per process: the .osim's stat → its couplers (immutable)
+SETTLED_S = 2.0  # a file last changed longer ago than this is remembered by its stat
+
+
+def _read_couplers(path: Path) -> list[Coupler]:
+    """:func:`coupler_constraints` read from the file."""
+    import xml.etree.ElementTree as ET
+
+    from pipeline.model.coupling import function_from_xml
+
     couplers = []
     for element in ET.parse(path).getroot().iter("CoordinateCouplerConstraint"):
         if (element.findtext("isEnforced") or "true").strip().lower() in ("false", "0"):
