@@ -11,6 +11,16 @@ module evaluates the functions OpenSim uses for that, **as OpenSim evaluates the
   routine ``spline``); outside the knots it extrapolates linearly with the end slope
   (f'' = 0 there). With fewer than four knots the end third derivatives are zero; with two
   knots it is the straight line.
+  ``NaturalCubicSpline`` (and the older ``natCubicSpline``) *is* this spline in OpenSim 4.x: its
+  type registry renames both to SimmSpline on reading (opensim-core
+  ``RegisterTypes_osimCommon.cpp``: "temporarily map old NaturalCubicSpline (which wasn't a
+  natural cubic spline) to renamed SimmSpline class"); OpenSim 4.6 loads such a model with
+  SimmSpline functions (checked in tests/model/test_osim_joints.py).
+- ``GCVSpline``: OpenSim 4.6's interpolating spline of odd degree 2m − 1 (``half_order`` m = 1..4)
+  through the knots, with natural end conditions (derivatives m … 2m − 2 zero at both ends:
+  for a cubic, scipy's ``CubicSpline(bc_type='natural')``); outside the knots, the Taylor
+  polynomial of degree m − 1 at the end knot (constant for m = 1, the end tangent for a cubic).
+  Only ``error_variance`` 0 (the interpolant) is read; a smoothing GCVSpline is refused.
 - ``MultiplierFunction``: f = scale · g(x) (the scaling OpenSim's ScaleTool writes).
 - ``PiecewiseLinearFunction`` and ``PolynomialFunction``, for completeness.
 
@@ -278,6 +288,71 @@ def _simm_coefficients(x: np.ndarray, y: np.ndarray):
     return b, c, d
 
 
+class GCVSpline:
+    """OpenSim 4.6's ``GCVSpline`` with ``error_variance`` 0: the natural interpolating spline
+    of degree 2m − 1 (``half_order`` m in 1..4) through the knots (x, y), SI units of the axis.
+
+    Inside [x_0, x_n−1] it is scipy's B-spline interpolant of degree 2m − 1 with derivatives
+    m … 2m − 2 zero at both ends (the natural end conditions of Woltring's GCVSPL with zero
+    smoothing). Outside, OpenSim continues with the Taylor polynomial of degree m − 1 at the
+    end knot: f'' = 0 there for a cubic, f' = f'' = 0 for the linear spline. Matches OpenSim
+    4.6 to 1e-15 (tests/model/test_osim_joints.py).
+
+    Example
+    -------
+    >>> s = GCVSpline([0.0, 1.0, 2.0, 3.0], [0.0, 1.0, 0.0, 1.0], degree=3)
+    >>> round(float(s.value(1.0)), 12), float(s.derivative(-1.0, 2))
+    (1.0, 0.0)
+    """
+
+    def __init__(self, x, y, degree: int = 5):
+        from scipy.interpolate import make_interp_spline
+
+        self.x = np.asarray(x, dtype=float)
+        self.y = np.asarray(y, dtype=float)
+        _check_knots(self.x, self.y)
+        if degree not in (1, 3, 5, 7):
+            raise UnloaderError(f"GCVSpline degree must be 1, 3, 5 or 7, not {degree}")
+        self.degree = int(degree)
+        m = (self.degree + 1) // 2
+        if len(self.x) < 2 * m:
+            raise UnloaderError(f"GCVSpline of degree {degree} needs at least {2 * m} knots, got {len(self.x)}")
+        ends = [(k, 0.0) for k in range(m, 2 * m - 1)]
+        self._spline = make_interp_spline(self.x, self.y, k=self.degree,
+                                          bc_type=(ends, ends) if ends else None)
+        self._half_order = m
+        # Taylor coefficients f^(k)(x_end) of the extrapolating polynomials, k = 0 .. m-1
+        self._ends = [np.array([float(self._spline(xe, k)) for k in range(m)]) for xe in (self.x[0], self.x[-1])]
+
+    def _outside(self, x, order: int, end: int):
+        from math import factorial
+
+        h = x - (self.x[0] if end == 0 else self.x[-1])
+        taylor = self._ends[end]
+        out = np.zeros(np.shape(x))
+        for k in range(order, self._half_order):
+            out = out + taylor[k] * h ** (k - order) / factorial(k - order)
+        return out
+
+    def _eval(self, x, order: int):
+        x = np.asarray(x, dtype=float)
+        inside = self._spline(np.clip(x, self.x[0], self.x[-1]), order)
+        below, above = x < self.x[0], x >= self.x[-1]  # OpenSim: the last knot is already outside
+        if below.any() or above.any():
+            inside = np.where(below, self._outside(x, order, 0), np.where(above, self._outside(x, order, 1), inside))
+        return inside
+
+    def value(self, x):
+        return self._eval(x, 0)
+
+    def derivative(self, x, order: int):
+        _check_order(order)
+        return self._eval(x, order)
+
+    def to_dict(self) -> dict:
+        return {"type": "GCVSpline", "x": self.x.tolist(), "y": self.y.tolist(), "degree": self.degree}
+
+
 def function_from_dict(spec: dict):
     """Rebuild a function from its sidecar dictionary (inverse of ``to_dict``).
 
@@ -294,6 +369,8 @@ def function_from_dict(spec: dict):
         return LinearFunction(float(slope), float(intercept))
     if kind == "SimmSpline":
         return SimmSpline(spec["x"], spec["y"])
+    if kind == "GCVSpline":
+        return GCVSpline(spec["x"], spec["y"], int(spec["degree"]))
     if kind == "PiecewiseLinearFunction":
         return PiecewiseLinearFunction(spec["x"], spec["y"])
     if kind == "PolynomialFunction":
@@ -305,6 +382,28 @@ def function_from_dict(spec: dict):
 
 def _floats(text: str | None) -> list[float]:
     return [float(v) for v in (text or "").split()]
+
+
+# OpenSim 4.x reads these type names as SimmSpline (Object::renameType in osimCommon).
+_SIMM_SPLINE_ALIASES = ("NaturalCubicSpline", "natCubicSpline")
+
+
+def _gcv_spline_from_xml(element, file):
+    """A ``<GCVSpline>``: ``half_order`` m (degree 2m − 1), knots ``x`` and ``y``; only the
+    interpolant (``error_variance`` 0) is read."""
+    half_order = _floats(element.findtext("half_order")) or [0.0]
+    variance = _floats(element.findtext("error_variance")) or [0.0]
+    name = element.get("name") or "GCVSpline"
+    if variance[0] != 0.0:
+        raise UnloaderError(f"GCVSpline {name!r}: error_variance {variance[0]:g} (a smoothing spline) is not "
+                            "supported, only the interpolating GCVSpline (error_variance 0)", file=file)
+    m = int(half_order[0])
+    if m not in (1, 2, 3, 4):
+        raise UnloaderError(f"GCVSpline {name!r}: half_order {half_order[0]:g} is not 1, 2, 3 or 4", file=file)
+    try:
+        return GCVSpline(_floats(element.findtext("x")), _floats(element.findtext("y")), 2 * m - 1)
+    except UnloaderError as err:
+        raise UnloaderError(f"GCVSpline {name!r}: {err.message}", file=file) from None
 
 
 def function_from_xml(element, *, file=None):
@@ -322,11 +421,11 @@ def function_from_xml(element, *, file=None):
     if tag == "LinearFunction":
         coefficients = _floats(element.findtext("coefficients"))
         return LinearFunction(coefficients[0], coefficients[1] if len(coefficients) > 1 else 0.0)
-    if tag in ("SimmSpline", "PiecewiseLinearFunction", "NaturalCubicSpline"):
+    if tag in ("SimmSpline", "PiecewiseLinearFunction", *_SIMM_SPLINE_ALIASES):
         x, y = _floats(element.findtext("x")), _floats(element.findtext("y"))
-        if tag == "NaturalCubicSpline":
-            raise UnloaderError("NaturalCubicSpline is not supported (only SimmSpline)", file=file)
-        return SimmSpline(x, y) if tag == "SimmSpline" else PiecewiseLinearFunction(x, y)
+        return PiecewiseLinearFunction(x, y) if tag == "PiecewiseLinearFunction" else SimmSpline(x, y)
+    if tag == "GCVSpline":
+        return _gcv_spline_from_xml(element, file)
     if tag == "PolynomialFunction":
         return PolynomialFunction(tuple(_floats(element.findtext("coefficients"))))
     if tag == "MultiplierFunction":

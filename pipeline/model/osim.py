@@ -27,6 +27,7 @@ Example
 
 from __future__ import annotations
 
+import logging
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,7 +37,30 @@ import numpy as np
 from pipeline.errors import UnloaderError
 from pipeline.model.coupling import Constant, LinearFunction, function_from_xml
 
+log = logging.getLogger(__name__)
+
 GROUND = "ground"
+# The joints OpenSim 4.6 builds on Simbody's Ball, Gimbal, Free and Planar mobilizers, as the
+# equivalent CustomJoint: (TransformAxis name, axis) per coordinate, in the joint's coordinate
+# order. Ball and Gimbal: body-fixed X-Y-Z rotations (OpenSim runs Simbody with Euler angles,
+# so a BallJoint's three coordinates are these angles, not a quaternion). Free: the same three
+# rotations, then the translation of the child frame M in the parent frame F, along F's X, Y, Z.
+# Planar: rotation about Z, translations along F's X and Y. Checked against OpenSim 4.6 body
+# poses and inverse dynamics in tests/model/test_osim_joints.py.
+_XYZ_ROTATIONS = (("rotation1", (1, 0, 0)), ("rotation2", (0, 1, 0)), ("rotation3", (0, 0, 1)))
+_STANDARD_AXES = {
+    "BallJoint": _XYZ_ROTATIONS,
+    "GimbalJoint": _XYZ_ROTATIONS,
+    "FreeJoint": _XYZ_ROTATIONS + (("translation1", (1, 0, 0)), ("translation2", (0, 1, 0)),
+                                   ("translation3", (0, 0, 1))),
+    "PlanarJoint": (("rotation3", (0, 0, 1)), ("translation1", (1, 0, 0)), ("translation2", (0, 1, 0))),
+}
+# Simbody's Ball and Free mobilizers (not Gimbal, Planar) have the angular velocity of M in F,
+# expressed in F, as their rotational speeds, not the angles' rates; OpenSim's
+# InverseDynamicsTool nonetheless sets those speeds to the time derivatives of the IK angles.
+# The importer drives the angles like a CustomJoint (speeds = the angles' rates): the same
+# motion, and OpenSim's own result on the equivalent CustomJoint model.
+_ANGULAR_VELOCITY_SPEEDS = ("BallJoint", "FreeJoint")
 _JOINT_TYPES = ("CustomJoint", "WeldJoint", "PinJoint", "SliderJoint", "FreeJoint", "BallJoint",
                 "UniversalJoint", "EllipsoidJoint", "GimbalJoint", "PlanarJoint")
 
@@ -274,6 +298,14 @@ def _read_coordinates(holder, joint_name: str, path) -> list[Coordinate]:
     return coords
 
 
+def _axis_function(element, joint_name: str, axis_name: str, path):
+    """The TransformAxis function, an unsupported one refused naming the joint and axis."""
+    try:
+        return function_from_xml(element, file=path)
+    except UnloaderError as err:
+        raise UnloaderError(f"joint {joint_name!r} axis {axis_name}: {err.message}", file=path) from None
+
+
 def _read_axes(joint, path) -> list[TransformAxis]:
     axes = []
     st = joint.find("SpatialTransform")
@@ -284,10 +316,11 @@ def _read_axes(joint, path) -> list[TransformAxis]:
         function = None
         for child in ta:
             if child.tag not in ("coordinates", "axis") and len(child.tag) and child.tag[0].isupper():
-                function = function_from_xml(child, file=path)
+                function = _axis_function(child, joint.get("name"), name, path)
         if function is None:
             holder = ta.find("function")  # OpenSim 3: <function><LinearFunction>...
-            function = function_from_xml(list(holder)[0], file=path) if holder is not None and len(holder) else Constant(0.0)
+            function = (_axis_function(list(holder)[0], joint.get("name"), name, path)
+                        if holder is not None and len(holder) else Constant(0.0))
         coords = (ta.findtext("coordinates") or "").split()
         axes.append(TransformAxis(
             name=name,
@@ -317,12 +350,25 @@ def _standard_axes(jtype: str, coords: list[Coordinate], joint_name: str, path) 
     if jtype == "UniversalJoint":
         return [TransformAxis("rotation1", "rotation", np.array([1.0, 0, 0]), names[:1], ident),
                 TransformAxis("rotation2", "rotation", np.array([0.0, 1, 0]), names[1:2], ident)]
+    if jtype in _STANDARD_AXES:
+        layout = _STANDARD_AXES[jtype]
+        if len(names) != len(layout):
+            raise UnloaderError(f"joint {joint_name!r}: a {jtype} has {len(layout)} coordinates, "
+                                f"this one {len(names)}", file=path)
+        return [TransformAxis(label, "rotation" if label.startswith("rotation") else "translation",
+                              np.array(axis, float), [coord], ident)
+                for (label, axis), coord in zip(layout, names)]
     raise UnloaderError(f"joint {joint_name!r}: {jtype} is not supported (use a CustomJoint)", file=path)
 
 
 def _finish_joint(name, jtype, parent, child, parent_offset, child_offset, coords, axes, path) -> Joint:
     if jtype != "CustomJoint":
         axes = _standard_axes(jtype, coords, name, path)
+    if jtype in _ANGULAR_VELOCITY_SPEEDS:
+        log.warning("%s: joint %r: %s read as body-fixed X-Y-Z angles moving like a CustomJoint; OpenSim's "
+                    "InverseDynamicsTool takes the angles' rates as its angular velocity instead, so OpenSim's "
+                    "moments of the joints %s differ from these", path, name, jtype,
+                    "of the whole model" if parent == GROUND else f"from ground to {child!r}")
     for c in coords:
         c.motion_type = _motion_type(c.name, axes, c.motion_type)
         c.rotational = c.motion_type == "rotational"
