@@ -14,6 +14,10 @@ Both file generations are read:
   ``location_in_parent``, ``orientation_in_parent`` (the parent-side frame) and
   ``location``, ``orientation`` (the child-side frame), coordinates in a ``CoordinateSet``.
 
+Joints: CustomJoint (its SpatialTransform), WeldJoint, PinJoint, SliderJoint, UniversalJoint,
+and BallJoint, GimbalJoint, FreeJoint, PlanarJoint as the CustomJoint OpenSim 4.6 builds for
+them (``_STANDARD_AXES``); EllipsoidJoint and the shoulder/scapula plug-ins are refused.
+
 A joint's pose is X_G_child = X_G_parent · X_parent_F · X_FM(q) · X_child_M⁻¹, with F and M the
 joint's frames on parent and child. Poses are (R, p) pairs: R (3, 3), p (3,) in metres.
 

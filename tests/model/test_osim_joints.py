@@ -312,3 +312,23 @@ def test_end_to_end_comparison_can_fail(runs):
     """The pelvis rotation order matters to the braced knee's loads: custom_xyz is not the original."""
     with pytest.raises(AssertionError):
         _same_outputs(runs["custom_xyz"], runs["original"], rtol=1e-6)
+
+
+def test_ball_and_free_joints_say_how_opensims_dynamics_differs(variants, caplog):
+    with caplog.at_level("WARNING", logger="pipeline.model.osim"):
+        read_osim(variants["all"])
+        read_osim(variants["gimbal"])
+    messages = [r.getMessage() for r in caplog.records]
+    assert len(messages) == 2, messages  # back (Ball) and ground_pelvis (Free); none for the Gimbal
+    assert any("joint 'back': BallJoint" in m and "from ground to 'torso'" in m for m in messages)
+    assert any("joint 'ground_pelvis': FreeJoint" in m and "of the whole model" in m for m in messages)
+
+
+def test_a_ball_joint_without_three_coordinates_is_refused_by_name(variants, tmp_path):
+    broken = tmp_path / "two.osim"
+    text = variants["ball"].read_text()
+    start = text.index('<Coordinate name="lumbar_extension"')
+    end = text.index("</Coordinate>", start) + len("</Coordinate>")
+    broken.write_text(text[:start] + text[end:])
+    with pytest.raises(UnloaderError, match=r"two.osim: joint 'back': a BallJoint has 3 coordinates, this one 2"):
+        read_osim(broken)
