@@ -28,3 +28,17 @@ def require_opensim():
         if opensim_required():
             pytest.fail(f"{REQUIRE_ENV}=1 but the opensim package cannot be imported: {exc}", pytrace=False)
         pytest.skip("the opensim package is not installed (pip install '.[opensim]')", allow_module_level=True)
+
+
+def worst_error_percent(ours, reference, columns=None) -> float:
+    """The worst column's RMS difference from OpenSim's ``reference`` table, in % of its peak
+    (peaks under 5 N·m judged against 5); ``ours`` interpolated onto its times."""
+    import numpy as np
+
+    worst = 0.0
+    for name in columns or reference.columns:
+        ref = reference.column(name)
+        mine = np.interp(reference.time, ours.time, ours.column(name))
+        peak = max(float(np.abs(ref).max()), 5.0)
+        worst = max(worst, float(np.sqrt(np.mean((mine - ref) ** 2))) / peak * 100.0)
+    return worst

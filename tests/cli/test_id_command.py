@@ -18,18 +18,9 @@ import pytest
 from pipeline.cli import main
 from pipeline.datasets import trial_files
 from pipeline.opensim.storage import read_storage
+from _opensim import worst_error_percent
 
 REFERENCE_NOFILTER = Path(__file__).resolve().parents[1] / "dynamics" / "reference" / "id_nofilter.sto"
-
-
-def _worst_error_percent(ours, reference) -> float:
-    worst = 0.0
-    for name in reference.columns:
-        ref = reference.column(name)
-        mine = np.interp(reference.time, ours.time, ours.column(name))
-        peak = max(float(np.abs(ref).max()), 5.0)
-        worst = max(worst, float(np.sqrt(np.mean((mine - ref) ** 2))) / peak * 100.0)
-    return worst
 
 
 @pytest.fixture
@@ -46,7 +37,7 @@ def test_setup_file_gives_opensims_file(subject01_copy):
     reference = read_storage(subject01_copy / "subject01_walk1_id_opensim46.sto")
     assert ours.columns == reference.columns  # same names, same order
     assert ours.in_degrees is False and ours.header.get("inDegrees") == "no"
-    assert _worst_error_percent(ours, reference) < 0.1
+    assert worst_error_percent(ours, reference) < 0.1
 
 
 def test_arguments_form_unfiltered_matches_opensim(subject01_copy, tmp_path):
@@ -55,7 +46,7 @@ def test_arguments_form_unfiltered_matches_opensim(subject01_copy, tmp_path):
     argv = ["-q", "id", str(d / "subject01_simbody.osim"), str(d / "subject01_walk1_ik.mot"),
             str(d / "subject01_walk1_grf.xml"), "-o", str(out), "--cutoff", "-1"]
     assert main(argv) == 0
-    assert _worst_error_percent(read_storage(out), read_storage(REFERENCE_NOFILTER)) < 0.1
+    assert worst_error_percent(read_storage(out), read_storage(REFERENCE_NOFILTER)) < 0.1
 
 
 def test_a_missing_input_is_named(subject01_copy, capsys):

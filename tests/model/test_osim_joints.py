@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _opensim import require_opensim
+from _opensim import require_opensim, worst_error_percent
 from _osim_variants import SUBJECT01, VARIANTS, write_variant
 
 from pipeline.cli import main
@@ -189,17 +189,6 @@ def test_every_body_pose_matches_opensim(variants, kind):
 ID_VARIANTS = ["ncs", "gcv", "gimbal", "planar", "custom_xyz"]
 
 
-def _worst_error_percent(ours, reference, columns=None) -> float:
-    """The worst column's RMS difference in % of its peak (peaks under 5 N·m judged against 5)."""
-    worst = 0.0
-    for name in columns or reference.columns:
-        ref = reference.column(name)
-        mine = np.interp(reference.time, ours.time, ours.column(name))
-        peak = max(float(np.abs(ref).max()), 5.0)
-        worst = max(worst, float(np.sqrt(np.mean((mine - ref) ** 2))) / peak * 100.0)
-    return worst
-
-
 @pytest.fixture
 def trial_copy(tmp_path):
     for path in TRIAL.iterdir():
@@ -240,7 +229,7 @@ def test_unloader_id_matches_opensims_inverse_dynamics_tool(variants, kind, tria
     reference = _opensim_id(model_file, trial_copy, monkeypatch)
     mine = _unloader_id(model_file, trial_copy)
     assert mine.columns == reference.columns
-    assert _worst_error_percent(mine, reference) < 0.1
+    assert worst_error_percent(mine, reference) < 0.1
 
 
 @pytest.mark.parametrize("kind", ["ball", "free"])
@@ -258,13 +247,13 @@ def test_ball_and_free_joints_give_opensims_custom_joint_dynamics(variants, kind
     mine = _unloader_id(model_file, trial_copy)
     equivalent = _opensim_id(custom, trial_copy, monkeypatch)
     assert mine.columns == equivalent.columns
-    assert _worst_error_percent(mine, equivalent) < 0.1
+    assert worst_error_percent(mine, equivalent) < 0.1
     on_ball_model = _opensim_id(model_file, trial_copy, monkeypatch)
-    assert _worst_error_percent(mine, on_ball_model) > 1.0  # OpenSim's speeds ≠ the angles' rates
+    assert worst_error_percent(mine, on_ball_model) > 1.0  # OpenSim's speeds ≠ the angles' rates
     if kind == "ball":
         legs = [n for n in on_ball_model.columns if not n.startswith(("pelvis", "lumbar"))]
         assert len(legs) == 14
-        assert _worst_error_percent(mine, on_ball_model, legs) < 0.1
+        assert worst_error_percent(mine, on_ball_model, legs) < 0.1
 
 
 # --- end to end ------------------------------------------------------------------------------
