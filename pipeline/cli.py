@@ -652,6 +652,7 @@ def _system_error(error: OSError) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command of ``argv`` (None: this process's command line, ``sys.argv``); its exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -665,6 +666,8 @@ def main(argv: list[str] | None = None) -> int:
         print("unloader: terminated", file=sys.stderr)
         return EXIT_TERMINATED
     finally:
+        if argv is None:  # the process exits next: see _skip_exit_collection
+            _skip_exit_collection()
         if previous is not None:
             import signal
 
@@ -672,6 +675,20 @@ def main(argv: list[str] | None = None) -> int:
                 signal.signal(signal.SIGTERM, previous[0])
             if previous[1] is not None:
                 signal.signal(signal.SIGINT, previous[1])
+
+
+def _skip_exit_collection() -> None:
+    """Leave every object to the end of the process instead of to the garbage collector's last passes.
+
+    The interpreter's shutdown runs full collections over every object the run made or imported
+    (numba's, Pinocchio's, scipy's: a fifth of a second of ``unloader run``'s wall time) only to
+    free memory the operating system takes back anyway; frozen (``gc.freeze``) objects are left
+    out of them. Only for the process's own command line: a caller of :func:`main` keeps its
+    collector as it was. Files are closed and outputs published before this point.
+    """
+    import gc
+
+    gc.freeze()
 
 
 def _run_command(args: argparse.Namespace) -> int:

@@ -6,6 +6,7 @@ control → results); it computes no physics itself.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -489,21 +490,25 @@ class _TrialWarnings(logging.Handler):
                 self.messages.append(message)
 
 
-def compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
+def compute_stages(spec: TrialSpec, config: RunConfig, *, on_stages=None) -> TrialOutputs:
     """Run ingest → model → dynamics → contact → unloading → control on one trial; the warnings
-    logged meanwhile are kept in the provenance (``warnings``, one per line) for the report page."""
+    logged meanwhile are kept in the provenance (``warnings``, one per line) for the report page.
+
+    ``on_stages(stages)``, when given, is called with each group of stages as soon as it is
+    computed (``ingest`` and ``dynamics``; ``contact`` and ``unloading``; ``control``;
+    ``control_sweep``; ``brace_unloading``): the run's plots are drawn meanwhile."""
     collector = _TrialWarnings()
     logger = logging.getLogger("pipeline")
     logger.addHandler(collector)
     try:
-        outputs = _compute_stages(spec, config)
+        outputs = _compute_stages(spec, config, on_stages or (lambda stages: None))
     finally:
         logger.removeHandler(collector)
     outputs.provenance["warnings"] = "\n".join(collector.messages)
     return outputs
 
 
-def _compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
+def _compute_stages(spec: TrialSpec, config: RunConfig, on_stages) -> TrialOutputs:
     """:func:`compute_stages` without the warnings' collection."""
     from pipeline.control import control_stage, torque_sweep, unloading_curve
     from pipeline.dynamics import inverse_dynamics
@@ -522,6 +527,7 @@ def _compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
     _check_knee_coordinates(spec, kmodel, trial)
     coverage = _check_cycle_coverage(spec, config, trial, _analysed_time(trial, config))  # before the costly stages
     dynamics = inverse_dynamics(trial, kmodel, config.dynamics)
+    on_stages({"ingest": trial, "dynamics": dynamics})
     contact = _contact(spec, config, kmodel, trial, dynamics)
     coverage = min(coverage, _cycle_coverage_pct(trial, contact.time))  # a JointReaction file may cover less
     events = trial.events  # always a complete cycle (pipeline.gait_events), even with one heel strike
@@ -530,11 +536,15 @@ def _compute_stages(spec: TrialSpec, config: RunConfig) -> TrialOutputs:
         neutral=neutral_adduction(kmodel, spec.side),
     )
     unloading = unloading_stage(contact, angle, config.unloading, body_mass=spec.mass, adduction_source=angle_source)
+    on_stages({"contact": contact, "unloading": unloading})
     inputs = _control_inputs(spec, config, kmodel, trial, dynamics, unloading, contact)
     cycle = {k: v for k, v in inputs.items() if k not in ("time", "theta_des")}
     control = control_stage(inputs["time"], inputs["theta_des"], config.control, **cycle)
+    on_stages({"control": control})
     sweep = torque_sweep(inputs["time"], inputs["theta_des"], config.control, **cycle)
+    on_stages({"control_sweep": sweep})
     curve = unloading_curve(sweep, contact, unloading)
+    on_stages({"brace_unloading": curve})
     provenance = {
         "model": spec.model,
         "side": spec.side,
@@ -601,19 +611,20 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
 
 
 def compute_and_write(
-    spec: TrialSpec, config: RunConfig, out_dir: str | Path, *, write_dir: str | Path | None = None
+    spec: TrialSpec, config: RunConfig, out_dir: str | Path, *, write_dir: str | Path | None = None, on_stages=None
 ) -> tuple[TrialOutputs, Path, TrialSummary]:
     """Compute one trial and write ``OUT/<subject>/<trial>.h5`` atomically.
 
     With ``write_dir`` (a staging directory) the file is written there instead, under the
     same relative name; the summary still names its final place in ``out_dir``.
+    ``on_stages``: as in :func:`compute_stages`.
     """
     from pipeline.results import write_results
 
     started = time.perf_counter()
     config = config_for(spec, config)
     check_inputs_readable(spec, config)
-    outputs = compute_stages(spec, config)
+    outputs = compute_stages(spec, config, on_stages=on_stages)
     path = result_path(Path(out_dir), spec)
     row = summarise(spec, outputs, path, time.perf_counter() - started)
     written = result_path(Path(write_dir), spec) if write_dir is not None else path
@@ -723,48 +734,78 @@ def _write_inverse_dynamics(spec: TrialSpec, outputs: TrialOutputs, path: Path) 
     return write_id_sto(path, in_opensim_order(outputs.stages["dynamics"], outputs.id_column_order))
 
 
-class _PlotProcess:
-    """The PNG plots in a process forked before the trial is computed.
+class _SideProcess:
+    """A process forked now that gets ready (imports, warm-up) while this one computes the trial,
+    then makes its part of the run's outputs from what it is sent.
 
-    The child imports matplotlib and draws a warm-up figure (:func:`pipeline.plots.warm_up`)
-    while this process computes the trial, on the other core; :meth:`draw` then sends it the
-    stages (pickled) and it draws them while this process writes the page; :meth:`wait`
-    returns the paths, a failure in the child raised as an UnloaderError with its message.
-    Without ``fork`` (not Linux/macOS), or with stages that cannot be pickled, the plots are
-    drawn here. :meth:`stop` ends the child if the run stops first (before the staging folder
-    it writes into is removed).
-
-    One process, not two each drawing half: on the 2-core machine the second one's imports
-    slow the trial's computation as much as it saves on the plots, and under load it loses.
+    :meth:`send` passes it a part (pickled; a thread of the child takes it off the pipe at once,
+    so this process never waits on a busy child), :meth:`finish` the last one; :meth:`result`
+    waits for its answer, a failure in the child as ``("error", message)``. :meth:`stop` ends
+    it if the run stops first (idempotent). Without ``fork`` (not Linux/macOS), or with a part
+    that cannot be pickled, ``process`` is None and the caller does the work itself.
+    Subclasses define :meth:`prepare` (in the child, before the first part), :meth:`session`
+    (a context around the parts), :meth:`handle` (one part) and :meth:`answer` (after the last).
     """
 
     def __init__(self) -> None:
         import multiprocessing
 
-        self.process, self.figures = None, None
+        self.process = None
+        self._sent: dict[str, Any] = {}
         if "fork" not in multiprocessing.get_all_start_methods():
             return
         context = multiprocessing.get_context("fork")
-        self._stages_in, self._stages_out = context.Pipe(duplex=False)
+        self._parts_in, self._parts_out = context.Pipe(duplex=False)
         self._result_in, self._result_out = context.Pipe(duplex=False)
         self.process = context.Process(target=self._child, daemon=True)
         self.process.start()
-        self._stages_in.close()
+        self._parts_in.close()
         self._result_out.close()
 
+    def prepare(self) -> None:
+        """In the child, while the trial is computed: the one-time costs of its work."""
+
+    def session(self):
+        return contextlib.nullcontext()
+
+    def handle(self, part) -> None:
+        raise NotImplementedError
+
+    def answer(self):
+        return None
+
     def _child(self) -> None:
+        import gc
         import pickle
+        import queue
 
-        self._stages_out.close()
+        # The objects inherited from this process left out of the child's collections: a collection
+        # would walk (and write to) every one of them, copying the parent's memory page by page.
+        gc.freeze()
+        self._parts_out.close()
         self._result_in.close()
-        try:
-            from pipeline.plots import plot_all, warm_up
+        inbox: queue.SimpleQueue = queue.SimpleQueue()
 
-            warm_up()
-            stages, out_dir = pickle.loads(self._stages_in.recv_bytes())
-            result = ("ok", [str(p) for p in plot_all(stages, out_dir)])
-        except EOFError:  # the run ended before its plots: nothing to draw
-            return
+        def receive() -> None:  # empties the pipe while the child works: the parent never blocks on it
+            try:
+                while True:
+                    inbox.put(self._parts_in.recv_bytes())
+            except (EOFError, OSError):
+                inbox.put(None)
+
+        threading.Thread(target=receive, daemon=True).start()
+        try:
+            self.prepare()
+            with self.session():
+                while True:
+                    message = inbox.get()
+                    if message is None:  # the run ended before its last part: nothing to answer
+                        return
+                    last, part = pickle.loads(message)
+                    self.handle(part)
+                    if last:
+                        break
+                result = ("ok", self.answer())
         except BaseException as exc:  # reported by the parent
             result = ("error", f"{type(exc).__name__}: {exc}")
         try:
@@ -772,53 +813,159 @@ class _PlotProcess:
         except OSError:  # the parent stopped waiting
             pass
 
-    def draw(self, stages: dict, out_dir: Path) -> None:
-        """Draw every plot of ``stages`` into ``out_dir`` (in the child when there is one)."""
+    def send(self, part, *, last: bool = False) -> bool:
+        """Pass ``part`` to the child; False (and the child stopped) when there is none or it does not pickle."""
         import pickle
 
-        payload, self.out_dir = None, out_dir
-        if self.process is not None:
-            try:
-                payload = pickle.dumps((stages, out_dir), protocol=pickle.HIGHEST_PROTOCOL)
-            except Exception as error:  # noqa: BLE001 - any object pickle refuses; drawn here instead
-                log.debug("stages not picklable (%s): plots drawn in this process", error)
-                self.stop()
-        if payload is None:
-            from pipeline.plots import plot_all
-
-            self.figures = plot_all(stages, out_dir)
-            return
+        if self.process is None:
+            return False
         try:
-            self._stages_out.send_bytes(payload)
-        except OSError:  # the child failed before: wait() reads its message
+            payload = pickle.dumps((last, part), protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception as error:  # noqa: BLE001 - any object pickle refuses; the caller does the work
+            log.debug("%s: part not picklable (%s): done in this process", type(self).__name__, error)
+            self.stop()
+            return False
+        try:
+            self._parts_out.send_bytes(payload)
+        except OSError:  # the child failed before: result() reads its message
             pass
-        finally:
-            self._stages_out.close()
+        if last:
+            self._parts_out.close()
+        return True
 
-    def wait(self) -> list[Path]:
-        if self.figures is not None:
-            return self.figures
+    def result(self) -> tuple[str, Any]:
+        """("ok", the child's answer) or ("error", what went wrong); the child is joined."""
         try:
             status, value = self._result_in.recv()
         except EOFError:
-            status, value = "error", f"the plotting process exited with code {self.process.exitcode}"
+            status, value = "error", f"the process exited with code {self.process.exitcode}"
         self.process.join()
         self.process = None
-        if status != "ok":
-            raise UnloaderError(f"plots in {self.out_dir}: {value}")
-        self.figures = [Path(p) for p in value]
-        return self.figures
+        return status, value
 
     def stop(self) -> None:
         """End the child now unless it has finished (idempotent)."""
         if self.process is None:
             return
-        for end in (self._stages_out, self._result_in):
+        for end in (self._parts_out, self._result_in):
             end.close()
         if self.process.is_alive():
             self.process.kill()  # it holds nothing but files in the staging folder, removed next
         self.process.join()
         self.process = None
+
+
+class _PlotProcess(_SideProcess):
+    """The PNG plots, drawn in a process of their own as the stages are computed.
+
+    The child imports matplotlib while this process computes the trial, on the other core;
+    :meth:`send_stages` passes it stages as they are computed and it draws each figure as soon
+    as its stages are there
+    (:func:`pipeline.plots.draw_missing`, the same files as one ``plot_all``); :meth:`draw`
+    passes the rest; :meth:`wait` returns the paths, a failure in the child raised as an
+    UnloaderError with its message. Without ``fork``, or with stages that cannot be pickled,
+    the plots are drawn here (:meth:`draw`).
+
+    One process, not two each drawing half: on the 2-core machine the second one's imports
+    slow the trial's computation as much as it saves on the plots, and under load it loses.
+    """
+
+    figures = None
+    out_dir = None
+
+    def prepare(self) -> None:
+        import pipeline.plots  # noqa: F401 - matplotlib, while the first stages are computed
+
+        self._stages: dict = {}
+        self._drawn: dict = {}
+
+    def session(self):
+        from pipeline.plots import _drawing
+
+        return _drawing()
+
+    def handle(self, part) -> None:
+        from pipeline.plots import draw_missing
+
+        stages, out_dir = part
+        self._stages.update(stages)
+        self._out = out_dir
+        draw_missing(self._stages, out_dir, self._drawn)
+
+    def answer(self):
+        from pipeline.plots import draw_missing
+
+        return [str(p) for p in draw_missing(self._stages, self._out, self._drawn)]
+
+    def send_stages(self, stages: dict, out_dir: Path, *, last: bool = False) -> bool:
+        """Pass the stages of ``stages`` the child does not have yet (by identity)."""
+        new = {name: stage for name, stage in stages.items() if self._sent.get(name) is not stage}
+        if not self.send((new, out_dir), last=last):
+            return False
+        self._sent.update(new)
+        return True
+
+    def draw(self, stages: dict, out_dir: Path) -> None:
+        """Draw every plot of ``stages`` into ``out_dir`` (in the child when there is one)."""
+        self.out_dir = out_dir
+        if not self.send_stages(stages, out_dir, last=True):
+            from pipeline.plots import plot_all
+
+            self.stop()
+            self.figures = plot_all(stages, out_dir)
+
+    def wait(self) -> list[Path]:
+        if self.figures is not None:
+            return self.figures
+        status, value = self.result()
+        if status != "ok":
+            raise UnloaderError(f"plots in {self.out_dir}: {value}")
+        self.figures = [Path(p) for p in value]
+        return self.figures
+
+
+class _PageProcess(_SideProcess):
+    """The report page, written by a process of its own that gets ready while the last stages
+    are computed (:func:`pipeline.report.trial.warm_up_trial_report`: the playback's modules, the
+    display model and its meshes of ``spec.model``), then writes the page of the results file
+    it is sent, as :func:`pipeline.report.write_trial_report` does here. The run forks it once
+    the contact stage is done: it then has that stage's modules (trimesh, scipy) already. :meth:`wait` returns
+    (path, size), or None when the child did not write it (it failed, it is not there): the
+    caller then writes the page itself, so an error is raised as it would be without the child."""
+
+    def __init__(self, model: str, side: str) -> None:
+        self._model, self._side = model, side
+        super().__init__()
+
+    def prepare(self) -> None:
+        from pipeline.report.trial import warm_up_trial_report
+
+        try:
+            warm_up_trial_report(self._model, self._side)
+        except Exception as error:  # noqa: BLE001 - the page itself will say what is wrong
+            log.debug("report page warm-up: %s", error)
+
+    def handle(self, part) -> None:
+        from pipeline.report import write_trial_report
+
+        path, size = write_trial_report(part)
+        self._written = (str(path), size)
+
+    def answer(self):
+        return self._written
+
+    def write(self, h5_path: Path) -> bool:
+        """Ask the child to write the page of ``h5_path`` (beside it); False without a child."""
+        return self.send(Path(h5_path), last=True)
+
+    def wait(self) -> tuple[Path, int] | None:
+        if self.process is None:
+            return None
+        status, value = self.result()
+        if status != "ok":
+            log.debug("report page process: %s; the page is written here", value)
+            return None
+        return Path(value[0]), int(value[1])
 
 
 def run_trial(
@@ -881,22 +1028,53 @@ def _publish_trial(staging: Path, out_dir: Path, final: Path) -> None:
 
 def _compute_and_stage(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, *, plots: bool, html: bool) -> RunOutcome:
     """Compute the trial and write its whole set under ``staging``; the outcome names the final paths."""
-    plotter = _PlotProcess() if plots else None  # forked now: matplotlib loads while the trial is computed
+    # The side processes, each on the other core while the trial is computed: the plots' forked
+    # now (matplotlib loads, then each figure is drawn as its stages come), the page's once the
+    # contact stage is done (_StagedRun.computed).
+    run = _StagedRun(spec, _PlotProcess() if plots else None, html)
     try:
-        return _stage_outputs(spec, config, out_dir, staging, plotter=plotter, html=html)
+        return _stage_outputs(spec, config, out_dir, staging, run)
     finally:
-        if plotter is not None:
-            plotter.stop()
+        run.stop()
 
 
-def _stage_outputs(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, *, plotter, html: bool) -> RunOutcome:
+class _StagedRun:
+    """The side processes of one run: the plots' (``plotter``) and the page's (``pager``, forked
+    by :meth:`computed` once the contact stage is done, when ``html``)."""
+
+    def __init__(self, spec: TrialSpec, plotter, html: bool) -> None:
+        self.spec, self.plotter, self.html, self.pager = spec, plotter, html, None
+        self.plots_dir = None
+
+    def computed(self, stages: dict) -> None:
+        """``compute_stages``' ``on_stages``: the plots of these stages drawn, the page's process started."""
+        if self.plotter is not None:
+            self.plotter.send_stages(stages, self.plots_dir)
+        if self.html and self.pager is None and "contact" in stages:
+            self.pager = _PageProcess(self.spec.model, self.spec.side)
+
+    def stop(self) -> None:
+        for side in (self.plotter, self.pager):
+            if side is not None:
+                side.stop()
+
+
+def _stage_outputs(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, run: _StagedRun) -> RunOutcome:
     from pipeline.config import save_config
     from pipeline.results import export_sto
     from pipeline.unloading import table1_rows
 
-    outputs, staged, row = compute_and_write(spec, config, out_dir, write_dir=staging)
-    if plotter is not None:  # drawn from here on, while the rest is written
-        plotter.draw(outputs.stages, staged.parent / f"{staged.stem}_plots")
+    plotter, html = run.plotter, run.html
+    staged = result_path(staging, spec)
+    run.plots_dir = plots_dir = staged.parent / f"{staged.stem}_plots"
+    outputs, staged, row = compute_and_write(spec, config, out_dir, write_dir=staging, on_stages=run.computed)
+    if plotter is not None:  # the rest drawn from here on, while the rest is written
+        plotter.draw(outputs.stages, plots_dir)
+    brace_model = outputs.model if getattr(outputs.model, "visual_model", None) is not None else None
+    pager = run.pager
+    if pager is not None and (brace_model is not None or not pager.write(staged)):
+        pager.stop()  # the computation's model has its visual geometry: the page reuses it here
+        pager = None
     final = result_path(out_dir, spec)
 
     def moved(path: Path) -> Path:
@@ -906,10 +1084,12 @@ def _stage_outputs(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: P
     sto_files = export_sto(outputs.stages, staged.with_suffix(""))
     sto_files.append(_write_inverse_dynamics(spec, outputs, staged.with_name(f"{staged.stem}_inverse_dynamics.sto")))
     page, size = None, 0
-    if html:
+    written = pager.wait() if pager is not None else None
+    if written is not None:
+        page, size = written
+    elif html:
         from pipeline.report import write_trial_report
 
-        brace_model = outputs.model if getattr(outputs.model, "visual_model", None) is not None else None
         page, size = write_trial_report(staged, brace_model=brace_model)  # <trial>.html: the page, playback embedded
     figures = plotter.wait() if plotter is not None else []
     text = _summary_table(spec, row, table1_rows(outputs.stages["unloading"]), outputs.stages["control_sweep"],

@@ -315,10 +315,25 @@ def plot_all(stages: dict, out_dir: str | Path) -> list[Path]:
     whose ``events`` give the gait cycle), ``dynamics``, ``contact``, ``unloading``,
     ``control``, ``control_sweep``, ``brace_unloading``.
     """
+    with _drawing():
+        return draw_missing(stages, out_dir, {})
+
+
+def draw_missing(stages: dict, out_dir: str | Path, drawn: dict[str, Path]) -> list[Path]:
+    """Draw the figures of ``stages`` not in ``drawn`` (file name -> path, updated); every
+    figure's file, in :func:`figures_for`'s order.
+
+    The run's plotting process calls it as the stages arrive (a figure as soon as its stages
+    are computed), within one :func:`_drawing`; each figure is drawn from its own stages
+    only, so the files are those of one :func:`plot_all` over the final stages.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    with _drawing():
-        return [draw(out_dir / name) for name, draw in figures_for(stages)]
+    figures = figures_for(stages)
+    for name, draw in figures:
+        if name not in drawn:
+            drawn[name] = draw(out_dir / name)
+    return [drawn[name] for name, _ in figures]
 
 
 def plot_results(path: str | Path, out_dir: str | Path) -> list[Path]:

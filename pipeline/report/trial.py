@@ -338,3 +338,18 @@ def write_trial_report(h5_path: str | Path, out_path: str | Path | None = None, 
     atomic_write_bytes(out, payload)
     log.info("wrote %s (%.0f kB)", out, len(payload) / 1e3)
     return out, len(payload)
+
+
+def warm_up_trial_report(model: str, side: str | None = None) -> None:
+    """Pay a process's one-time costs of :func:`write_trial_report` for a trial of ``model``
+    (a shipped name or a model file) braced on ``side``: the playback's modules imported (meshcat,
+    trimesh), the display model loaded and its meshes read (both kept per process). The run's
+    page process calls it while the trial is being computed."""
+    from pipeline.playback.display_geometry import display_model
+    from pipeline.playback.meshes import display_mesh
+    from pipeline.playback.page import page_html  # noqa: F401 - imported for its one-time cost
+    from pipeline.playback.results import playback_scene  # noqa: F401
+
+    brace_model = display_model(model, side=side)
+    for geometry in brace_model.visual_model.geometryObjects:
+        display_mesh(geometry)
