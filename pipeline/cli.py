@@ -659,6 +659,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USER_ERROR
     _setup_logging(args)
+    if argv is None:  # this process is the command: see _short_lived_collector
+        _short_lived_collector()
     previous = _handle_sigterm()
     try:
         return _run_command(args)
@@ -675,6 +677,24 @@ def main(argv: list[str] | None = None) -> int:
                 signal.signal(signal.SIGTERM, previous[0])
             if previous[1] is not None:
                 signal.signal(signal.SIGINT, previous[1])
+
+
+YOUNG_COLLECTION_THRESHOLD = 50_000  # allocations between the collector's young passes (Python's default: 700)
+
+
+def _short_lived_collector() -> None:
+    """The garbage collector set for a process that runs one command and exits.
+
+    A command imports numba, Pinocchio and scipy (a million objects) and then computes; with
+    Python's default thresholds the collector passes over those new objects again and again on
+    their way to the oldest generation (0.1-0.2 s of ``unloader run``). Young passes every
+    50,000 allocations instead of 700 (and the middle generation every 20 of them instead of 10)
+    leave at most a few MB of reference cycles waiting a little longer, and still collect them.
+    """
+    import gc
+
+    _, middle, oldest = gc.get_threshold()
+    gc.set_threshold(YOUNG_COLLECTION_THRESHOLD, max(middle, 20), oldest)
 
 
 def _skip_exit_collection() -> None:

@@ -771,6 +771,10 @@ class _SideProcess:
     def handle(self, part) -> None:
         raise NotImplementedError
 
+    def ahead(self) -> list:
+        """Work the child does (in :meth:`session`, in order) while no part is waiting."""
+        return []
+
     def answer(self):
         return None
 
@@ -797,8 +801,13 @@ class _SideProcess:
         try:
             self.prepare()
             with self.session():
+                ahead = list(self.ahead())
                 while True:
-                    message = inbox.get()
+                    try:
+                        message = inbox.get(block=not ahead)
+                    except queue.Empty:  # nothing to do yet: the next piece of work ahead
+                        ahead.pop(0)()
+                        continue
                     if message is None:  # the run ended before its last part: nothing to answer
                         return
                     last, part = pickle.loads(message)
@@ -860,7 +869,8 @@ class _PlotProcess(_SideProcess):
 
     The child imports matplotlib while this process computes the trial, on the other core;
     :meth:`send_stages` passes it stages as they are computed and it draws each figure as soon
-    as its stages are there
+    as its stages are there, and meanwhile makes what it can ahead
+    (:func:`pipeline.plots.ahead_of_time`)
     (:func:`pipeline.plots.draw_missing`, the same files as one ``plot_all``); :meth:`draw`
     passes the rest; :meth:`wait` returns the paths, a failure in the child raised as an
     UnloaderError with its message. Without ``fork``, or with stages that cannot be pickled,
@@ -883,6 +893,11 @@ class _PlotProcess(_SideProcess):
         from pipeline.plots import _drawing
 
         return _drawing()
+
+    def ahead(self) -> list:
+        from pipeline.plots import ahead_of_time
+
+        return ahead_of_time()
 
     def handle(self, part) -> None:
         from pipeline.plots import draw_missing
@@ -1045,6 +1060,9 @@ class _StagedRun:
     def __init__(self, spec: TrialSpec, plotter, html: bool) -> None:
         self.spec, self.plotter, self.html, self.pager = spec, plotter, html, None
         self.plots_dir = None
+        import os
+        if html and os.environ.get("XPAGE") == "early":
+            self.pager = _PageProcess(self.spec.model, self.spec.side)
 
     def computed(self, stages: dict) -> None:
         """``compute_stages``' ``on_stages``: the plots of these stages drawn, the page's process started."""

@@ -31,6 +31,9 @@ PNG_OPTIONS = {"compress_level": 1}  # zlib's fastest level: the same pixels, fi
 
 _pooling = [False]  # True while plot_all draws
 _POOL: dict = {}  # nrows -> (figure, axes) of _axes, reused while plot_all draws (see _reused)
+_SPARE: dict = {}  # figure name -> (figure, axes) made ahead (prepare_figure), used by that figure once
+_LAYOUTS = {"torque_sweep": ((), {"figsize": (7, 3.2)}),  # plt.subplots' arguments of the figures not pooled
+            "unloading_per_torque": ((2, 1), {"figsize": (7, 6), "sharex": True})}
 
 
 @contextlib.contextmanager
@@ -54,9 +57,10 @@ def _drawing():
             yield
     finally:
         _pooling[0] = False
-        for fig, _ in _POOL.values():
+        for fig, _ in [*_POOL.values(), *_SPARE.values()]:
             plt.close(fig)
         _POOL.clear()
+        _SPARE.clear()
         if enabled:
             gc.enable()
 
@@ -65,17 +69,47 @@ def warm_up() -> None:
     """Draw a throwaway figure in memory: the one-time costs of a process's first figure (fonts
     loaded, the mathtext parser of the log axes' labels built, Agg's first canvas) paid now,
     e.g. while the trial is being computed, instead of on the first real plot."""
+    with _drawing():
+        _throwaway_figure()
+
+
+def _throwaway_figure() -> None:
     import io
 
-    with _drawing():
-        fig, ax = plt.subplots(figsize=(2, 1.5))
-        ax.semilogy([0, 1], [1e-2, 1e1], "o-", label="a")
-        ax.set_title("warm-up")
-        ax.set_xlabel("x [%]")
-        ax.legend(fontsize=7)
-        buffer = io.BytesIO()
-        fig.savefig(buffer, format="png", dpi=50, pil_kwargs=PNG_OPTIONS)
-        plt.close(fig)
+    fig, ax = plt.subplots(figsize=(2, 1.5))
+    ax.semilogy([0, 1], [1e-2, 1e1], "o-", label="a")
+    ax.set_title("warm-up")
+    ax.set_xlabel("x [%]")
+    ax.legend(fontsize=7)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=50, pil_kwargs=PNG_OPTIONS)
+    plt.close(fig)
+
+
+def ahead_of_time() -> list:
+    """What a drawing process can do while it waits for stages (inside :func:`_drawing`), in
+    order: the throwaway figure of :func:`warm_up`, the one-row gait-cycle figure of the pool,
+    the figures of the torque sweep and the unloading per N·m (the last stages computed) made
+    (:func:`prepare_figure`). The figures drawn afterwards have the same pixels
+    (``tests/results/test_plots.py``)."""
+    return [_throwaway_figure, lambda: _axes("", "", nrows=1) if 1 not in _POOL else None,
+            lambda: prepare_figure("torque_sweep"), lambda: prepare_figure("unloading_per_torque")]
+
+
+def prepare_figure(name: str) -> None:
+    """Make the empty figure of ``name`` (a key of :data:`_LAYOUTS`) now, for its drawing to use; within :func:`_drawing` only."""
+    if _pooling[0] and name not in _SPARE:
+        args, kwargs = _LAYOUTS[name]
+        _SPARE[name] = plt.subplots(*args, **kwargs)
+
+
+def _new_figure(name: str):
+    """(figure, axes) for the figure ``name``: the one :func:`prepare_figure` made, else a new one."""
+    spare = _SPARE.pop(name, None)
+    if spare is not None:
+        return spare
+    args, kwargs = _LAYOUTS[name]
+    return plt.subplots(*args, **kwargs)
 
 
 def _cycle(events, time, values):
@@ -242,7 +276,7 @@ def brace_torque(control, out: Path) -> Path:
 
 def torque_sweep(sweep, out: Path) -> Path:
     """Max and RMS tracking error against the saturation level T_max."""
-    fig, ax = plt.subplots(figsize=(7, 3.2))
+    fig, ax = _new_figure("torque_sweep")
     order = np.argsort(sweep.t_max_nm)
     t = sweep.t_max_nm[order]
     ax.plot(t, np.rad2deg(sweep.max_abs_error_rad[order]), "o-", label="max |e|")
@@ -265,7 +299,7 @@ def unloading_per_torque(curve, out: Path) -> Path:
     Marks the required torque, half of it (the brace falls short of θ_des and leaves more
     medial load) and the paper's 27.6 N·m.
     """
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    fig, (ax1, ax2) = _new_figure("unloading_per_torque")
     ax1.plot(curve.t_max_nm, curve.medial_unloading_bw, "o-", color="tab:blue", ms=3, label="medial unloading")
     ax1.plot(curve.t_max_nm, curve.lateral_overloading_bw, "s--", color="tab:orange", ms=3, label="lateral overload (= medial with the total load conserved)")
     target = curve.target_medial_unloading_n[1] / curve.body_weight_n

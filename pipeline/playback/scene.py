@@ -45,10 +45,51 @@ import numpy as np
 import pinocchio as pin
 import umsgpack
 
-with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated zmq.eventloop.ioloop
-    warnings.simplefilter("ignore", DeprecationWarning)
-    import meshcat
-    import meshcat.geometry as mg
+
+
+class _NotebookHTML:
+    """``IPython.display.HTML``, imported when first called (meshcat's notebook cells)."""
+
+    def __new__(cls, *args, **kwargs):
+        from IPython.display import HTML
+
+        return HTML(*args, **kwargs)
+
+
+def _import_meshcat():
+    """meshcat, without loading IPython for it.
+
+    ``meshcat.visualizer`` imports ``IPython.display.HTML`` at import time, for its notebook
+    helpers (``jupyter_cell``, ``render_static``) only: IPython's import is half of meshcat's and
+    a tenth of a second of every report page. Unless IPython is loaded already, meshcat is
+    imported with a placeholder for it — :class:`_NotebookHTML`, which imports the real one when
+    a notebook helper is used — and the placeholder is removed at once, so an ``import IPython``
+    afterwards gets the real package (``tests/results/test_playback.py``).
+    """
+    import sys
+    import types
+
+    placeholders = {}
+    if "IPython" not in sys.modules:
+        package, display = types.ModuleType("IPython"), types.ModuleType("IPython.display")
+        display.HTML = _NotebookHTML
+        package.display = display
+        placeholders = {"IPython": package, "IPython.display": display}
+        sys.modules.update(placeholders)
+    try:
+        with warnings.catch_warnings():  # meshcat imports pyzmq's deprecated zmq.eventloop.ioloop
+            warnings.simplefilter("ignore", DeprecationWarning)
+            import meshcat
+            import meshcat.geometry
+    finally:
+        for name, module in placeholders.items():
+            if sys.modules.get(name) is module:
+                del sys.modules[name]
+    return meshcat
+
+
+meshcat = _import_meshcat()
+mg = meshcat.geometry
 
 from pipeline.playback.meshes import MAX_FACES, display_mesh
 

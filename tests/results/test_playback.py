@@ -509,3 +509,17 @@ def test_imported_models_get_every_body_mesh_from_the_shipped_geometry(osim):
     assert not missing, missing
     scales = {tuple(np.round(g.meshScale, 6)) for g in shown.values()}
     assert len(scales) > 1  # scaled per body, as the scaled model's <scale_factors> say
+
+
+def test_meshcat_is_imported_without_ipython():
+    """The page's modules leave IPython unloaded (meshcat imports it for its notebook helpers only),
+    and those helpers still get IPython's own HTML once it is wanted."""
+    import subprocess
+    import sys
+
+    code = ("import sys; import pipeline.playback.scene; print('IPython' in sys.modules); "
+            "import meshcat.visualizer as v; html = v.HTML('<b>x</b>'); import IPython.display; "
+            "print(type(html) is IPython.display.HTML, 'IPython' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}).stdout.split()
+    assert out == ["False", "True", "True"]
