@@ -869,12 +869,11 @@ class _PlotProcess(_SideProcess):
 
     The child imports matplotlib while this process computes the trial, on the other core;
     :meth:`send_stages` passes it stages as they are computed and it draws each figure as soon
-    as its stages are there, and meanwhile makes what it can ahead
-    (:func:`pipeline.plots.ahead_of_time`)
-    (:func:`pipeline.plots.draw_missing`, the same files as one ``plot_all``); :meth:`draw`
-    passes the rest; :meth:`wait` returns the paths, a failure in the child raised as an
-    UnloaderError with its message. Without ``fork``, or with stages that cannot be pickled,
-    the plots are drawn here (:meth:`draw`).
+    as its stages are there (:func:`pipeline.plots.draw_missing`: the same files as one
+    ``plot_all``), making what it can ahead while it waits (:func:`pipeline.plots.ahead_of_time`);
+    :meth:`draw` passes the rest; :meth:`wait` returns the paths, a failure in the child raised
+    as an UnloaderError with its message. Without ``fork``, or with stages that cannot be
+    pickled, the plots are drawn here (:meth:`draw`).
 
     One process, not two each drawing half: on the 2-core machine the second one's imports
     slow the trial's computation as much as it saves on the plots, and under load it loses.
@@ -944,17 +943,25 @@ class _PageProcess(_SideProcess):
     are computed (:func:`pipeline.report.trial.warm_up_trial_report`: the playback's modules, the
     display model and its meshes of ``spec.model``), then writes the page of the results file
     it is sent, as :func:`pipeline.report.write_trial_report` does here. The run forks it once
-    the contact stage is done: it then has that stage's modules (trimesh, scipy) already. :meth:`wait` returns
+    the contact stage is done: it then has that stage's modules (trimesh, scipy) already. It runs
+    at a lower priority (:data:`NICENESS`): on a busy machine the computation and the plots,
+    which finish later, get the processor first. :meth:`wait` returns
     (path, size), or None when the child did not write it (it failed, it is not there): the
     caller then writes the page itself, so an error is raised as it would be without the child."""
+
+    NICENESS = 5  # below the run's and the plots' processes, whose work ends the run later
 
     def __init__(self, model: str, side: str) -> None:
         self._model, self._side = model, side
         super().__init__()
 
     def prepare(self) -> None:
+        import os
+
         from pipeline.report.trial import warm_up_trial_report
 
+        if hasattr(os, "nice"):
+            os.nice(self.NICENESS)
         try:
             warm_up_trial_report(self._model, self._side)
         except Exception as error:  # noqa: BLE001 - the page itself will say what is wrong
