@@ -685,9 +685,9 @@ YOUNG_COLLECTION_THRESHOLD = 50_000  # allocations between the collector's young
 def _short_lived_collector() -> None:
     """The garbage collector set for a process that runs one command and exits.
 
-    A command imports numba, Pinocchio and scipy (a million objects) and then computes; with
-    Python's default thresholds the collector passes over those new objects again and again on
-    their way to the oldest generation (0.1-0.2 s of ``unloader run``). Young passes every
+    A command imports numba, Pinocchio and scipy (some 150,000 objects the collector tracks) and
+    then computes; with Python's default thresholds the collector passes over those new objects
+    again and again on their way to the oldest generation (0.1-0.2 s of ``unloader run``). Young passes every
     50,000 allocations instead of 700 (and the middle generation every 20 of them instead of 10)
     leave at most a few MB of reference cycles waiting a little longer, and still collect them.
     """
@@ -700,7 +700,7 @@ def _short_lived_collector() -> None:
 def _skip_exit_collection() -> None:
     """Leave every object to the end of the process instead of to the garbage collector's last passes.
 
-    The interpreter's shutdown runs full collections over every object the run made or imported
+    The interpreter's shutdown runs collections over every object the run made or imported
     (numba's, Pinocchio's, scipy's: a fifth of a second of ``unloader run``'s wall time) only to
     free memory the operating system takes back anyway; frozen (``gc.freeze``) objects are left
     out of them. Only for the process's own command line: a caller of :func:`main` keeps its

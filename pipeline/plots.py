@@ -91,7 +91,7 @@ def ahead_of_time() -> list:
     order: the throwaway figure of :func:`warm_up`, the one-row gait-cycle figure of the pool,
     the figures of the torque sweep and the unloading per N·m (the last stages computed) made
     (:func:`prepare_figure`). The figures drawn afterwards have the same pixels
-    (``tests/results/test_plots.py``)."""
+    (``tests/results/test_plots.py``, ``tests/results/test_plot_process.py``)."""
     return [_throwaway_figure, lambda: _axes("", "", nrows=1) if 1 not in _POOL else None,
             lambda: prepare_figure("torque_sweep"), lambda: prepare_figure("unloading_per_torque")]
 

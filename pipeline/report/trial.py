@@ -343,7 +343,7 @@ def write_trial_report(h5_path: str | Path, out_path: str | Path | None = None, 
 def warm_up_trial_report(model: str, side: str | None = None) -> None:
     """Pay a process's one-time costs of :func:`write_trial_report` for a trial of ``model``
     (a shipped name or a model file) braced on ``side``: the playback's modules imported (meshcat,
-    trimesh), the display model loaded and its meshes read (both kept per process). The run's
+    trimesh), the model loaded and its display meshes read (both kept per process). The run's
     page process calls it while the trial is being computed."""
     from pipeline.playback.display_geometry import display_model
     from pipeline.playback.meshes import display_mesh

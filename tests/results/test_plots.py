@@ -43,3 +43,27 @@ def test_fast_plots_have_matplotlibs_default_pixels(stages, tmp_path, monkeypatc
     assert [p.name for p in fast] == [p.name for p in reference] and len(fast) == 8
     for a, b in zip(reference, fast):
         assert np.array_equal(_pixels(a), _pixels(b)), a.name
+
+
+def test_figures_made_ahead_have_matplotlibs_default_pixels(stages, tmp_path, monkeypatch):
+    """What the run's plotting process does while it waits (plots.ahead_of_time: a throwaway
+    figure, the pool's one-row figure, the sweep's and the unloading's empty figures) changes no
+    pixel of the figures drawn afterwards, each group of stages as it comes."""
+    with monkeypatch.context() as m:
+        m.setattr(plots, "_drawing", contextlib.nullcontext)
+        m.setattr(plots, "PNG_OPTIONS", {})
+        reference = plots.plot_all(stages, tmp_path / "default")
+    drawn = {}
+    with plots._drawing():
+        for work in plots.ahead_of_time():
+            work()
+        assert set(plots._SPARE) == {"torque_sweep", "unloading_per_torque"} and 1 in plots._POOL
+        sent = {}
+        for names in (("ingest", "dynamics"), ("contact", "unloading"), ("control",), ("control_sweep",), ("brace_unloading",)):
+            sent.update({name: stages[name] for name in names})
+            plots.draw_missing(sent, tmp_path / "ahead", drawn)
+        assert not plots._SPARE  # each made figure used by its own drawing
+        ahead = plots.draw_missing(stages, tmp_path / "ahead", drawn)
+    assert [p.name for p in ahead] == [p.name for p in reference]
+    for a, b in zip(reference, ahead):
+        assert np.array_equal(_pixels(a), _pixels(b)), a.name
