@@ -74,15 +74,18 @@ def warm_up() -> None:
 
 
 def _throwaway_figure() -> None:
+    """A small log-axis figure drawn at the figures' resolution: the labels 10⁻⁵ to 10³ of the
+    log axes are laid out (mathtext, kept by matplotlib per text and resolution) for the sweep's
+    figures, drawn last."""
     import io
 
     fig, ax = plt.subplots(figsize=(2, 1.5))
-    ax.semilogy([0, 1], [1e-2, 1e1], "o-", label="a")
+    ax.semilogy([0, 1], [1e-5, 1e3], "o-", label="a")
     ax.set_title("warm-up")
     ax.set_xlabel("x [%]")
     ax.legend(fontsize=7)
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=50, pil_kwargs=PNG_OPTIONS)
+    fig.savefig(buffer, format="png", dpi=110, pil_kwargs=PNG_OPTIONS)
     plt.close(fig)
 
 
