@@ -91,12 +91,13 @@ def _throwaway_figure() -> None:
 
 def ahead_of_time() -> list:
     """What a drawing process can do while it waits for stages (inside :func:`_drawing`), in
-    order: the throwaway figure of :func:`warm_up`, the one-row gait-cycle figure of the pool,
-    the figures of the torque sweep and the unloading per N·m (the last stages computed) made
-    (:func:`prepare_figure`). The figures drawn afterwards have the same pixels
-    (``tests/results/test_plots.py``, ``tests/results/test_plot_process.py``)."""
-    return [_throwaway_figure, lambda: _axes("", "", nrows=1) if 1 not in _POOL else None,
-            lambda: prepare_figure("torque_sweep"), lambda: prepare_figure("unloading_per_torque")]
+    order: the empty figures of the unloading per N·m and of the torque sweep (the last stages
+    computed, :func:`prepare_figure`), the one-row gait-cycle figure of the pool, then the
+    throwaway figure of :func:`warm_up` (the least of it is used later). The figures drawn
+    afterwards have the same pixels (``tests/results/test_plots.py``,
+    ``tests/results/test_plot_process.py``)."""
+    return [lambda: prepare_figure("unloading_per_torque"), lambda: prepare_figure("torque_sweep"),
+            lambda: _axes("", "", nrows=1) if 1 not in _POOL else None, _throwaway_figure]
 
 
 def prepare_figure(name: str) -> None:
