@@ -659,12 +659,15 @@ def _system_error(error: OSError) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command of ``argv`` (None: this process's command line, ``sys.argv``); its exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return EXIT_USER_ERROR
     _setup_logging(args)
+    if argv is None:  # this process is the command: see _short_lived_collector
+        _short_lived_collector()
     previous = _handle_sigterm()
     try:
         return _run_command(args)
@@ -672,6 +675,8 @@ def main(argv: list[str] | None = None) -> int:
         print("unloader: terminated", file=sys.stderr)
         return EXIT_TERMINATED
     finally:
+        if argv is None:  # the process exits next: see _skip_exit_collection
+            _skip_exit_collection()
         if previous is not None:
             import signal
 
@@ -679,6 +684,38 @@ def main(argv: list[str] | None = None) -> int:
                 signal.signal(signal.SIGTERM, previous[0])
             if previous[1] is not None:
                 signal.signal(signal.SIGINT, previous[1])
+
+
+YOUNG_COLLECTION_THRESHOLD = 50_000  # allocations between the collector's young passes (Python's default: 700)
+
+
+def _short_lived_collector() -> None:
+    """The garbage collector set for a process that runs one command and exits.
+
+    A command imports numba, Pinocchio and scipy (some 150,000 objects the collector tracks) and
+    then computes; with Python's default thresholds the collector passes over those new objects
+    again and again on their way to the oldest generation (0.1-0.2 s of ``unloader run``). Young passes every
+    50,000 allocations instead of 700 (and the middle generation every 20 of them instead of 10)
+    leave at most a few MB of reference cycles waiting a little longer, and still collect them.
+    """
+    import gc
+
+    _, middle, oldest = gc.get_threshold()
+    gc.set_threshold(YOUNG_COLLECTION_THRESHOLD, max(middle, 20), oldest)
+
+
+def _skip_exit_collection() -> None:
+    """Leave every object to the end of the process instead of to the garbage collector's last passes.
+
+    The interpreter's shutdown runs collections over every object the run made or imported
+    (numba's, Pinocchio's, scipy's: a fifth of a second of ``unloader run``'s wall time) only to
+    free memory the operating system takes back anyway; frozen (``gc.freeze``) objects are left
+    out of them. Only for the process's own command line: a caller of :func:`main` keeps its
+    collector as it was. Files are closed and outputs published before this point.
+    """
+    import gc
+
+    gc.freeze()
 
 
 def _run_command(args: argparse.Namespace) -> int:

@@ -31,6 +31,9 @@ PNG_OPTIONS = {"compress_level": 1}  # zlib's fastest level: the same pixels, fi
 
 _pooling = [False]  # True while plot_all draws
 _POOL: dict = {}  # nrows -> (figure, axes) of _axes, reused while plot_all draws (see _reused)
+_SPARE: dict = {}  # figure name -> (figure, axes) made ahead (prepare_figure), used by that figure once
+_LAYOUTS = {"torque_sweep": ((), {"figsize": (7, 3.2)}),  # plt.subplots' arguments of the figures not pooled
+            "unloading_per_torque": ((2, 1), {"figsize": (7, 6), "sharex": True})}
 
 
 @contextlib.contextmanager
@@ -54,9 +57,10 @@ def _drawing():
             yield
     finally:
         _pooling[0] = False
-        for fig, _ in _POOL.values():
+        for fig, _ in [*_POOL.values(), *_SPARE.values()]:
             plt.close(fig)
         _POOL.clear()
+        _SPARE.clear()
         if enabled:
             gc.enable()
 
@@ -65,17 +69,51 @@ def warm_up() -> None:
     """Draw a throwaway figure in memory: the one-time costs of a process's first figure (fonts
     loaded, the mathtext parser of the log axes' labels built, Agg's first canvas) paid now,
     e.g. while the trial is being computed, instead of on the first real plot."""
+    with _drawing():
+        _throwaway_figure()
+
+
+def _throwaway_figure() -> None:
+    """A small log-axis figure drawn at the figures' resolution: the labels 10⁻⁵ to 10³ of the
+    log axes are laid out (mathtext, kept by matplotlib per text and resolution) for the sweep's
+    figures, drawn last."""
     import io
 
-    with _drawing():
-        fig, ax = plt.subplots(figsize=(2, 1.5))
-        ax.semilogy([0, 1], [1e-2, 1e1], "o-", label="a")
-        ax.set_title("warm-up")
-        ax.set_xlabel("x [%]")
-        ax.legend(fontsize=7)
-        buffer = io.BytesIO()
-        fig.savefig(buffer, format="png", dpi=50, pil_kwargs=PNG_OPTIONS)
-        plt.close(fig)
+    fig, ax = plt.subplots(figsize=(2, 1.5))
+    ax.semilogy([0, 1], [1e-5, 1e3], "o-", label="a")
+    ax.set_title("warm-up")
+    ax.set_xlabel("x [%]")
+    ax.legend(fontsize=7)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110, pil_kwargs=PNG_OPTIONS)
+    plt.close(fig)
+
+
+def ahead_of_time() -> list:
+    """What a drawing process can do while it waits for stages (inside :func:`_drawing`), in
+    order: the empty figures of the unloading per N·m and of the torque sweep (the last stages
+    computed, :func:`prepare_figure`), the one-row gait-cycle figure of the pool, then the
+    throwaway figure of :func:`warm_up` (the least of it is used later). The figures drawn
+    afterwards have the same pixels (``tests/results/test_plots.py``,
+    ``tests/results/test_plot_process.py``)."""
+    return [lambda: prepare_figure("unloading_per_torque"), lambda: prepare_figure("torque_sweep"),
+            lambda: _axes("", "", nrows=1) if 1 not in _POOL else None, _throwaway_figure]
+
+
+def prepare_figure(name: str) -> None:
+    """Make the empty figure of ``name`` (a key of :data:`_LAYOUTS`) now, for its drawing to use; within :func:`_drawing` only."""
+    if _pooling[0] and name not in _SPARE:
+        args, kwargs = _LAYOUTS[name]
+        _SPARE[name] = plt.subplots(*args, **kwargs)
+
+
+def _new_figure(name: str):
+    """(figure, axes) for the figure ``name``: the one :func:`prepare_figure` made, else a new one."""
+    spare = _SPARE.pop(name, None)
+    if spare is not None:
+        return spare
+    args, kwargs = _LAYOUTS[name]
+    return plt.subplots(*args, **kwargs)
 
 
 def _cycle(events, time, values):
@@ -245,7 +283,7 @@ def brace_torque(control, out: Path) -> Path:
 
 def torque_sweep(sweep, out: Path) -> Path:
     """Max and RMS tracking error against the saturation level T_max."""
-    fig, ax = plt.subplots(figsize=(7, 3.2))
+    fig, ax = _new_figure("torque_sweep")
     order = np.argsort(sweep.t_max_nm)
     t = sweep.t_max_nm[order]
     ax.plot(t, np.rad2deg(sweep.max_abs_error_rad[order]), "o-", label="max |e|")
@@ -268,7 +306,7 @@ def unloading_per_torque(curve, out: Path) -> Path:
     Marks the required torque, half of it (the brace falls short of θ_des and leaves more
     medial load) and the paper's 27.6 N·m.
     """
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    fig, (ax1, ax2) = _new_figure("unloading_per_torque")
     ax1.plot(curve.t_max_nm, curve.medial_unloading_bw, "o-", color="tab:blue", ms=3, label="medial unloading")
     ax1.plot(curve.t_max_nm, curve.lateral_overloading_bw, "s--", color="tab:orange", ms=3, label="lateral overload (= medial with the total load conserved)")
     target = curve.target_medial_unloading_n[1] / curve.body_weight_n
@@ -318,10 +356,25 @@ def plot_all(stages: dict, out_dir: str | Path) -> list[Path]:
     whose ``events`` give the gait cycle), ``dynamics``, ``contact``, ``unloading``,
     ``control``, ``control_sweep``, ``brace_unloading``.
     """
+    with _drawing():
+        return draw_missing(stages, out_dir, {})
+
+
+def draw_missing(stages: dict, out_dir: str | Path, drawn: dict[str, Path]) -> list[Path]:
+    """Draw the figures of ``stages`` not in ``drawn`` (file name -> path, updated); every
+    figure's file, in :func:`figures_for`'s order.
+
+    The run's plotting process calls it as the stages arrive (a figure as soon as its stages
+    are computed), within one :func:`_drawing`; each figure is drawn from its own stages
+    only, so the files are those of one :func:`plot_all` over the final stages.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    with _drawing():
-        return [draw(out_dir / name) for name, draw in figures_for(stages)]
+    figures = figures_for(stages)
+    for name, draw in figures:
+        if name not in drawn:
+            drawn[name] = draw(out_dir / name)
+    return [drawn[name] for name, _ in figures]
 
 
 def plot_results(path: str | Path, out_dir: str | Path) -> list[Path]:
