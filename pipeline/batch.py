@@ -278,7 +278,8 @@ def _in_cohort_order(specs: list[TrialSpec], results: list[TrialSummary], missin
     for spec in specs:
         row = by_key.get((spec.subject, spec.trial))
         if row is None and missing is not None:
-            row = TrialSummary(subject=spec.subject, trial=spec.trial, status=missing, mass_kg=spec.mass)
+            row = TrialSummary(subject=spec.subject, trial=spec.trial, status=missing,
+                               mass_kg=spec.mass if spec.mass is not None else float("nan"))
         if row is not None:
             rows.append(row)
     return rows

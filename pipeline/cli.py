@@ -187,7 +187,6 @@ def check_osim_numbers(path) -> None:
 def _own_trial(args: argparse.Namespace):
     """A TrialSpec from `unloader run --kinematics ... --loads ...`, or None for a shipped trial.
     Without --mass the subject's mass is the model's (a scaled model carries it); --height is optional."""
-    from pipeline import job
     from pipeline.job import TrialSpec
 
     given = [args.kinematics, args.loads]
@@ -215,7 +214,7 @@ def _own_trial(args: argparse.Namespace):
         trial=args.name or args.kinematics.stem.removesuffix("_ik"),
         kinematics=args.kinematics.resolve(),
         external_loads=args.loads.resolve(),
-        mass=args.mass if args.mass is not None else job.mass_of_model(model, side),
+        mass=args.mass,  # None: the model's total mass (pipeline.job.with_subject_mass)
         height=args.height,
         model=model,
         side=side,

@@ -43,7 +43,7 @@ class TrialSpec:
     trial: str
     kinematics: Path
     external_loads: Path
-    mass: float  # kg
+    mass: float | None  # kg (None: not given; the model's total mass, :func:`with_subject_mass`)
     height: float | None  # m (None: not given; nothing is computed from it)
     model: str = "subject01"
     side: str = "r"  # the braced knee
@@ -79,14 +79,23 @@ def mass_of_model(model: str, side: str = "r") -> float:
     from pipeline.inverse_dynamics_tool import model_mass
 
     mass = model_mass(load_checked_model(model, geometry=False, side=side))
-    log.warning("no --mass given: the body-weight figures use the model's total mass, %.2f kg (%s)", mass, model)
+    low, high = MASS_RANGE_KG
+    if not low <= mass <= high:
+        raise UnloaderError(f"no subject mass given, and the model's total mass {mass:g} kg is outside {low:g}-{high:g} kg: "
+                            f"give the subject's mass (--mass, or a manifest's mass)", file=model)
+    log.warning("no subject mass given: the body-weight figures use the model's total mass, %.2f kg (%s)", mass, model)
     return mass
+
+
+def with_subject_mass(spec: TrialSpec) -> TrialSpec:
+    """``spec`` itself when it gives the subject's mass, else with the model's total mass."""
+    return spec if spec.mass is not None else dataclasses.replace(spec, mass=mass_of_model(spec.model, spec.side))
 
 
 def _check_subject(spec: TrialSpec) -> None:
     """Subject values a body weight and a scaled model can be made from, and a braced side r or l."""
     for label, value, (low, high), unit in (("mass", spec.mass, MASS_RANGE_KG, "kg"), ("height", spec.height, HEIGHT_RANGE_M, "m")):
-        if label == "height" and value is None:  # not given: stored as unknown, used by nothing
+        if value is None:  # not given: the height is used by nothing, the mass is the model's
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
             raise UnloaderError(f"subject {label} must be a number, not {value!r}")
@@ -135,7 +144,8 @@ class TrialSummary:
 
     @classmethod
     def failure(cls, spec: TrialSpec, message: str) -> "TrialSummary":
-        return cls(subject=spec.subject, trial=spec.trial, status="failed", error=message, mass_kg=spec.mass)
+        return cls(subject=spec.subject, trial=spec.trial, status="failed", error=message,
+                   mass_kg=spec.mass if spec.mass is not None else float("nan"))
 
     @classmethod
     def from_results(cls, spec: TrialSpec, path: Path) -> "TrialSummary":
@@ -713,6 +723,7 @@ def compute_and_write(
     from pipeline.results import write_results
 
     started = time.perf_counter()
+    given, spec = spec, with_subject_mass(spec)  # the key of the inputs is the spec as given
     config = config_for(spec, config)
     check_inputs_readable(spec, config)
     outputs = compute_stages(spec, config, on_stages=on_stages)
@@ -725,7 +736,7 @@ def compute_and_write(
         trial=f"{spec.subject}/{spec.trial}",
         config_toml=config_to_toml(config),
         inputs=run_input_files(spec, config),
-        extra={**outputs.provenance, "input_key": input_key(spec, config)},
+        extra={**outputs.provenance, "input_key": input_key(given, config)},
     )
     log.info("%s/%s computed in %.1f s (results file %s)", spec.subject, spec.trial, row.elapsed_s,
              path if write_dir is None else f"{path}, staged until the whole set is written")
@@ -1103,7 +1114,7 @@ def run_trial(
     from pipeline.files import check_writable_dir, inside_output, new_staging_dir
     from pipeline.output_lock import output_lock, remove_stale_partials
 
-    spec = shipped_spec(trial) if isinstance(trial, str) else trial
+    spec = with_subject_mass(shipped_spec(trial) if isinstance(trial, str) else trial)
     out_dir = check_writable_dir(out_dir)
     final = result_path(out_dir, spec)
     inside_output(out_dir, final.parent)  # a planted link OUT/<subject> -> elsewhere is refused
@@ -1158,9 +1169,6 @@ class _StagedRun:
     def __init__(self, spec: TrialSpec, plotter, html: bool) -> None:
         self.spec, self.plotter, self.html, self.pager = spec, plotter, html, None
         self.plots_dir = None
-        import os
-        if html and os.environ.get("XPAGE") == "early":
-            self.pager = _PageProcess(self.spec.model, self.spec.side)
 
     def computed(self, stages: dict) -> None:
         """``compute_stages``' ``on_stages``: the plots of these stages drawn, the page's process started."""

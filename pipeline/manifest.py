@@ -92,15 +92,19 @@ def _spec_from_row(row: dict, subject_overrides: dict, manifest: Path, line: int
     unknown = set(map(str, merged)) - _SPEC_KEYS
     if unknown:
         raise UnloaderError(f"unknown manifest field(s) {sorted(unknown)}", file=manifest, line=line)
-    for required in ("subject", "trial", "kinematics", "external_loads", "mass", "height"):
+    for required in ("subject", "trial", "kinematics", "external_loads"):  # mass: the model's; height: optional
         if required not in merged:
             raise UnloaderError(f"trial {row.get('trial', '?')!r} lacks {required!r}", file=manifest, line=line)
+    merged.setdefault("mass", None)  # the model's total mass (pipeline.job.with_subject_mass)
+    merged.setdefault("height", None)
     for key in (*_PATH_KEYS, *_TEXT_KEYS):
         if key in merged:
             merged[key] = _text(merged[key], key, manifest, line)
     for key in _PATH_KEYS:
         if merged.get(key):
             merged[key] = (manifest.parent / merged[key]).resolve()
+    if isinstance(merged.get("side"), str):  # L, R, left, right: as labs write them
+        merged["side"] = _SIDE_WORDS.get(merged["side"].strip().lower(), merged["side"])
     model = merged.get("model", "subject01")
     if model.endswith((".osim", ".urdf")):
         model = str((manifest.parent / model).resolve())
@@ -112,6 +116,9 @@ def _spec_from_row(row: dict, subject_overrides: dict, manifest: Path, line: int
         return TrialSpec(**merged)
     except UnloaderError as error:  # TrialSpec's own range checks: say which row set the value
         raise UnloaderError(error.message, file=manifest, line=line) from None
+
+
+_SIDE_WORDS = {"r": "r", "l": "l", "right": "r", "left": "l"}
 
 
 def _text(value, key: str, manifest: Path, line: int | None) -> str:
@@ -139,11 +146,12 @@ def _number(value, key: str, manifest: Path, line: int | None) -> float:
 def discover_cohort(root: str | Path) -> list[TrialSpec]:
     """Trials in a directory tree: ``ROOT/<subject>/subject.toml`` plus trial files.
 
-    ``subject.toml`` gives ``mass`` (kg), ``height`` (m), ``model`` (a shipped model name or
-    a path relative to the folder) and optionally ``oa_fraction`` and ``side`` (the braced
-    knee, r or l). Each ``<trial>_ik.mot`` is a trial; beside it ``<trial>_grf.xml``
-    (ExternalLoads, required), ``<trial>_jr*.sto`` (JointReaction) and
-    ``<trial>_so_force.sto`` (muscle forces).
+    ``subject.toml`` gives ``model`` (a shipped model name or a path relative to the folder)
+    and optionally ``mass`` (kg; default the model's total mass), ``height`` (m), ``oa_fraction``
+    and ``side`` (the braced knee, r or l). Each ``<trial>_ik.mot`` is a trial; beside it its
+    ExternalLoads (required: ``<trial>_grf.xml``, or ``<trial>_external_loads.xml`` as OpenSim's
+    examples name it), its JointReaction (``<trial>_jr*.sto``, or OpenSim's AnalyzeTool name
+    ``<trial>*_JointReaction_ReactionLoads.sto``) and ``<trial>_so_force.sto`` (muscle forces).
     """
     root = Path(root)
     specs = []
@@ -152,14 +160,16 @@ def discover_cohort(root: str | Path) -> list[TrialSpec]:
         subject = read_toml(subject_file, "a subject.toml", MAX_TEXT_CONFIG_BYTES)
         for ik in sorted(folder.glob("*_ik.mot")):
             stem = ik.name[: -len("_ik.mot")]
+            loads = next((name for name in (f"{stem}_grf.xml", f"{stem}_external_loads.xml") if (folder / name).is_file()),
+                         f"{stem}_grf.xml")  # neither: the trial fails naming the first
             row = {
                 "subject": folder.name,
                 "trial": stem,
                 "kinematics": ik.name,
-                "external_loads": f"{stem}_grf.xml",
+                "external_loads": loads,
                 **subject,
             }
-            jr = sorted(folder.glob(f"{stem}_jr*.sto"))
+            jr = sorted(folder.glob(f"{stem}_jr*.sto")) or sorted(folder.glob(f"{stem}*_JointReaction_ReactionLoads.sto"))
             if jr:
                 row["joint_reaction"] = jr[0].name
             so = folder / f"{stem}_so_force.sto"

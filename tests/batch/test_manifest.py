@@ -7,8 +7,12 @@ import dataclasses
 
 import pytest
 
+from pathlib import Path
+
 from pipeline import batch
 from pipeline.errors import UnloaderError
+
+ROOT = Path(__file__).resolve().parents[2]
 
 ROWS = [("s01", "walk1"), ("s02", "walk1")]
 
@@ -70,7 +74,7 @@ def test_a_trial_row_overrides_its_subject(tmp_path):
 @pytest.mark.parametrize(
     "text, fragment",
     [
-        ('[[trial]]\nsubject = "a"\ntrial = "t"\nkinematics = "k"\nexternal_loads = "e"\nheight = 1.7\n', "lacks 'mass'"),
+        ('[[trial]]\nsubject = "a"\ntrial = "t"\nexternal_loads = "e"\nmass = 70\n', "lacks 'kinematics'"),
         ('[[trial]]\nsubject = "a"\ntrial = "t"\nkinematics = "k"\nexternal_loads = "e"\nmass = 1\nheight = 1\nweight = 3\n', "unknown manifest field"),
         ("[subject.a]\nmass = 1\n", "lists no trials"),
     ],
@@ -92,7 +96,8 @@ def test_unsafe_names_are_refused(cohort_dir):
 
 def test_side_is_read_from_the_manifest_and_the_subject_file(tmp_path):
     """The braced knee: a [subject] table's side applies to its trials, a row's overrides it;
-    subject.toml gives it for a directory tree; it defaults to r and anything but r/l is refused."""
+    subject.toml gives it for a directory tree; it defaults to r, is read in any case and as
+    left/right, and anything else is refused."""
     manifest = tmp_path / "m.toml"
     manifest.write_text(
         '[subject.a]\nmass = 70.0\nheight = 1.7\nside = "l"\n\n'
@@ -109,7 +114,9 @@ def test_side_is_read_from_the_manifest_and_the_subject_file(tmp_path):
     (folder / "walk1_ik.mot").write_text("")
     (folder / "subject.toml").write_text('mass = 70\nheight = 1.7\nside = "l"\n')
     assert [s.side for s in batch.discover_cohort(tmp_path / "tree")] == ["l"]
-    (folder / "subject.toml").write_text('mass = 70\nheight = 1.7\nside = "left"\n')
+    (folder / "subject.toml").write_text('mass = 70\nheight = 1.7\nside = "Left"\n')
+    assert [s.side for s in batch.discover_cohort(tmp_path / "tree")] == ["l"]
+    (folder / "subject.toml").write_text('mass = 70\nheight = 1.7\nside = "both"\n')
     with pytest.raises(UnloaderError, match="side must be 'r' or 'l'") as caught:
         batch.discover_cohort(tmp_path / "tree")
     assert caught.value.file == str(folder / "subject.toml")
@@ -121,3 +128,41 @@ def test_summary_table_has_each_trials_side(tmp_path):
     (row,) = batch.read_summary_csv(path)
     assert (row["side"], row["height_m"], row["status"]) == ("l", 1.7, "failed")
     assert list(row).index("side") == list(row).index("mass_kg") + 3  # after mass_kg, height_m, oa_fraction
+
+
+def test_mass_and_height_may_be_left_out(tmp_path):
+    """A lab's manifest often has neither: the height is used by nothing, the mass is then the
+    model's total mass (pipeline.job.with_subject_mass); an empty CSV cell is a value left out."""
+    manifest = tmp_path / "cohort.csv"
+    manifest.write_text("subject,trial,kinematics,external_loads,mass,height,side\n"
+                        "a,t1,t1_ik.mot,t1_grf.xml,,,L\n" "a,t2,t2_ik.mot,t2_grf.xml,71,,Right\n")
+    first, second = batch.read_manifest(manifest)
+    assert (first.mass, first.height, second.mass, second.height) == (None, None, 71.0, None)
+    assert (first.side, second.side) == ("l", "r")  # L, Right: as labs write them
+
+
+def test_a_cohort_folder_named_as_opensim_names_its_files(tmp_path):
+    """subject.toml with the model alone (no mass, no height); the ExternalLoads as OpenSim's
+    examples name it (``<trial>_external_loads.xml``) and the JointReaction as its AnalyzeTool
+    does (``<trial>_JointReaction_ReactionLoads.sto``): found, and the batch runs the trial at the
+    model's mass (subject01: 72.6 kg)."""
+    import shutil
+
+    from pipeline.batch import run_batch
+    from pipeline.config import default_config
+
+    source = ROOT / "datasets" / "subject01"
+    folder = tmp_path / "cohort" / "s01"
+    folder.mkdir(parents=True)
+    shutil.copy(source / "subject01_walk1_ik.mot", folder / "walk_ik.mot")
+    shutil.copy(source / "subject01_walk1_grf.xml", folder / "walk_external_loads.xml")
+    shutil.copy(source / "subject01_walk1_grf.mot", folder / "subject01_walk1_grf.mot")  # the data file it names
+    shutil.copy(source / "subject01_walk1_jr_knee_in_tibia.sto", folder / "walk_JointReaction_ReactionLoads.sto")
+    shutil.copy(source / "subject01_simbody.osim", folder / "model.osim")
+    (folder / "subject.toml").write_text('model = "model.osim"\n')
+    (spec,) = batch.discover_cohort(tmp_path / "cohort")
+    assert spec.external_loads.name == "walk_external_loads.xml" and spec.mass is None and spec.height is None
+    assert spec.joint_reaction.name == "walk_JointReaction_ReactionLoads.sto"
+    report = run_batch([spec], default_config(), tmp_path / "out", jobs=1, progress=False)
+    (row,) = report.summaries
+    assert row.status == "done" and row.mass_kg == pytest.approx(72.6) and row.axial_source == "joint_reaction"

@@ -37,7 +37,7 @@ def _osim_mass_kg() -> float:
 def test_without_mass_or_height_the_models_mass_is_used(tmp_path, caplog):
     with caplog.at_level(logging.WARNING, logger="pipeline.job"):
         assert _run(tmp_path / "bare") == 0
-    assert any("no --mass given" in r.message for r in caplog.records)
+    assert any("no subject mass given" in r.message for r in caplog.records)
     bare, given = _summary(tmp_path / "bare"), None
     assert math.isclose(float(bare["mass_kg"]), _osim_mass_kg(), rel_tol=1e-9)
     assert _run(tmp_path / "given", "--mass", f"{_osim_mass_kg():.6f}", "--height", "1.8") == 0
