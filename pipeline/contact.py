@@ -652,17 +652,19 @@ def _loads_from_joint_reaction_force(jr: KneeLoads, table, cfg: ContactConfig, m
                 f"the JointReaction file covers {loads.time[0]:.3g}-{loads.time[-1]:.3g} s, outside the analysed "
                 f"{t[0]:.3g}-{t[-1]:.3g} s", file=getattr(table, "path", None),
             )
-        fill = estimate is not None and moment_source == "net" and not spanned.all()
+        covered = spanned & _near_file_frames(t, loads.time, step)
+        fill = estimate is not None and moment_source == "net" and not covered.all()
         _warn_if_jointreaction_is_shorter(table, loads.time, t, fill)
         if step > 0 and np.any(np.diff(loads.time) > 3 * step):
-            log.warning("%sthe JointReaction file has gaps in time (steps up to %.3g s): interpolated across them",
-                        f"{table.path}: " if getattr(table, "path", None) else "", float(np.max(np.diff(loads.time))))
+            log.warning("%sthe JointReaction file has gaps in time (steps up to %.3g s): %s",
+                        f"{table.path}: " if getattr(table, "path", None) else "", float(np.max(np.diff(loads.time))),
+                        "the muscle-group estimate (IK + GRF) fills them" if fill else "interpolated across them")
         on = t if fill else t[spanned]
         F_axial = np.interp(on, loads.time, loads.F_axial)
         if fill:  # the file's force where it has frames, the IK + GRF estimate elsewhere
-            F_axial = np.where(spanned, F_axial, np.interp(t, np.asarray(dynamics.time, dtype=float), estimate[0].F_axial))
+            F_axial = np.where(covered, F_axial, np.interp(t, np.asarray(dynamics.time, dtype=float), estimate[0].F_axial))
         loads = KneeLoads(on, F_axial, np.interp(on, loads.time, loads.M_add), dict(loads.sources),
-                          from_file=spanned if fill else np.ones(on.shape, bool))
+                          from_file=covered if fill else np.ones(on.shape, bool))
         loads.sources["F_axial"] += " (interpolated onto the analysed frames)"
         if fill:
             loads.sources["F_axial"] += (f"; the muscle-group estimate outside its {jr.time[0]:.3f}-{jr.time[-1]:.3f} s")
@@ -678,6 +680,17 @@ def _loads_from_joint_reaction_force(jr: KneeLoads, table, cfg: ContactConfig, m
     if estimate is not None:  # the IK + GRF answer, for comparison
         loads.F_estimate = np.interp(loads.time, np.asarray(dynamics.time, dtype=float), estimate[0].F_axial)
     return loads
+
+
+def _near_file_frames(time, file_time, step: float) -> np.ndarray:
+    """Frames at ``time`` (s) within 1.5 of the file's median ``step`` of one of its frames: the file
+    speaks for them; farther ones lie in a gap (rows left out where its optimisation failed)."""
+    file_time = np.asarray(file_time, dtype=float)
+    if file_time.size < 2 or step <= 0:
+        return np.ones(np.shape(time), bool)
+    i = np.clip(np.searchsorted(file_time, time), 1, file_time.size - 1)
+    nearest = np.minimum(np.abs(time - file_time[i - 1]), np.abs(file_time[i] - time))
+    return nearest <= 1.5 * step + 1e-9
 
 
 IMPLAUSIBLE_JR_RATIO = 2.5  # JointReaction peak / estimate peak: SO of generic models runs 1.0-1.3x (subject01 1.11, Gait2392 1.05)

@@ -37,7 +37,8 @@ BROKEN_VALUE = 1e100  # |value| above it is no load: OpenSim writes ~1e304 (and 
 def finite_knee_rows(table, joint: str):
     """``table`` without the rows where a ``<joint>_on_…`` column is NaN, infinite or absurd
     (> :data:`BROKEN_VALUE`): the frames where the static optimisation behind the file failed.
-    One warning says how many; every row broken is an error naming the file.
+    One warning says how many; with every row broken the knee's columns are dropped (the file is
+    then set aside for this knee, as one without its columns).
 
     Example
     -------
@@ -54,10 +55,14 @@ def finite_knee_rows(table, joint: str):
     good = np.all(np.isfinite(values) & (np.abs(values) < BROKEN_VALUE), axis=1)
     if good.all():
         return table
-    if not good.any():
-        raise UnloaderError(f"no row of the {joint} columns is a finite number", file=getattr(table, "path", None))
+    if not good.any():  # the optimisation failed everywhere: the file says nothing of this knee
+        log.warning("%s: no row of the %s columns is a finite number: they are set aside",
+                    getattr(table, "path", None) or "JointReaction", joint)
+        keep = [j for j in range(len(table.columns)) if j not in mine]
+        return replace(table, columns=[table.columns[j] for j in keep], data=np.asarray(table.data)[:, keep],
+                       raw_columns=[], rotational=[])
     log.warning("%s: %d of %d rows of the %s columns are not finite numbers (frames where the static optimisation "
-                "failed?): left out, the load interpolated across them", getattr(table, "path", None) or "JointReaction",
+                "failed?): left out", getattr(table, "path", None) or "JointReaction",
                 int((~good).sum()), len(good), joint)
     rows = getattr(table, "row_lines", None)
     return replace(table, time=np.asarray(table.time)[good], data=np.asarray(table.data)[good],

@@ -185,3 +185,30 @@ def test_a_file_on_another_clock_is_set_aside(tmp_path, caplog):
         code, contact = _run(tmp_path, path, name="shifted")
     assert code == 0 and contact.sources["F_axial"].startswith("muscle-group estimate")
     assert any("does not follow the IK + GRF estimate" in r.message for r in caplog.records)
+
+
+def test_a_long_gap_of_failed_rows_gets_the_estimate(tmp_path, caplog):
+    """Static optimisation fails in blocks (the Grand Challenge subject's over 0.3 s of stance): a
+    gap of 20 rows is not bridged by a straight line, the IK + GRF estimate fills it; one or two
+    missing rows are interpolated across (the previous test)."""
+    table = read_storage(JR)
+    gap = list(range(10, 30))
+    path = _with_cells(tmp_path, "gap.sto", [(FY, r, "nan") for r in gap])
+    with caplog.at_level(logging.WARNING):
+        code, contact = _run(tmp_path, path, name="gap")
+    assert code == 0 and any("the muscle-group estimate (IK + GRF) fills them" in r.message for r in caplog.records)
+    inside_gap = (contact.time > table.time[gap[0] - 1] + 0.03) & (contact.time < table.time[gap[-1] + 1] - 0.03)
+    assert inside_gap.sum() >= 10
+    np.testing.assert_allclose(contact.F_axial[inside_gap], contact.F_estimate[inside_gap], rtol=0, atol=1e-9)
+    _, whole = _run(tmp_path, JR, name="whole")
+    outside = (contact.time > table.time[32]) & (contact.time <= table.time[-1])
+    np.testing.assert_allclose(contact.F_axial[outside], whole.F_axial[outside], rtol=1e-12)
+
+
+def test_a_file_whose_knee_rows_all_failed_is_set_aside(tmp_path, caplog):
+    table = read_storage(JR)
+    path = _with_cells(tmp_path, "all_nan.sto", [(FY, r, "nan") for r in range(len(table.time))])
+    with caplog.at_level(logging.WARNING):
+        code, contact = _run(tmp_path, path, name="all")
+    assert code == 0 and contact.sources["F_axial"].startswith("muscle-group estimate")
+    assert any("no row of the knee_r columns is a finite number" in r.message for r in caplog.records)
