@@ -621,7 +621,7 @@ def _compute_stages(spec: TrialSpec, config: RunConfig, on_stages) -> TrialOutpu
         neutral=neutral_adduction(kmodel, spec.side),
     )
     unloading = unloading_stage(contact, angle, config.unloading, body_mass=spec.mass, adduction_source=angle_source,
-                                stance=stance_window(events))
+                                stance=stance_window(events), cycle=(events.cycle_start, events.cycle_end))
     on_stages({"contact": contact, "unloading": unloading})
     inputs = _control_inputs(spec, config, kmodel, trial, dynamics, unloading, contact)
     cycle = {k: v for k, v in inputs.items() if k not in ("time", "theta_des")}

@@ -60,8 +60,9 @@ def desired_adduction(theta, delta_H, r_MA, p_oa: float) -> np.ndarray:
     return np.asarray(theta, dtype=float) - eq8_separation(delta_H, r_MA, p_oa)
 
 
-def scale_to_peak(profile, peak: float) -> np.ndarray:
-    """The non-negative ``profile`` scaled so that its maximum is ``peak`` (an all-zero profile stays zero).
+def scale_to_peak(profile, peak: float, frames=None) -> np.ndarray:
+    """The non-negative ``profile`` scaled so that its maximum (over ``frames``, a boolean mask; all
+    by default) is ``peak`` (an all-zero profile stays zero).
 
     Example
     -------
@@ -69,7 +70,8 @@ def scale_to_peak(profile, peak: float) -> np.ndarray:
     [0.0, 0.25, 0.5]
     """
     p = np.clip(np.asarray(profile, dtype=float), 0.0, None)
-    top = p.max() if p.size else 0.0
+    inside = p if frames is None else p[np.asarray(frames, bool)]
+    top = inside.max() if inside.size else 0.0
     return p * (peak / top) if top > 0 else np.zeros_like(p)
 
 
@@ -294,8 +296,10 @@ def evaluate_case(
     cfg: UnloadingConfig,
     body_weight: float,
     peaks: tuple[int, int],
+    frames=None,
 ) -> UnloadingCase:
-    """The case whose θ_s(t) is ``profile`` scaled to ``peak`` rad; body weight in N.
+    """The case whose θ_s(t) is ``profile`` scaled to ``peak`` rad over ``frames`` (a boolean mask:
+    the braced gait cycle's; all by default); body weight in N. The limits are judged on ``frames``.
 
     Example
     -------
@@ -307,7 +311,8 @@ def evaluate_case(
     >>> bool(case.medial_unloading[1] > 0 and case.lateral_overloading[1] > 0)
     True
     """
-    theta_s = scale_to_peak(profile, peak)
+    frames = np.ones(np.shape(contact.time), bool) if frames is None else np.asarray(frames, bool)
+    theta_s = scale_to_peak(profile, peak, frames)
     out = altered_loads(contact, theta_s, cfg.total_load)
     cc = contact.config
     torque = contact_moment(contact.MCF, contact.LCF, contact.r_MA, contact.r_LA) - contact_moment(
@@ -330,16 +335,18 @@ def evaluate_case(
         lateral_overloading=out["LCF"][i] - contact.LCF[i],
         bone_contact_medial=out["delta_M"] > cc.h_s1 + tol,
         bone_contact_lateral=out["delta_L"] > cc.h_lateral + tol,
-        meets_medial=bool(np.all(out["delta_M"] <= cc.h_s1 + tol)),
+        meets_medial=bool(np.all(out["delta_M"][frames] <= cc.h_s1 + tol)),
         meets_lateral=bool(
-            np.all(out["delta_L"] <= cfg.lateral_max_delta_m + tol)
-            and np.all(out["LCF"] <= cfg.lateral_max_force_bw * body_weight * (1 + 1e-12))
+            np.all(out["delta_L"][frames] <= cfg.lateral_max_delta_m + tol)
+            and np.all(out["LCF"][frames] <= cfg.lateral_max_force_bw * body_weight * (1 + 1e-12))
         ),
     )
 
 
-def minimal_correction(contact, adduction_angle, profile, cfg, body_weight, peaks) -> tuple[UnloadingCase | None, UnloadingCase, str]:
-    """Smallest peak θ_s keeping δ_M ≤ h_s1 over the trial (bisection), and whether the lateral limits hold.
+def minimal_correction(contact, adduction_angle, profile, cfg, body_weight, peaks,
+                       frames=None) -> tuple[UnloadingCase | None, UnloadingCase, str]:
+    """Smallest peak θ_s keeping δ_M ≤ h_s1 on ``frames`` (bisection; the braced cycle's, all by
+    default), and whether the lateral limits hold there.
 
     Returns (chosen case or None, the medial-minimum case, message). Medial depth falls
     monotonically with θ_s and the lateral loads rise, so the medial minimum is the only
@@ -347,7 +354,7 @@ def minimal_correction(contact, adduction_angle, profile, cfg, body_weight, peak
     named ``"medial_minimum"``; only a correction meeting both limits is named ``"chosen"``.
     """
     def case(peak):
-        return evaluate_case(contact, adduction_angle, profile, peak, "medial_minimum", cfg, body_weight, peaks)
+        return evaluate_case(contact, adduction_angle, profile, peak, "medial_minimum", cfg, body_weight, peaks, frames)
 
     lo, hi = 0.0, np.deg2rad(cfg.search_max_deg)
     if case(lo).meets_medial:
@@ -364,8 +371,9 @@ def minimal_correction(contact, adduction_angle, profile, cfg, body_weight, peak
             mid = 0.5 * (lo + hi)
             lo, hi = (lo, mid) if case(mid).meets_medial else (mid, hi)
         best = case(hi)
-    lat_delta = float(np.max(best.delta_L))
-    lat_force = float(np.max(best.LCF)) / body_weight
+    frames = np.ones(np.shape(contact.time), bool) if frames is None else np.asarray(frames, bool)
+    lat_delta = float(np.max(best.delta_L[frames]))
+    lat_force = float(np.max(best.LCF[frames])) / body_weight
     if best.meets_lateral:
         return dataclasses.replace(best, name="chosen"), best, (
             f"peak separation {best.peak_separation_deg:.3f}° keeps δ_M ≤ h_s1; lateral "
@@ -379,10 +387,11 @@ def minimal_correction(contact, adduction_angle, profile, cfg, body_weight, peak
     )
     cc = contact.config
     medial_capacity = float(elastic_force(cc.h_s1, cc, cc.h_s1))
-    if cfg.total_load == "conserved" and np.max(contact.F_axial) - medial_capacity > cfg.lateral_max_force_bw * body_weight:
+    peak_axial = float(np.max(np.asarray(contact.F_axial)[frames]))
+    if cfg.total_load == "conserved" and peak_axial - medial_capacity > cfg.lateral_max_force_bw * body_weight:
         message += (
             f"; with the total load conserved no rotation can: the peak axial force "
-            f"{np.max(contact.F_axial) / body_weight:.2f} BW exceeds the medial cartilage's capacity "
+            f"{peak_axial / body_weight:.2f} BW exceeds the medial cartilage's capacity "
             f"K1 h_s1^n = {medial_capacity:.0f} N plus the lateral force limit"
         )
     return None, best, message

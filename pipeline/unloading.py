@@ -140,6 +140,15 @@ class UnloadingResult:
         return (self.chosen or self.medial_minimum).theta_des
 
 
+def _frames_in(time, window) -> np.ndarray:
+    """Frames of ``time`` inside ``window`` (s, from-to); all of them without one or when fewer than two are."""
+    t = np.asarray(time, dtype=float)
+    if window is None:
+        return np.ones(t.shape, bool)
+    inside = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+    return inside if inside.sum() >= 2 else np.ones(t.shape, bool)
+
+
 def unloading_stage(
     contact: ContactResult,
     adduction_angle,
@@ -148,6 +157,7 @@ def unloading_stage(
     body_mass: float,
     adduction_source: str = "given",
     stance: tuple[float, float] | None = None,
+    cycle: tuple[float, float] | None = None,
 ) -> UnloadingResult:
     """Unloading stage: the paper's cases, Eq. 8's correction and the smallest acceptable one.
 
@@ -156,7 +166,10 @@ def unloading_stage(
     ``body_mass`` kg. ``chosen`` is None when no correction meets both the medial and the
     lateral limits; ``message`` says why, and ``theta_des`` then follows the medial minimum.
     ``stance`` (s, from-to; :func:`pipeline.gait_events.stance_window`): the braced stance the
-    first and second MCF peaks are looked for in; the limits hold on every frame.
+    first and second MCF peaks are looked for in. ``cycle`` (s, from-to): the braced gait cycle,
+    the frames the cases' peak separation and the limits are judged on (the controller tracks
+    that cycle; another stride's stance in the trial is not this correction's); all frames
+    without it or when fewer than two fall in it.
 
     Example
     -------
@@ -176,11 +189,12 @@ def unloading_stage(
     p_oa = contact.config.oa_fraction
     profile = eq8_separation(contact.delta_H, contact.r_MA, p_oa)
     peaks = mcf_peaks(contact.time, contact.MCF, cfg.peak_prominence, window=stance)
-    cases = {"unbraced": evaluate_case(contact, theta, profile, 0.0, "unbraced", cfg, bw, peaks)}
+    frames = _frames_in(contact.time, cycle)
+    cases = {"unbraced": evaluate_case(contact, theta, profile, 0.0, "unbraced", cfg, bw, peaks, frames)}
     for k, peak_deg in enumerate(cfg.case_peaks_deg, start=1):
-        cases[f"case{k}"] = evaluate_case(contact, theta, profile, np.deg2rad(peak_deg), f"case{k}", cfg, bw, peaks)
-    cases["eq8"] = evaluate_case(contact, theta, profile, float(np.max(profile)), "eq8", cfg, bw, peaks)
-    chosen, medial_min, message = minimal_correction(contact, theta, profile, cfg, bw, peaks)
+        cases[f"case{k}"] = evaluate_case(contact, theta, profile, np.deg2rad(peak_deg), f"case{k}", cfg, bw, peaks, frames)
+    cases["eq8"] = evaluate_case(contact, theta, profile, float(np.max(profile[frames])), "eq8", cfg, bw, peaks, frames)
+    chosen, medial_min, message = minimal_correction(contact, theta, profile, cfg, bw, peaks, frames)
     return UnloadingResult(
         contact.time, theta, profile, peaks, cases, chosen, medial_min, message, body_mass, cfg, adduction_source
     )

@@ -52,3 +52,23 @@ def test_the_two_mcf_peaks_are_in_the_cycles_stance_halves(gait2392_right):
     first, second = (contact.time[i] for i in outputs.stages["unloading"].peaks)
     assert start <= first <= middle <= second <= end
     assert events.cycle_start <= start < end < events.cycle_end
+
+
+def test_the_correction_is_judged_on_the_cycle(gait2392_right):
+    """The limits hold on the cycle's frames, where the controller tracks the correction; judged on
+    every frame of the window (the next stride's stance included) the same search finds none
+    (LCF 3.01 BW at 2.43 s, past the 3-BW limit, with the cycle's own peak 2.82 BW)."""
+    from pipeline.load_shift import minimal_correction
+    from pipeline.units import STANDARD_GRAVITY
+
+    spec, outputs, _ = gait2392_right
+    contact, unloading = outputs.stages["contact"], outputs.stages["unloading"]
+    events = outputs.stages["ingest"].events
+    cycle = (contact.time >= events.cycle_start) & (contact.time <= events.cycle_end)
+    chosen = unloading.chosen
+    assert chosen is not None and chosen.meets_medial and chosen.meets_lateral
+    bw = spec.mass * STANDARD_GRAVITY
+    assert np.max(chosen.LCF[cycle]) <= unloading.config.lateral_max_force_bw * bw
+    everywhere, _, message = minimal_correction(contact, unloading.adduction_angle, unloading.profile, unloading.config,
+                                                bw, unloading.peaks)
+    assert everywhere is None and "no correction meets both limits" in message
