@@ -408,9 +408,13 @@ def _check_sample_rates(spec: TrialSpec, trial) -> None:
 MASS_MISMATCH = 0.15  # relative difference between the subject's mass and the model's that gets a warning
 
 
+GRF_PEAK_BW = (0.6, 3.5)  # summed vertical GRF peak, body weights: below a stance's, above a run's
+
+
 def _check_subject_and_loads(spec: TrialSpec, trial, kmodel) -> None:
     """Warn about inputs that run but mislead: a subject mass far from the scaled model's (every BW
-    figure, and ``unloader compare``, divides by it), and a vertical ground reaction mostly
+    figure, and ``unloader compare``, divides by it) or from what the ground reaction weighs (its
+    summed vertical peak outside :data:`GRF_PEAK_BW` body weights), and a vertical ground reaction mostly
     downward (a force plate's sign convention: OpenSim wants the force of the ground on the foot,
     +Y up in ground; with it negated no heel strike is found and the loads are wrong)."""
     model_mass = float(sum(inertia.mass for inertia in kmodel.model.inertias))
@@ -419,6 +423,13 @@ def _check_subject_and_loads(spec: TrialSpec, trial, kmodel) -> None:
                     "(--mass)", spec.kinematics, spec.mass, model_mass, 100 * abs(spec.mass - model_mass) / model_mass, spec.mass)
     vertical = [np.asarray(load.force, dtype=float)[:, 1] for load in trial.external_loads
                 if load.force_expressed_in == "ground" and len(load.force)]
+    weight = spec.mass * STANDARD_GRAVITY
+    if vertical and all(len(v) == len(vertical[0]) for v in vertical):
+        peak = float(np.max(np.sum(vertical, axis=0))) / weight
+        if 0 < peak < GRF_PEAK_BW[0] or peak > GRF_PEAK_BW[1]:
+            log.warning("%s: the vertical ground reaction peaks at %.2f body weights of %.1f kg (walking: 1.0-1.3, running "
+                        "2-3): is that the subject's mass (--mass, or the model's when none is given)?",
+                        spec.external_loads, peak, spec.mass)
     if vertical:
         up, down = max(float(np.max(v)) for v in vertical), -min(float(np.min(v)) for v in vertical)
         if down > 0.5 * spec.mass * STANDARD_GRAVITY and down > 2.0 * max(up, 0.0):

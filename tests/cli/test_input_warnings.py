@@ -68,3 +68,14 @@ def test_a_torque_that_leaves_more_medial_load_is_not_printed_as_negative_unload
     better = _paper_torque_line(SimpleNamespace(paper_t_max_nm=27.6, paper_t_max_medial_unloading_bw=0.58,
                                                 half_required_medial_unloading_bw=-0.001))
     assert "0.58 BW of medial unloading" in better and "0.00 BW of medial unloading" in better and "rings" not in better
+
+
+def test_a_mass_the_ground_reaction_does_not_weigh_is_said(tmp_path, caplog):
+    """subject01's summed vertical GRF peaks at about 1.2 body weights of its 72.6 kg; at a stated
+    20 kg it would be 4.4 (more than running's 2-3), at 300 kg 0.29 (less than a stance)."""
+    for mass, warned in (("20", True), ("300", True), ("72.6", False)):
+        caplog.clear()
+        with caplog.at_level(logging.WARNING, logger="pipeline.job"):
+            assert _run(tmp_path / mass, mass=mass) == 0
+        said = [r.message for r in caplog.records if "the vertical ground reaction peaks at" in r.message]
+        assert bool(said) == warned, (mass, said)
