@@ -940,6 +940,23 @@ def _r_inside(x, model, sx, measured, lo: float, hi: float) -> float:
     return float(np.corrcoef(a, b)[0, 1]) if np.std(a) > 0 and np.std(b) > 0 else float("nan")
 
 
+CLEAR_READING_R = 0.9  # a reading of a measured 0 is taken alone when it follows the run this well ...
+CLEAR_READING_MARGIN = 0.2  # ... and every other reading by this much less
+
+
+def _one_clear_reading(r: dict, sx: np.ndarray, lo: float, hi: float, dt: float) -> float | None:
+    """The offset of the only reading under which the measured time spans lo-hi (s) with Pearson r
+    of at least :data:`CLEAR_READING_R`, every other reading below it by :data:`CLEAR_READING_MARGIN`;
+    None when there is no such single reading (the user then says which with --time-offset)."""
+    fits = {o: v for o, v in r.items() if np.isfinite(v)}
+    best = max(fits, key=fits.get, default=None)
+    if best is None or fits[best] < CLEAR_READING_R:
+        return None
+    if any(v > fits[best] - CLEAR_READING_MARGIN for o, v in fits.items() if o != best):
+        return None
+    return best if sx[0] + best <= lo + 2 * dt and sx[-1] + best >= hi - 2 * dt else None
+
+
 def _clock_from_zero(run: RunForces, model: dict, sx: np.ndarray, meas: dict, path) -> tuple[float, str]:
     """The offset (s) of a measured time starting at 0 while the trial starts later, and a note; or refused.
 
@@ -947,7 +964,9 @@ def _clock_from_zero(run: RunForces, model: dict, sx: np.ndarray, meas: dict, pa
     start), the cycle's heel strike (offset = cycle start); or the x is % cycle. The trial's
     clock is taken when on it the file spans the run's gait cycle (within the run's window)
     and no other reading correlates better with the run by more than 0.2 (what a synchronised
-    telemetry export is); otherwise the file is refused, naming every reading.
+    telemetry export is); else the one reading that spans the cycle and follows the run
+    (r ≥ 0.9, every other reading 0.2 lower: :func:`_one_clear_reading`), with a note; otherwise
+    the file is refused, naming every reading.
     """
     x = np.asarray(run.time, dtype=float)
     start = run.trial_start if run.trial_start is not None else float(x[0])
@@ -968,6 +987,13 @@ def _clock_from_zero(run: RunForces, model: dict, sx: np.ndarray, meas: dict, pa
         return 0.0, (f"the measured time ({span}) starts at 0 s, the trial at {start:.4g} s: read on the trial's clock, "
                      f"over which it spans {cycle} ({key} r {r[0.0]:.2f}"
                      + (f"; {alternatives})" if alternatives else ")"))
+
+    clear = _one_clear_reading(r, sx, lo, hi, dt)
+    if clear is not None:
+        rest = "; ".join(f"{readings[o]} r {v:.2f}" for o, v in r.items() if o != clear and np.isfinite(v))
+        return clear, (f"the measured time ({span}) starts at 0 s, the trial at {start:.4g} s: read with "
+                       f"{readings[clear]} (--time-offset {clear:.4g}), the one reading that spans {cycle} and follows "
+                       f"the run ({key} r {r[clear]:.2f}; {rest})")
 
     def option(offset):
         fit = f", {key} r {r[offset]:.2f}" if np.isfinite(r[offset]) else ""

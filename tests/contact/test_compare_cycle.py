@@ -186,33 +186,43 @@ def test_a_telemetry_export_from_0_on_the_trials_clock_is_accepted(tmp_path):
     assert any("starts at 0 s, the trial at 0.01667 s: read on the trial's clock" in n for n in result.notes)
 
 
-def test_a_file_whose_0_is_the_first_frame_is_refused_when_it_fits_much_better_so(tmp_path):
+def test_a_file_whose_0_is_the_first_frame_is_read_so_when_that_alone_fits(tmp_path):
     """A long file whose 0 is the trial's first frame (0.5 s) spans the cycle on the trial's clock
-    too, but there it is half a cycle off: refused, naming every reading; with the offset, RMSE 0."""
+    too, but there it is half a cycle off: the one reading that follows the run (r 1 against much
+    less) is taken and said; RMSE 0 as with the offset given."""
     run = make_run(tmp_path / "run.h5", trial_start=0.5)
     t = np.arange(0.0, 3.0, 0.005)
     p = write_csv(tmp_path / "m.csv", "time", t, curve(MEDIAL_KNOTS, t + 0.5), curve(LATERAL_KNOTS, t + 0.5))
-    with pytest.raises(UnloaderError, match="another reading fits much better") as error:
+    result = compare(run, p)
+    assert result.metrics["medial"].rmse_bw == pytest.approx(0.0, abs=1e-9)
+    assert any("read with 0 = the trial's first frame (--time-offset 0.5)" in n for n in result.notes)
+    assert compare(run, p, time_offset=0.5).metrics["medial"].rmse_bw == pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_file_no_reading_of_which_follows_the_run_is_refused_naming_them(tmp_path):
+    """A cycle-long file from 0 (the trial's clock does not reach the cycle) whose curve follows the
+    run under no reading (its time reversed): refused in one line naming every reading."""
+    run = make_run(tmp_path / "run.h5", trial_start=0.5)
+    t = np.arange(0.0, 1.0 + 1e-9, 0.005)
+    p = write_csv(tmp_path / "m.csv", "time", t, curve(MEDIAL_KNOTS, 3.7 - t), curve(LATERAL_KNOTS, 3.7 - t))
+    with pytest.raises(UnloaderError) as error:
         compare(run, p)
     message = str(error.value)
     for reading in ("--time-offset 0.5 if its 0 is the trial's first frame", "--time-offset 1 if its 0 is the cycle's heel strike",
                     "--time-offset 0 if it is on the trial's clock", "--x percent"):
         assert reading in message
     assert "\n" not in message
-    assert compare(run, p, time_offset=0.5).metrics["medial"].rmse_bw == pytest.approx(0.0, abs=1e-9)
 
 
-def test_a_file_cut_to_the_cycle_from_0_is_refused_with_the_heel_strike_reading(tmp_path):
+def test_a_file_cut_to_the_cycle_from_0_is_read_from_its_heel_strike(tmp_path):
     """The red team's cycle_from0: 0 = the cycle's heel strike, one cycle long: the trial's clock
-    does not reach the cycle; the message gives --time-offset 1 (the heel strike) and the lengths."""
+    does not reach the cycle, the heel-strike reading spans it with r 1: taken, and said."""
     run = make_run(tmp_path / "run.h5", trial_start=0.5)
     t = np.arange(0.0, 1.0 + 1e-9, 0.01)
     p = write_csv(tmp_path / "m.csv", "time", t, curve(MEDIAL_KNOTS, t + 1.0), curve(LATERAL_KNOTS, t + 1.0))
-    with pytest.raises(UnloaderError, match=r"does not span the run's gait cycle 1-2 s.*--time-offset 1 if its 0 is the "
-                                            r"cycle's heel strike, medial r 1\.00") as error:
-        compare(run, p)
-    assert "the file lasts 1 s, the cycle 1 s" in str(error.value) and "--x percent" in str(error.value)
-    assert_stance_peaks(compare(run, p, time_offset=1.0), lambda p: CYCLE[0] + p / 100.0)
+    result = compare(run, p)
+    assert any("read with 0 = the cycle's heel strike (--time-offset 1)" in n for n in result.notes)
+    assert_stance_peaks(result, lambda p: CYCLE[0] + p / 100.0)
 
 
 def test_command_line_over(run_file, tmp_path, capsys):

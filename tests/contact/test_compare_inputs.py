@@ -265,12 +265,15 @@ def test_percent_given_as_time_is_refused_then_read_with_x_percent(run_file, tmp
     assert compare_file(run_file, p, x_kind="percent").metrics["medial"].r > 0.999
 
 
-def test_a_time_on_its_own_clock_is_refused_then_aligned_with_an_offset(run_file, tmp_path):
+def test_a_time_on_its_own_clock_is_read_from_the_first_frame_when_that_alone_fits(run_file, tmp_path):
     """Measured time from 0 while the trial starts at 0.5 s: compared as is, the curves would be
-    0.5 s apart (the red-team's r = -0.55); refused, and --time-offset 0.5 gives RMSE 0."""
+    0.5 s apart (the red-team's r = -0.55); the first-frame reading alone spans the cycle and
+    follows the run: taken, with a note; --time-offset 0.5 says the same."""
     p = write_csv(tmp_path / "m.csv", ("time", "medial_N"), (T - 0.5, MEDIAL_BW * BW))
-    with pytest.raises(UnloaderError, match=r"starts at 0 s, the trial at 0\.5 s.*--time-offset 0\.5"):
-        compare_file(run_file, p)
+    taken = compare_file(run_file, p)
+    assert_identical(taken, ("medial",))
+    assert any("starts at 0 s, the trial at 0.5 s: read with 0 = the trial's first frame (--time-offset 0.5)" in n
+               for n in taken.notes)
     assert_identical(compare_file(run_file, p, time_offset=0.5), ("medial",))
     as_is = compare_file(run_file, p, time_offset=0.0)  # the user says: same clock
     assert as_is.metrics["medial"].r < 0.5 and any("shifted by +0 s" in n for n in as_is.notes)
@@ -385,8 +388,8 @@ def test_command_line(run_file, tmp_path, capsys):
     assert main(["compare", str(run_file), str(p), "--no-plot"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--unit" in err and "Traceback" not in err
-    assert main(["compare", str(run_file), str(p), "--no-plot", "--unit", "%BW"]) == 2
-    assert "--time-offset 0.5" in capsys.readouterr().err
+    assert main(["compare", str(run_file), str(p), "--no-plot", "--unit", "%BW"]) == 0  # its 0 read as the first frame
+    assert "read with 0 = the trial's first frame (--time-offset 0.5)" in capsys.readouterr().out
     assert main(["compare", str(run_file), str(p), "--no-plot", "--unit", "%BW", "--time-offset", "0.5"]) == 0
     out = capsys.readouterr().out
     assert float(next(line for line in out.splitlines() if line.startswith("lateral")).split()[1]) == pytest.approx(0.0, abs=1e-6)
