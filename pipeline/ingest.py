@@ -117,6 +117,11 @@ def load_trial(
     check_covers(grf, kinematics_table, what="GRF", window=analysed)
     loads = read_external_loads(xml_path, grf)
     if body_sides:
+        for load in loads:
+            if load.body not in body_sides:  # OpenSim cannot connect such a force either
+                raise UnloaderError(f"ExternalForce {load.name!r} is applied to {load.body!r}, which is not a body of the "
+                                    f"model (its bodies: {', '.join(sorted(b for b in body_sides if not b.endswith(('_link', '_carrier'))))})",
+                                    file=xml_path)
         loads = [dataclasses.replace(load, side=body_sides.get(load.body) or "") for load in loads]
     outputs = {
         "inverse_dynamics": inverse_dynamics,

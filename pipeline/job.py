@@ -391,15 +391,20 @@ def _held_inside_hinge_stops(spec: TrialSpec, config: RunConfig, cycle_time, the
     return held
 
 
+MIN_GRF_RATE_HZ = 100.0  # a walking GRF sampled at this or more loses nothing (force plates record 100-2000 Hz)
+
+
 def _check_sample_rates(spec: TrialSpec, trial) -> None:
-    """Warn when the GRF is sampled more coarsely than the kinematics: the loads are then
-    interpolated between samples further apart than the motion's (e.g. 7 Hz under 60 Hz)."""
+    """Warn when the GRF is sampled more coarsely than the kinematics and under
+    :data:`MIN_GRF_RATE_HZ`: the loads are then interpolated between samples further apart than
+    the motion's (e.g. 7 Hz under 60 Hz). A force plate's 600 Hz under kinematics upsampled to
+    1 kHz (the OpenSim tutorial's) is not."""
     from pipeline.trial import mean_rate_hz
 
     kinematics_hz = mean_rate_hz(trial.time)
     for load in trial.external_loads:
         grf_hz = mean_rate_hz(load.time)
-        if grf_hz < kinematics_hz:
+        if grf_hz < kinematics_hz and grf_hz < MIN_GRF_RATE_HZ:
             log.warning(
                 "%s: the force %r is sampled at %.3g Hz, below the kinematics' %.3g Hz: the loads are "
                 "interpolated between coarse samples (export the GRF at its recorded rate)",

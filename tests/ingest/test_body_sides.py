@@ -71,3 +71,19 @@ def test_a_run_is_the_same_either_way(tmp_path, side):
     renamed = _peak_mcf(tmp_path / "renamed", model, loads, side)
     named = _peak_mcf(tmp_path / "named", SUBJECT01 / "subject01_simbody.osim", SUBJECT01 / "subject01_walk1_grf.xml", side)
     assert math.isclose(renamed, named, rel_tol=1e-12)
+
+
+def test_a_force_on_a_body_the_model_lacks_is_named(tmp_path, capsys):
+    """``calcn_left`` for ``calcn_l`` (a typo in the ExternalLoads file): OpenSim cannot connect the
+    force; one line names it, not a missing side."""
+    from pipeline.cli import main
+
+    loads = tmp_path / "grf.xml"
+    loads.write_text((SUBJECT01 / "subject01_walk1_grf.xml").read_text().replace("calcn_l", "calcn_left"))
+    shutil.copy(SUBJECT01 / "subject01_walk1_grf.mot", tmp_path / "subject01_walk1_grf.mot")
+    code = main(["run", "--kinematics", str(SUBJECT01 / "subject01_walk1_ik.mot"), "--loads", str(loads),
+                 "--model", str(SUBJECT01 / "subject01_simbody.osim"), "--mass", "72.6", "-o", str(tmp_path / "out"),
+                 "--no-plots", "--no-html"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1
+    assert "is applied to 'calcn_left', which is not a body of the model" in err[0] and "calcn_l," in err[0]
