@@ -721,6 +721,9 @@ def implausible_joint_reaction(jr_force, estimate_force) -> str:
     'its compressive peak is 0.0014 times the IK + GRF estimate (3.9 N against 2800 N): a file in body weights or kN, or a failed optimisation?'
     """
     jr_peak, est_peak = float(np.nanmax(jr_force)), float(np.nanmax(estimate_force))
+    if float(np.nanmedian(jr_force)) < 0:
+        return (f"its axial force is mostly tensile (median {float(np.nanmedian(jr_force)):.0f} N, -fy on the tibia): "
+                f"the sign flipped, or the femur's load read as the tibia's?")
     if est_peak > 0 and jr_peak > IMPLAUSIBLE_JR_RATIO * est_peak:
         return (f"its compressive peak is {jr_peak / est_peak:.1f} times the IK + GRF estimate "
                 f"({jr_peak:.0f} N against {est_peak:.0f} N): made without the static optimisation's muscle forces "

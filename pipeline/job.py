@@ -697,7 +697,7 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         subject=spec.subject,
         trial=spec.trial,
         status="done",
-        note="" if unloading.chosen is not None else unloading.message,
+        note=_summary_note(spec, outputs),
         result_file=str(path),
         mass_kg=spec.mass,
         peak_mcf_n=peak(contact.MCF),
@@ -718,6 +718,17 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         peak_total_bw=peak(contact.F_axial) / body_weight,
         peak_estimate_bw=_peak_estimate_bw(contact, body_weight, cycle),
     )
+
+
+def _summary_note(spec: TrialSpec, outputs: TrialOutputs) -> str:
+    """What a reader of the cohort summary must know: why no correction meets both limits, and a
+    JointReaction file given but set aside (the warning that said why)."""
+    notes = [] if outputs.stages["unloading"].chosen is not None else [outputs.stages["unloading"].message]
+    if spec.joint_reaction is not None and not outputs.stages["contact"].sources.get("F_axial", "").startswith("OpenSim"):
+        lines = outputs.provenance.get("warnings", "").splitlines()
+        said = [line for line in lines if "set aside" in line] or [line for line in lines if "JointReaction" in line]
+        notes.append(said[0] if said else "the JointReaction file was not used (axial_source = 'estimate')")
+    return "; ".join(notes)
 
 
 def _cycle_frames(time, events) -> np.ndarray:

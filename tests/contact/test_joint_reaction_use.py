@@ -212,3 +212,17 @@ def test_a_file_whose_knee_rows_all_failed_is_set_aside(tmp_path, caplog):
         code, contact = _run(tmp_path, path, name="all")
     assert code == 0 and contact.sources["F_axial"].startswith("muscle-group estimate")
     assert any("no row of the knee_r columns is a finite number" in r.message for r in caplog.records)
+
+
+def test_a_sign_flipped_file_is_set_aside_and_the_summary_says_why(tmp_path, caplog):
+    import h5py
+
+    table = read_storage(JR)
+    path = _write(tmp_path, "flipped.sto", dataclasses.replace(table, data=-table.data))
+    with caplog.at_level(logging.WARNING):
+        code, contact = _run(tmp_path, path, name="flipped")
+    assert code == 0 and contact.sources["F_axial"].startswith("muscle-group estimate")
+    assert any("mostly tensile" in r.message for r in caplog.records)
+    with h5py.File(tmp_path / "flipped" / "me" / "subject01_walk1.h5", "r") as f:
+        note = f["summary"].attrs["note"]
+    assert "flipped.sto: the JointReaction file is set aside: its axial force is mostly tensile" in note
