@@ -62,7 +62,13 @@ def _wait_gone(pids, timeout_s: float = 5.0) -> list[int]:
 
 
 def test_sigkilled_batch_resumes_without_losing_results(tmp_path, config):
+    import shutil
+
     cohort, out = make_cohort(tmp_path / "cohort"), tmp_path / "out"
+    good = list(GOOD_TRIALS)
+    for n in range(5, 11):  # six more good trials: killed after the first result, some are still to run
+        shutil.copytree(cohort / good[0][0], cohort / f"s{n:02d}")
+        good.append((f"s{n:02d}", "walk1"))
     command = cli_command("-q", "batch", cohort, "-o", out, "-j", "2", "--no-plots")
     with open(tmp_path / "killed.log", "w") as output:  # a file, not a pipe: orphans could hold a pipe open
         process = subprocess.Popen(command, stdout=output, stderr=subprocess.STDOUT)
@@ -74,20 +80,20 @@ def test_sigkilled_batch_resumes_without_losing_results(tmp_path, config):
 
     finished = sorted(out.glob("*/*.h5"))
     assert finished and all(is_complete_result(path) for path in finished)
-    assert len(finished) < len(GOOD_TRIALS), "killed too late to test resuming"
+    assert len(finished) < len(good), "killed too late to test resuming"
     before = _stamps(finished)
 
     rerun = subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert rerun.returncode == 1, rerun.stderr  # the broken trials fail: exit status 1
     rows = {(r["subject"], r["trial"]): r for r in batch.read_summary_csv(out / batch.SUMMARY_NAME)}
     finished_keys = {(p.parent.name, p.stem) for p in finished}
-    assert {key: rows[key]["status"] for key in GOOD_TRIALS + BROKEN_TRIALS} == {
-        **{key: ("skipped" if key in finished_keys else "done") for key in GOOD_TRIALS},
+    assert {key: rows[key]["status"] for key in good + BROKEN_TRIALS} == {
+        **{key: ("skipped" if key in finished_keys else "done") for key in good},
         **dict.fromkeys(BROKEN_TRIALS, "failed"),
     }
     assert _stamps(finished) == before  # skipped: not rewritten
     for spec in batch.discover_cohort(cohort):
-        if (spec.subject, spec.trial) in GOOD_TRIALS:
+        if (spec.subject, spec.trial) in good:
             assert stored_input_key(result_path(out, spec)) == input_key(spec, config)
     assert temporary_files(out) == []
     assert "FAILED   s04/walk1" in rerun.stdout and "FAILED   s04/walk2" in rerun.stdout
