@@ -176,6 +176,7 @@ def run_batch(
     scheduler: str | None = None,
     executor: cf.Executor | None = None,
     progress: bool = True,
+    refused: list | None = None,
 ) -> BatchReport:
     """Run every trial of a cohort; resumable; returns one summary per trial.
 
@@ -183,7 +184,9 @@ def run_batch(
     address of a running Dask distributed scheduler, or an ``executor`` of your own.
     Writes ``OUT/<subject>/<trial>.h5`` and ``.log`` per trial and ``OUT/cohort_summary.csv``
     (and ``.parquet`` when pyarrow is installed). On Ctrl-C the workers are stopped, the
-    summary of what finished is written, and KeyboardInterrupt is re-raised.
+    summary of what finished is written, and KeyboardInterrupt is re-raised. ``refused``: the
+    manifest's rows that could not be read as trials (:class:`pipeline.manifest.RefusedTrial`),
+    listed as failed trials after the others.
     """
     out_dir = Path(out_dir)
     if jobs is not None and not 1 <= jobs <= MAX_JOBS:
@@ -207,7 +210,7 @@ def run_batch(
         except KeyboardInterrupt:
             remove_stale_partials(out_dir)  # the stopped workers' unfinished files
             results += _written_meanwhile(todo, results, config, out_dir)
-            rows = _in_cohort_order(specs, results, missing="interrupted")
+            rows = _in_cohort_order(specs, results, missing="interrupted") + _refused_rows(refused)
             write_summaries(out_dir, rows, specs)
             finished = len(results) - len(done)
             log.warning(
@@ -216,9 +219,15 @@ def run_batch(
                 finished, len(todo), out_dir, len(todo) - finished,
             )
             raise
-        rows = _in_cohort_order(specs, results)
+        rows = _in_cohort_order(specs, results) + _refused_rows(refused)
         csv_path = write_summaries(out_dir, rows, specs)
     return BatchReport(rows, csv_path, time.perf_counter() - started)
+
+
+def _refused_rows(refused) -> list[TrialSummary]:
+    """Failed summary rows for the manifest rows that could not be read as trials."""
+    return [TrialSummary(subject=r.subject, trial=r.trial, status="failed", error=r.error, mass_kg=float("nan"))
+            for r in refused or []]
 
 
 def _written_meanwhile(todo, results, config, out_dir: Path) -> list[TrialSummary]:

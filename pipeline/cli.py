@@ -252,9 +252,14 @@ def cmd_batch(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     _output_dir(args.output)
     source = Path(args.cohort)
-    specs = batch.discover_cohort(source) if source.is_dir() else batch.read_manifest(source)
+    refused: list = []  # rows that cannot be trials: each fails alone, the others run
+    specs = batch.discover_cohort(source, refused) if source.is_dir() else batch.read_manifest(source, refused)
+    if not specs:  # nothing to run: the first row's problem is the answer
+        raise UnloaderError(refused[0].error) if refused else UnloaderError("no trials", file=source)
+    for row in refused:
+        log.error("%s/%s cannot be run: %s", row.subject, row.trial, row.error)
     report = batch.run_batch(
-        specs, config, args.output, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet
+        specs, config, args.output, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet, refused=refused
     )
     plots = batch.cohort_plots(report, args.output) if not args.no_plots else []
     text = batch.report_text(report, plots)

@@ -24,8 +24,13 @@ _TEXT_KEYS = ("subject", "trial", "model", "side")
 _NUMBER_KEYS = ("mass", "height", "oa_fraction")
 
 
-def read_manifest(path: str | Path) -> list[TrialSpec]:
+def read_manifest(path: str | Path, refused: list | None = None) -> list[TrialSpec]:
     """Trials listed in a TOML or CSV manifest; relative paths are relative to the manifest.
+
+    A row whose values are wrong (a mass out of range, a side that is neither knee, a missing
+    file name) is an UnloaderError naming the manifest and line, or, with a ``refused`` list,
+    appended there as a :class:`RefusedTrial` while the other rows are read (a batch then fails
+    that trial alone). A manifest that is not one (no trials, not a table) is always an error.
 
     TOML: a ``[[trial]]`` array of tables with the :class:`TrialSpec` fields, and optional
     ``[subject.NAME]`` tables of per-subject overrides (``mass``, ``height``,
@@ -64,7 +69,30 @@ def read_manifest(path: str | Path) -> list[TrialSpec]:
         rows = [(None, row) for row in trials]
     if not rows:
         raise UnloaderError("the manifest lists no trials", file=path)
-    return [_spec_from_row(row, subjects.get(str(row.get("subject", "")), {}), path, line) for line, row in rows]
+    return _read_rows([(row, subjects.get(str(row.get("subject", "")), {}), path, line) for line, row in rows], refused)
+
+
+@dataclasses.dataclass(frozen=True)
+class RefusedTrial:
+    """A manifest row that names a trial but cannot be run as written: its names and why."""
+
+    subject: str
+    trial: str
+    error: str  # one line: file, line and what is wrong
+
+
+def _read_rows(rows: list[tuple], refused: list | None) -> list[TrialSpec]:
+    """``_spec_from_row`` of each (row, overrides, file, line); a failing row raised, or kept in ``refused``."""
+    specs = []
+    for row, overrides, file, line in rows:
+        try:
+            specs.append(_spec_from_row(row, overrides, file, line))
+        except UnloaderError as error:
+            if refused is None:
+                raise
+            refused.append(RefusedTrial(str(row.get("subject", overrides.get("subject", "?"))),
+                                        str(row.get("trial", "?")), str(error)))
+    return specs
 
 
 def _csv_rows(path: Path) -> list[tuple[int, dict]]:
@@ -143,7 +171,7 @@ def _number(value, key: str, manifest: Path, line: int | None) -> float:
     return number
 
 
-def discover_cohort(root: str | Path) -> list[TrialSpec]:
+def discover_cohort(root: str | Path, refused: list | None = None) -> list[TrialSpec]:
     """Trials in a directory tree: ``ROOT/<subject>/subject.toml`` plus trial files.
 
     ``subject.toml`` gives ``model`` (a shipped model name or a path relative to the folder)
@@ -154,7 +182,7 @@ def discover_cohort(root: str | Path) -> list[TrialSpec]:
     ``<trial>*_JointReaction_ReactionLoads.sto``) and ``<trial>_so_force.sto`` (muscle forces).
     """
     root = Path(root)
-    specs = []
+    rows = []
     for subject_file in sorted(root.glob("*/subject.toml")):
         folder = subject_file.parent
         subject = read_toml(subject_file, "a subject.toml", MAX_TEXT_CONFIG_BYTES)
@@ -175,10 +203,10 @@ def discover_cohort(root: str | Path) -> list[TrialSpec]:
             so = folder / f"{stem}_so_force.sto"
             if so.is_file():
                 row["muscle_forces"] = so.name
-            specs.append(_spec_from_row(row, {}, subject_file, None))
-    if not specs:
+            rows.append((row, {}, subject_file, None))
+    if not rows:
         raise UnloaderError("no <subject>/subject.toml with *_ik.mot trials found", file=root)
-    return specs
+    return _read_rows(rows, refused)
 
 
 def check_cohort(specs: list[TrialSpec]) -> None:

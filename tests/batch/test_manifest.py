@@ -166,3 +166,26 @@ def test_a_cohort_folder_named_as_opensim_names_its_files(tmp_path):
     report = run_batch([spec], default_config(), tmp_path / "out", jobs=1, progress=False)
     (row,) = report.summaries
     assert row.status == "done" and row.mass_kg == pytest.approx(72.6) and row.axial_source == "joint_reaction"
+
+
+def test_a_bad_row_fails_alone(tmp_path, capsys):
+    """One row with a mistyped mass (7260 kg) and one with an unknown side: those trials fail, with
+    the manifest's line, and the good row runs; exit status 1, as for any failed trial."""
+    from pipeline.cli import main
+
+    source = ROOT / "datasets" / "subject01"
+    ik, grf, model = (source / n for n in ("subject01_walk1_ik.mot", "subject01_walk1_grf.xml", "subject01_simbody.osim"))
+    manifest = tmp_path / "cohort.csv"
+    manifest.write_text("subject,trial,kinematics,external_loads,model,mass,side\n"
+                        f"a,good,{ik},{grf},{model},72.6,r\n"
+                        f"b,typo,{ik},{grf},{model},7260,r\n"
+                        f"c,knee,{ik},{grf},{model},72.6,both\n")
+    with pytest.raises(UnloaderError, match="cohort.csv:3: subject mass 7260 kg"):
+        batch.read_manifest(manifest)  # without a list to keep them in, a bad row is the manifest's error
+    code = main(["-q", "batch", str(manifest), "-o", str(tmp_path / "out"), "-j", "1", "--no-plots"])
+    assert code == 1
+    rows = {(r["subject"], r["trial"]): r for r in batch.read_summary_csv(tmp_path / "out" / batch.SUMMARY_NAME)}
+    assert rows[("a", "good")]["status"] == "done"
+    assert rows[("b", "typo")]["status"] == "failed" and "cohort.csv:3" in rows[("b", "typo")]["error"]
+    assert rows[("c", "knee")]["status"] == "failed" and "side must be 'r' or 'l'" in rows[("c", "knee")]["error"]
+    assert (tmp_path / "out" / "a" / "good.h5").is_file() and not (tmp_path / "out" / "b").exists()
