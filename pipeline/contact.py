@@ -658,11 +658,12 @@ def _loads_from_joint_reaction_force(jr: KneeLoads, table, cfg: ContactConfig, m
         if step > 0 and np.any(np.diff(loads.time) > 3 * step):
             log.warning("%sthe JointReaction file has gaps in time (steps up to %.3g s): %s",
                         f"{table.path}: " if getattr(table, "path", None) else "", float(np.max(np.diff(loads.time))),
-                        "the muscle-group estimate (IK + GRF) fills them" if fill else "interpolated across them")
+                        "the muscle-group estimate (IK + GRF), matched to the file at their edges, fills them" if fill
+                        else "interpolated across them")
         on = t if fill else t[spanned]
         F_axial = np.interp(on, loads.time, loads.F_axial)
         if fill:  # the file's force where it has frames, the IK + GRF estimate elsewhere
-            F_axial = np.where(covered, F_axial, np.interp(t, np.asarray(dynamics.time, dtype=float), estimate[0].F_axial))
+            F_axial = _filled(F_axial, covered, spanned, np.interp(t, np.asarray(dynamics.time, dtype=float), estimate[0].F_axial))
         loads = KneeLoads(on, F_axial, np.interp(on, loads.time, loads.M_add), dict(loads.sources),
                           from_file=covered if fill else np.ones(on.shape, bool))
         loads.sources["F_axial"] += " (interpolated onto the analysed frames)"
@@ -680,6 +681,26 @@ def _loads_from_joint_reaction_force(jr: KneeLoads, table, cfg: ContactConfig, m
     if estimate is not None:  # the IK + GRF answer, for comparison
         loads.F_estimate = np.interp(loads.time, np.asarray(dynamics.time, dtype=float), estimate[0].F_axial)
     return loads
+
+
+def _filled(F_file, covered, spanned, F_estimate) -> np.ndarray:
+    """``F_file`` where ``covered``, else the estimate: beyond the file's ends as it is, inside a gap
+    of the file shifted by the file-minus-estimate difference at the gap's two edges (linear across
+    it), so that the file's level carries through the gap without a step at its seams.
+
+    Example
+    -------
+    >>> covered = np.array([True, True, False, False, True]); est = np.array([10.0, 10, 10, 10, 10])
+    >>> np.round(_filled(np.array([7.0, 7, 0, 0, 9]), covered, np.ones(5, bool), est), 3).tolist()
+    [7.0, 7.0, 7.667, 8.333, 9.0]
+    """
+    F = np.where(covered, F_file, F_estimate)
+    gap = spanned & ~covered
+    if gap.any() and covered.any():
+        index = np.arange(F.size)
+        offset = np.interp(index, index[covered], (F_file - F_estimate)[covered])
+        F = np.where(gap, F_estimate + offset, F)
+    return F
 
 
 def _near_file_frames(time, file_time, step: float) -> np.ndarray:

@@ -189,17 +189,25 @@ def test_a_file_on_another_clock_is_set_aside(tmp_path, caplog):
 
 def test_a_long_gap_of_failed_rows_gets_the_estimate(tmp_path, caplog):
     """Static optimisation fails in blocks (the Grand Challenge subject's over 0.3 s of stance): a
-    gap of 20 rows is not bridged by a straight line, the IK + GRF estimate fills it; one or two
-    missing rows are interpolated across (the previous test)."""
+    gap of 20 rows is not bridged by a straight line: the IK + GRF estimate fills it, shifted by
+    the file-minus-estimate difference at the gap's edges (linear across), so there is no step at
+    its seams; one or two missing rows are interpolated across (the previous test)."""
     table = read_storage(JR)
     gap = list(range(10, 30))
     path = _with_cells(tmp_path, "gap.sto", [(FY, r, "nan") for r in gap])
     with caplog.at_level(logging.WARNING):
         code, contact = _run(tmp_path, path, name="gap")
-    assert code == 0 and any("the muscle-group estimate (IK + GRF) fills them" in r.message for r in caplog.records)
-    inside_gap = (contact.time > table.time[gap[0] - 1] + 0.03) & (contact.time < table.time[gap[-1] + 1] - 0.03)
-    assert inside_gap.sum() >= 10
-    np.testing.assert_allclose(contact.F_axial[inside_gap], contact.F_estimate[inside_gap], rtol=0, atol=1e-9)
+    assert code == 0 and any("matched to the file at their edges, fills them" in r.message for r in caplog.records)
+    kept = np.delete(table.time, gap)
+    distance = np.min(np.abs(contact.time[:, None] - kept[None, :]), axis=1)
+    inside_gap = np.flatnonzero(distance > 1.5 * np.median(np.diff(table.time)) + 1e-9)  # the file says nothing there
+    assert inside_gap.size >= 10 and np.all(np.diff(inside_gap) == 1)
+    edges = [int(inside_gap[0] - 1), int(inside_gap[-1] + 1)]
+    difference = contact.F_axial - contact.F_estimate
+    expected = np.interp(contact.time[inside_gap], contact.time[edges], difference[edges])
+    np.testing.assert_allclose(difference[inside_gap], expected, rtol=0, atol=1e-6)
+    step = np.abs(np.diff(contact.F_axial[edges[0]:edges[1] + 1]))
+    assert step.max() < 3 * np.abs(np.diff(contact.F_estimate[edges[0]:edges[1] + 1])).max() + 1.0  # no seam
     _, whole = _run(tmp_path, JR, name="whole")
     outside = (contact.time > table.time[32]) & (contact.time <= table.time[-1])
     np.testing.assert_allclose(contact.F_axial[outside], whole.F_axial[outside], rtol=1e-12)
