@@ -184,6 +184,11 @@ def check_osim_numbers(path) -> None:
 # --------------------------------------------------------------------------- subcommands
 
 
+def _side(text: str) -> str:
+    """A braced knee as labs write it: r, l, R, L, right, left (argparse then checks r or l)."""
+    return {"right": "r", "left": "l"}.get(text.strip().lower(), text.strip().lower())
+
+
 def _own_trial(args: argparse.Namespace):
     """A TrialSpec from `unloader run --kinematics ... --loads ...`, or None for a shipped trial.
     Without --mass the subject's mass is the model's (a scaled model carries it); --height is optional."""
@@ -488,7 +493,7 @@ def build_parser() -> argparse.ArgumentParser:
     own.add_argument("--model", default="subject01", help="shipped model name, URDF or .osim [default: subject01]")
     own.add_argument("--mass", type=float, default=None, help="subject mass, kg [default: the model's total mass]")
     own.add_argument("--height", type=float, default=None, help="subject height, m (optional: stored, used by nothing)")
-    own.add_argument("--side", choices=("r", "l"), default=None, help="braced knee: r or l [default: r, or the shipped trial's]; the knee is found in the model's structure (override: [model] knee_joint_<side>)")
+    own.add_argument("--side", type=_side, choices=("r", "l"), default=None, help="braced knee: r or l [default: r, or the shipped trial's]; the knee is found in the model's structure (override: [model] knee_joint_<side>)")
     own.add_argument("--joint-reaction", type=Path, default=None, help="OpenSim JointReaction .sto (knee on tibia, in tibia)")
     own.add_argument("--muscle-forces", type=Path, default=None, help="muscle forces .sto (e.g. static optimization)")
     own.add_argument("--inverse-dynamics", type=Path, default=None, help="OpenSim ID .sto, kept for comparison")

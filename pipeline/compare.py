@@ -945,8 +945,9 @@ CLEAR_READING_MARGIN = 0.2  # ... and every other reading by this much less
 
 
 def _one_clear_reading(r: dict, sx: np.ndarray, lo: float, hi: float, dt: float) -> float | None:
-    """The offset of the only reading under which the measured time spans lo-hi (s) with Pearson r
-    of at least :data:`CLEAR_READING_R`, every other reading below it by :data:`CLEAR_READING_MARGIN`;
+    """The offset of the only reading under which the measured time covers at least half of lo-hi
+    (s; a stance-only export does) with Pearson r of at least :data:`CLEAR_READING_R`, every other
+    reading below it by :data:`CLEAR_READING_MARGIN`;
     None when there is no such single reading (the user then says which with --time-offset)."""
     fits = {o: v for o, v in r.items() if np.isfinite(v)}
     best = max(fits, key=fits.get, default=None)
@@ -954,7 +955,8 @@ def _one_clear_reading(r: dict, sx: np.ndarray, lo: float, hi: float, dt: float)
         return None
     if any(v > fits[best] - CLEAR_READING_MARGIN for o, v in fits.items() if o != best):
         return None
-    return best if sx[0] + best <= lo + 2 * dt and sx[-1] + best >= hi - 2 * dt else None
+    covered = min(sx[-1] + best, hi) - max(sx[0] + best, lo)
+    return best if covered >= 0.5 * (hi - lo) - 2 * dt else None  # half the cycle, as every measured file must
 
 
 def _clock_from_zero(run: RunForces, model: dict, sx: np.ndarray, meas: dict, path) -> tuple[float, str]:
@@ -964,7 +966,7 @@ def _clock_from_zero(run: RunForces, model: dict, sx: np.ndarray, meas: dict, pa
     start), the cycle's heel strike (offset = cycle start); or the x is % cycle. The trial's
     clock is taken when on it the file spans the run's gait cycle (within the run's window)
     and no other reading correlates better with the run by more than 0.2 (what a synchronised
-    telemetry export is); else the one reading that spans the cycle and follows the run
+    telemetry export is); else the one reading that covers at least half the cycle and follows the run
     (r ≥ 0.9, every other reading 0.2 lower: :func:`_one_clear_reading`), with a note; otherwise
     the file is refused, naming every reading.
     """
@@ -992,7 +994,7 @@ def _clock_from_zero(run: RunForces, model: dict, sx: np.ndarray, meas: dict, pa
     if clear is not None:
         rest = "; ".join(f"{readings[o]} r {v:.2f}" for o, v in r.items() if o != clear and np.isfinite(v))
         return clear, (f"the measured time ({span}) starts at 0 s, the trial at {start:.4g} s: read with "
-                       f"{readings[clear]} (--time-offset {clear:.4g}), the one reading that spans {cycle} and follows "
+                       f"{readings[clear]} (--time-offset {clear:.4g}), the one reading that covers {cycle} (at least half of it) and follows "
                        f"the run ({key} r {r[clear]:.2f}; {rest})")
 
     def option(offset):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import logging
 import math
 from pathlib import Path
 
@@ -18,7 +19,32 @@ from pipeline.errors import MAX_TEXT_CONFIG_BYTES, UnloaderError, read_input_byt
 from pipeline.files import safe_component
 from pipeline.job import TrialSpec
 
+log = logging.getLogger(__name__)
+
 _SPEC_KEYS = {f.name for f in dataclasses.fields(TrialSpec)}
+_ALIASES = {"loads": "external_loads", "ik": "kinematics", "jr": "joint_reaction", "so_forces": "muscle_forces",
+            "id": "inverse_dynamics"}  # the CLI's and OpenSim's short names
+
+
+def field_name(column) -> str:
+    """A manifest column as a TrialSpec field: case, spaces and dashes as labs write them
+    (``External Loads``, ``joint-reaction``), the CLI's short names (``loads``).
+
+    >>> field_name(" External-Loads "), field_name("Mass"), field_name("loads")
+    ('external_loads', 'mass', 'external_loads')
+    """
+    name = str(column).strip().lower().replace("-", "_").replace(" ", "_")
+    return _ALIASES.get(name, name)
+
+
+def _normalised(row: dict) -> dict:
+    """``row`` with its TrialSpec columns under their field names; other columns as they are."""
+    return {(field_name(k) if field_name(k) in _SPEC_KEYS else k): v for k, v in row.items()}
+
+
+def _unknown_columns(rows) -> set[str]:
+    """The columns of the manifest's rows that are no TrialSpec field (a lab's age, comment, ...)."""
+    return {str(k) for row in rows for k in row if field_name(k) not in _SPEC_KEYS}
 _PATH_KEYS = ("kinematics", "external_loads", "inverse_dynamics", "joint_reaction", "muscle_forces")
 _TEXT_KEYS = ("subject", "trial", "model", "side")
 _NUMBER_KEYS = ("mass", "height", "oa_fraction")
@@ -69,6 +95,12 @@ def read_manifest(path: str | Path, refused: list | None = None) -> list[TrialSp
         rows = [(None, row) for row in trials]
     if not rows:
         raise UnloaderError("the manifest lists no trials", file=path)
+    rows = [(line, _normalised(row)) for line, row in rows]
+    subjects = {name: _normalised(values) for name, values in subjects.items()}
+    unknown = _unknown_columns([row for _, row in rows] + list(subjects.values()))
+    if unknown:
+        log.warning("%s: column(s) %s are no trial field: ignored (fields: %s)", path, ", ".join(sorted(unknown)),
+                    ", ".join(sorted(_SPEC_KEYS)))
     return _read_rows([(row, subjects.get(str(row.get("subject", "")), {}), path, line) for line, row in rows], refused)
 
 
@@ -116,10 +148,8 @@ def _csv_rows(path: Path) -> list[tuple[int, dict]]:
 
 
 def _spec_from_row(row: dict, subject_overrides: dict, manifest: Path, line: int | None) -> TrialSpec:
-    merged = {**subject_overrides, **{k: v for k, v in row.items() if v not in ("", None)}}
-    unknown = set(map(str, merged)) - _SPEC_KEYS
-    if unknown:
-        raise UnloaderError(f"unknown manifest field(s) {sorted(unknown)}", file=manifest, line=line)
+    merged = {field_name(k): v for k, v in {**subject_overrides, **row}.items() if v not in ("", None)}
+    merged = {k: v for k, v in merged.items() if k in _SPEC_KEYS}  # other columns: said once by the reader
     for required in ("subject", "trial", "kinematics", "external_loads"):  # mass: the model's; height: optional
         if required not in merged:
             raise UnloaderError(f"trial {row.get('trial', '?')!r} lacks {required!r}", file=manifest, line=line)

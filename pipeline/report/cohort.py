@@ -97,7 +97,7 @@ def cohort_figures(curves: list[dict], rows: list[dict]) -> list[str]:
                                         ("brace_torque", "Brace torque, last simulated cycle", "torque [N·m]", c["brace"])):
             if len(stack(key)):
                 out.append(figures.mean_sd(percent, [(title.split(",")[0].lower(), stack(key), color)], title, unit))
-    done = [r for r in rows if r.get("status") == "done"]
+    done = [r for r in rows if r.get("status") in COMPUTED]
     out.append(figures.distribution(np.array([r.get("required_torque_nm", np.nan) for r in done], dtype=float),
                                     "Required brace torque", "required torque [N·m]", c["brace"]))
     out.append(figures.distribution(np.array([r.get("correction_deg", np.nan) for r in done], dtype=float),
@@ -105,12 +105,15 @@ def cohort_figures(curves: list[dict], rows: list[dict]) -> list[str]:
     return out
 
 
+COMPUTED = ("done", "skipped")  # rows with a results file: computed now, or unchanged since an earlier run
+
+
 def cohort_page_html(out_dir: str | Path, summary_rows: Iterable, *, title: str = "cohort") -> str:
     """The cohort page as text (see :func:`write_cohort_page`)."""
     out_dir = Path(out_dir)
     rows = [_row(s) for s in summary_rows]
     curves = [read_cycle_curves(r["result_file"], float(r.get("mass_kg", np.nan)))
-              if r.get("status") == "done" and r.get("result_file") and Path(r["result_file"]).is_file() else {} for r in rows]
+              if r.get("status") in COMPUTED and r.get("result_file") and Path(r["result_file"]).is_file() else {} for r in rows]
     table_rows, classes = [], []
     for r in rows:
         link = trial_page_link(r, out_dir)
@@ -120,7 +123,7 @@ def cohort_page_html(out_dir: str | Path, summary_rows: Iterable, *, title: str 
             ("mass_kg", 1), ("peak_mcf_bw", 2), ("peak_mcf_after_bw", 2), ("peak_lcf_bw", 2), ("peak_lcf_after_bw", 2),
             ("correction_deg", 2), ("required_torque_nm", 1))]
         table_rows.append([escape(r.get("subject", "")), trial_cell, escape(r.get("status", "")), *values,
-                           escape(r.get("error", "") or "")])
+                           escape(r.get("error", "") or r.get("note", "") or "")])
         classes.append("failed" if r.get("status") == "failed" else "")
     headers = ["subject", "trial", "status", "mass [kg]", "peak MCF before [BW]", "peak MCF after [BW]",
                "peak LCF before [BW]", "peak LCF after [BW]", "correction [deg]", "required torque [N·m]", "note"]

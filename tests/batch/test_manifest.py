@@ -75,7 +75,6 @@ def test_a_trial_row_overrides_its_subject(tmp_path):
     "text, fragment",
     [
         ('[[trial]]\nsubject = "a"\ntrial = "t"\nexternal_loads = "e"\nmass = 70\n', "lacks 'kinematics'"),
-        ('[[trial]]\nsubject = "a"\ntrial = "t"\nkinematics = "k"\nexternal_loads = "e"\nmass = 1\nheight = 1\nweight = 3\n', "unknown manifest field"),
         ("[subject.a]\nmass = 1\n", "lists no trials"),
     ],
 )
@@ -189,3 +188,23 @@ def test_a_bad_row_fails_alone(tmp_path, capsys):
     assert rows[("b", "typo")]["status"] == "failed" and "cohort.csv:3" in rows[("b", "typo")]["error"]
     assert rows[("c", "knee")]["status"] == "failed" and "side must be 'r' or 'l'" in rows[("c", "knee")]["error"]
     assert (tmp_path / "out" / "a" / "good.h5").is_file() and not (tmp_path / "out" / "b").exists()
+
+
+def test_column_names_as_labs_write_them(tmp_path, caplog):
+    """Headers in any case, with spaces or dashes, the CLI's short names; a lab's other columns
+    (age, comment) are ignored with one warning naming them."""
+    import logging
+
+    manifest = tmp_path / "sheet.csv"
+    manifest.write_text("Subject,Trial,Kinematics,External-Loads,Mass,Side,Joint Reaction,age,comment\n"
+                        "a,t1,t1_ik.mot,t1_grf.xml,70,L,t1_jr.sto,31,good trial\n")
+    with caplog.at_level(logging.WARNING, logger="pipeline.manifest"):
+        (spec,) = batch.read_manifest(manifest)
+    assert (spec.subject, spec.trial, spec.mass, spec.side) == ("a", "t1", 70.0, "l")
+    assert spec.external_loads.name == "t1_grf.xml" and spec.joint_reaction.name == "t1_jr.sto"
+    said = [r.message for r in caplog.records if "are no trial field: ignored" in r.message]
+    assert len(said) == 1 and "age, comment" in said[0]
+    short = tmp_path / "short.csv"
+    short.write_text("subject,trial,ik,loads,jr\na,t1,t1_ik.mot,t1_grf.xml,t1_jr.sto\n")
+    (spec,) = batch.read_manifest(short)
+    assert spec.kinematics.name == "t1_ik.mot" and spec.external_loads.name == "t1_grf.xml"

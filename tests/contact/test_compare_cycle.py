@@ -241,3 +241,14 @@ def test_command_line_over(run_file, tmp_path, capsys):
     with pytest.raises(SystemExit) as exited:  # argparse's choices
         main(["compare", str(run_file), str(p), "--no-plot", "--over", "swing"])
     assert exited.value.code == 2 and "invalid choice: 'swing'" in capsys.readouterr().err
+
+
+def test_a_stance_only_file_from_its_heel_strike_is_read_so(tmp_path):
+    """An implant export of stance only (0-0.6 s from the cycle's heel strike): the heel-strike
+    reading covers more than half the cycle and alone follows the run: taken, RMSE 0."""
+    run = make_run(tmp_path / "run.h5", trial_start=0.5)
+    t = np.arange(0.0, 0.6 + 1e-9, 0.01)
+    p = write_csv(tmp_path / "m.csv", "time", t, curve(MEDIAL_KNOTS, t + 1.0), curve(LATERAL_KNOTS, t + 1.0))
+    result = compare(run, p, over="stance")
+    assert any("read with 0 = the cycle's heel strike (--time-offset 1)" in n for n in result.notes)
+    assert result.metrics["medial"].rmse_bw == pytest.approx(0.0, abs=1e-9)

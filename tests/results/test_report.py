@@ -181,6 +181,22 @@ def test_cohort_page_rows_failures_and_links(runs, subject01_page):
     assert any(t.startswith("Required brace torque (n = 2)") for t in legends)
 
 
+def test_cohort_page_counts_unchanged_trials_and_shows_notes(runs, tmp_path):
+    """A rerun batch reports its unchanged trials as skipped: they have results files, so the
+    figures keep them; a done trial's note (a JointReaction file set aside) is shown."""
+    import dataclasses
+
+    out, _ = runs
+    rows = _cohort_rows(runs)
+    rows = [dataclasses.replace(rows[0], status="skipped"),
+            dataclasses.replace(rows[1], note="walk_jr.sto: the JointReaction file is set aside: mostly tensile"), rows[2]]
+    page, _ = write_cohort_page(out, rows, path=tmp_path / "rerun.html")
+    text = page.read_text()
+    legends = [t for svg in _svgs(text) for t in _labels(svg)]
+    assert any("n = 2" in t for t in legends) and any(t.startswith("Required brace torque (n = 2)") for t in legends)
+    assert "the JointReaction file is set aside: mostly tensile" in text
+
+
 def test_cohort_mean_and_sd_are_those_of_the_trials(runs):
     """The mean ± SD band drawn for the medial force is numpy's over the trials' /gait_cycle (BW)."""
     from pipeline.report import cohort, figures
