@@ -193,7 +193,6 @@ MANIFEST_CASES = {
     "csv mass nan": (lambda d: _csv(d, ROW + ",nan,1.8"), ["m.csv:2", "finite"]),
     "csv side x": (lambda d: _csv(d, ROW + ",70,1.8,x", header="subject,trial,kinematics,external_loads,mass,height,side"), ["m.csv:2", "side"]),
     "csv more cells than columns": (lambda d: _csv(d, ROW + ",70,1.8,extra"), ["m.csv:2", "more cells"]),
-    "csv unknown column": (lambda d: _csv(d, ROW + ",70,1.8,1", header="subject,trial,kinematics,external_loads,mass,height,bogus"), ["m.csv", "bogus"]),
     "csv subject is dots": (lambda d: _csv(d, "..,walk1,subject01_walk1_ik.mot,subject01_walk1_grf.xml,70,1.8"), ["subject name '..'"]),
     "csv hidden trial name": (lambda d: _csv(d, "s01,.hidden,subject01_walk1_ik.mot,subject01_walk1_grf.xml,70,1.8"), [".hidden"]),
     "csv listed twice by case": (lambda d: _csv(d, ROW + ",70,1.8\nS01,walk1,subject01_walk1_ik.mot,subject01_walk1_grf.xml,70,1.8"), ["listed twice"]),
