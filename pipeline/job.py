@@ -479,6 +479,34 @@ def _check_knee_coordinates(spec: TrialSpec, kmodel, trial) -> None:
         log.warning("%s: coordinates not in the kinematics, held at the model's defaults: %s", spec.kinematics, ", ".join(missing))
 
 
+FOOT_REACH_M = 0.35  # median horizontal COP-to-body distance, m, beyond which a force is not that foot's
+
+
+def _check_loads_on_their_feet(spec: TrialSpec, kmodel, trial, dynamics) -> None:
+    """Warn when an ExternalForce's centre of pressure lies far from the body it is applied to while
+    it carries load (median horizontal distance over the frames above 50 N > :data:`FOOT_REACH_M`):
+    a force plate assigned to the other foot (a copy-paste slip in the ExternalLoads file) runs, but
+    loads the wrong leg. Ground-expressed points only."""
+    from pipeline.model.kinematics import body_origins
+
+    loads = [load for load in trial.external_loads if load.point_expressed_in == "ground" and load.body in kmodel.body_names]
+    if not loads:
+        return
+    t = np.asarray(dynamics.time, dtype=float)
+    origins, names = body_origins(kmodel, dynamics.q)
+    for load in loads:
+        force = np.linalg.norm(np.asarray(load.force, dtype=float), axis=1)
+        loaded = np.interp(t, load.time, force) > 50.0
+        if loaded.sum() < 3:
+            continue
+        cop = np.column_stack([np.interp(t[loaded], load.time, np.asarray(load.point, dtype=float)[:, j]) for j in (0, 2)])
+        body = origins[loaded][:, names.index(load.body)][:, [0, 2]]  # ground X-Z: the floor's plane (Y up)
+        reach = float(np.median(np.linalg.norm(cop - body, axis=1)))
+        if reach > FOOT_REACH_M:
+            log.warning("%s: ExternalForce %r acts %.2f m (median, while loaded) from %s, the body it is applied to: is it "
+                        "the other foot's force plate?", spec.external_loads, load.name, reach, load.body)
+
+
 ID_DISAGREEMENT = 0.10  # RMS difference / peak of the braced knee's flexion moment that earns a warning
 
 
@@ -628,6 +656,7 @@ def _compute_stages(spec: TrialSpec, config: RunConfig, on_stages) -> TrialOutpu
     coverage = _check_cycle_coverage(spec, config, trial, _analysed_time(trial, config))  # before the costly stages
     dynamics = inverse_dynamics(trial, kmodel, config.dynamics)
     id_check = _check_against_your_inverse_dynamics(spec, kmodel, trial, dynamics)
+    _check_loads_on_their_feet(spec, kmodel, trial, dynamics)
     on_stages({"ingest": trial, "dynamics": dynamics})
     contact = _contact(spec, config, kmodel, trial, dynamics)
     coverage = min(coverage, _cycle_coverage_pct(trial, contact.time))  # a JointReaction file may cover less

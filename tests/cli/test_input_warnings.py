@@ -79,3 +79,31 @@ def test_a_mass_the_ground_reaction_does_not_weigh_is_said(tmp_path, caplog):
             assert _run(tmp_path / mass, mass=mass) == 0
         said = [r.message for r in caplog.records if "the vertical ground reaction peaks at" in r.message]
         assert bool(said) == warned, (mass, said)
+
+
+def test_a_force_plate_assigned_to_the_other_foot_is_said(tmp_path, caplog):
+    """Both ExternalForces applied to calcn_l (a copy-paste slip), subject01 on Gait2392 braced left:
+    the right plate's centre of pressure lies half a metre from calcn_l while it is loaded."""
+    from pipeline.cli import main
+
+    gait2392 = ROOT / "datasets" / "gait2392"
+    folder = tmp_path / "slip"
+    folder.mkdir()
+    xml = (gait2392 / "subject01_walk1_grf.xml").read_text()
+    assert "calcn_r" in xml
+    (folder / "subject01_walk1_grf.xml").write_text(xml.replace("calcn_r", "calcn_l"))
+    shutil.copy(gait2392 / "subject01_walk1_grf.mot", folder / "subject01_walk1_grf.mot")
+
+    def run(loads, out):
+        return main(["-q", "run", "--kinematics", str(gait2392 / "subject01_walk1_ik.mot"), "--loads", str(loads),
+                     "--model", str(gait2392 / "subject01_gait2392.osim"), "--mass", "72.6", "--side", "l",
+                     "-o", str(out), "--no-html", "--no-plots"])
+
+    with caplog.at_level(logging.WARNING, logger="pipeline.job"):
+        assert run(folder / "subject01_walk1_grf.xml", tmp_path / "a") == 0
+    said = [r.message for r in caplog.records if "is it the other foot's force plate?" in r.message]
+    assert len(said) == 1 and "from calcn_l" in said[0]
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="pipeline.job"):
+        assert run(gait2392 / "subject01_walk1_grf.xml", tmp_path / "b") == 0
+    assert not any("other foot's force plate" in r.message for r in caplog.records)
