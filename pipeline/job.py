@@ -83,8 +83,13 @@ def mass_of_model(model: str, side: str = "r") -> float:
     if not low <= mass <= high:
         raise UnloaderError(f"no subject mass given, and the model's total mass {mass:g} kg is outside {low:g}-{high:g} kg: "
                             f"give the subject's mass (--mass, or a manifest's mass)", file=model)
-    log.warning("no subject mass given: the body-weight figures use the model's total mass, %.2f kg (%s)", mass, model)
+    log.warning("%s", model_mass_note(mass, model))
     return mass
+
+
+def model_mass_note(mass: float, model: str) -> str:
+    """The warning (and report-page line) of a body weight taken from the model's mass."""
+    return f"no subject mass given: the body-weight figures use the model's total mass, {mass:.2f} kg ({model})"
 
 
 def with_subject_mass(spec: TrialSpec) -> TrialSpec:
@@ -750,9 +755,11 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
 
 
 def _summary_note(spec: TrialSpec, outputs: TrialOutputs) -> str:
-    """What a reader of the cohort summary must know: why no correction meets both limits, and a
-    JointReaction file given but set aside (the warning that said why)."""
+    """What a reader of the cohort summary must know: why no correction meets both limits, a body
+    weight taken from the model's mass, and a JointReaction file given but set aside (the warning
+    that said why)."""
     notes = [] if outputs.stages["unloading"].chosen is not None else [outputs.stages["unloading"].message]
+    notes += [line for line in outputs.provenance.get("warnings", "").splitlines() if line.startswith("no subject mass given")]
     if spec.joint_reaction is not None and not outputs.stages["contact"].sources.get("F_axial", "").startswith("OpenSim"):
         lines = outputs.provenance.get("warnings", "").splitlines()
         said = [line for line in lines if "set aside" in line] or [line for line in lines if "JointReaction" in line]
@@ -768,7 +775,8 @@ def _cycle_frames(time, events) -> np.ndarray:
 
 
 def compute_and_write(
-    spec: TrialSpec, config: RunConfig, out_dir: str | Path, *, write_dir: str | Path | None = None, on_stages=None
+    spec: TrialSpec, config: RunConfig, out_dir: str | Path, *, write_dir: str | Path | None = None, on_stages=None,
+    mass_from_model: bool = False,
 ) -> tuple[TrialOutputs, Path, TrialSummary]:
     """Compute one trial and write ``OUT/<subject>/<trial>.h5`` atomically.
 
@@ -783,6 +791,9 @@ def compute_and_write(
     config = config_for(spec, config)
     check_inputs_readable(spec, config)
     outputs = compute_stages(spec, config, on_stages=on_stages)
+    if given.mass is None or mass_from_model:  # said on the page and in the summary too, not only in the log
+        note = model_mass_note(spec.mass, spec.model)
+        outputs.provenance["warnings"] = "\n".join(filter(None, [note, outputs.provenance.get("warnings", "")]))
     path = result_path(Path(out_dir), spec)
     row = summarise(spec, outputs, path, time.perf_counter() - started)
     written = result_path(Path(write_dir), spec) if write_dir is not None else path
@@ -1170,7 +1181,8 @@ def run_trial(
     from pipeline.files import check_writable_dir, inside_output, new_staging_dir
     from pipeline.output_lock import output_lock, remove_stale_partials
 
-    spec = with_subject_mass(shipped_spec(trial) if isinstance(trial, str) else trial)
+    given = shipped_spec(trial) if isinstance(trial, str) else trial
+    spec, mass_from_model = with_subject_mass(given), given.mass is None
     out_dir = check_writable_dir(out_dir)
     final = result_path(out_dir, spec)
     inside_output(out_dir, final.parent)  # a planted link OUT/<subject> -> elsewhere is refused
@@ -1178,7 +1190,8 @@ def run_trial(
         remove_stale_partials(out_dir)  # what an interrupted run left: staging folders, .partial files
         staging = new_staging_dir(out_dir)
         try:
-            outcome = _compute_and_stage(spec, config, out_dir, staging, plots=plots, html=html)
+            outcome = _compute_and_stage(spec, config, out_dir, staging, plots=plots, html=html,
+                                         mass_from_model=mass_from_model)
             _publish_trial(staging, out_dir, final)
             return outcome
         finally:
@@ -1206,14 +1219,15 @@ def _publish_trial(staging: Path, out_dir: Path, final: Path) -> None:
     publish_set(staged, previous, staging / ".previous")
 
 
-def _compute_and_stage(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, *, plots: bool, html: bool) -> RunOutcome:
+def _compute_and_stage(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, *, plots: bool, html: bool,
+                       mass_from_model: bool = False) -> RunOutcome:
     """Compute the trial and write its whole set under ``staging``; the outcome names the final paths."""
     # The side processes, each on the other core while the trial is computed: the plots' forked
     # now (matplotlib loads, then each figure is drawn as its stages come), the page's once the
     # contact stage is done (_StagedRun.computed).
     run = _StagedRun(spec, _PlotProcess() if plots else None, html)
     try:
-        return _stage_outputs(spec, config, out_dir, staging, run)
+        return _stage_outputs(spec, config, out_dir, staging, run, mass_from_model)
     finally:
         run.stop()
 
@@ -1239,7 +1253,8 @@ class _StagedRun:
                 side.stop()
 
 
-def _stage_outputs(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, run: _StagedRun) -> RunOutcome:
+def _stage_outputs(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, run: _StagedRun,
+                   mass_from_model: bool = False) -> RunOutcome:
     from pipeline.config import save_config
     from pipeline.results import export_sto
     from pipeline.unloading import table1_rows
@@ -1247,7 +1262,8 @@ def _stage_outputs(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: P
     plotter, html = run.plotter, run.html
     staged = result_path(staging, spec)
     run.plots_dir = plots_dir = staged.parent / f"{staged.stem}_plots"
-    outputs, staged, row = compute_and_write(spec, config, out_dir, write_dir=staging, on_stages=run.computed)
+    outputs, staged, row = compute_and_write(spec, config, out_dir, write_dir=staging, on_stages=run.computed,
+                                             mass_from_model=mass_from_model)
     if plotter is not None:  # the rest drawn from here on, while the rest is written
         plotter.draw(outputs.stages, plots_dir)
     brace_model = outputs.model if getattr(outputs.model, "visual_model", None) is not None else None

@@ -39,6 +39,10 @@ def test_without_mass_or_height_the_models_mass_is_used(tmp_path, caplog):
         assert _run(tmp_path / "bare") == 0
     assert any("no subject mass given" in r.message for r in caplog.records)
     bare, given = _summary(tmp_path / "bare"), None
+    assert "no subject mass given" in bare["note"]  # in the summary, and on the report page:
+    from pipeline.results import read_provenance
+
+    assert "no subject mass given" in read_provenance(tmp_path / "bare" / "me" / "walk.h5")["warnings"]
     assert math.isclose(float(bare["mass_kg"]), _osim_mass_kg(), rel_tol=1e-9)
     assert _run(tmp_path / "given", "--mass", f"{_osim_mass_kg():.6f}", "--height", "1.8") == 0
     given = _summary(tmp_path / "given")
