@@ -245,7 +245,9 @@ def _read_output(
     the contact stage leaves them out."""
     if path is None:
         return None
-    table = read_storage(path, rotational=(), min_rows=gait.min_rows, allow_nan=allow_nan)  # OpenSim outputs hold no angles
+    # OpenSim outputs hold no angles; a short JointReaction file is judged by the contact stage (set aside
+    # when it covers too little of the cycle), not refused here
+    table = read_storage(path, rotational=(), min_rows=2 if allow_nan else gait.min_rows, allow_nan=allow_nan)
     k0, k1 = window
     if table.time[-1] < k0 - TIME_TOLERANCE_S or table.time[0] > k1 + TIME_TOLERANCE_S:
         raise UnloaderError(

@@ -234,3 +234,13 @@ def test_a_sign_flipped_file_is_set_aside_and_the_summary_says_why(tmp_path, cap
     with h5py.File(tmp_path / "flipped" / "me" / "subject01_walk1.h5", "r") as f:
         note = f["summary"].attrs["note"]
     assert "flipped.sto: the JointReaction file is set aside: its axial force is mostly tensile" in note
+
+
+def test_a_file_of_three_rows_is_set_aside_not_refused(tmp_path, caplog):
+    table = read_storage(JR)
+    few = slice(30, 33)
+    path = _write(tmp_path, "three.sto", dataclasses.replace(table, time=table.time[few], data=table.data[few], row_lines=None))
+    with caplog.at_level(logging.WARNING):
+        code, contact = _run(tmp_path, path, name="three")
+    assert code == 0 and contact.sources["F_axial"].startswith("muscle-group estimate")
+    assert any("% is needed: F_axial from the muscle-group estimate" in r.message for r in caplog.records)
