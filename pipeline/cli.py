@@ -186,7 +186,9 @@ def check_osim_numbers(path) -> None:
 
 def _side(text: str) -> str:
     """A braced knee as labs write it: r, l, R, L, right, left (argparse then checks r or l)."""
-    return {"right": "r", "left": "l"}.get(text.strip().lower(), text.strip().lower())
+    from pipeline.gait_events import side_from_text
+
+    return side_from_text(text)
 
 
 def _own_trial(args: argparse.Namespace):

@@ -193,6 +193,17 @@ def side_of_body(body: str) -> str | None:
     return None
 
 
+def side_from_text(text: str) -> str:
+    """A braced knee as labs write it (``r``, ``L``, ``Right``, ``left``) as ``"r"``/``"l"``; any
+    other text comes back stripped and lower-cased, for the caller to refuse.
+
+    >>> side_from_text(" Left"), side_from_text("R"), side_from_text("both")
+    ('l', 'r', 'both')
+    """
+    word = str(text).strip().lower()
+    return {"right": "r", "left": "l"}.get(word, word)
+
+
 def vertical_grf(loads: list[ExternalLoad], side: str) -> tuple[np.ndarray, np.ndarray] | None:
     """Time (s) and summed vertical force (N, ground Y) of the loads on ``side``'s bodies (None if none):
     a load's ``side`` from the model's tree when ingest set it, else its body's name.
@@ -526,3 +537,17 @@ def stance_window(events: GaitEvents) -> tuple[float, float]:
     toe_offs = np.asarray(events.toe_offs, dtype=float)
     inside = toe_offs[(toe_offs > start) & (toe_offs < end)]
     return start, float(inside[0]) if inside.size else start + TOE_OFF_PHASE * (end - start)
+
+
+def frames_in(time, window) -> np.ndarray:
+    """Boolean mask of the frames of ``time`` (s) inside ``window`` (s, from-to, e.g. the gait cycle);
+    every frame without a window or when fewer than two fall in it.
+
+    >>> frames_in(np.array([0.0, 0.5, 1.0, 1.5]), (0.4, 1.2)).tolist()
+    [False, True, True, False]
+    """
+    t = np.asarray(time, dtype=float)
+    if window is None:
+        return np.ones(t.shape, bool)
+    inside = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+    return inside if inside.sum() >= 2 else np.ones(t.shape, bool)

@@ -427,7 +427,9 @@ def _check_subject_and_loads(spec: TrialSpec, trial, kmodel) -> None:
     summed vertical peak outside :data:`GRF_PEAK_BW` body weights), and a vertical ground reaction mostly
     downward (a force plate's sign convention: OpenSim wants the force of the ground on the foot,
     +Y up in ground; with it negated no heel strike is found and the loads are wrong)."""
-    model_mass = float(sum(inertia.mass for inertia in kmodel.model.inertias))
+    from pipeline.inverse_dynamics_tool import model_mass as mass_of
+
+    model_mass = mass_of(kmodel)
     if model_mass > 0 and abs(spec.mass - model_mass) > MASS_MISMATCH * model_mass:
         log.warning("%s: the subject's mass %.1f kg differs from the model's %.1f kg by %.0f %%: the BW figures use %.1f kg "
                     "(--mass)", spec.kinematics, spec.mass, model_mass, 100 * abs(spec.mass - model_mass) / model_mass, spec.mass)
@@ -485,6 +487,7 @@ def _check_knee_coordinates(spec: TrialSpec, kmodel, trial) -> None:
 
 
 FOOT_REACH_M = 0.35  # median horizontal COP-to-body distance, m, beyond which a force is not that foot's
+FOOT_CHECK_FRAMES = 200  # frames of the analysed window the check looks at, at most
 
 
 def _check_loads_on_their_feet(spec: TrialSpec, kmodel, trial, dynamics) -> None:
@@ -498,7 +501,9 @@ def _check_loads_on_their_feet(spec: TrialSpec, kmodel, trial, dynamics) -> None
     if not loads:
         return
     t = np.asarray(dynamics.time, dtype=float)
-    origins, names = body_origins(kmodel, dynamics.q)
+    every = max(1, t.size // FOOT_CHECK_FRAMES)  # a median needs no more: the body poses of a long trial stay cheap
+    t, q = t[::every], np.asarray(dynamics.q)[::every]
+    origins, names = body_origins(kmodel, q)
     for load in loads:
         force = np.linalg.norm(np.asarray(load.force, dtype=float), axis=1)
         loaded = np.interp(t, load.time, force) > 50.0
@@ -717,11 +722,14 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
     """The cohort-summary row of one computed trial. Peaks are over the braced gait cycle's frames
     (all frames when fewer than two fall in it): a stance of another stride in the trial is not
     this knee's cycle; lift-off and tissue moment over the cycle's stance frames."""
+    from pipeline.gait_events import frames_in
+
     contact, unloading = outputs.stages["contact"], outputs.stages["unloading"]
     sweep = outputs.stages["control_sweep"]
     case = unloading.chosen or unloading.medial_minimum
     body_weight = spec.mass * STANDARD_GRAVITY
-    cycle = _cycle_frames(contact.time, outputs.stages["ingest"].events)
+    events = outputs.stages["ingest"].events
+    cycle = frames_in(contact.time, (events.cycle_start, events.cycle_end))
     stance = _stance_frames(contact, outputs.stages["ingest"], spec.side) & cycle
 
     def peak(values) -> float:
@@ -767,16 +775,8 @@ def _summary_note(spec: TrialSpec, outputs: TrialOutputs) -> str:
     return "; ".join(notes)
 
 
-def _cycle_frames(time, events) -> np.ndarray:
-    """Frames inside the braced gait cycle (``cycle_start``-``cycle_end``, s); all when fewer than two are."""
-    t = np.asarray(time, dtype=float)
-    inside = (t >= events.cycle_start - 1e-9) & (t <= events.cycle_end + 1e-9)
-    return inside if inside.sum() >= 2 else np.ones(t.shape, bool)
-
-
 def compute_and_write(
-    spec: TrialSpec, config: RunConfig, out_dir: str | Path, *, write_dir: str | Path | None = None, on_stages=None,
-    mass_from_model: bool = False,
+    spec: TrialSpec, config: RunConfig, out_dir: str | Path, *, write_dir: str | Path | None = None, on_stages=None
 ) -> tuple[TrialOutputs, Path, TrialSummary]:
     """Compute one trial and write ``OUT/<subject>/<trial>.h5`` atomically.
 
@@ -791,7 +791,7 @@ def compute_and_write(
     config = config_for(spec, config)
     check_inputs_readable(spec, config)
     outputs = compute_stages(spec, config, on_stages=on_stages)
-    if given.mass is None or mass_from_model:  # said on the page and in the summary too, not only in the log
+    if given.mass is None:  # said on the page and in the summary too, not only in the log
         note = model_mass_note(spec.mass, spec.model)
         outputs.provenance["warnings"] = "\n".join(filter(None, [note, outputs.provenance.get("warnings", "")]))
     path = result_path(Path(out_dir), spec)
@@ -830,7 +830,7 @@ class RunOutcome:
 
 def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep=None, curve=None) -> str:
     lines = [
-        f"trial {spec.subject}/{spec.trial}  ({spec.mass:g} kg, BW = {spec.mass * STANDARD_GRAVITY:.1f} N)",
+        f"trial {spec.subject}/{spec.trial}  ({row.mass_kg:g} kg, BW = {row.mass_kg * STANDARD_GRAVITY:.1f} N)",
         "",
         "                      before        after",
         f"peak MCF        {row.peak_mcf_n:8.0f} N ({row.peak_mcf_bw:4.2f} BW)  {row.peak_mcf_after_n:8.0f} N ({row.peak_mcf_after_bw:4.2f} BW)",
@@ -1181,8 +1181,7 @@ def run_trial(
     from pipeline.files import check_writable_dir, inside_output, new_staging_dir
     from pipeline.output_lock import output_lock, remove_stale_partials
 
-    given = shipped_spec(trial) if isinstance(trial, str) else trial
-    spec, mass_from_model = with_subject_mass(given), given.mass is None
+    spec = shipped_spec(trial) if isinstance(trial, str) else trial  # no mass: compute_and_write takes the model's
     out_dir = check_writable_dir(out_dir)
     final = result_path(out_dir, spec)
     inside_output(out_dir, final.parent)  # a planted link OUT/<subject> -> elsewhere is refused
@@ -1190,8 +1189,7 @@ def run_trial(
         remove_stale_partials(out_dir)  # what an interrupted run left: staging folders, .partial files
         staging = new_staging_dir(out_dir)
         try:
-            outcome = _compute_and_stage(spec, config, out_dir, staging, plots=plots, html=html,
-                                         mass_from_model=mass_from_model)
+            outcome = _compute_and_stage(spec, config, out_dir, staging, plots=plots, html=html)
             _publish_trial(staging, out_dir, final)
             return outcome
         finally:
@@ -1219,15 +1217,14 @@ def _publish_trial(staging: Path, out_dir: Path, final: Path) -> None:
     publish_set(staged, previous, staging / ".previous")
 
 
-def _compute_and_stage(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, *, plots: bool, html: bool,
-                       mass_from_model: bool = False) -> RunOutcome:
+def _compute_and_stage(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, *, plots: bool, html: bool) -> RunOutcome:
     """Compute the trial and write its whole set under ``staging``; the outcome names the final paths."""
     # The side processes, each on the other core while the trial is computed: the plots' forked
     # now (matplotlib loads, then each figure is drawn as its stages come), the page's once the
     # contact stage is done (_StagedRun.computed).
     run = _StagedRun(spec, _PlotProcess() if plots else None, html)
     try:
-        return _stage_outputs(spec, config, out_dir, staging, run, mass_from_model)
+        return _stage_outputs(spec, config, out_dir, staging, run)
     finally:
         run.stop()
 
@@ -1253,8 +1250,7 @@ class _StagedRun:
                 side.stop()
 
 
-def _stage_outputs(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, run: _StagedRun,
-                   mass_from_model: bool = False) -> RunOutcome:
+def _stage_outputs(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: Path, run: _StagedRun) -> RunOutcome:
     from pipeline.config import save_config
     from pipeline.results import export_sto
     from pipeline.unloading import table1_rows
@@ -1262,8 +1258,7 @@ def _stage_outputs(spec: TrialSpec, config: RunConfig, out_dir: Path, staging: P
     plotter, html = run.plotter, run.html
     staged = result_path(staging, spec)
     run.plots_dir = plots_dir = staged.parent / f"{staged.stem}_plots"
-    outputs, staged, row = compute_and_write(spec, config, out_dir, write_dir=staging, on_stages=run.computed,
-                                             mass_from_model=mass_from_model)
+    outputs, staged, row = compute_and_write(spec, config, out_dir, write_dir=staging, on_stages=run.computed)
     if plotter is not None:  # the rest drawn from here on, while the rest is written
         plotter.draw(outputs.stages, plots_dir)
     brace_model = outputs.model if getattr(outputs.model, "visual_model", None) is not None else None

@@ -17,6 +17,7 @@ from pathlib import Path
 from pipeline.config import read_toml
 from pipeline.errors import MAX_TEXT_CONFIG_BYTES, UnloaderError, read_input_bytes
 from pipeline.files import safe_component
+from pipeline.gait_events import side_from_text
 from pipeline.job import TrialSpec
 
 log = logging.getLogger(__name__)
@@ -162,7 +163,7 @@ def _spec_from_row(row: dict, subject_overrides: dict, manifest: Path, line: int
         if merged.get(key):
             merged[key] = (manifest.parent / merged[key]).resolve()
     if isinstance(merged.get("side"), str):  # L, R, left, right: as labs write them
-        merged["side"] = _SIDE_WORDS.get(merged["side"].strip().lower(), merged["side"])
+        merged["side"] = side_from_text(merged["side"])
     model = merged.get("model", "subject01")
     if model.endswith((".osim", ".urdf")):
         model = str((manifest.parent / model).resolve())
@@ -174,9 +175,6 @@ def _spec_from_row(row: dict, subject_overrides: dict, manifest: Path, line: int
         return TrialSpec(**merged)
     except UnloaderError as error:  # TrialSpec's own range checks: say which row set the value
         raise UnloaderError(error.message, file=manifest, line=line) from None
-
-
-_SIDE_WORDS = {"r": "r", "l": "l", "right": "r", "left": "l"}
 
 
 def _text(value, key: str, manifest: Path, line: int | None) -> str:

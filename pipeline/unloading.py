@@ -31,6 +31,7 @@ import numpy as np
 
 from pipeline.contact import G, ContactResult
 from pipeline.errors import UnloaderError
+from pipeline.gait_events import frames_in
 from pipeline.params import param, quantity
 
 # The stage's physics, normative-curve reading and the controller's cycle live in their own
@@ -140,15 +141,6 @@ class UnloadingResult:
         return (self.chosen or self.medial_minimum).theta_des
 
 
-def _frames_in(time, window) -> np.ndarray:
-    """Frames of ``time`` inside ``window`` (s, from-to); all of them without one or when fewer than two are."""
-    t = np.asarray(time, dtype=float)
-    if window is None:
-        return np.ones(t.shape, bool)
-    inside = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
-    return inside if inside.sum() >= 2 else np.ones(t.shape, bool)
-
-
 def unloading_stage(
     contact: ContactResult,
     adduction_angle,
@@ -189,7 +181,7 @@ def unloading_stage(
     p_oa = contact.config.oa_fraction
     profile = eq8_separation(contact.delta_H, contact.r_MA, p_oa)
     peaks = mcf_peaks(contact.time, contact.MCF, cfg.peak_prominence, window=stance)
-    frames = _frames_in(contact.time, cycle)
+    frames = frames_in(contact.time, cycle)
     cases = {"unbraced": evaluate_case(contact, theta, profile, 0.0, "unbraced", cfg, bw, peaks, frames)}
     for k, peak_deg in enumerate(cfg.case_peaks_deg, start=1):
         cases[f"case{k}"] = evaluate_case(contact, theta, profile, np.deg2rad(peak_deg), f"case{k}", cfg, bw, peaks, frames)
