@@ -64,7 +64,9 @@ def test_sigterm_of_run_cleans_up_and_keeps_the_previous_set(tmp_path, delay_s):
     assert main([str(a) for a in own_trial_args(trial, out)]) == 0
     before = snapshot(out)
     config = tmp_path / "other.toml"
-    config.write_text("[contact]\noa_fraction = 0.6\n")
+    # another result set, and a longer one (12 simulated cycles), so that 0.5 s after its staging
+    # folder appears it is still computing however fast the machine (3 cycles end first sometimes)
+    config.write_text("[contact]\noa_fraction = 0.6\n\n[control]\nn_cycles = 12\n")
     process = _start(*own_trial_args(trial, out, "-c", config), log=tmp_path / "run.log")
     _wait_for(lambda: any(out.glob(f"{STAGING_PREFIX}*")), process)  # computing, its staging folder made
     time.sleep(delay_s)
