@@ -215,9 +215,11 @@ def _own_trial(args: argparse.Namespace):
     model = _model_argument(args.model)
     if model.endswith((".osim", ".urdf")):
         model = str(Path(model).resolve())
+    from pipeline.manifest import subject_from_path
+
     side = args.side or "r"
     return TrialSpec(
-        subject=args.subject or args.kinematics.parent.resolve().name,
+        subject=args.subject or subject_from_path(args.kinematics),
         trial=args.name or args.kinematics.stem.removesuffix("_ik"),
         kinematics=args.kinematics.resolve(),
         external_loads=args.loads.resolve(),
@@ -499,7 +501,7 @@ def build_parser() -> argparse.ArgumentParser:
     own.add_argument("--joint-reaction", type=Path, default=None, help="OpenSim JointReaction .sto (knee on tibia, in tibia)")
     own.add_argument("--muscle-forces", type=Path, default=None, help="muscle forces .sto (e.g. static optimization)")
     own.add_argument("--inverse-dynamics", type=Path, default=None, help="OpenSim ID .sto, kept for comparison")
-    own.add_argument("--subject", default=None, help="subject name [default: the kinematics' folder]")
+    own.add_argument("--subject", default=None, help="subject name [default: the kinematics' folder, or the one above a generic IK/, Kinematics/, OpenSimData/]")
     own.add_argument("--name", default=None, help="trial name [default: the kinematics' file name]")
     run.add_argument(
         "--stride-time", type=float, default=None, metavar="S",

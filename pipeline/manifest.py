@@ -199,42 +199,115 @@ def _number(value, key: str, manifest: Path, line: int | None) -> float:
     return number
 
 
-def discover_cohort(root: str | Path, refused: list | None = None) -> list[TrialSpec]:
-    """Trials in a directory tree: ``ROOT/<subject>/subject.toml`` plus trial files.
+# Folder names that say what a folder holds, not whose it is: a trial's subject is the folder above
+# them (AddBiomechanics: <subject>/IK/<trial>_ik.mot; OpenCap: <session>/OpenSimData/Kinematics/<trial>.mot).
+GENERIC_FOLDERS = frozenset({"ik", "kinematics", "ikresults", "ik_results", "inverse_kinematics", "results",
+                             "opensimdata", "opensim", "motion", "motions", "mot", "id", "grf"})
+# ExternalLoads beside a trial: ours, OpenSim's examples', AddBiomechanics'.
+LOADS_NAMES = ("{stem}_grf.xml", "{stem}_external_loads.xml", "{stem}_external_forces.xml")
+# A subject folder's own model when it has no subject.toml: AddBiomechanics' names, best first.
+MODEL_NAMES = ("match_markers_and_physics.osim", "final.osim", "optimized_scale_and_markers.osim",
+               "match_markers_but_ignore_physics.osim", "unscaled_generic.osim")
 
+
+def subject_from_path(kinematics: str | Path) -> str:
+    """The subject a kinematics file belongs to: its folder, or the first folder above it whose name
+    is not a generic one (``IK``, ``Kinematics``, ``OpenSimData``, ...).
+
+    Example
+    -------
+    >>> subject_from_path("/data/S07/IK/walking1_ik.mot"), subject_from_path("/data/S07/walk_ik.mot")
+    ('S07', 'S07')
+    """
+    folder = Path(kinematics).resolve().parent
+    for candidate in (folder, *folder.parents):
+        if candidate.name.lower() not in GENERIC_FOLDERS or candidate.parent == candidate:
+            return candidate.name or folder.name
+    return folder.name
+
+
+def discover_cohort(root: str | Path, refused: list | None = None) -> list[TrialSpec]:
+    """Trials in a directory tree, one folder per subject: ``ROOT/<subject>/``.
+
+    A subject folder holds a ``subject.toml`` or, as AddBiomechanics writes it, an ``IK/`` folder
+    and a model under ``Models/`` (one of :data:`MODEL_NAMES`, or the only ``.osim``).
     ``subject.toml`` gives ``model`` (a shipped model name or a path relative to the folder)
     and optionally ``mass`` (kg; default the model's total mass), ``height`` (m), ``oa_fraction``
-    and ``side`` (the braced knee, r or l). Each ``<trial>_ik.mot`` is a trial; beside it its
-    ExternalLoads (required: ``<trial>_grf.xml``, or ``<trial>_external_loads.xml`` as OpenSim's
-    examples name it), its JointReaction (``<trial>_jr*.sto``, or OpenSim's AnalyzeTool name
-    ``<trial>*_JointReaction_ReactionLoads.sto``) and ``<trial>_so_force.sto`` (muscle forces).
+    and ``side`` (the braced knee, r or l). Each ``<trial>_ik.mot`` in the folder or its ``IK/``
+    is a trial; beside it, in the folder or in ``ID/``, its ExternalLoads (required:
+    ``<trial>_grf.xml``, ``<trial>_external_loads.xml`` as OpenSim's examples name it, or
+    ``<trial>_external_forces.xml`` as AddBiomechanics does), its JointReaction (``<trial>_jr*.sto``,
+    or OpenSim's AnalyzeTool name ``<trial>*_JointReaction_ReactionLoads.sto``) and
+    ``<trial>_so_force.sto`` (muscle forces).
     """
     root = Path(root)
     rows = []
-    for subject_file in sorted(root.glob("*/subject.toml")):
-        folder = subject_file.parent
-        subject = read_toml(subject_file, "a subject.toml", MAX_TEXT_CONFIG_BYTES)
-        for ik in sorted(folder.glob("*_ik.mot")):
-            stem = ik.name[: -len("_ik.mot")]
-            loads = next((name for name in (f"{stem}_grf.xml", f"{stem}_external_loads.xml") if (folder / name).is_file()),
-                         f"{stem}_grf.xml")  # neither: the trial fails naming the first
-            row = {
-                "subject": folder.name,
-                "trial": stem,
-                "kinematics": ik.name,
-                "external_loads": loads,
-                **subject,
-            }
-            jr = sorted(folder.glob(f"{stem}_jr*.sto")) or sorted(folder.glob(f"{stem}*_JointReaction_ReactionLoads.sto"))
-            if jr:
-                row["joint_reaction"] = jr[0].name
-            so = folder / f"{stem}_so_force.sto"
-            if so.is_file():
-                row["muscle_forces"] = so.name
-            rows.append((row, {}, subject_file, None))
+    for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        subject_file = folder / "subject.toml"
+        trials = _trial_files(folder)
+        if subject_file.is_file():
+            subject = read_toml(subject_file, "a subject.toml", MAX_TEXT_CONFIG_BYTES)
+        elif (folder / "IK").is_dir() and trials:
+            subject = _subject_without_toml(folder, trials, refused)
+            if subject is None:
+                continue
+        else:
+            continue
+        for ik in trials:
+            rows.append((_trial_row(folder, ik, subject), {}, subject_file, None))
     if not rows:
-        raise UnloaderError("no <subject>/subject.toml with *_ik.mot trials found", file=root)
+        raise UnloaderError("no subject folders found: each needs a subject.toml beside its *_ik.mot trials "
+                            "(or, as AddBiomechanics writes them, IK/*_ik.mot and Models/*.osim)", file=root)
     return _read_rows(rows, refused)
+
+
+def _trial_files(folder: Path) -> list[Path]:
+    """The ``*_ik.mot`` files of a subject folder and of its ``IK/``."""
+    return sorted(folder.glob("*_ik.mot")) + sorted(folder.glob("IK/*_ik.mot"))
+
+
+def _first_file(folders, names) -> Path | None:
+    return next((f / n for n in names for f in folders if (f / n).is_file()), None)
+
+
+def _trial_row(folder: Path, ik: Path, subject: dict) -> dict:
+    """A manifest row of one trial (absolute paths) from the files found beside its IK."""
+    stem = ik.name[: -len("_ik.mot")]
+    places = list(dict.fromkeys([ik.parent, folder, folder / "ID"]))
+    loads = _first_file(places, [n.format(stem=stem) for n in LOADS_NAMES])
+    row = {
+        "subject": folder.name,
+        "trial": stem,
+        "kinematics": str(ik),
+        "external_loads": str(loads or ik.parent / LOADS_NAMES[0].format(stem=stem)),  # none: the trial fails naming it
+        **subject,
+    }
+    for place in places:
+        jr = sorted(place.glob(f"{stem}_jr*.sto")) or sorted(place.glob(f"{stem}*_JointReaction_ReactionLoads.sto"))
+        if jr:
+            row["joint_reaction"] = str(jr[0])
+            break
+    so = _first_file(places, [f"{stem}_so_force.sto"])
+    if so is not None:
+        row["muscle_forces"] = str(so)
+    return row
+
+
+def _subject_without_toml(folder: Path, trials: list[Path], refused: list | None) -> dict | None:
+    """``{"model": ...}`` of an AddBiomechanics-style subject folder, from its ``Models/`` (or the
+    folder's only ``.osim``); None (its trials refused) when no single model is found."""
+    models = sorted(folder.glob("Models/*.osim")) or sorted(folder.glob("*.osim"))
+    by_name = {m.name: m for m in models}
+    chosen = next((by_name[n] for n in MODEL_NAMES if n in by_name), models[0] if len(models) == 1 else None)
+    if chosen is not None:
+        return {"model": str(chosen)}
+    why = (f"{folder}: no subject.toml and no model in Models/" if not models else
+           f"{folder}: no subject.toml, and Models/ holds {len(models)} models ({', '.join(by_name)}): "
+           "name one in a subject.toml (model = \"Models/....osim\")")
+    if refused is None:
+        raise UnloaderError(why)
+    refused.extend(RefusedTrial(folder.name, ik.name[: -len("_ik.mot")], why) for ik in trials)
+    return None
 
 
 def check_cohort(specs: list[TrialSpec]) -> None:

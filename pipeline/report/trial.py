@@ -82,6 +82,7 @@ def read_report_data(path: Path) -> dict:
             "brace_unloading": ({k: _array(h5, f"brace_unloading/{k}") for k in h5["brace_unloading"]}
                                 if isinstance(h5.get("brace_unloading"), h5py.Group) else None),
             "brace_unloading_attrs": _attrs(h5, "brace_unloading"),
+            "events": {**_attrs(h5, "ingest/events"), "toe_offs": _array(h5, "ingest/events/toe_offs")},
         }
     data["mass_kg"] = _first_finite(data["summary"].get("mass_kg"), data["unloading"].get("body_mass"),
                                     data["ingest"].get("subject_mass"))
@@ -132,6 +133,8 @@ def summary_rows(data: dict) -> list[tuple[str, str]]:
                          ("peak lateral contact force, before", "peak_lcf_n", "peak_lcf_bw"),
                          ("peak lateral contact force, after", "peak_lcf_after_n", "peak_lcf_after_bw")):
         rows.append((label, f"{number(s.get(n), 0, 'N')} ({number(s.get(bw), 2, 'BW')})"))
+    rows.append(("peak total contact force, before", number(s.get("peak_total_bw"), 2, "BW")))
+    rows += peak_timing_rows(data)
     rows.append(("correction (peak separation angle)", number(s.get("correction_deg"), 2, "deg")))
     rows.append(("required brace torque (smallest T_max meeting the tracking criterion)", number(s.get("required_torque_nm"), 1, "N·m")))
     curve = data["brace_unloading_attrs"]
@@ -139,6 +142,39 @@ def summary_rows(data: dict) -> list[tuple[str, str]]:
         rows.append(("medial unloading at the paper's saturation torque "
                      f"({number(curve.get('paper_t_max_nm'), 1, 'N·m')})", number(curve.get("paper_t_max_medial_unloading_bw"), 2, "BW")))
     rows.append(("status", str(s.get("status", "–"))))
+    return rows
+
+
+def toe_off_percent(data: dict) -> float | None:
+    """The braced foot's toe-off in % of the gait cycle, from the results' gait events (None without them)."""
+    from pipeline.cycle_peaks import stance_percent
+
+    events = data.get("events") or {}
+    start, end, toe_offs = events.get("cycle_start"), events.get("cycle_end"), events.get("toe_offs")
+    if start is None or end is None or not end > start:
+        return None
+    inside = [t for t in (toe_offs if toe_offs is not None else []) if start < t < end]
+    return stance_percent(float(start), float(end), float(inside[0])) if inside else None
+
+
+def peak_timing_rows(data: dict) -> list[tuple[str, str]]:
+    """Rows of the unbraced first and second peaks (BW) of the medial, lateral and total contact
+    force, and where each falls in the gait cycle (%)."""
+    from pipeline.cycle_peaks import cycle_peaks
+
+    toe_off, mass = toe_off_percent(data), data.get("mass_kg")
+    if toe_off is None or not mass or not np.isfinite(mass):
+        return []
+    from pipeline.units import STANDARD_GRAVITY
+
+    peaks = cycle_peaks(data.get("cycle") or {}, toe_off, mass * STANDARD_GRAVITY)
+    rows = []
+    for name, label in (("mcf", "medial"), ("lcf", "lateral"), ("total", "total")):
+        if f"{name}_peak1_bw" not in peaks:
+            continue
+        cells = [f"{number(peaks[f'{name}_{k}_bw'], 2, 'BW')} at {number(peaks[f'{name}_{k}_pct'], 0, '%')}"
+                 for k in ("peak1", "peak2")]
+        rows.append((f"{label} contact force, 1st · 2nd peak of stance, before (at % of the gait cycle)", " · ".join(cells)))
     return rows
 
 

@@ -75,6 +75,28 @@ def test_trial_page_shows_the_results_files_numbers(subject01_page):
     assert "[control]" in text  # the resolved configuration
 
 
+def test_trial_page_gives_first_and_second_peaks_and_where_they_fall(subject01_page):
+    """The page's peak rows are the results file's own curves: each compartment's first and second
+    peak of stance (BW) and its % of the gait cycle; the higher of the two is the curve's stance
+    maximum, the first falls in loading response and the second in push-off."""
+    from pipeline.units import STANDARD_GRAVITY
+
+    path, page, _ = subject01_page
+    text = html.unescape(page.read_text())
+    data = read_report_data(path)
+    bw = data["mass_kg"] * STANDARD_GRAVITY
+    percent = data["cycle"]["percent"]
+    for key, label in (("MCF", "medial"), ("LCF", "lateral"), ("F_axial", "total")):
+        match = re.search(label + r" contact force, 1st · 2nd peak of stance, before \(at % of the gait cycle\)</td>\s*<td[^>]*>"
+                          r"([\d.]+) BW at (\d+) % · ([\d.]+) BW at (\d+) %", text)
+        assert match, label
+        first, first_pct, second, second_pct = (float(g) for g in match.groups())
+        stance = (percent >= 0) & (percent <= 62)  # subject01's right toe-off at 62 % of its cycle
+        assert max(first, second) == pytest.approx(np.nanmax(data["cycle"][key][stance]) / bw, abs=0.006)
+        assert 8 <= first_pct <= 25 and 40 <= second_pct <= 58
+    assert f"{data['summary']['peak_total_bw']:.2f} BW" in text
+
+
 def test_trial_page_has_the_papers_cases_beside_ours(subject01_page):
     _, page, _ = subject01_page
     text = page.read_text()
