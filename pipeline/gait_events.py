@@ -8,7 +8,10 @@ Gait events
     bridged and contacts shorter than ``min_contact_s`` dropped, so noise around the threshold
     creates no events. Heel strike and toe off are the threshold crossings, interpolated
     linearly between samples. A contact already under way at the start of the GRF record is
-    not a heel strike (and one still under way at its end not a toe off).
+    not a heel strike (and one still under way at its end not a toe off), unless the record
+    was cut at the plate contact itself: its first (last) sample carries at most
+    ``EDGE_EVENT_FRACTION`` of that contact's peak, so the event is that sample (a stance-only
+    export; walking loads the foot at ~10-20 BW/s, so the true event is within ~10 ms of it).
 
 Gait cycle (for :func:`normalise_to_gait_cycle` and every later stage), from what the trial has,
 in this order of preference (``GaitEvents.cycle_source`` says which one was used):
@@ -30,7 +33,9 @@ in this order of preference (``GaitEvents.cycle_source`` says which one was used
        angles over the trial), when the trial lasts at least 1.5 periods.
     6. ``"window"``: none of these: the analysed window itself (not a gait cycle; a warning).
 
-    When the braced foot has no heel strike, the cycle's start is placed from another event
+    A cycle of a known duration (2-5) either starts at a braced heel strike or ends at one,
+    whichever the analysed window covers more (a trial from mid-stance to the next heel strike
+    is the cycle ending there). When the braced foot has no heel strike, the cycle's start is placed from another event
     (its toe off at 62 %, else the other foot's heel strike at 50 %), else at the window's
     start; ``GaitEvents.cycle_anchor`` says which. Percentages the kinematics do not cover are
     NaN, never extrapolated.
@@ -61,6 +66,10 @@ log = logging.getLogger(__name__)
 OPPOSITE_TOE_OFF_PHASE = 0.12
 OPPOSITE_HEEL_STRIKE_PHASE = 0.50
 TOE_OFF_PHASE = 0.62
+
+#: A contact under way at the GRF record's first (last) sample still has its heel strike (toe off)
+#: at that sample when the sample carries at most this fraction of the contact's peak vertical force.
+EDGE_EVENT_FRACTION = 0.10
 
 CYCLE_SOURCES = ("stride", "contralateral stride", "stride_time", "event ratios", "periodicity", "window")
 
@@ -175,7 +184,22 @@ def foot_events(time: np.ndarray, vertical_force: np.ndarray, gait: GaitEventCon
     last = len(force) - 1
     strikes = [_crossing(time, force, a - 1, a, gait.threshold_n) for a, _ in intervals if a > 0]
     offs = [_crossing(time, force, b + 1, b, gait.threshold_n) for _, b in intervals if b < last]
+    if intervals and intervals[0][0] == 0 and _cut_at_contact(force, *intervals[0], edge=0):
+        strikes.insert(0, float(time[0]))
+        log.info("the GRF record starts at a heel strike (%.0f N at %.3f s): the heel strike is its first sample",
+                 force[0], time[0])
+    if intervals and intervals[-1][1] == last and last > 0 and _cut_at_contact(force, *intervals[-1], edge=last):
+        offs.append(float(time[last]))
+        log.info("the GRF record ends at a toe off (%.0f N at %.3f s): the toe off is its last sample",
+                 force[last], time[last])
     return np.array(strikes), np.array(offs)
+
+
+def _cut_at_contact(force: np.ndarray, first: int, last: int, *, edge: int) -> bool:
+    """Whether the contact ``force[first:last+1]`` (N) was cut by the record at its contact event:
+    the edge sample carries at most :data:`EDGE_EVENT_FRACTION` of the contact's peak (a record
+    starting in the falling tail of a stance has its largest force there, and so does not count)."""
+    return bool(force[edge] <= EDGE_EVENT_FRACTION * np.max(force[first : last + 1]))
 
 
 def side_of_body(body: str) -> str | None:
@@ -331,19 +355,28 @@ def build_gait_cycle(
         return GaitCycle(start, end, "stride")
     other_strikes = np.asarray(other.heel_strikes, dtype=float)
     anchors = [float(h) for h in strikes]
+
+    def best_cycle(fits, source: str) -> GaitCycle:
+        # each (heel strike, duration) gives the cycle starting there and the one ending there; the
+        # one whose stance the window covers more (then the whole cycle), forward on a tie
+        cycles = [c for h, d in fits for c in ((h, h + d, "heel strike"), (h - d, h, "next heel strike"))]
+        start, end, anchor = max(cycles, key=lambda c: (round(overlap(c[0], c[0] + TOE_OFF_PHASE * (c[1] - c[0])), 6),
+                                                         round(overlap(c[0], c[1]), 6)))
+        return GaitCycle(start, end, source, anchor)
+
     if len(anchors) and len(other_strikes) >= 2 and not gait.stride_time_s:
         duration = float(np.median(np.diff(other_strikes)))
         if gait.min_stride_s <= duration <= gait.max_stride_s:
-            start = max(anchors, key=lambda h: overlap(h, h + duration))
-            return GaitCycle(start, start + duration, "contralateral stride")
+            return best_cycle([(h, duration) for h in anchors], "contralateral stride")
     if gait.stride_time_s:
+        if len(anchors):
+            return best_cycle([(h, gait.stride_time_s) for h in anchors], "stride_time")
         return _anchored(gait.stride_time_s, "stride_time", braced, other, window)
     if len(anchors):
         fits = [(h, _stride_from_event_ratios(h, braced, other, gait)) for h in anchors]
         fits = [(h, t) for h, t in fits if t is not None]
         if fits:
-            start, duration = max(fits, key=lambda f: overlap(f[0], f[0] + f[1]))
-            return GaitCycle(start, start + duration, "event ratios")
+            return best_cycle(fits, "event ratios")
     period = None if kinematics is None else kinematics_period(kinematics, gait)
     if period is not None:
         return _anchored(period, "periodicity", braced, other, window)
@@ -384,9 +417,9 @@ def _anchored(duration: float, source: str, braced: FootEvents, other: FootEvent
 def _stride_from_event_ratios(heel_strike: float, braced: FootEvents, other: FootEvents, gait: GaitEventConfig) -> float | None:
     """Least-squares stride time (s) from the events around ``heel_strike`` at their usual phases.
 
-    Used: the braced foot's next toe off (62 %), the other foot's next heel strike (50 %) and
-    toe off (12 %), and its previous heel strike (-50 %), each only if it gives a plausible
-    stride on its own. At least one event at 50 % or 62 % is needed: the 12 % toe off alone
+    Used: the braced foot's next toe off (62 %) and previous one (-38 %), the other foot's next
+    heel strike (50 %) and toe off (12 %), and its previous heel strike (-50 %), each only if it
+    gives a plausible stride on its own. At least one event at ±50 %, 62 % or -38 % is needed: the 12 % toe off alone
     is too close to the heel strike to scale to a whole cycle.
     """
     lo, hi = gait.min_stride_s, gait.max_stride_s
@@ -401,6 +434,7 @@ def _stride_from_event_ratios(heel_strike: float, braced: FootEvents, other: Foo
                 return
 
     nearest(braced.toe_offs, TOE_OFF_PHASE)
+    nearest(braced.toe_offs, TOE_OFF_PHASE - 1.0)  # the previous cycle's toe off (a trial ending at this heel strike)
     nearest(other.heel_strikes, OPPOSITE_HEEL_STRIKE_PHASE)
     nearest(other.heel_strikes, -OPPOSITE_HEEL_STRIKE_PHASE)
     if not pairs:

@@ -24,9 +24,10 @@ from pipeline.job import shipped_spec
 COHORT = ["subject01_walk1", "gait2392_walk1", "lenhart2015_overground17", "rajagopal_walk", "walk_armless",
           "grand_challenge_dm"]
 # What the data cannot support, by (trial, side), with the one line that says so.
-EXPECTED_FAILURES = {
-    # its IK (0.4-1.6 s) holds 29 % of the left gait cycle: refused before the costly stages, naming the file
-    ("subject01_walk1", "l"): "subject01_walk1_ik.mot: the trial covers only",
+EXPECTED_FAILURES: dict = {
+    # none: subject01 braced left, whose GRF record starts at a left heel strike (20.5 N at 0 s), has the
+    # left stride 0-1.245 s, of which its IK (0.4-1.6 s) covers 68 % (it was refused when a contact under
+    # way at the record's start was never a heel strike: 29 % of the stride 1.245-2.459 s)
 }
 FIELDS = ["subject", "trial", "model", "kinematics", "external_loads", "mass", "height", "side"]
 

@@ -75,8 +75,8 @@ def jam_reference():
 
 
 def stance(time, events) -> np.ndarray:
-    """Frames from the braced heel strike to the next toe-off (the first of each in the trial)."""
-    hs = float(events.heel_strikes[0])
+    """Frames from the braced gait cycle's heel strike to the next toe-off."""
+    hs = float(events.cycle_start)
     toe_offs = np.asarray(events.toe_offs)
     to = float(toe_offs[toe_offs > hs][0]) if np.any(toe_offs > hs) else float(events.cycle_end)
     return (np.asarray(time) >= hs) & (np.asarray(time) <= to)

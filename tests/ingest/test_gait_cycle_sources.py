@@ -132,3 +132,62 @@ def test_events_always_carry_heel_strike_and_stride_time():
         DATASETS / "walk_armless/subject_walk_armless_coordinates.mot"))
     assert len(left.heel_strikes) == 1 and np.isfinite(left.heel_strike) and left.stride_time > 0
     assert left.cycle_source == "contralateral stride"
+
+
+# --------------------------------------------------------------------------- records cut at the plate
+
+
+def cut_loads(loads, start: float, end: float):
+    """The external loads with only their samples in [start, end] s (a lab's crop)."""
+    import dataclasses
+
+    out = []
+    for load in loads:
+        keep = (load.time >= start) & (load.time <= end)
+        out.append(dataclasses.replace(load, time=load.time[keep], force=load.force[keep], point=load.point[keep],
+                                       torque=load.torque[keep]))
+    return out
+
+
+def right_stance():
+    """subject01 walk1's right foot: heel strike 0.618 s, toe off 1.409 s, next heel strike 1.852 s
+    (600 Hz force plates), and its loads."""
+    trial = load_shipped_trial("subject01_walk1")
+    return trial.external_loads, trial.events
+
+
+def test_a_record_cut_at_the_plate_contact_has_its_heel_strike_and_toe_off_at_its_ends():
+    """A stance-only export whose GRF starts with the foot already on the plate (first sample above
+    the 20-N threshold) keeps its heel strike there, and its toe off at its last sample: within
+    one 600-Hz sample of the full record's, and the cycle from their usual phases (was: the
+    stance taken for the whole cycle)."""
+    loads, full = right_stance()
+    hs, to = float(full.heel_strikes[0]), float(full.toe_offs[full.toe_offs > full.heel_strikes[0]][0])
+    first_loaded = min(t for t in loads[0].time if t > hs)
+    last_loaded = max(t for t in loads[0].time if t < to)
+    cut = cut_loads(loads, first_loaded, last_loaded)
+    events = detect_gait_events(cut, GaitEventConfig(side="r"))
+    assert events.heel_strikes[0] == pytest.approx(hs, abs=1 / 600) and events.toe_offs[-1] == pytest.approx(to, abs=1 / 600)
+    assert events.cycle_rule == "event ratios"
+    assert events.cycle_end - events.cycle_start == pytest.approx(full.heel_strikes[1] - hs, rel=0.05)
+
+
+def test_a_record_starting_in_the_falling_tail_of_a_stance_has_no_heel_strike_there():
+    loads, full = right_stance()
+    to = float(full.toe_offs[full.toe_offs > full.heel_strikes[0]][0])
+    events = detect_gait_events(cut_loads(loads, to - 0.02, 2.5), GaitEventConfig(side="r"))  # 20 ms before toe off
+    assert not np.any(np.isclose(events.heel_strikes, to - 0.02, atol=1e-3))
+    assert events.toe_offs[0] == pytest.approx(to, abs=1 / 600)
+
+
+def test_a_trial_from_mid_stance_to_the_next_heel_strike_takes_the_cycle_ending_there():
+    """The right foot from its mid-stance (1.0 s) to its next heel strike (1.852 s) and a little
+    after: the cycle ending at that heel strike (75 % of it covered), not the one starting there
+    (3 %), with the measured stride within 5 % (from the toe off before it at -38 % and the left
+    heel strike at -50 %; one left heel strike only, so no contralateral stride)."""
+    loads, full = right_stance()
+    hs2 = float(full.heel_strikes[1])
+    events = detect_gait_events(cut_loads(loads, 1.0, hs2 + 0.03), GaitEventConfig(side="r"))
+    assert events.cycle_rule == "event ratios" and len(events.other_heel_strikes) == 1
+    assert events.cycle_anchor == "next heel strike" and events.cycle_end == pytest.approx(hs2)
+    assert events.cycle_end - events.cycle_start == pytest.approx(hs2 - full.heel_strikes[0], rel=0.05)

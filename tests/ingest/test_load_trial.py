@@ -276,5 +276,6 @@ def test_subject01_knee_over_the_gait_cycle():
 def test_detect_events_on_the_whole_record_without_window():
     loads = read_external_loads(shipped_file("datasets", "subject01/subject01_walk1_grf.xml"))
     left = detect_gait_events(loads, GaitEventConfig(side="l"))
-    assert left.heel_strikes == pytest.approx([1.2453, 2.4590], abs=2e-3)
+    # the record starts at a left heel strike: 20.5 N on its first sample, rising (10 % of the contact's peak at most)
+    assert left.heel_strikes == pytest.approx([0.0, 1.2453, 2.4590], abs=2e-3)
     assert left.cycle_rule == "stride"

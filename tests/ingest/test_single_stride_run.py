@@ -1,7 +1,8 @@
 """`unloader run` on a single-stride trial: one heel strike of the braced foot on the plates.
 
-subject01 walk1 with its GRF record cut at 1.7 s keeps one right heel strike (0.618 s) and toe
-off (1.409 s), and one left heel strike (1.245 s): no stride of either foot. The run must
+subject01 walk1 with its GRF record cut to 0.1-1.7 s keeps one right heel strike (0.618 s) and toe
+off (1.409 s), and one left heel strike (1.245 s): no stride of either foot (the full record starts
+at a left heel strike, which the cut at 0.1 s, mid-loading, removes). The run must
 complete (the normative adduction curve needs heel_strike and stride_time: the events carry
 them), and the results and the cohort summary say which gait-cycle source was used.
 """
@@ -21,13 +22,13 @@ from pipeline.results import read_provenance
 FILES = trial_files("subject01_walk1")
 
 
-def _single_stride_copy(tmp_path, end_s: float = 1.7):
+def _single_stride_copy(tmp_path, end_s: float = 1.7, start_s: float = 0.1):
     d = tmp_path / "trial"
     d.mkdir()
     for name in ("subject01_walk1_ik.mot", "subject01_walk1_grf.xml"):
         shutil.copy(FILES.kinematics.parent / name, d / name)
     grf = read_storage(FILES.kinematics.parent / "subject01_walk1_grf.mot", rotational=())
-    keep = grf.time <= end_s
+    keep = (grf.time >= start_s) & (grf.time <= end_s)
     grf.time, grf.data = grf.time[keep], grf.data[keep]
     write_storage(d / "subject01_walk1_grf.mot", grf)
     return d
