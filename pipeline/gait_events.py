@@ -275,7 +275,7 @@ def detect_gait_events(
         bodies = ", ".join(sorted({load.body for load in loads})) or "none"
         raise UnloaderError(
             f"no ExternalForce acts on a body of side {gait.side!r} (bodies: {bodies}); "
-            "set [gait] side or fix applied_to_body",
+            f"brace the loaded knee (--side {'l' if gait.side == 'r' else 'r'}, or [gait] side) or fix applied_to_body",
             file=xml_path,
         )
     time, force = tracked
