@@ -123,10 +123,19 @@ def read_input_bytes(path: str | PathLike, kind: str, limit: int = MAX_INPUT_BYT
     except OSError as exc:
         raise UnloaderError(f"cannot read the file: {exc.strerror}", file=path) from None
     try:
-        mode = os.fstat(handle).st_mode
-        if not stat.S_ISREG(mode):
-            raise UnloaderError(f"is {_kind_of_special(mode)}, not {kind}", file=path)
-        chunks, total = [], 0
+        info = os.fstat(handle)
+        if not stat.S_ISREG(info.st_mode):
+            raise UnloaderError(f"is {_kind_of_special(info.st_mode)}, not {kind}", file=path)
+        if info.st_size > limit:
+            raise UnloaderError(f"is larger than the {limit / 1e6:.0f} MB accepted for {kind}", file=path)
+        # the size the open file has, in one read (no joining of chunks); then whatever it grew by
+        first = os.read(handle, info.st_size + 1) if info.st_size else b""
+        more = os.read(handle, 1 << 20) if first else b""
+        if first and not more:
+            return first
+        chunks, total = [first, more], len(first) + len(more)
+        if total > limit:
+            raise UnloaderError(f"is larger than the {limit / 1e6:.0f} MB accepted for {kind}", file=path)
         while True:
             chunk = os.read(handle, 1 << 20)
             if not chunk:

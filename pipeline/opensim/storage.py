@@ -50,7 +50,8 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import UnloaderError, read_input_bytes
-from pipeline.files import atomic_write_text
+from pipeline.opensim import fast_text
+from pipeline.files import atomic_write_bytes
 from pipeline.trial import Table
 
 #: Header keys OpenSim writes; they may be written ``key=value`` or ``key value``.
@@ -185,9 +186,15 @@ def read_storage(
     path = Path(path)
     raw = read_input_bytes(path, "a storage file")
     text = None
-    # a large ASCII file (valid UTF-8, no BOM) whose numbers pandas reads: only its head is decoded
-    lines, body = _head_of_ascii(raw) if len(raw) >= _PANDAS_LOADED_FROM_BYTES else (None, None)
+    compiled = fast_text.available()
+    offset = None
+    if compiled:  # the head decoded, the numbers read from the bytes by the compiled kernel
+        lines, offset = _head_of_bytes(raw)
+        body = None
+    else:  # a large ASCII file (valid UTF-8, no BOM) whose numbers pandas reads: only its head is decoded
+        lines, body = _head_of_ascii(raw) if len(raw) >= _PANDAS_LOADED_FROM_BYTES else (None, None)
     if lines is None:
+        offset = None
         text = _decode_text(raw, path)
         lines, body = _head(text)  # the lines up to the column names, the numbers' text after them
     if lines is None:
@@ -198,14 +205,17 @@ def read_storage(
     separator = _separator_of(lines[column_index])
     raw_names = _split_fields(lines[column_index], separator)
     names = _column_names(raw_names, path, column_index + 1)
-    fast = _parse_block(body, separator, len(names)) if body is not None and not allow_nan else None
-    if fast is not None:  # a large plain block, by pandas' C reader
+    if offset is not None:  # a plain block, by the compiled kernel (None: anything unusual)
+        fast = fast_text.parse_block(raw, len(names), separator, offset)
+    else:
+        fast = _parse_block(body, separator, len(names)) if body is not None and not allow_nan else None
+    if fast is not None:  # a plain block, by the compiled kernel or pandas' C reader
         values, block_lines = fast
         row_lines = block_lines + (column_index + 1)
     else:
         if text is None:
             text = _decode_text(raw, path)
-        lines = lines if body is None else _split_lines(text)
+        lines = lines if body is None and offset is None else _split_lines(text)
         rows = [(number, text) for number, text in enumerate(lines[column_index + 1 :], column_index + 2) if text.strip()]
         values = _parse_numbers(rows, separator, names, path, allow_nan)
         row_lines = np.array([number for number, _ in rows], dtype=int)
@@ -318,6 +328,35 @@ def _head_of_ascii(raw: bytes) -> tuple[list[str] | None, bytes | None]:
     if lines is None:
         return None, None
     return lines, raw[ends[len(lines) - 1]:]
+
+
+def _head_of_bytes(raw: bytes) -> tuple[list[str] | None, int | None]:
+    """(the decoded lines through the column-name line, the byte offset after that line), found in
+    the first :data:`_HEAD_LINES` lines; (None, None) when they are not there or their bytes are not
+    clean UTF-8 text (then decoding the whole file names the problem). The numbers after the
+    offset are not decoded: the compiled kernel reads them as bytes."""
+    lines, position, end = [], 0, None
+    for _ in range(_HEAD_LINES):
+        stop = raw.find(b"\n", position)
+        if stop < 0:
+            return None, None
+        chunk = raw[position:stop]
+        position = stop + 1
+        if b"\x00" in chunk:
+            return None, None
+        try:
+            line = chunk.decode("utf-8")
+        except UnicodeDecodeError:
+            return None, None
+        if not lines and line.startswith("\ufeff"):
+            line = line[1:]
+        lines.append(line.rstrip("\r"))
+        if end is None:
+            if _strip_header_line(lines[-1]).lower() == "endheader":
+                end = len(lines) - 1
+        elif lines[-1].strip():
+            return lines, position
+    return None, None
 
 
 def _decode_text(raw: bytes, path: Path) -> str:
@@ -647,8 +686,9 @@ def write_storage(path: str | os.PathLike, table: Table, *, name: str | None = N
     """Write ``table`` as an OpenSim 4 ``.sto`` (radians, tab-separated, full precision), atomically.
 
     The header is the storage name, ``version=1``, ``nRows``, ``nColumns`` (time included),
-    ``inDegrees=no`` and ``endheader``; numbers are written with ``repr`` (shortest text that
-    reads back to the same float), so read -> write -> read returns identical arrays. The file
+    ``inDegrees=no`` and ``endheader``; every number is written as the shortest text that reads back
+    to the same double (``repr``'s text, or, compiled, Grisu2's: the same but for rare numbers given with more digits, at most 17),
+    so read -> write -> read returns identical arrays. The file
     is written to a temporary file in the same directory and renamed over ``path``.
 
     Example
@@ -675,12 +715,22 @@ def write_storage(path: str | os.PathLike, table: Table, *, name: str | None = N
         "endheader",
         "\t".join(["time", *table.columns]),
     ]
-    body = np.column_stack([time, data])
-    if len(body):  # one %-format over every number: the same repr text as row by row, without a join per row
-        row = "\t".join(["%r"] * body.shape[1])
-        lines.append("\n".join([row] * len(body)) % tuple(body.ravel().tolist()))
-    _write_atomically(path, "\n".join(lines) + "\n")
+    head = ("\n".join(lines) + "\n").encode("utf-8")
+    atomic_write_bytes(path, head + _number_rows(time, data))
     return path
+
+
+def _number_rows(time: np.ndarray, data: np.ndarray) -> bytes:
+    """The data rows' text: time and the columns, tab-separated, each number the shortest text
+    that reads back to the same double (compiled Grisu2 when numba is there, else ``repr``)."""
+    body = np.column_stack([time, data])
+    if not len(body):
+        return b""
+    if fast_text.available():
+        return fast_text.format_block(body)
+    # one %-format over every number: the same repr text as row by row, without a join per row
+    row = "\t".join(["%r"] * body.shape[1])
+    return ("\n".join([row] * len(body)) % tuple(body.ravel().tolist()) + "\n").encode("ascii")
 
 
 def write_columns(
@@ -712,6 +762,3 @@ def _check_writable(time: np.ndarray, columns: list[str], data: np.ndarray) -> N
     if len(set(columns)) != len(columns) or "time" in columns:
         raise ValueError("column names must be unique and not 'time'")
 
-
-def _write_atomically(path: Path, text: str) -> None:
-    atomic_write_text(path, text)

@@ -36,3 +36,26 @@ def test_opensim_reads_back_what_we_write(tmp_path, monkeypatch):
     np.testing.assert_array_equal(table.getMatrix().to_numpy(), ik.data)
     storage = osim.Storage(str(out))
     assert storage.getSize() == 73 and not storage.isInDegrees()
+
+
+def test_opensim_reads_every_written_digit(tmp_path, monkeypatch):
+    """Numbers of every size (the compiled writer's shortest text): OpenSim 4.6's TimeSeriesTable and
+    its legacy Storage reader (the InverseDynamicsTool's) read back the very doubles written."""
+    from pipeline.opensim.storage import write_columns
+
+    monkeypatch.chdir(tmp_path)
+    rng = np.random.default_rng(2)
+    data = rng.normal(size=(300, 7)) * np.array([1e-9, 1e-3, 1.0, 1e3, 1e6, 1e12, 1e-300])
+    data[4, 2], data[5, 3] = 0.0, -0.0
+    time = np.arange(300) / 600.0
+    out = write_columns(tmp_path / "x.sto", time, [f"c{j}" for j in range(7)], data)
+    table = osim.TimeSeriesTable(str(out))
+    assert np.array_equal(table.getMatrix().to_numpy(), data)
+    storage = osim.Storage(str(out))
+    for j in range(7):
+        column = osim.ArrayDouble()
+        storage.getDataColumn(f"c{j}", column)
+        assert np.array_equal([column.get(i) for i in range(column.getSize())], data[:, j])
+    times = osim.ArrayDouble()
+    storage.getTimeColumn(times)
+    assert np.array_equal([times.get(i) for i in range(times.getSize())], time)

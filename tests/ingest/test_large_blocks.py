@@ -1,6 +1,7 @@
-"""A large numeric block (a 10,000-frame trial's 600 Hz GRF) is parsed by pandas' C reader: the
-same numbers, bit for bit, as the reader's general path; anything unusual is left to the general
-path, which names the problem with its line."""
+"""Without the compiled kernel (numba missing or ``UNLOADER_NUMBA=0``), a large numeric block (a
+10,000-frame trial's 600 Hz GRF) is parsed by pandas' C reader: the same numbers, bit for bit, as
+the reader's general path; anything unusual is left to the general path, which names the problem
+with its line. (The compiled kernel: tests/ingest/test_compiled_blocks.py.)"""
 
 from __future__ import annotations
 
@@ -14,7 +15,8 @@ from pipeline.paths import shipped_file
 
 @pytest.fixture
 def always_large(monkeypatch):
-    """Every block counts as large (the shipped files are small)."""
+    """Every block counts as large (the shipped files are small); the compiled kernel off."""
+    monkeypatch.setenv("UNLOADER_NUMBA", "0")
     monkeypatch.setattr(storage, "_PANDAS_FROM_BYTES", 0)
     monkeypatch.setattr(storage, "_PANDAS_LOADED_FROM_BYTES", 0)
 
@@ -78,6 +80,7 @@ def test_large_ascii_file_read_from_its_head_equals_the_whole_decode(tmp_path, m
     table, bit for bit, as decoding the whole file."""
     import pandas  # noqa: F401  (a batch worker has it: the large-block path applies from 1 MB)
 
+    monkeypatch.setenv("UNLOADER_NUMBA", "0")
     path, rows = _large_file(tmp_path)
     fast = read_storage(path)
     monkeypatch.setattr(storage, "_head_of_ascii", lambda raw: (None, None))
@@ -87,10 +90,13 @@ def test_large_ascii_file_read_from_its_head_equals_the_whole_decode(tmp_path, m
     assert np.array_equal(fast.row_lines, slow.row_lines) and fast.row_lines[0] == 9
 
 
-def test_large_file_problems_still_name_their_line(tmp_path):
-    """A bad cell deep in a large file, or a non-ASCII header: the general path reads it and names the line."""
+@pytest.mark.parametrize("numba", ["0", "1"])
+def test_large_file_problems_still_name_their_line(tmp_path, monkeypatch, numba):
+    """A bad cell deep in a large file, or a non-ASCII header: the general path reads it and names the line
+    (pandas or the compiled kernel before it)."""
     import pandas  # noqa: F401
 
+    monkeypatch.setenv("UNLOADER_NUMBA", numba)
     from pipeline.errors import UnloaderError
 
     path, _ = _large_file(tmp_path, bad_row=41234)

@@ -1,0 +1,632 @@
+"""Compiled (numba) reading and writing of a storage file's block of numbers.
+
+Two kernels, each exact, each with a plain-Python twin elsewhere that stays the reference:
+
+- :func:`parse_block` reads the rows of decimal numbers after a storage file's column line
+  straight from the file's bytes: one pass, no decoding, no splitting into lines. A number is
+  converted by Clinger's fast path (at most 15-16 digits and a small exponent: one exact IEEE
+  multiplication or division) or by the Eisel-Lemire algorithm (a 128-bit product with a table
+  of powers of five, the algorithm of Go's ``strconv`` and of ``fast_float``); the rare number
+  neither decides (more than 19 digits, a halfway case, a subnormal) is handed to Python's
+  ``float``. Every value is therefore the correctly rounded double of its text, as ``float``
+  or ``strtod`` give. The kernel accepts only plain blocks — every non-blank line
+  ``n_columns`` decimal numbers with the separator of the column line, spaces around cells —
+  and reports anything else (a word, ``nan``, an empty cell, a short row, a non-ASCII byte)
+  as "unusual": the general reader then runs and names the problem with its line and column.
+- :func:`format_block` writes rows of doubles as text, tab-separated, one row per line, each
+  number the shortest-digits text Grisu2 finds (Loitsch 2010, as in RapidJSON), laid out as
+  Python's ``repr`` lays it out (``0.001``, ``12.5``, ``1e-05``, ``1.5e+16``). Grisu2's text
+  always reads back to the same double, in at most 17 digits; it is ``repr``'s own text except
+  in rare cases (about one number in 300 of random doubles) where it has more digits than the shortest.
+
+Both are compiled on first use (cached on disk by numba) and available only when numba is
+(:func:`available`; ``UNLOADER_NUMBA=0`` turns them off): the callers fall back to their
+numpy/Python paths.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+
+import numpy as np
+
+_LOCK = threading.Lock()
+_KERNELS: dict[str, object] = {}
+
+# --------------------------------------------------------------------------- tables (exact, from Python integers)
+
+_MIN_E10, _MAX_E10 = -342, 308  # the Eisel-Lemire table's powers of ten
+
+
+def _eisel_lemire_table() -> tuple[np.ndarray, np.ndarray]:
+    """128-bit significands of 10^q, q in [-342, 308] (hi, lo words), as ``fast_float`` builds them:
+    5^q truncated to 128 bits for q >= 0, floor(2^b / 5^-q) + 1 truncated for q < 0."""
+    hi, lo = [], []
+    for q in range(_MIN_E10, 0):
+        power5 = 5 ** -q
+        z = power5.bit_length() if power5 & (power5 - 1) else power5.bit_length() - 1  # 2^z >= 5^-q
+        if q >= -27:
+            c = 2 ** (z + 127) // power5 + 1
+        else:
+            c = 2 ** (2 * z + 128) // power5 + 1
+            while c >= 1 << 128:
+                c //= 2
+        hi.append(c >> 64)
+        lo.append(c & ((1 << 64) - 1))
+    for q in range(0, _MAX_E10 + 1):
+        power5 = 5 ** q
+        while power5 < 1 << 127:
+            power5 *= 2
+        while power5 >= 1 << 128:
+            power5 //= 2
+        hi.append(power5 >> 64)
+        lo.append(power5 & ((1 << 64) - 1))
+    return np.array(hi, dtype=np.uint64), np.array(lo, dtype=np.uint64)
+
+
+def _grisu_cached_powers() -> tuple[np.ndarray, np.ndarray]:
+    """Normalised 64-bit significands f and binary exponents e of 10^k, k = -348, -340, ..., 340,
+    rounded to nearest (f * 2^e ~ 10^k, 2^63 <= f < 2^64): Grisu's cached powers."""
+    fs, es = [], []
+    for k in range(-348, 341, 8):
+        if k >= 0:
+            n = 10**k
+            shift = n.bit_length() - 64
+            if shift > 0:
+                f = (n + (1 << (shift - 1))) >> shift
+            else:
+                f = n << -shift
+            e = shift
+        else:
+            d = 10**-k
+            b = 63 + d.bit_length()  # 2^b / d in [2^63, 2^64]
+            f = ((1 << b) + d // 2) // d
+            while f < 1 << 63:
+                b += 1
+                f = ((1 << b) + d // 2) // d
+            e = -b
+        if f >= 1 << 64:
+            f, e = (f + 1) >> 1, e + 1
+        fs.append(f)
+        es.append(e)
+    return np.array(fs, dtype=np.uint64), np.array(es, dtype=np.int64)
+
+
+_P5_HI, _P5_LO = _eisel_lemire_table()
+_CACHED_F, _CACHED_E = _grisu_cached_powers()
+_EXACT_P10 = np.array([10.0**i for i in range(23)])  # exactly representable powers of ten
+_POW10_U = np.array([10**i for i in range(20)], dtype=np.uint64)
+
+_MAX_SLOW = 4096  # numbers the kernel may leave to Python's float (> 19 digits, halfway cases, subnormals)
+
+_U0 = np.uint64(0)
+_E8 = np.uint64(10**8)
+_E11 = np.uint64(10**11)
+_E18 = np.uint64(10**18)
+_HIGH_NIBBLES = np.uint64(0xF0F0F0F0F0F0F0F0)
+_SIXES = np.uint64(0x0606060606060606)
+_THREES = np.uint64(0x3333333333333333)
+_ZEROS = np.uint64(0x3030303030303030)
+_MASK_8 = np.uint64(0x000000FF000000FF)
+_MUL_1 = np.uint64(0x000F424000000064)
+_MUL_2 = np.uint64(0x0000271000000001)
+_U1 = np.uint64(1)
+_U32 = np.uint64(32)
+_M32 = np.uint64(0xFFFFFFFF)
+_MAX_FAST = np.uint64(1 << 53)
+_MASK52 = np.uint64((1 << 52) - 1)
+_HIDDEN = np.uint64(1 << 52)
+_SIGN = np.uint64(1 << 63)
+_U9 = np.uint64(9)
+_U1FF = np.uint64(0x1FF)
+_ALL = np.uint64((1 << 64) - 1)
+_U3 = np.uint64(3)
+_U53 = np.uint64(53)
+_U63 = np.uint64(63)
+_U10 = np.uint64(10)
+
+
+# --------------------------------------------------------------------------- kernels (plain Python, compiled by numba)
+
+
+def _mul128(a, b):
+    """(hi, lo) 64-bit words of the 128-bit product of two uint64."""
+    a_lo = a & _M32
+    a_hi = a >> _U32
+    b_lo = b & _M32
+    b_hi = b >> _U32
+    p0 = a_lo * b_lo
+    p1 = a_lo * b_hi
+    p2 = a_hi * b_lo
+    p3 = a_hi * b_hi
+    mid = (p0 >> _U32) + (p1 & _M32) + (p2 & _M32)
+    hi = p3 + (p1 >> _U32) + (p2 >> _U32) + (mid >> _U32)
+    lo = (mid << _U32) | (p0 & _M32)
+    return hi, lo
+
+
+def _clz(x):
+    """Leading zero bits of a non-zero uint64."""
+    n = 0
+    if x <= np.uint64(0x00000000FFFFFFFF):
+        n += 32
+        x = x << np.uint64(32)
+    if x <= np.uint64(0x0000FFFFFFFFFFFF):
+        n += 16
+        x = x << np.uint64(16)
+    if x <= np.uint64(0x00FFFFFFFFFFFFFF):
+        n += 8
+        x = x << np.uint64(8)
+    if x <= np.uint64(0x0FFFFFFFFFFFFFFF):
+        n += 4
+        x = x << np.uint64(4)
+    if x <= np.uint64(0x3FFFFFFFFFFFFFFF):
+        n += 2
+        x = x << np.uint64(2)
+    if x <= np.uint64(0x7FFFFFFFFFFFFFFF):
+        n += 1
+    return n
+
+
+def _load8(buf, p):
+    """The eight bytes at buf[p:] as a little-endian uint64."""
+    return (np.uint64(buf[p]) | (np.uint64(buf[p + 1]) << np.uint64(8)) | (np.uint64(buf[p + 2]) << np.uint64(16))
+            | (np.uint64(buf[p + 3]) << np.uint64(24)) | (np.uint64(buf[p + 4]) << np.uint64(32))
+            | (np.uint64(buf[p + 5]) << np.uint64(40)) | (np.uint64(buf[p + 6]) << np.uint64(48))
+            | (np.uint64(buf[p + 7]) << np.uint64(56)))
+
+
+def _eight_digits(word):
+    """Are the eight bytes of ``word`` all ASCII digits? (SWAR, as in fast_float.)"""
+    return ((word & _HIGH_NIBBLES) | (((word + _SIXES) & _HIGH_NIBBLES) >> np.uint64(4))) == _THREES
+
+
+def _parse8(word):
+    """The value of eight ASCII digits packed little-endian in ``word`` (SWAR, as in fast_float)."""
+    word = word - _ZEROS
+    word = word * _U10 + (word >> np.uint64(8))
+    word = (((word & _MASK_8) * _MUL_1) + (((word >> np.uint64(16)) & _MASK_8) * _MUL_2)) >> _U32
+    return word & _M32
+
+
+def _eisel_lemire(man, e10, p5_hi, p5_lo):
+    """IEEE bits of man * 10^e10 correctly rounded (man > 0, uint64), or 0 when undecided."""
+    if e10 < _MIN_E10 or e10 > _MAX_E10:
+        return _U0
+    clz = _clz(man)
+    man = man << np.uint64(clz)
+    ret_exp2 = ((217706 * e10) >> 16) + 64 + 1023 - clz
+    x_hi, x_lo = _mul128(man, p5_hi[e10 - _MIN_E10])
+    if (x_hi & _U1FF) == _U1FF and x_lo + man < man:
+        y_hi, y_lo = _mul128(man, p5_lo[e10 - _MIN_E10])
+        merged_hi = x_hi
+        merged_lo = x_lo + y_hi
+        if merged_lo < x_lo:
+            merged_hi += _U1
+        if (merged_hi & _U1FF) == _U1FF and merged_lo + _U1 == _U0 and y_lo + man < man:
+            return _U0
+        x_hi = merged_hi
+        x_lo = merged_lo
+    msb = x_hi >> _U63
+    mantissa = x_hi >> (msb + _U9)
+    ret_exp2 -= 1 - int(msb)
+    if x_lo == _U0 and (x_hi & _U1FF) == _U0 and (mantissa & _U3) == _U1:
+        return _U0  # halfway: undecided
+    mantissa += mantissa & _U1
+    mantissa = mantissa >> _U1
+    if (mantissa >> _U53) > _U0:
+        mantissa = mantissa >> _U1
+        ret_exp2 += 1
+    if ret_exp2 <= 0 or ret_exp2 >= 0x7FF:
+        return _U0  # subnormal or infinite: Python decides
+    return (np.uint64(ret_exp2) << np.uint64(52)) | (mantissa & _MASK52)
+
+
+def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi, p5_lo):
+    """Parse the plain block ``buf`` (uint8) of rows of ``n_columns`` numbers separated by ``sep``
+    (9 tab, 44 comma, 32 runs of spaces/tabs). Fills out_f (values; out_u its bits), row_lines (1-based
+    line of each row in the block) and slow (byte start, end of numbers left to Python; their slot in
+    out_f is the row-major index slow[k, 2]). Returns (rows, slow count), rows = -1 when the block is unusual."""
+    n = buf.shape[0]
+    pos = 0
+    line = 0
+    rows = 0
+    n_slow = 0
+    capacity = out_f.shape[0] // n_columns
+    while pos < n:
+        line += 1
+        # a blank line (spaces and tabs, then the newline or a carriage return and the newline) is skipped
+        p = pos
+        while p < n and (buf[p] == 32 or buf[p] == 9):
+            p += 1
+        if p < n and buf[p] == 13 and (p + 1 >= n or buf[p + 1] == 10):
+            p += 1
+        if p >= n or buf[p] == 10:
+            pos = p + 1
+            continue
+        if rows >= capacity:
+            return -1, 0, 0
+        # the first cell's leading spaces (and tabs, unless tabs separate the cells)
+        while pos < n and (buf[pos] == 32 or (buf[pos] == 9 and sep != 9)):
+            pos += 1
+        for col in range(n_columns):
+            if col > 0:  # the separator, spaces around it
+                if sep == 32:
+                    if pos >= n or not (buf[pos] == 32 or buf[pos] == 9):
+                        return -1, 0, 0
+                    while pos < n and (buf[pos] == 32 or buf[pos] == 9):
+                        pos += 1
+                else:
+                    while pos < n and (buf[pos] == 32 or (buf[pos] == 9 and sep != 9)):
+                        pos += 1
+                    if pos >= n or buf[pos] != sep:
+                        return -1, 0, 0
+                    pos += 1
+                    while pos < n and (buf[pos] == 32 or (buf[pos] == 9 and sep != 9)):
+                        pos += 1
+            start = pos
+            negative = False
+            if pos < n and (buf[pos] == 43 or buf[pos] == 45):
+                negative = buf[pos] == 45
+                pos += 1
+            man = _U0  # the digits, while they fit (below 10^19); leading zeros add nothing
+            dropped = False  # a digit past what man holds
+            scale = 0  # decimal exponent of man's last digit
+            begin = pos
+            while pos + 8 <= n and man < _E11:  # the integer part: eight digits at a time, then one
+                word = _load8(buf, pos)
+                if not _eight_digits(word):
+                    break
+                man = man * _E8 + _parse8(word)
+                pos += 8
+            while pos < n and 48 <= buf[pos] <= 57:
+                if man < _E18:
+                    man = man * _U10 + np.uint64(buf[pos] - 48)
+                else:
+                    scale += 1
+                    dropped = True
+                pos += 1
+            digits = pos - begin
+            if pos < n and buf[pos] == 46:
+                pos += 1
+                begin = pos
+                while pos + 8 <= n and man < _E11:  # the fraction
+                    word = _load8(buf, pos)
+                    if not _eight_digits(word):
+                        break
+                    man = man * _E8 + _parse8(word)
+                    scale -= 8
+                    pos += 8
+                while pos < n and 48 <= buf[pos] <= 57:
+                    if man < _E18:
+                        man = man * _U10 + np.uint64(buf[pos] - 48)
+                        scale -= 1
+                    else:
+                        dropped = True
+                    pos += 1
+                digits += pos - begin
+            if digits == 0:
+                return -1, 0, 0
+            exponent = 0
+            if pos < n and (buf[pos] == 101 or buf[pos] == 69):
+                pos += 1
+                exp_negative = False
+                if pos < n and (buf[pos] == 43 or buf[pos] == 45):
+                    exp_negative = buf[pos] == 45
+                    pos += 1
+                if pos >= n or not (48 <= buf[pos] <= 57):
+                    return -1, 0, 0
+                while pos < n and 48 <= buf[pos] <= 57:
+                    if exponent < 100000:
+                        exponent = exponent * 10 + (buf[pos] - 48)
+                    pos += 1
+                if exp_negative:
+                    exponent = -exponent
+            slot = rows * n_columns + col
+            e10 = scale + exponent
+            bits = _U0
+            if man == _U0:  # (a dropped digit needs a non-zero man before it)
+                out_f[slot] = -0.0 if negative else 0.0
+                continue
+            if not dropped and man <= _MAX_FAST and -22 <= e10 <= 22:
+                value = float(man)
+                value = value * exact_p10[e10] if e10 >= 0 else value / exact_p10[-e10]
+                out_f[slot] = -value if negative else value
+                continue
+            if not dropped:
+                bits = _eisel_lemire(man, e10, p5_hi, p5_lo)
+            if bits != _U0:
+                out_u[slot] = bits | _SIGN if negative else bits
+            else:
+                if n_slow >= slow.shape[0]:
+                    return -1, 0, 0  # too many numbers for Python's float: the general reader
+                slow[n_slow, 0] = start
+                slow[n_slow, 1] = pos
+                slow[n_slow, 2] = slot
+                n_slow += 1
+        # the end of the row: trailing spaces, tabs and separators, a carriage return, the newline
+        while pos < n and (buf[pos] == 32 or buf[pos] == 9 or buf[pos] == sep):
+            pos += 1
+        if pos < n and buf[pos] == 13:
+            pos += 1
+        if pos < n and buf[pos] != 10:
+            return -1, 0, 0
+        pos += 1
+        row_lines[rows] = line
+        rows += 1
+    return rows, n_slow, line
+
+
+def _digit_gen(w_f, mp_f, mp_e, delta, buffer):
+    """Grisu2's digit generation: digits into buffer; returns (length, K adjustment)."""
+    shift = np.uint64(-mp_e)
+    one_f = _U1 << shift
+    wp_w = mp_f - w_f
+    p1 = mp_f >> shift
+    p2 = mp_f & (one_f - _U1)
+    kappa = 1
+    while kappa < 10 and p1 >= _POW10_DIGITS[kappa]:
+        kappa += 1
+    length = 0
+    k_adj = 0
+    while kappa > 0:
+        div = _POW10_DIGITS[kappa - 1]
+        d = p1 // div
+        p1 = p1 % div
+        if d != _U0 or length > 0:
+            buffer[length] = np.uint8(48 + int(d))
+            length += 1
+        kappa -= 1
+        tmp = (p1 << shift) + p2
+        if tmp <= delta:
+            k_adj = kappa
+            _grisu_round(buffer, length, delta, tmp, _POW10_DIGITS[kappa] << shift, wp_w)
+            return length, k_adj
+    while True:
+        p2 = p2 * _U10
+        delta = delta * _U10
+        d = p2 >> shift
+        if d != _U0 or length > 0:
+            buffer[length] = np.uint8(48 + int(d))
+            length += 1
+        p2 = p2 & (one_f - _U1)
+        kappa -= 1
+        if p2 < delta:
+            k_adj = kappa
+            index = -kappa
+            _grisu_round(buffer, length, delta, p2, one_f, wp_w * (_POW10_DIGITS[index] if index < 20 else _U0))
+            return length, k_adj
+
+
+def _grisu_round(buffer, length, delta, rest, ten_kappa, wp_w):
+    while rest < wp_w and delta - rest >= ten_kappa and (rest + ten_kappa < wp_w or wp_w - rest > rest + ten_kappa - wp_w):
+        buffer[length - 1] -= 1
+        rest += ten_kappa
+
+
+def _diy_mul(af, ae, bf, be):
+    a = af >> _U32
+    b = af & _M32
+    c = bf >> _U32
+    d = bf & _M32
+    ac = a * c
+    bc = b * c
+    ad = a * d
+    bd = b * d
+    tmp = (bd >> _U32) + (ad & _M32) + (bc & _M32)
+    tmp += np.uint64(1 << 31)
+    return ac + (ad >> _U32) + (bc >> _U32) + (tmp >> _U32), ae + be + 64
+
+
+def _grisu2(bits, buffer, cached_f, cached_e):
+    """Digits of the positive finite double of ``bits`` into buffer: (length, K), value = digits * 10^K."""
+    biased = int((bits >> np.uint64(52)) & np.uint64(0x7FF))
+    significand = bits & _MASK52
+    if biased != 0:
+        f = significand + _HIDDEN
+        e = biased - 1075
+    else:
+        f = significand
+        e = -1074
+    # boundaries m+ and m-, normalised to m+'s exponent
+    pl_f = (f << _U1) + _U1
+    pl_e = e - 1
+    s = _clz(pl_f)
+    pl_f = pl_f << np.uint64(s)
+    pl_e -= s
+    if f == _HIDDEN:
+        mi_f = (f << np.uint64(2)) - _U1
+        mi_e = e - 2
+    else:
+        mi_f = (f << _U1) - _U1
+        mi_e = e - 1
+    mi_f = mi_f << np.uint64(mi_e - pl_e)
+    # the cached power bringing m+'s exponent into [-60, -32]
+    dk = (-61 - pl_e) * 0.30102999566398114 + 347
+    k = int(dk)
+    if dk - k > 0.0:
+        k += 1
+    index = (k >> 3) + 1
+    big_k = -(-348 + index * 8)
+    c_f = cached_f[index]
+    c_e = cached_e[index]
+    s = _clz(f)
+    w_f, w_e = _diy_mul(f << np.uint64(s), e - s, c_f, c_e)
+    wp_f, wp_e = _diy_mul(pl_f, pl_e, c_f, c_e)
+    wm_f, wm_e = _diy_mul(mi_f, pl_e, c_f, c_e)
+    wm_f += _U1
+    wp_f -= _U1
+    length, k_adj = _digit_gen(w_f, wp_f, wp_e, wp_f - wm_f, buffer)
+    return length, big_k + k_adj
+
+
+def _write_number(value, bits, out, pos, digits, cached_f, cached_e):
+    """The text of one finite double at out[pos:], laid out as Python's repr; returns the new position."""
+    if bits & _SIGN:
+        out[pos] = 45
+        pos += 1
+        bits = bits & ~_SIGN
+    if bits == _U0:
+        out[pos] = 48
+        out[pos + 1] = 46
+        out[pos + 2] = 48
+        return pos + 3
+    length, k = _grisu2(bits, digits, cached_f, cached_e)
+    decpt = length + k  # value = 0.d1d2... * 10^decpt
+    x = decpt - 1
+    if -4 <= x < 16:
+        if decpt <= 0:
+            out[pos] = 48
+            out[pos + 1] = 46
+            pos += 2
+            for _ in range(-decpt):
+                out[pos] = 48
+                pos += 1
+            for i in range(length):
+                out[pos] = digits[i]
+                pos += 1
+        elif decpt >= length:
+            for i in range(length):
+                out[pos] = digits[i]
+                pos += 1
+            for _ in range(decpt - length):
+                out[pos] = 48
+                pos += 1
+            out[pos] = 46
+            out[pos + 1] = 48
+            pos += 2
+        else:
+            for i in range(decpt):
+                out[pos] = digits[i]
+                pos += 1
+            out[pos] = 46
+            pos += 1
+            for i in range(decpt, length):
+                out[pos] = digits[i]
+                pos += 1
+        return pos
+    out[pos] = digits[0]
+    pos += 1
+    if length > 1:
+        out[pos] = 46
+        pos += 1
+        for i in range(1, length):
+            out[pos] = digits[i]
+            pos += 1
+    out[pos] = 101
+    pos += 1
+    if x < 0:
+        out[pos] = 45
+        x = -x
+    else:
+        out[pos] = 43
+    pos += 1
+    if x >= 100:
+        out[pos] = 48 + x // 100
+        pos += 1
+    out[pos] = 48 + (x // 10) % 10
+    out[pos + 1] = 48 + x % 10
+    return pos + 2
+
+
+def _format(values, bits, out, cached_f, cached_e):
+    """Rows of ``values`` (2-D float64; ``bits`` its uint64 view) as tab-separated lines into ``out``
+    (uint8, at least 26 bytes per number); returns the number of bytes written."""
+    digits = np.empty(32, dtype=np.uint8)
+    pos = 0
+    n_rows, n_cols = values.shape
+    for i in range(n_rows):
+        for j in range(n_cols):
+            if j > 0:
+                out[pos] = 9
+                pos += 1
+            pos = _write_number(values[i, j], bits[i, j], out, pos, digits, cached_f, cached_e)
+        out[pos] = 10
+        pos += 1
+    return pos
+
+
+_POW10_DIGITS = _POW10_U  # 10^0 .. 10^19 as uint64 (the digit generator's divisors)
+
+
+# --------------------------------------------------------------------------- compiling and the Python entry points
+
+
+def available() -> bool:
+    """True when numba is installed and not turned off (``UNLOADER_NUMBA=0``)."""
+    if os.environ.get("UNLOADER_NUMBA", "1") == "0":
+        return False
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _compiled(name: str):
+    kernel = _KERNELS.get(name)
+    if kernel is not None:
+        return kernel
+    with _LOCK:
+        if name not in _KERNELS:
+            import numba
+
+            jit = numba.njit(cache=True, nogil=True)
+            g = globals()
+            for helper in ("_load8", "_eight_digits", "_parse8", "_mul128", "_clz", "_eisel_lemire", "_diy_mul", "_grisu_round", "_digit_gen", "_grisu2",
+                           "_write_number"):
+                if not hasattr(g[helper], "py_func"):
+                    g[helper] = jit(g[helper])
+            _KERNELS["parse"] = jit(_parse)
+            _KERNELS["format"] = jit(_format)
+    return _KERNELS[name]
+
+
+def parse_block(body, n_columns: int, separator: str | None, offset: int = 0):
+    """(values (rows, n_columns), 1-based line of each row within the block) of a plain block of
+    numbers (``body[offset:]``, bytes), or None when the block is anything else (the general reader decides).
+
+    ``separator``: the column line's, ``"\\t"``, ``","`` or None (runs of spaces). Values are the
+    correctly rounded doubles of their text; a non-finite value (``1e999``) makes the block unusual.
+
+    Example
+    -------
+    >>> values, lines = parse_block(b"0\\t1.5\\n\\n0.01\\t-2e-3\\n", 2, "\\t")
+    >>> values.tolist(), lines.tolist()
+    ([[0.0, 1.5], [0.01, -0.002]], [1, 3])
+    >>> parse_block(b"0\\t1.5\\n0.01\\tnan\\n", 2, "\\t") is None
+    True
+    """
+    buf = np.frombuffer(body, dtype=np.uint8, offset=offset)
+    sep = {"\t": 9, ",": 44}.get(separator, 32)
+    capacity = buf.size // (2 * n_columns) + 2  # a row takes at least one digit and one separator per cell
+    out = np.empty(capacity * n_columns)
+    row_lines = np.empty(capacity, dtype=np.int64)
+    slow = np.empty((min(capacity * n_columns, _MAX_SLOW), 3), dtype=np.int64)
+    rows, n_slow, _ = _compiled("parse")(buf, n_columns, sep, out, out.view(np.uint64), row_lines, slow,
+                                         _EXACT_P10, _P5_HI, _P5_LO)
+    if rows < 0:
+        return None
+    for begin, end, slot in slow[:n_slow].tolist():
+        out[slot] = float(body[offset + begin: offset + end])
+    values = out[: rows * n_columns].reshape(rows, n_columns)
+    if n_slow and not np.isfinite(values).all():
+        return None
+    return values, row_lines[:rows]
+
+
+def format_block(values: np.ndarray) -> bytes:
+    """Rows of finite doubles as text: tab-separated numbers, ``\\n`` after each row.
+
+    Example
+    -------
+    >>> format_block(np.array([[0.0, 0.1, -2.5e-7], [1e16, 12.0, 123456.789]])).decode()
+    '0.0\\t0.1\\t-2.5e-07\\n1e+16\\t12.0\\t123456.789\\n'
+    """
+    values = np.ascontiguousarray(values, dtype=float)
+    if values.ndim != 2:
+        raise ValueError("format_block needs a 2-D array")
+    out = np.empty(values.size * 26 + values.shape[0] + 1, dtype=np.uint8)
+    size = _compiled("format")(values, values.view(np.uint64), out, _CACHED_F, _CACHED_E)
+    return out[:size].tobytes()

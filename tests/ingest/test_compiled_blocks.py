@@ -1,0 +1,178 @@
+"""The compiled number kernels (pipeline/opensim/fast_text.py) against Python's own conversions.
+
+Reading: every value the correctly rounded double of its text (what ``float`` gives), in every
+number format a storage file may hold; a block the kernel does not take leaves the general reader
+to name the problem, with the same message as without the kernel. Writing: every number reads
+back to the same double, in at most 17 digits, and the text is ``repr``'s but for rare numbers
+given with more digits than the shortest.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pipeline.errors import UnloaderError
+from pipeline.opensim import fast_text
+from pipeline.opensim.storage import read_storage, write_columns
+from pipeline.paths import data_dir
+
+pytestmark = pytest.mark.skipif(not fast_text.available(), reason="numba not installed")
+
+SHIPPED_STORAGE = sorted(p for p in data_dir("datasets").rglob("*") if p.suffix in (".mot", ".sto"))
+
+
+def _doubles(rng, n: int) -> np.ndarray:
+    """Random finite doubles over every exponent (random bit patterns), plus gait-sized numbers and edge cases."""
+    bits = rng.integers(0, 2**63, size=n, dtype=np.uint64) | (rng.integers(0, 2, size=n, dtype=np.uint64) << np.uint64(63))
+    wild = bits.view(np.float64)
+    edges = [0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 2.225073858507201e-308, 1.7976931348623157e308,
+             1e16, 9999999999999998.0, 1e-4, 1e-5, 0.1, 0.2, 0.3, 9007199254740993.0, 123456789012345678.0, 1e22, 1e23]
+    return np.concatenate([wild[np.isfinite(wild)], rng.normal(size=n) * 100, rng.normal(size=n) * 1e-3,
+                           np.round(rng.normal(size=n) * 1000, 4), edges])
+
+
+def _general(path, monkeypatch, **kwargs):
+    """read_storage without the kernel (and without pandas): the reference."""
+    with monkeypatch.context() as m:
+        m.setenv("UNLOADER_NUMBA", "0")
+        return read_storage(path, **kwargs)
+
+
+@pytest.mark.parametrize("path", SHIPPED_STORAGE, ids=lambda p: p.name)
+def test_shipped_files_read_bit_for_bit_as_the_general_path(path, monkeypatch):
+    calls, original = [], fast_text.parse_block
+    monkeypatch.setattr(fast_text, "parse_block", lambda *a: calls.append(original(*a)) or calls[-1])
+    fast = read_storage(path, rotational=())
+    assert calls and calls[0] is not None  # the kernel read it
+    slow = _general(path, monkeypatch, rotational=())
+    assert np.array_equal(fast.data.view(np.int64), slow.data.view(np.int64))
+    assert np.array_equal(fast.time, slow.time) and np.array_equal(fast.row_lines, slow.row_lines)
+    assert fast.header == slow.header and fast.columns == slow.columns and fast.column_line == slow.column_line
+
+
+@pytest.mark.parametrize("fmt, separator", [
+    (repr, "\t"), ("%.8f".__mod__, "\t"), ("%16.8f".__mod__, "\t"), ("%.6e".__mod__, ","), ("%.17g".__mod__, None),
+    ("%.15g".__mod__, ","), ("%.20e".__mod__, "\t"), ("%+.3E".__mod__, None),
+])
+def test_random_doubles_are_correctly_rounded(fmt, separator):
+    rng = np.random.default_rng(3)
+    x = _doubles(rng, 6000)
+    x = x[: len(x) // 6 * 6].reshape(-1, 6)
+    if fmt(1.0) == "%.20e" % 1.0:  # 21 digits each: every number is Python's (at most 4096 a block)
+        x = x[:600]
+    x = x[[all(np.isfinite(float(fmt(float(v)))) for v in row) for row in x]]  # %.15g of the largest double: inf
+    join = separator if separator else "   "
+    text = "".join(join.join(fmt(float(v)) for v in row) + "\n" for row in x)
+    values, lines = fast_text.parse_block(text.encode(), 6, separator)
+    expected = np.array([float(c) for c in text.replace(",", " ").split()]).reshape(-1, 6)
+    assert np.array_equal(values.view(np.int64), expected.view(np.int64))
+    assert lines.tolist() == list(range(1, len(x) + 1))
+
+
+def test_long_and_awkward_numbers():
+    """More than 19 digits, halfway cases, subnormals, leading zeros, huge exponents: each as float() reads it."""
+    cells = ["0.1000000000000000055511151231257827021181583404541015625", "9007199254740993", "9007199254740992.5",
+             "2.4703282292062327e-324", "4.9406564584124654e-324", "1e-320", "0000000000000000000000123.5",
+             "0.000000000000000000000000000001", "123456789012345678901234567890", "1.7976931348623157e308",
+             "2.2250738585072011e-308", "-0", "+.5", "5.", "1E+2", "7e-0", "1e0000000000000000000000000003"]
+    text = "\t".join(cells) + "\n"
+    values, _ = fast_text.parse_block(text.encode(), len(cells), "\t")
+    expected = np.array([float(c) for c in cells])
+    assert np.array_equal(values[0].view(np.int64), expected.view(np.int64))
+
+
+@pytest.mark.parametrize("text, separator, n", [
+    ("1 2\n3\n", None, 2), ("1 2 3\n", None, 2), ("1 nan\n", None, 2), ("1 inf\n", None, 2), ("1 2x\n", None, 2),
+    ("1\t\t2\n", "\t", 3), ("\t1\t2\n", "\t", 2), ("1,,2\n", ",", 3), ("1 1e999\n", None, 2), ("1 .\n", None, 2),
+    ("1 1e\n", None, 2), ("1 1.2.3\n", None, 2), ("1\r2\n", None, 2), ("1 2\r\r\n", None, 2), ("1 \xe9\n", None, 2),
+    ("1 2\n\x0c\n", None, 2), ("1 0x10\n", None, 2), ("1 2\x00\n", None, 2),
+])
+def test_anything_unusual_is_left_to_the_general_path(text, separator, n):
+    assert fast_text.parse_block(text.encode("utf-8"), n, separator) is None
+
+
+def test_blank_lines_crlf_and_padding_are_read():
+    values, lines = fast_text.parse_block(b"  1.5\t 2 \r\n\r\n \t \n3\t4\t\t\n5\t6", 2, "\t")
+    assert values.tolist() == [[1.5, 2.0], [3.0, 4.0], [5.0, 6.0]] and lines.tolist() == [1, 4, 5]
+
+
+_CELL = st.one_of(
+    st.floats(allow_nan=False, allow_infinity=False).map(repr),
+    st.floats(-1e4, 1e4).map("%.8f".__mod__),
+    st.sampled_from(["nan", "inf", "", "x", "1e", "-", ".", "1.2.3", "1e999", "0x1", "1,5", "\u00e9", "12 ", " 7"]),
+    st.integers(-10**25, 10**25).map(str),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(rows=st.lists(st.lists(_CELL, min_size=2, max_size=4), min_size=1, max_size=6),
+       separator=st.sampled_from(["\t", ",", " "]), blank=st.sampled_from(["", "\n", " \t\n", "\r\n"]),
+       ending=st.sampled_from(["\n", "\r\n"]))
+def test_files_read_as_without_the_kernel(tmp_path_factory, rows, separator, blank, ending):
+    """Any file: the same table, or the same one-line error, with the kernel as without it."""
+    import os
+
+    width = len(rows[0])
+    names = separator.join(["time"] + [f"c{j}" for j in range(1, width)])
+    body = "".join(separator.join(row) + ending + (blank if i % 2 else "") for i, row in enumerate(rows))
+    path = tmp_path_factory.mktemp("k") / "f.sto"
+    path.write_text(f"f\nversion=3\nendheader\n{names}\n{body}", encoding="utf-8")
+
+    def read(numba: str):
+        saved = os.environ.get("UNLOADER_NUMBA")
+        os.environ["UNLOADER_NUMBA"] = numba
+        try:
+            return read_storage(path, rotational=())
+        except UnloaderError as exc:
+            return str(exc)
+        finally:
+            if saved is None:
+                del os.environ["UNLOADER_NUMBA"]
+            else:
+                os.environ["UNLOADER_NUMBA"] = saved
+
+    fast, slow = read("1"), read("0")
+    if isinstance(slow, str):
+        assert fast == slow
+    else:
+        assert not isinstance(fast, str), fast
+        assert np.array_equal(fast.data.view(np.int64), slow.data.view(np.int64))
+        assert np.array_equal(fast.time, slow.time) and np.array_equal(fast.row_lines, slow.row_lines)
+
+
+def test_written_numbers_read_back_to_the_same_doubles():
+    x = _doubles(np.random.default_rng(5), 50000)
+    x = x[: len(x) // 8 * 8].reshape(-1, 8)
+    text = fast_text.format_block(x).decode("ascii")
+    lines = text.split("\n")
+    assert lines[-1] == "" and len(lines) == len(x) + 1
+    cells = [c for line in lines[:-1] for c in line.split("\t")]
+    back = np.array([float(c) for c in cells])
+    assert np.array_equal(back.view(np.int64), x.ravel().view(np.int64))
+    same = sum(c == repr(float(v)) for c, v in zip(cells, x.ravel()))
+    assert same >= 0.995 * len(cells)  # Grisu2: repr's shortest text but for rare longer ones
+    digits = [len(c.lstrip("-").split("e")[0].replace(".", "").lstrip("0")) for c in cells]
+    assert max(digits) <= 17  # never more digits than a double needs
+
+
+def test_write_storage_text_is_repr_for_gait_numbers(tmp_path, monkeypatch):
+    """A table of numbers of every size: the compiled writer's lines are the repr writer's but for a few."""
+    rng = np.random.default_rng(9)
+    time = np.arange(500) / 60.0
+    data = rng.normal(size=(500, 23)) * np.array([10.0 ** k for k in range(-3, 20)])[::-1][:23] * 1e-12
+    data[3, 4] = 0.0
+    data[5, 6] = -0.0
+    fast = write_columns(tmp_path / "fast.sto", time, [f"c{j}" for j in range(23)], data, name="t").read_bytes()
+    monkeypatch.setenv("UNLOADER_NUMBA", "0")
+    slow = write_columns(tmp_path / "slow.sto", time, [f"c{j}" for j in range(23)], data, name="t").read_bytes()
+    fast_lines, slow_lines = fast.split(b"\n"), slow.split(b"\n")
+    assert fast_lines[:7] == slow_lines[:7] and len(fast_lines) == len(slow_lines)
+    fast_cells = b"\t".join(fast_lines[7:]).split(b"\t")
+    slow_cells = b"\t".join(slow_lines[7:]).split(b"\t")
+    assert len(fast_cells) == len(slow_cells) == 500 * 24 + 1
+    assert sum(a != b for a, b in zip(fast_cells, slow_cells)) <= 0.005 * len(fast_cells)
+    back = read_storage(tmp_path / "fast.sto", rotational=())
+    assert np.array_equal(back.data.view(np.int64), data.view(np.int64)) and np.array_equal(back.time, time)
