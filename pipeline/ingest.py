@@ -81,6 +81,7 @@ def load_trial(
     gait: GaitEventConfig = GaitEventConfig(),
     window: tuple[float | None, float | None] | None = None,
     body_sides: Mapping[str, str | None] | None = None,
+    gait_events: bool = True,
 ) -> Trial:
     """Read and validate a gait trial: kinematics, external loads, optional OpenSim outputs.
 
@@ -95,6 +96,8 @@ def load_trial(
     trial keeps every kinematics row (the filter sees the whole record, as OpenSim's does).
     ``body_sides``: the model's body → leg (:func:`pipeline.model.sides.body_sides`), so that a
     force on ``footL`` is the left foot's; without it the body's name decides (``calcn_l``).
+    ``gait_events=False``: no heel strikes, toe offs or cycle (``trial.events`` is None), for plain
+    inverse dynamics, which needs none (nor a force on the braced side's foot).
 
     Example
     -------
@@ -130,7 +133,8 @@ def load_trial(
     }
     tables = {role: _read_output(p, kinematics_table, gait, analysed, allow_nan=role == "joint_reaction")
               for role, p in outputs.items()}
-    events = detect_gait_events(loads, gait, window=analysed, xml_path=xml_path, kinematics=kinematics_table)
+    events = (detect_gait_events(loads, gait, window=analysed, xml_path=xml_path, kinematics=kinematics_table)
+              if gait_events else None)
     sources = {"kinematics": Path(kinematics), "external_loads": xml_path}
     if grf.path is not None:
         sources["grf"] = grf.path

@@ -17,6 +17,7 @@ mass, which plain ID does not need, is the model's total mass.
 from __future__ import annotations
 
 import dataclasses
+import weakref
 from pathlib import Path
 
 from pipeline.config import RunConfig, load_config
@@ -50,15 +51,17 @@ def run_id(
     from pipeline.model import load_model
 
     config = config or load_config(None)
-    kmodel = load_model(str(model), brace=False, geometry=False)
+    kmodel = load_model(str(model), brace=False, geometry=False)  # kept per process, per file state
+    mass, coordinates, order = _model_facts(kmodel)
     trial = load_trial(
         coordinates_file,
         external_loads_file,
-        mass=model_mass(kmodel),
+        mass=mass,
         height=None,
-        model_coordinates=dict(zip(kmodel.coordinate_names, kmodel.rotational.tolist())),
+        model_coordinates=coordinates,
         gait=config.gait,
         window=(start, end),  # the GRF must cover the analysed window only
+        gait_events=False,  # plain ID needs no heel strikes (nor a force on the braced side)
     )
     settings = config.dynamics
     if cutoff_hz is not None:
@@ -68,12 +71,31 @@ def run_id(
     if end is not None:
         settings = dataclasses.replace(settings, end_time=float(end))
     time, names, forces, _ = generalized_forces(trial, kmodel, settings)
-    from pipeline.model.kinematics import opensim_coordinate_order
     from pipeline.opensim.storage import write_columns
 
-    index = [kmodel.coordinate_names.index(name) for name in opensim_coordinate_order(kmodel)]
-    return write_columns(output, time, [names[i] for i in index], forces[:, index],
+    return write_columns(output, time, [names[i] for i in order], forces[:, order],
                          name="Inverse Dynamics Generalized Forces")
+
+
+_FACTS: dict[int, tuple[weakref.ref, tuple]] = {}  # id(model) -> (a weak reference to it, its facts)
+
+
+def _model_facts(kmodel) -> tuple[float, dict[str, bool], list[int]]:
+    """(total mass kg, coordinate name -> rotational, the coordinates' indices in OpenSim's ID column
+    order) of a loaded model: found once per model object (the loader keeps one per file state)."""
+    entry = _FACTS.get(id(kmodel))
+    if entry is not None and entry[0]() is kmodel:
+        facts = entry[1]
+    else:
+        from pipeline.model.kinematics import opensim_coordinate_order
+
+        order = [kmodel.coordinate_names.index(name) for name in opensim_coordinate_order(kmodel)]
+        facts = (model_mass(kmodel), dict(zip(kmodel.coordinate_names, kmodel.rotational.tolist())), order)
+        if len(_FACTS) >= 16:
+            _FACTS.clear()
+        _FACTS[id(kmodel)] = (weakref.ref(kmodel), facts)
+    mass, coordinates, order = facts
+    return mass, dict(coordinates), list(order)
 
 
 def in_opensim_order(result, order: list[str]):

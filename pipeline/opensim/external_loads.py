@@ -172,4 +172,7 @@ def _vector(force: XmlNode, tag: str, table: Table, xml_path: Path, label: str) 
             file=xml_path,
             line=force.line_of(tag),
         )
-    return np.column_stack([table.column(c) for c in columns])
+    index = [table.columns.index(c) for c in columns]
+    if index == list(range(index[0], index[0] + 3)):  # adjacent x, y, z columns (as written): a view, no copy
+        return table.data[:, index[0]: index[0] + 3]
+    return np.column_stack([table.data[:, j] for j in index])

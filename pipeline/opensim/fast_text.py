@@ -225,9 +225,9 @@ def _eisel_lemire(man, e10, p5_hi, p5_lo):
 
 def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi, p5_lo):
     """Parse the plain block ``buf`` (uint8) of rows of ``n_columns`` numbers separated by ``sep``
-    (9 tab, 44 comma, 32 runs of spaces/tabs). Fills out_f (values; out_u its bits), row_lines (1-based
-    line of each row in the block) and slow (byte start, end of numbers left to Python; their slot in
-    out_f is the row-major index slow[k, 2]). Returns (rows, slow count), rows = -1 when the block is unusual."""
+    (9 tab, 44 comma, 32 runs of spaces/tabs). Fills out_f (out_u its bits: the first ``capacity``
+    slots the first column's values, the rest the other columns' rows), row_lines (1-based line of each
+    row in the block) and slow (byte start, end of numbers left to Python, their slot in out_f). Returns (rows, slow count), rows = -1 when the block is unusual."""
     n = buf.shape[0]
     pos = 0
     line = 0
@@ -323,7 +323,7 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
                     pos += 1
                 if exp_negative:
                     exponent = -exponent
-            slot = rows * n_columns + col
+            slot = rows if col == 0 else capacity + rows * (n_columns - 1) + col - 1  # time, then the data rows
             e10 = scale + exponent
             bits = _U0
             if man == _U0:  # (a dropped digit needs a non-zero man before it)
@@ -358,6 +358,29 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
     return rows, n_slow, line
 
 
+def _pow10_quotient(p1, k):
+    """p1 // 10^k for k in 0..9, each a division by a constant (a multiplication once compiled)."""
+    if k == 0:
+        return p1
+    if k == 1:
+        return p1 // np.uint64(10)
+    if k == 2:
+        return p1 // np.uint64(100)
+    if k == 3:
+        return p1 // np.uint64(1000)
+    if k == 4:
+        return p1 // np.uint64(10000)
+    if k == 5:
+        return p1 // np.uint64(100000)
+    if k == 6:
+        return p1 // np.uint64(1000000)
+    if k == 7:
+        return p1 // np.uint64(10000000)
+    if k == 8:
+        return p1 // np.uint64(100000000)
+    return p1 // np.uint64(1000000000)
+
+
 def _digit_gen(w_f, mp_f, mp_e, delta, buffer):
     """Grisu2's digit generation: digits into buffer; returns (length, K adjustment)."""
     shift = np.uint64(-mp_e)
@@ -371,9 +394,8 @@ def _digit_gen(w_f, mp_f, mp_e, delta, buffer):
     length = 0
     k_adj = 0
     while kappa > 0:
-        div = _POW10_DIGITS[kappa - 1]
-        d = p1 // div
-        p1 = p1 % div
+        d = _pow10_quotient(p1, kappa - 1)
+        p1 = p1 - d * _POW10_DIGITS[kappa - 1]
         if d != _U0 or length > 0:
             buffer[length] = np.uint8(48 + int(d))
             length += 1
@@ -574,7 +596,7 @@ def _compiled(name: str):
 
             jit = numba.njit(cache=True, nogil=True)
             g = globals()
-            for helper in ("_load8", "_eight_digits", "_parse8", "_mul128", "_clz", "_eisel_lemire", "_diy_mul", "_grisu_round", "_digit_gen", "_grisu2",
+            for helper in ("_pow10_quotient", "_load8", "_eight_digits", "_parse8", "_mul128", "_clz", "_eisel_lemire", "_diy_mul", "_grisu_round", "_digit_gen", "_grisu2",
                            "_write_number"):
                 if not hasattr(g[helper], "py_func"):
                     g[helper] = jit(g[helper])
@@ -584,17 +606,18 @@ def _compiled(name: str):
 
 
 def parse_block(body, n_columns: int, separator: str | None, offset: int = 0):
-    """(values (rows, n_columns), 1-based line of each row within the block) of a plain block of
-    numbers (``body[offset:]``, bytes), or None when the block is anything else (the general reader decides).
+    """(first column (rows,), other columns (rows, n_columns - 1), 1-based line of each row within the
+    block) of a plain block of numbers (``body[offset:]``, bytes), or None when the block is anything
+    else (the general reader decides). Both arrays are C-contiguous, ready for a Table's time and data.
 
     ``separator``: the column line's, ``"\\t"``, ``","`` or None (runs of spaces). Values are the
     correctly rounded doubles of their text; a non-finite value (``1e999``) makes the block unusual.
 
     Example
     -------
-    >>> values, lines = parse_block(b"0\\t1.5\\n\\n0.01\\t-2e-3\\n", 2, "\\t")
-    >>> values.tolist(), lines.tolist()
-    ([[0.0, 1.5], [0.01, -0.002]], [1, 3])
+    >>> time, data, lines = parse_block(b"0\\t1.5\\n\\n0.01\\t-2e-3\\n", 2, "\\t")
+    >>> time.tolist(), data.tolist(), lines.tolist()
+    ([0.0, 0.01], [[1.5], [-0.002]], [1, 3])
     >>> parse_block(b"0\\t1.5\\n0.01\\tnan\\n", 2, "\\t") is None
     True
     """
@@ -610,10 +633,11 @@ def parse_block(body, n_columns: int, separator: str | None, offset: int = 0):
         return None
     for begin, end, slot in slow[:n_slow].tolist():
         out[slot] = float(body[offset + begin: offset + end])
-    values = out[: rows * n_columns].reshape(rows, n_columns)
-    if n_slow and not np.isfinite(values).all():
+    time = out[:rows]
+    data = out[capacity: capacity + rows * (n_columns - 1)].reshape(rows, n_columns - 1)
+    if n_slow and not (np.isfinite(time).all() and np.isfinite(data).all()):
         return None
-    return values, row_lines[:rows]
+    return time, data, row_lines[:rows]
 
 
 def format_block(values: np.ndarray) -> bytes:

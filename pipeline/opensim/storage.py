@@ -205,26 +205,31 @@ def read_storage(
     separator = _separator_of(lines[column_index])
     raw_names = _split_fields(lines[column_index], separator)
     names = _column_names(raw_names, path, column_index + 1)
+    time = data = None
     if offset is not None:  # a plain block, by the compiled kernel (None: anything unusual)
         fast = fast_text.parse_block(raw, len(names), separator, offset)
-    else:
-        fast = _parse_block(body, separator, len(names)) if body is not None and not allow_nan else None
-    if fast is not None:  # a plain block, by the compiled kernel or pandas' C reader
-        values, block_lines = fast
-        row_lines = block_lines + (column_index + 1)
-    else:
+        if fast is not None:
+            time, data, block_lines = fast
+            row_lines = block_lines + (column_index + 1)
+    elif body is not None and not allow_nan:  # a large plain block, by pandas' C reader
+        fast = _parse_block(body, separator, len(names))
+        if fast is not None:
+            values, block_lines = fast
+            row_lines = block_lines + (column_index + 1)
+            time, data = values[:, 0].copy(), values[:, 1:].copy()
+    if time is None:
         if text is None:
             text = _decode_text(raw, path)
         lines = lines if body is None and offset is None else _split_lines(text)
         rows = [(number, text) for number, text in enumerate(lines[column_index + 1 :], column_index + 2) if text.strip()]
         values = _parse_numbers(rows, separator, names, path, allow_nan)
         row_lines = np.array([number for number, _ in rows], dtype=int)
+        time, data = values[:, 0].copy(), values[:, 1:].copy()
     _check_counts(header, key_lines, len(row_lines), len(names), path, column_index + 1)
     if len(row_lines) < min_rows:
         raise UnloaderError(
             f"only {len(row_lines)} data row(s); at least {min_rows} needed", file=path, line=column_index + 1
         )
-    time = values[:, 0].copy()
     _check_time_increasing(time, row_lines, path)
     in_degrees = opensim_in_degrees(header, path)
     columns = names[1:]
@@ -232,7 +237,6 @@ def read_storage(
         mask = [is_rotational_name(raw) for raw in raw_names[1:]]
     else:
         mask = rotational_mask(columns, rotational)
-    data = values[:, 1:].copy()
     if in_degrees and any(mask):
         data[:, mask] = np.deg2rad(data[:, mask])
     return Table(

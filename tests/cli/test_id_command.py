@@ -54,3 +54,33 @@ def test_a_missing_input_is_named(subject01_copy, capsys):
     assert main(["id", "--setup", str(subject01_copy / "subject01_Setup_InverseDynamics.xml")]) == 2
     err = capsys.readouterr().err
     assert "coordinates_file" in err or "subject01_walk1_ik.mot" in err
+
+
+def test_a_changed_model_file_is_never_served_stale(subject01_copy, tmp_path):
+    """Repeated runs in one process keep the loaded model (per file path, size and mtime): a .osim
+    edited between two runs — here the pelvis 10 kg heavier, the file's size unchanged — is read anew,
+    and the pelvis's vertical force moves by the 10 kg's m (g + a); the same file again gives the same bytes."""
+    import os
+    import re
+
+    from pipeline.inverse_dynamics_tool import run_id
+
+    d = subject01_copy
+    model = d / "subject01_simbody.osim"
+    args = (d / "subject01_walk1_ik.mot", d / "subject01_walk1_grf.xml")
+    first = run_id(model, *args, tmp_path / "a.sto", cutoff_hz=6.0, start=0.5, end=1.5).read_bytes()
+    again = run_id(model, *args, tmp_path / "b.sto", cutoff_hz=6.0, start=0.5, end=1.5).read_bytes()
+    assert again == first
+    text = model.read_text()
+    mass = re.search(r"<Body name=\"pelvis\">.*?<mass>([^<]*)</mass>", text, re.S)
+    heavier = f"{float(mass.group(1)) + 10:.{len(mass.group(1).split('.')[-1])}f}"
+    assert len(heavier) == len(mass.group(1))  # the same size: only the mtime tells the change
+    before = os.stat(model)
+    model.write_text(text[: mass.start(1)] + heavier + text[mass.end(1):])
+    os.utime(model, ns=(before.st_atime_ns, before.st_mtime_ns + 1_000_000))
+    assert os.stat(model).st_size == before.st_size
+    changed = read_storage(run_id(model, *args, tmp_path / "c.sto", cutoff_hz=6.0, start=0.5, end=1.5))
+    original = read_storage(tmp_path / "a.sto")
+    weight = changed.column("pelvis_ty_force") - original.column("pelvis_ty_force")
+    # m (g + a): the pelvis's vertical acceleration averages out over the window, within a quarter of g
+    assert abs(np.mean(weight) / (10 * 9.80665) - 1) < 0.1 and np.all(np.abs(weight / (10 * 9.80665) - 1) < 0.3)

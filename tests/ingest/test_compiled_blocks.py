@@ -66,7 +66,8 @@ def test_random_doubles_are_correctly_rounded(fmt, separator):
     x = x[[all(np.isfinite(float(fmt(float(v)))) for v in row) for row in x]]  # %.15g of the largest double: inf
     join = separator if separator else "   "
     text = "".join(join.join(fmt(float(v)) for v in row) + "\n" for row in x)
-    values, lines = fast_text.parse_block(text.encode(), 6, separator)
+    time, data, lines = fast_text.parse_block(text.encode(), 6, separator)
+    values = np.column_stack([time, data])
     expected = np.array([float(c) for c in text.replace(",", " ").split()]).reshape(-1, 6)
     assert np.array_equal(values.view(np.int64), expected.view(np.int64))
     assert lines.tolist() == list(range(1, len(x) + 1))
@@ -79,9 +80,9 @@ def test_long_and_awkward_numbers():
              "0.000000000000000000000000000001", "123456789012345678901234567890", "1.7976931348623157e308",
              "2.2250738585072011e-308", "-0", "+.5", "5.", "1E+2", "7e-0", "1e0000000000000000000000000003"]
     text = "\t".join(cells) + "\n"
-    values, _ = fast_text.parse_block(text.encode(), len(cells), "\t")
+    time, data, _ = fast_text.parse_block(text.encode(), len(cells), "\t")
     expected = np.array([float(c) for c in cells])
-    assert np.array_equal(values[0].view(np.int64), expected.view(np.int64))
+    assert np.array_equal(np.concatenate([time, data[0]]).view(np.int64), expected.view(np.int64))
 
 
 @pytest.mark.parametrize("text, separator, n", [
@@ -95,8 +96,9 @@ def test_anything_unusual_is_left_to_the_general_path(text, separator, n):
 
 
 def test_blank_lines_crlf_and_padding_are_read():
-    values, lines = fast_text.parse_block(b"  1.5\t 2 \r\n\r\n \t \n3\t4\t\t\n5\t6", 2, "\t")
-    assert values.tolist() == [[1.5, 2.0], [3.0, 4.0], [5.0, 6.0]] and lines.tolist() == [1, 4, 5]
+    time, data, lines = fast_text.parse_block(b"  1.5\t 2 \r\n\r\n \t \n3\t4\t\t\n5\t6", 2, "\t")
+    assert time.tolist() == [1.5, 3.0, 5.0] and data.tolist() == [[2.0], [4.0], [6.0]] and lines.tolist() == [1, 4, 5]
+    assert data.flags.c_contiguous and time.flags.c_contiguous
 
 
 _CELL = st.one_of(
