@@ -41,7 +41,7 @@ from pipeline.gait_events import (  # noqa: F401 - re-exported: other modules im
     side_of_body,
     vertical_grf,
 )
-from pipeline.opensim.external_loads import read_external_loads, read_grf
+from pipeline.opensim.external_loads import loads_element, read_external_loads, read_grf
 from pipeline.opensim.storage import read_storage, units_note
 from pipeline.trial import Table, Trial
 
@@ -115,10 +115,11 @@ def load_trial(
     check_angle_units(kinematics_table, gait)
     analysed = analysed_window(kinematics_table, window)
     xml_path = Path(external_loads_xml)
-    grf = read_grf(xml_path, min_rows=gait.min_rows)
+    element = loads_element(xml_path)  # the xml parsed once
+    grf = read_grf(xml_path, min_rows=gait.min_rows, element=element)
     analysed = restrict_to_grf(grf, kinematics_table, analysed, window)
     check_covers(grf, kinematics_table, what="GRF", window=analysed)
-    loads = read_external_loads(xml_path, grf)
+    loads = read_external_loads(xml_path, grf, element=element)
     if body_sides:
         for load in loads:
             if load.body not in body_sides:  # OpenSim cannot connect such a force either

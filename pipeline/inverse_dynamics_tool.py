@@ -17,7 +17,6 @@ mass, which plain ID does not need, is the model's total mass.
 from __future__ import annotations
 
 import dataclasses
-import weakref
 from pathlib import Path
 
 from pipeline.config import RunConfig, load_config
@@ -51,8 +50,11 @@ def run_id(
     from pipeline.model import load_model
 
     config = config or load_config(None)
+    from pipeline.model.loader import _model_cache_key
+
+    key = _model_cache_key(str(model), False, False, None, None)  # before loading: a later change is a new key
     kmodel = load_model(str(model), brace=False, geometry=False)  # kept per process, per file state
-    mass, coordinates, order = _model_facts(kmodel)
+    mass, coordinates, order = _model_facts(key, kmodel)
     trial = load_trial(
         coordinates_file,
         external_loads_file,
@@ -77,23 +79,23 @@ def run_id(
                          name="Inverse Dynamics Generalized Forces")
 
 
-_FACTS: dict[int, tuple[weakref.ref, tuple]] = {}  # id(model) -> (a weak reference to it, its facts)
+_FACTS: dict = {}  # the loader's cache key of a model (its files' path, size, mtime; options) -> its facts
 
 
-def _model_facts(kmodel) -> tuple[float, dict[str, bool], list[int]]:
+def _model_facts(key, kmodel) -> tuple[float, dict[str, bool], list[int]]:
     """(total mass kg, coordinate name -> rotational, the coordinates' indices in OpenSim's ID column
-    order) of a loaded model: found once per model object (the loader keeps one per file state)."""
-    entry = _FACTS.get(id(kmodel))
-    if entry is not None and entry[0]() is kmodel:
-        facts = entry[1]
-    else:
+    order) of the loaded ``kmodel``: found once per state of the model's files, under the key the
+    loader keeps the loaded model by (``key``, taken before loading; None: not kept)."""
+    facts = _FACTS.get(key) if key is not None else None
+    if facts is None:
         from pipeline.model.kinematics import opensim_coordinate_order
 
         order = [kmodel.coordinate_names.index(name) for name in opensim_coordinate_order(kmodel)]
         facts = (model_mass(kmodel), dict(zip(kmodel.coordinate_names, kmodel.rotational.tolist())), order)
-        if len(_FACTS) >= 16:
-            _FACTS.clear()
-        _FACTS[id(kmodel)] = (weakref.ref(kmodel), facts)
+        if key is not None:
+            if len(_FACTS) >= 16:
+                _FACTS.clear()
+            _FACTS[key] = facts
     mass, coordinates, order = facts
     return mass, dict(coordinates), list(order)
 

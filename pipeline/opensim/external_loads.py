@@ -44,13 +44,22 @@ def external_loads_datafile(xml_path: str | os.PathLike) -> Path | None:
     return _datafile(loads, xml_path)
 
 
-def read_external_loads(xml_path: str | os.PathLike, data: Table | str | os.PathLike | None = None) -> list[ExternalLoad]:
+def loads_element(xml_path: str | os.PathLike) -> XmlNode:
+    """The ``ExternalLoads`` element of an ExternalLoads xml, for :func:`read_grf` and
+    :func:`read_external_loads` to share (the file parsed once)."""
+    xml_path = Path(xml_path)
+    return opensim_element(read_xml(xml_path), "ExternalLoads", xml_path)
+
+
+def read_external_loads(xml_path: str | os.PathLike, data: Table | str | os.PathLike | None = None, *,
+                        element: XmlNode | None = None) -> list[ExternalLoad]:
     """The enabled ExternalForces of an ExternalLoads xml, resolved against their GRF table.
 
     ``data``: the GRF :class:`~pipeline.trial.Table` (or its path); None reads the xml's
     ``<datafile>`` (relative to the xml). Disabled forces (``isDisabled`` true or
     ``appliesForce`` false) are skipped. A column an identifier needs but the GRF file lacks
-    is an UnloaderError naming the xml (and line) and the GRF file.
+    is an UnloaderError naming the xml (and line) and the GRF file. ``element``: the file's
+    :func:`loads_element`, when already parsed.
 
     Example
     -------
@@ -62,7 +71,7 @@ def read_external_loads(xml_path: str | os.PathLike, data: Table | str | os.Path
     745.5
     """
     xml_path = Path(xml_path)
-    loads = opensim_element(read_xml(xml_path), "ExternalLoads", xml_path)
+    loads = element if element is not None else loads_element(xml_path)
     table = _grf_table(loads, xml_path, data)
     objects = loads.child("objects")
     forces = [] if objects is None else objects.children_named("ExternalForce")
@@ -84,7 +93,7 @@ def _grf_table(loads: XmlNode, xml_path: Path, data: Table | str | os.PathLike |
     return _read_datafile(loads, xml_path, min_rows=1)
 
 
-def read_grf(xml_path: str | os.PathLike, *, min_rows: int = 1) -> Table:
+def read_grf(xml_path: str | os.PathLike, *, min_rows: int = 1, element: XmlNode | None = None) -> Table:
     """The GRF storage file named by an ExternalLoads xml's ``<datafile>``, read with no angle conversion.
 
     Example
@@ -94,7 +103,7 @@ def read_grf(xml_path: str | os.PathLike, *, min_rows: int = 1) -> Table:
     (1501, 18)
     """
     xml_path = Path(xml_path)
-    loads = opensim_element(read_xml(xml_path), "ExternalLoads", xml_path)
+    loads = element if element is not None else loads_element(xml_path)
     return _read_datafile(loads, xml_path, min_rows=min_rows)
 
 
