@@ -595,11 +595,13 @@ def _compiled(name: str):
             import numba
 
             jit = numba.njit(cache=True, nogil=True)
+            inline = numba.njit(cache=True, nogil=True, inline="always")  # no call (nor array hand-over) per number
             g = globals()
-            for helper in ("_pow10_quotient", "_load8", "_eight_digits", "_parse8", "_mul128", "_clz", "_eisel_lemire", "_diy_mul", "_grisu_round", "_digit_gen", "_grisu2",
-                           "_write_number"):
+            for helper in ("_pow10_quotient", "_load8", "_eight_digits", "_parse8", "_mul128", "_clz", "_eisel_lemire",
+                           "_diy_mul", "_grisu_round", "_digit_gen", "_grisu2", "_write_number"):
                 if not hasattr(g[helper], "py_func"):
-                    g[helper] = jit(g[helper])
+                    g[helper] = inline(g[helper])
+
             _KERNELS["parse"] = jit(_parse)
             _KERNELS["format"] = jit(_format)
     return _KERNELS[name]
