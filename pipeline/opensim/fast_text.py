@@ -274,13 +274,7 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
             dropped = False  # a digit past what man holds
             scale = 0  # decimal exponent of man's last digit
             begin = pos
-            while pos + 8 <= n and man < _E11:  # the integer part: eight digits at a time, then one
-                word = _load8(buf, pos)
-                if not _eight_digits(word):
-                    break
-                man = man * _E8 + _parse8(word)
-                pos += 8
-            while pos < n and 48 <= buf[pos] <= 57:
+            while pos < n and 48 <= buf[pos] <= 57:  # the integer part (a few digits: one at a time)
                 if man < _E18:
                     man = man * _U10 + np.uint64(buf[pos] - 48)
                 else:
@@ -291,7 +285,7 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
             if pos < n and buf[pos] == 46:
                 pos += 1
                 begin = pos
-                while pos + 8 <= n and man < _E11:  # the fraction
+                while pos + 8 <= n and man < _E11:  # the fraction: eight digits at a time, then one
                     word = _load8(buf, pos)
                     if not _eight_digits(word):
                         break
