@@ -28,6 +28,9 @@ def model_mass(kmodel) -> float:
     return float(sum(inertia.mass for inertia in kmodel.model.inertias))
 
 
+_RUNS = 0  # run_id calls in this process
+
+
 def run_id(
     model: str | Path,
     coordinates_file: str | Path,
@@ -41,6 +44,10 @@ def run_id(
 ) -> Path:
     """Inverse dynamics of a motion, written as OpenSim's ID ``.sto``; returns its path.
 
+    From its second call in a process, the storage files' numbers are read and written by the
+    compiled kernels whatever their size (:func:`pipeline.opensim.fast_text.warm`): a loop over
+    trials pays numba's set-up (~0.3 s) once, a one-off ``unloader id`` on a normal trial not at all.
+
     Example
     -------
     >>> # run_id("subject01", "walk_ik.mot", "walk_grf.xml", "inverse_dynamics.sto", cutoff_hz=6.0)
@@ -49,6 +56,12 @@ def run_id(
     from pipeline.ingest import load_trial
     from pipeline.model import load_model
 
+    global _RUNS
+    _RUNS += 1
+    if _RUNS == 2:  # a process running ID again is a warm one (a loop over trials): compiled text from now on
+        from pipeline.opensim import fast_text
+
+        fast_text.warm()
     config = config or load_config(None)
     from pipeline.model.loader import _model_cache_key
 

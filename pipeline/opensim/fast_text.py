@@ -20,7 +20,8 @@ Two kernels, each exact, each with a plain-Python twin elsewhere that stays the 
   in rare cases (about one number in 300 of random doubles) where it has more digits than the shortest.
 
 Both are compiled on first use (cached on disk by numba) and available only when numba is
-(:func:`available`; ``UNLOADER_NUMBA=0`` turns them off): the callers fall back to their
+(:func:`available`; ``UNLOADER_NUMBA=0`` turns them off); the callers use them where they pay
+(:func:`wanted`: numba's one-time set-up in a process costs ~0.3 s) and otherwise their
 numpy/Python paths.
 """
 
@@ -578,6 +579,42 @@ def available() -> bool:
     except ImportError:
         return False
     return True
+
+
+#: Text of numbers from which a block pays for initialising numba's compiler in a process that has
+#: not (~0.3 s, once; the kernels then load from numba's disk cache in a few ms): a 10,000-frame
+#: trial's 600 Hz GRF file (36 MB) does, a normal trial's files (0.3 MB) do not.
+COMPILED_FROM_BYTES = 8 << 20
+
+_WARM = False
+
+
+def warm() -> None:
+    """Say that this process will read and write many storage files (a loop over trials): the
+    compiled kernels are used from now on, whatever the size of a block."""
+    global _WARM
+    _WARM = True
+
+
+def wanted(n_bytes: int) -> bool:
+    """Whether to read or write ``n_bytes`` of numbers with the compiled kernels: when numba is
+    :func:`available` and it pays — the kernels already loaded, numba's compiler already set up
+    in this process (another stage's kernels), a block of :data:`COMPILED_FROM_BYTES` or more, or
+    a process that said it is :func:`warm`. A one-off command on a normal trial (``unloader id``,
+    ``unloader inspect``) thus does not pay numba's set-up for a few milliseconds of numbers."""
+    if not available():
+        return False
+    return bool(_KERNELS) or _WARM or n_bytes >= COMPILED_FROM_BYTES or _numba_ready()
+
+
+def _numba_ready() -> bool:
+    """Has numba compiled or loaded a function in this process already (its compiler set up)?"""
+    try:
+        from numba.core.registry import cpu_target
+
+        return "_toplevel_target_context" in vars(cpu_target)
+    except Exception:  # another numba version: decide by size alone
+        return False
 
 
 def _compiled(name: str):

@@ -36,6 +36,13 @@ InverseDynamicsTool; checked against ``opensim.Storage`` in ``tests/ingest/test_
 
 Every problem in a file raises :class:`~pipeline.errors.UnloaderError` naming the file, the
 line and (for a cell) the column number; nothing else escapes for a malformed file.
+
+Speed. Only the head (through the column names) is decoded as text; the block of numbers is
+read from the file's bytes by a compiled kernel (:mod:`pipeline.opensim.fast_text`: correctly
+rounded, bit for bit what Python's ``float`` reads) when it is plain — every row its numbers,
+nothing else. Anything unusual (a word, ``nan``, a short row, a stray byte) leaves the file to
+the general path above, which names the problem. Writing formats the numbers the same way,
+compiled.
 """
 
 from __future__ import annotations
@@ -50,8 +57,8 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import UnloaderError, read_input_bytes
-from pipeline.opensim import fast_text
 from pipeline.files import atomic_write_bytes
+from pipeline.opensim import fast_text
 from pipeline.trial import Table
 
 #: Header keys OpenSim writes; they may be written ``key=value`` or ``key value``.
@@ -186,7 +193,7 @@ def read_storage(
     path = Path(path)
     raw = read_input_bytes(path, "a storage file")
     text = None
-    compiled = fast_text.available()
+    compiled = fast_text.wanted(len(raw))
     offset = None
     if compiled:  # the head decoded, the numbers read from the bytes by the compiled kernel
         lines, offset = _head_of_bytes(raw)
@@ -283,7 +290,8 @@ _PANDAS_LOADED_FROM_BYTES = 1 << 20  # with pandas already imported (a batch wor
 
 
 def _parse_block(body: bytes, separator: str | None, n_columns: int):
-    """(values, 1-based line of each row within the block) by pandas' C reader, or None.
+    """(values, 1-based line of each row within the block) by pandas' C reader, or None (used without
+    the compiled kernel of :mod:`pipeline.opensim.fast_text`, i.e. without numba or with UNLOADER_NUMBA=0).
 
     For large numeric blocks (a 10,000-frame trial's 600 Hz GRF is ~30 MB) pandas' C parser is
     ~4x faster than ``np.fromstring``, with correctly rounded doubles. It is used only where it
@@ -690,10 +698,11 @@ def write_storage(path: str | os.PathLike, table: Table, *, name: str | None = N
     """Write ``table`` as an OpenSim 4 ``.sto`` (radians, tab-separated, full precision), atomically.
 
     The header is the storage name, ``version=1``, ``nRows``, ``nColumns`` (time included),
-    ``inDegrees=no`` and ``endheader``; every number is written as the shortest text that reads back
-    to the same double (``repr``'s text, or, compiled, Grisu2's: the same but for rare numbers given with more digits, at most 17),
-    so read -> write -> read returns identical arrays. The file
-    is written to a temporary file in the same directory and renamed over ``path``.
+    ``inDegrees=no`` and ``endheader``; every number is written as text that reads back to the same
+    double (compiled: Grisu2's, :mod:`pipeline.opensim.fast_text`, ``repr``'s shortest text but for
+    rare numbers given with more digits, at most 17; without numba: ``repr``), so read -> write ->
+    read returns identical arrays. The file is written to a temporary file in the same directory
+    and renamed over ``path``.
 
     Example
     -------
@@ -730,7 +739,7 @@ def _number_rows(time: np.ndarray, data: np.ndarray) -> bytes:
     body = np.column_stack([time, data])
     if not len(body):
         return b""
-    if fast_text.available():
+    if fast_text.wanted(body.size * 18):  # ~18 bytes a number
         return fast_text.format_block(body)
     # one %-format over every number: the same repr text as row by row, without a join per row
     row = "\t".join(["%r"] * body.shape[1])

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pipeline.errors import UnloaderError
@@ -20,6 +20,12 @@ from pipeline.opensim.storage import read_storage, write_columns
 from pipeline.paths import data_dir
 
 pytestmark = pytest.mark.skipif(not fast_text.available(), reason="numba not installed")
+
+
+@pytest.fixture(autouse=True)
+def compiled_whatever_the_size(monkeypatch):
+    """The kernels for every block here (a process's default: only where numba's set-up pays, fast_text.wanted)."""
+    monkeypatch.setattr(fast_text, "_WARM", True)
 
 SHIPPED_STORAGE = sorted(p for p in data_dir("datasets").rglob("*") if p.suffix in (".mot", ".sto"))
 
@@ -109,7 +115,7 @@ _CELL = st.one_of(
 )
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(rows=st.lists(st.lists(_CELL, min_size=2, max_size=4), min_size=1, max_size=6),
        separator=st.sampled_from(["\t", ",", " "]), blank=st.sampled_from(["", "\n", " \t\n", "\r\n"]),
        ending=st.sampled_from(["\n", "\r\n"]))
@@ -178,3 +184,33 @@ def test_write_storage_text_is_repr_for_gait_numbers(tmp_path, monkeypatch):
     assert sum(a != b for a, b in zip(fast_cells, slow_cells)) <= 0.005 * len(fast_cells)
     back = read_storage(tmp_path / "fast.sto", rotational=())
     assert np.array_equal(back.data.view(np.int64), data.view(np.int64)) and np.array_equal(back.time, time)
+
+
+def test_a_one_off_command_does_not_set_up_numba_for_a_normal_trial(tmp_path):
+    """Reading a normal trial's files and writing its ID in a fresh process: numba's compiler is not set
+    up (0.3 s for a few ms of numbers); a second ID run in the process uses the kernels from then on."""
+    import subprocess
+    import sys
+
+    script = f"""
+import numpy as np
+from pipeline.opensim import fast_text
+from pipeline.opensim.storage import read_storage, write_columns
+from pipeline.inverse_dynamics_tool import run_id
+from pipeline.paths import shipped_file
+d = lambda f: shipped_file("datasets", "subject01/" + f)
+read_storage(d("subject01_walk1_grf.mot"))
+write_columns({str(tmp_path / "a.sto")!r}, np.arange(100) / 100, ["x"], np.ones((100, 1)))
+args = (d("subject01_simbody.osim"), d("subject01_walk1_ik.mot"), d("subject01_walk1_grf.xml"))
+run_id(*args, {str(tmp_path / "b.sto")!r}, cutoff_hz=6.0, start=0.5, end=1.5)
+print(fast_text._numba_ready(), bool(fast_text._KERNELS))
+run_id(*args, {str(tmp_path / "c.sto")!r}, cutoff_hz=6.0, start=0.5, end=1.5)
+print(fast_text._numba_ready(), bool(fast_text._KERNELS))
+"""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "UNLOADER_NUMBA"}
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, check=True).stdout
+    assert out.split() == ["False", "False", "True", "True"]
+    first, second = (read_storage(tmp_path / n, rotational=()) for n in ("b.sto", "c.sto"))
+    assert np.array_equal(first.data, second.data) and first.columns == second.columns

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.opensim import storage
+from pipeline.opensim import fast_text, storage
 from pipeline.opensim.storage import read_storage
 from pipeline.paths import shipped_file
 
@@ -97,6 +97,7 @@ def test_large_file_problems_still_name_their_line(tmp_path, monkeypatch, numba)
     import pandas  # noqa: F401
 
     monkeypatch.setenv("UNLOADER_NUMBA", numba)
+    monkeypatch.setattr(fast_text, "_WARM", True)  # the kernel whatever the size (when numba is on)
     from pipeline.errors import UnloaderError
 
     path, _ = _large_file(tmp_path, bad_row=41234)
