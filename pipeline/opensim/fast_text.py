@@ -28,6 +28,7 @@ numpy/Python paths.
 from __future__ import annotations
 
 import os
+import sys
 import threading
 
 import numpy as np
@@ -602,9 +603,8 @@ def wanted(n_bytes: int) -> bool:
     in this process (another stage's kernels), a block of :data:`COMPILED_FROM_BYTES` or more, or
     a process that said it is :func:`warm`. A one-off command on a normal trial (``unloader id``,
     ``unloader inspect``) thus does not pay numba's set-up for a few milliseconds of numbers."""
-    if not available():
-        return False
-    return bool(_KERNELS) or _WARM or n_bytes >= COMPILED_FROM_BYTES or _numba_ready()
+    pays = bool(_KERNELS) or _WARM or n_bytes >= COMPILED_FROM_BYTES or ("numba" in sys.modules and _numba_ready())
+    return pays and available()  # (numba not even imported when it would not pay)
 
 
 def _numba_ready() -> bool:
