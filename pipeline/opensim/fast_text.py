@@ -98,7 +98,6 @@ def _grisu_cached_powers() -> tuple[np.ndarray, np.ndarray]:
 _P5_HI, _P5_LO = _eisel_lemire_table()
 _CACHED_F, _CACHED_E = _grisu_cached_powers()
 _EXACT_P10 = np.array([10.0**i for i in range(23)])  # exactly representable powers of ten
-_POW10_U = np.array([10**i for i in range(20)], dtype=np.uint64)
 
 _MAX_SLOW = 4096  # numbers the kernel may leave to Python's float (> 19 digits, halfway cases, subnormals)
 
@@ -171,12 +170,11 @@ def _clz(x):
     return n
 
 
-def _load8(buf, p):
-    """The eight bytes at buf[p:] as a little-endian uint64."""
-    return (np.uint64(buf[p]) | (np.uint64(buf[p + 1]) << np.uint64(8)) | (np.uint64(buf[p + 2]) << np.uint64(16))
-            | (np.uint64(buf[p + 3]) << np.uint64(24)) | (np.uint64(buf[p + 4]) << np.uint64(32))
-            | (np.uint64(buf[p + 5]) << np.uint64(40)) | (np.uint64(buf[p + 6]) << np.uint64(48))
-            | (np.uint64(buf[p + 7]) << np.uint64(56)))
+def _load8(b0, b1, b2, b3, b4, b5, b6, b7):
+    """Eight bytes as a little-endian uint64."""
+    return (np.uint64(b0) | (np.uint64(b1) << np.uint64(8)) | (np.uint64(b2) << np.uint64(16))
+            | (np.uint64(b3) << np.uint64(24)) | (np.uint64(b4) << np.uint64(32)) | (np.uint64(b5) << np.uint64(40))
+            | (np.uint64(b6) << np.uint64(48)) | (np.uint64(b7) << np.uint64(56)))
 
 
 def _eight_digits(word):
@@ -193,15 +191,14 @@ def _parse8(word):
 
 
 def _eisel_lemire(man, e10, p5_hi, p5_lo):
-    """IEEE bits of man * 10^e10 correctly rounded (man > 0, uint64), or 0 when undecided."""
-    if e10 < _MIN_E10 or e10 > _MAX_E10:
-        return _U0
+    """IEEE bits of man * 10^e10 correctly rounded (man > 0, uint64; p5_hi, p5_lo: 10^e10's 128-bit
+    significand from the table), or 0 when undecided."""
     clz = _clz(man)
     man = man << np.uint64(clz)
     ret_exp2 = ((217706 * e10) >> 16) + 64 + 1023 - clz
-    x_hi, x_lo = _mul128(man, p5_hi[e10 - _MIN_E10])
+    x_hi, x_lo = _mul128(man, p5_hi)
     if (x_hi & _U1FF) == _U1FF and x_lo + man < man:
-        y_hi, y_lo = _mul128(man, p5_lo[e10 - _MIN_E10])
+        y_hi, y_lo = _mul128(man, p5_lo)
         merged_hi = x_hi
         merged_lo = x_lo + y_hi
         if merged_lo < x_lo:
@@ -288,7 +285,8 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
                 pos += 1
                 begin = pos
                 while pos + 8 <= n and man < _E11:  # the fraction: eight digits at a time, then one
-                    word = _load8(buf, pos)
+                    word = _load8(buf[pos], buf[pos + 1], buf[pos + 2], buf[pos + 3], buf[pos + 4], buf[pos + 5],
+                                  buf[pos + 6], buf[pos + 7])  # (scalars: no array handed to a helper)
                     if not _eight_digits(word):
                         break
                     man = man * _E8 + _parse8(word)
@@ -331,7 +329,8 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
                 out_f[slot] = -value if negative else value
                 continue
             if not dropped:
-                bits = _eisel_lemire(man, e10, p5_hi, p5_lo)
+                if _MIN_E10 <= e10 <= _MAX_E10:
+                    bits = _eisel_lemire(man, e10, p5_hi[e10 - _MIN_E10], p5_lo[e10 - _MIN_E10])
             if bits != _U0:
                 out_u[slot] = bits | _SIGN if negative else bits
             else:
@@ -377,50 +376,66 @@ def _pow10_quotient(p1, k):
     return p1 // np.uint64(1000000000)
 
 
-def _digit_gen(w_f, mp_f, mp_e, delta, buffer):
-    """Grisu2's digit generation: digits into buffer; returns (length, K adjustment)."""
+def _pow10(k):
+    """10^k as uint64, k in 0..19."""
+    r = _U1
+    for _ in range(k):
+        r = r * _U10
+    return r
+
+
+def _count_digits(p1):
+    """Decimal digits of p1 (< 10^10), at least 1."""
+    n = 1
+    limit = _U10
+    while n < 10 and p1 >= limit:
+        n += 1
+        limit = limit * _U10
+    return n
+
+
+def _grisu_round(value, delta, rest, ten_kappa, wp_w):
+    """Grisu2's last-digit correction of the digits ``value`` (an integer: its last digit lowered)."""
+    while rest < wp_w and delta - rest >= ten_kappa and (rest + ten_kappa < wp_w or wp_w - rest > rest + ten_kappa - wp_w):
+        value -= _U1
+        rest += ten_kappa
+    return value
+
+
+def _digit_gen(w_f, mp_f, mp_e, delta):
+    """Grisu2's digit generation: (the digits as an integer, their count, the K adjustment)."""
     shift = np.uint64(-mp_e)
     one_f = _U1 << shift
     wp_w = mp_f - w_f
     p1 = mp_f >> shift
     p2 = mp_f & (one_f - _U1)
-    kappa = 1
-    while kappa < 10 and p1 >= _POW10_DIGITS[kappa]:
-        kappa += 1
+    kappa = _count_digits(p1)
+    div = _pow10(kappa - 1)
+    value = _U0
     length = 0
-    k_adj = 0
     while kappa > 0:
         d = _pow10_quotient(p1, kappa - 1)
-        p1 = p1 - d * _POW10_DIGITS[kappa - 1]
+        p1 = p1 - d * div
         if d != _U0 or length > 0:
-            buffer[length] = np.uint8(48 + int(d))
+            value = value * _U10 + d
             length += 1
         kappa -= 1
         tmp = (p1 << shift) + p2
         if tmp <= delta:
-            k_adj = kappa
-            _grisu_round(buffer, length, delta, tmp, _POW10_DIGITS[kappa] << shift, wp_w)
-            return length, k_adj
+            return _grisu_round(value, delta, tmp, div << shift, wp_w), length, kappa
+        div = div // _U10
     while True:
         p2 = p2 * _U10
         delta = delta * _U10
         d = p2 >> shift
         if d != _U0 or length > 0:
-            buffer[length] = np.uint8(48 + int(d))
+            value = value * _U10 + d
             length += 1
         p2 = p2 & (one_f - _U1)
         kappa -= 1
         if p2 < delta:
-            k_adj = kappa
             index = -kappa
-            _grisu_round(buffer, length, delta, p2, one_f, wp_w * (_POW10_DIGITS[index] if index < 20 else _U0))
-            return length, k_adj
-
-
-def _grisu_round(buffer, length, delta, rest, ten_kappa, wp_w):
-    while rest < wp_w and delta - rest >= ten_kappa and (rest + ten_kappa < wp_w or wp_w - rest > rest + ten_kappa - wp_w):
-        buffer[length - 1] -= 1
-        rest += ten_kappa
+            return _grisu_round(value, delta, p2, one_f, wp_w * (_pow10(index) if index < 20 else _U0)), length, kappa
 
 
 def _diy_mul(af, ae, bf, be):
@@ -437,8 +452,9 @@ def _diy_mul(af, ae, bf, be):
     return ac + (ad >> _U32) + (bc >> _U32) + (tmp >> _U32), ae + be + 64
 
 
-def _grisu2(bits, buffer, cached_f, cached_e):
-    """Digits of the positive finite double of ``bits`` into buffer: (length, K), value = digits * 10^K."""
+def _boundaries(bits):
+    """(f, e, m+ f, m+ e, m- f) of the positive finite double of ``bits``: its significand and exponent,
+    and the boundaries halfway to its neighbours, m+ normalised, m- at m+'s exponent."""
     biased = int((bits >> np.uint64(52)) & np.uint64(0x7FF))
     significand = bits & _MASK52
     if biased != 0:
@@ -447,7 +463,6 @@ def _grisu2(bits, buffer, cached_f, cached_e):
     else:
         f = significand
         e = -1074
-    # boundaries m+ and m-, normalised to m+'s exponent
     pl_f = (f << _U1) + _U1
     pl_e = e - 1
     s = _clz(pl_f)
@@ -460,112 +475,117 @@ def _grisu2(bits, buffer, cached_f, cached_e):
         mi_f = (f << _U1) - _U1
         mi_e = e - 1
     mi_f = mi_f << np.uint64(mi_e - pl_e)
-    # the cached power bringing m+'s exponent into [-60, -32]
+    return f, e, pl_f, pl_e, mi_f
+
+
+def _cached_index(pl_e):
+    """Index of the cached power of ten bringing m+'s exponent into [-60, -32]."""
     dk = (-61 - pl_e) * 0.30102999566398114 + 347
     k = int(dk)
     if dk - k > 0.0:
         k += 1
-    index = (k >> 3) + 1
-    big_k = -(-348 + index * 8)
-    c_f = cached_f[index]
-    c_e = cached_e[index]
+    return (k >> 3) + 1
+
+
+def _grisu2(f, e, pl_f, pl_e, mi_f, c_f, c_e, big_k):
+    """Grisu2 (scalars only): (digits as an integer, their count, K), the value = digits * 10^K."""
     s = _clz(f)
-    w_f, w_e = _diy_mul(f << np.uint64(s), e - s, c_f, c_e)
+    w_f, _ = _diy_mul(f << np.uint64(s), e - s, c_f, c_e)
     wp_f, wp_e = _diy_mul(pl_f, pl_e, c_f, c_e)
-    wm_f, wm_e = _diy_mul(mi_f, pl_e, c_f, c_e)
+    wm_f, _ = _diy_mul(mi_f, pl_e, c_f, c_e)
     wm_f += _U1
     wp_f -= _U1
-    length, k_adj = _digit_gen(w_f, wp_f, wp_e, wp_f - wm_f, buffer)
-    return length, big_k + k_adj
+    value, length, k_adj = _digit_gen(w_f, wp_f, wp_e, wp_f - wm_f)
+    return value, length, big_k + k_adj
 
 
-def _write_number(value, bits, out, pos, digits, cached_f, cached_e):
-    """The text of one finite double at out[pos:], laid out as Python's repr; returns the new position."""
-    if bits & _SIGN:
-        out[pos] = 45
-        pos += 1
-        bits = bits & ~_SIGN
-    if bits == _U0:
-        out[pos] = 48
-        out[pos + 1] = 46
-        out[pos + 2] = 48
-        return pos + 3
-    length, k = _grisu2(bits, digits, cached_f, cached_e)
-    decpt = length + k  # value = 0.d1d2... * 10^decpt
-    x = decpt - 1
-    if -4 <= x < 16:
-        if decpt <= 0:
-            out[pos] = 48
-            out[pos + 1] = 46
-            pos += 2
-            for _ in range(-decpt):
-                out[pos] = 48
-                pos += 1
-            for i in range(length):
-                out[pos] = digits[i]
-                pos += 1
-        elif decpt >= length:
-            for i in range(length):
-                out[pos] = digits[i]
-                pos += 1
-            for _ in range(decpt - length):
-                out[pos] = 48
-                pos += 1
-            out[pos] = 46
-            out[pos + 1] = 48
-            pos += 2
-        else:
-            for i in range(decpt):
-                out[pos] = digits[i]
-                pos += 1
-            out[pos] = 46
-            pos += 1
-            for i in range(decpt, length):
-                out[pos] = digits[i]
-                pos += 1
-        return pos
-    out[pos] = digits[0]
-    pos += 1
-    if length > 1:
-        out[pos] = 46
-        pos += 1
-        for i in range(1, length):
-            out[pos] = digits[i]
-            pos += 1
-    out[pos] = 101
-    pos += 1
-    if x < 0:
-        out[pos] = 45
-        x = -x
-    else:
-        out[pos] = 43
-    pos += 1
-    if x >= 100:
-        out[pos] = 48 + x // 100
-        pos += 1
-    out[pos] = 48 + (x // 10) % 10
-    out[pos + 1] = 48 + x % 10
-    return pos + 2
-
-
-def _format(values, bits, out, cached_f, cached_e):
-    """Rows of ``values`` (2-D float64; ``bits`` its uint64 view) as tab-separated lines into ``out``
-    (uint8, at least 26 bytes per number); returns the number of bytes written."""
+def _format(bits, out, cached_f, cached_e):
+    """Rows of doubles (``bits``: their 2-D uint64 view) as tab-separated lines into ``out`` (uint8, at
+    least 26 bytes per number), each laid out as Python's repr; returns the number of bytes written.
+    (One function body: the helpers it calls take scalars only, no array is handed over per number.)"""
     digits = np.empty(32, dtype=np.uint8)
     pos = 0
-    n_rows, n_cols = values.shape
+    n_rows, n_cols = bits.shape
     for i in range(n_rows):
         for j in range(n_cols):
             if j > 0:
                 out[pos] = 9
                 pos += 1
-            pos = _write_number(values[i, j], bits[i, j], out, pos, digits, cached_f, cached_e)
+            b = bits[i, j]
+            if b & _SIGN:
+                out[pos] = 45
+                pos += 1
+                b = b & ~_SIGN
+            if b == _U0:
+                out[pos] = 48
+                out[pos + 1] = 46
+                out[pos + 2] = 48
+                pos += 3
+                continue
+            f, e, pl_f, pl_e, mi_f = _boundaries(b)
+            index = _cached_index(pl_e)
+            value, length, k = _grisu2(f, e, pl_f, pl_e, mi_f, cached_f[index], cached_e[index], 348 - index * 8)
+            for q in range(length - 1, -1, -1):
+                digits[q] = np.uint8(48 + int(value % _U10))
+                value = value // _U10
+            decpt = length + k  # value = 0.d1d2... * 10^decpt
+            x = decpt - 1
+            if -4 <= x < 16:
+                if decpt <= 0:
+                    out[pos] = 48
+                    out[pos + 1] = 46
+                    pos += 2
+                    for _ in range(-decpt):
+                        out[pos] = 48
+                        pos += 1
+                    for q in range(length):
+                        out[pos] = digits[q]
+                        pos += 1
+                elif decpt >= length:
+                    for q in range(length):
+                        out[pos] = digits[q]
+                        pos += 1
+                    for _ in range(decpt - length):
+                        out[pos] = 48
+                        pos += 1
+                    out[pos] = 46
+                    out[pos + 1] = 48
+                    pos += 2
+                else:
+                    for q in range(decpt):
+                        out[pos] = digits[q]
+                        pos += 1
+                    out[pos] = 46
+                    pos += 1
+                    for q in range(decpt, length):
+                        out[pos] = digits[q]
+                        pos += 1
+                continue
+            out[pos] = digits[0]
+            pos += 1
+            if length > 1:
+                out[pos] = 46
+                pos += 1
+                for q in range(1, length):
+                    out[pos] = digits[q]
+                    pos += 1
+            out[pos] = 101
+            pos += 1
+            if x < 0:
+                out[pos] = 45
+                x = -x
+            else:
+                out[pos] = 43
+            pos += 1
+            if x >= 100:
+                out[pos] = 48 + x // 100
+                pos += 1
+            out[pos] = 48 + (x // 10) % 10
+            out[pos + 1] = 48 + x % 10
+            pos += 2
         out[pos] = 10
         pos += 1
     return pos
-
-
-_POW10_DIGITS = _POW10_U  # 10^0 .. 10^19 as uint64 (the digit generator's divisors)
 
 
 # --------------------------------------------------------------------------- compiling and the Python entry points
@@ -629,7 +649,8 @@ def _compiled(name: str):
             inline = numba.njit(cache=True, nogil=True, inline="always")  # no call (nor array hand-over) per number
             g = globals()
             for helper in ("_pow10_quotient", "_load8", "_eight_digits", "_parse8", "_mul128", "_clz", "_eisel_lemire",
-                           "_diy_mul", "_grisu_round", "_digit_gen", "_grisu2", "_write_number"):
+                           "_pow10", "_count_digits", "_grisu_round", "_digit_gen", "_diy_mul", "_boundaries",
+                           "_cached_index", "_grisu2"):
                 if not hasattr(g[helper], "py_func"):
                     g[helper] = inline(g[helper])
 
@@ -685,5 +706,5 @@ def format_block(values: np.ndarray) -> bytes:
     if values.ndim != 2:
         raise ValueError("format_block needs a 2-D array")
     out = np.empty(values.size * 26 + values.shape[0] + 1, dtype=np.uint8)
-    size = _compiled("format")(values, values.view(np.uint64), out, _CACHED_F, _CACHED_E)
+    size = _compiled("format")(values.view(np.uint64), out, _CACHED_F, _CACHED_E)
     return out[:size].tobytes()
