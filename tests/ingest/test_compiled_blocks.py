@@ -214,3 +214,16 @@ print(fast_text._numba_ready(), bool(fast_text._KERNELS))
     assert out.split() == ["False", "False", "True", "True"]
     first, second = (read_storage(tmp_path / n, rotational=()) for n in ("b.sto", "c.sto"))
     assert np.array_equal(first.data, second.data) and first.columns == second.columns
+
+
+@pytest.mark.parametrize("head", ["\ufeffgrf\nversion=1\nnRows=3\nnColumns=3\n", "Kräfte (N)\r\nversion=3\r\n# µ\r\n"])
+def test_a_byte_order_mark_crlf_and_a_non_ascii_head_read_as_without_the_kernel(head, tmp_path, monkeypatch):
+    path = tmp_path / "grf.mot"
+    path.write_bytes((head + "endheader\r\n\r\ntime\tfx\tfy\r\n0\t1.5\t-2\r\n0.01\t1e-3\t4\r\n0.02\t7\t8\r\n").encode("utf-8"))
+    calls, original = [], fast_text.parse_block
+    monkeypatch.setattr(fast_text, "parse_block", lambda *a: calls.append(original(*a)) or calls[-1])
+    fast = read_storage(path, rotational=())
+    assert calls and calls[0] is not None
+    slow = _general(path, monkeypatch, rotational=())
+    assert fast.header == slow.header and fast.columns == slow.columns == ["fx", "fy"]
+    assert np.array_equal(fast.data, slow.data) and np.array_equal(fast.row_lines, slow.row_lines)
