@@ -17,6 +17,7 @@ mass, which plain ID does not need, is the model's total mass.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from pathlib import Path
 
 from pipeline.config import RunConfig, load_config
@@ -29,6 +30,12 @@ def model_mass(kmodel) -> float:
 
 
 _RUNS = 0  # run_id calls in this process
+
+
+@functools.cache
+def _default_config() -> RunConfig:
+    """The defaults (a frozen RunConfig, built once per process: run_id only reads it)."""
+    return load_config(None)
 
 
 def run_id(
@@ -62,7 +69,7 @@ def run_id(
         from pipeline.opensim import fast_text
 
         fast_text.warm()
-    config = config or load_config(None)
+    config = config or _default_config()
     from pipeline.model.loader import _model_cache_key
 
     key = _model_cache_key(str(model), False, False, None, None)  # before loading: a later change is a new key
