@@ -17,6 +17,7 @@ mass, which plain ID does not need, is the model's total mass.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from pathlib import Path
 
 from pipeline.config import RunConfig, load_config
@@ -26,6 +27,15 @@ from pipeline.errors import UnloaderError
 def model_mass(kmodel) -> float:
     """Total mass of the model's bodies, kg."""
     return float(sum(inertia.mass for inertia in kmodel.model.inertias))
+
+
+_RUNS = 0  # run_id calls in this process
+
+
+@functools.cache
+def _default_config() -> RunConfig:
+    """The defaults (a frozen RunConfig, built once per process: run_id only reads it)."""
+    return load_config(None)
 
 
 def run_id(
@@ -41,6 +51,10 @@ def run_id(
 ) -> Path:
     """Inverse dynamics of a motion, written as OpenSim's ID ``.sto``; returns its path.
 
+    From its second call in a process, the storage files' numbers are read and written by the
+    compiled kernels whatever their size (:func:`pipeline.opensim.fast_text.warm`): a loop over
+    trials pays numba's set-up (~0.3 s) once, a one-off ``unloader id`` on a normal trial not at all.
+
     Example
     -------
     >>> # run_id("subject01", "walk_ik.mot", "walk_grf.xml", "inverse_dynamics.sto", cutoff_hz=6.0)
@@ -49,16 +63,27 @@ def run_id(
     from pipeline.ingest import load_trial
     from pipeline.model import load_model
 
-    config = config or load_config(None)
-    kmodel = load_model(str(model), brace=False, geometry=False)
+    global _RUNS
+    _RUNS += 1
+    if _RUNS == 2:  # a process running ID again is a warm one (a loop over trials): compiled text from now on
+        from pipeline.opensim import fast_text
+
+        fast_text.warm()
+    config = config or _default_config()
+    from pipeline.model.loader import _model_cache_key
+
+    key = _model_cache_key(str(model), False, False, None, None)  # before loading: a later change is a new key
+    kmodel = load_model(str(model), brace=False, geometry=False)  # kept per process, per file state
+    mass, coordinates, order = _model_facts(key, kmodel)
     trial = load_trial(
         coordinates_file,
         external_loads_file,
-        mass=model_mass(kmodel),
+        mass=mass,
         height=None,
-        model_coordinates=dict(zip(kmodel.coordinate_names, kmodel.rotational.tolist())),
+        model_coordinates=coordinates,
         gait=config.gait,
         window=(start, end),  # the GRF must cover the analysed window only
+        gait_events=False,  # plain ID needs no heel strikes (nor a force on the braced side)
     )
     settings = config.dynamics
     if cutoff_hz is not None:
@@ -68,12 +93,31 @@ def run_id(
     if end is not None:
         settings = dataclasses.replace(settings, end_time=float(end))
     time, names, forces, _ = generalized_forces(trial, kmodel, settings)
-    from pipeline.model.kinematics import opensim_coordinate_order
     from pipeline.opensim.storage import write_columns
 
-    index = [kmodel.coordinate_names.index(name) for name in opensim_coordinate_order(kmodel)]
-    return write_columns(output, time, [names[i] for i in index], forces[:, index],
+    return write_columns(output, time, [names[i] for i in order], forces[:, order],
                          name="Inverse Dynamics Generalized Forces")
+
+
+_FACTS: dict = {}  # the loader's cache key of a model (its files' path, size, mtime; options) -> its facts
+
+
+def _model_facts(key, kmodel) -> tuple[float, dict[str, bool], list[int]]:
+    """(total mass kg, coordinate name -> rotational, the coordinates' indices in OpenSim's ID column
+    order) of the loaded ``kmodel``: found once per state of the model's files, under the key the
+    loader keeps the loaded model by (``key``, taken before loading; None: not kept)."""
+    facts = _FACTS.get(key) if key is not None else None
+    if facts is None:
+        from pipeline.model.kinematics import opensim_coordinate_order
+
+        order = [kmodel.coordinate_names.index(name) for name in opensim_coordinate_order(kmodel)]
+        facts = (model_mass(kmodel), dict(zip(kmodel.coordinate_names, kmodel.rotational.tolist())), order)
+        if key is not None:
+            if len(_FACTS) >= 16:
+                _FACTS.clear()
+            _FACTS[key] = facts
+    mass, coordinates, order = facts
+    return mass, dict(coordinates), list(order)
 
 
 def in_opensim_order(result, order: list[str]):

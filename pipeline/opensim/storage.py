@@ -36,6 +36,13 @@ InverseDynamicsTool; checked against ``opensim.Storage`` in ``tests/ingest/test_
 
 Every problem in a file raises :class:`~pipeline.errors.UnloaderError` naming the file, the
 line and (for a cell) the column number; nothing else escapes for a malformed file.
+
+Speed. Only the head (through the column names) is decoded as text; the block of numbers is
+read from the file's bytes by a compiled kernel (:mod:`pipeline.opensim.fast_text`: correctly
+rounded, bit for bit what Python's ``float`` reads) when it is plain — every row its numbers,
+nothing else. Anything unusual (a word, ``nan``, a short row, a stray byte) leaves the file to
+the general path above, which names the problem. Writing formats the numbers the same way,
+compiled.
 """
 
 from __future__ import annotations
@@ -50,7 +57,8 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import UnloaderError, read_input_bytes
-from pipeline.files import atomic_write_text
+from pipeline.files import atomic_write_bytes
+from pipeline.opensim import fast_text
 from pipeline.trial import Table
 
 #: Header keys OpenSim writes; they may be written ``key=value`` or ``key value``.
@@ -185,9 +193,15 @@ def read_storage(
     path = Path(path)
     raw = read_input_bytes(path, "a storage file")
     text = None
-    # a large ASCII file (valid UTF-8, no BOM) whose numbers pandas reads: only its head is decoded
-    lines, body = _head_of_ascii(raw) if len(raw) >= _PANDAS_LOADED_FROM_BYTES else (None, None)
+    compiled = fast_text.wanted(len(raw))
+    offset = None
+    if compiled:  # the head decoded, the numbers read from the bytes by the compiled kernel
+        lines, offset = _head_of_bytes(raw)
+        body = None
+    else:  # a large ASCII file (valid UTF-8, no BOM) whose numbers pandas reads: only its head is decoded
+        lines, body = _head_of_ascii(raw) if len(raw) >= _PANDAS_LOADED_FROM_BYTES else (None, None)
     if lines is None:
+        offset = None
         text = _decode_text(raw, path)
         lines, body = _head(text)  # the lines up to the column names, the numbers' text after them
     if lines is None:
@@ -198,23 +212,31 @@ def read_storage(
     separator = _separator_of(lines[column_index])
     raw_names = _split_fields(lines[column_index], separator)
     names = _column_names(raw_names, path, column_index + 1)
-    fast = _parse_block(body, separator, len(names)) if body is not None and not allow_nan else None
-    if fast is not None:  # a large plain block, by pandas' C reader
-        values, block_lines = fast
-        row_lines = block_lines + (column_index + 1)
-    else:
+    time = data = None
+    if offset is not None:  # a plain block, by the compiled kernel (None: anything unusual)
+        fast = fast_text.parse_block(raw, len(names), separator, offset)
+        if fast is not None:
+            time, data, block_lines = fast
+            row_lines = block_lines + (column_index + 1)
+    elif body is not None and not allow_nan:  # a large plain block, by pandas' C reader
+        fast = _parse_block(body, separator, len(names))
+        if fast is not None:
+            values, block_lines = fast
+            row_lines = block_lines + (column_index + 1)
+            time, data = values[:, 0].copy(), values[:, 1:].copy()
+    if time is None:
         if text is None:
             text = _decode_text(raw, path)
-        lines = lines if body is None else _split_lines(text)
+        lines = lines if body is None and offset is None else _split_lines(text)
         rows = [(number, text) for number, text in enumerate(lines[column_index + 1 :], column_index + 2) if text.strip()]
         values = _parse_numbers(rows, separator, names, path, allow_nan)
         row_lines = np.array([number for number, _ in rows], dtype=int)
+        time, data = values[:, 0].copy(), values[:, 1:].copy()
     _check_counts(header, key_lines, len(row_lines), len(names), path, column_index + 1)
     if len(row_lines) < min_rows:
         raise UnloaderError(
             f"only {len(row_lines)} data row(s); at least {min_rows} needed", file=path, line=column_index + 1
         )
-    time = values[:, 0].copy()
     _check_time_increasing(time, row_lines, path)
     in_degrees = opensim_in_degrees(header, path)
     columns = names[1:]
@@ -222,7 +244,6 @@ def read_storage(
         mask = [is_rotational_name(raw) for raw in raw_names[1:]]
     else:
         mask = rotational_mask(columns, rotational)
-    data = values[:, 1:].copy()
     if in_degrees and any(mask):
         data[:, mask] = np.deg2rad(data[:, mask])
     return Table(
@@ -269,7 +290,8 @@ _PANDAS_LOADED_FROM_BYTES = 1 << 20  # with pandas already imported (a batch wor
 
 
 def _parse_block(body: bytes, separator: str | None, n_columns: int):
-    """(values, 1-based line of each row within the block) by pandas' C reader, or None.
+    """(values, 1-based line of each row within the block) by pandas' C reader, or None (used without
+    the compiled kernel of :mod:`pipeline.opensim.fast_text`, i.e. without numba or with UNLOADER_NUMBA=0).
 
     For large numeric blocks (a 10,000-frame trial's 600 Hz GRF is ~30 MB) pandas' C parser is
     ~4x faster than ``np.fromstring``, with correctly rounded doubles. It is used only where it
@@ -318,6 +340,35 @@ def _head_of_ascii(raw: bytes) -> tuple[list[str] | None, bytes | None]:
     if lines is None:
         return None, None
     return lines, raw[ends[len(lines) - 1]:]
+
+
+def _head_of_bytes(raw: bytes) -> tuple[list[str] | None, int | None]:
+    """(the decoded lines through the column-name line, the byte offset after that line), found in
+    the first :data:`_HEAD_LINES` lines; (None, None) when they are not there or their bytes are not
+    clean UTF-8 text (then decoding the whole file names the problem). The numbers after the
+    offset are not decoded: the compiled kernel reads them as bytes."""
+    lines, position, end = [], 0, None
+    for _ in range(_HEAD_LINES):
+        stop = raw.find(b"\n", position)
+        if stop < 0:
+            return None, None
+        chunk = raw[position:stop]
+        position = stop + 1
+        if b"\x00" in chunk:
+            return None, None
+        try:
+            line = chunk.decode("utf-8")
+        except UnicodeDecodeError:
+            return None, None
+        if not lines and line.startswith("\ufeff"):
+            line = line[1:]
+        lines.append(line.rstrip("\r"))
+        if end is None:
+            if _strip_header_line(lines[-1]).lower() == "endheader":
+                end = len(lines) - 1
+        elif lines[-1].strip():
+            return lines, position
+    return None, None
 
 
 def _decode_text(raw: bytes, path: Path) -> str:
@@ -647,9 +698,11 @@ def write_storage(path: str | os.PathLike, table: Table, *, name: str | None = N
     """Write ``table`` as an OpenSim 4 ``.sto`` (radians, tab-separated, full precision), atomically.
 
     The header is the storage name, ``version=1``, ``nRows``, ``nColumns`` (time included),
-    ``inDegrees=no`` and ``endheader``; numbers are written with ``repr`` (shortest text that
-    reads back to the same float), so read -> write -> read returns identical arrays. The file
-    is written to a temporary file in the same directory and renamed over ``path``.
+    ``inDegrees=no`` and ``endheader``; every number is written as text that reads back to the same
+    double (compiled: Grisu2's, :mod:`pipeline.opensim.fast_text`, ``repr``'s shortest text but for
+    rare numbers given with more digits, at most 17; without numba: ``repr``), so read -> write ->
+    read returns identical arrays. The file is written to a temporary file in the same directory
+    and renamed over ``path``.
 
     Example
     -------
@@ -675,12 +728,22 @@ def write_storage(path: str | os.PathLike, table: Table, *, name: str | None = N
         "endheader",
         "\t".join(["time", *table.columns]),
     ]
-    body = np.column_stack([time, data])
-    if len(body):  # one %-format over every number: the same repr text as row by row, without a join per row
-        row = "\t".join(["%r"] * body.shape[1])
-        lines.append("\n".join([row] * len(body)) % tuple(body.ravel().tolist()))
-    _write_atomically(path, "\n".join(lines) + "\n")
+    head = ("\n".join(lines) + "\n").encode("utf-8")
+    atomic_write_bytes(path, head + _number_rows(time, data))
     return path
+
+
+def _number_rows(time: np.ndarray, data: np.ndarray) -> bytes:
+    """The data rows' text: time and the columns, tab-separated, each number the shortest text
+    that reads back to the same double (compiled Grisu2 when numba is there, else ``repr``)."""
+    body = np.column_stack([time, data])
+    if not len(body):
+        return b""
+    if fast_text.wanted(body.size * 18):  # ~18 bytes a number
+        return fast_text.format_block(body)
+    # one %-format over every number: the same repr text as row by row, without a join per row
+    row = "\t".join(["%r"] * body.shape[1])
+    return ("\n".join([row] * len(body)) % tuple(body.ravel().tolist()) + "\n").encode("ascii")
 
 
 def write_columns(
@@ -712,6 +775,3 @@ def _check_writable(time: np.ndarray, columns: list[str], data: np.ndarray) -> N
     if len(set(columns)) != len(columns) or "time" in columns:
         raise ValueError("column names must be unique and not 'time'")
 
-
-def _write_atomically(path: Path, text: str) -> None:
-    atomic_write_text(path, text)
