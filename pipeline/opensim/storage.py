@@ -48,6 +48,7 @@ compiled.
 from __future__ import annotations
 
 import io
+import logging
 import math
 import os
 import re
@@ -76,6 +77,8 @@ NON_ANGLE_TOKENS = frozenset(
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _NON_FINITE = re.compile(r"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
 _SEPARATOR_NAME = {"\t": "tab", ",": "comma", None: "space"}
+
+log = logging.getLogger(__name__)
 
 
 # --------------------------------------------------------------------------- column names
@@ -372,18 +375,36 @@ def _head_of_bytes(raw: bytes) -> tuple[list[str] | None, int | None]:
 
 
 def _decode_text(raw: bytes, path: Path) -> str:
+    """The file's text: UTF-8, except that a header (through its ``endheader`` line) that is not
+    UTF-8 is read as Windows-1252/Latin-1, as a Windows exporter writes its comments (``°``, ``ü``,
+    ``©``) and as OpenSim reads them (byte-wise: only its ``key=value`` lines matter)."""
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        line = raw[: exc.start].count(b"\n") + 1
-        column = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
-        raise UnloaderError("not a text file (invalid UTF-8 byte)", file=path, line=line, column=column) from None
+        text, bad = None, exc.start
+        head_end = _endheader_end(raw)
+        if head_end is not None and exc.start < head_end:
+            try:
+                text = raw[:head_end].decode("cp1252", errors="replace") + raw[head_end:].decode("utf-8")
+                log.info("%s: its header is not UTF-8 text; read as Windows-1252 (Latin-1)", path)
+            except UnicodeDecodeError as body:
+                bad = head_end + body.start
+        if text is None:
+            line = raw[:bad].count(b"\n") + 1
+            column = bad - (raw.rfind(b"\n", 0, bad) + 1) + 1
+            raise UnloaderError("not a text file (invalid UTF-8 byte)", file=path, line=line, column=column) from None
     if text.startswith("\ufeff"):
         text = text[1:]
     if "\x00" in text:
         before = text[: text.index("\x00")]
         raise UnloaderError("not a text file (NUL byte)", file=path, line=before.count("\n") + 1)
     return text
+
+
+def _endheader_end(raw: bytes) -> int | None:
+    """Byte offset just after the ``endheader`` line (any case, surrounding blanks), or None."""
+    match = re.search(rb"(?im)^[ \t]*endheader[ \t]*\r?$\n?", raw[:1 << 20])
+    return match.end() if match else None
 
 
 def _endheader_index(lines: list[str], path: Path) -> int:

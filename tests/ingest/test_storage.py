@@ -310,3 +310,35 @@ def test_write_is_atomic_and_leaves_no_temporary_file(tmp_path):
         write_storage(tmp_path / "a.sto", Table(np.array([0.0, 1.0]), ["a"], np.array([[1.0], [np.nan]]), False))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.sto"]
     np.testing.assert_array_equal(read_storage(tmp_path / "a.sto").data, [[1.0], [2.0]])  # untouched
+
+
+def _ik_bytes() -> bytes:
+    return shipped_file("datasets", "subject01/subject01_walk1_ik.mot").read_bytes()
+
+
+def test_a_windows_1252_header_comment_is_read_as_opensim_reads_it(tmp_path):
+    """A Windows exporter's comment (``–``, ``©``, ``°`` in Windows-1252) in the header: the same
+    table as the file without it (OpenSim 4.6's Storage reads it too: red team 4, R4-8)."""
+    from pipeline.opensim.storage import read_storage
+
+    raw = _ik_bytes()
+    plain, latin = tmp_path / "plain.mot", tmp_path / "latin.mot"
+    comment = "exported by Nexus \x96 Gait Lab \xa9 2024, angles in \xb0".encode("latin-1")
+    plain.write_bytes(raw.replace(b"endheader", b"exported by Nexus\nendheader", 1))
+    latin.write_bytes(raw.replace(b"endheader", comment + b"\nendheader", 1))
+    a, b = read_storage(plain), read_storage(latin)
+    assert a.columns == b.columns
+    np.testing.assert_array_equal(a.data, b.data)
+    np.testing.assert_array_equal(a.time, b.time)
+
+
+def test_a_non_utf8_byte_among_the_numbers_is_still_refused_with_its_place(tmp_path):
+    from pipeline.opensim.storage import read_storage
+
+    lines = _ik_bytes().split(b"\n")
+    row = next(i for i, line in enumerate(lines) if line.strip().lower() == b"endheader") + 3
+    lines[row] = b"\xb0" + lines[row]
+    bad = tmp_path / "bad.mot"
+    bad.write_bytes(b"\n".join(lines))
+    with pytest.raises(UnloaderError, match=r"bad\.mot:%d:1: not a text file \(invalid UTF-8 byte\)" % (row + 1)):
+        read_storage(bad)
