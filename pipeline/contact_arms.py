@@ -207,22 +207,24 @@ def arm_geometry_from_meshes(
     )
 
 
-_SCRATCH = threading.local()  # per thread: id(pin.Model) → (the model, a pin.Data for it)
+_SCRATCH = threading.local()  # per thread: [(a pin.Model, a pin.Data for it)], the oldest first
 
 
 def _scratch_data(kmodel):
     """A ``pin.Data`` of ``kmodel.model`` reused by this thread's calls: a full-body model's takes
     5-35 ms to create, twice a trial. Each use starts with ``forwardKinematics``, which sets the
-    joint placements read after it. The model is held with its data, so its id is not reused."""
+    joint placements read after it. A data serves every equal model (``pin.Model ==``: each trial's
+    load of one model file is its own equal copy). The model is held with its data."""
     cache = getattr(_SCRATCH, "data", None)
     if cache is None:
-        cache = _SCRATCH.data = {}
-    entry = cache.get(id(kmodel.model))
-    if entry is None or entry[0] is not kmodel.model:
-        if len(cache) >= _GEOMETRY_CACHE_SIZE:
-            cache.pop(next(iter(cache)))
-        entry = cache[id(kmodel.model)] = (kmodel.model, kmodel.model.createData())
-    return entry[1]
+        cache = _SCRATCH.data = []
+    for held, data in cache:
+        if held is kmodel.model or held == kmodel.model:
+            return data
+    if len(cache) >= _GEOMETRY_CACHE_SIZE:
+        cache.pop(0)
+    cache.append((kmodel.model, kmodel.model.createData()))
+    return cache[-1][1]
 
 
 def _knee_placements(kmodel, femur_joint: int, tibia_joint: int) -> tuple[np.ndarray, np.ndarray]:

@@ -387,22 +387,24 @@ def leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], del
     coordinate). Senses default to +1 where the motion says nothing (a coordinate that moves
     neither body).
 
-    Found once per model object and arguments (the senses are the model's; a batch worker's
-    loaded models are kept per process): four forward-kinematics sweeps of a full-body model
-    otherwise repeated on every trial.
+    Found once per model and arguments (the senses are the model's; a batch worker's loaded
+    models are kept per process and each trial gets an equal copy,
+    :func:`pipeline.control.plant.same_model`): four forward-kinematics sweeps of a full-body
+    model otherwise repeated on every trial.
     """
-    key = (id(kmodel), side, tuple(columns.items()), float(delta_rad))
-    kept = _SENSES.get(key)
-    if kept is not None and kept[0] is kmodel:
-        return dict(kept[1])
+    from pipeline.control.plant import same_model
+
+    key = (side, tuple(columns.items()), float(delta_rad))
+    for known, known_key, senses in _SENSES:
+        if known_key == key and same_model(known, kmodel):  # each trial's load of a model file is an equal copy
+            return dict(senses)
     senses = _leg_coordinate_senses(kmodel, side, columns, delta_rad)
-    if len(_SENSES) >= 16:
-        _SENSES.pop(next(iter(_SENSES)))
-    _SENSES[key] = (kmodel, dict(senses))  # the model held: its id is not reused meanwhile
+    _SENSES.insert(0, (kmodel, key, dict(senses)))
+    del _SENSES[16:]
     return senses
 
 
-_SENSES: dict = {}  # per process: (id(model), side, columns, δ) → (the model, its senses)
+_SENSES: list = []  # per process: (the model, (side, columns, δ), its senses), the newest first
 
 
 def _leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], delta_rad: float) -> dict[str, float]:

@@ -139,11 +139,11 @@ def inertia_from_knee_model(kmodel) -> BraceInertia:
     >>> I.mass > 5 and 0.1 < I.com_height < 0.4
     True
 
-    The last few models' are remembered (by identity: a loaded model is not changed afterwards),
-    so that the trials of one subject's model take it once.
+    The last few models' are remembered (:func:`same_model`: each trial's load of one model file
+    is its own copy, equal to the others), so that the trials of one subject's model take it once.
     """
     for known, inertia in list(_INERTIA):
-        if known is kmodel:
+        if same_model(known, kmodel):
             return inertia
     inertia = _inertia_from_knee_model(kmodel)
     _INERTIA.insert(0, (kmodel, inertia))
@@ -152,6 +152,26 @@ def inertia_from_knee_model(kmodel) -> BraceInertia:
 
 
 _INERTIA: list = []  # (model, its BraceInertia), the newest first
+
+
+def same_model(a, b) -> bool:
+    """True when two loaded models (:class:`pipeline.model.loader.KneeBraceModel`) are the same
+    object or copies of one load with equal Pinocchio models.
+
+    ``load_model`` gives every call its own copy (a new ``pin.Model``, the sidecar, knees, names
+    and defaults shared): a batch worker's trials of one model file get equal copies. Equal means
+    the shared parts are the same objects, the brace settings and defaults equal, and the
+    Pinocchio models equal field by field (``pin.Model ==``, a few microseconds): kinematics,
+    inertias, frames, limits and gravity. A copy changed by its caller is not the same model.
+    """
+    if a is b:
+        return True
+    try:
+        return (a.sidecar is b.sidecar and a.knee is b.knee and a.knees is b.knees and a.brace == b.brace
+                and list(a.coordinate_names) == list(b.coordinate_names)
+                and np.array_equal(a.defaults, b.defaults) and a.model == b.model)
+    except AttributeError:  # not a loaded model: only itself is the same
+        return False
 
 
 def _inertia_from_knee_model(kmodel) -> BraceInertia:
@@ -206,7 +226,7 @@ def scratch_data(kmodel) -> pin.Data:
     """A ``pin.Data`` of ``kmodel`` for this thread, reused from call to call (creating one for a large
     model costs milliseconds); every function here overwrites what it reads (forward kinematics first)."""
     kept = getattr(_SCRATCH, "kept", None)
-    if kept is None or kept[0] is not kmodel:
+    if kept is None or not (kept[0] is kmodel or kept[0].model == kmodel.model):  # equal models: same structure
         kept = _SCRATCH.kept = (kmodel, kmodel.data())
     return kept[1]
 

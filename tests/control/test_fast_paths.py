@@ -254,3 +254,35 @@ def test_the_models_inertia_and_scratch_data_reused_give_the_fresh_numbers():
         pin.forwardKinematics(kmodel.model, data, q[k], v[k])
         fresh[k] = pin.getFrameVelocity(kmodel.model, data, frame, pin.ReferenceFrame.LOCAL).angular
     assert np.array_equal(reused, fresh) and np.ptp(fresh) > 0.1
+
+
+def test_a_second_load_of_a_model_reuses_its_inertia_senses_and_scratch_data(monkeypatch):
+    """Each trial of a batch worker loads its model anew: an equal copy (same file, same options) finds
+    the inertia, the leg senses and the scratch data kept for the first; a copy whose Pinocchio model
+    was changed (its gravity) does not."""
+    from pipeline import contact_arms, knee_compression
+    from pipeline.control import plant
+    from pipeline.model import load_model
+
+    first, second = load_model("subject01", geometry=False), load_model("subject01", geometry=False)
+    assert first is not second and first.model is not second.model and plant.same_model(first, second)
+    plant._INERTIA.clear()
+    kept = plant.inertia_from_knee_model(first)
+    assert plant.inertia_from_knee_model(second) is kept and kept == plant._inertia_from_knee_model(second)
+    assert plant.scratch_data(first) is plant.scratch_data(second)
+    assert contact_arms._scratch_data(first) is contact_arms._scratch_data(second)
+    columns = {"hip_flex": "hip_flexion_r_moment", "hip_add": "hip_adduction_r_moment", "ankle_dorsi": "ankle_angle_r_moment"}
+    senses = knee_compression.leg_coordinate_senses(first, "r", columns)
+    with monkeypatch.context() as m:
+        m.setattr(knee_compression, "_leg_coordinate_senses", lambda *a: pytest.fail("computed again"))
+        assert knee_compression.leg_coordinate_senses(second, "r", columns) == senses
+
+    changed = load_model("subject01", geometry=False)
+    changed.model.gravity.linear = np.array([0.0, 0.0, -9.81])
+    assert not plant.same_model(first, changed) and not plant.same_model(first, object())
+    assert plant.inertia_from_knee_model(changed) is not kept
+    assert contact_arms._scratch_data(changed) is not contact_arms._scratch_data(first)
+    calls = []
+    monkeypatch.setattr(knee_compression, "_leg_coordinate_senses", lambda *a: calls.append(a[1]) or {})
+    knee_compression.leg_coordinate_senses(changed, "r", columns)
+    assert calls == ["r"]
