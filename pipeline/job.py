@@ -495,15 +495,14 @@ def _check_loads_on_their_feet(spec: TrialSpec, kmodel, trial, dynamics) -> None
     it carries load (median horizontal distance over the frames above 50 N > :data:`FOOT_REACH_M`):
     a force plate assigned to the other foot (a copy-paste slip in the ExternalLoads file) runs, but
     loads the wrong leg. Ground-expressed points only."""
-    from pipeline.model.kinematics import body_origins
-
     loads = [load for load in trial.external_loads if load.point_expressed_in == "ground" and load.body in kmodel.body_names]
     if not loads:
         return
     t = np.asarray(dynamics.time, dtype=float)
     every = max(1, t.size // FOOT_CHECK_FRAMES)  # a median needs no more: the body poses of a long trial stay cheap
     t, q = t[::every], np.asarray(dynamics.q)[::every]
-    origins, names = body_origins(kmodel, q)
+    names = list(dict.fromkeys(load.body for load in loads))
+    origins = body_origins_of(kmodel, q, names)
     for load in loads:
         force = np.linalg.norm(np.asarray(load.force, dtype=float), axis=1)
         loaded = np.interp(t, load.time, force) > 50.0
@@ -515,6 +514,27 @@ def _check_loads_on_their_feet(spec: TrialSpec, kmodel, trial, dynamics) -> None
         if reach > FOOT_REACH_M:
             log.warning("%s: ExternalForce %r acts %.2f m (median, while loaded) from %s, the body it is applied to: is it "
                         "the other foot's force plate?", spec.external_loads, load.name, reach, load.body)
+
+
+def body_origins_of(kmodel, coords, bodies: list[str]) -> np.ndarray:
+    """(N, len(bodies), 3) m: the origins in ground of the OpenSim ``bodies`` for each frame of ``coords``.
+
+    The numbers of :func:`pipeline.model.kinematics.body_origins` for those bodies alone (the same
+    Pinocchio operations: forward kinematics, then each body frame's oMi[parent] · placement),
+    on the thread's scratch data instead of a new one, without every other body's pose."""
+    import pinocchio as pin
+
+    from pipeline.control.plant import scratch_data
+
+    q, _, _ = kmodel.configuration(coords)
+    frames = [kmodel.body_frame(name) for name in bodies]
+    model, data = kmodel.model, scratch_data(kmodel)
+    out = np.empty((q.shape[0], len(frames), 3))
+    for k in range(q.shape[0]):
+        pin.forwardKinematics(model, data, q[k])
+        for b, frame in enumerate(frames):
+            out[k, b] = pin.updateFramePlacement(model, data, frame).translation
+    return out
 
 
 ID_DISAGREEMENT = 0.10  # RMS difference / peak of the braced knee's flexion moment that earns a warning
