@@ -350,35 +350,43 @@ def knee_torque(kc, s, f_total, moment0, tol: float = 1e-13, iterations: int = 6
 
 
 def _bisect_settle_loop(dm, dl, F, K1, K2, law_n, h_m, h_l, iterations, out):
-    """Per element the bisection of :func:`pipeline.load_shift.settle` (same bracket, same halvings).
+    """The bisection of :func:`pipeline.load_shift.settle` on every element (same bracket, same halvings).
 
-    A bracket that has collapsed to one float, or whose midpoint rounds to the end it would
-    replace (two adjacent floats: the same midpoint, the same comparison, on every halving
-    left), cannot change any more: the loop stops there, with the value the remaining halvings
-    would have returned (about 55 halvings instead of all 80 on the shipped trials).
+    The elements are halved side by side, each halving a pass over all of them (``lo``, ``hi``
+    arrays), as the numpy path does: every element takes all ``iterations`` halvings (a bracket
+    at its fixed point stays there), and the pass has no branch the processor cannot turn into
+    vector selects, so it runs several elements per instruction (about 3× the element-by-element
+    loop that stopped each at its fixed point, with the same values: tests/control/test_compiled.py).
     """
+    n = dm.shape[0]
     inv_n = 1.0 / law_n
-    for i in range(dm.shape[0]):
+    lo, hi = np.empty(n), np.empty(n)
+    for i in range(n):
         f = F[i]
-        if not f > 0.0:  # no load, no settling: the halvings would not change the 0 returned
-            out[i] = 0.0
-            continue
-        lo = -max(dm[i], dl[i])
-        hi = lo + abs(dm[i] - dl[i]) + 2.0 * (h_m + h_l) + (f / K2) ** inv_n + (f / K1) ** inv_n
+        start = -max(dm[i], dl[i])
+        lo[i] = start
+        hi[i] = start + abs(dm[i] - dl[i]) + 2.0 * (h_m + h_l) + (f / K2) ** inv_n + (f / K1) ** inv_n
+    if law_n == 1.5:  # _force written out (x^1.5 as x·√x), so that the pass vectorises
         for _ in range(iterations):
-            mid = 0.5 * (lo + hi)
-            total = _force(dm[i] + mid, K1, K2, law_n, h_m) + _force(dl[i] + mid, K1, K2, law_n, h_l)
-            if total < f:
-                if mid == lo:  # a fixed point
-                    break
-                lo = mid
-            else:
-                if mid == hi:
-                    break
-                hi = mid
-            if lo == hi:
-                break
-        out[i] = 0.5 * (lo + hi)
+            for i in range(n):
+                mid = 0.5 * (lo[i] + hi[i])
+                x = dm[i] + mid
+                c, b = min(max(x, 0.0), h_m), max(x - h_m, 0.0)
+                total = K1 * c * math.sqrt(c) + K2 * b * math.sqrt(b)
+                x = dl[i] + mid
+                c, b = min(max(x, 0.0), h_l), max(x - h_l, 0.0)
+                below = total + (K1 * c * math.sqrt(c) + K2 * b * math.sqrt(b)) < F[i]
+                lo[i] = mid if below else lo[i]
+                hi[i] = hi[i] if below else mid
+    else:
+        for _ in range(iterations):
+            for i in range(n):
+                mid = 0.5 * (lo[i] + hi[i])
+                below = _force(dm[i] + mid, K1, K2, law_n, h_m) + _force(dl[i] + mid, K1, K2, law_n, h_l) < F[i]
+                lo[i] = mid if below else lo[i]
+                hi[i] = hi[i] if below else mid
+    for i in range(n):  # no load, no settling
+        out[i] = 0.5 * (lo[i] + hi[i]) if F[i] > 0.0 else 0.0
 
 
 def bisect_settle(d_m, d_l, F, K1: float, K2: float, law_n: float, h_m: float, h_l: float, iterations: int) -> np.ndarray:

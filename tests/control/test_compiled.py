@@ -129,9 +129,9 @@ def _every_halving(dm, dl, f, K1, K2, law_n, h_m, h_l, iterations):
 
 
 @pytest.mark.parametrize("law_n", [1.5, 2.0])
-def test_bisection_stopped_at_its_fixed_point_equals_every_halving(law_n):
-    """The compiled settling stops where the bracket is two adjacent floats (the midpoint rounds to
-    an end, nothing changes any more): the same u to the bit as running all 80 halvings."""
+def test_bisection_side_by_side_equals_every_halving_element_by_element(law_n):
+    """The compiled settling halves every element's bracket in one pass per halving (vectorised): the
+    same u to the bit as all 80 halvings of each element alone, loads of zero, tiny and huge included."""
     from pipeline.contact import ContactConfig
 
     cfg = ContactConfig()
