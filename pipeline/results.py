@@ -105,6 +105,11 @@ class _Writer:
     (``tests/results/test_fast_writer.py`` compares them with h5py's own high-level writer).
     What is not one of the common cases below (a non-ASCII name, a string dataset, a
     compressed array, an unusual scalar type) goes through the high-level API as before.
+
+    Datasets are handed on as their low-level ids (no high-level wrapper: only their attributes
+    follow). Every node is new, so an attribute can only exist already when this writer wrote
+    that name to it before: each node's written names are kept (``seen``, one set per node),
+    and HDF5 is asked (and the old attribute deleted, as ``attrs[...] =`` does) only for those.
     """
 
     def __init__(self) -> None:
@@ -121,36 +126,46 @@ class _Writer:
         self.dcpl.set_obj_track_times(False)
         self.dcpl.set_attr_creation_order(0)
         self.types: dict[Any, tuple] = {}  # numpy dtype → (file type, memory type)
+        self.string = self._types(np.array("", dtype=_STRING).dtype)
+        self.spaces: dict[tuple, Any] = {}  # shape → its simple dataspace (H5Dcreate copies it)
+        self.names: dict[str, bytes | None] = {}  # name → its ASCII bytes (None: not ASCII)
 
     def _types(self, dtype: np.dtype) -> tuple:
-        key = (dtype, h5py.check_string_dtype(dtype))  # a vlen str dtype equals dtype(object)
+        key = (dtype, h5py.check_string_dtype(dtype) if dtype.kind == "O" else None)  # a vlen str dtype equals dtype(object)
         if key not in self.types:
             self.types[key] = (h5py.h5t.py_create(dtype, logical=True), h5py.h5t.py_create(dtype))
         return self.types[key]
 
-    @staticmethod
-    def _ascii(name: str) -> bytes | None:
-        try:
-            return name.encode("ascii")
-        except UnicodeEncodeError:
-            return None
+    def _ascii(self, name: str) -> bytes | None:
+        if name not in self.names:
+            try:
+                self.names[name] = name.encode("ascii")
+            except UnicodeEncodeError:
+                self.names[name] = None
+        return self.names[name]
 
-    def attribute(self, node: h5py.HLObject, name: str, value: Any) -> None:
-        """``node.attrs[name] = value`` (a str, bool, int, float or numpy scalar)."""
+    def attribute(self, node, name: str, value: Any, seen: set) -> None:
+        """``node.attrs[name] = value`` (a str, bool, int, float or numpy scalar); ``node`` a group or
+        a dataset (high-level, or a dataset's low-level id); ``seen`` the names written to it so far."""
         key = self._ascii(name)
-        if type(value) is str:
-            data = np.array(value, dtype=_STRING)
-        elif type(value) in (bool, int, float) or isinstance(value, np.generic):
+        kind = type(value)
+        types = None
+        if kind is str:
+            data, types = np.array(value, dtype=_STRING), self.string
+        elif kind is float or kind is int or kind is bool or isinstance(value, np.generic):
             data = np.asarray(value)
         else:
             key = None
         if key is None or data.dtype.kind not in "fiubO":
-            node.attrs[name] = value
+            (h5py.Dataset(node) if isinstance(node, h5py.h5d.DatasetID) else node).attrs[name] = value
+            seen.add(name)
             return
-        file_type, memory_type = self._types(data.dtype)
-        if self.h5a.exists(node.id, key):
-            self.h5a.delete(node.id, key)
-        attr = self.h5a.create(node.id, key, file_type, self.scalar)
+        file_type, memory_type = types or self._types(data.dtype)
+        target = node if isinstance(node, h5py.h5d.DatasetID) else node.id
+        if name in seen and self.h5a.exists(target, key):
+            self.h5a.delete(target, key)
+        seen.add(name)
+        attr = self.h5a.create(target, key, file_type, self.scalar)
         try:
             attr.write(data, mtype=memory_type)
         finally:
@@ -163,49 +178,56 @@ class _Writer:
             return parent.create_group(name)
         return h5py.Group(self.h5g.create(parent.id, key, lcpl=self.lcpl, gcpl=self.gcpl))
 
-    def dataset(self, parent: h5py.Group, name: str, value: np.ndarray, **options) -> h5py.Dataset:
-        """``parent.create_dataset(name, data=value, **options)``."""
+    def dataset(self, parent: h5py.Group, name: str, value: np.ndarray, **options):
+        """``parent.create_dataset(name, data=value, **options)``: the low-level id (or, through the
+        high-level API, the dataset)."""
         key = self._ascii(name)
         if options or key is None or "/" in name or value.dtype.kind not in "fiub" or value.dtype.hasobject:
             return parent.create_dataset(name, data=value, **options)
         data = np.asarray(value, order="C")
-        space = self.scalar if data.ndim == 0 else self.h5s.create_simple(data.shape)
+        if data.ndim == 0:
+            space = self.scalar
+        else:
+            space = self.spaces.get(data.shape)
+            if space is None:
+                space = self.spaces[data.shape] = self.h5s.create_simple(data.shape)
         dataset = self.h5d.create(parent.id, key, self._types(data.dtype)[0], space, dcpl=self.dcpl)
         dataset.write(self.h5s.ALL, self.h5s.ALL, data)
-        return h5py.Dataset(dataset)
+        return dataset
 
 
-def _write_value(writer: _Writer, group: h5py.Group, name: str, value: Any, meta: typing.Mapping) -> None:
+def _write_value(writer: _Writer, group: h5py.Group, name: str, value: Any, meta: typing.Mapping, seen: set) -> None:
+    """``value`` as ``group``'s item ``name``; ``seen``: the attribute names written to ``group`` so far."""
     if value is None:
-        writer.attribute(group, name, _NONE)
+        writer.attribute(group, name, _NONE, seen)
     elif dataclasses.is_dataclass(value):
         _write_dataclass(writer, writer.group(group, name), value)
     elif isinstance(value, dict):
-        sub = writer.group(group, name)
-        writer.attribute(sub, "__kind__", "dict")
+        sub, names = writer.group(group, name), set()
+        writer.attribute(sub, "__kind__", "dict", names)
         for key, item in value.items():
-            _write_value(writer, sub, str(key), item, {})
+            _write_value(writer, sub, str(key), item, {}, names)
     elif isinstance(value, np.ndarray):
-        dataset = writer.dataset(group, name, value, **_compression(value))
+        dataset, names = writer.dataset(group, name, value, **_compression(value)), set()
         if "unit" in meta:  # a declared quantity: "" is dimensionless, stored as "1"
-            writer.attribute(dataset, "units", meta["unit"] or "1")
+            writer.attribute(dataset, "units", meta["unit"] or "1", names)
         if meta.get("frame"):
-            writer.attribute(dataset, "frame", meta["frame"])
+            writer.attribute(dataset, "frame", meta["frame"], names)
     elif isinstance(value, (list, tuple)) and value and all(dataclasses.is_dataclass(v) for v in value):
         sub = writer.group(group, name)
-        writer.attribute(sub, "__kind__", "list")
+        writer.attribute(sub, "__kind__", "list", set())
         for index, item in enumerate(value):
             _write_dataclass(writer, writer.group(sub, str(index)), item)
     elif isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value):
         dataset = group.create_dataset(name, data=np.array(value, dtype=object), dtype=_STRING)
-        writer.attribute(dataset, "__kind__", type(value).__name__)
+        writer.attribute(dataset, "__kind__", type(value).__name__, set())
     elif isinstance(value, (list, tuple)):
         dataset = writer.dataset(group, name, np.asarray(value))
-        writer.attribute(dataset, "__kind__", type(value).__name__)
+        writer.attribute(dataset, "__kind__", type(value).__name__, set())
     elif isinstance(value, Path):
-        writer.attribute(group, name, str(value))
+        writer.attribute(group, name, str(value), seen)
     elif isinstance(value, (bool, int, float, str, np.generic)):
-        writer.attribute(group, name, value)
+        writer.attribute(group, name, value, seen)
     else:
         raise TypeError(f"cannot store {name}={value!r} of type {type(value).__name__} in HDF5")
 
@@ -215,19 +237,20 @@ def _write_dataclass(writer: _Writer, group: h5py.Group, instance: Any) -> None:
     as one JSON attribute each (``__docs__``, ``__units__``: {field: text}, see :func:`field_metadata`)."""
     import json
 
-    writer.attribute(group, "__class__", f"{type(instance).__module__}.{type(instance).__qualname__}")
+    seen: set = set()
+    writer.attribute(group, "__class__", f"{type(instance).__module__}.{type(instance).__qualname__}", seen)
     docs, units = {}, {}
     for f in dataclasses.fields(instance):
         value = getattr(instance, f.name)
-        _write_value(writer, group, f.name, value, f.metadata)
+        _write_value(writer, group, f.name, value, f.metadata, seen)
         if f.metadata.get("doc") and isinstance(value, np.ndarray):
             docs[f.name] = f.metadata["doc"]
         if f.metadata.get("unit") and isinstance(value, (bool, int, float, str, np.generic)):
             units[f.name] = f.metadata["unit"]
     if docs:
-        writer.attribute(group, "__docs__", json.dumps(docs, ensure_ascii=False))
+        writer.attribute(group, "__docs__", json.dumps(docs, ensure_ascii=False), seen)
     if units:
-        writer.attribute(group, "__units__", json.dumps(units, ensure_ascii=False))
+        writer.attribute(group, "__units__", json.dumps(units, ensure_ascii=False), seen)
 
 
 def field_metadata(group: h5py.Group, name: str) -> dict[str, str]:
@@ -341,18 +364,18 @@ def results_image(
 
 
 def _write_provenance(writer: _Writer, h5: h5py.File, *, trial: str, config_toml: str, inputs: dict, extra: dict) -> None:
-    group = writer.group(h5, "provenance")
-    writer.attribute(group, "package_version", __version__)
-    writer.attribute(group, "created_utc", _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
-    writer.attribute(group, "trial", trial)
+    group, seen = writer.group(h5, "provenance"), set()
+    writer.attribute(group, "package_version", __version__, seen)
+    writer.attribute(group, "created_utc", _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"), seen)
+    writer.attribute(group, "trial", trial, seen)
     group.create_dataset("config_toml", data=config_toml, dtype=_STRING)
     files = writer.group(group, "inputs")
     for role, file in inputs.items():
-        entry = writer.group(files, role)
-        writer.attribute(entry, "path", str(Path(file).resolve()))
-        writer.attribute(entry, "sha256", sha256(file))
+        entry, names = writer.group(files, role), set()
+        writer.attribute(entry, "path", str(Path(file).resolve()), names)
+        writer.attribute(entry, "sha256", sha256(file), names)
     for key, value in extra.items():
-        _write_value(writer, group, key, value, {})
+        _write_value(writer, group, key, value, {}, seen)
 
 
 def read_stage(path: str | Path, stage: str, cls: type) -> Any:
