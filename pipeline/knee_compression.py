@@ -534,8 +534,14 @@ def _read_couplers(path: Path) -> list[Coupler]:
 
     from pipeline.model.coupling import function_from_xml
 
+    data = path.read_bytes()
+    if b"CoordinateCouplerConstraint" not in data:  # no such element can be in the file: nothing to parse
+        return []
+    elements = _coupler_elements(data)
+    if elements is None:
+        elements = ET.parse(path).getroot().iter("CoordinateCouplerConstraint")
     couplers = []
-    for element in ET.parse(path).getroot().iter("CoordinateCouplerConstraint"):
+    for element in elements:
         if (element.findtext("isEnforced") or "true").strip().lower() in ("false", "0"):
             continue
         independent = (element.findtext("independent_coordinate_names") or "").split()
@@ -547,6 +553,35 @@ def _read_couplers(path: Path) -> list[Coupler]:
         function = function_from_xml(list(holder)[0], file=path)
         couplers.append(Coupler(dependent, independent[0], _Scaled(function, scale)))
     return couplers
+
+
+_COUPLER_ELEMENT = re.compile(rb"<CoordinateCouplerConstraint(?:\s[^>]*?)?(?:/>|>.*?</CoordinateCouplerConstraint\s*>)", re.DOTALL)
+_COMMENT = re.compile(rb"<!--.*?-->", re.DOTALL)
+
+
+def _coupler_elements(data: bytes) -> list | None:
+    """The ``CoordinateCouplerConstraint`` elements of an ``.osim``'s bytes, each parsed alone; None where
+    that is not safe (the whole file is parsed then).
+
+    A full-body model is ~1 MB of XML around two small constraints (30 ms to parse whole). With its
+    comments taken out (the property docs OpenSim writes), every ``<CoordinateCouplerConstraint``
+    left is an element's start (in XML a ``<`` is markup outside comments, CDATA and processing
+    instructions), so the elements are found by their tags and parsed one by one: the same elements,
+    in document order. A file with CDATA sections, a DOCTYPE (entities) or an encoding other than
+    UTF-8 is left to the full parser, as is an element that does not parse alone.
+    """
+    import xml.etree.ElementTree as ET
+
+    lowered = data.lower()
+    head = lowered[:200]
+    if b"<![cdata[" in lowered or b"<!doctype" in lowered or b"<?" in data[2:]:  # the declaration aside, at 0
+        return None
+    if b"encoding=" in head and not re.search(rb"encoding=[\"']utf-?8[\"']", head):
+        return None
+    try:
+        return [ET.fromstring(block) for block in _COUPLER_ELEMENT.findall(_COMMENT.sub(b"", data))]
+    except ET.ParseError:
+        return None
 
 
 @dataclass(frozen=True)

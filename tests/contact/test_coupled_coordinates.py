@@ -135,3 +135,51 @@ def test_couplers_parsed_once_per_model_file_version(tmp_path, monkeypatch):
         m.setattr(knee_compression, "_read_couplers", lambda path: calls.append(path) or [])
         coupler_constraints(model)
     assert calls  # read again: the file changed less than 2 s ago, so it was not remembered
+
+
+def _full_parse_couplers(path, monkeypatch):
+    from pipeline import knee_compression
+
+    with monkeypatch.context() as m:
+        m.setattr(knee_compression, "_coupler_elements", lambda data: None)  # the whole file through ElementTree
+        return knee_compression._read_couplers(path)
+
+
+def test_couplers_found_by_their_tags_equal_the_whole_files_parse(tmp_path, monkeypatch):
+    """The couplers read from the constraint elements alone (comments taken out) are those of parsing the
+    whole .osim, on every shipped OpenSim model; a commented-out, a disabled and a self-closing coupler,
+    and a file the fast path leaves to the full parser (CDATA), give the same as the full parse too."""
+    import re
+
+    from pipeline import knee_compression
+
+    models = sorted(data_dir("datasets").rglob("*.osim"))
+    assert len(models) >= 5
+    found = 0
+    for model in models:
+        fast = knee_compression._read_couplers(model)
+        assert fast == _full_parse_couplers(model, monkeypatch), model
+        found += len(fast)
+    assert found >= 4  # rajagopal_walk and walk_armless: both knees' patellae
+
+    text = (data_dir("datasets") / "rajagopal_walk/subject_walk_scaled.osim").read_text()
+    start = text.index("<CoordinateCouplerConstraint")
+    end = text.index("</CoordinateCouplerConstraint>") + len("</CoordinateCouplerConstraint>")
+    element = text[start:end]
+    variants = {
+        "commented": text[:start] + "<!-- " + re.sub(r"<!--.*?-->", "", element, flags=re.S) + " -->" + text[end:],
+        "disabled": text[:start] + element.replace("<isEnforced>true", "<isEnforced>false") + text[end:],
+        "self_closing": text[:start] + '<CoordinateCouplerConstraint name="empty"/>' + element + text[end:],
+        "cdata": text.replace("<Model ", "<Model><![CDATA[ <CoordinateCouplerConstraint> ]]></Model><Model ", 1),
+    }
+    counts = {}
+    for name, variant in variants.items():
+        path = tmp_path / f"{name}.osim"
+        path.write_text(variant)
+        fast = knee_compression._read_couplers(path)
+        assert fast == _full_parse_couplers(path, monkeypatch), name
+        counts[name] = len(fast)
+    assert knee_compression._coupler_elements(variants["cdata"].encode()) is None
+    whole = len(knee_compression._read_couplers(data_dir("datasets") / "rajagopal_walk/subject_walk_scaled.osim"))
+    assert counts["commented"] == whole - 1 and counts["self_closing"] == whole
+    assert counts["disabled"] == whole - ("<isEnforced>true" in element)
