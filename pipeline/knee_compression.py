@@ -409,8 +409,6 @@ _SENSES: list = []  # per process: (the model, (side, columns, δ), its senses),
 
 def _leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], delta_rad: float) -> dict[str, float]:
     """:func:`leg_coordinate_senses` computed."""
-    from pipeline.model.kinematics import body_poses
-
     names = list(kmodel.coordinate_names)
     knee = kmodel.knees.get(side) if getattr(kmodel, "knees", None) else None
     tibia = getattr(knee, "tibia_body", None) or f"tibia_{side}"
@@ -437,6 +435,28 @@ def _leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], de
             change = 0.0
         senses[key] = -1.0 if change < 0 else 1.0
     return senses
+
+
+def body_poses(kmodel, coords) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """:func:`pipeline.model.kinematics.body_poses` (origins (N, B, 3) m, rotations (N, B, 3, 3), names) on
+    the thread's scratch ``pin.Data`` instead of a new one (7 ms for a full-body model): the same
+    Pinocchio calls, the same numbers."""
+    import pinocchio as pin
+
+    from pipeline.control.plant import scratch_data
+
+    q, _, _ = kmodel.configuration(coords)
+    names = kmodel.body_names
+    frames = [kmodel.body_frame(n) for n in names]
+    model, data = kmodel.model, scratch_data(kmodel)
+    origins = np.zeros((q.shape[0], len(names), 3))
+    rotations = np.zeros((q.shape[0], len(names), 3, 3))
+    for k in range(q.shape[0]):
+        pin.framesForwardKinematics(model, data, q[k])
+        for b, fid in enumerate(frames):
+            origins[k, b] = data.oMf[fid].translation
+            rotations[k, b] = data.oMf[fid].rotation
+    return origins, rotations, names
 
 
 def compression_from_dynamics(

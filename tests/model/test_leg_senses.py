@@ -96,3 +96,18 @@ def test_senses_found_once_per_model(monkeypatch):
     monkeypatch.setattr(knee_compression, "_leg_coordinate_senses", lambda *a: calls.append(a[1]) or {})
     leg_coordinate_senses(kmodel, "r", leg_moment_columns(dynamics, "r"))
     assert calls == ["r"]
+
+
+def test_body_poses_on_the_scratch_data_are_the_kinematics_ones():
+    """The senses' forward kinematics run on the thread's scratch data: the numbers of
+    pipeline.model.kinematics.body_poses, which makes a new pin.Data per call."""
+    from pipeline import knee_compression
+    from pipeline.model import load_model
+    from pipeline.model.kinematics import body_poses
+
+    kmodel = load_model("lenhart2015", geometry=False)
+    rng = np.random.default_rng(2)
+    for coords in (np.asarray(kmodel.defaults, dtype=float)[None, :],
+                   kmodel.defaults[None, :] + rng.normal(0.0, 0.1, (3, len(kmodel.coordinate_names)))):
+        mine, theirs = knee_compression.body_poses(kmodel, coords), body_poses(kmodel, coords)
+        assert np.array_equal(mine[0], theirs[0]) and np.array_equal(mine[1], theirs[1]) and mine[2] == theirs[2]
