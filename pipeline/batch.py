@@ -205,8 +205,9 @@ def run_batch(
         results = list(done)
         try:
             if todo:
-                with Executor(jobs, scheduler, executor, len(todo)) as pool:
-                    _run_all(pool, todo, config, out_dir, results, progress)
+                chosen = Executor(jobs, scheduler, executor, len(todo))
+                with chosen as pool:
+                    _run_all(pool, todo, config, out_dir, results, progress, chosen.local_workers)
         except KeyboardInterrupt:
             remove_stale_partials(out_dir)  # the stopped workers' unfinished files
             results += _written_meanwhile(todo, results, config, out_dir)
@@ -254,20 +255,85 @@ def longest_first(specs: list[TrialSpec]) -> list[TrialSpec]:
     return sorted(specs, key=size, reverse=True)
 
 
-def _run_all(pool: cf.Executor, todo, config, out_dir, results: list, progress: bool) -> None:
-    """Submit every trial (longest first), append each summary to ``results`` as it completes, show progress."""
+class ModelQueue:
+    """The trials still to run, handed out longest first with an affinity to models.
+
+    A worker that finishes a trial gets the longest remaining trial of the same model (and side),
+    whose loaded model, knee-arm geometry and couplers it already holds; else the longest trial of
+    a model no other worker is running; else the longest of all (it helps with a model at the
+    end). Models are taken in the order of their longest trial (LPT over the models' heads); so
+    with two workers each model is loaded by about one worker instead of by both.
+    """
+
+    def __init__(self, specs: list[TrialSpec]):
+        self.queues: dict[tuple, list[TrialSpec]] = {}  # models in the order of their longest trial
+        for spec in longest_first(specs):
+            self.queues.setdefault(_model_key(spec), []).append(spec)
+        for queue in self.queues.values():
+            queue.reverse()  # each model's longest trial last: popped first
+        self.remaining = len(specs)
+
+    def next(self, after: TrialSpec | None = None, busy: Iterable[tuple] = ()) -> TrialSpec | None:
+        """The trial for a worker that ran ``after`` (None: a new worker) while the others run ``busy`` models."""
+        if not self.remaining:
+            return None
+        key = _model_key(after) if after is not None else None
+        if key not in self.queues:
+            busy = set(busy)
+            key = next((k for k in self.queues if k not in busy), next(iter(self.queues)))
+        queue = self.queues[key]
+        spec = queue.pop()
+        if not queue:
+            del self.queues[key]
+        self.remaining -= 1
+        return spec
+
+
+def _model_key(spec: TrialSpec) -> tuple:
+    return (str(spec.model), spec.side)
+
+
+def _run_all(pool: cf.Executor, todo, config, out_dir, results: list, progress: bool, workers: int | None = None) -> None:
+    """Run every trial, append each summary to ``results`` as it completes, show progress.
+
+    ``workers``: the local pool's processes. Then only as many trials as workers are in the pool
+    at a time, so that the next trial goes to the worker that just became free, chosen by
+    :class:`ModelQueue`. Otherwise (an executor of the caller's, a Dask cluster, which schedule
+    themselves) every trial is submitted at once, longest first.
+    """
     level = min(logging.INFO, logging.getLogger("pipeline").getEffectiveLevel())
-    futures = {pool.submit(_run_one, spec, config, out_dir, level): spec for spec in longest_first(todo)}
-    failed = 0
+    futures: dict = {}
+
+    def submit(spec: TrialSpec) -> cf.Future:
+        future = pool.submit(_run_one, spec, config, out_dir, level)
+        futures[future] = spec
+        return future
+
+    queue = ModelQueue(todo) if workers is not None else None
+    if queue is None:
+        for spec in longest_first(todo):
+            submit(spec)
+    else:
+        for _ in range(min(workers, len(todo))):
+            submit(queue.next(busy=[_model_key(s) for s in futures.values()]))
+    failed, count, pending = 0, 0, set(futures)
     with logging_redirect_tqdm(), tqdm(total=len(todo), unit="trial", disable=not progress, dynamic_ncols=True) as bar:
-        for count, future in enumerate(cf.as_completed(futures), start=1):
-            summary = _outcome(future, futures[future])
-            results.append(summary)
-            if summary.status == "failed":
-                failed += 1
-                log.error("%s/%s failed: %s", summary.subject, summary.trial, summary.error)
-            bar.set_postfix(done=count - failed, failed=failed, remaining=len(todo) - count, refresh=False)
-            bar.update(1)
+        while pending:
+            done, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+            for future in done:
+                spec = futures[future]
+                if queue is not None:  # the free worker's next trial first, then the bookkeeping
+                    following = queue.next(spec, busy=[_model_key(futures[f]) for f in pending])
+                    if following is not None:
+                        pending.add(submit(following))
+                count += 1
+                summary = _outcome(future, spec)
+                results.append(summary)
+                if summary.status == "failed":
+                    failed += 1
+                    log.error("%s/%s failed: %s", summary.subject, summary.trial, summary.error)
+                bar.set_postfix(done=count - failed, failed=failed, remaining=len(todo) - count, refresh=False)
+                bar.update(1)
 
 
 def _outcome(future: cf.Future, spec: TrialSpec) -> TrialSummary:

@@ -113,6 +113,7 @@ class Executor:
         self.jobs, self.scheduler, self.given, self.n_trials = jobs, scheduler, executor, n_trials
         self.client = None
         self.pool = None
+        self.local_workers: int | None = None  # the local pool's processes (None: a given executor or Dask)
 
     def __enter__(self) -> cf.Executor:
         if self.given is not None:
@@ -121,6 +122,7 @@ class Executor:
             return self._dask_executor()
         workers = max(1, min(self.jobs or available_cores(), self.n_trials))
         self.pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(os.getpid(),))
+        self.local_workers = workers
         return self.pool
 
     def _dask_executor(self) -> cf.Executor:

@@ -154,3 +154,40 @@ def test_trials_run_longest_first_and_are_reported_in_cohort_order(tmp_path, coh
         report = batch.run_batch(cohort, config, tmp_path / "out", executor=pool, progress=False)
     assert submitted == [(s.subject, s.trial) for s in batch.longest_first(cohort)]
     assert [(s.subject, s.trial) for s in report.summaries] == [(s.subject, s.trial) for s in cohort]
+
+
+def test_model_queue_keeps_a_worker_on_its_model_longest_first(tmp_path):
+    """A free worker gets the longest remaining trial of the model it ran, else the longest trial of a
+    model no other worker runs, else the longest of all; every trial exactly once."""
+    from pipeline.job import TrialSpec
+
+    def spec(model, name, size):
+        path = tmp_path / f"{model}_{name}.mot"
+        path.write_text("x" * size)
+        return TrialSpec(subject=f"{model}_{name}", trial="walk", kinematics=path, external_loads=path, mass=70.0,
+                         height=1.7, model=model)
+
+    specs = [spec("a", "1", 50), spec("b", "1", 900), spec("a", "2", 400), spec("c", "1", 300), spec("b", "2", 100),
+             spec("c", "2", 20)]
+    queue = batch.ModelQueue(specs)
+    first = queue.next()
+    second = queue.next(busy=[batch._model_key(first)])
+    assert (first.subject, second.subject) == ("b_1", "a_2")  # the longest; then the longest of another model
+    assert queue.next(first, busy=[batch._model_key(second)]).subject == "b_2"  # the same model, though shorter
+    assert queue.next(second, busy=["b"]).subject == "a_1"
+    assert queue.next(second, busy=[batch._model_key(first)]).subject == "c_1"  # a's done: a model nobody runs
+    last = queue.next(first, busy=[("c", "r")])  # b's done, only c is left though another worker runs it
+    assert last.subject == "c_2" and queue.next(first) is None and queue.remaining == 0
+
+
+def test_a_local_pool_runs_every_trial_once_with_model_affinity(tmp_path, cohort_dir, config):
+    """With local workers only as many trials as workers are in the pool: every trial runs once (the
+    cohort's bad file fails alone), the summary keeps the cohort's order."""
+    from pathlib import Path
+
+    cohort = batch.discover_cohort(cohort_dir)
+    report = batch.run_batch(cohort, config, tmp_path / "out", jobs=2, progress=False)
+    assert [(s.subject, s.trial) for s in report.summaries] == [(s.subject, s.trial) for s in cohort]
+    failed = [s.subject for s in report.summaries if s.status == "failed"]
+    assert set(failed) == {"s04"} and len(failed) < len(cohort) - 2
+    assert all(Path(s.result_file).is_file() for s in report.summaries if s.status == "done")
