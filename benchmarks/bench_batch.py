@@ -28,7 +28,9 @@ Measured:
    median (min-max), and the speed-up of the medians against 1 worker; goal ≥ 1.85× for 2.
    Where the serial time goes is printed too: from the batch's start to the first trial's
    start (pool start), after the last trial's end (the cohort summary), and the speed-up of
-   the busy span alone. The batch makes no plots or pages (``unloader batch`` draws the
+   the busy span alone, and the workers' CPU time in all (median; the same work in 1 and 2 workers
+   but for each worker's start and its first trial of each model: what the scaling can lose
+   besides waiting and other load). The batch makes no plots or pages (``unloader batch`` draws the
    cohort plots and page after it, optionally): neither is measured here.
 
 Prints the ratios checked and exits 1 when a goal is missed. Other processes on a shared
@@ -199,9 +201,10 @@ def run_once(specs_file: Path, out: Path, jobs: int) -> dict:
     report = run_batch(specs, config, out, jobs=jobs, progress=False)
     elapsed = time.perf_counter() - started
     statuses = sorted({s.status for s in report.summaries})
-    peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
     first, last = _trial_span(out)
-    return {"jobs": jobs, "trials": len(specs), "elapsed_s": elapsed, "statuses": statuses, "worker_peak_mb": peak_kb / 1024,
+    return {"jobs": jobs, "trials": len(specs), "elapsed_s": elapsed, "statuses": statuses,
+            "worker_peak_mb": children.ru_maxrss / 1024, "worker_cpu_s": children.ru_utime + children.ru_stime,
             "first_start_s": first - began, "last_end_s": last - began}
 
 
@@ -232,7 +235,7 @@ def report_batches(runs: dict) -> tuple[float, list[str]]:
     goes; return the median 2-worker speed-up against 1 worker (nan without both) and the problems."""
     problems = []
     print(f"{'workers':>7} {'wall [s]':>9} {'trials/s (min-max)':>22} {'speed-up':>9} {'to 1st trial':>13} "
-          f"{'after last':>11} {'peak MB/worker':>15}")
+          f"{'after last':>11} {'peak MB/worker':>15} {'workers CPU [s]':>16}")
     rates = {}
     for jobs, rows in runs.items():
         per = [row["trials"] / row["elapsed_s"] for row in rows]
@@ -242,6 +245,7 @@ def report_batches(runs: dict) -> tuple[float, list[str]]:
         after = np.median([row["elapsed_s"] - row["last_end_s"] for row in rows])
         print(f"{jobs:>7} {np.median([r['elapsed_s'] for r in rows]):9.2f} {rates[jobs]:8.2f} ({min(per):.2f}-{max(per):.2f})"
               f"{rates[jobs] / base:>10.2f} {first:12.2f}s {after:10.2f}s {max(r['worker_peak_mb'] for r in rows):15.0f}"
+              f"{np.median([r.get('worker_cpu_s', np.nan) for r in rows]):17.2f}"
               f"   {sorted({s for r in rows for s in r['statuses']})}")
         if any(row["statuses"] != ["done"] for row in rows):
             problems.append(f"{jobs} worker(s): statuses {sorted({s for r in rows for s in r['statuses']})}")
