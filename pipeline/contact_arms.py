@@ -71,7 +71,6 @@ from __future__ import annotations
 
 import logging
 import math
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -207,24 +206,13 @@ def arm_geometry_from_meshes(
     )
 
 
-_SCRATCH = threading.local()  # per thread: [(a pin.Model, a pin.Data for it)], the oldest first
-
-
 def _scratch_data(kmodel):
-    """A ``pin.Data`` of ``kmodel.model`` reused by this thread's calls: a full-body model's takes
-    5-35 ms to create, twice a trial. Each use starts with ``forwardKinematics``, which sets the
-    joint placements read after it. A data serves every equal model (``pin.Model ==``: each trial's
-    load of one model file is its own equal copy). The model is held with its data."""
-    cache = getattr(_SCRATCH, "data", None)
-    if cache is None:
-        cache = _SCRATCH.data = []
-    for held, data in cache:
-        if held is kmodel.model or held == kmodel.model:
-            return data
-    if len(cache) >= _GEOMETRY_CACHE_SIZE:
-        cache.pop(0)
-    cache.append((kmodel.model, kmodel.model.createData()))
-    return cache[-1][1]
+    """A ``pin.Data`` of ``kmodel.model`` reused by this thread's calls (:func:`pipeline.control.plant.scratch_data`):
+    a full-body model's takes 5-35 ms to create, twice a trial. Each use starts with
+    ``forwardKinematics``, which sets the joint placements read after it."""
+    from pipeline.control.plant import scratch_data
+
+    return scratch_data(kmodel)
 
 
 def _knee_placements(kmodel, femur_joint: int, tibia_joint: int) -> tuple[np.ndarray, np.ndarray]:

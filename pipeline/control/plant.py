@@ -219,16 +219,28 @@ def femur_angular_velocity(kmodel, q, v) -> np.ndarray:
     return out
 
 
-_SCRATCH = threading.local()  # per thread: (model, pin.Data) of the last model
+_SCRATCH = threading.local()  # per thread: [(a pin.Model, a pin.Data for it)], the newest first
+_SCRATCH_MODELS = 8  # models whose data a thread keeps
 
 
 def scratch_data(kmodel) -> pin.Data:
     """A ``pin.Data`` of ``kmodel`` for this thread, reused from call to call (creating one for a large
-    model costs milliseconds); every function here overwrites what it reads (forward kinematics first)."""
+    model costs milliseconds); every user of it overwrites what it reads (forward kinematics first).
+    One data serves every equal model (``pin.Model ==``: each trial's load of a model file is its own
+    equal copy); the model is held with its data. Shared by the control stage, the contact arms, the
+    leg senses and the foot check."""
     kept = getattr(_SCRATCH, "kept", None)
-    if kept is None or not (kept[0] is kmodel or kept[0].model == kmodel.model):  # equal models: same structure
-        kept = _SCRATCH.kept = (kmodel, kmodel.data())
-    return kept[1]
+    if kept is None:
+        kept = _SCRATCH.kept = []
+    model = kmodel.model
+    for index, (held, data) in enumerate(kept):
+        if held is model or held == model:
+            if index:
+                kept.insert(0, kept.pop(index))
+            return data
+    kept.insert(0, (model, model.createData()))
+    del kept[_SCRATCH_MODELS:]
+    return kept[0][1]
 
 
 def gyroscopic_rates(omega_femur: np.ndarray, side: str = "r", axes=None) -> tuple[np.ndarray, np.ndarray]:
