@@ -305,7 +305,11 @@ def _run_all(pool: cf.Executor, todo, config, out_dir, results: list, progress: 
     futures: dict = {}
 
     def submit(spec: TrialSpec) -> cf.Future:
-        future = pool.submit(_run_one, spec, config, out_dir, level)
+        try:
+            future = pool.submit(_run_one, spec, config, out_dir, level)
+        except BrokenProcessPool as exc:  # a worker died: the pool takes no more trials, each is that failure
+            future = cf.Future()
+            future.set_exception(exc)
         futures[future] = spec
         return future
 

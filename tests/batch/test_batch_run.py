@@ -112,6 +112,22 @@ def test_a_dead_worker_fails_its_trial_not_the_batch(monkeypatch, tmp_path, coho
     assert "worker process died" in report.summaries[0].error
 
 
+def test_a_dead_worker_fails_the_trials_left_not_the_batch(monkeypatch, tmp_path, cohort_dir, config):
+    """With trials handed to the pool one by one, a worker that dies breaks the pool: the trials not yet
+    handed fail with the same reason instead of the batch raising."""
+    import multiprocessing
+    import os
+
+    if multiprocessing.get_start_method() != "fork":
+        pytest.skip("the patched run_spec reaches the workers only when they are forked")
+    monkeypatch.setattr(batch, "run_spec", lambda spec, config, out_dir: os._exit(3))
+    specs = [s for s in batch.discover_cohort(cohort_dir) if (s.subject, s.trial) in GOOD_TRIALS]
+    assert len(specs) >= 3
+    report = batch.run_batch(specs, config, tmp_path, jobs=1, progress=False)
+    assert [s.status for s in report.summaries] == ["failed"] * len(specs)
+    assert all("worker process died" in s.error for s in report.summaries)
+
+
 def test_bad_cohorts_are_user_errors(cohort_dir, config, tmp_path):
     specs = batch.discover_cohort(cohort_dir)
     with pytest.raises(batch.UnloaderError, match="listed twice"):
