@@ -71,7 +71,6 @@ from __future__ import annotations
 
 import logging
 import math
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -207,22 +206,13 @@ def arm_geometry_from_meshes(
     )
 
 
-_SCRATCH = threading.local()  # per thread: id(pin.Model) → (the model, a pin.Data for it)
-
-
 def _scratch_data(kmodel):
-    """A ``pin.Data`` of ``kmodel.model`` reused by this thread's calls: a full-body model's takes
-    5-35 ms to create, twice a trial. Each use starts with ``forwardKinematics``, which sets the
-    joint placements read after it. The model is held with its data, so its id is not reused."""
-    cache = getattr(_SCRATCH, "data", None)
-    if cache is None:
-        cache = _SCRATCH.data = {}
-    entry = cache.get(id(kmodel.model))
-    if entry is None or entry[0] is not kmodel.model:
-        if len(cache) >= _GEOMETRY_CACHE_SIZE:
-            cache.pop(next(iter(cache)))
-        entry = cache[id(kmodel.model)] = (kmodel.model, kmodel.model.createData())
-    return entry[1]
+    """A ``pin.Data`` of ``kmodel.model`` reused by this thread's calls (:func:`pipeline.control.plant.scratch_data`):
+    a full-body model's takes 5-35 ms to create, twice a trial. Each use starts with
+    ``forwardKinematics``, which sets the joint placements read after it."""
+    from pipeline.control.plant import scratch_data
+
+    return scratch_data(kmodel)
 
 
 def _knee_placements(kmodel, femur_joint: int, tibia_joint: int) -> tuple[np.ndarray, np.ndarray]:

@@ -387,28 +387,28 @@ def leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], del
     coordinate). Senses default to +1 where the motion says nothing (a coordinate that moves
     neither body).
 
-    Found once per model object and arguments (the senses are the model's; a batch worker's
-    loaded models are kept per process): four forward-kinematics sweeps of a full-body model
-    otherwise repeated on every trial.
+    Found once per model and arguments (the senses are the model's; a batch worker's loaded
+    models are kept per process and each trial gets an equal copy,
+    :func:`pipeline.control.plant.same_model`): four forward-kinematics sweeps of a full-body
+    model otherwise repeated on every trial.
     """
-    key = (id(kmodel), side, tuple(columns.items()), float(delta_rad))
-    kept = _SENSES.get(key)
-    if kept is not None and kept[0] is kmodel:
-        return dict(kept[1])
+    from pipeline.control.plant import same_model
+
+    key = (side, tuple(columns.items()), float(delta_rad))
+    for known, known_key, senses in _SENSES:
+        if known_key == key and same_model(known, kmodel):  # each trial's load of a model file is an equal copy
+            return dict(senses)
     senses = _leg_coordinate_senses(kmodel, side, columns, delta_rad)
-    if len(_SENSES) >= 16:
-        _SENSES.pop(next(iter(_SENSES)))
-    _SENSES[key] = (kmodel, dict(senses))  # the model held: its id is not reused meanwhile
+    _SENSES.insert(0, (kmodel, key, dict(senses)))
+    del _SENSES[16:]
     return senses
 
 
-_SENSES: dict = {}  # per process: (id(model), side, columns, δ) → (the model, its senses)
+_SENSES: list = []  # per process: (the model, (side, columns, δ), its senses), the newest first
 
 
 def _leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], delta_rad: float) -> dict[str, float]:
     """:func:`leg_coordinate_senses` computed."""
-    from pipeline.model.kinematics import body_poses
-
     names = list(kmodel.coordinate_names)
     knee = kmodel.knees.get(side) if getattr(kmodel, "knees", None) else None
     tibia = getattr(knee, "tibia_body", None) or f"tibia_{side}"
@@ -435,6 +435,28 @@ def _leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], de
             change = 0.0
         senses[key] = -1.0 if change < 0 else 1.0
     return senses
+
+
+def body_poses(kmodel, coords) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """:func:`pipeline.model.kinematics.body_poses` (origins (N, B, 3) m, rotations (N, B, 3, 3), names) on
+    the thread's scratch ``pin.Data`` instead of a new one (7 ms for a full-body model): the same
+    Pinocchio calls, the same numbers."""
+    import pinocchio as pin
+
+    from pipeline.control.plant import scratch_data
+
+    q, _, _ = kmodel.configuration(coords)
+    names = kmodel.body_names
+    frames = [kmodel.body_frame(n) for n in names]
+    model, data = kmodel.model, scratch_data(kmodel)
+    origins = np.zeros((q.shape[0], len(names), 3))
+    rotations = np.zeros((q.shape[0], len(names), 3, 3))
+    for k in range(q.shape[0]):
+        pin.framesForwardKinematics(model, data, q[k])
+        for b, fid in enumerate(frames):
+            origins[k, b] = data.oMf[fid].translation
+            rotations[k, b] = data.oMf[fid].rotation
+    return origins, rotations, names
 
 
 def compression_from_dynamics(
@@ -532,8 +554,14 @@ def _read_couplers(path: Path) -> list[Coupler]:
 
     from pipeline.model.coupling import function_from_xml
 
+    data = path.read_bytes()
+    if b"CoordinateCouplerConstraint" not in data:  # no such element can be in the file: nothing to parse
+        return []
+    elements = _coupler_elements(data)
+    if elements is None:
+        elements = ET.parse(path).getroot().iter("CoordinateCouplerConstraint")
     couplers = []
-    for element in ET.parse(path).getroot().iter("CoordinateCouplerConstraint"):
+    for element in elements:
         if (element.findtext("isEnforced") or "true").strip().lower() in ("false", "0"):
             continue
         independent = (element.findtext("independent_coordinate_names") or "").split()
@@ -545,6 +573,35 @@ def _read_couplers(path: Path) -> list[Coupler]:
         function = function_from_xml(list(holder)[0], file=path)
         couplers.append(Coupler(dependent, independent[0], _Scaled(function, scale)))
     return couplers
+
+
+_COUPLER_ELEMENT = re.compile(rb"<CoordinateCouplerConstraint(?:\s[^>]*?)?(?:/>|>.*?</CoordinateCouplerConstraint\s*>)", re.DOTALL)
+_COMMENT = re.compile(rb"<!--.*?-->", re.DOTALL)
+
+
+def _coupler_elements(data: bytes) -> list | None:
+    """The ``CoordinateCouplerConstraint`` elements of an ``.osim``'s bytes, each parsed alone; None where
+    that is not safe (the whole file is parsed then).
+
+    A full-body model is ~1 MB of XML around two small constraints (30 ms to parse whole). With its
+    comments taken out (the property docs OpenSim writes), every ``<CoordinateCouplerConstraint``
+    left is an element's start (in XML a ``<`` is markup outside comments, CDATA and processing
+    instructions), so the elements are found by their tags and parsed one by one: the same elements,
+    in document order. A file with CDATA sections, a DOCTYPE (entities) or an encoding other than
+    UTF-8 is left to the full parser, as is an element that does not parse alone.
+    """
+    import xml.etree.ElementTree as ET
+
+    lowered = data.lower()
+    head = lowered[:200]
+    if b"<![cdata[" in lowered or b"<!doctype" in lowered or b"<?" in data[2:]:  # the declaration aside, at 0
+        return None
+    if b"encoding=" in head and not re.search(rb"encoding=[\"']utf-?8[\"']", head):
+        return None
+    try:
+        return [ET.fromstring(block) for block in _COUPLER_ELEMENT.findall(_COMMENT.sub(b"", data))]
+    except ET.ParseError:
+        return None
 
 
 @dataclass(frozen=True)

@@ -139,11 +139,11 @@ def inertia_from_knee_model(kmodel) -> BraceInertia:
     >>> I.mass > 5 and 0.1 < I.com_height < 0.4
     True
 
-    The last few models' are remembered (by identity: a loaded model is not changed afterwards),
-    so that the trials of one subject's model take it once.
+    The last few models' are remembered (:func:`same_model`: each trial's load of one model file
+    is its own copy, equal to the others), so that the trials of one subject's model take it once.
     """
     for known, inertia in list(_INERTIA):
-        if known is kmodel:
+        if same_model(known, kmodel):
             return inertia
     inertia = _inertia_from_knee_model(kmodel)
     _INERTIA.insert(0, (kmodel, inertia))
@@ -152,6 +152,26 @@ def inertia_from_knee_model(kmodel) -> BraceInertia:
 
 
 _INERTIA: list = []  # (model, its BraceInertia), the newest first
+
+
+def same_model(a, b) -> bool:
+    """True when two loaded models (:class:`pipeline.model.loader.KneeBraceModel`) are the same
+    object or copies of one load with equal Pinocchio models.
+
+    ``load_model`` gives every call its own copy (a new ``pin.Model``, the sidecar, knees, names
+    and defaults shared): a batch worker's trials of one model file get equal copies. Equal means
+    the shared parts are the same objects, the brace settings and defaults equal, and the
+    Pinocchio models equal field by field (``pin.Model ==``, a few microseconds): kinematics,
+    inertias, frames, limits and gravity. A copy changed by its caller is not the same model.
+    """
+    if a is b:
+        return True
+    try:
+        return (a.sidecar is b.sidecar and a.knee is b.knee and a.knees is b.knees and a.brace == b.brace
+                and list(a.coordinate_names) == list(b.coordinate_names)
+                and np.array_equal(a.defaults, b.defaults) and a.model == b.model)
+    except AttributeError:  # not a loaded model: only itself is the same
+        return False
 
 
 def _inertia_from_knee_model(kmodel) -> BraceInertia:
@@ -199,16 +219,28 @@ def femur_angular_velocity(kmodel, q, v) -> np.ndarray:
     return out
 
 
-_SCRATCH = threading.local()  # per thread: (model, pin.Data) of the last model
+_SCRATCH = threading.local()  # per thread: [(a pin.Model, a pin.Data for it)], the newest first
+_SCRATCH_MODELS = 8  # models whose data a thread keeps
 
 
 def scratch_data(kmodel) -> pin.Data:
     """A ``pin.Data`` of ``kmodel`` for this thread, reused from call to call (creating one for a large
-    model costs milliseconds); every function here overwrites what it reads (forward kinematics first)."""
+    model costs milliseconds); every user of it overwrites what it reads (forward kinematics first).
+    One data serves every equal model (``pin.Model ==``: each trial's load of a model file is its own
+    equal copy); the model is held with its data. Shared by the control stage, the contact arms, the
+    leg senses and the foot check."""
     kept = getattr(_SCRATCH, "kept", None)
-    if kept is None or kept[0] is not kmodel:
-        kept = _SCRATCH.kept = (kmodel, kmodel.data())
-    return kept[1]
+    if kept is None:
+        kept = _SCRATCH.kept = []
+    model = kmodel.model
+    for index, (held, data) in enumerate(kept):
+        if held is model or held == model:
+            if index:
+                kept.insert(0, kept.pop(index))
+            return data
+    kept.insert(0, (model, model.createData()))
+    del kept[_SCRATCH_MODELS:]
+    return kept[0][1]
 
 
 def gyroscopic_rates(omega_femur: np.ndarray, side: str = "r", axes=None) -> tuple[np.ndarray, np.ndarray]:
