@@ -146,6 +146,20 @@ class TrialSummary:
     axial_source: str = ""  # where F_axial came from: "joint_reaction" (the trial's file) or "estimate" (IK + GRF)
     peak_total_bw: float = float("nan")  # unbraced peak compressive force F_axial
     peak_estimate_bw: float = float("nan")  # the IK + GRF estimate's peak, also when F_axial is a JointReaction's
+    # unbraced first and second peak of stance (BW) and where each falls (% of the gait cycle), per
+    # compartment and total (pipeline.cycle_peaks; NaN where the cycle's curves have no such half)
+    mcf_peak1_bw: float = float("nan")
+    mcf_peak1_pct: float = float("nan")
+    mcf_peak2_bw: float = float("nan")
+    mcf_peak2_pct: float = float("nan")
+    lcf_peak1_bw: float = float("nan")
+    lcf_peak1_pct: float = float("nan")
+    lcf_peak2_bw: float = float("nan")
+    lcf_peak2_pct: float = float("nan")
+    total_peak1_bw: float = float("nan")
+    total_peak1_pct: float = float("nan")
+    total_peak2_bw: float = float("nan")
+    total_peak2_pct: float = float("nan")
 
     @classmethod
     def failure(cls, spec: TrialSpec, message: str) -> "TrialSummary":
@@ -774,12 +788,29 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         required_torque_nm=float(sweep.smallest_t_max_nm),
         elapsed_s=elapsed_s,
         gait_cycle_source=outputs.stages["ingest"].events.cycle_source,
-        peak_tissue_moment_nm=float(np.max(np.abs(contact.tissue_moment[stance]), initial=0.0)),
+        peak_tissue_moment_nm=_zero_below(float(np.max(np.abs(contact.tissue_moment[stance]), initial=0.0)), 1e-9),
         lift_off_fraction=float(np.mean((contact.lift_off_lateral | contact.lift_off_medial)[stance])) if stance.any() else 0.0,
         axial_source="joint_reaction" if contact.sources.get("F_axial", "").startswith("OpenSim JointReaction") else "estimate",
         peak_total_bw=peak(contact.F_axial) / body_weight,
         peak_estimate_bw=_peak_estimate_bw(contact, body_weight, cycle),
+        **_cycle_peaks(outputs.stages["gait_cycle"], events, body_weight),
     )
+
+
+def _zero_below(value: float, tolerance: float) -> float:
+    """``value``, or 0 when its magnitude is rounding noise below ``tolerance`` (e.g. 2e-14 N·m)."""
+    return 0.0 if abs(value) < tolerance else value
+
+
+def _cycle_peaks(curves, events, body_weight: float) -> dict[str, float]:
+    """The first and second peaks of stance of the unbraced MCF, LCF and total force, from the gait
+    cycle's curves (BW, % of the cycle)."""
+    from pipeline.cycle_peaks import COMPARTMENTS, cycle_peaks, stance_percent
+    from pipeline.gait_events import stance_window
+
+    start, toe_off = stance_window(events)
+    data = {"percent": curves.percent, **{key: getattr(curves, key, None) for _, key in COMPARTMENTS}}
+    return cycle_peaks(data, stance_percent(float(events.cycle_start), float(events.cycle_end), toe_off), body_weight)
 
 
 def _summary_note(spec: TrialSpec, outputs: TrialOutputs) -> str:
@@ -848,6 +879,14 @@ class RunOutcome:
     summary: str
 
 
+def _stance_peaks_line(row: TrialSummary) -> str:
+    """The unbraced 1st and 2nd peaks of stance with their place in the gait cycle."""
+    def pair(name):
+        return " · ".join(f"{getattr(row, f'{name}_{k}_bw'):.2f} BW at {getattr(row, f'{name}_{k}_pct'):.0f} %"
+                          for k in ("peak1", "peak2"))
+    return f"1st · 2nd peak of stance, before (% of the gait cycle)   MCF {pair('mcf')};  LCF {pair('lcf')};  total {pair('total')}"
+
+
 def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep=None, curve=None) -> str:
     lines = [
         f"trial {spec.subject}/{spec.trial}  ({row.mass_kg:g} kg, BW = {row.mass_kg * STANDARD_GRAVITY:.1f} N)",
@@ -855,6 +894,7 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep
         "                      before        after",
         f"peak MCF        {row.peak_mcf_n:8.0f} N ({row.peak_mcf_bw:4.2f} BW)  {row.peak_mcf_after_n:8.0f} N ({row.peak_mcf_after_bw:4.2f} BW)",
         f"peak LCF        {row.peak_lcf_n:8.0f} N ({row.peak_lcf_bw:4.2f} BW)  {row.peak_lcf_after_n:8.0f} N ({row.peak_lcf_after_bw:4.2f} BW)",
+        _stance_peaks_line(row),
         f"correction (peak separation angle)   {row.correction_deg:.2f} deg",
         f"required brace torque (smallest T_max tracking the correction against the knee's contact moment)   "
         f"{row.required_torque_nm:.1f} N·m",

@@ -81,3 +81,30 @@ def test_summary_csv_is_what_pandas_writes(serial_run, tmp_path):
     path = batch.write_summaries(tmp_path, report.summaries, specs)
     assert path.read_text() == cohort_summary.summary_table(cohort_summary.summary_rows(report.summaries, specs)).to_csv(
         index=False, na_rep="nan")
+
+
+def test_summary_has_each_compartments_stance_peaks_from_the_trials_own_curves(serial_run):
+    """The summary's first and second peaks of stance (BW, % of the gait cycle) are the results
+    file's gait-cycle curves at those percents: the higher of the two is the cycle's stance peak,
+    the first in loading response, the second in push-off (the cohort's copies of subject01)."""
+    import h5py
+    import numpy as np
+
+    from pipeline.units import STANDARD_GRAVITY
+
+    report, _ = serial_run
+    done = [row for row in report.summaries if row.status == "done"]
+    assert done
+    for row in done:
+        with h5py.File(row.result_file) as h5:
+            percent = h5["gait_cycle/percent"][:]
+            curves = {name: h5[f"gait_cycle/{key}"][:] / (row.mass_kg * STANDARD_GRAVITY)
+                      for name, key in (("mcf", "MCF"), ("lcf", "LCF"), ("total", "F_axial"))}
+        for name, curve in curves.items():
+            for k in ("peak1", "peak2"):
+                value, pct = getattr(row, f"{name}_{k}_bw"), getattr(row, f"{name}_{k}_pct")
+                assert value == pytest.approx(curve[np.argmin(abs(percent - pct))], abs=1e-9)
+            assert 8 <= getattr(row, f"{name}_peak1_pct") <= 25 and 40 <= getattr(row, f"{name}_peak2_pct") <= 58
+        assert max(row.mcf_peak1_bw, row.mcf_peak2_bw) == pytest.approx(row.peak_mcf_bw, abs=0.02)
+    columns = pd.read_csv(report.summary_csv).columns
+    assert {"mcf_peak1_bw", "mcf_peak1_pct", "total_peak2_bw", "lcf_peak2_pct"} <= set(columns)
