@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dgtsv
+from scipy.linalg.lapack import dpttrf, dpttrs
 
 from pipeline.errors import UnloaderError
 from pipeline.filtering import FilterConfig, Kinematics, process_coordinates
@@ -167,62 +167,81 @@ def natural_cubic_rows(time: np.ndarray, rows: np.ndarray, at: np.ndarray) -> np
 
     Each series is a contiguous row, so every step runs over contiguous memory and the
     right-hand side goes to LAPACK without a copy (column-major (M, C) is row-major (C, M)).
+    The system matrix (h₋, 2(h₋ + h₊), h₊) is symmetric and strictly diagonally dominant with a
+    positive diagonal, hence positive definite: it is factored once as L D Lᵀ (LAPACK
+    ``dpttrf``, O(M)) and every series solved with that factor (``dpttrs``, one forward and
+    one backward sweep per series), the tridiagonal solve of every column at once.
+    When every point of ``at`` is a sample time, the spline's value there is the sample itself
+    (an interpolating spline passes through its knots): no solve at all.
     """
-    if len(time) == 1:
+    n = len(time)
+    if n == 1:
         return np.repeat(rows[:, :1], len(at), axis=1)
-    if len(time) < 4:
+    index = np.searchsorted(time, at)
+    on_knot = np.minimum(index, n - 1)
+    if np.array_equal(time[on_knot], at):  # every point is a knot: s(t_k) = y_k exactly
+        return rows[:, on_knot]
+    if n < 4:
         return np.stack([np.interp(at, time, row) for row in rows])
     h = np.diff(time)
     slope = np.diff(rows, axis=1)
     slope /= h
-    n = len(time)
-    rhs = np.diff(slope, axis=1)
-    rhs *= 6.0
-    # the interior second derivatives solve a symmetric tridiagonal system (LAPACK dgtsv,
-    # Gaussian elimination with partial pivoting: O(n) per series); natural ends: m = 0
-    _, _, _, solution, info = dgtsv(h[1:-1].copy(), 2.0 * (h[:-1] + h[1:]), h[1:-1].copy(), rhs.T,
-                                    overwrite_dl=1, overwrite_d=1, overwrite_du=1, overwrite_b=1)
+    rhs = np.diff(slope, axis=1)  # m / 6 solves the system with Δslope: the factor 6 goes to the weights below
+    # the interior second derivatives solve h₋ m₋ + 2 (h₋ + h₊) m + h₊ m₊ = 6 Δslope; natural ends: m = 0
+    diag, off, info = dpttrf(2.0 * (h[:-1] + h[1:]), h[1:-1])
     if info != 0:
-        raise UnloaderError(f"GRF spline: singular system (LAPACK dgtsv info={info})")
+        raise UnloaderError(f"GRF spline: the system is not positive definite (LAPACK dpttrf info={info}): "
+                            "are the GRF time stamps strictly increasing?")
+    solution, info = dpttrs(diag, off, rhs.T, overwrite_b=1)
+    if info != 0:  # pragma: no cover - only for an illegal argument
+        raise UnloaderError(f"GRF spline: LAPACK dpttrs info={info}")
+    inner = solution.T  # m / 6 at samples 1 … n − 2 (m = 0 at both ends)
+    # s = y_k L/h + y_k+1 R/h + m_k (L³/h − h L)/6 + m_k+1 (R³/h − h R)/6, L = t_k+1 − x, R = x − t_k:
+    # per-point weights (the natural ends' m = 0 folded in), then four products over the series
     k = np.clip(np.searchsorted(time, at, side="right") - 1, 0, n - 2)
-    inner = solution.T  # second derivatives at samples 1 … n − 2 (0 at both ends)
-
-    def m_at(index):
-        return np.where((index > 0) & (index < n - 1), inner[:, np.clip(index - 1, 0, n - 3)], 0.0)
-
-    mk, mk1 = m_at(k), m_at(k + 1)
     hk = h[k]
     left = time[k + 1] - at
     right = at - time[k]
-    return (
-        (mk * left**3 + mk1 * right**3) / (6 * hk)
-        + (rows[:, k] / hk - mk * hk / 6) * left
-        + (rows[:, k + 1] / hk - mk1 * hk / 6) * right
-    )
+    w_mk = np.where(k > 0, (left**3 / hk - hk * left), 0.0)
+    w_mk1 = np.where(k + 1 < n - 1, (right**3 / hk - hk * right), 0.0)
+    out = rows[:, k] * (left / hk)
+    out += rows[:, k + 1] * (right / hk)
+    out += inner[:, np.maximum(k - 1, 0)] * w_mk
+    out += inner[:, np.minimum(k, n - 3)] * w_mk1
+    return out
 
 
-GRF_MARGIN = 40  # GRF samples kept beyond the window at each end (see resample_loads)
-GRF_BLOCK = 2048  # GRF samples per spline solve (a long record is splined block by block, see resample_loads)
+GRF_MARGIN = 40  # GRF samples kept beyond the window, and beyond each block, at each end (see natural_cubic_window)
+GRF_BLOCK = 4096  # GRF samples per spline solve: a block's arrays (≈ 0.6 MB each for 18 series) stay in the L2 cache
 
 
-def natural_cubic_blocks(time: np.ndarray, series: list[np.ndarray], at: np.ndarray) -> np.ndarray:
+def natural_cubic_window(time: np.ndarray, series: list[np.ndarray], at: np.ndarray) -> np.ndarray:
     """:func:`natural_cubic` of the columns of every array in ``series`` (each (M, c)) at ``at``
-    (sorted), one block of ``GRF_BLOCK`` samples at a time, each with ``GRF_MARGIN`` samples
-    either side: (len(at), Σc).
+    (sorted): (len(at), Σc), all columns in one tridiagonal solve (:func:`natural_cubic_rows`)
+    per block of ``GRF_BLOCK`` samples, each block with ``GRF_MARGIN`` samples either side.
 
     A natural cubic spline's dependence on a sample decays by 2 − √3 ≈ 0.27 per knot (also
     for uneven knots: the system is diagonally dominant by the same factor 2), so the 40
-    knots beyond each block change its values by < 1e-22 of the data, below rounding
-    (tests/dynamics/test_fext.py checks against one global solve). Blocks keep the solve's
-    arrays in cache: a 10,000-frame trial's 600 Hz GRF is 100,000 samples.
+    knots beyond a block change its values by < 1e-22 of the data, below rounding
+    (tests/dynamics/test_fext.py checks against the spline through every sample): a short
+    window of a long GRF record is not solved whole, and a long record is solved block by
+    block in cache (a 10,000-frame trial's 600 Hz GRF is 100,000 samples, 14 MB a series set).
     """
     idx = np.searchsorted(time, at)
-    out = np.empty((len(at), sum(x.shape[1] for x in series)))
-    bounds = np.unique(np.searchsorted(idx, np.arange(0, len(time) + GRF_BLOCK, GRF_BLOCK)))
+    width = sum(x.shape[1] for x in series)
+    out = np.empty((len(at), width))
+    bounds = np.unique(np.searchsorted(idx, np.arange(int(idx[0]), int(idx[-1]) + GRF_BLOCK, GRF_BLOCK)))
+    bounds[-1] = len(at)
     for a0, a1 in zip(bounds[:-1], bounds[1:]):
+        if a0 == a1:
+            continue
         i0 = max(int(idx[a0]) - GRF_MARGIN, 0)
         i1 = min(int(idx[a1 - 1]) + GRF_MARGIN, len(time))
-        rows = np.concatenate([np.asarray(x[i0:i1], dtype=float).T for x in series])
+        rows = np.empty((width, i1 - i0))
+        c = 0
+        for x in series:
+            rows[c : c + x.shape[1]] = np.asarray(x[i0:i1], dtype=float).T
+            c += x.shape[1]
         out[a0:a1] = natural_cubic_rows(time[i0:i1], rows, at[a0:a1]).T
     return out
 
@@ -232,10 +251,9 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
 
     Force, point and torque are each interpolated in time (natural cubic spline through
     every GRF sample, like OpenSim's ExternalForce), then combined. Only the GRF samples in
-    the window plus ``GRF_MARGIN`` on each side are used, block by block
-    (:func:`natural_cubic_blocks`): a cubic spline's dependence on a sample decays by
-    2 − √3 ≈ 0.27 per knot, so 40 knots change the values by < 1e-22 of the data (below
-    rounding) while a long GRF file is not solved whole.
+    the window plus ``GRF_MARGIN`` on each side are used (:func:`natural_cubic_window`): a
+    cubic spline's dependence on a sample decays by 2 − √3 ≈ 0.27 per knot, so 40 knots
+    change the values by < 1e-22 of the data (below rounding).
     """
     groups: list[tuple[np.ndarray, list]] = []  # loads sharing one time base share one spline solve
     for load in loads:
@@ -261,9 +279,9 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
             groups.append((lt, [load]))
     out = []
     for lt, members in groups:
-        # one spline through all series (each interpolated on its own), block by block
-        series = [np.asarray(x, dtype=float) for ld in members for x in (ld.force, ld.point, ld.torque)]
-        sampled = natural_cubic_blocks(lt, series, np.clip(time, lt[0], lt[-1]))
+        # one tridiagonal solve for all series (each interpolated on its own)
+        series = [x for ld in members for x in (ld.force, ld.point, ld.torque)]
+        sampled = natural_cubic_window(lt, series, np.clip(time, lt[0], lt[-1]))
         for k, load in enumerate(members):
             force, point, torque = (sampled[:, 9 * k + 3 * c : 9 * k + 3 * c + 3] for c in range(3))
             joint = kmodel.model.frames[kmodel.body_frame(load.body)].parentJoint

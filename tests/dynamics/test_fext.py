@@ -130,19 +130,42 @@ def test_joint_types_outside_the_batched_kinematics_take_the_per_frame_path():
         np.testing.assert_allclose(f[j1][i], data.f[j1].vector, rtol=1e-12, atol=1e-9)
 
 
-def test_grf_spline_by_blocks_equals_one_global_solve():
-    """natural_cubic_blocks (blocks of GRF_BLOCK samples, GRF_MARGIN beyond each) equals the
-    natural cubic spline through every sample in one solve, on an uneven 600 Hz record much
-    longer than a block: the truncation changes nothing above rounding."""
-    from pipeline.dynamics import GRF_BLOCK, natural_cubic_blocks
+def test_grf_spline_of_a_window_equals_the_spline_through_every_sample():
+    """natural_cubic_window (the samples spanning the points plus GRF_MARGIN either side, all
+    columns in one solve per block of GRF_BLOCK samples) equals the natural cubic spline through every sample of a long, uneven
+    600 Hz record, solved column by column with scipy: the truncation changes nothing above
+    rounding."""
+    from scipy.interpolate import CubicSpline
+
+    from pipeline.dynamics import GRF_BLOCK, GRF_MARGIN, natural_cubic_window
 
     rng = np.random.default_rng(3)
-    n = 5 * GRF_BLOCK + 123
+    n = 12_000
     t = np.cumsum(rng.uniform(0.5, 1.5, n)) / 600.0
     force = np.cumsum(rng.normal(size=(n, 3)), axis=0) * 10.0 + 700.0
     point = np.sin(t[:, None] * [1.0, 2.0, 3.0])
-    at = np.sort(rng.uniform(t[0], t[-1], 1500))
-    at[0], at[-1] = t[0], t[-1]
-    got = natural_cubic_blocks(t, [force, point], at)
-    np.testing.assert_allclose(got[:, :3], natural_cubic(t, force, at), rtol=1e-13, atol=1e-12 * np.abs(force).max())
-    np.testing.assert_allclose(got[:, 3:], natural_cubic(t, point, at), rtol=1e-13, atol=1e-13)
+    at = np.sort(rng.uniform(t[3000], t[9000], 1500))
+    got = natural_cubic_window(t, [force, point], at)
+    assert np.searchsorted(t, at[0]) - GRF_MARGIN > 0  # the window is truncated
+    assert np.searchsorted(t, at[-1]) - np.searchsorted(t, at[0]) > GRF_BLOCK  # and solved in blocks
+    ref_f, ref_p = CubicSpline(t, force, bc_type="natural")(at), CubicSpline(t, point, bc_type="natural")(at)
+    np.testing.assert_allclose(got[:, :3], ref_f, rtol=1e-13, atol=1e-12 * np.abs(force).max())
+    np.testing.assert_allclose(got[:, 3:], ref_p, rtol=1e-13, atol=1e-13)
+    whole = natural_cubic(t, np.hstack([force, point]), at)
+    np.testing.assert_allclose(got, whole, rtol=1e-13, atol=1e-12 * np.abs(force).max())
+
+
+def test_grf_spline_at_its_knots_is_the_samples_and_off_them_is_not():
+    """At the sample times (kinematic frames on GRF samples) the spline's value is the sample,
+    exactly (no solve); half a sample off, it is the cubic between them (scipy's CubicSpline)."""
+    from scipy.interpolate import CubicSpline
+
+    rng = np.random.default_rng(5)
+    t = np.arange(600) / 600.0
+    y = rng.normal(size=(600, 4))
+    at = t[::10]
+    assert np.array_equal(natural_cubic(t, y, at), y[::10])
+    off = at[:-1] + 0.5 / 600.0
+    got = natural_cubic(t, y, off)
+    np.testing.assert_allclose(got, CubicSpline(t, y, bc_type="natural")(off), rtol=1e-12, atol=1e-12)
+    assert np.abs(got - y[:-10:10]).max() > 0.1  # not the samples

@@ -99,7 +99,7 @@ def test_kam_is_minus_the_frontal_dof_force(trial, kmodel):
 
 def test_long_trial_fast_paths_equal_the_per_frame_whole_series_computation(trial, kmodel, monkeypatch):
     """An 876-frame trial (the shipped one ×12, GRF at 600 Hz): the stage's batched paths — one
-    C++ RNEA call, batched kinematics, the GRF splined by blocks, the coordinates filtered only
+    C++ RNEA call, batched kinematics, the GRF splined over the window, the coordinates filtered only
     where the window needs them — give the same generalized forces, knee/hip loads and KAM as
     one RNEA + Jacobian per frame, one GRF spline and OpenSim's whole padded series (≤ 1e-10
     of each column's peak; measured 1e-14)."""
@@ -121,7 +121,7 @@ def test_long_trial_fast_paths_equal_the_per_frame_whole_series_computation(tria
     cfg = DynamicsConfig(start_time=float(long.time[100]), end_time=float(long.time[-100]))
     fast, fast_id = inverse_dynamics(long, kmodel, cfg), generalized_forces(long, kmodel, cfg)[2]
     monkeypatch.setattr(dynamics, "run_rnea", dynamics.run_rnea_per_frame)
-    monkeypatch.setattr(dynamics, "GRF_BLOCK", 10**9)
+    monkeypatch.setattr(dynamics, "GRF_MARGIN", 10**9)  # the spline through every GRF sample
     monkeypatch.setattr(filtering, "SPLINE_MARGIN", 10**9)  # the whole padded series
     slow, slow_id = inverse_dynamics(long, kmodel, cfg), generalized_forces(long, kmodel, cfg)[2]
     np.testing.assert_array_equal(fast.time, slow.time)
