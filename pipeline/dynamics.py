@@ -401,22 +401,41 @@ _ONE_DOF = {f"JointModel{kind}{a}": (kind, axis) for kind in ("R", "P") for a, a
 
 @dataclass(frozen=True)
 class _Joint:
-    """What the batched kinematics needs of one Pinocchio joint (see :func:`joint_placements`)."""
+    """What the batched kinematics needs of one Pinocchio joint (see :func:`joint_placements`).
+
+    The kinematics runs in *aligned* joint frames: frame k′ = frame k · P_k, with P_k a constant
+    rotation whose column ``axis_index`` is the joint axis u (P_k = I when u is a coordinate
+    axis e_i, else P_k e_z = u). Then R_joint(u, θ) = P_k R_z(θ) P_kᵀ and
+    R_k′ = R_parent′ · (P_parentᵀ R_placement P_k) · R_axis(θ): every joint rotates about a
+    coordinate axis of its aligned frame, and the joint axis in ground is a column of R_k′.
+    """
 
     parent: int
     kind: str  # "R" revolute (rotation about ``axis``), "P" prismatic (translation along it)
     axis: np.ndarray  # unit axis in the joint frame
-    rotation: np.ndarray  # jointPlacement: the joint frame in its parent's at q = 0
-    translation: np.ndarray
     idx_q: int
     idx_v: int
+    axis_index: int  # the coordinate axis of the aligned frame along the joint axis
+    pre: np.ndarray | None  # P_parentᵀ R_placement P_k, None when the identity
+    shift: np.ndarray | None  # P_parentᵀ t_placement (the origin in the parent's aligned frame), None when 0
+    post: np.ndarray | None  # P_kᵀ: R_k = R_k′ P_kᵀ, None when P_k = I
 
-    aligned: int | None  # i when the axis is exactly the coordinate axis e_i
-    identity_rotation: bool  # the joint placement does not rotate
+
+def _axis_frame(axis: np.ndarray) -> tuple[int, np.ndarray | None]:
+    """(i, P): P = None and i when ``axis`` is exactly e_i; else i = 2 and a rotation P with P e_z = axis."""
+    for i in range(3):
+        if axis[i] == 1.0 and axis[(i + 1) % 3] == 0.0 and axis[(i + 2) % 3] == 0.0:
+            return i, None
+    u = axis / np.linalg.norm(axis)
+    helper = np.eye(3)[int(np.argmin(np.abs(u)))]
+    x = np.cross(helper, u)
+    x /= np.linalg.norm(x)
+    return 2, np.column_stack([x, np.cross(u, x), u])
 
 
-def _one_dof_joint(model: pin.Model, k: int) -> _Joint | None:
-    """The joint ``k`` as a :class:`_Joint`, or None for a type the batched kinematics does not cover."""
+def _one_dof_joint(model: pin.Model, k: int, parent_frame: np.ndarray | None) -> tuple[_Joint, np.ndarray | None] | None:
+    """The joint ``k`` as a :class:`_Joint` and its P_k, or None for a type the batched kinematics
+    does not cover. ``parent_frame`` is the parent's P (None: identity)."""
     joint = model.joints[k]
     name = joint.shortname()
     if name in _ONE_DOF:
@@ -426,11 +445,18 @@ def _one_dof_joint(model: pin.Model, k: int) -> _Joint | None:
     else:
         return None
     axis = np.array(axis, dtype=float)
-    aligned = [i for i in range(3) if axis[i] == 1.0 and axis[(i + 1) % 3] == 0.0 and axis[(i + 2) % 3] == 0.0]
+    index, frame = _axis_frame(axis)
     placement = model.jointPlacements[k]
-    rotation = placement.rotation.copy()
-    return _Joint(int(model.parents[k]), kind, axis, rotation, placement.translation.copy(), int(joint.idx_q),
-                  int(joint.idx_v), aligned[0] if aligned else None, bool(np.array_equal(rotation, np.eye(3))))
+    pre = placement.rotation.copy()
+    shift = placement.translation.copy()
+    if parent_frame is not None:
+        pre, shift = parent_frame.T @ pre, parent_frame.T @ shift
+    if frame is not None:
+        pre = pre @ frame
+    jt = _Joint(int(model.parents[k]), kind, axis, int(joint.idx_q), int(joint.idx_v), index,
+                None if np.array_equal(pre, np.eye(3)) else pre, shift if shift.any() else None,
+                None if frame is None else frame.T)
+    return jt, frame
 
 
 class _Resources:
@@ -443,7 +469,15 @@ class _Resources:
         self.data = self.model.createData()
         self.pool = None
         self.supports = [list(s) for s in self.model.supports]
-        self.joints = [None] + [_one_dof_joint(self.model, k) for k in range(1, self.model.njoints)]
+        self.joints: list[_Joint | None] = [None] * self.model.njoints
+        frames: list = [None] * self.model.njoints  # each joint's P (None: identity)
+        for k in range(1, self.model.njoints):  # parents come first: Pinocchio numbers a joint after its parent
+            parent = int(self.model.parents[k])
+            if parent > 0 and self.joints[parent] is None:
+                continue  # below a joint the batched kinematics does not cover
+            found = _one_dof_joint(self.model, k, frames[parent])
+            if found is not None:
+                self.joints[k], frames[k] = found
 
     def covers(self, joints) -> bool:
         """Whether every joint between the world and each of ``joints`` is a one-DOF joint covered here."""
@@ -491,61 +525,59 @@ def _data_for(model: pin.Model) -> pin.Data:
 
 
 def _rotate_columns(R: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """R · M for N frames: R (3, 3, N) component-first, M (3, 3) constant."""
-    return np.einsum("imn,mj->ijn", R, M, optimize=False)
+    """R · M for N frames: R (3, 3, N) component-first, M (3, 3) constant (row i of the result is
+    Mᵀ times row i of R: one small matrix product per row)."""
+    return np.matmul(M.T, R)
 
 
 def _apply(R: np.ndarray, x: np.ndarray) -> np.ndarray:
     """R · x (3, N) for N frames: R (3, 3, N), x (3,) constant."""
-    return np.einsum("imn,m->in", R, x, optimize=False)
+    return np.matmul(x, R)
 
 
-def _times_rotation(R: np.ndarray, jt: _Joint, angle: np.ndarray) -> np.ndarray:
-    """R · R_joint(angle) for N frames, R (3, 3, N). About a coordinate axis e_i only the two
-    other columns mix (c, s as in Pinocchio's JointModelR*); otherwise Rodrigues,
-    R_joint = cI + s[u]× + (1 − c)uuᵀ (Pinocchio's toRotationMatrix)."""
-    c, s = np.cos(angle), np.sin(angle)
-    if jt.aligned is not None:
-        j, k = (jt.aligned + 1) % 3, (jt.aligned + 2) % 3
-        out = np.empty_like(R)
-        out[:, jt.aligned] = R[:, jt.aligned]
-        out[:, j] = c * R[:, j] + s * R[:, k]
-        out[:, k] = c * R[:, k] - s * R[:, j]
-        return out
-    u = jt.axis
-    ux = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-    Ru = _apply(R, u)  # (3, N)
-    return c * R + s * _rotate_columns(R, ux) + (1.0 - c) * (Ru[:, None, :] * u[None, :, None])
-
-
-def _world_axis(R: np.ndarray, jt: _Joint) -> np.ndarray:
-    """R u (3, N): the joint axis in ground."""
-    return R[:, jt.aligned] if jt.aligned is not None else _apply(R, jt.axis)
+def _times_rotation(R: np.ndarray, i: int, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """R · R_i(angle) for N frames, R (3, 3, N), c, s the cosine and sine (N,): about the coordinate
+    axis e_i only the two other columns mix (as in Pinocchio's JointModelR*)."""
+    j, k = (i + 1) % 3, (i + 2) % 3
+    out = np.empty_like(R)
+    out[:, i] = R[:, i]
+    np.multiply(R[:, j], c, out=out[:, j])
+    out[:, j] += R[:, k] * s
+    np.multiply(R[:, k], c, out=out[:, k])
+    out[:, k] -= R[:, j] * s
+    return out
 
 
 def _placements_component_first(resources: _Resources, q: np.ndarray, joints) -> dict:
-    """{joint: (R (3, 3, N), p (3, N))} for every joint between the world and each of ``joints``."""
+    """{joint: (R′ (3, 3, N), p (3, N))} for every joint between the world and each of ``joints``:
+    the aligned frames (see :class:`_Joint`; the joint axis in ground is R′[:, axis_index])."""
     n = q.shape[0]
     needed = sorted({k for j in joints for k in resources.supports[j] if k > 0})
     out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for k in needed:  # parents come first: Pinocchio numbers a joint after its parent
         jt = resources.joints[k]
         if jt.parent == 0:
-            R = np.repeat(jt.rotation[:, :, None], n, axis=2)
-            p = np.repeat(jt.translation[:, None], n, axis=1)
+            R = np.repeat((np.eye(3) if jt.pre is None else jt.pre)[:, :, None], n, axis=2)
+            p = np.zeros((3, n)) if jt.shift is None else np.repeat(jt.shift[:, None], n, axis=1)
         else:
             R, p = out[jt.parent]
-            if jt.translation.any():
-                p = p + _apply(R, jt.translation)
-            if not jt.identity_rotation:
-                R = _rotate_columns(R, jt.rotation)
+            if jt.shift is not None:
+                p = p + _apply(R, jt.shift)
+            if jt.pre is not None:
+                R = _rotate_columns(R, jt.pre)
         theta = q[:, jt.idx_q]
         if jt.kind == "R":
-            R = _times_rotation(R, jt, theta)
+            R = _times_rotation(R, jt.axis_index, np.cos(theta), np.sin(theta))
         else:
-            p = p + _world_axis(R, jt) * theta
+            p = p + R[:, jt.axis_index] * theta
         out[k] = (R, p)
     return out
+
+
+def _joint_rotation(resources: _Resources, k: int, R_aligned: np.ndarray) -> np.ndarray:
+    """R_k (3, 3, N) of joint k from its aligned frame's R′ (R_k = R′ P_kᵀ)."""
+    post = resources.joints[k].post
+    return R_aligned if post is None else _rotate_columns(R_aligned, post)
 
 
 def joint_placements(resources: _Resources, q: np.ndarray, joints) -> dict[int, tuple[np.ndarray, np.ndarray]]:
@@ -558,7 +590,8 @@ def joint_placements(resources: _Resources, q: np.ndarray, joints) -> dict[int, 
     rounding: tests/dynamics/test_fext.py).
     """
     placements = _placements_component_first(resources, q, joints)
-    return {j: (np.moveaxis(placements[j][0], 2, 0), placements[j][1].T) for j in joints}
+    return {j: (np.moveaxis(_joint_rotation(resources, j, placements[j][0]), 2, 0), placements[j][1].T)
+            for j in joints}
 
 
 def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -566,25 +599,63 @@ def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-def _ground_load_torques(resources: _Resources, placements, wrenches: list[GroundWrench], nv: int, n: int) -> np.ndarray:
-    """Σ_b J_bᵀ w_b (N, nv): the generalized forces of the ground wrenches (about the ground origin,
-    in ground). A joint's column of J in ground is its motion subspace moved to the ground origin:
-    revolute (ω = R u, v = p × ω) → τ = ω · (M − p × F); prismatic (v = R u) → τ = v · F.
-    ``placements`` component-first, as :func:`_placements_component_first` returns them."""
-    out = np.zeros((nv, n))
-    axes: dict[int, np.ndarray] = {}
-    for w in wrenches:
-        F, M = np.ascontiguousarray(w.wrench[:, :3].T), np.ascontiguousarray(w.wrench[:, 3:].T)
-        for k in resources.supports[w.joint]:
-            if k == 0:
-                continue
-            jt = resources.joints[k]
-            R, p = placements[k]
-            if k not in axes:
-                axes[k] = _world_axis(R, jt)
+def _ground_load_torques(resources: _Resources, q: np.ndarray, wrenches: list[GroundWrench], joints) -> tuple:
+    """Σ_b J_bᵀ w_b (nv, N), the generalized forces of the ground wrenches (about the ground origin,
+    in ground), and the placements {joint: (R (3, 3, N), p (3, N))} of ``joints``.
+
+    One pass down the loaded chains (the batched kinematics of :func:`_placements_component_first`):
+    a joint's column of J in ground is its motion subspace moved to the ground origin, revolute
+    (ω = R u, v = p × ω) → τ = ω · (M − p × F), prismatic (v = R u) → τ = v · F, with (F, M) the
+    sum of the wrenches on the joint's subtree (τ is linear in them: the pelvis joints see both
+    feet's loads once, summed). The axis is a column of the joint's aligned frame before its own
+    rotation (a rotation about an axis leaves it in place), so a joint whose frame nothing below
+    needs is not rotated; a frame is dropped once its children have it (the arrays stay in cache).
+    """
+    n = q.shape[0]
+    supports = resources.supports
+    needed = sorted({k for j in [w.joint for w in wrenches] + list(joints) for k in supports[j] if k > 0})
+    children = {}
+    for k in needed:
+        children[resources.joints[k].parent] = children.get(resources.joints[k].parent, 0) + 1
+    loads = {}  # the wrenches on each joint's subtree → their summed (F, M), (3, N) each
+    for k in needed:
+        key = tuple(i for i, w in enumerate(wrenches) if k in supports[w.joint])
+        if key and key not in loads:
+            total = sum(wrenches[i].wrench for i in key) if len(key) > 1 else wrenches[key[0]].wrench
+            loads[key] = (np.ascontiguousarray(total[:, :3].T), np.ascontiguousarray(total[:, 3:].T))
+    tau = np.zeros((resources.model.nv, n))
+    frames: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    kept = {}
+    for k in needed:  # parents come first: Pinocchio numbers a joint after its parent
+        jt = resources.joints[k]
+        if jt.parent == 0:
+            R = np.repeat((np.eye(3) if jt.pre is None else jt.pre)[:, :, None], n, axis=2)
+            p = np.zeros((3, n)) if jt.shift is None else np.repeat(jt.shift[:, None], n, axis=1)
+        else:
+            R, p = frames[jt.parent]
+            children[jt.parent] -= 1
+            if children[jt.parent] == 0:
+                del frames[jt.parent]
+            if jt.shift is not None:
+                p = p + _apply(R, jt.shift)
+            if jt.pre is not None:
+                R = _rotate_columns(R, jt.pre)
+        axis = R[:, jt.axis_index]  # the joint axis in ground
+        key = tuple(i for i, w in enumerate(wrenches) if k in supports[w.joint])
+        if key:
+            F, M = loads[key]
             arm = M - _cross_rows(p, F) if jt.kind == "R" else F
-            out[jt.idx_v] += np.einsum("in,in->n", axes[k], arm)
-    return out.T
+            tau[jt.idx_v] = np.einsum("in,in->n", axis, arm)
+        theta = q[:, jt.idx_q]
+        if jt.kind == "P":
+            p = p + axis * theta
+        elif children.get(k) or k in joints:
+            R = _times_rotation(R, jt.axis_index, np.cos(theta), np.sin(theta))
+        if children.get(k):
+            frames[k] = (R, p)
+        if k in joints:
+            kept[k] = (_joint_rotation(resources, k, R), p)
+    return tau, kept
 
 
 BATCH_FROM_FRAMES = 256  # from this many frames the batched path pays for its fixed cost (~0.5 ms of array calls)
@@ -625,9 +696,9 @@ def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list
             tau[i] = rnea(model, data, q[i], v[i], a[i])
             for j, f_j in slots:
                 f_j[i] = f_data[j].vector  # joint frame, from parent onto child
-    placements = _placements_component_first(res, q, loaded + list(joints))
+    torques, placements = _ground_load_torques(res, q, wrenches, joints)
     if wrenches:
-        tau -= _ground_load_torques(res, placements, wrenches, model.nv, n)
+        tau -= torques.T
     oMi = {j: (np.moveaxis(placements[j][0], 2, 0), placements[j][1].T) for j in joints}  # (N, 3, 3), (N, 3)
     for j in joints:
         for w in wrenches:

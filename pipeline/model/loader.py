@@ -200,8 +200,10 @@ class KneeBraceModel:
         return self.model.getFrameId("knee_reference")
 
     # -- coordinates <-> Pinocchio -------------------------------------------------------
-    def _columns(self, values, what: str, default_fill: np.ndarray) -> np.ndarray:
-        """(N, n_dofs) array from an array (coordinate or dof order) or a name → (N,) mapping."""
+    def _columns(self, values, what: str, default_fill: np.ndarray, full: bool = True) -> np.ndarray:
+        """(N, n_dofs) array from an array (coordinate or dof order) or a name → (N,) mapping;
+        with ``full=False`` an (N, n_coords) array is returned as it is (the added DOFs then
+        take ``default_fill``)."""
         n_c, n_d = len(self.coordinate_names), len(self.dof_names)
         if isinstance(values, Mapping):
             unknown = sorted(set(values) - set(self.dof_names))
@@ -217,6 +219,8 @@ class KneeBraceModel:
                     out[:, k] = np.ravel(values[name])
             return out
         arr = np.atleast_2d(np.asarray(values, dtype=float))
+        if arr.shape[1] == n_c and not full:
+            return arr
         if arr.shape[1] == n_c:
             arr = np.hstack([arr, np.tile(default_fill[n_c:], (arr.shape[0], 1))])
         if arr.shape[1] != n_d:
@@ -239,25 +243,54 @@ class KneeBraceModel:
         """:meth:`configuration` and the coupled joints' f′(θ) (N, n_coupled): pass them to
         :meth:`coordinate_forces` so that each derivative is evaluated once."""
         defaults = np.concatenate([self.defaults, np.zeros(len(self.added_dofs))])
-        theta = self._columns(coords, "coordinates", defaults)
-        n = theta.shape[0]
         zeros = np.zeros(len(self.dof_names))
-        dtheta = np.zeros_like(theta) if speeds is None else self._columns(speeds, "speeds", zeros)
-        ddtheta = np.zeros_like(theta) if accels is None else self._columns(accels, "accelerations", zeros)
-        if dtheta.shape[0] != n or ddtheta.shape[0] != n:
-            raise UnloaderError("coordinates, speeds and accelerations must have the same number of frames")
+        theta = self._columns(coords, "coordinates", defaults, full=False)
+        n = theta.shape[0]
         nq = self.model.nq
         q, v, a = np.zeros((n, nq)), np.zeros((n, nq)), np.zeros((n, nq))
-        q[:, self._dof_index], v[:, self._dof_index], a[:, self._dof_index] = theta, dtheta, ddtheta
+        self._scatter(q, theta, defaults)
+        for out, values, what in ((v, speeds, "speeds"), (a, accels, "accelerations")):
+            if values is not None:
+                values = self._columns(values, what, zeros, full=False)
+                if values.shape[0] != n:
+                    raise UnloaderError("coordinates, speeds and accelerations must have the same number of frames")
+                self._scatter(out, values, zeros)
         slopes = np.empty((n, len(self._coupled)))
         for k, c in enumerate(self._coupled):
-            x, xd, xdd = theta[:, c.coordinate], dtheta[:, c.coordinate], ddtheta[:, c.coordinate]
+            col = self._dof_index[c.coordinate]
+            x, xd, xdd = q[:, col], v[:, col], a[:, col]
             value, d1, d2 = evaluate(c.function, x)
             q[:, c.idx] = value
             v[:, c.idx] = d1 * xd
             a[:, c.idx] = d2 * xd**2 + d1 * xdd
             slopes[:, k] = d1
         return q, v, a, slopes
+
+    def _scatter(self, out: np.ndarray, values: np.ndarray, fill: np.ndarray) -> None:
+        """out[:, dof_index] = values (N, n_coords or n_dofs), the added DOFs not given set to ``fill``;
+        as slice copies of the runs of consecutive indices (a fancy-index column scatter is ~5× slower)."""
+        width = values.shape[1]
+        for (d0, d1), (q0, q1) in self._dof_runs():
+            if d0 >= width:
+                out[:, q0:q1] = fill[d0:d1]
+            elif d1 > width:  # a run across the end of the given columns (only added DOFs follow)
+                out[:, q0 : q0 + width - d0] = values[:, d0:width]
+                out[:, q0 + width - d0 : q1] = fill[width:d1]
+            else:
+                out[:, q0:q1] = values[:, d0:d1]
+
+    def _dof_runs(self) -> list:
+        """[((first dof, end dof), (first q, end q))]: the runs where dof_index increases by one."""
+        runs = self.__dict__.get("_runs")
+        if runs is None or runs[0] is not self._dof_index:
+            idx = [int(i) for i in self._dof_index]
+            spans, start = [], 0
+            for k in range(1, len(idx) + 1):
+                if k == len(idx) or idx[k] != idx[k - 1] + 1:
+                    spans.append(((start, k), (idx[start], idx[k - 1] + 1)))
+                    start = k
+            runs = self.__dict__["_runs"] = (self._dof_index, spans)
+        return runs[1]
 
     def coordinate_forces(self, tau, q, *, include_added: bool = False, slopes=None) -> np.ndarray:
         """Generalized forces of the OpenSim coordinates from Pinocchio's (N, nv) ``tau``.
