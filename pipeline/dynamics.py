@@ -255,7 +255,7 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
     cubic spline's dependence on a sample decays by 2 − √3 ≈ 0.27 per knot, so 40 knots
     change the values by < 1e-22 of the data (below rounding).
     """
-    groups: list[tuple[np.ndarray, list]] = []  # loads sharing one time base share one spline solve
+    groups: list[tuple[np.ndarray, float, list]] = []  # loads sharing one time base share one spline solve
     for load in loads:
         if load.force_expressed_in != "ground" or load.point_expressed_in != "ground":
             raise UnloaderError(
@@ -263,22 +263,22 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
                 f"(force in {load.force_expressed_in!r}, point in {load.point_expressed_in!r})"
             )
         lt = np.asarray(load.time, dtype=float)
-        # a fraction of a GRF sample (the spline is held at its end value there): OpenSim's padded
-        # window may start microseconds before a GRF record that starts with the kinematics
-        tol = max(1e-6, 0.1 * float(np.median(np.diff(lt)))) if len(lt) > 1 else 1e-6
+        group = next((g for g in groups if g[0] is lt or (len(g[0]) == len(lt) and np.array_equal(g[0], lt))), None)
+        if group is None:
+            # a fraction of a GRF sample (the spline is held at its end value there): OpenSim's padded
+            # window may start microseconds before a GRF record that starts with the kinematics
+            tol = max(1e-6, 0.1 * float(np.median(np.diff(lt)))) if len(lt) > 1 else 1e-6
+            group = (lt, tol, [])
+            groups.append(group)
+        lt, tol, members = group
         if time[0] < lt[0] - tol or time[-1] > lt[-1] + tol:
             raise UnloaderError(
                 f"external load {load.name!r} covers {lt[0]:g}–{lt[-1]:g} s, "
                 f"not the analysed {time[0]:g}–{time[-1]:g} s"
             )
-        for lt_group, members in groups:
-            if lt_group is lt or (len(lt_group) == len(lt) and np.array_equal(lt_group, lt)):
-                members.append(load)
-                break
-        else:
-            groups.append((lt, [load]))
+        members.append(load)
     out = []
-    for lt, members in groups:
+    for lt, _, members in groups:
         # one tridiagonal solve for all series (each interpolated on its own)
         series = [x for ld in members for x in (ld.force, ld.point, ld.torque)]
         sampled = natural_cubic_window(lt, series, np.clip(time, lt[0], lt[-1]))

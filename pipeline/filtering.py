@@ -131,11 +131,12 @@ def pad_odd(time: np.ndarray, values: np.ndarray, n_pad: int) -> tuple[np.ndarra
     return np.concatenate([t_head, time, t_tail]), np.concatenate([head, values, tail])
 
 
-def quintic_spline(time: np.ndarray, values: np.ndarray):
+def quintic_spline(time: np.ndarray, values: np.ndarray, check_finite: bool = True):
     """Quintic interpolating spline with natural ends (q‴ = q⁗ = 0 at both ends), per column.
 
     This is OpenSim's ``GCVSpline(5, …)`` with zero error variance. scipy's default
-    (not-a-knot) differs near the ends, hence the explicit ``bc_type``.
+    (not-a-knot) differs near the ends, hence the explicit ``bc_type``. ``check_finite=False``
+    skips scipy's scan for NaN/inf (:func:`process_coordinates` checks its input once).
 
     Example
     -------
@@ -147,7 +148,7 @@ def quintic_spline(time: np.ndarray, values: np.ndarray):
     natural = [(3, zero), (4, zero)]
     from scipy.interpolate import make_interp_spline  # lazy: scipy.interpolate costs start-up
 
-    return make_interp_spline(time, values, k=5, bc_type=(natural, natural), axis=0)
+    return make_interp_spline(time, values, k=5, bc_type=(natural, natural), axis=0, check_finite=check_finite)
 
 
 def opensim_grid(t0: float, t1: float, dt: float) -> np.ndarray:
@@ -225,14 +226,18 @@ def _one_pass(b: np.ndarray, a: np.ndarray, x: np.ndarray) -> np.ndarray:
     n = x.shape[0]
     if n <= order:
         return x.copy()
-    columns = x.reshape(n, -1)
-    rhs = np.array(columns, order="F", copy=True)
-    rhs[order:] = sum(b[k] * columns[order - k:n - k] for k in range(order + 1))
+    columns = np.asfortranarray(x.reshape(n, -1))  # one layout for every step below (LAPACK's)
+    rhs = np.empty(columns.shape, order="F")
+    rhs[:order] = columns[:order]
+    body = rhs[order:]  # Σ b_k x[i−k], summed in the order k = 0, 1, …
+    np.multiply(columns[order:], b[0], out=body)
+    for k in range(1, order + 1):
+        body += b[k] * columns[order - k : n - k]
     band = np.zeros((order + 1, n))
     band[0] = 1.0
     for k in range(1, order + 1):
         band[k, order - k:n - k] = a[k]  # row i ≥ order: a_k y[i−k]
-    y, info = dtbtrs(band, rhs, uplo="L")
+    y, info = dtbtrs(band, rhs, uplo="L", diag="U", overwrite_b=1)  # unit diagonal: no divisions
     if info != 0:  # pragma: no cover - a unit diagonal is never singular
         raise UnloaderError(f"IIR filter: LAPACK dtbtrs failed (info {info})")
     return y.reshape(x.shape)
@@ -380,7 +385,7 @@ def _filter_for_window(time: np.ndarray, values: np.ndarray, cfg: FilterConfig, 
     k0 = max(int(np.searchsorted(time, part[0])) - SPLINE_MARGIN, 0)
     k1 = min(int(np.searchsorted(time, part[-1])) + SPLINE_MARGIN, len(time))
     if uneven:
-        resampled = quintic_spline(time[k0:k1], values[k0:k1])(part)
+        resampled = quintic_spline(time[k0:k1], values[k0:k1], check_finite=False)(part)
     else:
         resampled = values[g0 : g1 + 1]
     return part, lowpass_iir(resampled, dt, cfg.cutoff_hz), limits
@@ -389,7 +394,7 @@ def _filter_for_window(time: np.ndarray, values: np.ndarray, cfg: FilterConfig, 
 def _filter_resampled(time, values, grid, uneven: bool, dt: float, cfg: FilterConfig):
     """Steps 2–3 of :func:`_filter` on the whole padded series."""
     if uneven:
-        values = quintic_spline(time, values)(grid)
+        values = quintic_spline(time, values, check_finite=False)(grid)
     return grid, lowpass_iir(values, dt, cfg.cutoff_hz)
 
 
@@ -432,6 +437,8 @@ def process_coordinates(
         raise UnloaderError(f"{len(time)} frames of coordinates: at least 6 are needed for a quintic spline")
     if np.any(np.diff(time) <= 0):
         raise UnloaderError("coordinate time stamps are not strictly increasing")
+    if not (np.isfinite(values).all() and np.isfinite(time).all()):
+        raise UnloaderError("coordinates hold NaN or infinite values")
     if window is None:
         window = (float(time[0]), float(time[-1]))
     limits = (float(time[0]), float(time[-1]))
@@ -440,14 +447,14 @@ def process_coordinates(
     elif cfg.filtered:
         time, values = _filter(time, values, cfg)
         limits = (float(time[0]), float(time[-1]))
-    spline = quintic_spline(time, values)
+    spline = quintic_spline(time, values, check_finite=False)
     start = max(limits[0], window[0])  # OpenSim clips the window to the processed data
     end = min(limits[1], window[1])
     i0, i1 = window_indices(time, start, end)
     t_out = time[i0 : i1 + 1]
     return Kinematics(
         time=t_out,
-        q=spline(t_out),
+        q=values[i0 : i1 + 1].copy(),  # the spline at its knots: the values it interpolates
         qd=spline(t_out, 1),
         qdd=spline(t_out, 2),
         settings=cfg.as_dict(),
