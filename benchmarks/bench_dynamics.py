@@ -15,11 +15,19 @@ For the shipped trial (subject01 walk1, Gait2354, 0.4–1.6 s, 73 frames) and fo
 - ``floor``: a bare ``pin.rnea(model, data, q, v, a, fext)`` loop over the same frames, the
   ground reaction wrenches built beforehand;
 - ``parallel``: ``pin.rneaInParallel`` with a ModelPool (information: no fext, no data.f).
+- ``ours (ID)``: :func:`pipeline.dynamics.generalized_forces`, what OpenSim's tool computes, as
+  it runs by default (the bare RNEA on two threads for a long trial outside a batch worker,
+  :func:`pipeline.dynamics.rnea_threads`), and ``ours (ID, 1 thread)`` with one thread (as in a
+  batch worker): the goals are checked on the one-thread figure, the default one is printed.
 
-The long trial's GRF is sampled at 600 Hz, the shipped force plates' rate. Prints medians
-[min–max] of ``--repeat`` alternating rounds, per-frame times (µs) and the ratios
-opensim/ours and ours/floor; exits 1 when the long trial misses issue 14's compute goals
-(≥ 200× OpenSim, ≤ 2× the floor).
+The long trial's GRF is sampled at 600 Hz, the shipped force plates' rate: its kinematic frames
+come from OpenSim's resampled grid (repeated addition of the smallest step), 2e-10 s off the GRF
+samples, so the GRF spline is solved (as for a real trial). ``GRF paths`` then times the ID of
+the long trial with its frames exactly on GRF samples (unfiltered, the spline's values are the
+samples: no solve) and with 1000 Hz GRF under 60 Hz frames (off the samples: solved), and says
+which path each took. Prints medians [min–max] of ``--repeat`` alternating rounds, per-frame
+times (µs) and the ratios opensim/ours and ours/floor; exits 1 when the long trial misses issue
+14's compute goals (≥ 200× OpenSim, ≤ 2× the floor) single-threaded.
 """
 
 from __future__ import annotations
@@ -73,23 +81,53 @@ def shipped_trial() -> Trial:
 GRF_RATE_HZ = 600.0  # the shipped trial's force-plate rate
 
 
-def long_trial(trial: Trial, frames: int) -> Trial:
-    """The trial's frames repeated to ``frames`` rows; the GRF repeated likewise and sampled at
-    the force plates' real 600 Hz (10 samples per kinematic frame at 60 Hz)."""
-    dt = float(np.mean(np.diff(trial.time)))
+def long_trial(trial: Trial, frames: int, grf_rate: float = GRF_RATE_HZ) -> Trial:
+    """The trial's frames repeated to ``frames`` rows, at t0 + k / rate (the mocap rate, 60 Hz),
+    the GRF repeated likewise and sampled at ``grf_rate`` (600 Hz: the force plates' real rate)
+    at t0 + j / grf_rate, as files store synchronised records: where a frame falls on a GRF
+    sample (600 Hz: every one) both times are the same number."""
+    rate = float(round(1.0 / float(np.mean(np.diff(trial.time)))))
     reps = int(np.ceil(frames / len(trial.time)))
-    time_ = trial.time[0] + dt * np.arange(frames)
+    t0 = float(trial.time[0])
+    time_ = t0 + np.arange(frames) / rate
     coords = np.tile(trial.coordinates, (reps, 1))[:frames]
+    per_period = int(round(len(trial.time) * grf_rate / rate))  # GRF samples per repeated stretch
+    fine = t0 + np.arange(per_period) / grf_rate
+    total = reps * per_period
+    grf_time = t0 + np.arange(total) / grf_rate
     loads = []
     for load in trial.external_loads:
-        # GRF at the kinematic times (natural cubic, like OpenSim), repeated like the frames
-        per = int(round(GRF_RATE_HZ * dt))
-        fine = trial.time[0] + (dt / per) * np.arange(len(trial.time) * per)
-        grf_time = trial.time[0] + (dt / per) * np.arange(frames * per)
+        # GRF at the fine times (natural cubic, like OpenSim), repeated like the frames
         at = lambda x: np.tile(natural_cubic(load.time, x, np.clip(fine, load.time[0], load.time[-1])),  # noqa: E731
-                               (reps, 1))[: frames * per]
+                               (reps, 1))[:total]
         loads.append(ExternalLoad(load.name, load.body, grf_time, at(load.force), at(load.point), at(load.torque)))
     return Trial(f"{trial.name}_x{frames}", time_, list(trial.coordinate_names), coords, loads, MASS, HEIGHT)
+
+
+def grf_paths(trial: Trial, kmodel, frames: int, repeat: int) -> None:
+    """Time the ID (one thread) of the long trial on each GRF interpolation path and say which it took:
+    600 Hz GRF filtered (OpenSim's resampled frames, off the samples: solved), unfiltered (the
+    frames on the samples: their values, no solve), 1000 Hz GRF under 60 Hz frames (solved)."""
+    from pipeline.dynamics import generalized_forces
+    from pipeline.filtering import FilterConfig
+
+    cases = {}
+    for label, grf_rate, cutoff in (("600 Hz GRF, filtered", GRF_RATE_HZ, 6.0),
+                                    ("600 Hz GRF, unfiltered", GRF_RATE_HZ, -1.0),
+                                    ("1000 Hz GRF, filtered", 1000.0, 6.0)):
+        long = long_trial(trial, frames, grf_rate)
+        cfg = DynamicsConfig(filter=FilterConfig(cutoff_hz=cutoff), start_time=long.time[0], end_time=long.time[-1])
+        t = generalized_forces(long, kmodel, cfg)[0]
+        lt = long.external_loads[0].time
+        at = np.clip(t, lt[0], lt[-1])
+        on = np.minimum(np.searchsorted(lt, at), len(lt) - 1)
+        off = np.abs(lt[on] - at)
+        path = "on the samples: no solve" if not off.any() else f"off the samples (≤ {off.max():.1e} s): solve"
+        cases[f"{label} ({path})"] = (lambda long=long, cfg=cfg: one_thread(generalized_forces, long, kmodel, cfg))
+    stats = timed(cases, repeat)
+    print(f"\nGRF paths, long trial ({frames} frames), ID compute on one thread:")
+    for name, (med, lo, hi) in stats.items():
+        print(f"  {name:70s} {med * 1e3:8.2f} ms [{lo * 1e3:.2f}–{hi * 1e3:.2f}]")
 
 
 def rnea_inputs(trial: Trial, kmodel, cfg: DynamicsConfig):
@@ -234,26 +272,44 @@ GOALS = {  # issue 14, compute alone: (opensim / ours at least, ours / floor at 
 }
 
 
+def one_thread(fn, *args):
+    """``fn(*args)`` with the bare RNEA on one thread (as in a batch worker)."""
+    from pipeline import dynamics
+
+    saved, dynamics.RNEA_THREADS = dynamics.RNEA_THREADS, 1
+    try:
+        return fn(*args)
+    finally:
+        dynamics.RNEA_THREADS = saved
+
+
 def report(label: str, frames: int, stats: dict[str, tuple[float, float, float]]) -> list[str]:
-    """Print medians [min–max]; return the goals missed."""
+    """Print medians [min–max]; return the goals missed (checked on the one-thread figure)."""
+    from pipeline.dynamics import rnea_threads
+
     print(f"\n{label}: {frames} frames (median of rounds [min–max])")
     for name, (med, lo, hi) in stats.items():
-        print(f"  {name:10s} {med * 1e3:10.2f} ms [{lo * 1e3:.2f}–{hi * 1e3:.2f}]   {med / frames * 1e6:9.2f} µs/frame")
-    ours = stats["ours (ID)"][0]
+        print(f"  {name:20s} {med * 1e3:10.2f} ms [{lo * 1e3:.2f}–{hi * 1e3:.2f}]   {med / frames * 1e6:9.2f} µs/frame")
     print("  (ours: the dynamics stage, knee/hip loads included; ours (ID): the generalized forces alone,")
-    print("   what OpenSim's tool computes — the ratios below; opensim: tool.run() on a loaded model)")
+    print(f"   what OpenSim's tool computes, bare RNEA on {rnea_threads(frames)} thread(s) by default here;")
+    print("   opensim: tool.run() on a loaded model)")
     want_os, want_floor = GOALS.get(label, (None, None))
     missed = []
-    if "opensim" in stats:
-        ratio = stats["opensim"][0] / ours
-        print(f"  opensim / ours = {ratio:7.1f}x" + (f"   (goal ≥ {want_os:g}x)" if want_os else ""))
-        if want_os and ratio < want_os:
-            missed.append(f"{label}: opensim/ours {ratio:.1f}x < {want_os:g}x")
-    ratio = ours / stats["floor"][0]
-    print(f"  ours / floor   = {ratio:7.2f}x   (floor: pin.rnea with fext)" + (f" (goal ≤ {want_floor:g}x)" if want_floor else ""))
-    if want_floor and ratio > want_floor:
-        missed.append(f"{label}: ours/floor {ratio:.2f}x > {want_floor:g}x")
-    print(f"  ours / parallel= {ours / stats['parallel'][0]:7.2f}x   (information: no fext)")
+    for name in ("ours (ID, 1 thread)", "ours (ID)"):
+        ours = stats[name][0]
+        checked = name == "ours (ID, 1 thread)"
+        tag = "goal" if checked else "information"
+        print(f"  {name}:")
+        if "opensim" in stats:
+            ratio = stats["opensim"][0] / ours
+            print(f"    opensim / ours = {ratio:7.1f}x" + (f"   ({tag}: ≥ {want_os:g}x)" if want_os else ""))
+            if checked and want_os and ratio < want_os:
+                missed.append(f"{label}: opensim/ours {ratio:.1f}x < {want_os:g}x (1 thread)")
+        ratio = ours / stats["floor"][0]
+        print(f"    ours / floor   = {ratio:7.2f}x   (floor: pin.rnea with fext)" + (f" ({tag}: ≤ {want_floor:g}x)" if want_floor else ""))
+        if checked and want_floor and ratio > want_floor:
+            missed.append(f"{label}: ours/floor {ratio:.2f}x > {want_floor:g}x (1 thread)")
+    print(f"  ours (ID) / parallel = {stats['ours (ID)'][0] / stats['parallel'][0]:7.2f}x   (information: no fext)")
     print(f"  dynamics stage / floor = {stats['ours'][0] / stats['floor'][0]:7.2f}x")
     return missed
 
@@ -287,6 +343,7 @@ def bench(trial: Trial, kmodel, osim, window, repeat: int, label: str, tmp: Path
     fns = {
         "ours": lambda: inverse_dynamics(trial, kmodel, cfg),
         "ours (ID)": lambda: generalized_forces(trial, kmodel, cfg),
+        "ours (ID, 1 thread)": lambda: one_thread(generalized_forces, trial, kmodel, cfg),
         "floor": lambda: floor_loop(kmodel.model, q, v, a, fext),
         "parallel": parallel_rnea(kmodel.model, q, v, a, threads),
     }
@@ -340,6 +397,7 @@ def main(argv=None) -> None:
         long = long_trial(trial, args.frames)
         if args.frames > 0:
             missed += bench(long, kmodel, osim, (long.time[0], long.time[-1]), args.repeat, "long trial", tmp)
+            grf_paths(trial, kmodel, args.frames, args.repeat)
     print(f"load average {os.getloadavg()[0]:.2f} at the end")
     if missed:
         print("BELOW GOAL: " + "; ".join(missed))

@@ -31,6 +31,7 @@ Conventions (right knee, OpenSim axes: X anterior, Y superior, Z to the right):
 from __future__ import annotations
 
 import dataclasses
+import os
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -467,7 +468,7 @@ class _Resources:
     def __init__(self, model: pin.Model):
         self.model = pin.Model(model)  # a private copy: the caller's model may change later
         self.data = self.model.createData()
-        self.pool = None
+        self.pools: dict[int, pin.ModelPool] = {}  # threads → a ModelPool of that many datas
         self.supports = [list(s) for s in self.model.supports]
         self.joints: list[_Joint | None] = [None] * self.model.njoints
         frames: list = [None] * self.model.njoints  # each joint's P (None: identity)
@@ -483,16 +484,42 @@ class _Resources:
         """Whether every joint between the world and each of ``joints`` is a one-DOF joint covered here."""
         return all(self.joints[k] is not None for j in joints for k in self.supports[j] if k > 0)
 
-    def rnea_batch(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray | None:
-        """τ (N, nv) of the bare RNEA for all frames in one C++ call (``pin.rneaInParallel``, one
-        thread), or None where this Pinocchio has no such routine."""
+    def rnea_batch(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, threads: int = 1) -> np.ndarray | None:
+        """τ (N, nv) of the bare RNEA for all frames in one C++ call (``pin.rneaInParallel`` on
+        ``threads`` threads, each its own frames), or None where this Pinocchio has no such routine."""
         if not hasattr(pin, "rneaInParallel"):
             return None
-        if self.pool is None:
-            self.pool = pin.ModelPool(self.model, 1)
+        pool = self.pools.get(threads)
+        if pool is None:
+            pool = self.pools[threads] = pin.ModelPool(self.model, threads)
         out = np.empty((self.model.nv, q.shape[0]), order="F")
-        pin.rneaInParallel(1, self.pool, np.asfortranarray(q.T), np.asfortranarray(v.T), np.asfortranarray(a.T), out)
+        pin.rneaInParallel(threads, pool, np.asfortranarray(q.T), np.asfortranarray(v.T), np.asfortranarray(a.T), out)
         return out.T
+
+
+#: Threads of the bare RNEA: None = :func:`rnea_threads` decides; 1 or 2 to fix it (benchmarks).
+RNEA_THREADS: int | None = None
+PARALLEL_FROM_FRAMES = 2000  # from this many frames a second thread pays for itself (~0.2 ms to start)
+
+
+def rnea_threads(frames: int) -> int:
+    """Threads for the bare RNEA of ``frames`` frames: two for a long trial (≥ PARALLEL_FROM_FRAMES)
+    computed in the main thread of a process that is not a pool worker (``unloader id`` or
+    ``run`` on one long trial) when the process may use two CPUs; one otherwise — a batch worker
+    already has a core of its own, and another thread there would take its neighbour's."""
+    if RNEA_THREADS is not None:
+        return RNEA_THREADS
+    if frames < PARALLEL_FROM_FRAMES or threading.current_thread() is not threading.main_thread():
+        return 1
+    import multiprocessing  # lazy: only long trials get here
+
+    if multiprocessing.parent_process() is not None:  # a batch (or other pool) worker
+        return 1
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cpus = os.cpu_count() or 1
+    return 2 if cpus >= 2 else 1
 
 
 _local = threading.local()
@@ -665,11 +692,11 @@ def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list
     """RNEA for every frame with ground reaction wrenches: τ (N, nv), data.f and oMi of ``joints``.
 
     τ is linear in the external wrenches: the bare RNEA runs for all frames (one C++ call,
-    ``pin.rneaInParallel`` on one thread, or one ``pin.rnea`` per frame when the transmitted
-    wrenches data.f of ``joints`` are wanted), the joint placements of the loaded chains come
-    from :func:`joint_placements` for all frames at once, and the loads are added as
+    ``pin.rneaInParallel`` on :func:`rnea_threads` threads, or one ``pin.rnea`` per frame when
+    the transmitted wrenches data.f of ``joints`` are wanted), and the loads are added as
     τ −= J_bᵀ w_b over the joints supporting each loaded body b (w_b about the ground origin,
-    in ground). The transmitted wrench of each requested joint loses the loads its subtree
+    in ground), computed with the loaded chains' placements for all frames at once
+    (:func:`_ground_load_torques`). The transmitted wrench of each requested joint loses the loads its subtree
     carries, moved into its frame (oMi⁻¹ w). This equals RNEA with
     :func:`external_wrenches_to_fext` (tests/dynamics/test_fext.py). A model with joints the
     batched kinematics does not cover (not one-DOF revolute/prismatic), or fewer than
@@ -686,7 +713,7 @@ def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list
     tau = None
     f_out = {j: np.empty((n, 6)) for j in joints}
     if not joints:
-        tau = res.rnea_batch(q, v, a)
+        tau = res.rnea_batch(q, v, a, rnea_threads(n))
     if tau is None:
         data, rnea = res.data, pin.rnea
         tau = np.empty((n, model.nv))
