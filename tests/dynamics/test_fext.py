@@ -169,3 +169,91 @@ def test_grf_spline_at_its_knots_is_the_samples_and_off_them_is_not():
     got = natural_cubic(t, y, off)
     np.testing.assert_allclose(got, CubicSpline(t, y, bc_type="natural")(off), rtol=1e-12, atol=1e-12)
     assert np.abs(got - y[:-10:10]).max() > 0.1  # not the samples
+
+
+def test_batched_kinematics_of_unaligned_axes_and_rotated_placements():
+    """joint_placements (aligned joint frames, one rotation about a coordinate axis each) equals
+    Pinocchio's forward kinematics on a chain of unaligned revolute and prismatic joints whose
+    placements rotate, and the ground-load torques equal Jᵀw from Pinocchio's Jacobians."""
+    from types import SimpleNamespace
+
+    from pipeline.dynamics import GroundWrench, _resources_for, joint_placements, run_rnea
+
+    rng = np.random.default_rng(7)
+    model = pin.Model()
+    model.gravity = pin.Motion(np.array([0.0, -G, 0.0]), np.zeros(3))
+    parent = 0
+    kinds = [pin.JointModelRevoluteUnaligned, pin.JointModelPrismaticUnaligned, pin.JointModelRY,
+             pin.JointModelRevoluteUnaligned, pin.JointModelPX, pin.JointModelRevoluteUnaligned]
+    for k, kind in enumerate(kinds):
+        if kind in (pin.JointModelRevoluteUnaligned, pin.JointModelPrismaticUnaligned):
+            axis = rng.normal(size=3)
+            joint = kind(axis / np.linalg.norm(axis))
+        else:
+            joint = kind()
+        placement = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(size=3) * 0.3)
+        parent = model.addJoint(parent, joint, placement, f"j{k}")
+        model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
+    n = 300
+    q = rng.uniform(-1.5, 1.5, (n, model.nq))
+    v, a = rng.normal(size=(n, model.nv)), rng.normal(size=(n, model.nv))
+    joints = list(range(1, model.njoints))
+    placements = joint_placements(_resources_for(model), q, joints)
+    data = model.createData()
+    load = GroundWrench("tip", joints[-1], rng.normal(scale=50, size=(n, 6)))
+    tau, _, _ = run_rnea(SimpleNamespace(model=model), q, v, a, [load], [])
+    for i in range(0, n, 11):
+        pin.forwardKinematics(model, data, q[i])
+        for j in joints:
+            np.testing.assert_allclose(placements[j][0][i], data.oMi[j].rotation, atol=1e-12)
+            np.testing.assert_allclose(placements[j][1][i], data.oMi[j].translation, atol=1e-12)
+        fext = external_wrenches_to_fext(model, data, q[i], [(load.joint, load.wrench[i])])
+        np.testing.assert_allclose(tau[i], pin.rnea(model, data, q[i], v[i], a[i], fext), rtol=1e-12, atol=1e-9)
+
+
+def _threads_in_child(queue):
+    from pipeline.dynamics import rnea_threads
+
+    queue.put(rnea_threads(10_000))
+
+
+def test_rnea_threads_two_only_for_a_long_trial_in_a_main_process_and_the_same_torques(kmodel):
+    """Two threads for ≥ PARALLEL_FROM_FRAMES frames in the main thread of a main process with two
+    CPUs; one for a short trial, in another thread or in a pool worker (a batch worker has one
+    core); RNEA_THREADS fixes it. Both give the same τ to the bit (each frame is computed alone)."""
+    import multiprocessing
+    import os
+    import threading
+
+    from pipeline import dynamics
+    from pipeline.dynamics import PARALLEL_FROM_FRAMES, _resources_for, rnea_threads
+
+    two = 2 if len(os.sched_getaffinity(0)) >= 2 else 1
+    assert rnea_threads(PARALLEL_FROM_FRAMES) == two
+    assert rnea_threads(PARALLEL_FROM_FRAMES - 1) == 1
+    seen = []
+    worker = threading.Thread(target=lambda: seen.append(rnea_threads(10_000)))
+    worker.start()
+    worker.join()
+    assert seen == [1]
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_threads_in_child, args=(queue,))
+    child.start()
+    assert queue.get(timeout=30) == 1
+    child.join()
+    saved = dynamics.RNEA_THREADS
+    try:
+        dynamics.RNEA_THREADS = 1
+        assert rnea_threads(10_000) == 1
+    finally:
+        dynamics.RNEA_THREADS = saved
+    rng = np.random.default_rng(2)
+    coords = rng.uniform(-0.5, 0.5, (3000, len(kmodel.coordinate_names)))
+    q, v, a = kmodel.configuration(coords, rng.normal(size=coords.shape), rng.normal(size=coords.shape))
+    res = _resources_for(kmodel.model)
+    one, both = res.rnea_batch(q, v, a, 1), res.rnea_batch(q, v, a, 2)
+    assert np.array_equal(one, both)
+    data = kmodel.model.createData()
+    for i in (0, 1499, 2999):
+        np.testing.assert_allclose(both[i], pin.rnea(kmodel.model, data, q[i], v[i], a[i]), rtol=1e-13, atol=1e-10)

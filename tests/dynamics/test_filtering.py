@@ -132,3 +132,18 @@ def test_long_trial_filtered_only_where_the_window_needs_it(rate_hz, seconds, cu
         ref = spline(t_ref, k)
         scale = np.ptp(ref, axis=0)
         assert np.max(np.abs(x - ref) / scale) < (1e-12, 1e-12, 1e-10)[k]
+
+
+def test_non_finite_coordinates_are_refused_once_and_q_is_the_spline_at_its_knots():
+    """A NaN or inf coordinate is an UnloaderError (checked once; the splines skip scipy's own scan),
+    and q is the processed series at its own time stamps, which the quintic spline interpolates."""
+    t = np.arange(0.0, 2.0, 0.01)
+    values = np.stack([np.sin(2 * np.pi * t), np.cos(3 * t)], axis=1)
+    for bad in (np.nan, np.inf):
+        broken = values.copy()
+        broken[50, 1] = bad
+        with pytest.raises(UnloaderError, match="NaN or infinite"):
+            process_coordinates(t, broken, FilterConfig())
+    k = process_coordinates(t, values, FilterConfig(cutoff_hz=-1))
+    np.testing.assert_array_equal(k.q, values)
+    np.testing.assert_allclose(quintic_spline(t, values)(t), k.q, rtol=0, atol=1e-14)

@@ -149,3 +149,37 @@ def test_carrier_dofs(shipped):
     q = km.default_configuration()
     a = pin.aba(km.model, km.data(), q, np.zeros(km.model.nv), np.zeros(km.model.nv))
     assert np.all(np.isfinite(a))  # subject01's chains are ABA-safe (massless links only inside chains)
+
+
+@pytest.mark.parametrize("name", ["subject01", "lenhart2015"])
+def test_configuration_scatter_equals_the_columns_by_index(name):
+    """configuration_and_slopes (runs of columns copied as slices) puts every coordinate, added DOF
+    and coupled joint where dof_index and the coupling say, for coordinate-wide, DOF-wide and
+    mapping inputs: equal to the bit to a column-by-column fill."""
+    from pipeline.model.coupling import evaluate
+
+    km = load_model(name, geometry=False)
+    rng = np.random.default_rng(4)
+    n_c, n_d, n = len(km.coordinate_names), len(km.dof_names), 40
+    defaults = np.concatenate([km.defaults, np.zeros(len(km.added_dofs))])
+    for width in (n_c, n_d):
+        th, vd, ad = (rng.uniform(-0.8, 0.8, (n, width)) for _ in range(3))
+        q, v, a, slopes = km.configuration_and_slopes(th, vd, ad)
+        full = [np.hstack([x, np.tile(fill[n_c:], (n, 1))]) if width == n_c else x
+                for x, fill in ((th, defaults), (vd, np.zeros(n_d)), (ad, np.zeros(n_d)))]
+        ref = [np.zeros((n, km.model.nq)) for _ in range(3)]
+        for col, index in enumerate(km._dof_index):
+            for r, x in zip(ref, full):
+                r[:, index] = x[:, col]
+        for k, c in enumerate(km._coupled):
+            x, xd, xdd = (f[:, c.coordinate] for f in full)
+            value, d1, d2 = evaluate(c.function, x)
+            ref[0][:, c.idx], ref[1][:, c.idx], ref[2][:, c.idx] = value, d1 * xd, d2 * xd**2 + d1 * xdd
+            assert np.array_equal(slopes[:, k], d1)
+        for got, want in zip((q, v, a), ref):
+            assert np.array_equal(got, want)
+    mapping = {km.coordinate_names[0]: np.full(3, 0.25)}
+    q, v, _ = km.configuration(mapping)
+    assert q[:, km._dof_index[0]].tolist() == [0.25] * 3
+    np.testing.assert_array_equal(q[:, km._dof_index[1:n_c]], np.tile(km.defaults[1:], (3, 1)))
+    assert not v.any()
