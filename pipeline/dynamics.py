@@ -329,13 +329,16 @@ def _trial_coordinates(trial, kmodel) -> tuple[np.ndarray, list[str]]:
     value (a constant: zero speed and acceleration).
     """
     coords = np.asarray(trial.coordinates, dtype=float)
+    column: dict[str, int] = {}
+    for k, name in enumerate(trial.coordinate_names):
+        column.setdefault(name, k)  # the first column of a name, as list.index finds it
+    defaulted = [name for name in kmodel.coordinate_names if name not in column]
+    if not defaulted:  # one gather of the columns
+        return coords[:, [column[name] for name in kmodel.coordinate_names]], defaulted
     out = np.tile(np.asarray(kmodel.defaults, dtype=float), (coords.shape[0], 1))
-    defaulted = []
     for k, name in enumerate(kmodel.coordinate_names):
-        if name in trial.coordinate_names:
-            out[:, k] = coords[:, trial.coordinate_names.index(name)]
-        else:
-            defaulted.append(name)
+        if name in column:
+            out[:, k] = coords[:, column[name]]
     if len(defaulted) == len(kmodel.coordinate_names):
         raise UnloaderError(
             f"trial {trial.name!r} holds none of model {kmodel.name!r}'s coordinates",

@@ -131,6 +131,31 @@ def pad_odd(time: np.ndarray, values: np.ndarray, n_pad: int) -> tuple[np.ndarra
     return np.concatenate([t_head, time, t_tail]), np.concatenate([head, values, tail])
 
 
+def padded_rows(values: np.ndarray, n_pad: int, start: int, stop: int) -> np.ndarray:
+    """Rows ``start:stop`` of ``pad_odd(time, values, n_pad)[1]`` without padding the rest (the
+    same numbers: 2·x0 − x[k] before the data, 2·x[N−1] − x[N−1−k] after it).
+
+    Example
+    -------
+    >>> y = np.array([[0.0], [1.0], [4.0], [9.0]])
+    >>> bool(np.array_equal(padded_rows(y, 2, 1, 7), pad_odd(np.arange(4.0), y, 2)[1][1:7]))
+    True
+    """
+    n = len(values)
+    parts = []
+    head0, head1 = start, min(stop, n_pad)  # padded rows before the data: 2·x0 − x[n_pad − i]
+    if head0 < head1:
+        parts.append(2.0 * values[0] - values[n_pad - head0 : n_pad - head1 : -1])
+    body0, body1 = max(start, n_pad), min(stop, n_pad + n)
+    if body0 < body1:
+        parts.append(values[body0 - n_pad : body1 - n_pad])
+    tail0, tail1 = max(start, n_pad + n), stop  # after it: 2·x[N−1] − x[N−1−k], k = i − n_pad − N + 1
+    if tail0 < tail1:
+        k0, k1 = tail0 - n_pad - n + 1, tail1 - n_pad - n + 1
+        parts.append(2.0 * values[-1] - values[n - 1 - k0 : (n - 1 - k1 if n - 1 - k1 >= 0 else None) : -1])
+    return parts[0].copy() if len(parts) == 1 else np.concatenate(parts)
+
+
 def quintic_spline(time: np.ndarray, values: np.ndarray, check_finite: bool = True):
     """Quintic interpolating spline with natural ends (q‴ = q⁗ = 0 at both ends), per column.
 
@@ -365,7 +390,9 @@ def _filter_for_window(time: np.ndarray, values: np.ndarray, cfg: FilterConfig, 
     to rounding (tests/dynamics/test_filtering.py), with the work of a long trial halved.
     When the stretch is the whole series (a short trial) this is :func:`_filter` exactly.
     """
-    time, values = pad_odd(time, values, len(time) // 2)
+    n_pad = len(time) // 2
+    original = values
+    time = pad_odd(time, time[:, None], n_pad)[0]  # the padded values only where they are used (below)
     steps = np.diff(time)
     dt = float(np.min(steps))
     if dt < _EPS:
@@ -380,14 +407,15 @@ def _filter_for_window(time: np.ndarray, values: np.ndarray, cfg: FilterConfig, 
         margin = SPLINE_MARGIN + lowpass_margin(butterworth3_coefficients(dt, cfg.cutoff_hz)[1])
         g0, g1 = max(i0 - margin, 0), min(i1 + margin, len(grid) - 1)
     if g0 == 0 and g1 == len(grid) - 1:  # the whole series is needed
+        values = padded_rows(original, n_pad, 0, len(time))
         return (*_filter_resampled(time, values, grid, uneven, dt, cfg), limits)
     part = grid[g0 : g1 + 1]
     k0 = max(int(np.searchsorted(time, part[0])) - SPLINE_MARGIN, 0)
     k1 = min(int(np.searchsorted(time, part[-1])) + SPLINE_MARGIN, len(time))
     if uneven:
-        resampled = quintic_spline(time[k0:k1], values[k0:k1], check_finite=False)(part)
+        resampled = quintic_spline(time[k0:k1], padded_rows(original, n_pad, k0, k1), check_finite=False)(part)
     else:
-        resampled = values[g0 : g1 + 1]
+        resampled = padded_rows(original, n_pad, g0, g1 + 1)
     return part, lowpass_iir(resampled, dt, cfg.cutoff_hz), limits
 
 

@@ -246,15 +246,11 @@ class KneeBraceModel:
         zeros = np.zeros(len(self.dof_names))
         theta = self._columns(coords, "coordinates", defaults, full=False)
         n = theta.shape[0]
-        nq = self.model.nq
-        q, v, a = np.zeros((n, nq)), np.zeros((n, nq)), np.zeros((n, nq))
-        self._scatter(q, theta, defaults)
-        for out, values, what in ((v, speeds, "speeds"), (a, accels, "accelerations")):
-            if values is not None:
-                values = self._columns(values, what, zeros, full=False)
-                if values.shape[0] != n:
-                    raise UnloaderError("coordinates, speeds and accelerations must have the same number of frames")
-                self._scatter(out, values, zeros)
+        q = self._in_q_order(theta)
+        v, a = (np.zeros_like(q) if values is None else self._in_q_order(self._columns(values, what, zeros, full=False))
+                for values, what in ((speeds, "speeds"), (accels, "accelerations")))
+        if v.shape[0] != n or a.shape[0] != n:
+            raise UnloaderError("coordinates, speeds and accelerations must have the same number of frames")
         slopes = np.empty((n, len(self._coupled)))
         for k, c in enumerate(self._coupled):
             col = self._dof_index[c.coordinate]
@@ -266,31 +262,21 @@ class KneeBraceModel:
             slopes[:, k] = d1
         return q, v, a, slopes
 
-    def _scatter(self, out: np.ndarray, values: np.ndarray, fill: np.ndarray) -> None:
-        """out[:, dof_index] = values (N, n_coords or n_dofs), the added DOFs not given set to ``fill``;
-        as slice copies of the runs of consecutive indices (a fancy-index column scatter is ~5× slower)."""
+    def _in_q_order(self, values: np.ndarray) -> np.ndarray:
+        """(N, nq): column dof_index[i] = values[:, i] (values (N, n_coords) or (N, n_dofs)), every other
+        column 0 (the added DOFs not given: their default is 0; the coupled joints: filled after).
+        One gather of the columns (a scatter into them is twice as slow)."""
         width = values.shape[1]
-        for (d0, d1), (q0, q1) in self._dof_runs():
-            if d0 >= width:
-                out[:, q0:q1] = fill[d0:d1]
-            elif d1 > width:  # a run across the end of the given columns (only added DOFs follow)
-                out[:, q0 : q0 + width - d0] = values[:, d0:width]
-                out[:, q0 + width - d0 : q1] = fill[width:d1]
-            else:
-                out[:, q0:q1] = values[:, d0:d1]
-
-    def _dof_runs(self) -> list:
-        """[((first dof, end dof), (first q, end q))]: the runs where dof_index increases by one."""
-        runs = self.__dict__.get("_runs")
-        if runs is None or runs[0] is not self._dof_index:
-            idx = [int(i) for i in self._dof_index]
-            spans, start = [], 0
-            for k in range(1, len(idx) + 1):
-                if k == len(idx) or idx[k] != idx[k - 1] + 1:
-                    spans.append(((start, k), (idx[start], idx[k - 1] + 1)))
-                    start = k
-            runs = self.__dict__["_runs"] = (self._dof_index, spans)
-        return runs[1]
+        sources = self.__dict__.setdefault("_q_sources", {})
+        source = sources.get((width, id(self._dof_index)))
+        if source is None:
+            source = np.full(self.model.nq, width)  # column `width` of the extended array: zeros
+            source[self._dof_index[:width]] = np.arange(width)
+            sources[(width, id(self._dof_index))] = source
+        extended = np.empty((values.shape[0], width + 1))
+        extended[:, :width] = values
+        extended[:, width] = 0.0
+        return extended[:, source]
 
     def coordinate_forces(self, tau, q, *, include_added: bool = False, slopes=None) -> np.ndarray:
         """Generalized forces of the OpenSim coordinates from Pinocchio's (N, nv) ``tau``.
