@@ -334,7 +334,7 @@ def _trial_coordinates(trial, kmodel) -> tuple[np.ndarray, list[str]]:
         column.setdefault(name, k)  # the first column of a name, as list.index finds it
     defaulted = [name for name in kmodel.coordinate_names if name not in column]
     if not defaulted:  # one gather of the columns
-        return coords[:, [column[name] for name in kmodel.coordinate_names]], defaulted
+        return np.take(coords, [column[name] for name in kmodel.coordinate_names], axis=1), defaulted
     out = np.tile(np.asarray(kmodel.defaults, dtype=float), (coords.shape[0], 1))
     for k, name in enumerate(kmodel.coordinate_names):
         if name in column:

@@ -276,7 +276,7 @@ class KneeBraceModel:
         extended = np.empty((values.shape[0], width + 1))
         extended[:, :width] = values
         extended[:, width] = 0.0
-        return extended[:, source]
+        return np.take(extended, source, axis=1)  # row-major like the input (x[:, index] would be column-major)
 
     def coordinate_forces(self, tau, q, *, include_added: bool = False, slopes=None) -> np.ndarray:
         """Generalized forces of the OpenSim coordinates from Pinocchio's (N, nv) ``tau``.
@@ -292,8 +292,8 @@ class KneeBraceModel:
         if tau.shape[1] != self.model.nv or q.shape != (tau.shape[0], self.model.nq):
             raise UnloaderError(f"tau must be (N, {self.model.nv}) and q (N, {self.model.nq}); "
                                 f"got {tau.shape} and {q.shape}")
-        out = tau[:, self._dof_index].copy()
-        theta = q[:, self._dof_index]
+        out = np.take(tau, self._dof_index, axis=1)  # a new, row-major array
+        theta = np.take(q, self._dof_index, axis=1) if slopes is None else None
         for k, c in enumerate(self._coupled):
             slope = slopes[:, k] if slopes is not None else c.function.derivative(theta[:, c.coordinate], 1)
             out[:, c.coordinate] += tau[:, c.idx] * slope
