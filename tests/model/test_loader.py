@@ -178,6 +178,7 @@ def test_configuration_scatter_equals_the_columns_by_index(name):
             assert np.array_equal(slopes[:, k], d1)
         for got, want in zip((q, v, a), ref):
             assert np.array_equal(got, want)
+            assert got.flags.c_contiguous  # each frame's q contiguous: what pin.rnea and the batched RNEA read
     mapping = {km.coordinate_names[0]: np.full(3, 0.25)}
     q, v, _ = km.configuration(mapping)
     assert q[:, km._dof_index[0]].tolist() == [0.25] * 3
