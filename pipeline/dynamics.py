@@ -508,8 +508,10 @@ PARALLEL_FROM_FRAMES = 2000  # from this many frames a second thread pays for it
 def rnea_threads(frames: int) -> int:
     """Threads for the bare RNEA of ``frames`` frames: two for a long trial (≥ PARALLEL_FROM_FRAMES)
     computed in the main thread of a process that is not a pool worker (``unloader id`` or
-    ``run`` on one long trial) when the process may use two CPUs; one otherwise — a batch worker
-    already has a core of its own, and another thread there would take its neighbour's."""
+    ``run`` on one long trial) when the process may use two CPUs and another one is idle (load
+    average below CPUs − ½: on a busy machine a second thread only waits for a core); one
+    otherwise — a batch worker already has a core of its own, and another thread there would
+    take its neighbour's. The torques are the same either way (each frame is computed alone)."""
     if RNEA_THREADS is not None:
         return RNEA_THREADS
     if frames < PARALLEL_FROM_FRAMES or threading.current_thread() is not threading.main_thread():
@@ -522,7 +524,9 @@ def rnea_threads(frames: int) -> int:
         cpus = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - not Linux
         cpus = os.cpu_count() or 1
-    return 2 if cpus >= 2 else 1
+    if cpus < 2 or os.getloadavg()[0] > cpus - 0.5:
+        return 1
+    return 2
 
 
 _local = threading.local()

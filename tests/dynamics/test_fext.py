@@ -217,10 +217,11 @@ def _threads_in_child(queue):
     queue.put(rnea_threads(10_000))
 
 
-def test_rnea_threads_two_only_for_a_long_trial_in_a_main_process_and_the_same_torques(kmodel):
+def test_rnea_threads_two_only_for_a_long_trial_in_a_main_process_and_the_same_torques(kmodel, monkeypatch):
     """Two threads for ≥ PARALLEL_FROM_FRAMES frames in the main thread of a main process with two
-    CPUs; one for a short trial, in another thread or in a pool worker (a batch worker has one
-    core); RNEA_THREADS fixes it. Both give the same τ to the bit (each frame is computed alone)."""
+    CPUs, one of them idle; one for a short trial, on a busy machine, in another thread or in a
+    pool worker (a batch worker has one core); RNEA_THREADS fixes it. Both give the same τ to
+    the bit (each frame is computed alone)."""
     import multiprocessing
     import os
     import threading
@@ -228,9 +229,13 @@ def test_rnea_threads_two_only_for_a_long_trial_in_a_main_process_and_the_same_t
     from pipeline import dynamics
     from pipeline.dynamics import PARALLEL_FROM_FRAMES, _resources_for, rnea_threads
 
-    two = 2 if len(os.sched_getaffinity(0)) >= 2 else 1
-    assert rnea_threads(PARALLEL_FROM_FRAMES) == two
+    cpus = len(os.sched_getaffinity(0))
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.0, 1.0, 1.0))  # this process alone
+    assert rnea_threads(PARALLEL_FROM_FRAMES) == (2 if cpus >= 2 else 1)
     assert rnea_threads(PARALLEL_FROM_FRAMES - 1) == 1
+    monkeypatch.setattr(os, "getloadavg", lambda: (float(cpus), 1.0, 1.0))  # every CPU busy
+    assert rnea_threads(PARALLEL_FROM_FRAMES) == 1
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.0, 1.0, 1.0))
     seen = []
     worker = threading.Thread(target=lambda: seen.append(rnea_threads(10_000)))
     worker.start()
