@@ -31,13 +31,14 @@ Conventions (right knee, OpenSim axes: X anterior, Y superior, Z to the right):
 from __future__ import annotations
 
 import dataclasses
+import os
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dgtsv
+from scipy.linalg.lapack import dpttrf, dpttrs
 
 from pipeline.errors import UnloaderError
 from pipeline.filtering import FilterConfig, Kinematics, process_coordinates
@@ -167,62 +168,81 @@ def natural_cubic_rows(time: np.ndarray, rows: np.ndarray, at: np.ndarray) -> np
 
     Each series is a contiguous row, so every step runs over contiguous memory and the
     right-hand side goes to LAPACK without a copy (column-major (M, C) is row-major (C, M)).
+    The system matrix (h₋, 2(h₋ + h₊), h₊) is symmetric and strictly diagonally dominant with a
+    positive diagonal, hence positive definite: it is factored once as L D Lᵀ (LAPACK
+    ``dpttrf``, O(M)) and every series solved with that factor (``dpttrs``, one forward and
+    one backward sweep per series), the tridiagonal solve of every column at once.
+    When every point of ``at`` is a sample time, the spline's value there is the sample itself
+    (an interpolating spline passes through its knots): no solve at all.
     """
-    if len(time) == 1:
+    n = len(time)
+    if n == 1:
         return np.repeat(rows[:, :1], len(at), axis=1)
-    if len(time) < 4:
+    index = np.searchsorted(time, at)
+    on_knot = np.minimum(index, n - 1)
+    if np.array_equal(time[on_knot], at):  # every point is a knot: s(t_k) = y_k exactly
+        return rows[:, on_knot]
+    if n < 4:
         return np.stack([np.interp(at, time, row) for row in rows])
     h = np.diff(time)
     slope = np.diff(rows, axis=1)
     slope /= h
-    n = len(time)
-    rhs = np.diff(slope, axis=1)
-    rhs *= 6.0
-    # the interior second derivatives solve a symmetric tridiagonal system (LAPACK dgtsv,
-    # Gaussian elimination with partial pivoting: O(n) per series); natural ends: m = 0
-    _, _, _, solution, info = dgtsv(h[1:-1].copy(), 2.0 * (h[:-1] + h[1:]), h[1:-1].copy(), rhs.T,
-                                    overwrite_dl=1, overwrite_d=1, overwrite_du=1, overwrite_b=1)
+    rhs = np.diff(slope, axis=1)  # m / 6 solves the system with Δslope: the factor 6 goes to the weights below
+    # the interior second derivatives solve h₋ m₋ + 2 (h₋ + h₊) m + h₊ m₊ = 6 Δslope; natural ends: m = 0
+    diag, off, info = dpttrf(2.0 * (h[:-1] + h[1:]), h[1:-1])
     if info != 0:
-        raise UnloaderError(f"GRF spline: singular system (LAPACK dgtsv info={info})")
+        raise UnloaderError(f"GRF spline: the system is not positive definite (LAPACK dpttrf info={info}): "
+                            "are the GRF time stamps strictly increasing?")
+    solution, info = dpttrs(diag, off, rhs.T, overwrite_b=1)
+    if info != 0:  # pragma: no cover - only for an illegal argument
+        raise UnloaderError(f"GRF spline: LAPACK dpttrs info={info}")
+    inner = solution.T  # m / 6 at samples 1 … n − 2 (m = 0 at both ends)
+    # s = y_k L/h + y_k+1 R/h + m_k (L³/h − h L)/6 + m_k+1 (R³/h − h R)/6, L = t_k+1 − x, R = x − t_k:
+    # per-point weights (the natural ends' m = 0 folded in), then four products over the series
     k = np.clip(np.searchsorted(time, at, side="right") - 1, 0, n - 2)
-    inner = solution.T  # second derivatives at samples 1 … n − 2 (0 at both ends)
-
-    def m_at(index):
-        return np.where((index > 0) & (index < n - 1), inner[:, np.clip(index - 1, 0, n - 3)], 0.0)
-
-    mk, mk1 = m_at(k), m_at(k + 1)
     hk = h[k]
     left = time[k + 1] - at
     right = at - time[k]
-    return (
-        (mk * left**3 + mk1 * right**3) / (6 * hk)
-        + (rows[:, k] / hk - mk * hk / 6) * left
-        + (rows[:, k + 1] / hk - mk1 * hk / 6) * right
-    )
+    w_mk = np.where(k > 0, (left**3 / hk - hk * left), 0.0)
+    w_mk1 = np.where(k + 1 < n - 1, (right**3 / hk - hk * right), 0.0)
+    out = rows[:, k] * (left / hk)
+    out += rows[:, k + 1] * (right / hk)
+    out += inner[:, np.maximum(k - 1, 0)] * w_mk
+    out += inner[:, np.minimum(k, n - 3)] * w_mk1
+    return out
 
 
-GRF_MARGIN = 40  # GRF samples kept beyond the window at each end (see resample_loads)
-GRF_BLOCK = 2048  # GRF samples per spline solve (a long record is splined block by block, see resample_loads)
+GRF_MARGIN = 40  # GRF samples kept beyond the window, and beyond each block, at each end (see natural_cubic_window)
+GRF_BLOCK = 4096  # GRF samples per spline solve: a block's arrays (≈ 0.6 MB each for 18 series) stay in the L2 cache
 
 
-def natural_cubic_blocks(time: np.ndarray, series: list[np.ndarray], at: np.ndarray) -> np.ndarray:
+def natural_cubic_window(time: np.ndarray, series: list[np.ndarray], at: np.ndarray) -> np.ndarray:
     """:func:`natural_cubic` of the columns of every array in ``series`` (each (M, c)) at ``at``
-    (sorted), one block of ``GRF_BLOCK`` samples at a time, each with ``GRF_MARGIN`` samples
-    either side: (len(at), Σc).
+    (sorted): (len(at), Σc), all columns in one tridiagonal solve (:func:`natural_cubic_rows`)
+    per block of ``GRF_BLOCK`` samples, each block with ``GRF_MARGIN`` samples either side.
 
     A natural cubic spline's dependence on a sample decays by 2 − √3 ≈ 0.27 per knot (also
     for uneven knots: the system is diagonally dominant by the same factor 2), so the 40
-    knots beyond each block change its values by < 1e-22 of the data, below rounding
-    (tests/dynamics/test_fext.py checks against one global solve). Blocks keep the solve's
-    arrays in cache: a 10,000-frame trial's 600 Hz GRF is 100,000 samples.
+    knots beyond a block change its values by < 1e-22 of the data, below rounding
+    (tests/dynamics/test_fext.py checks against the spline through every sample): a short
+    window of a long GRF record is not solved whole, and a long record is solved block by
+    block in cache (a 10,000-frame trial's 600 Hz GRF is 100,000 samples, 14 MB a series set).
     """
     idx = np.searchsorted(time, at)
-    out = np.empty((len(at), sum(x.shape[1] for x in series)))
-    bounds = np.unique(np.searchsorted(idx, np.arange(0, len(time) + GRF_BLOCK, GRF_BLOCK)))
+    width = sum(x.shape[1] for x in series)
+    out = np.empty((len(at), width))
+    bounds = np.unique(np.searchsorted(idx, np.arange(int(idx[0]), int(idx[-1]) + GRF_BLOCK, GRF_BLOCK)))
+    bounds[-1] = len(at)
     for a0, a1 in zip(bounds[:-1], bounds[1:]):
+        if a0 == a1:
+            continue
         i0 = max(int(idx[a0]) - GRF_MARGIN, 0)
         i1 = min(int(idx[a1 - 1]) + GRF_MARGIN, len(time))
-        rows = np.concatenate([np.asarray(x[i0:i1], dtype=float).T for x in series])
+        rows = np.empty((width, i1 - i0))
+        c = 0
+        for x in series:
+            rows[c : c + x.shape[1]] = np.asarray(x[i0:i1], dtype=float).T
+            c += x.shape[1]
         out[a0:a1] = natural_cubic_rows(time[i0:i1], rows, at[a0:a1]).T
     return out
 
@@ -232,12 +252,11 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
 
     Force, point and torque are each interpolated in time (natural cubic spline through
     every GRF sample, like OpenSim's ExternalForce), then combined. Only the GRF samples in
-    the window plus ``GRF_MARGIN`` on each side are used, block by block
-    (:func:`natural_cubic_blocks`): a cubic spline's dependence on a sample decays by
-    2 − √3 ≈ 0.27 per knot, so 40 knots change the values by < 1e-22 of the data (below
-    rounding) while a long GRF file is not solved whole.
+    the window plus ``GRF_MARGIN`` on each side are used (:func:`natural_cubic_window`): a
+    cubic spline's dependence on a sample decays by 2 − √3 ≈ 0.27 per knot, so 40 knots
+    change the values by < 1e-22 of the data (below rounding).
     """
-    groups: list[tuple[np.ndarray, list]] = []  # loads sharing one time base share one spline solve
+    groups: list[tuple[np.ndarray, float, list]] = []  # loads sharing one time base share one spline solve
     for load in loads:
         if load.force_expressed_in != "ground" or load.point_expressed_in != "ground":
             raise UnloaderError(
@@ -245,25 +264,25 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
                 f"(force in {load.force_expressed_in!r}, point in {load.point_expressed_in!r})"
             )
         lt = np.asarray(load.time, dtype=float)
-        # a fraction of a GRF sample (the spline is held at its end value there): OpenSim's padded
-        # window may start microseconds before a GRF record that starts with the kinematics
-        tol = max(1e-6, 0.1 * float(np.median(np.diff(lt)))) if len(lt) > 1 else 1e-6
+        group = next((g for g in groups if g[0] is lt or (len(g[0]) == len(lt) and np.array_equal(g[0], lt))), None)
+        if group is None:
+            # a fraction of a GRF sample (the spline is held at its end value there): OpenSim's padded
+            # window may start microseconds before a GRF record that starts with the kinematics
+            tol = max(1e-6, 0.1 * float(np.median(np.diff(lt)))) if len(lt) > 1 else 1e-6
+            group = (lt, tol, [])
+            groups.append(group)
+        lt, tol, members = group
         if time[0] < lt[0] - tol or time[-1] > lt[-1] + tol:
             raise UnloaderError(
                 f"external load {load.name!r} covers {lt[0]:g}–{lt[-1]:g} s, "
                 f"not the analysed {time[0]:g}–{time[-1]:g} s"
             )
-        for lt_group, members in groups:
-            if lt_group is lt or (len(lt_group) == len(lt) and np.array_equal(lt_group, lt)):
-                members.append(load)
-                break
-        else:
-            groups.append((lt, [load]))
+        members.append(load)
     out = []
-    for lt, members in groups:
-        # one spline through all series (each interpolated on its own), block by block
-        series = [np.asarray(x, dtype=float) for ld in members for x in (ld.force, ld.point, ld.torque)]
-        sampled = natural_cubic_blocks(lt, series, np.clip(time, lt[0], lt[-1]))
+    for lt, _, members in groups:
+        # one tridiagonal solve for all series (each interpolated on its own)
+        series = [x for ld in members for x in (ld.force, ld.point, ld.torque)]
+        sampled = natural_cubic_window(lt, series, np.clip(time, lt[0], lt[-1]))
         for k, load in enumerate(members):
             force, point, torque = (sampled[:, 9 * k + 3 * c : 9 * k + 3 * c + 3] for c in range(3))
             joint = kmodel.model.frames[kmodel.body_frame(load.body)].parentJoint
@@ -310,13 +329,16 @@ def _trial_coordinates(trial, kmodel) -> tuple[np.ndarray, list[str]]:
     value (a constant: zero speed and acceleration).
     """
     coords = np.asarray(trial.coordinates, dtype=float)
+    column: dict[str, int] = {}
+    for k, name in enumerate(trial.coordinate_names):
+        column.setdefault(name, k)  # the first column of a name, as list.index finds it
+    defaulted = [name for name in kmodel.coordinate_names if name not in column]
+    if not defaulted:  # one gather of the columns
+        return np.take(coords, [column[name] for name in kmodel.coordinate_names], axis=1), defaulted
     out = np.tile(np.asarray(kmodel.defaults, dtype=float), (coords.shape[0], 1))
-    defaulted = []
     for k, name in enumerate(kmodel.coordinate_names):
-        if name in trial.coordinate_names:
-            out[:, k] = coords[:, trial.coordinate_names.index(name)]
-        else:
-            defaulted.append(name)
+        if name in column:
+            out[:, k] = coords[:, column[name]]
     if len(defaulted) == len(kmodel.coordinate_names):
         raise UnloaderError(
             f"trial {trial.name!r} holds none of model {kmodel.name!r}'s coordinates",
@@ -383,22 +405,41 @@ _ONE_DOF = {f"JointModel{kind}{a}": (kind, axis) for kind in ("R", "P") for a, a
 
 @dataclass(frozen=True)
 class _Joint:
-    """What the batched kinematics needs of one Pinocchio joint (see :func:`joint_placements`)."""
+    """What the batched kinematics needs of one Pinocchio joint (see :func:`joint_placements`).
+
+    The kinematics runs in *aligned* joint frames: frame k′ = frame k · P_k, with P_k a constant
+    rotation whose column ``axis_index`` is the joint axis u (P_k = I when u is a coordinate
+    axis e_i, else P_k e_z = u). Then R_joint(u, θ) = P_k R_z(θ) P_kᵀ and
+    R_k′ = R_parent′ · (P_parentᵀ R_placement P_k) · R_axis(θ): every joint rotates about a
+    coordinate axis of its aligned frame, and the joint axis in ground is a column of R_k′.
+    """
 
     parent: int
     kind: str  # "R" revolute (rotation about ``axis``), "P" prismatic (translation along it)
     axis: np.ndarray  # unit axis in the joint frame
-    rotation: np.ndarray  # jointPlacement: the joint frame in its parent's at q = 0
-    translation: np.ndarray
     idx_q: int
     idx_v: int
+    axis_index: int  # the coordinate axis of the aligned frame along the joint axis
+    pre: np.ndarray | None  # P_parentᵀ R_placement P_k, None when the identity
+    shift: np.ndarray | None  # P_parentᵀ t_placement (the origin in the parent's aligned frame), None when 0
+    post: np.ndarray | None  # P_kᵀ: R_k = R_k′ P_kᵀ, None when P_k = I
 
-    aligned: int | None  # i when the axis is exactly the coordinate axis e_i
-    identity_rotation: bool  # the joint placement does not rotate
+
+def _axis_frame(axis: np.ndarray) -> tuple[int, np.ndarray | None]:
+    """(i, P): P = None and i when ``axis`` is exactly e_i; else i = 2 and a rotation P with P e_z = axis."""
+    for i in range(3):
+        if axis[i] == 1.0 and axis[(i + 1) % 3] == 0.0 and axis[(i + 2) % 3] == 0.0:
+            return i, None
+    u = axis / np.linalg.norm(axis)
+    helper = np.eye(3)[int(np.argmin(np.abs(u)))]
+    x = np.cross(helper, u)
+    x /= np.linalg.norm(x)
+    return 2, np.column_stack([x, np.cross(u, x), u])
 
 
-def _one_dof_joint(model: pin.Model, k: int) -> _Joint | None:
-    """The joint ``k`` as a :class:`_Joint`, or None for a type the batched kinematics does not cover."""
+def _one_dof_joint(model: pin.Model, k: int, parent_frame: np.ndarray | None) -> tuple[_Joint, np.ndarray | None] | None:
+    """The joint ``k`` as a :class:`_Joint` and its P_k, or None for a type the batched kinematics
+    does not cover. ``parent_frame`` is the parent's P (None: identity)."""
     joint = model.joints[k]
     name = joint.shortname()
     if name in _ONE_DOF:
@@ -408,11 +449,18 @@ def _one_dof_joint(model: pin.Model, k: int) -> _Joint | None:
     else:
         return None
     axis = np.array(axis, dtype=float)
-    aligned = [i for i in range(3) if axis[i] == 1.0 and axis[(i + 1) % 3] == 0.0 and axis[(i + 2) % 3] == 0.0]
+    index, frame = _axis_frame(axis)
     placement = model.jointPlacements[k]
-    rotation = placement.rotation.copy()
-    return _Joint(int(model.parents[k]), kind, axis, rotation, placement.translation.copy(), int(joint.idx_q),
-                  int(joint.idx_v), aligned[0] if aligned else None, bool(np.array_equal(rotation, np.eye(3))))
+    pre = placement.rotation.copy()
+    shift = placement.translation.copy()
+    if parent_frame is not None:
+        pre, shift = parent_frame.T @ pre, parent_frame.T @ shift
+    if frame is not None:
+        pre = pre @ frame
+    jt = _Joint(int(model.parents[k]), kind, axis, int(joint.idx_q), int(joint.idx_v), index,
+                None if np.array_equal(pre, np.eye(3)) else pre, shift if shift.any() else None,
+                None if frame is None else frame.T)
+    return jt, frame
 
 
 class _Resources:
@@ -423,24 +471,62 @@ class _Resources:
     def __init__(self, model: pin.Model):
         self.model = pin.Model(model)  # a private copy: the caller's model may change later
         self.data = self.model.createData()
-        self.pool = None
+        self.pools: dict[int, pin.ModelPool] = {}  # threads → a ModelPool of that many datas
         self.supports = [list(s) for s in self.model.supports]
-        self.joints = [None] + [_one_dof_joint(self.model, k) for k in range(1, self.model.njoints)]
+        self.joints: list[_Joint | None] = [None] * self.model.njoints
+        frames: list = [None] * self.model.njoints  # each joint's P (None: identity)
+        for k in range(1, self.model.njoints):  # parents come first: Pinocchio numbers a joint after its parent
+            parent = int(self.model.parents[k])
+            if parent > 0 and self.joints[parent] is None:
+                continue  # below a joint the batched kinematics does not cover
+            found = _one_dof_joint(self.model, k, frames[parent])
+            if found is not None:
+                self.joints[k], frames[k] = found
 
     def covers(self, joints) -> bool:
         """Whether every joint between the world and each of ``joints`` is a one-DOF joint covered here."""
         return all(self.joints[k] is not None for j in joints for k in self.supports[j] if k > 0)
 
-    def rnea_batch(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray | None:
-        """τ (N, nv) of the bare RNEA for all frames in one C++ call (``pin.rneaInParallel``, one
-        thread), or None where this Pinocchio has no such routine."""
+    def rnea_batch(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, threads: int = 1) -> np.ndarray | None:
+        """τ (N, nv) of the bare RNEA for all frames in one C++ call (``pin.rneaInParallel`` on
+        ``threads`` threads, each its own frames), or None where this Pinocchio has no such routine."""
         if not hasattr(pin, "rneaInParallel"):
             return None
-        if self.pool is None:
-            self.pool = pin.ModelPool(self.model, 1)
+        pool = self.pools.get(threads)
+        if pool is None:
+            pool = self.pools[threads] = pin.ModelPool(self.model, threads)
         out = np.empty((self.model.nv, q.shape[0]), order="F")
-        pin.rneaInParallel(1, self.pool, np.asfortranarray(q.T), np.asfortranarray(v.T), np.asfortranarray(a.T), out)
+        pin.rneaInParallel(threads, pool, np.asfortranarray(q.T), np.asfortranarray(v.T), np.asfortranarray(a.T), out)
         return out.T
+
+
+#: Threads of the bare RNEA: None = :func:`rnea_threads` decides; 1 or 2 to fix it (benchmarks).
+RNEA_THREADS: int | None = None
+PARALLEL_FROM_FRAMES = 2000  # from this many frames a second thread pays for itself (~0.2 ms to start)
+
+
+def rnea_threads(frames: int) -> int:
+    """Threads for the bare RNEA of ``frames`` frames: two for a long trial (≥ PARALLEL_FROM_FRAMES)
+    computed in the main thread of a process that is not a pool worker (``unloader id`` or
+    ``run`` on one long trial) when the process may use two CPUs and another one is idle (load
+    average below CPUs − ½: on a busy machine a second thread only waits for a core); one
+    otherwise — a batch worker already has a core of its own, and another thread there would
+    take its neighbour's. The torques are the same either way (each frame is computed alone)."""
+    if RNEA_THREADS is not None:
+        return RNEA_THREADS
+    if frames < PARALLEL_FROM_FRAMES or threading.current_thread() is not threading.main_thread():
+        return 1
+    import multiprocessing  # lazy: only long trials get here
+
+    if multiprocessing.parent_process() is not None:  # a batch (or other pool) worker
+        return 1
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cpus = os.cpu_count() or 1
+    if cpus < 2 or os.getloadavg()[0] > cpus - 0.5:
+        return 1
+    return 2
 
 
 _local = threading.local()
@@ -473,61 +559,59 @@ def _data_for(model: pin.Model) -> pin.Data:
 
 
 def _rotate_columns(R: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """R · M for N frames: R (3, 3, N) component-first, M (3, 3) constant."""
-    return np.einsum("imn,mj->ijn", R, M, optimize=False)
+    """R · M for N frames: R (3, 3, N) component-first, M (3, 3) constant (row i of the result is
+    Mᵀ times row i of R: one small matrix product per row)."""
+    return np.matmul(M.T, R)
 
 
 def _apply(R: np.ndarray, x: np.ndarray) -> np.ndarray:
     """R · x (3, N) for N frames: R (3, 3, N), x (3,) constant."""
-    return np.einsum("imn,m->in", R, x, optimize=False)
+    return np.matmul(x, R)
 
 
-def _times_rotation(R: np.ndarray, jt: _Joint, angle: np.ndarray) -> np.ndarray:
-    """R · R_joint(angle) for N frames, R (3, 3, N). About a coordinate axis e_i only the two
-    other columns mix (c, s as in Pinocchio's JointModelR*); otherwise Rodrigues,
-    R_joint = cI + s[u]× + (1 − c)uuᵀ (Pinocchio's toRotationMatrix)."""
-    c, s = np.cos(angle), np.sin(angle)
-    if jt.aligned is not None:
-        j, k = (jt.aligned + 1) % 3, (jt.aligned + 2) % 3
-        out = np.empty_like(R)
-        out[:, jt.aligned] = R[:, jt.aligned]
-        out[:, j] = c * R[:, j] + s * R[:, k]
-        out[:, k] = c * R[:, k] - s * R[:, j]
-        return out
-    u = jt.axis
-    ux = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-    Ru = _apply(R, u)  # (3, N)
-    return c * R + s * _rotate_columns(R, ux) + (1.0 - c) * (Ru[:, None, :] * u[None, :, None])
-
-
-def _world_axis(R: np.ndarray, jt: _Joint) -> np.ndarray:
-    """R u (3, N): the joint axis in ground."""
-    return R[:, jt.aligned] if jt.aligned is not None else _apply(R, jt.axis)
+def _times_rotation(R: np.ndarray, i: int, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """R · R_i(angle) for N frames, R (3, 3, N), c, s the cosine and sine (N,): about the coordinate
+    axis e_i only the two other columns mix (as in Pinocchio's JointModelR*)."""
+    j, k = (i + 1) % 3, (i + 2) % 3
+    out = np.empty_like(R)
+    out[:, i] = R[:, i]
+    np.multiply(R[:, j], c, out=out[:, j])
+    out[:, j] += R[:, k] * s
+    np.multiply(R[:, k], c, out=out[:, k])
+    out[:, k] -= R[:, j] * s
+    return out
 
 
 def _placements_component_first(resources: _Resources, q: np.ndarray, joints) -> dict:
-    """{joint: (R (3, 3, N), p (3, N))} for every joint between the world and each of ``joints``."""
+    """{joint: (R′ (3, 3, N), p (3, N))} for every joint between the world and each of ``joints``:
+    the aligned frames (see :class:`_Joint`; the joint axis in ground is R′[:, axis_index])."""
     n = q.shape[0]
     needed = sorted({k for j in joints for k in resources.supports[j] if k > 0})
     out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for k in needed:  # parents come first: Pinocchio numbers a joint after its parent
         jt = resources.joints[k]
         if jt.parent == 0:
-            R = np.repeat(jt.rotation[:, :, None], n, axis=2)
-            p = np.repeat(jt.translation[:, None], n, axis=1)
+            R = np.repeat((np.eye(3) if jt.pre is None else jt.pre)[:, :, None], n, axis=2)
+            p = np.zeros((3, n)) if jt.shift is None else np.repeat(jt.shift[:, None], n, axis=1)
         else:
             R, p = out[jt.parent]
-            if jt.translation.any():
-                p = p + _apply(R, jt.translation)
-            if not jt.identity_rotation:
-                R = _rotate_columns(R, jt.rotation)
+            if jt.shift is not None:
+                p = p + _apply(R, jt.shift)
+            if jt.pre is not None:
+                R = _rotate_columns(R, jt.pre)
         theta = q[:, jt.idx_q]
         if jt.kind == "R":
-            R = _times_rotation(R, jt, theta)
+            R = _times_rotation(R, jt.axis_index, np.cos(theta), np.sin(theta))
         else:
-            p = p + _world_axis(R, jt) * theta
+            p = p + R[:, jt.axis_index] * theta
         out[k] = (R, p)
     return out
+
+
+def _joint_rotation(resources: _Resources, k: int, R_aligned: np.ndarray) -> np.ndarray:
+    """R_k (3, 3, N) of joint k from its aligned frame's R′ (R_k = R′ P_kᵀ)."""
+    post = resources.joints[k].post
+    return R_aligned if post is None else _rotate_columns(R_aligned, post)
 
 
 def joint_placements(resources: _Resources, q: np.ndarray, joints) -> dict[int, tuple[np.ndarray, np.ndarray]]:
@@ -540,7 +624,8 @@ def joint_placements(resources: _Resources, q: np.ndarray, joints) -> dict[int, 
     rounding: tests/dynamics/test_fext.py).
     """
     placements = _placements_component_first(resources, q, joints)
-    return {j: (np.moveaxis(placements[j][0], 2, 0), placements[j][1].T) for j in joints}
+    return {j: (np.moveaxis(_joint_rotation(resources, j, placements[j][0]), 2, 0), placements[j][1].T)
+            for j in joints}
 
 
 def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -548,25 +633,63 @@ def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-def _ground_load_torques(resources: _Resources, placements, wrenches: list[GroundWrench], nv: int, n: int) -> np.ndarray:
-    """Σ_b J_bᵀ w_b (N, nv): the generalized forces of the ground wrenches (about the ground origin,
-    in ground). A joint's column of J in ground is its motion subspace moved to the ground origin:
-    revolute (ω = R u, v = p × ω) → τ = ω · (M − p × F); prismatic (v = R u) → τ = v · F.
-    ``placements`` component-first, as :func:`_placements_component_first` returns them."""
-    out = np.zeros((nv, n))
-    axes: dict[int, np.ndarray] = {}
-    for w in wrenches:
-        F, M = np.ascontiguousarray(w.wrench[:, :3].T), np.ascontiguousarray(w.wrench[:, 3:].T)
-        for k in resources.supports[w.joint]:
-            if k == 0:
-                continue
-            jt = resources.joints[k]
-            R, p = placements[k]
-            if k not in axes:
-                axes[k] = _world_axis(R, jt)
+def _ground_load_torques(resources: _Resources, q: np.ndarray, wrenches: list[GroundWrench], joints) -> tuple:
+    """Σ_b J_bᵀ w_b (nv, N), the generalized forces of the ground wrenches (about the ground origin,
+    in ground), and the placements {joint: (R (3, 3, N), p (3, N))} of ``joints``.
+
+    One pass down the loaded chains (the batched kinematics of :func:`_placements_component_first`):
+    a joint's column of J in ground is its motion subspace moved to the ground origin, revolute
+    (ω = R u, v = p × ω) → τ = ω · (M − p × F), prismatic (v = R u) → τ = v · F, with (F, M) the
+    sum of the wrenches on the joint's subtree (τ is linear in them: the pelvis joints see both
+    feet's loads once, summed). The axis is a column of the joint's aligned frame before its own
+    rotation (a rotation about an axis leaves it in place), so a joint whose frame nothing below
+    needs is not rotated; a frame is dropped once its children have it (the arrays stay in cache).
+    """
+    n = q.shape[0]
+    supports = resources.supports
+    needed = sorted({k for j in [w.joint for w in wrenches] + list(joints) for k in supports[j] if k > 0})
+    children = {}
+    for k in needed:
+        children[resources.joints[k].parent] = children.get(resources.joints[k].parent, 0) + 1
+    loads = {}  # the wrenches on each joint's subtree → their summed (F, M), (3, N) each
+    for k in needed:
+        key = tuple(i for i, w in enumerate(wrenches) if k in supports[w.joint])
+        if key and key not in loads:
+            total = sum(wrenches[i].wrench for i in key) if len(key) > 1 else wrenches[key[0]].wrench
+            loads[key] = (np.ascontiguousarray(total[:, :3].T), np.ascontiguousarray(total[:, 3:].T))
+    tau = np.zeros((resources.model.nv, n))
+    frames: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    kept = {}
+    for k in needed:  # parents come first: Pinocchio numbers a joint after its parent
+        jt = resources.joints[k]
+        if jt.parent == 0:
+            R = np.repeat((np.eye(3) if jt.pre is None else jt.pre)[:, :, None], n, axis=2)
+            p = np.zeros((3, n)) if jt.shift is None else np.repeat(jt.shift[:, None], n, axis=1)
+        else:
+            R, p = frames[jt.parent]
+            children[jt.parent] -= 1
+            if children[jt.parent] == 0:
+                del frames[jt.parent]
+            if jt.shift is not None:
+                p = p + _apply(R, jt.shift)
+            if jt.pre is not None:
+                R = _rotate_columns(R, jt.pre)
+        axis = R[:, jt.axis_index]  # the joint axis in ground
+        key = tuple(i for i, w in enumerate(wrenches) if k in supports[w.joint])
+        if key:
+            F, M = loads[key]
             arm = M - _cross_rows(p, F) if jt.kind == "R" else F
-            out[jt.idx_v] += np.einsum("in,in->n", axes[k], arm)
-    return out.T
+            tau[jt.idx_v] = np.einsum("in,in->n", axis, arm)
+        theta = q[:, jt.idx_q]
+        if jt.kind == "P":
+            p = p + axis * theta
+        elif children.get(k) or k in joints:
+            R = _times_rotation(R, jt.axis_index, np.cos(theta), np.sin(theta))
+        if children.get(k):
+            frames[k] = (R, p)
+        if k in joints:
+            kept[k] = (_joint_rotation(resources, k, R), p)
+    return tau, kept
 
 
 BATCH_FROM_FRAMES = 256  # from this many frames the batched path pays for its fixed cost (~0.5 ms of array calls)
@@ -576,11 +699,11 @@ def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list
     """RNEA for every frame with ground reaction wrenches: τ (N, nv), data.f and oMi of ``joints``.
 
     τ is linear in the external wrenches: the bare RNEA runs for all frames (one C++ call,
-    ``pin.rneaInParallel`` on one thread, or one ``pin.rnea`` per frame when the transmitted
-    wrenches data.f of ``joints`` are wanted), the joint placements of the loaded chains come
-    from :func:`joint_placements` for all frames at once, and the loads are added as
+    ``pin.rneaInParallel`` on :func:`rnea_threads` threads, or one ``pin.rnea`` per frame when
+    the transmitted wrenches data.f of ``joints`` are wanted), and the loads are added as
     τ −= J_bᵀ w_b over the joints supporting each loaded body b (w_b about the ground origin,
-    in ground). The transmitted wrench of each requested joint loses the loads its subtree
+    in ground), computed with the loaded chains' placements for all frames at once
+    (:func:`_ground_load_torques`). The transmitted wrench of each requested joint loses the loads its subtree
     carries, moved into its frame (oMi⁻¹ w). This equals RNEA with
     :func:`external_wrenches_to_fext` (tests/dynamics/test_fext.py). A model with joints the
     batched kinematics does not cover (not one-DOF revolute/prismatic), or fewer than
@@ -597,7 +720,7 @@ def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list
     tau = None
     f_out = {j: np.empty((n, 6)) for j in joints}
     if not joints:
-        tau = res.rnea_batch(q, v, a)
+        tau = res.rnea_batch(q, v, a, rnea_threads(n))
     if tau is None:
         data, rnea = res.data, pin.rnea
         tau = np.empty((n, model.nv))
@@ -607,9 +730,9 @@ def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list
             tau[i] = rnea(model, data, q[i], v[i], a[i])
             for j, f_j in slots:
                 f_j[i] = f_data[j].vector  # joint frame, from parent onto child
-    placements = _placements_component_first(res, q, loaded + list(joints))
+    torques, placements = _ground_load_torques(res, q, wrenches, joints)
     if wrenches:
-        tau -= _ground_load_torques(res, placements, wrenches, model.nv, n)
+        tau -= torques.T
     oMi = {j: (np.moveaxis(placements[j][0], 2, 0), placements[j][1].T) for j in joints}  # (N, 3, 3), (N, 3)
     for j in joints:
         for w in wrenches:

@@ -131,11 +131,37 @@ def pad_odd(time: np.ndarray, values: np.ndarray, n_pad: int) -> tuple[np.ndarra
     return np.concatenate([t_head, time, t_tail]), np.concatenate([head, values, tail])
 
 
-def quintic_spline(time: np.ndarray, values: np.ndarray):
+def padded_rows(values: np.ndarray, n_pad: int, start: int, stop: int) -> np.ndarray:
+    """Rows ``start:stop`` of ``pad_odd(time, values, n_pad)[1]`` without padding the rest (the
+    same numbers: 2·x0 − x[k] before the data, 2·x[N−1] − x[N−1−k] after it).
+
+    Example
+    -------
+    >>> y = np.array([[0.0], [1.0], [4.0], [9.0]])
+    >>> bool(np.array_equal(padded_rows(y, 2, 1, 7), pad_odd(np.arange(4.0), y, 2)[1][1:7]))
+    True
+    """
+    n = len(values)
+    parts = []
+    head0, head1 = start, min(stop, n_pad)  # padded rows before the data: 2·x0 − x[n_pad − i]
+    if head0 < head1:
+        parts.append(2.0 * values[0] - values[n_pad - head0 : n_pad - head1 : -1])
+    body0, body1 = max(start, n_pad), min(stop, n_pad + n)
+    if body0 < body1:
+        parts.append(values[body0 - n_pad : body1 - n_pad])
+    tail0, tail1 = max(start, n_pad + n), stop  # after it: 2·x[N−1] − x[N−1−k], k = i − n_pad − N + 1
+    if tail0 < tail1:
+        k0, k1 = tail0 - n_pad - n + 1, tail1 - n_pad - n + 1
+        parts.append(2.0 * values[-1] - values[n - 1 - k0 : (n - 1 - k1 if n - 1 - k1 >= 0 else None) : -1])
+    return parts[0].copy() if len(parts) == 1 else np.concatenate(parts)
+
+
+def quintic_spline(time: np.ndarray, values: np.ndarray, check_finite: bool = True):
     """Quintic interpolating spline with natural ends (q‴ = q⁗ = 0 at both ends), per column.
 
     This is OpenSim's ``GCVSpline(5, …)`` with zero error variance. scipy's default
-    (not-a-knot) differs near the ends, hence the explicit ``bc_type``.
+    (not-a-knot) differs near the ends, hence the explicit ``bc_type``. ``check_finite=False``
+    skips scipy's scan for NaN/inf (:func:`process_coordinates` checks its input once).
 
     Example
     -------
@@ -147,7 +173,7 @@ def quintic_spline(time: np.ndarray, values: np.ndarray):
     natural = [(3, zero), (4, zero)]
     from scipy.interpolate import make_interp_spline  # lazy: scipy.interpolate costs start-up
 
-    return make_interp_spline(time, values, k=5, bc_type=(natural, natural), axis=0)
+    return make_interp_spline(time, values, k=5, bc_type=(natural, natural), axis=0, check_finite=check_finite)
 
 
 def opensim_grid(t0: float, t1: float, dt: float) -> np.ndarray:
@@ -225,14 +251,18 @@ def _one_pass(b: np.ndarray, a: np.ndarray, x: np.ndarray) -> np.ndarray:
     n = x.shape[0]
     if n <= order:
         return x.copy()
-    columns = x.reshape(n, -1)
-    rhs = np.array(columns, order="F", copy=True)
-    rhs[order:] = sum(b[k] * columns[order - k:n - k] for k in range(order + 1))
+    columns = np.asfortranarray(x.reshape(n, -1))  # one layout for every step below (LAPACK's)
+    rhs = np.empty(columns.shape, order="F")
+    rhs[:order] = columns[:order]
+    body = rhs[order:]  # Σ b_k x[i−k], summed in the order k = 0, 1, …
+    np.multiply(columns[order:], b[0], out=body)
+    for k in range(1, order + 1):
+        body += b[k] * columns[order - k : n - k]
     band = np.zeros((order + 1, n))
     band[0] = 1.0
     for k in range(1, order + 1):
         band[k, order - k:n - k] = a[k]  # row i ≥ order: a_k y[i−k]
-    y, info = dtbtrs(band, rhs, uplo="L")
+    y, info = dtbtrs(band, rhs, uplo="L", diag="U", overwrite_b=1)  # unit diagonal: no divisions
     if info != 0:  # pragma: no cover - a unit diagonal is never singular
         raise UnloaderError(f"IIR filter: LAPACK dtbtrs failed (info {info})")
     return y.reshape(x.shape)
@@ -360,7 +390,9 @@ def _filter_for_window(time: np.ndarray, values: np.ndarray, cfg: FilterConfig, 
     to rounding (tests/dynamics/test_filtering.py), with the work of a long trial halved.
     When the stretch is the whole series (a short trial) this is :func:`_filter` exactly.
     """
-    time, values = pad_odd(time, values, len(time) // 2)
+    n_pad = len(time) // 2
+    original = values
+    time = pad_odd(time, time[:, None], n_pad)[0]  # the padded values only where they are used (below)
     steps = np.diff(time)
     dt = float(np.min(steps))
     if dt < _EPS:
@@ -375,21 +407,22 @@ def _filter_for_window(time: np.ndarray, values: np.ndarray, cfg: FilterConfig, 
         margin = SPLINE_MARGIN + lowpass_margin(butterworth3_coefficients(dt, cfg.cutoff_hz)[1])
         g0, g1 = max(i0 - margin, 0), min(i1 + margin, len(grid) - 1)
     if g0 == 0 and g1 == len(grid) - 1:  # the whole series is needed
+        values = padded_rows(original, n_pad, 0, len(time))
         return (*_filter_resampled(time, values, grid, uneven, dt, cfg), limits)
     part = grid[g0 : g1 + 1]
     k0 = max(int(np.searchsorted(time, part[0])) - SPLINE_MARGIN, 0)
     k1 = min(int(np.searchsorted(time, part[-1])) + SPLINE_MARGIN, len(time))
     if uneven:
-        resampled = quintic_spline(time[k0:k1], values[k0:k1])(part)
+        resampled = quintic_spline(time[k0:k1], padded_rows(original, n_pad, k0, k1), check_finite=False)(part)
     else:
-        resampled = values[g0 : g1 + 1]
+        resampled = padded_rows(original, n_pad, g0, g1 + 1)
     return part, lowpass_iir(resampled, dt, cfg.cutoff_hz), limits
 
 
 def _filter_resampled(time, values, grid, uneven: bool, dt: float, cfg: FilterConfig):
     """Steps 2–3 of :func:`_filter` on the whole padded series."""
     if uneven:
-        values = quintic_spline(time, values)(grid)
+        values = quintic_spline(time, values, check_finite=False)(grid)
     return grid, lowpass_iir(values, dt, cfg.cutoff_hz)
 
 
@@ -432,6 +465,8 @@ def process_coordinates(
         raise UnloaderError(f"{len(time)} frames of coordinates: at least 6 are needed for a quintic spline")
     if np.any(np.diff(time) <= 0):
         raise UnloaderError("coordinate time stamps are not strictly increasing")
+    if not (np.isfinite(values).all() and np.isfinite(time).all()):
+        raise UnloaderError("coordinates hold NaN or infinite values")
     if window is None:
         window = (float(time[0]), float(time[-1]))
     limits = (float(time[0]), float(time[-1]))
@@ -440,14 +475,14 @@ def process_coordinates(
     elif cfg.filtered:
         time, values = _filter(time, values, cfg)
         limits = (float(time[0]), float(time[-1]))
-    spline = quintic_spline(time, values)
+    spline = quintic_spline(time, values, check_finite=False)
     start = max(limits[0], window[0])  # OpenSim clips the window to the processed data
     end = min(limits[1], window[1])
     i0, i1 = window_indices(time, start, end)
     t_out = time[i0 : i1 + 1]
     return Kinematics(
         time=t_out,
-        q=spline(t_out),
+        q=values[i0 : i1 + 1].copy(),  # the spline at its knots: the values it interpolates
         qd=spline(t_out, 1),
         qdd=spline(t_out, 2),
         settings=cfg.as_dict(),

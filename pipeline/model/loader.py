@@ -200,8 +200,10 @@ class KneeBraceModel:
         return self.model.getFrameId("knee_reference")
 
     # -- coordinates <-> Pinocchio -------------------------------------------------------
-    def _columns(self, values, what: str, default_fill: np.ndarray) -> np.ndarray:
-        """(N, n_dofs) array from an array (coordinate or dof order) or a name → (N,) mapping."""
+    def _columns(self, values, what: str, default_fill: np.ndarray, full: bool = True) -> np.ndarray:
+        """(N, n_dofs) array from an array (coordinate or dof order) or a name → (N,) mapping;
+        with ``full=False`` an (N, n_coords) array is returned as it is (the added DOFs then
+        take ``default_fill``)."""
         n_c, n_d = len(self.coordinate_names), len(self.dof_names)
         if isinstance(values, Mapping):
             unknown = sorted(set(values) - set(self.dof_names))
@@ -217,6 +219,8 @@ class KneeBraceModel:
                     out[:, k] = np.ravel(values[name])
             return out
         arr = np.atleast_2d(np.asarray(values, dtype=float))
+        if arr.shape[1] == n_c and not full:
+            return arr
         if arr.shape[1] == n_c:
             arr = np.hstack([arr, np.tile(default_fill[n_c:], (arr.shape[0], 1))])
         if arr.shape[1] != n_d:
@@ -239,25 +243,40 @@ class KneeBraceModel:
         """:meth:`configuration` and the coupled joints' f′(θ) (N, n_coupled): pass them to
         :meth:`coordinate_forces` so that each derivative is evaluated once."""
         defaults = np.concatenate([self.defaults, np.zeros(len(self.added_dofs))])
-        theta = self._columns(coords, "coordinates", defaults)
-        n = theta.shape[0]
         zeros = np.zeros(len(self.dof_names))
-        dtheta = np.zeros_like(theta) if speeds is None else self._columns(speeds, "speeds", zeros)
-        ddtheta = np.zeros_like(theta) if accels is None else self._columns(accels, "accelerations", zeros)
-        if dtheta.shape[0] != n or ddtheta.shape[0] != n:
+        theta = self._columns(coords, "coordinates", defaults, full=False)
+        n = theta.shape[0]
+        q = self._in_q_order(theta)
+        v, a = (np.zeros_like(q) if values is None else self._in_q_order(self._columns(values, what, zeros, full=False))
+                for values, what in ((speeds, "speeds"), (accels, "accelerations")))
+        if v.shape[0] != n or a.shape[0] != n:
             raise UnloaderError("coordinates, speeds and accelerations must have the same number of frames")
-        nq = self.model.nq
-        q, v, a = np.zeros((n, nq)), np.zeros((n, nq)), np.zeros((n, nq))
-        q[:, self._dof_index], v[:, self._dof_index], a[:, self._dof_index] = theta, dtheta, ddtheta
         slopes = np.empty((n, len(self._coupled)))
         for k, c in enumerate(self._coupled):
-            x, xd, xdd = theta[:, c.coordinate], dtheta[:, c.coordinate], ddtheta[:, c.coordinate]
+            col = self._dof_index[c.coordinate]
+            x, xd, xdd = q[:, col], v[:, col], a[:, col]
             value, d1, d2 = evaluate(c.function, x)
             q[:, c.idx] = value
             v[:, c.idx] = d1 * xd
             a[:, c.idx] = d2 * xd**2 + d1 * xdd
             slopes[:, k] = d1
         return q, v, a, slopes
+
+    def _in_q_order(self, values: np.ndarray) -> np.ndarray:
+        """(N, nq): column dof_index[i] = values[:, i] (values (N, n_coords) or (N, n_dofs)), every other
+        column 0 (the added DOFs not given: their default is 0; the coupled joints: filled after).
+        One gather of the columns (a scatter into them is twice as slow)."""
+        width = values.shape[1]
+        sources = self.__dict__.setdefault("_q_sources", {})
+        source = sources.get((width, id(self._dof_index)))
+        if source is None:
+            source = np.full(self.model.nq, width)  # column `width` of the extended array: zeros
+            source[self._dof_index[:width]] = np.arange(width)
+            sources[(width, id(self._dof_index))] = source
+        extended = np.empty((values.shape[0], width + 1))
+        extended[:, :width] = values
+        extended[:, width] = 0.0
+        return np.take(extended, source, axis=1)  # row-major like the input (x[:, index] would be column-major)
 
     def coordinate_forces(self, tau, q, *, include_added: bool = False, slopes=None) -> np.ndarray:
         """Generalized forces of the OpenSim coordinates from Pinocchio's (N, nv) ``tau``.
@@ -273,8 +292,8 @@ class KneeBraceModel:
         if tau.shape[1] != self.model.nv or q.shape != (tau.shape[0], self.model.nq):
             raise UnloaderError(f"tau must be (N, {self.model.nv}) and q (N, {self.model.nq}); "
                                 f"got {tau.shape} and {q.shape}")
-        out = tau[:, self._dof_index].copy()
-        theta = q[:, self._dof_index]
+        out = np.take(tau, self._dof_index, axis=1)  # a new, row-major array
+        theta = np.take(q, self._dof_index, axis=1) if slopes is None else None
         for k, c in enumerate(self._coupled):
             slope = slopes[:, k] if slopes is not None else c.function.derivative(theta[:, c.coordinate], 1)
             out[:, c.coordinate] += tau[:, c.idx] * slope
