@@ -231,8 +231,10 @@ def natural_cubic_window(time: np.ndarray, series: list[np.ndarray], at: np.ndar
     idx = np.searchsorted(time, at)
     width = sum(x.shape[1] for x in series)
     out = np.empty((len(at), width))
-    bounds = np.unique(np.searchsorted(idx, np.arange(int(idx[0]), int(idx[-1]) + GRF_BLOCK, GRF_BLOCK)))
-    bounds[-1] = len(at)
+    if len(at) == 0:
+        return out
+    inner_edges = np.arange(int(idx[0]) + GRF_BLOCK, int(idx[-1]) + 1, GRF_BLOCK)  # sample indices where a block ends
+    bounds = np.unique(np.concatenate([[0], np.searchsorted(idx, inner_edges), [len(at)]]))
     for a0, a1 in zip(bounds[:-1], bounds[1:]):
         if a0 == a1:
             continue
@@ -257,6 +259,11 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
     change the values by < 1e-22 of the data (below rounding).
     """
     groups: list[tuple[np.ndarray, float, list]] = []  # loads sharing one time base share one spline solve
+    # OpenSim's resampling grid (uneven, rounded IK time stamps: the smallest step, from the padded
+    # start) may put the first or last frame up to one kinematic step outside the IK's own samples,
+    # and so outside a GRF cut to the same window; OpenSim continues the GRF's spline along its end
+    # tangent there, as we do
+    frame_step = float(np.median(np.diff(time))) if len(time) > 1 else 0.0
     for load in loads:
         if load.force_expressed_in != "ground" or load.point_expressed_in != "ground":
             raise UnloaderError(
@@ -266,9 +273,8 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
         lt = np.asarray(load.time, dtype=float)
         group = next((g for g in groups if g[0] is lt or (len(g[0]) == len(lt) and np.array_equal(g[0], lt))), None)
         if group is None:
-            # a fraction of a GRF sample (the spline is held at its end value there): OpenSim's padded
-            # window may start microseconds before a GRF record that starts with the kinematics
-            tol = max(1e-6, 0.1 * float(np.median(np.diff(lt)))) if len(lt) > 1 else 1e-6
+            # a fraction of a GRF sample, or one frame (the spline continued along its end tangent)
+            tol = max(1e-6, 0.1 * float(np.median(np.diff(lt))) if len(lt) > 1 else 1e-6, 1.01 * frame_step)
             group = (lt, tol, [])
             groups.append(group)
         lt, tol, members = group
@@ -283,11 +289,34 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
         # one tridiagonal solve for all series (each interpolated on its own)
         series = [x for ld in members for x in (ld.force, ld.point, ld.torque)]
         sampled = natural_cubic_window(lt, series, np.clip(time, lt[0], lt[-1]))
+        _extrapolate_linearly(lt, series, time, sampled)
         for k, load in enumerate(members):
             force, point, torque = (sampled[:, 9 * k + 3 * c : 9 * k + 3 * c + 3] for c in range(3))
             joint = kmodel.model.frames[kmodel.body_frame(load.body)].parentJoint
             out.append(GroundWrench(load.body, int(joint), wrench_about_origin(force, point, torque)))
     return out
+
+
+def _extrapolate_linearly(knots: np.ndarray, series: list[np.ndarray], at: np.ndarray, sampled: np.ndarray) -> None:
+    """Continue the natural cubic spline of ``series`` (sampled at ``at``, held at its end values
+    outside ``knots``) along its end tangent, as OpenSim's splines do outside their data, in place.
+
+    The end slope from the end interval [x0, x1] (h = x1 − x0), whose outer second derivative is
+    0: the spline's midpoint value S gives the inner one, M1 = 16 ((y0 + y1)/2 − S)/h², and
+    S'(x0) = (y1 − y0)/h − h M1/6 (mirrored at the right end: + h M/6)."""
+    if len(knots) < 2:
+        return
+    for outside, (i_end, i_next), sign in (((at < knots[0]), (0, 1), -1.0), ((at > knots[-1]), (-1, -2), 1.0)):
+        if not outside.any():
+            continue
+        x0, x1 = knots[i_end], knots[i_next]
+        y0 = np.concatenate([np.asarray(x[i_end], dtype=float) for x in series])
+        y1 = np.concatenate([np.asarray(x[i_next], dtype=float) for x in series])
+        h = abs(x1 - x0)
+        middle = natural_cubic_window(knots, series, np.array([0.5 * (x0 + x1)]))[0]
+        m_inner = 16.0 * (0.5 * (y0 + y1) - middle) / h**2
+        slope = sign * ((y0 - y1) / h + h * m_inner / 6.0)  # dS/dt at the end, outward
+        sampled[outside] = y0 + (at[outside] - x0)[:, None] * slope
 
 
 def external_wrenches_to_fext(model: pin.Model, data: pin.Data, q: np.ndarray, wrenches) -> pin.StdVec_Force:
