@@ -80,5 +80,6 @@ def report_text(report, plots: list[Path]) -> str:
     lines += [f"plot     {p}" for p in plots]
     for failure in report.failed:
         trial_log = report.summary_csv.parent / failure.subject / f"{failure.trial}.log"
-        lines.append(f"FAILED   {failure.subject}/{failure.trial}: {failure.error}  (log: {trial_log})")
+        where = f"  (log: {trial_log})" if trial_log.is_file() else ""  # a row refused before it ran has none
+        lines.append(f"FAILED   {failure.subject}/{failure.trial}: {failure.error}{where}")
     return "\n".join(lines)

@@ -17,7 +17,8 @@ Gait cycle (for :func:`normalise_to_gait_cycle` and every later stage), from wha
 in this order of preference (``GaitEvents.cycle_source`` says which one was used):
 
     1. ``"stride"``: two heel strikes of the braced foot; of several strides, the one
-       overlapping the analysed window the most.
+       overlapping the analysed window the most — or the stride time they measure, from the first
+       or last of them, when the window covers that cycle's stance more.
     2. ``"contralateral stride"``: one heel strike of the braced foot, and the other foot's
        stride time (median time between its heel strikes); left and right stride times of
        steady walking agree within a few percent.
@@ -348,21 +349,30 @@ def build_gait_cycle(
         return min(end, b) - max(start, a)
 
     strikes = np.asarray(braced.heel_strikes, dtype=float)
-    strides = [(float(s), float(e)) for s, e in zip(strikes[:-1], strikes[1:])]
-    if strides:
-        start, end = max(strides, key=lambda c: overlap(*c))
-        _warn_if_stated_differs(end - start, gait)
-        return GaitCycle(start, end, "stride")
-    other_strikes = np.asarray(other.heel_strikes, dtype=float)
-    anchors = [float(h) for h in strikes]
+    def coverage(c) -> tuple[float, float]:
+        # how much of the cycle's stance the window covers, then of the whole cycle
+        return (round(overlap(c[0], c[0] + TOE_OFF_PHASE * (c[1] - c[0])), 6), round(overlap(c[0], c[1]), 6))
 
     def best_cycle(fits, source: str) -> GaitCycle:
         # each (heel strike, duration) gives the cycle starting there and the one ending there; the
         # one whose stance the window covers more (then the whole cycle), forward on a tie
         cycles = [c for h, d in fits for c in ((h, h + d, "heel strike"), (h - d, h, "next heel strike"))]
-        start, end, anchor = max(cycles, key=lambda c: (round(overlap(c[0], c[0] + TOE_OFF_PHASE * (c[1] - c[0])), 6),
-                                                         round(overlap(c[0], c[1]), 6)))
+        start, end, anchor = max(cycles, key=coverage)
         return GaitCycle(start, end, source, anchor)
+
+    strides = [(float(s), float(e)) for s, e in zip(strikes[:-1], strikes[1:])]
+    if strides:
+        start, end = max(strides, key=lambda c: overlap(*c))
+        _warn_if_stated_differs(end - start, gait)
+        # the measured stride time from its first or last heel strike, when the window covers that
+        # cycle's stance better (a GRF record starting at a heel strike well before the kinematics)
+        (s0, e0), (s1, e1) = strides[0], strides[-1]
+        beyond = max([(s0 - (e0 - s0), s0, "next heel strike"), (e1, e1 + (e1 - s1), "heel strike")], key=coverage)
+        if coverage(beyond) > coverage((start, end)):
+            return GaitCycle(beyond[0], beyond[1], "stride", beyond[2])
+        return GaitCycle(start, end, "stride")
+    other_strikes = np.asarray(other.heel_strikes, dtype=float)
+    anchors = [float(h) for h in strikes]
 
     if len(anchors) and len(other_strikes) >= 2 and not gait.stride_time_s:
         duration = float(np.median(np.diff(other_strikes)))
@@ -417,9 +427,10 @@ def _anchored(duration: float, source: str, braced: FootEvents, other: FootEvent
 def _stride_from_event_ratios(heel_strike: float, braced: FootEvents, other: FootEvents, gait: GaitEventConfig) -> float | None:
     """Least-squares stride time (s) from the events around ``heel_strike`` at their usual phases.
 
-    Used: the braced foot's next toe off (62 %) and previous one (-38 %), the other foot's next
-    heel strike (50 %) and toe off (12 %), and its previous heel strike (-50 %), each only if it
-    gives a plausible stride on its own. At least one event at ±50 %, 62 % or -38 % is needed: the 12 % toe off alone
+    Used: the braced foot's next toe off (62 %), the other foot's next heel strike (50 %) and
+    toe off (12 %), and its previous heel strike (-50 %), each only if it gives a plausible
+    stride on its own; the braced foot's previous toe off (-38 %) only when none of the first
+    three does (a trial ending at this heel strike). At least one event at ±50 %, 62 % or -38 % is needed: the 12 % toe off alone
     is too close to the heel strike to scale to a whole cycle.
     """
     lo, hi = gait.min_stride_s, gait.max_stride_s
@@ -434,9 +445,10 @@ def _stride_from_event_ratios(heel_strike: float, braced: FootEvents, other: Foo
                 return
 
     nearest(braced.toe_offs, TOE_OFF_PHASE)
-    nearest(braced.toe_offs, TOE_OFF_PHASE - 1.0)  # the previous cycle's toe off (a trial ending at this heel strike)
     nearest(other.heel_strikes, OPPOSITE_HEEL_STRIKE_PHASE)
     nearest(other.heel_strikes, -OPPOSITE_HEEL_STRIKE_PHASE)
+    if not pairs:  # the previous cycle's toe off, only when nothing else tells (its phase varies with the stance's length)
+        nearest(braced.toe_offs, TOE_OFF_PHASE - 1.0)
     if not pairs:
         return None
     nearest(other.toe_offs, OPPOSITE_TOE_OFF_PHASE)

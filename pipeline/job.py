@@ -793,7 +793,7 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         axial_source="joint_reaction" if contact.sources.get("F_axial", "").startswith("OpenSim JointReaction") else "estimate",
         peak_total_bw=peak(contact.F_axial) / body_weight,
         peak_estimate_bw=_peak_estimate_bw(contact, body_weight, cycle),
-        **_cycle_peaks(outputs.stages["gait_cycle"], events, body_weight),
+        **_cycle_peaks(contact, events, body_weight),
     )
 
 
@@ -802,15 +802,16 @@ def _zero_below(value: float, tolerance: float) -> float:
     return 0.0 if abs(value) < tolerance else value
 
 
-def _cycle_peaks(curves, events, body_weight: float) -> dict[str, float]:
-    """The first and second peaks of stance of the unbraced MCF, LCF and total force, from the gait
-    cycle's curves (BW, % of the cycle)."""
-    from pipeline.cycle_peaks import COMPARTMENTS, cycle_peaks, stance_percent
+def _cycle_peaks(contact, events, body_weight: float) -> dict[str, float]:
+    """The first and second peaks of stance of the unbraced MCF, LCF and total force, on the
+    contact stage's frames in the gait cycle (BW, % of the cycle)."""
+    from pipeline.cycle_peaks import COMPARTMENTS, cycle_peaks, frames_on_cycle, stance_percent
     from pipeline.gait_events import stance_window
 
-    start, toe_off = stance_window(events)
-    data = {"percent": curves.percent, **{key: getattr(curves, key, None) for _, key in COMPARTMENTS}}
-    return cycle_peaks(data, stance_percent(float(events.cycle_start), float(events.cycle_end), toe_off), body_weight)
+    start, end = float(events.cycle_start), float(events.cycle_end)
+    inside, percent = frames_on_cycle(contact.time, start, end)
+    data = {"percent": percent, **{key: np.asarray(getattr(contact, key))[inside] for _, key in COMPARTMENTS}}
+    return cycle_peaks(data, stance_percent(start, end, stance_window(events)[1]), body_weight)
 
 
 def _summary_note(spec: TrialSpec, outputs: TrialOutputs) -> str:
@@ -881,9 +882,12 @@ class RunOutcome:
 
 def _stance_peaks_line(row: TrialSummary) -> str:
     """The unbraced 1st and 2nd peaks of stance with their place in the gait cycle."""
+    def one(name, k):
+        value, pct = getattr(row, f"{name}_{k}_bw"), getattr(row, f"{name}_{k}_pct")
+        return f"{value:.2f} BW at {pct:.0f} %" if np.isfinite(value) else "– (not in the data)"
+
     def pair(name):
-        return " · ".join(f"{getattr(row, f'{name}_{k}_bw'):.2f} BW at {getattr(row, f'{name}_{k}_pct'):.0f} %"
-                          for k in ("peak1", "peak2"))
+        return " · ".join(one(name, k) for k in ("peak1", "peak2"))
     return f"1st · 2nd peak of stance, before (% of the gait cycle)   MCF {pair('mcf')};  LCF {pair('lcf')};  total {pair('total')}"
 
 

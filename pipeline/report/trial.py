@@ -83,6 +83,7 @@ def read_report_data(path: Path) -> dict:
                                 if isinstance(h5.get("brace_unloading"), h5py.Group) else None),
             "brace_unloading_attrs": _attrs(h5, "brace_unloading"),
             "events": {**_attrs(h5, "ingest/events"), "toe_offs": _array(h5, "ingest/events/toe_offs")},
+            "contact_frames": {k: _array(h5, f"contact/{k}") for k in ("time", "MCF", "LCF", "F_axial")},
         }
     data["mass_kg"] = _first_finite(data["summary"].get("mass_kg"), data["unloading"].get("body_mass"),
                                     data["ingest"].get("subject_mass"))
@@ -160,20 +161,22 @@ def toe_off_percent(data: dict) -> float | None:
 def peak_timing_rows(data: dict) -> list[tuple[str, str]]:
     """Rows of the unbraced first and second peaks (BW) of the medial, lateral and total contact
     force, and where each falls in the gait cycle (%)."""
-    from pipeline.cycle_peaks import cycle_peaks
-
-    toe_off, mass = toe_off_percent(data), data.get("mass_kg")
-    if toe_off is None or not mass or not np.isfinite(mass):
-        return []
+    from pipeline.cycle_peaks import cycle_peaks, frames_on_cycle
     from pipeline.units import STANDARD_GRAVITY
 
-    peaks = cycle_peaks(data.get("cycle") or {}, toe_off, mass * STANDARD_GRAVITY)
+    toe_off, mass = toe_off_percent(data), data.get("mass_kg")
+    frames, events = data.get("contact_frames") or {}, data.get("events") or {}
+    if toe_off is None or not mass or not np.isfinite(mass) or frames.get("time") is None:
+        return []
+    inside, percent = frames_on_cycle(frames["time"], float(events["cycle_start"]), float(events["cycle_end"]))
+    curves = {"percent": percent, **{k: v[inside] for k, v in frames.items() if k != "time" and v is not None}}
+    peaks = cycle_peaks(curves, toe_off, mass * STANDARD_GRAVITY)
     rows = []
     for name, label in (("mcf", "medial"), ("lcf", "lateral"), ("total", "total")):
         if f"{name}_peak1_bw" not in peaks:
             continue
         cells = [f"{number(peaks[f'{name}_{k}_bw'], 2, 'BW')} at {number(peaks[f'{name}_{k}_pct'], 0, '%')}"
-                 for k in ("peak1", "peak2")]
+                 if np.isfinite(peaks[f"{name}_{k}_bw"]) else "– (not in the data)" for k in ("peak1", "peak2")]
         rows.append((f"{label} contact force, 1st · 2nd peak of stance, before (at % of the gait cycle)", " · ".join(cells)))
     return rows
 

@@ -85,8 +85,9 @@ def test_summary_csv_is_what_pandas_writes(serial_run, tmp_path):
 
 def test_summary_has_each_compartments_stance_peaks_from_the_trials_own_curves(serial_run):
     """The summary's first and second peaks of stance (BW, % of the gait cycle) are the results
-    file's gait-cycle curves at those percents: the higher of the two is the cycle's stance peak,
-    the first in loading response, the second in push-off (the cohort's copies of subject01)."""
+    file's contact-stage frames at those percents: the higher of the two is the summary's peak
+    over the cycle, the first falls in loading response, the second in push-off (the cohort's
+    copies of subject01)."""
     import h5py
     import numpy as np
 
@@ -97,14 +98,30 @@ def test_summary_has_each_compartments_stance_peaks_from_the_trials_own_curves(s
     assert done
     for row in done:
         with h5py.File(row.result_file) as h5:
-            percent = h5["gait_cycle/percent"][:]
-            curves = {name: h5[f"gait_cycle/{key}"][:] / (row.mass_kg * STANDARD_GRAVITY)
+            start, end = (float(h5["ingest/events"].attrs[k]) for k in ("cycle_start", "cycle_end"))
+            percent = 100 * (h5["contact/time"][:] - start) / (end - start)
+            curves = {name: h5[f"contact/{key}"][:] / (row.mass_kg * STANDARD_GRAVITY)
                       for name, key in (("mcf", "MCF"), ("lcf", "LCF"), ("total", "F_axial"))}
         for name, curve in curves.items():
             for k in ("peak1", "peak2"):
                 value, pct = getattr(row, f"{name}_{k}_bw"), getattr(row, f"{name}_{k}_pct")
                 assert value == pytest.approx(curve[np.argmin(abs(percent - pct))], abs=1e-9)
             assert 8 <= getattr(row, f"{name}_peak1_pct") <= 25 and 40 <= getattr(row, f"{name}_peak2_pct") <= 58
-        assert max(row.mcf_peak1_bw, row.mcf_peak2_bw) == pytest.approx(row.peak_mcf_bw, abs=0.02)
+        assert max(row.mcf_peak1_bw, row.mcf_peak2_bw) == pytest.approx(row.peak_mcf_bw, abs=1e-12)
+        assert max(row.total_peak1_bw, row.total_peak2_bw) == pytest.approx(row.peak_total_bw, abs=1e-12)
     columns = pd.read_csv(report.summary_csv).columns
     assert {"mcf_peak1_bw", "mcf_peak1_pct", "total_peak2_bw", "lcf_peak2_pct"} <= set(columns)
+
+
+def test_a_row_refused_before_it_ran_points_to_no_log(serial_run):
+    """A manifest row refused as written (a mass of -5 kg) never ran, so it has no log to point to."""
+    import dataclasses
+
+    from pipeline.job import TrialSummary
+
+    report, out = serial_run
+    refused = TrialSummary(subject="bad", trial="negmass", status="failed",
+                           error="manifest.csv:11: subject mass -5 kg is outside 1-700 kg")
+    text = batch.report_text(dataclasses.replace(report, summaries=[*report.summaries, refused]), [])
+    line = next(line for line in text.splitlines() if line.startswith("FAILED   bad/negmass"))
+    assert "(log:" not in line and not (out / "bad" / "negmass.log").exists()

@@ -191,3 +191,15 @@ def test_a_trial_from_mid_stance_to_the_next_heel_strike_takes_the_cycle_ending_
     assert events.cycle_rule == "event ratios" and len(events.other_heel_strikes) == 1
     assert events.cycle_anchor == "next heel strike" and events.cycle_end == pytest.approx(hs2)
     assert events.cycle_end - events.cycle_start == pytest.approx(hs2 - full.heel_strikes[0], rel=0.05)
+
+
+def test_a_stride_before_the_kinematics_lends_its_time_to_the_heel_strike_they_cover():
+    """subject01's left foot with the GRF record cut at 2.3 s: heel strikes at 0.0 s (the record's
+    first sample) and 1.245 s only. The stride 0-1.245 s lies mostly before the IK (0.4-1.6 s
+    analysed from 0.5 s); its measured time, from the heel strike at 1.245 s, gives the cycle the
+    window covers (red team 5: R5-1), not the stride itself."""
+    loads, _ = right_stance()
+    events = detect_gait_events(cut_loads(loads, 0.0, 2.3), GaitEventConfig(side="l"), window=(0.5, 2.3))
+    assert events.heel_strikes == pytest.approx([0.0, 1.2453], abs=2e-3)
+    assert events.cycle_rule == "stride" and events.cycle_anchor == "heel strike"
+    assert (events.cycle_start, events.cycle_end) == pytest.approx((1.2453, 2 * 1.2453), abs=3e-3)

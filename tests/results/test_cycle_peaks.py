@@ -43,3 +43,24 @@ def test_nan_past_the_data_is_left_out():
 
 def test_stance_percent():
     assert stance_percent(0.618, 1.852, 1.409) == pytest.approx(64.1, abs=0.05)
+
+
+def test_a_record_starting_after_the_first_peak_has_no_first_peak():
+    """Data from 25 % of the cycle on: the first half's highest sample is the edge of a falling
+    curve (or the other peak's flank), not a peak; the second peak is kept."""
+    y = two_humps(1.6, 15, 2.7, 47)
+    y[:25] = np.nan
+    first, second = first_and_second_peak(PERCENT, y, 62.0, BW_N)
+    assert np.isnan(first.value_bw) and np.isnan(first.percent)
+    assert (second.value_bw, second.percent) == pytest.approx((2.7, 47), abs=0.01)
+
+
+def test_a_partly_covered_half_keeps_a_prominent_peak_and_a_record_ending_early_loses_the_second():
+    y = two_humps(1.6, 15, 2.7, 47)
+    y[:8] = np.nan  # from 8 %: the first peak at 15 % is still in the data
+    first, _ = first_and_second_peak(PERCENT, y, 62.0, BW_N)
+    assert (first.value_bw, first.percent) == pytest.approx((1.6, 15), abs=0.01)
+    y = two_humps(1.6, 15, 2.7, 47)
+    y[40:] = np.nan  # ends at 39 %, rising towards the second peak
+    first, second = first_and_second_peak(PERCENT, y, 62.0, BW_N)
+    assert first.percent == 15 and np.isnan(second.value_bw)

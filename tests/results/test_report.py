@@ -85,14 +85,15 @@ def test_trial_page_gives_first_and_second_peaks_and_where_they_fall(subject01_p
     text = html.unescape(page.read_text())
     data = read_report_data(path)
     bw = data["mass_kg"] * STANDARD_GRAVITY
-    percent = data["cycle"]["percent"]
+    events, frames = data["events"], data["contact_frames"]
+    percent = 100 * (frames["time"] - events["cycle_start"]) / (events["cycle_end"] - events["cycle_start"])
     for key, label in (("MCF", "medial"), ("LCF", "lateral"), ("F_axial", "total")):
         match = re.search(label + r" contact force, 1st · 2nd peak of stance, before \(at % of the gait cycle\)</td>\s*<td[^>]*>"
                           r"([\d.]+) BW at (\d+) % · ([\d.]+) BW at (\d+) %", text)
         assert match, label
         first, first_pct, second, second_pct = (float(g) for g in match.groups())
         stance = (percent >= 0) & (percent <= 62)  # subject01's right toe-off at 62 % of its cycle
-        assert max(first, second) == pytest.approx(np.nanmax(data["cycle"][key][stance]) / bw, abs=0.006)
+        assert max(first, second) == pytest.approx(np.nanmax(frames[key][stance]) / bw, abs=0.006)
         assert 8 <= first_pct <= 25 and 40 <= second_pct <= 58
     assert f"{data['summary']['peak_total_bw']:.2f} BW" in text
 
