@@ -611,6 +611,21 @@ def _times_rotation(R: np.ndarray, i: int, c: np.ndarray, s: np.ndarray) -> np.n
     return out
 
 
+def _aligned_frame(jt: _Joint, parent: tuple[np.ndarray, np.ndarray] | None, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(R′ (3, 3, N), p (3, N)) of joint ``jt``'s aligned frame before its own motion: its parent's
+    frame (the world's for ``parent`` None) times the joint's constant placement."""
+    if parent is None:
+        R = np.repeat((np.eye(3) if jt.pre is None else jt.pre)[:, :, None], n, axis=2)
+        p = np.zeros((3, n)) if jt.shift is None else np.repeat(jt.shift[:, None], n, axis=1)
+        return R, p
+    R, p = parent
+    if jt.shift is not None:
+        p = p + _apply(R, jt.shift)
+    if jt.pre is not None:
+        R = _rotate_columns(R, jt.pre)
+    return R, p
+
+
 def _placements_component_first(resources: _Resources, q: np.ndarray, joints) -> dict:
     """{joint: (R′ (3, 3, N), p (3, N))} for every joint between the world and each of ``joints``:
     the aligned frames (see :class:`_Joint`; the joint axis in ground is R′[:, axis_index])."""
@@ -619,15 +634,7 @@ def _placements_component_first(resources: _Resources, q: np.ndarray, joints) ->
     out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for k in needed:  # parents come first: Pinocchio numbers a joint after its parent
         jt = resources.joints[k]
-        if jt.parent == 0:
-            R = np.repeat((np.eye(3) if jt.pre is None else jt.pre)[:, :, None], n, axis=2)
-            p = np.zeros((3, n)) if jt.shift is None else np.repeat(jt.shift[:, None], n, axis=1)
-        else:
-            R, p = out[jt.parent]
-            if jt.shift is not None:
-                p = p + _apply(R, jt.shift)
-            if jt.pre is not None:
-                R = _rotate_columns(R, jt.pre)
+        R, p = _aligned_frame(jt, None if jt.parent == 0 else out[jt.parent], n)
         theta = q[:, jt.idx_q]
         if jt.kind == "R":
             R = _times_rotation(R, jt.axis_index, np.cos(theta), np.sin(theta))
@@ -691,18 +698,11 @@ def _ground_load_torques(resources: _Resources, q: np.ndarray, wrenches: list[Gr
     kept = {}
     for k in needed:  # parents come first: Pinocchio numbers a joint after its parent
         jt = resources.joints[k]
-        if jt.parent == 0:
-            R = np.repeat((np.eye(3) if jt.pre is None else jt.pre)[:, :, None], n, axis=2)
-            p = np.zeros((3, n)) if jt.shift is None else np.repeat(jt.shift[:, None], n, axis=1)
-        else:
-            R, p = frames[jt.parent]
+        R, p = _aligned_frame(jt, None if jt.parent == 0 else frames[jt.parent], n)
+        if jt.parent != 0:
             children[jt.parent] -= 1
             if children[jt.parent] == 0:
                 del frames[jt.parent]
-            if jt.shift is not None:
-                p = p + _apply(R, jt.shift)
-            if jt.pre is not None:
-                R = _rotate_columns(R, jt.pre)
         axis = R[:, jt.axis_index]  # the joint axis in ground
         key = tuple(i for i, w in enumerate(wrenches) if k in supports[w.joint])
         if key:

@@ -27,7 +27,6 @@ numpy/Python paths.
 
 from __future__ import annotations
 
-import os
 import sys
 import threading
 
@@ -591,14 +590,11 @@ def _format(bits, out, cached_f, cached_e):
 
 
 def available() -> bool:
-    """True when numba is installed and not turned off (``UNLOADER_NUMBA=0``)."""
-    if os.environ.get("UNLOADER_NUMBA", "1") == "0":
-        return False
-    try:
-        import numba  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    """True when numba is installed and not turned off (``UNLOADER_NUMBA=0``): the same switch as
+    every compiled kernel's (:func:`pipeline.control.compiled.available`)."""
+    from pipeline.control.compiled import available as numba_available  # numpy only: no numba imported
+
+    return numba_available()
 
 
 #: Text of numbers from which a block pays for initialising numba's compiler in a process that has
