@@ -1026,23 +1026,6 @@ def has_knee_meshes(kmodel) -> bool:
     return True
 
 
-def with_knee_meshes(kmodel):
-    """``kmodel`` itself if it carries knee meshes, else the same model reloaded with its collision
-    geometry when its URDF's meshes exist, else None (the caller falls back to the fixed split)."""
-    if has_knee_meshes(kmodel):
-        return kmodel
-    if getattr(kmodel, "collision_model", None) is not None or getattr(kmodel, "urdf_path", None) is None:
-        return None
-    from pipeline.model import load_model
-
-    try:
-        reloaded = load_model(kmodel.urdf_path, brace=kmodel.brace if kmodel.brace is not None else False, geometry=True,
-                              side=kmodel.knee.side)  # the braced knee's meshes, not the default right knee's
-    except UnloaderError:  # a mesh file is missing: no mesh arms for this model
-        return None
-    return reloaded if has_knee_meshes(reloaded) else None
-
-
 def arms_for_run(kmodel, dynamics, loads, cfg) -> dict:
     """Keyword arguments of :func:`pipeline.contact.contact_stage` for ``cfg.arms`` (r_MA, r_LA, sources).
 

@@ -70,17 +70,15 @@ def run_id(
 
         fast_text.warm()
     config = config or _default_config()
-    from pipeline.model.loader import _model_cache_key
+    from pipeline.model.kinematics import opensim_coordinate_order
 
-    key = _model_cache_key(str(model), False, False, None, None)  # before loading: a later change is a new key
     kmodel = load_model(str(model), brace=False, geometry=False)  # kept per process, per file state
-    mass, coordinates, order = _model_facts(key, kmodel)
     trial = load_trial(
         coordinates_file,
         external_loads_file,
-        mass=mass,
+        mass=model_mass(kmodel),
         height=None,
-        model_coordinates=coordinates,
+        model_coordinates=dict(zip(kmodel.coordinate_names, kmodel.rotational.tolist())),
         gait=config.gait,
         window=(start, end),  # the GRF must cover the analysed window only
         gait_events=False,  # plain ID needs no heel strikes (nor a force on the braced side)
@@ -95,29 +93,9 @@ def run_id(
     time, names, forces, _ = generalized_forces(trial, kmodel, settings)
     from pipeline.opensim.storage import write_columns
 
+    order = [kmodel.coordinate_names.index(name) for name in opensim_coordinate_order(kmodel)]
     return write_columns(output, time, [names[i] for i in order], forces[:, order],
                          name="Inverse Dynamics Generalized Forces")
-
-
-_FACTS: dict = {}  # the loader's cache key of a model (its files' path, size, mtime; options) -> its facts
-
-
-def _model_facts(key, kmodel) -> tuple[float, dict[str, bool], list[int]]:
-    """(total mass kg, coordinate name -> rotational, the coordinates' indices in OpenSim's ID column
-    order) of the loaded ``kmodel``: found once per state of the model's files, under the key the
-    loader keeps the loaded model by (``key``, taken before loading; None: not kept)."""
-    facts = _FACTS.get(key) if key is not None else None
-    if facts is None:
-        from pipeline.model.kinematics import opensim_coordinate_order
-
-        order = [kmodel.coordinate_names.index(name) for name in opensim_coordinate_order(kmodel)]
-        facts = (model_mass(kmodel), dict(zip(kmodel.coordinate_names, kmodel.rotational.tolist())), order)
-        if key is not None:
-            if len(_FACTS) >= 16:
-                _FACTS.clear()
-            _FACTS[key] = facts
-    mass, coordinates, order = facts
-    return mass, dict(coordinates), list(order)
 
 
 def in_opensim_order(result, order: list[str]):

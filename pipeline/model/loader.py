@@ -306,11 +306,6 @@ class KneeBraceModel:
         """
         return self.configuration(self.defaults[None, :])[0][0]
 
-    def coordinates_from_q(self, q) -> np.ndarray:
-        """(N, n_coords) OpenSim coordinate values held in a Pinocchio configuration."""
-        q = np.atleast_2d(np.asarray(q, dtype=float))
-        return q[:, self._dof_index[: len(self.coordinate_names)]]
-
 
 # -- loading -------------------------------------------------------------------------------
 def _resolve(name_or_path) -> Path:

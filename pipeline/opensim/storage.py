@@ -196,13 +196,12 @@ def read_storage(
     path = Path(path)
     raw = read_input_bytes(path, "a storage file")
     text = None
-    compiled = fast_text.wanted(len(raw))
-    offset = None
-    if compiled:  # the head decoded, the numbers read from the bytes by the compiled kernel
+    lines = offset = body = None
+    if fast_text.wanted(len(raw)):  # the head decoded, the numbers read from the bytes by the compiled kernel
         lines, offset = _head_of_bytes(raw)
-        body = None
-    else:  # a large ASCII file (valid UTF-8, no BOM) whose numbers pandas reads: only its head is decoded
-        lines, body = _head_of_ascii(raw) if len(raw) >= _PANDAS_LOADED_FROM_BYTES else (None, None)
+    elif len(raw) >= _PANDAS_LOADED_FROM_BYTES and raw.isascii() and b"\x00" not in raw:
+        lines, start = _head_of_bytes(raw)  # a large ASCII file whose numbers pandas reads: only its head decoded
+        body = raw[start:] if lines is not None else None
     if lines is None:
         offset = None
         text = _decode_text(raw, path)
@@ -325,24 +324,6 @@ def _parse_block(body: bytes, separator: str | None, n_columns: int):
     if values.shape != (n_lines, n_columns) or not np.isfinite(values).all():
         return None
     return values, np.arange(1, n_lines + 1)
-
-
-def _head_of_ascii(raw: bytes) -> tuple[list[str] | None, bytes | None]:
-    """:func:`_head` of a file's bytes without decoding the rest: (lines through the column
-    names, the bytes after them), or (None, None) when the file is not plain ASCII without NUL
-    (then decoding the whole file names any problem) or its head is not found."""
-    if not raw.isascii() or b"\x00" in raw:
-        return None, None
-    ends, position = [], 0
-    for _ in range(_HEAD_LINES):
-        position = raw.find(b"\n", position) + 1
-        if position == 0:
-            return None, None
-        ends.append(position)
-    lines, _ = _head(raw[: ends[-1]].decode("ascii") + "\n")
-    if lines is None:
-        return None, None
-    return lines, raw[ends[len(lines) - 1]:]
 
 
 def _head_of_bytes(raw: bytes) -> tuple[list[str] | None, int | None]:

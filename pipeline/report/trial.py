@@ -82,8 +82,6 @@ def read_report_data(path: Path) -> dict:
             "brace_unloading": ({k: _array(h5, f"brace_unloading/{k}") for k in h5["brace_unloading"]}
                                 if isinstance(h5.get("brace_unloading"), h5py.Group) else None),
             "brace_unloading_attrs": _attrs(h5, "brace_unloading"),
-            "events": {**_attrs(h5, "ingest/events"), "toe_offs": _array(h5, "ingest/events/toe_offs")},
-            "contact_frames": {k: _array(h5, f"contact/{k}") for k in ("time", "MCF", "LCF", "F_axial")},
         }
     data["mass_kg"] = _first_finite(data["summary"].get("mass_kg"), data["unloading"].get("body_mass"),
                                     data["ingest"].get("subject_mass"))
@@ -146,37 +144,19 @@ def summary_rows(data: dict) -> list[tuple[str, str]]:
     return rows
 
 
-def toe_off_percent(data: dict) -> float | None:
-    """The braced foot's toe-off in % of the gait cycle, from the results' gait events (None without them)."""
-    from pipeline.cycle_peaks import stance_percent
-
-    events = data.get("events") or {}
-    start, end, toe_offs = events.get("cycle_start"), events.get("cycle_end"), events.get("toe_offs")
-    if start is None or end is None or not end > start:
-        return None
-    inside = [t for t in (toe_offs if toe_offs is not None else []) if start < t < end]
-    return stance_percent(float(start), float(end), float(inside[0])) if inside else None
-
-
 def peak_timing_rows(data: dict) -> list[tuple[str, str]]:
     """Rows of the unbraced first and second peaks (BW) of the medial, lateral and total contact
-    force, and where each falls in the gait cycle (%)."""
-    from pipeline.cycle_peaks import cycle_peaks, frames_on_cycle
-    from pipeline.units import STANDARD_GRAVITY
-
-    toe_off, mass = toe_off_percent(data), data.get("mass_kg")
-    frames, events = data.get("contact_frames") or {}, data.get("events") or {}
-    if toe_off is None or not mass or not np.isfinite(mass) or frames.get("time") is None:
-        return []
-    inside, percent = frames_on_cycle(frames["time"], float(events["cycle_start"]), float(events["cycle_end"]))
-    curves = {"percent": percent, **{k: v[inside] for k, v in frames.items() if k != "time" and v is not None}}
-    peaks = cycle_peaks(curves, toe_off, mass * STANDARD_GRAVITY)
+    force and where each falls in the gait cycle (%), as the results file's summary holds them
+    (:mod:`pipeline.cycle_peaks`); none for a file written before the summary had them."""
+    summary = data["summary"]
     rows = []
     for name, label in (("mcf", "medial"), ("lcf", "lateral"), ("total", "total")):
-        if f"{name}_peak1_bw" not in peaks:
+        if f"{name}_peak1_bw" not in summary:
             continue
-        cells = [f"{number(peaks[f'{name}_{k}_bw'], 2, 'BW')} at {number(peaks[f'{name}_{k}_pct'], 0, '%')}"
-                 if np.isfinite(peaks[f"{name}_{k}_bw"]) else "– (not in the data)" for k in ("peak1", "peak2")]
+        cells = []
+        for k in ("peak1", "peak2"):
+            value, pct = summary[f"{name}_{k}_bw"], summary[f"{name}_{k}_pct"]
+            cells.append(f"{number(value, 2, 'BW')} at {number(pct, 0, '%')}" if np.isfinite(value) else "– (not in the data)")
         rows.append((f"{label} contact force, 1st · 2nd peak of stance, before (at % of the gait cycle)", " · ".join(cells)))
     return rows
 

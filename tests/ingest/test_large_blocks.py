@@ -83,7 +83,7 @@ def test_large_ascii_file_read_from_its_head_equals_the_whole_decode(tmp_path, m
     monkeypatch.setenv("UNLOADER_NUMBA", "0")
     path, rows = _large_file(tmp_path)
     fast = read_storage(path)
-    monkeypatch.setattr(storage, "_head_of_ascii", lambda raw: (None, None))
+    monkeypatch.setattr(storage, "_head_of_bytes", lambda raw: (None, None))
     slow = read_storage(path)
     assert np.array_equal(fast.data.view(np.int64), slow.data.view(np.int64))
     assert np.array_equal(fast.time, rows[:, 0]) and fast.header == slow.header and fast.columns == slow.columns

@@ -85,7 +85,9 @@ def test_trial_page_gives_first_and_second_peaks_and_where_they_fall(subject01_p
     text = html.unescape(page.read_text())
     data = read_report_data(path)
     bw = data["mass_kg"] * STANDARD_GRAVITY
-    events, frames = data["events"], data["contact_frames"]
+    with h5py.File(path) as h5:
+        events = dict(h5["ingest/events"].attrs)
+        frames = {k: h5[f"contact/{k}"][:] for k in ("time", "MCF", "LCF", "F_axial")}
     percent = 100 * (frames["time"] - events["cycle_start"]) / (events["cycle_end"] - events["cycle_start"])
     for key, label in (("MCF", "medial"), ("LCF", "lateral"), ("F_axial", "total")):
         match = re.search(label + r" contact force, 1st · 2nd peak of stance, before \(at % of the gait cycle\)</td>\s*<td[^>]*>"
