@@ -227,7 +227,7 @@ def run_batch(
 
 def _refused_rows(refused) -> list[TrialSummary]:
     """Failed summary rows for the manifest rows that could not be read as trials."""
-    return [TrialSummary(subject=r.subject, trial=r.trial, status="failed", error=r.error, mass_kg=float("nan"))
+    return [TrialSummary(subject=r.subject, trial=r.trial, status="failed", error=r.error)
             for r in refused or []]
 
 

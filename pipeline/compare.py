@@ -152,7 +152,7 @@ def compare_curves(x, model, measured, loaded_fraction: float = 0.2, stance=None
     def at(values, i):
         return float(values[i]) if i >= 0 else float("nan")
 
-    r = float(np.corrcoef(a, b)[0, 1]) if np.std(a) > 0 and np.std(b) > 0 else float("nan")
+    r = pearson(a, b)
     return CurveMetrics(
         rmse_bw=float(np.sqrt(np.mean((a - b) ** 2))),
         r=r,
@@ -821,6 +821,11 @@ class RunForces:
     trial_start: float | None = None  # the kinematics' first frame (s): the trial's clock
     stance_end: float | None = None  # the toe-off ending the cycle's stance (s)
 
+    @property
+    def has_cycle(self) -> bool:
+        """Whether the run has a gait cycle (start before end)."""
+        return self.cycle_start is not None and self.cycle_end is not None and self.cycle_end > self.cycle_start
+
 
 def read_run(path) -> RunForces:
     """MCF, LCF and their sum (N), mass, gait cycle, knee side and first frame of a results file of ``unloader run``.
@@ -900,7 +905,7 @@ def best_lag(x, model, measured, max_lag: float) -> tuple[float, float, float]:
         if inside.sum() < max(3, len(x) // 2):
             return -np.inf
         moved = np.interp(x[inside] + shift, x, a)  # model at x + shift vs measured at x
-        return float(np.corrcoef(moved, b[inside])[0, 1]) if np.std(moved) > 0 and np.std(b[inside]) > 0 else -np.inf
+        return pearson(moved, b[inside], default=-np.inf)
 
     n = int(max_lag // step) if step > 0 else 0
     shifts = step * np.arange(-n, n + 1)
@@ -920,13 +925,13 @@ def run_stance(run: RunForces) -> tuple[float | None, str | None]:
     off falls inside the cycle; otherwise it is placed at ``TOE_OFF_PHASE`` (62 %) of the cycle
     (Whittle 2007, Fig. 2.2), with a note. None without a gait cycle.
     """
-    if run.cycle_start is None or run.cycle_end is None or not run.cycle_end > run.cycle_start:
+    if not run.has_cycle:
         return None, None
-    if run.stance_end is not None and run.cycle_start < run.stance_end < run.cycle_end:
-        return float(run.stance_end), None
-    from pipeline.gait_events import TOE_OFF_PHASE
+    from pipeline.gait_events import TOE_OFF_PHASE, stance_end
 
-    toe_off = run.cycle_start + TOE_OFF_PHASE * (run.cycle_end - run.cycle_start)
+    toe_off, estimated = stance_end(run.cycle_start, run.cycle_end, [] if run.stance_end is None else [run.stance_end])
+    if not estimated:
+        return toe_off, None
     return toe_off, (f"no toe off of the braced foot inside the gait cycle: its stance taken as the first "
                      f"{100 * TOE_OFF_PHASE:.0f} % of it (Whittle 2007), {run.cycle_start:.4g}-{toe_off:.4g} s")
 
@@ -936,8 +941,12 @@ def _r_inside(x, model, sx, measured, lo: float, hi: float) -> float:
     keep = (sx >= max(lo, x[0])) & (sx <= min(hi, x[-1])) & np.isfinite(measured)
     if keep.sum() < MIN_SAMPLES_IN_CYCLE:
         return float("nan")
-    a, b = np.interp(sx[keep], x, model), measured[keep]
-    return float(np.corrcoef(a, b)[0, 1]) if np.std(a) > 0 and np.std(b) > 0 else float("nan")
+    return pearson(np.interp(sx[keep], x, model), measured[keep])
+
+
+def pearson(a: np.ndarray, b: np.ndarray, default: float = float("nan")) -> float:
+    """Pearson r of two equally long curves; ``default`` when either is constant (r undefined)."""
+    return float(np.corrcoef(a, b)[0, 1]) if np.std(a) > 0 and np.std(b) > 0 else default
 
 
 CLEAR_READING_R = 0.9  # a reading of a measured 0 is taken alone when it follows the run this well ...
@@ -972,7 +981,7 @@ def _clock_from_zero(run: RunForces, model: dict, sx: np.ndarray, meas: dict, pa
     """
     x = np.asarray(run.time, dtype=float)
     start = run.trial_start if run.trial_start is not None else float(x[0])
-    known = run.cycle_start is not None and run.cycle_end is not None and run.cycle_end > run.cycle_start
+    known = run.has_cycle
     c0, c1 = (run.cycle_start, run.cycle_end) if known else (float(x[0]), float(x[-1]))
     lo, hi = max(c0, float(x[0])), min(c1, float(x[-1]))
     dt = float(np.median(np.diff(sx)))
@@ -1041,7 +1050,7 @@ def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float
     sx = np.asarray(measured.x, dtype=float)
     notes = list(measured.notes)
     toe_off, stance_note = run_stance(run)
-    known = run.cycle_start is not None and run.cycle_end is not None and run.cycle_end > run.cycle_start
+    known = run.has_cycle
     if measured.x_kind in ("percent", "stance"):
         end = run.cycle_end if measured.x_kind == "percent" else run.stance_end
         if run.cycle_start is None or end is None:

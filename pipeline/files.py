@@ -179,3 +179,23 @@ def publish_set(staged: dict[Path, Path], replaced: list[Path], backup_dir: Path
             os.rename(keep, path)
         raise
     shutil.rmtree(backup_dir, ignore_errors=True)
+
+
+def remembered_per_file_version(path: str | os.PathLike, store: dict, limit: int, compute, settled_s: float):
+    """``compute(path)``, remembered in ``store`` (at most ``limit`` entries, the oldest dropped) by
+    the file's path, device, inode, size and modification and change times (ns), but only once the
+    file is older than ``settled_s`` seconds, so that a rewrite within the file system's time
+    resolution cannot go unnoticed (git's "racy" rule). ``compute``'s result is kept as it is:
+    return something immutable."""
+    import time
+
+    status = os.stat(path)
+    key = (os.path.abspath(path), status.st_dev, status.st_ino, status.st_size, status.st_mtime_ns, status.st_ctime_ns)
+    if key in store:
+        return store[key]
+    value = compute(path)
+    if time.time_ns() - max(status.st_mtime_ns, status.st_ctime_ns) > settled_s * 1e9:
+        if len(store) >= limit:
+            store.pop(next(iter(store)))
+        store[key] = value
+    return value

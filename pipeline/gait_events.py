@@ -579,10 +579,20 @@ def stance_window(events: GaitEvents) -> tuple[float, float]:
     >>> stance_window(ev)
     (1.0, 1.62)
     """
-    start, end = float(events.cycle_start), float(events.cycle_end)
-    toe_offs = np.asarray(events.toe_offs, dtype=float)
+    start = float(events.cycle_start)
+    return start, stance_end(start, float(events.cycle_end), events.toe_offs)[0]
+
+
+def stance_end(start: float, end: float, toe_offs) -> tuple[float, bool]:
+    """(the toe off (s) ending the stance of the cycle ``start``-``end``: the first of ``toe_offs``
+    inside it, else ``TOE_OFF_PHASE`` of the cycle; whether it was estimated so).
+
+    >>> stance_end(1.0, 2.0, [0.4, 1.6]), stance_end(1.0, 2.0, [])
+    ((1.6, False), (1.62, True))
+    """
+    toe_offs = np.asarray(toe_offs, dtype=float)
     inside = toe_offs[(toe_offs > start) & (toe_offs < end)]
-    return start, float(inside[0]) if inside.size else start + TOE_OFF_PHASE * (end - start)
+    return (float(inside[0]), False) if inside.size else (start + TOE_OFF_PHASE * (end - start), True)
 
 
 def frames_in(time, window) -> np.ndarray:

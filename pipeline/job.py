@@ -458,7 +458,7 @@ def _check_subject_and_loads(spec: TrialSpec, trial, kmodel) -> None:
                         spec.external_loads, peak, spec.mass)
     if vertical:
         up, down = max(float(np.max(v)) for v in vertical), -min(float(np.min(v)) for v in vertical)
-        if down > 0.5 * spec.mass * STANDARD_GRAVITY and down > 2.0 * max(up, 0.0):
+        if down > 0.5 * weight and down > 2.0 * max(up, 0.0):
             log.warning("%s: the vertical ground reaction is mostly downward (down to %.0f N, up to %.0f N): OpenSim wants the "
                         "force of the ground on the foot, +Y up; is the force plates' sign flipped?", spec.external_loads,
                         -down, up)
@@ -819,9 +819,9 @@ def _summary_note(spec: TrialSpec, outputs: TrialOutputs) -> str:
     weight taken from the model's mass, and a JointReaction file given but set aside (the warning
     that said why)."""
     notes = [] if outputs.stages["unloading"].chosen is not None else [outputs.stages["unloading"].message]
-    notes += [line for line in outputs.provenance.get("warnings", "").splitlines() if line.startswith("no subject mass given")]
+    lines = outputs.provenance.get("warnings", "").splitlines()
+    notes += [line for line in lines if line.startswith("no subject mass given")]
     if spec.joint_reaction is not None and not outputs.stages["contact"].sources.get("F_axial", "").startswith("OpenSim"):
-        lines = outputs.provenance.get("warnings", "").splitlines()
         said = [line for line in lines if "set aside" in line] or [line for line in lines if "JointReaction" in line]
         notes.append(said[0] if said else "the JointReaction file was not used (axial_source = 'estimate')")
     return "; ".join(notes)
@@ -972,7 +972,7 @@ class _SideProcess:
     then makes its part of the run's outputs from what it is sent.
 
     :meth:`send` passes it a part (pickled; a thread of the child takes it off the pipe at once,
-    so this process never waits on a busy child), :meth:`finish` the last one; :meth:`result`
+    so this process never waits on a busy child), ``send(..., last=True)`` the last one; :meth:`result`
     waits for its answer, a failure in the child as ``("error", message)``. :meth:`stop` ends
     it if the run stops first (idempotent). Without ``fork`` (not Linux/macOS), or with a part
     that cannot be pickled, ``process`` is None and the caller does the work itself.

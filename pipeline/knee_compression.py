@@ -526,22 +526,12 @@ def coupler_constraints(model_file) -> list[Coupler]:
     times, once the file is older than 2 s, as :func:`pipeline.results.sha256` remembers digests): a
     batch worker's trials of one model do not parse its ``.osim`` again (31 ms for a 0.9 MB model).
     """
-    import os
-    import time
+    from pipeline.files import remembered_per_file_version
 
     path = Path(model_file)
     if path.suffix.lower() != ".osim" or not path.is_file():
         return []
-    status = os.stat(path)
-    key = (os.path.abspath(path), status.st_dev, status.st_ino, status.st_size, status.st_mtime_ns, status.st_ctime_ns)
-    if key in _COUPLERS:
-        return list(_COUPLERS[key])
-    couplers = _read_couplers(path)
-    if time.time_ns() - max(status.st_mtime_ns, status.st_ctime_ns) > SETTLED_S * 1e9:  # a rewrite changes the key
-        if len(_COUPLERS) >= 16:
-            _COUPLERS.pop(next(iter(_COUPLERS)))
-        _COUPLERS[key] = tuple(couplers)
-    return couplers
+    return list(remembered_per_file_version(path, _COUPLERS, 16, lambda p: tuple(_read_couplers(p)), SETTLED_S))
 
 
 _COUPLERS: dict = {}  # per process: the .osim's stat → its couplers (immutable)

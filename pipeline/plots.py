@@ -65,14 +65,6 @@ def _drawing():
             gc.enable()
 
 
-def warm_up() -> None:
-    """Draw a throwaway figure in memory: the one-time costs of a process's first figure (fonts
-    loaded, the mathtext parser of the log axes' labels built, Agg's first canvas) paid now,
-    e.g. while the trial is being computed, instead of on the first real plot."""
-    with _drawing():
-        _throwaway_figure()
-
-
 def _throwaway_figure() -> None:
     """A small log-axis figure drawn at the figures' resolution: the labels 10⁻⁵ to 10³ of the
     log axes are laid out (mathtext, kept by matplotlib per text and resolution) for the sweep's
@@ -93,7 +85,7 @@ def ahead_of_time() -> list:
     """What a drawing process can do while it waits for stages (inside :func:`_drawing`), in
     order: the empty figures of the unloading per N·m and of the torque sweep (the last stages
     computed, :func:`prepare_figure`), the one-row gait-cycle figure of the pool, then the
-    throwaway figure of :func:`warm_up` (the least of it is used later). The figures drawn
+    throwaway figure (the least of it is used later). The figures drawn
     afterwards have the same pixels (``tests/results/test_plots.py``,
     ``tests/results/test_plot_process.py``)."""
     return [lambda: prepare_figure("unloading_per_torque"), lambda: prepare_figure("torque_sweep"),

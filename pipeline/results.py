@@ -55,26 +55,19 @@ def sha256(path: str | Path) -> str:
     file is older than SETTLED_S, so that a rewrite within the file system's time resolution cannot
     go unnoticed (git's "racy" rule).
     """
-    import os
-    import time
-
     from pipeline.errors import check_input_file
+    from pipeline.files import remembered_per_file_version
 
     check_input_file(path, "an input file")
-    status = os.stat(path)
-    key = (os.path.abspath(path), status.st_dev, status.st_ino, status.st_size, status.st_mtime_ns, status.st_ctime_ns)
-    if key in _DIGESTS:
-        return _DIGESTS[key]
+    return remembered_per_file_version(path, _DIGESTS, _DIGESTS_SIZE, _digest_of, SETTLED_S)
+
+
+def _digest_of(path) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as handle:
         for block in iter(lambda: handle.read(1 << 20), b""):
             digest.update(block)
-    text = digest.hexdigest()
-    if time.time_ns() - max(status.st_mtime_ns, status.st_ctime_ns) > SETTLED_S * 1e9:
-        if len(_DIGESTS) >= _DIGESTS_SIZE:
-            _DIGESTS.pop(next(iter(_DIGESTS)))
-        _DIGESTS[key] = text
-    return text
+    return digest.hexdigest()
 
 
 _COMPRESS_FROM = 1 << 18  # elements (2 MB of float64): smaller arrays are stored as they are

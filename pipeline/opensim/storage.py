@@ -220,7 +220,7 @@ def read_storage(
         if fast is not None:
             time, data, block_lines = fast
             row_lines = block_lines + (column_index + 1)
-    elif body is not None and not allow_nan:  # a large plain block, by pandas' C reader
+    elif body is not None:  # a large plain block, by pandas' C reader (None for any non-finite value)
         fast = _parse_block(body, separator, len(names))
         if fast is not None:
             values, block_lines = fast

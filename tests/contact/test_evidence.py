@@ -153,7 +153,10 @@ def test_fixed_split_distance_is_not_widened():
 
 
 # (trial, knee) -> (RMSE, first peak) of the estimate with the hamstrings by minimal squared stress, then with the
-# fixed share of the hip extensor moment (the rule before), against the reference; the reference's first peak (BW)
+# fixed share of the hip extensor moment (the rule before), against the reference; the reference's first peak (BW).
+# The reference peaks are the references' own (OpenSim 4.6 SO JointReaction files, JAM COMAK); the estimate's RMSE and
+# peaks are this code's output when the minimal-stress rule was introduced (`python tests/contact/contact_evidence.py`
+# prints them): regression values, with the comparison to the reference asserted below.
 HAMSTRINGS = {
     ("subject01_walk1", "r"): ((0.30, 3.09), (0.35, 3.50), 3.06),  # OpenSim 4.6 SO JointReaction, Gait2354
     ("gait2392_walk1", "r"): ((0.37, 3.10), (0.47, 3.51), 2.55),  # OpenSim 4.6 SO JointReaction, Gait2392

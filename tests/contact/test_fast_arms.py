@@ -61,8 +61,11 @@ def test_skipping_far_plateau_vertices_changes_nothing(name, monkeypatch):
     (:func:`pipeline.contact_arms.gap_field`); without skipping (an infinite margin) the patches,
     hence the arms, smallest gaps and patch areas, are the same to round-off on every frame."""
     from pipeline import contact_arms, job
+    from pipeline.control.compiled import available
     from pipeline.model.checked import load_checked_model
 
+    if not available():  # without numba _patches is gap_field + patch_centroids itself: nothing to compare
+        pytest.skip("the compiled descent needs numba")
     spec = job.shipped_spec(name)
     km = load_checked_model(spec.model, geometry=False, side=spec.side)
     geometry = knee_arm_geometry(km)
@@ -104,7 +107,7 @@ def test_patches_found_frame_by_frame_equal_the_gap_field_ones(name):
     whole = patch_centroids(geometry, gap, medial, 1e-3)
     by_frame = contact_arms._patches(geometry, poses, False, 1e-3)
     for side in ("medial", "lateral"):
-        for a, b in zip(whole[side], by_frame[side]):
+        for a, b in zip(whole[side], by_frame[side], strict=True):
             assert np.array_equal(a, b)
 
 

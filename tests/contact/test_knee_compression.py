@@ -40,7 +40,7 @@ def test_hamstrings_and_rectus_from_the_hip():
     ext = muscle_group_forces(0.0, 0.0, -65.0, 0.0, CompressionConfig(hamstring_rule="share"))
     assert float(ext.hamstrings) == pytest.approx(500.0) and float(ext.vasti) == pytest.approx(15.0 / 0.045)
     stress = muscle_group_forces(0.0, 0.0, -65.0, 0.0)  # the default: the vasti balance whatever the hamstrings flex
-    assert float(stress.vasti) == pytest.approx(float(stress.hamstrings) * 0.030 / 0.045)
+    assert float(stress.vasti) == pytest.approx(float(stress.hamstrings) * CFG.r_ham_knee_m / CFG.r_pt_m)
     flex = muscle_group_forces(0.0, 0.0, 45.0, 0.0)
     assert float(flex.rectus_femoris) == pytest.approx(300.0)
     assert float(flex.knee_flexors) == pytest.approx(300.0 * 0.045 / 0.03)

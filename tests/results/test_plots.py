@@ -2,8 +2,8 @@
 
 ``plot_all`` pauses the garbage collector, fixes each title at y = 1 instead of matplotlib's
 automatic placement, draws the gait-cycle figures of one layout into one reused figure and
-writes PNGs at zlib level 1, after a warm-up figure (``warm_up``, as the run's plotting process
-does while the trial is computed). None of these may change a pixel: the figures of both
+writes PNGs at zlib level 1, after a warm-up figure (as the run's plotting process draws one
+while the trial is computed, ``ahead_of_time``). None of these may change a pixel: the figures of both
 shipped trials are compared with the same ones drawn the plain way (a new figure each, the
 collector on, matplotlib's defaults) in this process.
 """
@@ -38,7 +38,8 @@ def test_fast_plots_have_matplotlibs_default_pixels(stages, tmp_path, monkeypatc
         m.setattr(plots, "_drawing", contextlib.nullcontext)
         m.setattr(plots, "PNG_OPTIONS", {})
         reference = plots.plot_all(stages, tmp_path / "default")
-    plots.warm_up()
+    with plots._drawing():  # the warm-up figure the run's plotting process draws ahead (plots.ahead_of_time)
+        plots._throwaway_figure()
     fast = plots.plot_all(stages, tmp_path / "fast")
     assert [p.name for p in fast] == [p.name for p in reference] and len(fast) == 8
     for a, b in zip(reference, fast):
