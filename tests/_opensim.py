@@ -21,13 +21,19 @@ def opensim_required() -> bool:
 
 
 def require_opensim():
-    """The imported ``opensim`` module; skip (or fail, when required) without it."""
+    """The imported ``opensim`` module; skip (or fail, when required) without it.
+
+    Its log file is switched off: OpenSim opens ``opensim.log`` lazily in the working directory of
+    its first message, which may be a shipped data folder it changed into to read an ExternalLoads
+    file; a test run must not write into the package's data."""
     try:
-        return importlib.import_module("opensim")
+        module = importlib.import_module("opensim")
     except ImportError as exc:
         if opensim_required():
             pytest.fail(f"{REQUIRE_ENV}=1 but the opensim package cannot be imported: {exc}", pytrace=False)
         pytest.skip("the opensim package is not installed (pip install '.[opensim]')", allow_module_level=True)
+    module.Logger.removeFileSink()
+    return module
 
 
 def worst_error_percent(ours, reference, columns=None) -> float:

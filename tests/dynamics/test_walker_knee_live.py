@@ -14,7 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("opensim")
+from _opensim import require_opensim  # noqa: E402
+
+require_opensim()  # a failure in CI (UNLOADER_REQUIRE_OPENSIM=1), a skip elsewhere
 
 REFERENCE = Path(__file__).resolve().parent / "reference"
 

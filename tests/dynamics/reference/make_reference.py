@@ -41,6 +41,8 @@ from pathlib import Path
 import numpy as np
 import opensim as osim
 
+osim.Logger.removeFileSink()  # no opensim.log beside the files OpenSim reads (it changes into their folders)
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
 IK = ROOT / "datasets" / "subject01" / "subject01_walk1_ik.mot"

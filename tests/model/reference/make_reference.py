@@ -43,6 +43,8 @@ from pathlib import Path
 import numpy as np
 import opensim as osim
 
+osim.Logger.removeFileSink()  # no opensim.log beside the files OpenSim reads (it changes into their folders)
+
 ROOT = Path(__file__).resolve().parents[3]
 HERE = Path(__file__).resolve().parent
 
