@@ -338,8 +338,22 @@ def femur_length(sidecar: dict, knee: dict, legs: dict | None = None) -> float:
     return float(np.linalg.norm(knee_centre - hip_centre))
 
 
+def knee_rest_values(sidecar: dict, knee: dict) -> dict[str, float]:
+    """Coordinate values of the knee at rest: extended (flexion 0), the knee joint's other
+    coordinates (a 6-DOF knee's adduction, rotation, translations) at the model's defaults.
+
+    A 6-DOF contact knee such as OpenSim-JAM's implant models stores its seated pose in those
+    defaults (DM: 4.1° of adduction, 8 mm along the tibia's axis, 9.6 mm medio-laterally) and an
+    IK that does not solve them keeps them there; at their zeros the femur would sit off or inside the
+    plateau. Every other coordinate is 0, as for a 1-DOF knee, whose motion then is extension."""
+    joint = next((j for j in sidecar["joints"] if j["name"] == knee["joint_name"]), None)
+    own = set(joint["coordinates"]) if joint else set()
+    defaults = default_values(sidecar)
+    return {name: defaults[name] for name in own if name in defaults and name != knee["flexion_coordinate"]}
+
+
 def tibia_in_femur(sidecar: dict, knee: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Pose (R, p) of the tibia body in the femur body with every coordinate at 0 (extension)."""
-    poses = body_poses(sidecar["joints"], {})
+    """Pose (R, p) of the tibia body in the femur body with the knee at rest (:func:`knee_rest_values`)."""
+    poses = body_poses(sidecar["joints"], knee_rest_values(sidecar, knee))
     (Rf, pf), (Rt, pt) = poses[knee["femur_body"]], poses[knee["tibia_body"]]
     return Rf.T @ Rt, Rf.T @ (pt - pf)

@@ -64,3 +64,20 @@ def test_left_knee_loads_equal_the_right_knees(runs):
         a, b = getattr(con_r, name), getattr(con_l, name)
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * np.max(np.abs(a)))
     np.testing.assert_allclose(dyn_l.kam, dyn_r.kam, rtol=0, atol=1e-9 * np.max(np.abs(dyn_r.kam)))
+
+
+def test_default_arms_are_the_implant_knees_own_on_both_sides(runs):
+    """DM's knee seats at its coordinates' defaults (4.1° adduction, 8 mm along the tibia, 9.6 mm
+    medio-laterally), where its IK keeps them: the MR surfaces registered there meet on both condyles
+    (median arms 24/27 mm on the loaded frames; registered at the zeros they gave 9.6/36.1 mm and the
+    fixed split). Right and mirrored left alike."""
+    from pipeline.contact_arms import loaded_frames
+
+    for side in ("r", "l"):
+        _, _, contact = runs[side]
+        if runs["r"][2].config.arms == "fixed":
+            pytest.skip("the fixed-split run")
+        assert not contact.sources["arms"].startswith("fixed"), contact.sources["arms"]
+        loaded = loaded_frames(contact.F_axial)
+        r_MA, r_LA = np.median(np.asarray(contact.r_MA)[loaded]), np.median(np.asarray(contact.r_LA)[loaded])
+        assert 0.019 < r_MA < 0.031 and 0.019 < r_LA < 0.031 and max(r_MA, r_LA) / min(r_MA, r_LA) < 1.3, (r_MA, r_LA)
