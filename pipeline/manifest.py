@@ -237,10 +237,11 @@ def discover_cohort(root: str | Path, refused: list | None = None) -> list[Trial
     is a trial; beside it, in the folder or in ``ID/``, its ExternalLoads (required:
     ``<trial>_grf.xml``, ``<trial>_external_loads.xml`` as OpenSim's examples name it, or
     ``<trial>_external_forces.xml`` as AddBiomechanics does), its JointReaction (``<trial>_jr*.sto``,
-    or OpenSim's AnalyzeTool name ``<trial>*_JointReaction_ReactionLoads.sto``) and
+    or OpenSim's AnalyzeTool name ``<tool>_JointReaction_ReactionLoads.sto`` whose tool name has the
+    trial's name as a ``_``-separated part: ``walk1``, ``DM_walk1``, ``walk1_so``, not ``walk10``) and
     ``<trial>_so_force.sto`` (muscle forces).
     """
-    root = Path(root)
+    root = Path(root).resolve()  # rows hold absolute paths: read later relative to nothing
     rows = []
     for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
         subject_file = folder / "subject.toml"
@@ -253,8 +254,9 @@ def discover_cohort(root: str | Path, refused: list | None = None) -> list[Trial
                 continue
         else:
             continue
+        stems = [_trial_stem(ik) for ik in trials]
         for ik in trials:
-            rows.append((_trial_row(folder, ik, subject), {}, subject_file, None))
+            rows.append((_trial_row(folder, ik, subject, stems), {}, subject_file, None))
     if not rows:
         raise UnloaderError("no subject folders found: each needs a subject.toml beside its *_ik.mot trials "
                             "(or, as AddBiomechanics writes them, IK/*_ik.mot and Models/*.osim)", file=root)
@@ -270,9 +272,42 @@ def _first_file(folders, names) -> Path | None:
     return next((f / n for n in names for f in folders if (f / n).is_file()), None)
 
 
-def _trial_row(folder: Path, ik: Path, subject: dict) -> dict:
-    """A manifest row of one trial (absolute paths) from the files found beside its IK."""
-    stem = ik.name[: -len("_ik.mot")]
+def _trial_stem(ik: Path) -> str:
+    return ik.name[: -len("_ik.mot")]
+
+
+JR_SUFFIX = "_JointReaction_ReactionLoads.sto"  # OpenSim's AnalyzeTool: <tool name>_JointReaction_ReactionLoads.sto
+
+
+def _names_trial(tool_name: str, stem: str) -> bool:
+    """Whether an AnalyzeTool name (``walk1``, ``walk1_static_opt``, ``DM_walk1``) names trial ``stem``:
+    the stem itself, or the stem as a whole ``_``-separated part of it (``walk1`` does not name ``walk10``)."""
+    return f"_{stem}_" in f"_{tool_name}_"
+
+
+def _joint_reaction_file(place: Path, stem: str, stems: list[str]) -> Path | None:
+    """The trial's JointReaction file in ``place``: ``<trial>_jr*.sto``, else the AnalyzeTool output
+    whose tool name names the trial (:func:`_names_trial`) and no other trial of the subject with a
+    longer name (``walk1_2`` goes to trial ``walk1_2``, not ``walk1``); the exact name first."""
+    jr = sorted(place.glob(f"{stem}_jr*.sto"))
+    if jr:
+        return jr[0]
+    exact = place / f"{stem}{JR_SUFFIX}"
+    if exact.is_file():
+        return exact
+    for path in sorted(place.glob(f"*{JR_SUFFIX}")):
+        tool = path.name[: -len(JR_SUFFIX)]
+        owners = [s for s in stems if _names_trial(tool, s)]
+        if owners and max(owners, key=len) == stem:
+            return path
+    return None
+
+
+def _trial_row(folder: Path, ik: Path, subject: dict, stems: list[str] | None = None) -> dict:
+    """A manifest row of one trial (absolute paths) from the files found beside its IK; ``stems``:
+    the subject's trials (to tell whose an AnalyzeTool JointReaction file is)."""
+    stem = _trial_stem(ik)
+    stems = stems or [stem]
     places = list(dict.fromkeys([ik.parent, folder, folder / "ID"]))
     loads = _first_file(places, [n.format(stem=stem) for n in LOADS_NAMES])
     row = {
@@ -283,9 +318,9 @@ def _trial_row(folder: Path, ik: Path, subject: dict) -> dict:
         **subject,
     }
     for place in places:
-        jr = sorted(place.glob(f"{stem}_jr*.sto")) or sorted(place.glob(f"{stem}*_JointReaction_ReactionLoads.sto"))
-        if jr:
-            row["joint_reaction"] = str(jr[0])
+        jr = _joint_reaction_file(place, stem, stems)
+        if jr is not None:
+            row["joint_reaction"] = str(jr)
             break
     so = _first_file(places, [f"{stem}_so_force.sto"])
     if so is not None:

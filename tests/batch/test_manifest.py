@@ -208,3 +208,46 @@ def test_column_names_as_labs_write_them(tmp_path, caplog):
     short.write_text("subject,trial,ik,loads,jr\na,t1,t1_ik.mot,t1_grf.xml,t1_jr.sto\n")
     (spec,) = batch.read_manifest(short)
     assert spec.kinematics.name == "t1_ik.mot" and spec.external_loads.name == "t1_grf.xml"
+
+
+def _cohort_of_walks(root, walks, jr_names):
+    """root/s01/: subject01's IK and GRF under each walk's name, the JointReaction files named ``jr_names``."""
+    import shutil
+
+    source = ROOT / "datasets" / "subject01"
+    folder = root / "s01"
+    folder.mkdir(parents=True)
+    for walk in walks:
+        shutil.copy(source / "subject01_walk1_ik.mot", folder / f"{walk}_ik.mot")
+        shutil.copy(source / "subject01_walk1_grf.xml", folder / f"{walk}_grf.xml")
+    shutil.copy(source / "subject01_walk1_grf.mot", folder / "subject01_walk1_grf.mot")
+    for name in jr_names:
+        shutil.copy(source / "subject01_walk1_jr_knee_in_tibia.sto", folder / name)
+    (folder / "subject.toml").write_text('model = "subject01"\n')
+    return folder
+
+
+def test_a_cohort_given_by_a_relative_path_finds_its_files(tmp_path, monkeypatch):
+    """``unloader batch cohort`` from the cohort's parent folder: the rows hold the files' real
+    places (a relative root was once read again relative to the subject folder: 'file not found')."""
+    folder = _cohort_of_walks(tmp_path / "cohort", ["walk1"], ["walk1_JointReaction_ReactionLoads.sto"])
+    monkeypatch.chdir(tmp_path)
+    for root in ("cohort", "./cohort/", "cohort/s01/.."):
+        (spec,) = batch.discover_cohort(root)
+        assert spec.kinematics == folder / "walk1_ik.mot" and spec.kinematics.is_file()
+        assert spec.external_loads.is_file() and spec.joint_reaction.is_file()
+
+
+def test_each_trial_gets_its_own_analyze_tool_joint_reaction(tmp_path):
+    """AnalyzeTool names its output after the tool: ``walk1``, ``DM_walk10``, ``walk1_2_so``. A trial
+    takes the file whose tool name holds its name as a whole part, and not a longer trial's:
+    ``walk1`` never gets ``walk10``'s or ``walk1_2``'s file."""
+    _cohort_of_walks(tmp_path / "cohort", ["walk1", "walk10", "walk1_2", "walk3"],
+                     ["walk1_JointReaction_ReactionLoads.sto", "DM_walk10_JointReaction_ReactionLoads.sto",
+                      "walk1_2_so_JointReaction_ReactionLoads.sto"])
+    found = {spec.trial: spec.joint_reaction.name if spec.joint_reaction else None
+             for spec in batch.discover_cohort(tmp_path / "cohort")}
+    assert found == {"walk1": "walk1_JointReaction_ReactionLoads.sto",
+                     "walk10": "DM_walk10_JointReaction_ReactionLoads.sto",
+                     "walk1_2": "walk1_2_so_JointReaction_ReactionLoads.sto",
+                     "walk3": None}
