@@ -969,7 +969,8 @@ def _one_clear_reading(r: dict, sx: np.ndarray, lo: float, hi: float, dt: float)
 
 
 def _clock_from_zero(run: RunForces, model: dict, sx: np.ndarray, meas: dict, path) -> tuple[float, str]:
-    """The offset (s) of a measured time starting at 0 while the trial starts later, and a note; or refused.
+    """The offset (s) of a measured time starting at 0 (or at its first sample period) while the trial
+    starts later, and a note; or refused.
 
     Readings of its 0: the trial's clock (offset 0), the trial's first frame (offset = trial
     start), the cycle's heel strike (offset = cycle start); or the x is % cycle. The trial's
@@ -995,14 +996,14 @@ def _clock_from_zero(run: RunForces, model: dict, sx: np.ndarray, meas: dict, pa
     better = {o: v for o, v in others.items() if not np.isfinite(r[0.0]) or v > r[0.0] + 0.2}
     if spans and not better:
         alternatives = "; ".join(f"{readings[o]} r {v:.2f} (--time-offset {o:.4g})" for o, v in others.items())
-        return 0.0, (f"the measured time ({span}) starts at 0 s, the trial at {start:.4g} s: read on the trial's clock, "
+        return 0.0, (f"the measured time ({span}) starts at {sx[0]:g} s, the trial at {start:.4g} s: read on the trial's clock, "
                      f"over which it spans {cycle} ({key} r {r[0.0]:.2f}"
                      + (f"; {alternatives})" if alternatives else ")"))
 
     clear = _one_clear_reading(r, sx, lo, hi, dt)
     if clear is not None:
         rest = "; ".join(f"{readings[o]} r {v:.2f}" for o, v in r.items() if o != clear and np.isfinite(v))
-        return clear, (f"the measured time ({span}) starts at 0 s, the trial at {start:.4g} s: read with "
+        return clear, (f"the measured time ({span}) starts at {sx[0]:g} s, the trial at {start:.4g} s: read with "
                        f"{readings[clear]} (--time-offset {clear:.4g}), the one reading that covers {cycle} (at least half of it) and follows "
                        f"the run ({key} r {r[clear]:.2f}; {rest})")
 
@@ -1014,7 +1015,7 @@ def _clock_from_zero(run: RunForces, model: dict, sx: np.ndarray, meas: dict, pa
            f"another reading fits much better than the trial's clock")
     length = f" (the file lasts {sx[-1] - sx[0]:.4g} s, the cycle {c1 - c0:.4g} s)" if known else ""
     raise UnloaderError(
-        f"the measured time ({span}) starts at 0 s, the trial at {start:.4g} s, and {why}: say which 0 it has: "
+        f"the measured time ({span}) starts at {sx[0]:g} s, the trial at {start:.4g} s, and {why}: say which 0 it has: "
         f"{option(start)}, {option(c0)}{length}, {option(0.0).replace('if on', 'if it is on')}, "
         "or --x percent if it is % of the gait cycle", file=path)
 
@@ -1070,7 +1071,9 @@ def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float
             notes.append(f"measured time shifted by {time_offset:+g} s")
         else:
             start = run.trial_start if run.trial_start is not None else float(run.time[0])
-            if abs(sx[0]) < 1e-9 and start > max(1e-6, 2 * float(np.median(np.diff(sx)))):
+            step = float(np.median(np.diff(sx)))
+            # a file from 0, or from its first sample period as DAQ exports write it (0.01 s at 100 Hz)
+            if -1e-9 < sx[0] <= 1.5 * step and start > max(1e-6, 2 * step):
                 offset, note = _clock_from_zero(run, model, sx, meas, measured.path)
                 sx = sx + offset
                 notes.append(note)

@@ -282,6 +282,18 @@ def test_a_time_on_its_own_clock_is_read_from_the_first_frame_when_that_alone_fi
     assert_identical(compare_file(make_run(tmp_path / "zero.h5", trial_start=0.0), write_csv(tmp_path / "z.csv", ("time", "medial_N"), (T, MEDIAL_BW * BW))), ("medial",))
 
 
+def test_a_time_from_its_first_sample_period_is_read_like_one_from_0(run_file, tmp_path):
+    """A DAQ export's first row at one sample period (0.01 s at 100 Hz) while its 0 is the trial's
+    first frame: read from the first frame as a file from exactly 0 is (on the trial's clock the
+    red team's eTibia file scored 0.8 BW RMSE, r 0.41)."""
+    step = float(T[1] - T[0])
+    keep = T - 0.5 >= step - 1e-12
+    p = write_csv(tmp_path / "m.csv", ("time", "medial_N"), ((T - 0.5)[keep], (MEDIAL_BW * BW)[keep]))
+    taken = compare_file(run_file, p)
+    assert taken.metrics["medial"].rmse_bw < 1e-6 and taken.metrics["medial"].r > 0.999999
+    assert any(f"starts at {step:g} s, the trial at 0.5 s: read with 0 = the trial's first frame" in n for n in taken.notes)
+
+
 def test_milliseconds_and_frames(run_file, tmp_path):
     assert_identical(compare_file(run_file, write_csv(tmp_path / "ms.csv", ("time (ms)", "medial_N"), (1000 * T, MEDIAL_BW * BW))), ("medial",))
     with pytest.raises(UnloaderError, match="covers 0 % of the run's gait cycle.*'time \\(ms\\)' for ms"):
