@@ -9,8 +9,8 @@ and ends with a cohort summary (:mod:`pipeline.cohort_summary`) and cohort plots
 (:mod:`pipeline.cohort_plots`). Each trial's log lines go to ``OUT/<subject>/<trial>.log``.
 
 Interruptions: the results files and the summary are written atomically; a batch holds a
-lock on its output directory (:mod:`pipeline.output_lock`) and, holding it, deletes the
-temporary files a killed batch left. Ctrl-C or SIGTERM (which the CLI turns into a
+lock on its output directory (:mod:`pipeline.output_lock`; ``unloader run``s share it with
+each other, not with a batch) and, holding it, deletes the temporary files a killed batch left. Ctrl-C or SIGTERM (which the CLI turns into a
 KeyboardInterrupt) stops the workers at once, writes the summary of what finished and
 re-raises (the CLI exits 130 or 143).
 """

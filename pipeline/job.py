@@ -1240,21 +1240,23 @@ def run_trial(
     output directory is checked writable before computing, every file is written to a staging
     directory inside it, then all are moved into place together, replacing the previous set of
     the trial whole; a failure (a full disk, a read-only folder, an interruption) leaves the
-    previous set intact.
+    previous set intact. Runs into one directory proceed side by side (a batch there waits, or they wait for it).
     """
     from pipeline.files import check_writable_dir, inside_output, new_staging_dir
-    from pipeline.output_lock import output_lock, remove_stale_partials
+    from pipeline.output_lock import output_lock, publish_lock, remove_stale_partials
 
     spec = shipped_spec(trial) if isinstance(trial, str) else trial  # no mass: compute_and_write takes the model's
     out_dir = check_writable_dir(out_dir)
     final = result_path(out_dir, spec)
     inside_output(out_dir, final.parent)  # a planted link OUT/<subject> -> elsewhere is refused
-    with output_lock(out_dir):
-        remove_stale_partials(out_dir)  # what an interrupted run left: staging folders, .partial files
+    # shared: runs of other trials may write here meanwhile; what an interrupted run left
+    # (staging folders, .partial files) is removed only when no one else is writing
+    with output_lock(out_dir, shared=True, when_alone=remove_stale_partials):
         staging = new_staging_dir(out_dir)
         try:
             outcome = _compute_and_stage(spec, config, out_dir, staging, plots=plots, html=html)
-            _publish_trial(staging, out_dir, final)
+            with publish_lock(out_dir):  # two runs of one trial: one set, then the other, never a mix
+                _publish_trial(staging, out_dir, final)
             return outcome
         finally:
             import shutil

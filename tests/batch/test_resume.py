@@ -112,6 +112,35 @@ def test_one_batch_at_a_time_per_output_directory(tmp_path):
         pass
 
 
+def test_runs_share_an_output_directory_and_a_batch_excludes_them(tmp_path):
+    """``unloader run``s of several trials into one folder hold the lock together (the red team's
+    five parallel walks lost two to a 10-s wait); a batch waits for them, and they for a batch."""
+    with batch.output_lock(tmp_path, shared=True):
+        with batch.output_lock(tmp_path, timeout_s=0.3, shared=True):  # a second run: at once
+            pass
+        with pytest.raises(UnloaderError, match="another unloader run or batch"):
+            with batch.output_lock(tmp_path, timeout_s=0.3):  # a batch
+                pass
+    with batch.output_lock(tmp_path):
+        with pytest.raises(UnloaderError, match="another unloader batch is writing"):
+            with batch.output_lock(tmp_path, timeout_s=0.3, shared=True):
+                pass
+
+
+def test_a_run_cleans_up_only_when_no_one_else_writes(tmp_path, config):
+    """What an interrupted run left (a staging folder) is removed by the next run that finds the
+    directory to itself, never while another run may be writing its own staging folder."""
+    from pipeline.files import new_staging_dir
+    from pipeline.job import run_trial
+
+    leftover = new_staging_dir(tmp_path)
+    with batch.output_lock(tmp_path, shared=True):  # another run, busy
+        outcome = run_trial("subject01_walk1", config, tmp_path, plots=False, html=False)
+        assert outcome.results_file.is_file() and leftover.is_dir()
+    run_trial("subject01_walk1", config, tmp_path, plots=False, html=False)
+    assert not leftover.exists()
+
+
 def test_changing_the_grf_data_file_redoes_the_trial(tmp_path, config):
     cohort = make_cohort(tmp_path / "cohort", broken=False)
     specs = [s for s in batch.discover_cohort(cohort) if s.subject == "s01"]
