@@ -527,8 +527,10 @@ def normalise_to_gait_cycle(
     """Resample ``values`` (sampled at ``time``, s) on 0-100 % of the gait cycle of ``events``.
 
     Returns ``(percent, resampled)``: ``percent`` (n,) from 0 to 100, ``resampled`` (n, ...)
-    by linear interpolation; percentages outside ``time`` are NaN (no extrapolation). The
-    cycle is ``events.cycle_start``-``events.cycle_end`` (see ``events.cycle_source``).
+    by linear interpolation; percentages outside ``time`` are NaN (no extrapolation), except
+    within half a sample step of its first or last sample, which take that sample (a record cut
+    at the heel strike often starts a fraction of a frame after it: 0 % is then the first frame,
+    not a NaN). The cycle is ``events.cycle_start``-``events.cycle_end`` (see ``events.cycle_source``).
 
     Example
     -------
@@ -548,6 +550,10 @@ def normalise_to_gait_cycle(
         raise ValueError(f"values have {values.shape[0]} rows, time has {time.shape[0]}")
     percent = np.linspace(0.0, 100.0, n)
     query = start + percent / 100.0 * (end - start)
+    if len(time) > 1:
+        half_step = 0.5 * float(np.median(np.diff(time)))
+        query = np.where((query < time[0]) & (query > time[0] - half_step), time[0], query)
+        query = np.where((query > time[-1]) & (query < time[-1] + half_step), time[-1], query)
     flat = values.reshape(len(time), -1)
     out = np.column_stack([np.interp(query, time, flat[:, j], left=np.nan, right=np.nan) for j in range(flat.shape[1])])
     return percent, out.reshape((n,) + values.shape[1:])

@@ -263,12 +263,25 @@ def test_normalisation_is_exact_for_linear_data_and_nan_where_uncovered():
     assert cycle_coverage(time, events) == (0.0, 80.0)
 
 
+def test_a_record_starting_a_fraction_of_a_frame_after_the_heel_strike_has_its_0_percent():
+    """IK at 120 Hz starting 2.4 ms (0.3 frame) after the heel strike, as a crop at the plate
+    contact gives (red team 6, DM): 0 % takes the first frame instead of a NaN; a point half a
+    frame or more outside stays NaN."""
+    events = GaitEvents("l", np.array([2.4059, 3.5541]), np.array([3.1]), 120.0, 2.4059, 3.5541, "stride")
+    time = 2.4083 + np.arange(100) / 120.0  # ends at 3.2333 s, long before the cycle's end
+    percent, out = normalise_to_gait_cycle(time, 3.0 * time, events)
+    assert out[0] == 3.0 * time[0] and np.isfinite(out[: int(percent[percent <= 71.5][-1]) + 1]).all()
+    assert np.isnan(out[percent > 72.0]).all()
+    late = GaitEvents("l", np.array([2.4083 - 0.6 / 120.0, 3.5541]), np.array([3.1]), 120.0, 2.4083 - 0.6 / 120.0, 3.5541, "stride")
+    assert np.isnan(normalise_to_gait_cycle(time, 3.0 * time, late)[1][0])
+
+
 def test_subject01_knee_over_the_gait_cycle():
     trial = load_shipped_trial("subject01_walk1")
     percent, knee = normalise_to_gait_cycle(trial.time, trial.coordinate("knee_angle_r"), trial.events)
     lo, hi = cycle_coverage(trial.time, trial.events)
     assert lo == 0.0 and hi == pytest.approx(100 * (1.6 - 0.6182) / (1.8522 - 0.6182), abs=0.1)
-    assert np.isfinite(knee[percent <= 79]).all() and np.isnan(knee[percent >= 80]).all()
+    assert np.isfinite(knee[percent <= 80]).all() and np.isnan(knee[percent >= 81]).all()  # 80 %: 5 ms past the last frame
     # near heel strike the knee is nearly straight (gait2392: flexion negative), in swing flexed ~-60 deg
     assert abs(math.degrees(knee[0])) < 15 and math.degrees(np.nanmin(knee)) < -50
 
