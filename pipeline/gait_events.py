@@ -5,8 +5,8 @@ Gait events
     force components of every ExternalForce applied to a body of that side (``calcn_r``,
     ``toes_r``, ... for ``side="r"``). The foot is in contact while that force exceeds
     ``threshold_n`` (20 N). Hysteresis in time: contact gaps shorter than ``min_gap_s`` are
-    bridged and contacts shorter than ``min_contact_s`` dropped, so noise around the threshold
-    creates no events. Heel strike and toe off are the threshold crossings, interpolated
+    bridged and contacts shorter than ``min_contact_s`` or peaking below a fifth of the record's
+    highest contact dropped, so noise around the threshold (a noisy unloaded plate) creates no events. Heel strike and toe off are the threshold crossings, interpolated
     linearly between samples. A contact already under way at the start of the GRF record is
     not a heel strike (and one still under way at its end not a toe off), unless the record
     was cut at the plate contact itself: its first (last) sample carries at most
@@ -126,6 +126,9 @@ class GaitEventConfig:
 # --------------------------------------------------------------------------- events on the GRF
 
 
+MIN_PEAK_FRACTION = 0.2  # a stance loads the foot to ~1-1.2 BW; plate noise in swing reaches tens of N
+
+
 def contact_intervals(
     time: np.ndarray,
     vertical_force: np.ndarray,
@@ -137,7 +140,10 @@ def contact_intervals(
     """Index ranges ``(first, last)`` (inclusive) where ``vertical_force`` (N) exceeds ``threshold_n``.
 
     Gaps shorter than ``min_gap_s`` are bridged, then contacts shorter than ``min_contact_s``
-    dropped (s), except a contact cut by the start or end of the record (it may be longer).
+    dropped (s), and contacts whose peak is below ``MIN_PEAK_FRACTION`` of the record's highest
+    (a noisy unloaded plate crossing the threshold in swing: tens of N against a stance's
+    body weight), except a contact cut by the start or end of the record (it may be longer). A
+    contact starts and ends with its loaded crossings: noise bridged onto its edges does not move them.
 
     Example
     -------
@@ -145,18 +151,32 @@ def contact_intervals(
     >>> contact_intervals(t, np.array([0, 50, 60, 0, 70, 80, 90, 0, 0, 0.0]), 20.0)
     [(1, 2), (4, 6)]
     """
-    on = np.asarray(vertical_force) > threshold_n
+    force = np.asarray(vertical_force, dtype=float)
+    on = force > threshold_n
     edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
     runs = list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1))
-    merged: list[tuple[int, int]] = []
+    groups: list[list[tuple[int, int]]] = []  # runs bridged into one contact
     for first, last in runs:
-        if merged and time[first] - time[merged[-1][1]] < min_gap_s:
-            merged[-1] = (merged[-1][0], last)
+        if groups and time[first] - time[groups[-1][-1][1]] < min_gap_s:
+            groups[-1].append((first, last))
         else:
-            merged.append((first, last))
+            groups.append([(first, last)])
     last = len(on) - 1
-    # a contact cut by the start or end of the record is kept whatever its length
-    return [(int(a), int(b)) for a, b in merged if time[b] - time[a] >= min_contact_s or a == 0 or b == last]
+    # a contact cut by the start or end of the record is kept whatever its length or load
+    groups = [g for g in groups if time[g[-1][1]] - time[g[0][0]] >= min_contact_s or g[0][0] == 0 or g[-1][1] == last]
+    peak = lambda run: float(force[run[0]:run[1] + 1].max())  # noqa: E731
+    strongest = max((peak(run) for g in groups for run in g), default=0.0)
+    contacts = []
+    for group in groups:
+        strong = [run for run in group if peak(run) >= MIN_PEAK_FRACTION * strongest]
+        cut_first, cut_last = group[0][0] == 0, group[-1][1] == last
+        if not strong and not (cut_first or cut_last):
+            continue
+        # its edges: those of the loaded runs, not of noise bridged onto it (the record's edge where cut)
+        first = group[0][0] if cut_first or not strong else strong[0][0]
+        end = group[-1][1] if cut_last or not strong else strong[-1][1]
+        contacts.append((int(first), int(end)))
+    return contacts
 
 
 def _crossing(time: np.ndarray, force: np.ndarray, below: int, above: int, threshold: float) -> float:

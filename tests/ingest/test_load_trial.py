@@ -227,6 +227,26 @@ def test_contact_hysteresis_bridges_gaps_and_drops_blips():
     assert contact_intervals(t, force, 20.0, min_contact_s=0.1, min_gap_s=0.05) == [(21, 69)]
 
 
+def test_plate_noise_in_swing_is_no_contact():
+    """A raw export's unloaded plate: white noise σ 8 N (+ 3 N of 50-Hz hum) crossing 20 N for
+    longer than 0.1 s once bridged (the red team's case gave a 0.49-s "stride" and first peaks of
+    0.46 BW). Only the stances, peaking at body weight, are contacts; their heel strikes are the
+    clean plate's within two samples (bridged noise no longer moves them 38 ms early)."""
+    rng = np.random.default_rng(6)
+    t = np.arange(0, 3.0, 1 / 1200.0)
+    clean = np.zeros_like(t)
+    for strike in (0.4, 1.5, 2.6):  # stances of 0.65 s, 1.1-s strides
+        phase = (t - strike) / 0.65
+        inside = (phase > 0) & (phase < 1)
+        clean[inside] = 700.0 * np.sin(np.pi * phase[inside]) ** 0.5
+    noisy = clean + rng.normal(0.0, 8.0, t.size) + 3.0 * np.sin(2 * np.pi * 50 * t)
+    config = GaitEventConfig()
+    assert len(contact_intervals(t, np.abs(noisy), 20.0, min_contact_s=0.1)) == 3
+    strikes, _ = foot_events(t, noisy, config)
+    clean_strikes, _ = foot_events(t, clean, config)
+    assert len(strikes) == 3 and np.abs(strikes - clean_strikes).max() < 2 / 1200.0
+
+
 def test_contacts_cut_by_the_record_are_kept():
     t = np.arange(10) * 0.01
     force = np.array([100, 100, 0, 0, 0, 0, 0, 0, 100, 100.0])
