@@ -188,8 +188,26 @@ def _crossing(time: np.ndarray, force: np.ndarray, below: int, above: int, thres
     return float(time[below] + fraction * (time[above] - time[below]))
 
 
-def foot_events(time: np.ndarray, vertical_force: np.ndarray, gait: GaitEventConfig) -> tuple[np.ndarray, np.ndarray]:
+def unloaded_level(force: np.ndarray) -> float | None:
+    """The vertical force (N) a plate reads while the foot is off it, when the record shows one:
+    its lowest tenth of samples flat (spread under 2 % of the peak, or 5 N); None otherwise (a
+    stance-only record's lowest samples lie on its steep edges)."""
+    force = np.asarray(force, dtype=float)
+    if force.size < 20:
+        return None
+    low = force[force <= np.percentile(force, 10)]
+    if np.std(low) < max(5.0, 0.02 * float(force.max())):
+        return float(np.median(low))
+    return None
+
+
+def foot_events(time: np.ndarray, vertical_force: np.ndarray, gait: GaitEventConfig,
+                side: str = "") -> tuple[np.ndarray, np.ndarray]:
     """Heel strikes and toe offs (s) of one foot from its vertical GRF (N).
+
+    A plate reading more than the threshold while unloaded (not zeroed: :func:`unloaded_level`)
+    would hold the foot in contact throughout; the threshold is then taken above that level,
+    with a warning.
 
     Example
     -------
@@ -199,12 +217,16 @@ def foot_events(time: np.ndarray, vertical_force: np.ndarray, gait: GaitEventCon
     ([0.12], [0.58])
     """
     force = np.asarray(vertical_force, dtype=float)
-    intervals = contact_intervals(
-        time, force, gait.threshold_n, min_contact_s=gait.min_contact_s, min_gap_s=gait.min_gap_s
-    )
+    threshold = gait.threshold_n
+    floor = unloaded_level(force)
+    if floor is not None and floor >= threshold:
+        threshold = floor + gait.threshold_n
+        log.warning("the %s foot's vertical GRF reads %.0f N while unloaded (a plate not zeroed): contact is "
+                    "taken above %.0f N", {"r": "right", "l": "left"}.get(side, "tracked"), floor, threshold)
+    intervals = contact_intervals(time, force, threshold, min_contact_s=gait.min_contact_s, min_gap_s=gait.min_gap_s)
     last = len(force) - 1
-    strikes = [_crossing(time, force, a - 1, a, gait.threshold_n) for a, _ in intervals if a > 0]
-    offs = [_crossing(time, force, b + 1, b, gait.threshold_n) for _, b in intervals if b < last]
+    strikes = [_crossing(time, force, a - 1, a, threshold) for a, _ in intervals if a > 0]
+    offs = [_crossing(time, force, b + 1, b, threshold) for _, b in intervals if b < last]
     if intervals and intervals[0][0] == 0 and _cut_at_contact(force, *intervals[0], edge=0):
         strikes.insert(0, float(time[0]))
         log.info("the GRF record starts at a heel strike (%.0f N at %.3f s): the heel strike is its first sample",
@@ -300,9 +322,11 @@ def detect_gait_events(
             file=xml_path,
         )
     time, force = tracked
-    strikes, offs = foot_events(time, force, gait)
-    other = vertical_grf(loads, "l" if gait.side == "r" else "r")
-    other_strikes, other_offs = foot_events(other[0], other[1], gait) if other is not None else (np.array([]), np.array([]))
+    strikes, offs = foot_events(time, force, gait, gait.side)
+    other_side = "l" if gait.side == "r" else "r"
+    other = vertical_grf(loads, other_side)
+    other_strikes, other_offs = (foot_events(other[0], other[1], gait, other_side) if other is not None
+                                 else (np.array([]), np.array([])))
     if window is None:
         window = (float(time[0]), float(time[-1]))
     cycle = build_gait_cycle(

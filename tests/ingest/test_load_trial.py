@@ -20,6 +20,7 @@ from pipeline.ingest import (
     load_trial,
     normalise_to_gait_cycle,
 )
+from pipeline.gait_events import unloaded_level
 from pipeline.opensim.external_loads import read_external_loads
 from pipeline.paths import shipped_file
 from pipeline.trial import GaitEvents
@@ -245,6 +246,25 @@ def test_plate_noise_in_swing_is_no_contact():
     strikes, _ = foot_events(t, noisy, config)
     clean_strikes, _ = foot_events(t, clean, config)
     assert len(strikes) == 3 and np.abs(strikes - clean_strikes).max() < 2 / 1200.0
+
+
+def test_a_plate_not_zeroed_still_gives_the_stances(caplog):
+    """25 N on the unloaded plate (above the 20-N threshold): the foot was 'in contact' all along,
+    the cycle taken from periodicity and no first peak. The plate's unloaded level is found and
+    the threshold taken above it, with a warning; a stance-only record has no such level."""
+    t = np.arange(0, 3.0, 1 / 1200.0)
+    clean = np.zeros_like(t)
+    for strike in (0.4, 1.5, 2.6):
+        phase = (t - strike) / 0.65
+        inside = (phase > 0) & (phase < 1)
+        clean[inside] = 700.0 * np.sin(np.pi * phase[inside]) ** 0.5
+    with caplog.at_level("WARNING"):
+        strikes, offs = foot_events(t, clean + 25.0, GaitEventConfig(), "l")
+    clean_strikes, clean_offs = foot_events(t, clean, GaitEventConfig())
+    assert len(strikes) == 3 and np.abs(strikes - clean_strikes).max() < 0.005 and np.abs(offs - clean_offs).max() < 0.005
+    assert any("reads 25 N while unloaded" in r.message for r in caplog.records)
+    stance = (t > 0.4) & (t < 1.05)
+    assert unloaded_level(clean[stance] + 30.0) is None and unloaded_level(clean) == 0.0
 
 
 def test_contacts_cut_by_the_record_are_kept():
