@@ -12,6 +12,7 @@ import csv
 import dataclasses
 import logging
 import math
+import re
 from pathlib import Path
 
 from pipeline.config import read_toml
@@ -236,9 +237,10 @@ def discover_cohort(root: str | Path, refused: list | None = None) -> list[Trial
     and ``side`` (the braced knee, r or l). Each ``<trial>_ik.mot`` in the folder or its ``IK/``
     is a trial; beside it, in the folder or in ``ID/``, its ExternalLoads (required:
     ``<trial>_grf.xml``, ``<trial>_external_loads.xml`` as OpenSim's examples name it, or
-    ``<trial>_external_forces.xml`` as AddBiomechanics does), its JointReaction (``<trial>_jr*.sto``,
-    or OpenSim's AnalyzeTool name ``<tool>_JointReaction_ReactionLoads.sto`` whose tool name has the
-    trial's name as a ``_``-separated part: ``walk1``, ``DM_walk1``, ``walk1_so``, not ``walk10``) and
+    ``<trial>_external_forces.xml`` as AddBiomechanics does), its JointReaction (``<t>_jr*.sto``,
+    ``<t>_JR.sto``, ``<t>_ReactionLoads.sto`` or OpenSim's AnalyzeTool name
+    ``<t>_JointReaction_ReactionLoads.sto``, where ``<t>`` has the trial's name as a
+    ``_``-separated part: ``walk1``, ``DM_walk1``, ``walk1_so``, not ``walk10``) and
     ``<trial>_so_force.sto`` (muscle forces).
     """
     root = Path(root).resolve()  # rows hold absolute paths: read later relative to nothing
@@ -276,31 +278,33 @@ def _trial_stem(ik: Path) -> str:
     return ik.name[: -len("_ik.mot")]
 
 
-JR_SUFFIX = "_JointReaction_ReactionLoads.sto"  # OpenSim's AnalyzeTool: <tool name>_JointReaction_ReactionLoads.sto
+# A JointReaction file's name: the trial's (or OpenSim AnalyzeTool's tool) name, then one of these
+# (case aside): <t>_jr.sto, <t>_jr_knee.sto, <t>_JR.sto, <t>_JointReaction_ReactionLoads.sto, <t>_ReactionLoads.sto
+JR_NAME = re.compile(r"^(?P<tool>.+?)_(?:jr(?:_.*)?|jointreaction.*|reactionloads.*)\.sto$", re.IGNORECASE)
 
 
 def _names_trial(tool_name: str, stem: str) -> bool:
-    """Whether an AnalyzeTool name (``walk1``, ``walk1_static_opt``, ``DM_walk1``) names trial ``stem``:
+    """Whether a file's leading name (``walk1``, ``walk1_static_opt``, ``DM_walk1``) names trial ``stem``:
     the stem itself, or the stem as a whole ``_``-separated part of it (``walk1`` does not name ``walk10``)."""
     return f"_{stem}_" in f"_{tool_name}_"
 
 
 def _joint_reaction_file(place: Path, stem: str, stems: list[str]) -> Path | None:
-    """The trial's JointReaction file in ``place``: ``<trial>_jr*.sto``, else the AnalyzeTool output
-    whose tool name names the trial (:func:`_names_trial`) and no other trial of the subject with a
-    longer name (``walk1_2`` goes to trial ``walk1_2``, not ``walk1``); the exact name first."""
-    jr = sorted(place.glob(f"{stem}_jr*.sto"))
-    if jr:
-        return jr[0]
-    exact = place / f"{stem}{JR_SUFFIX}"
-    if exact.is_file():
-        return exact
-    for path in sorted(place.glob(f"*{JR_SUFFIX}")):
-        tool = path.name[: -len(JR_SUFFIX)]
+    """The trial's JointReaction file in ``place``: a ``.sto`` named as :data:`JR_NAME` whose leading
+    name names the trial (:func:`_names_trial`) and no other trial of the subject with a longer name
+    (``walk1_2``'s file goes to trial ``walk1_2``, not ``walk1``); the trial's own name first."""
+    if not place.is_dir():
+        return None
+    mine = []
+    for path in sorted(place.glob("*.sto"), key=lambda p: p.name):
+        match = JR_NAME.match(path.name)
+        if match is None:
+            continue
+        tool = match["tool"]
         owners = [s for s in stems if _names_trial(tool, s)]
         if owners and max(owners, key=len) == stem:
-            return path
-    return None
+            mine.append((tool != stem, path.name.lower().endswith("_reactionloads.sto") is False, path))
+    return min(mine)[2] if mine else None
 
 
 def _trial_row(folder: Path, ik: Path, subject: dict, stems: list[str] | None = None) -> dict:
