@@ -116,7 +116,8 @@ def within_hinge_stops(theta_des, dt: float, stop_rad: float, cutoff_hz: float) 
     return held, np.abs(held - theta) > np.radians(0.01)
 
 
-def desired_cycle(result: UnloadingResult, trial, events, *, n: int = 400, side: str = "r", case=None, neutral: float = 0.0):
+def desired_cycle(result: UnloadingResult, trial, events, *, n: int = 400, side: str = "r", case=None, neutral: float = 0.0,
+                  coordinate: str | None = None):
     """The desired adduction angle over one whole gait cycle, for the controller.
 
     The unloading stage covers only the trial's window; a controller repeats a full cycle.
@@ -128,31 +129,33 @@ def desired_cycle(result: UnloadingResult, trial, events, *, n: int = 400, side:
     kinks of the load-derived correction (lift-off, 60-Hz sampling) as accelerations.
     θ_des = θ − θ_s.
 
-    ``neutral``: the model's neutral adduction (rad, :func:`adduction_angle_for_trial`).
-    ``case`` (an :class:`~pipeline.load_shift.UnloadingCase`, default the tracked one: chosen,
+    ``neutral``: the model's neutral adduction (rad) and ``coordinate`` its name
+    (:func:`adduction_angle_for_trial`). ``case`` (an :class:`~pipeline.load_shift.UnloadingCase`, default the tracked one: chosen,
     else the medial minimum) selects the correction. Returns ``(time, theta_des, theta_s)``:
     (n,) s, rad, rad; the natural (unbraced) angle on the cycle is ``theta_des + theta_s``.
     """
-    t, theta = _natural_cycle(result, trial, events, n=n, side=side, neutral=neutral)
+    t, theta = _natural_cycle(result, trial, events, n=n, side=side, neutral=neutral, coordinate=coordinate)
     theta_s = _correction_cycle(result, t, case or result.chosen or result.medial_minimum)
     return t, theta - theta_s, theta_s
 
 
 def desired_cycles(result: UnloadingResult, trial, events, case_names, *, n: int = 400, side: str = "r",
-                   neutral: float = 0.0):
+                   neutral: float = 0.0, coordinate: str | None = None):
     """:func:`desired_cycle` of the tracked case and of each case of ``case_names`` at once (the natural
     angle on the cycle taken once). Returns ``(time, theta_des, theta_s, {name: theta_des of the case})``."""
-    t, theta = _natural_cycle(result, trial, events, n=n, side=side, neutral=neutral)
+    t, theta = _natural_cycle(result, trial, events, n=n, side=side, neutral=neutral, coordinate=coordinate)
     theta_s = _correction_cycle(result, t, result.chosen or result.medial_minimum)
     cases = {name: theta - _correction_cycle(result, t, result.cases[name]) for name in case_names}
     return t, theta - theta_s, theta_s, cases
 
 
-def _natural_cycle(result: UnloadingResult, trial, events, *, n: int, side: str, neutral: float):
+def _natural_cycle(result: UnloadingResult, trial, events, *, n: int, side: str, neutral: float,
+                   coordinate: str | None = None):
     """(time, θ) of :func:`desired_cycle`: the cycle's samples (s) and its smoothed natural angle (rad)."""
     start, end = float(events.cycle_start), float(events.cycle_end)
     t = np.linspace(start, end, n)
-    theta, _ = adduction_angle_for_trial(trial, t, side=side, heel_strike=start, stride_time=end - start, neutral=neutral)
+    theta, _ = adduction_angle_for_trial(trial, t, side=side, heel_strike=start, stride_time=end - start, neutral=neutral,
+                                         coordinate=coordinate)
     return t, _periodic_smooth(theta, t[1] - t[0], result.config.desired_cutoff_hz)
 
 

@@ -365,7 +365,8 @@ def _control_inputs(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics,
 
     neutral = neutral_adduction(kmodel, spec.side)
     cycle_time, theta_des, theta_s, cases = desired_cycles(unloading, trial, trial.events, ("case1", "case2", "case3"),
-                                                           side=spec.side, neutral=neutral)
+                                                           side=spec.side, neutral=neutral,
+                                                           coordinate=adduction_coordinate(kmodel, spec.side))
     hard_stop = config.brace.hard_stop if "brace" in config.sections else None
     theta_des = _held_inside_hinge_stops(spec, config, cycle_time, theta_des, hard_stop)
     cases[(unloading.chosen or unloading.medial_minimum).name] = theta_des  # "chosen" or "medial_minimum"
@@ -483,9 +484,17 @@ def _paper_torque_line(curve) -> str:
     return line
 
 
+def adduction_coordinate(kmodel, side: str) -> str:
+    """The braced knee's frontal-plane coordinate, found by the model's structure (``knee_add_r``,
+    a JAM-style ``tf_adduction_l``; subject01's added ``knee_adduction_r``, which no IK holds),
+    else ``knee_add_<side>``."""
+    knee = getattr(kmodel, "knee", None)
+    return (knee.frontal_dof if knee is not None and knee.side == side else None) or f"knee_add_{side}"
+
+
 def neutral_adduction(kmodel, side: str) -> float:
-    """The model's default ``knee_add_<side>`` (rad), its neutral knee alignment; 0 without one."""
-    name = f"knee_add_{side}"
+    """The model's default of :func:`adduction_coordinate` (rad), its neutral knee alignment; 0 without one."""
+    name = adduction_coordinate(kmodel, side)
     names = list(kmodel.coordinate_names)
     return float(kmodel.defaults[names.index(name)]) if name in names and hasattr(kmodel, "defaults") else 0.0
 
@@ -707,7 +716,7 @@ def _compute_stages(spec: TrialSpec, config: RunConfig, on_stages) -> TrialOutpu
     events = trial.events  # always a complete cycle (pipeline.gait_events), even with one heel strike
     angle, angle_source = adduction_angle_for_trial(
         trial, contact.time, side=spec.side, heel_strike=events.heel_strike, stride_time=events.stride_time,
-        neutral=neutral_adduction(kmodel, spec.side),
+        neutral=neutral_adduction(kmodel, spec.side), coordinate=adduction_coordinate(kmodel, spec.side),
     )
     unloading = unloading_stage(contact, angle, config.unloading, body_mass=spec.mass, adduction_source=angle_source,
                                 stance=stance_window(events), cycle=(events.cycle_start, events.cycle_end))

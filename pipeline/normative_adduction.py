@@ -59,16 +59,19 @@ def normative_adduction_angle(time, heel_strike: float, stride_time: float, path
 
 
 def adduction_angle_for_trial(
-    trial, time, *, side: str = "r", heel_strike=None, stride_time=None, neutral: float = 0.0
+    trial, time, *, side: str = "r", heel_strike=None, stride_time=None, neutral: float = 0.0,
+    coordinate: str | None = None,
 ) -> tuple[np.ndarray, str]:
-    """Knee adduction angle, rad, on ``time``: the trial's ``knee_add_<side>`` when the model has one,
-    else the normative curve (needs ``heel_strike`` and ``stride_time``, s). Returns (angle, source).
+    """Knee adduction angle, rad, on ``time``: the trial's adduction coordinate when it has one
+    (``coordinate``: the braced knee's frontal-plane coordinate found by the model's structure,
+    e.g. ``tf_adduction_l``; default ``knee_add_<side>``), else the normative curve (needs
+    ``heel_strike`` and ``stride_time``, s). Returns (angle, source).
 
     ``neutral`` (rad): the model's default value of ``knee_add_<side>``, its neutral alignment;
     the measured angle is taken from it, as the brace's hinge is fitted at the knee's neutral (an
     OpenSim-JAM TKA model holds its implant at a default of several degrees, e.g. DM's -4.1°).
     """
-    name = f"knee_add_{side}"
+    name = coordinate or f"knee_add_{side}"
     if trial is not None and name in trial.coordinate_names:
         angle = np.interp(time, trial.time, trial.coordinate(name)) - float(neutral)
         note = f" (from the model's neutral {np.degrees(neutral):.2f} deg)" if neutral else ""

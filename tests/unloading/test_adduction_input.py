@@ -51,3 +51,27 @@ def test_measured_angle_is_taken_from_the_models_neutral_alignment():
     )
     angle, source = adduction_angle_for_trial(trial, [0.5], neutral=neutral)
     assert angle[0] == pytest.approx(0.01) and "neutral -4.10 deg" in source
+
+
+def test_an_adduction_coordinate_named_otherwise_is_found_by_the_knees_structure(tmp_path):
+    """DM with its knee coordinates renamed as a JAM-style model names them (``tf_adduction_r``, ...):
+    the measured angle is still the one the brace tracks (the red team's run fell back to the
+    normative curve: 20.3 N·m of required torque instead of 11.3)."""
+    from pipeline.job import adduction_coordinate, neutral_adduction
+    from pipeline.model import load_model
+    from pipeline.paths import shipped_file
+
+    source = shipped_file("datasets", "grand_challenge_dm/DM.osim")
+    renamed = tmp_path / "DM_renamed.osim"
+    text = source.read_text()
+    for old, new in (("knee_flex_r", "tf_flexion_r"), ("knee_add_r", "tf_adduction_r"), ("knee_rot_r", "tf_rotation_r")):
+        text = text.replace(old, new)
+    renamed.write_text(text)
+    kmodel = load_model(str(renamed), geometry=False, side="r")
+    assert adduction_coordinate(kmodel, "r") == "tf_adduction_r"
+    assert np.degrees(neutral_adduction(kmodel, "r")) == pytest.approx(-4.097, abs=1e-3)
+    trial = SimpleNamespace(time=np.array([0.0, 1.0]), coordinate_names=["tf_flexion_r", "tf_adduction_r"],
+                            coordinate=lambda name: np.array([-0.0715, -0.0515]), events=None)
+    angle, source_text = adduction_angle_for_trial(trial, [0.5], side="r", neutral=neutral_adduction(kmodel, "r"),
+                                                   coordinate=adduction_coordinate(kmodel, "r"))
+    assert source_text.startswith("measured tf_adduction_r") and angle[0] == pytest.approx(-0.0615 + 0.0715101, abs=1e-6)
