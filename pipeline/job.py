@@ -430,6 +430,33 @@ def _check_sample_rates(spec: TrialSpec, trial) -> None:
                 "interpolated between coarse samples (export the GRF at its recorded rate)",
                 spec.external_loads, load.name, grf_hz, kinematics_hz,
             )
+
+
+def _check_cycle_clear_of_filter_edges(spec: TrialSpec, config: RunConfig, trial) -> None:
+    """Warn when the gait cycle's heel strike (or its stance's toe off) lies within half a filter
+    period (0.5 / cutoff: 83 ms at 6 Hz) of the analysed data's start (end): the low-pass of the
+    coordinates, OpenSim's own with its padding, bends the first and last frames (a crop at the
+    heel strike: the compressive force 0.45 BW off on its first frame), and the loading response
+    with them."""
+    from pipeline.gait_events import stance_window
+
+    cutoff = config.dynamics.filter.cutoff_hz
+    events = getattr(trial, "events", None)
+    if cutoff <= 0 or events is None or not (np.isfinite(events.cycle_start) and np.isfinite(events.cycle_end)):
+        return
+    edge = 0.5 / cutoff
+    start = max(float(trial.time[0]), config.dynamics.start_time)
+    end = min(float(trial.time[-1]), config.dynamics.end_time)
+    heel_strike, toe_off = stance_window(events)
+    close = [f"its heel strike {heel_strike - start:+.3f} s from the data's start"] if abs(heel_strike - start) < edge else []
+    close += [f"its toe off {toe_off - end:+.3f} s from the data's end"] if abs(end - toe_off) < edge else []
+    if close:
+        log.warning("%s: the gait cycle has %s: the %g-Hz low-pass of the coordinates (OpenSim's, with its padding) "
+                    "bends the first and last %.2f s of the data, and the stance's loads with them; export %.1f s "
+                    "or more around the stance, or give kinematics already filtered with [dynamics.filter] cutoff_hz = -1",
+                    spec.kinematics, " and ".join(close), cutoff, edge, 2 * edge)
+
+
 MASS_MISMATCH = 0.15  # relative difference between the subject's mass and the model's that gets a warning
 
 
@@ -703,6 +730,7 @@ def _compute_stages(spec: TrialSpec, config: RunConfig, on_stages) -> TrialOutpu
              len(kmodel.coordinate_names), kmodel.knee.joint_name)
     trial = _load_trial(spec, config, kmodel)
     _check_sample_rates(spec, trial)
+    _check_cycle_clear_of_filter_edges(spec, config, trial)
     _check_subject_and_loads(spec, trial, kmodel)
     _check_knee_coordinates(spec, kmodel, trial)
     _check_wild_angles(spec, config, kmodel, trial)

@@ -45,4 +45,4 @@ def is_complete_result(path: Path) -> bool:
 
 def temporary_files(out_dir: Path) -> list[Path]:
     """Every temporary file (``.*.partial``, ``.cohort_summary.csv.*``) under ``out_dir``."""
-    return [p for p in out_dir.rglob(".*") if p.is_file() and p.name != ".unloader-batch.lock"]
+    return [p for p in out_dir.rglob(".*") if p.is_file() and p.name not in (".unloader-batch.lock", ".unloader-publish.lock")]

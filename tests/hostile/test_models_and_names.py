@@ -265,7 +265,7 @@ def test_odd_trial_names_become_one_plain_file_name(name, expected, tmp_path, ca
     outcome = run_inprocess(capsys, *own_trial_args(trial, out, f"--name={name}"))
     assert outcome.status == 0, outcome.stderr
     assert (out / "trial" / f"{expected}.h5").is_file()
-    assert sorted(p.name for p in out.iterdir()) == [".unloader-batch.lock", "trial"]
+    assert sorted(p.name for p in out.iterdir()) == [".unloader-batch.lock", ".unloader-publish.lock", "trial"]
 
 
 @pytest.mark.parametrize("name", ["a\x00b", "line\nbreak", "bell\x07"])
