@@ -141,6 +141,8 @@ class TrialSummary:
     required_torque_nm: float = float("nan")
     elapsed_s: float = float("nan")
     gait_cycle_source: str = ""  # how the gait cycle was found (pipeline.gait_events.CYCLE_SOURCES)
+    cycle_start_s: float = float("nan")  # the braced foot's gait cycle: its heel strike, s (trial clock)
+    cycle_end_s: float = float("nan")  # ... and the next heel strike (measured or estimated), s
     peak_tissue_moment_nm: float = float("nan")  # frontal moment the collateral soft tissue carries at lift-off, in stance
     lift_off_fraction: float = float("nan")  # stance frames (braced foot loaded) with one condyle lifted off
     axial_source: str = ""  # where F_axial came from: "joint_reaction" (the trial's file) or "estimate" (IK + GRF)
@@ -824,7 +826,9 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         correction_deg=case.peak_separation_deg,
         required_torque_nm=float(sweep.smallest_t_max_nm),
         elapsed_s=elapsed_s,
-        gait_cycle_source=outputs.stages["ingest"].events.cycle_source,
+        gait_cycle_source=events.cycle_source,
+        cycle_start_s=float(events.cycle_start),
+        cycle_end_s=float(events.cycle_end),
         peak_tissue_moment_nm=_zero_below(float(np.max(np.abs(contact.tissue_moment[stance]), initial=0.0)), 1e-9),
         lift_off_fraction=float(np.mean((contact.lift_off_lateral | contact.lift_off_medial)[stance])) if stance.any() else 0.0,
         axial_source="joint_reaction" if contact.sources.get("F_axial", "").startswith("OpenSim JointReaction") else "estimate",
@@ -936,6 +940,8 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep
         f"peak MCF        {row.peak_mcf_n:8.0f} N ({row.peak_mcf_bw:4.2f} BW)  {row.peak_mcf_after_n:8.0f} N ({row.peak_mcf_after_bw:4.2f} BW)",
         f"peak LCF        {row.peak_lcf_n:8.0f} N ({row.peak_lcf_bw:4.2f} BW)  {row.peak_lcf_after_n:8.0f} N ({row.peak_lcf_after_bw:4.2f} BW)",
         _stance_peaks_line(row),
+        f"gait cycle   {row.cycle_start_s:.3f}-{row.cycle_end_s:.3f} s (stride {row.cycle_end_s - row.cycle_start_s:.3f} s, "
+        f"from {row.gait_cycle_source})",
         f"correction (peak separation angle)   {row.correction_deg:.2f} deg",
         f"required brace torque (smallest T_max tracking the correction against the knee's contact moment)   "
         f"{row.required_torque_nm:.1f} N·m",
