@@ -1099,8 +1099,29 @@ def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float
     if abs(shift) > 0.05 * (reference[1] - reference[0]) and r_best - r_given > 0.2:
         notes.append(f"time base? the {key} curves agree best with the measured x moved by {shift:+.3g} {unit} "
                      f"(r {r_best:.2f} against {r_given:.2f} as given)")
+    exchanged = _exchanged_note(out)
+    if exchanged:
+        notes.append(exchanged)
     out.notes[:0] = notes
     return out
+
+
+def _exchanged_note(c: Comparison) -> str:
+    """A note when the measured medial and lateral curves fit the run much better exchanged (each:
+    r higher and RMSE under 60 % of the labelled one's): a file in the other knee's naming."""
+    if not {"medial", "lateral"} <= set(c.metrics):
+        return ""
+    ok = np.isfinite(c.measured["medial"]) & np.isfinite(c.measured["lateral"])
+    if ok.sum() < 3:
+        return ""
+    given = [c.metrics[k] for k in ("medial", "lateral")]
+    swapped = [(pearson(c.model[a][ok], c.measured[b][ok]), float(np.sqrt(np.mean((c.model[a][ok] - c.measured[b][ok]) ** 2))))
+               for a, b in (("medial", "lateral"), ("lateral", "medial"))]
+    if all(r > g.r and rmse < 0.6 * g.rmse_bw for (r, rmse), g in zip(swapped, given)):
+        return (f"medial and lateral? the run's medial curve agrees with the measured lateral (r {swapped[0][0]:.2f}, "
+                f"RMSE {swapped[0][1]:.3f} BW) and its lateral with the measured medial (r {swapped[1][0]:.2f}) better "
+                f"than as labelled (r {given[0].r:.2f} / {given[1].r:.2f}): a file in the other knee's naming?")
+    return ""
 
 
 def format_comparison(c: Comparison) -> str:

@@ -294,6 +294,17 @@ def test_a_time_from_its_first_sample_period_is_read_like_one_from_0(run_file, t
     assert any(f"starts at {step:g} s, the trial at 0.5 s: read with 0 = the trial's first frame" in n for n in taken.notes)
 
 
+def test_medial_and_lateral_exchanged_get_a_note(run_file, tmp_path):
+    """A right-knee file's columns for a left knee (or labels swapped): scored as labelled, with a
+    note that they fit exchanged; correctly labelled curves get no such note."""
+    swapped = compare_file(run_file, write_csv(tmp_path / "s.csv", ("time", "medial_BW", "lateral_BW"), (T, LATERAL_BW, MEDIAL_BW)))
+    assert swapped.metrics["medial"].rmse_bw > 0.1
+    assert any(n.startswith("medial and lateral? the run's medial curve agrees with the measured lateral") for n in swapped.notes)
+    right = compare_file(run_file, write_csv(tmp_path / "r.csv", ("time", "medial_BW", "lateral_BW"),
+                                             (T, MEDIAL_BW + 0.05, 0.9 * LATERAL_BW)))
+    assert not any(n.startswith("medial and lateral?") for n in right.notes)
+
+
 def test_milliseconds_and_frames(run_file, tmp_path):
     assert_identical(compare_file(run_file, write_csv(tmp_path / "ms.csv", ("time (ms)", "medial_N"), (1000 * T, MEDIAL_BW * BW))), ("medial",))
     with pytest.raises(UnloaderError, match="covers 0 % of the run's gait cycle.*'time \\(ms\\)' for ms"):
