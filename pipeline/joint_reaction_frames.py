@@ -56,14 +56,14 @@ def finite_knee_rows(table, joint: str):
     if good.all():
         return table
     if not good.any():  # the optimisation failed everywhere: the file says nothing of this knee
-        log.warning("%s: no row of the %s columns is a finite number: they are set aside",
-                    getattr(table, "path", None) or "JointReaction", joint)
+        log.warning("%s: no row of the %s columns is a finite number below %.0e: they are set aside",
+                    getattr(table, "path", None) or "JointReaction", joint, BROKEN_VALUE)
         keep = [j for j in range(len(table.columns)) if j not in mine]
         return replace(table, columns=[table.columns[j] for j in keep], data=np.asarray(table.data)[:, keep],
                        raw_columns=[], rotational=[])
-    log.warning("%s: %d of %d rows of the %s columns are not finite numbers (frames where the static optimisation "
-                "failed?): left out", getattr(table, "path", None) or "JointReaction",
-                int((~good).sum()), len(good), joint)
+    log.warning("%s: %d of %d rows of the %s columns are not finite or beyond %.0e (frames where the static "
+                "optimisation failed?): left out", getattr(table, "path", None) or "JointReaction",
+                int((~good).sum()), len(good), joint, BROKEN_VALUE)
     rows = getattr(table, "row_lines", None)
     return replace(table, time=np.asarray(table.time)[good], data=np.asarray(table.data)[good],
                    row_lines=None if rows is None else np.asarray(rows)[good])
