@@ -45,6 +45,12 @@ class XmlNode:
         return self.line if node is None else node.line
 
 
+def _looks_like_storage(data: bytes) -> bool:
+    """Whether bytes that are not XML start like an OpenSim storage file (a header ending in ``endheader``)."""
+    head = data[:4096].lower()
+    return b"endheader" in head and not head.lstrip().startswith(b"<")
+
+
 def read_xml(path: str | os.PathLike) -> XmlNode:
     """Parse an XML file into :class:`XmlNode` elements that remember their line numbers.
 
@@ -84,6 +90,9 @@ def read_xml(path: str | os.PathLike) -> XmlNode:
         parser.Parse(data, True)
     except xml.parsers.expat.ExpatError as exc:
         message = xml.parsers.expat.ErrorString(exc.code)
+        if _looks_like_storage(data):
+            raise UnloaderError("an OpenSim storage file (.mot/.sto data), not XML: give the ExternalLoads .xml "
+                                "that names it as its datafile", file=path) from None
         raise UnloaderError(f"not well-formed XML: {message}", file=path, line=exc.lineno, column=exc.offset + 1) from None
     except (ValueError, LookupError) as exc:  # e.g. an unknown encoding in the XML declaration
         raise UnloaderError(f"cannot read the XML: {exc}", file=path, line=parser.CurrentLineNumber) from None

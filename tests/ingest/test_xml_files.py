@@ -67,7 +67,7 @@ def test_malformed_xml_reports_line_and_column():
 
 
 def test_a_storage_file_is_not_an_external_loads_file():
-    with pytest.raises(UnloaderError, match="not well-formed XML"):
+    with pytest.raises(UnloaderError, match=r"an OpenSim storage file \(.mot/.sto data\), not XML: give the ExternalLoads .xml"):
         read_external_loads(DATA / "valid_v1.mot")
     with pytest.raises(UnloaderError, match="not an OpenSim ExternalLoads file"):
         read_external_loads(DATA / "setup_input_directory.xml")
