@@ -60,7 +60,7 @@ class DynamicsConfig:
     end_time: float = param(float("inf"), "s", "last time analysed (clipped to the data)", "ID setup time_range")
     knee_body: str = param("", "", "the knee's child body (distal segment); '' = the model's knee (tibia)",
                            "model sidecar knee")
-    hip_body: str = param("", "", "the hip's child body; '' = femur_<side of the knee>", "Gait2354 hip_r")
+    hip_body: str = param("", "", "the hip's child body; '' = femur_<side of the knee>, else the knee's parent body", "Gait2354 hip_r")
 
 
 @dataclass
@@ -386,8 +386,17 @@ def _knee_bodies(kmodel, cfg: DynamicsConfig):
     if knee is not None and knee_body != knee.tibia_body:
         knee = None
     sign = float(knee.lateral_sign) if knee is not None else (-1.0 if knee_body.endswith("_l") else 1.0)
-    hip_body = cfg.hip_body or ("femur_r" if sign > 0 else "femur_l")
+    hip_body = cfg.hip_body or _thigh_body(kmodel, "r" if sign > 0 else "l", knee)
     return knee_body, hip_body, sign, knee
+
+
+def _thigh_body(kmodel, side: str, knee) -> str:
+    """The hip's child body: ``femur_<side>``, else the knee's parent body found by the model's
+    structure (a JAM-style ``femur_distal_l``)."""
+    name = f"femur_{side}"
+    if knee is None or name in kmodel.body_names:
+        return name
+    return knee.femur_body
 
 
 def _body_wrench(kmodel, data_f, oMi, body: str):
