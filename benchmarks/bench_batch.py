@@ -1,6 +1,6 @@
 """Benchmark of batch processing: per-stage cost in a warm worker, throughput and 1 → N scaling.
 
-    python benchmarks/bench_batch.py [--subjects 4] [--jobs 1 2] [--rounds 5] [--keep DIR]
+    python benchmarks/bench_batch.py [--subjects 4] [--jobs 1 2] [--rounds 5] [--keep DIR] [--baseline TREE]
 
 The cohort is made of DISTINCT trials, shipped and third-party, each run as it is:
 
@@ -222,18 +222,21 @@ def _trial_span(out: Path) -> tuple[float, float]:
     return (min(stamps), max(stamps)) if stamps else (float("nan"), float("nan"))
 
 
-def measure(specs_file: Path, out: Path, jobs: int) -> dict:
-    """:func:`run_once` in a fresh interpreter (its own RUSAGE_CHILDREN, no warm caches)."""
+def measure(specs_file: Path, out: Path, jobs: int, tree: Path = ROOT) -> dict:
+    """:func:`run_once` in a fresh interpreter (its own RUSAGE_CHILDREN, no warm caches), on the
+    ``pipeline`` of ``tree`` (this one, or a baseline tree's own copy of this benchmark)."""
     shutil.rmtree(out, ignore_errors=True)
-    command = [sys.executable, __file__, "--_run", str(specs_file), str(out), str(jobs)]
-    result = subprocess.run(command, capture_output=True, text=True, check=True)
+    command = [sys.executable, str(tree / "benchmarks" / "bench_batch.py"), "--_run", str(specs_file), str(out), str(jobs)]
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    result = subprocess.run(command, capture_output=True, text=True, check=True, env=env)
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
-def report_batches(runs: dict) -> tuple[float, list[str]]:
+def report_batches(runs: dict, title: str = "this tree") -> tuple[float, list[str]]:
     """Print throughput per worker count (median, min, max over rounds) and where the serial time
     goes; return the median 2-worker speed-up against 1 worker (nan without both) and the problems."""
     problems = []
+    print(f"-- {title}")
     print(f"{'workers':>7} {'wall [s]':>9} {'trials/s (min-max)':>22} {'speed-up':>9} {'to 1st trial':>13} "
           f"{'after last':>11} {'peak MB/worker':>15} {'workers CPU [s]':>16}")
     rates = {}
@@ -282,6 +285,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5, help="rounds of the per-stage measurement (median)")
     parser.add_argument("--batch-rounds", type=int, default=3, help="batches per worker count, alternating (median)")
     parser.add_argument("--keep", type=Path, default=None, help="work here and keep the files")
+    parser.add_argument("--baseline", type=Path, help="another tree of the repository whose batches run alternately")
     parser.add_argument("--_run", nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args._run:
@@ -307,12 +311,22 @@ def main() -> None:
     specs_file = work / "cohort.json"
     specs_file.write_text(json.dumps([{k: (str(v) if isinstance(v, Path) else v) for k, v in vars(s).items()} for s in batch]))
     print(f"\nbatch cohort: {len(runnable)} distinct trials × {args.subjects} subjects = {len(batch)} trials")
-    runs = {jobs: [] for jobs in args.jobs}
-    for _ in range(args.batch_rounds):  # worker counts alternate within a round
+    trees = {"this tree": ROOT, **({"baseline": args.baseline.resolve()} if args.baseline else {})}
+    if args.baseline:  # its compiled kernels into its own numba cache first (not measured)
+        measure(specs_file, work / "out_baseline_warm", max(args.jobs), trees["baseline"])
+    runs = {name: {jobs: [] for jobs in args.jobs} for name in trees}
+    for _ in range(args.batch_rounds):  # trees and worker counts alternate within a round
         for jobs in args.jobs:
-            runs[jobs].append(measure(specs_file, work / f"out_j{jobs}", jobs))
-    speedup, problems = report_batches(runs)
+            for name, tree in trees.items():
+                runs[name][jobs].append(measure(specs_file, work / f"out_j{jobs}", jobs, tree))
+    speedup, problems = report_batches(runs["this tree"])
     missed += problems
+    if args.baseline:
+        report_batches(runs["baseline"], "baseline " + str(trees["baseline"]))
+        for jobs in args.jobs:
+            ratio = (np.median([r["elapsed_s"] for r in runs["baseline"][jobs]])
+                     / np.median([r["elapsed_s"] for r in runs["this tree"][jobs]]))
+            print(f"ratio baseline / this tree, batch wall time with {jobs} worker(s): {ratio:.2f}x")
     if speedup == speedup and speedup < SCALING_GOAL:
         missed.append(f"2-worker speed-up {speedup:.2f}x < {SCALING_GOAL}x")
     print("load average after: %.2f %.2f %.2f" % os.getloadavg())

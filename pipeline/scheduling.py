@@ -7,6 +7,10 @@ whose announced length must be small: an endpoint that accepts and never answers
 something that is not Dask (which would make Dask allocate whatever size its first 8 bytes
 claim), is one error instead of a hang or an allocation of exabytes. Dask's own connect and
 connect timeout is set to the same bound.
+
+Local workers are forked (where that is the start method) from the batch's process after it has
+loaded the compiled kernels from numba's cache, with its objects frozen for the collector: each
+worker starts warm instead of paying numba's set-up again (:func:`load_compiled_kernels`).
 """
 
 from __future__ import annotations
@@ -86,10 +90,20 @@ def connect_scheduler(address: str):
         raise UnloaderError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
 
 
+YOUNG_COLLECTION_THRESHOLD = 50_000  # a worker's allocations between young collections (Python's default: 700)
+
+
 def _init_worker(parent_pid: int) -> None:
     """Set up a local worker process: Ctrl-C is the parent's to handle (it stops the workers),
-    log records go to the trials' log files only (not over the progress bar), and the worker
-    exits when its parent dies (a SIGKILLed batch must not leave orphans computing)."""
+    log records go to the trials' log files only (not over the progress bar), the worker
+    exits when its parent dies (a SIGKILLed batch must not leave orphans computing), and its
+    garbage collector makes young passes every 50,000 allocations instead of 700, as the
+    command line's (``pipeline.cli``) does for a process that runs one command: a trial's few
+    MB of reference cycles wait a little longer and are still collected."""
+    import gc
+
+    _, middle, oldest = gc.get_threshold()
+    gc.set_threshold(max(YOUNG_COLLECTION_THRESHOLD, gc.get_threshold()[0]), max(middle, 20), oldest)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the CLI's handler: the parent stops its workers
     logging.getLogger("pipeline").propagate = False
@@ -100,6 +114,54 @@ def _exit_with_parent(parent_pid: int, period_s: float = 0.25) -> None:
     while os.getppid() == parent_pid:
         time.sleep(period_s)
     os._exit(1)
+
+
+def load_compiled_kernels() -> int:
+    """Load the compiled (numba) kernels a trial calls from numba's on-disk cache, in this process.
+
+    Before the local workers are forked: they inherit the loaded kernels instead of each paying
+    numba's set-up again (its import, its compiler's registries, every kernel read from the
+    cache: ~0.35 s of CPU per worker, spent in parallel by each one otherwise). Only signatures
+    already in the cache and still valid for this machine and this source are loaded, never
+    compiled (a kernel not cached yet is compiled by the first trial that calls it, as before).
+    Returns how many were loaded; 0 without numba (UNLOADER_NUMBA=0 or not installed) or with a
+    numba whose cache is laid out otherwise (then each worker loads what it calls, as before).
+    """
+    from pipeline.control import compiled
+
+    if not compiled.available():
+        return 0
+    loaded = 0
+    for kernel in _trial_kernels():
+        try:
+            loaded += _load_cached_signatures(kernel)
+        except Exception as exc:  # numba's cache internals differ: each worker loads what it calls
+            log.debug("kernel %s not preloaded: %s", getattr(kernel, "__name__", kernel), exc)
+    return loaded
+
+
+def _trial_kernels() -> list:
+    """The numba dispatchers of the stages a trial runs (mesh contact arms, control, sweep, number text)."""
+    from pipeline import contact_arms
+    from pipeline.control import compiled
+    from pipeline.opensim import fast_text
+
+    return [contact_arms._gap_kernel(), compiled._kernel(), compiled._scalar_kernel(),
+            *(compiled._jit(name) for name in ("_settle_loop", "_knee_torque_loop", "_bisect_settle_loop")),
+            compiled._bounds_kernel(), fast_text._compiled("parse"), fast_text._compiled("format")]
+
+
+def _load_cached_signatures(dispatcher) -> int:
+    """Load into ``dispatcher`` every signature its cache index holds for this machine and source."""
+    cache = dispatcher._cache
+    codegen = dispatcher.targetctx.codegen()
+    count = 0
+    for key in list(cache._cache_file._load_index()):  # {} when the source changed since
+        signature = key[0]
+        if cache._index_key(signature, codegen) == key and signature not in dispatcher.overloads:
+            dispatcher.compile(signature)  # found in the cache: loaded, not compiled
+            count += 1
+    return count
 
 
 class Executor:
@@ -121,7 +183,8 @@ class Executor:
         if self.scheduler:
             return self._dask_executor()
         workers = max(1, min(self.jobs or available_cores(), self.n_trials))
-        self.pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(os.getpid(),))
+        self.pool = _forked_pool(workers) if _forks() else cf.ProcessPoolExecutor(
+            max_workers=workers, initializer=_init_worker, initargs=(os.getpid(),))
         self.local_workers = workers
         return self.pool
 
@@ -137,6 +200,32 @@ class Executor:
         if self.client is not None:
             self.client.close()
         return False
+
+
+def _forks() -> bool:
+    """Do local workers start as forks of this process (Linux's default before Python 3.14)?"""
+    import multiprocessing
+
+    return multiprocessing.get_start_method(allow_none=False) == "fork"
+
+
+def _forked_pool(workers: int) -> cf.ProcessPoolExecutor:
+    """A process pool whose ``workers`` are forked now, from this process with the compiled
+    kernels loaded (:func:`load_compiled_kernels`) and its objects frozen for the collector
+    (``gc.freeze``: a worker's collections then pass over none of the objects it inherited,
+    so they neither cost it time nor copy the pages that hold them). The collector is unfrozen
+    here once the workers exist."""
+    import gc
+
+    loaded = load_compiled_kernels()
+    log.debug("%d compiled kernels loaded before the workers start", loaded)
+    pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(os.getpid(),))
+    gc.freeze()
+    try:
+        pool.submit(int)  # a fork pool starts all its workers at the first submission (a no-op here)
+    finally:
+        gc.unfreeze()
+    return pool
 
 
 def available_cores() -> int:
