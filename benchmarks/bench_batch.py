@@ -25,12 +25,15 @@ Measured:
 2. throughput with 1, 2, ... workers (:func:`pipeline.batch.run_batch` in a fresh process,
    pool start and summary included; the configuration, whose sections import the stages'
    modules, is made before the clock starts, as the CLI makes it before the batch), ``--batch-rounds`` batches per worker count alternating,
-   median (min-max), and the speed-up of the medians against 1 worker; goal ≥ 1.85× for 2.
-   Where the serial time goes is printed too: from the batch's start to the first trial's
-   start (pool start), after the last trial's end (the cohort summary), and the speed-up of
-   the busy span alone, and the workers' CPU time in all (median; the same work in 1 and 2 workers
-   but for each worker's start and its first trial of each model: what the scaling can lose
-   besides waiting and other load). The batch makes no plots or pages (``unloader batch`` draws the
+   median (min-max), and the speed-up of the medians against 1 worker; goals ≥ 1.85× and
+   ≥ 8 trials/s for 2. Where the serial time goes is printed too: from the batch's start to
+   the first trial's start (pool start, with the compiled kernels loaded once before the
+   workers are forked), after the last trial's end (the cohort summary), the speed-up of
+   the busy span alone, what 2 workers would reach with those serial parts and the busy span
+   halved exactly, and the workers' CPU time in all (median; the same work in 1 and 2 workers
+   but for each worker's first trial and its first trial of each model: what the scaling can
+   lose besides waiting and other load). With ``--baseline TREE`` another tree's batches run
+   alternately with this one's (the ratio of the wall times printed, not checked). The batch makes no plots or pages (``unloader batch`` draws the
    cohort plots and page after it, optionally): neither is measured here.
 
 Prints the ratios checked and exits 1 when a goal is missed. Other processes on a shared
@@ -58,6 +61,7 @@ sys.path.insert(0, str(ROOT))
 
 STAGE_GOAL_S = 0.2  # per trial, every stage including the torque sweep and the HDF5 file
 SCALING_GOAL = 1.85  # 2 workers against 1
+THROUGHPUT_GOAL = 8.0  # trials/s with 2 workers (2 cores)
 
 
 def plain_coordinates(src: Path, dst: Path, *, start: float = -np.inf, end: float = np.inf) -> Path:
@@ -253,10 +257,17 @@ def report_batches(runs: dict, title: str = "this tree") -> tuple[float, list[st
         if any(row["statuses"] != ["done"] for row in rows):
             problems.append(f"{jobs} worker(s): statuses {sorted({s for r in rows for s in r['statuses']})}")
     speedup = rates[2] / rates[1] if 1 in rates and 2 in rates else float("nan")
+    if 2 in rates:
+        print(f"2 workers: {rates[2]:.2f} trials/s (goal ≥ {THROUGHPUT_GOAL:g}), {speedup:.2f}x 1 worker (goal ≥ {SCALING_GOAL}x)")
+        if rates[2] < THROUGHPUT_GOAL:
+            problems.append(f"2 workers {rates[2]:.2f} trials/s < {THROUGHPUT_GOAL:g}")
     if 1 in runs and 2 in runs:
         busy = {j: np.median([r["last_end_s"] - r["first_start_s"] for r in runs[j]]) for j in (1, 2)}
         print(f"speed-up of the busy span alone (first trial's start to last trial's end, without the pool start "
               f"and the summary): {busy[1] / busy[2]:.2f}x")
+        serial = np.median([r["first_start_s"] + r["elapsed_s"] - r["last_end_s"] for r in runs[1]])
+        print(f"with 1 worker's serial parts ({serial:.2f} s: pool start incl. the kernels loaded once, summary) and "
+              f"its busy span halved exactly, 2 workers would reach {(serial + busy[1]) / (serial + busy[1] / 2):.2f}x")
     return speedup, problems
 
 
@@ -322,7 +333,7 @@ def main() -> None:
     speedup, problems = report_batches(runs["this tree"])
     missed += problems
     if args.baseline:
-        report_batches(runs["baseline"], "baseline " + str(trees["baseline"]))
+        report_batches(runs["baseline"], "baseline " + str(trees["baseline"]))  # (its goals not checked)
         for jobs in args.jobs:
             ratio = (np.median([r["elapsed_s"] for r in runs["baseline"][jobs]])
                      / np.median([r["elapsed_s"] for r in runs["this tree"][jobs]]))
