@@ -72,3 +72,34 @@ def test_forked_workers_give_the_results_of_one_process(tmp_path):
     alone = [run_spec(spec, config, tmp_path / "alone") for spec in specs]
     assert [s.status for s in report.summaries] == ["done", "done"]
     assert [comparable(s) for s in report.summaries] == [comparable(s) for s in alone]
+
+
+_FAULTS = """
+import resource, sys
+import numpy as np
+from pipeline.scheduling import _keep_freed_memory
+if sys.argv[1] == "keep":
+    _keep_freed_memory()
+start = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(100):  # a trial's temporaries: arrays of a few MB made and freed again and again
+    a = np.ones(1_000_000)
+    b = a * 2.0
+    del a, b
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - start)
+"""
+
+
+def test_a_worker_keeps_the_memory_it_freed_for_the_next_arrays():
+    import platform
+
+    if platform.libc_ver()[0] != "glibc":
+        pytest.skip("mallopt is glibc's")
+
+    def faults(mode: str) -> int:
+        result = subprocess.run([sys.executable, "-c", _FAULTS, mode], capture_output=True, text=True, check=True,
+                                env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=120)
+        return int(result.stdout.strip().splitlines()[-1])
+
+    default, kept = faults("default"), faults("keep")
+    assert default > 50_000  # each 8-MB array mapped and faulted in anew (2,000 pages each)
+    assert kept < default / 10
