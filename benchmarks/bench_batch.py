@@ -267,7 +267,8 @@ def report_batches(runs: dict, title: str = "this tree") -> tuple[float, list[st
               f"and the summary): {busy[1] / busy[2]:.2f}x")
         serial = np.median([r["first_start_s"] + r["elapsed_s"] - r["last_end_s"] for r in runs[1]])
         print(f"with 1 worker's serial parts ({serial:.2f} s: pool start incl. the kernels loaded once, summary) and "
-              f"its busy span halved exactly, 2 workers would reach {(serial + busy[1]) / (serial + busy[1] / 2):.2f}x")
+              f"nothing else lost (its busy span halved exactly), 2 workers would reach "
+              f"{(serial + busy[1]) / (serial + busy[1] / 2):.2f}x at most")
     return speedup, problems
 
 

@@ -153,8 +153,13 @@ def load_compiled_kernels() -> int:
 
     if not compiled.available():
         return 0
+    try:
+        kernels = _trial_kernels()
+    except (AttributeError, ImportError) as exc:  # a stage's kernels renamed: each worker loads what it calls
+        log.debug("compiled kernels not preloaded: %s", exc)
+        return 0
     loaded = 0
-    for kernel in _trial_kernels():
+    for kernel in kernels:
         try:
             loaded += _load_cached_signatures(kernel)
         except Exception as exc:  # numba's cache internals differ: each worker loads what it calls
