@@ -32,7 +32,8 @@ Measured:
    the busy span alone, what 2 workers would reach with those serial parts and the busy span
    halved exactly, and the workers' CPU time in all (median; the same work in 1 and 2 workers
    but for each worker's first trial and its first trial of each model: what the scaling can
-   lose besides waiting and other load). With ``--baseline TREE`` another tree's batches run
+   lose besides waiting and other load), and with the batch's own process (pool start, kernels
+   loaded, summary). With ``--baseline TREE`` another tree's batches run
    alternately with this one's (the ratio of the wall times printed, not checked). The batch makes no plots or pages (``unloader batch`` draws the
    cohort plots and page after it, optionally): neither is measured here.
 
@@ -201,14 +202,15 @@ def run_once(specs_file: Path, out: Path, jobs: int) -> dict:
                                                 "muscle_forces") and v else v) for k, v in row.items()}) for row in rows]
     config = default_config()  # imports the stages' modules, as the CLI does before the batch: not timed
     began = time.time()
-    started = time.perf_counter()
+    started, parent_cpu = time.perf_counter(), time.process_time()
     report = run_batch(specs, config, out, jobs=jobs, progress=False)
-    elapsed = time.perf_counter() - started
+    elapsed, parent_cpu = time.perf_counter() - started, time.process_time() - parent_cpu
     statuses = sorted({s.status for s in report.summaries})
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     first, last = _trial_span(out)
     return {"jobs": jobs, "trials": len(specs), "elapsed_s": elapsed, "statuses": statuses,
             "worker_peak_mb": children.ru_maxrss / 1024, "worker_cpu_s": children.ru_utime + children.ru_stime,
+            "parent_cpu_s": parent_cpu,
             "first_start_s": first - began, "last_end_s": last - began}
 
 
@@ -228,9 +230,9 @@ def _trial_span(out: Path) -> tuple[float, float]:
 
 def measure(specs_file: Path, out: Path, jobs: int, tree: Path = ROOT) -> dict:
     """:func:`run_once` in a fresh interpreter (its own RUSAGE_CHILDREN, no warm caches), on the
-    ``pipeline`` of ``tree`` (this one, or a baseline tree's own copy of this benchmark)."""
+    ``pipeline`` of ``tree`` (this one, or a baseline tree: the same measurement on its code)."""
     shutil.rmtree(out, ignore_errors=True)
-    command = [sys.executable, str(tree / "benchmarks" / "bench_batch.py"), "--_run", str(specs_file), str(out), str(jobs)]
+    command = [sys.executable, __file__, "--_run", str(specs_file), str(out), str(jobs), str(tree)]
     env = {**os.environ, "PYTHONPATH": str(tree)}
     result = subprocess.run(command, capture_output=True, text=True, check=True, env=env)
     return json.loads(result.stdout.strip().splitlines()[-1])
@@ -242,7 +244,7 @@ def report_batches(runs: dict, title: str = "this tree") -> tuple[float, list[st
     problems = []
     print(f"-- {title}")
     print(f"{'workers':>7} {'wall [s]':>9} {'trials/s (min-max)':>22} {'speed-up':>9} {'to 1st trial':>13} "
-          f"{'after last':>11} {'peak MB/worker':>15} {'workers CPU [s]':>16}")
+          f"{'after last':>11} {'peak MB/worker':>15} {'workers CPU [s]':>16} {'+ batch process':>16}")
     rates = {}
     for jobs, rows in runs.items():
         per = [row["trials"] / row["elapsed_s"] for row in rows]
@@ -253,6 +255,7 @@ def report_batches(runs: dict, title: str = "this tree") -> tuple[float, list[st
         print(f"{jobs:>7} {np.median([r['elapsed_s'] for r in rows]):9.2f} {rates[jobs]:8.2f} ({min(per):.2f}-{max(per):.2f})"
               f"{rates[jobs] / base:>10.2f} {first:12.2f}s {after:10.2f}s {max(r['worker_peak_mb'] for r in rows):15.0f}"
               f"{np.median([r.get('worker_cpu_s', np.nan) for r in rows]):17.2f}"
+              f"{np.median([r.get('worker_cpu_s', np.nan) + r.get('parent_cpu_s', np.nan) for r in rows]):17.2f}"
               f"   {sorted({s for r in rows for s in r['statuses']})}")
         if any(row["statuses"] != ["done"] for row in rows):
             problems.append(f"{jobs} worker(s): statuses {sorted({s for r in rows for s in r['statuses']})}")
@@ -298,10 +301,11 @@ def main() -> None:
     parser.add_argument("--batch-rounds", type=int, default=3, help="batches per worker count, alternating (median)")
     parser.add_argument("--keep", type=Path, default=None, help="work here and keep the files")
     parser.add_argument("--baseline", type=Path, help="another tree of the repository whose batches run alternately")
-    parser.add_argument("--_run", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--_run", nargs=4, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args._run:
-        specs_file, out, jobs = args._run
+        specs_file, out, jobs, tree = args._run
+        sys.path.insert(0, tree)  # whose pipeline is measured
         print(json.dumps(run_once(Path(specs_file), Path(out), int(jobs))))
         return
 
