@@ -1,6 +1,6 @@
 """Benchmark of batch processing: per-stage cost in a warm worker, throughput and 1 → N scaling.
 
-    python benchmarks/bench_batch.py [--subjects 4] [--jobs 1 2] [--rounds 5] [--keep DIR]
+    python benchmarks/bench_batch.py [--subjects 4] [--jobs 1 2] [--rounds 5] [--keep DIR] [--baseline TREE]
 
 The cohort is made of DISTINCT trials, shipped and third-party, each run as it is:
 
@@ -25,12 +25,16 @@ Measured:
 2. throughput with 1, 2, ... workers (:func:`pipeline.batch.run_batch` in a fresh process,
    pool start and summary included; the configuration, whose sections import the stages'
    modules, is made before the clock starts, as the CLI makes it before the batch), ``--batch-rounds`` batches per worker count alternating,
-   median (min-max), and the speed-up of the medians against 1 worker; goal ≥ 1.85× for 2.
-   Where the serial time goes is printed too: from the batch's start to the first trial's
-   start (pool start), after the last trial's end (the cohort summary), and the speed-up of
-   the busy span alone, and the workers' CPU time in all (median; the same work in 1 and 2 workers
-   but for each worker's start and its first trial of each model: what the scaling can lose
-   besides waiting and other load). The batch makes no plots or pages (``unloader batch`` draws the
+   median (min-max), and the speed-up of the medians against 1 worker; goals ≥ 1.85× and
+   ≥ 8 trials/s for 2. Where the serial time goes is printed too: from the batch's start to
+   the first trial's start (pool start, with the compiled kernels loaded once before the
+   workers are forked), after the last trial's end (the cohort summary), the speed-up of
+   the busy span alone, what 2 workers would reach with those serial parts and the busy span
+   halved exactly, and the workers' CPU time in all (median; the same work in 1 and 2 workers
+   but for each worker's first trial and its first trial of each model: what the scaling can
+   lose besides waiting and other load), and with the batch's own process (pool start, kernels
+   loaded, summary). With ``--baseline TREE`` another tree's batches run
+   alternately with this one's (the ratio of the wall times printed, not checked). The batch makes no plots or pages (``unloader batch`` draws the
    cohort plots and page after it, optionally): neither is measured here.
 
 Prints the ratios checked and exits 1 when a goal is missed. Other processes on a shared
@@ -58,6 +62,7 @@ sys.path.insert(0, str(ROOT))
 
 STAGE_GOAL_S = 0.2  # per trial, every stage including the torque sweep and the HDF5 file
 SCALING_GOAL = 1.85  # 2 workers against 1
+THROUGHPUT_GOAL = 8.0  # trials/s with 2 workers (2 cores)
 
 
 def plain_coordinates(src: Path, dst: Path, *, start: float = -np.inf, end: float = np.inf) -> Path:
@@ -197,14 +202,15 @@ def run_once(specs_file: Path, out: Path, jobs: int) -> dict:
                                                 "muscle_forces") and v else v) for k, v in row.items()}) for row in rows]
     config = default_config()  # imports the stages' modules, as the CLI does before the batch: not timed
     began = time.time()
-    started = time.perf_counter()
+    started, parent_cpu = time.perf_counter(), time.process_time()
     report = run_batch(specs, config, out, jobs=jobs, progress=False)
-    elapsed = time.perf_counter() - started
+    elapsed, parent_cpu = time.perf_counter() - started, time.process_time() - parent_cpu
     statuses = sorted({s.status for s in report.summaries})
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     first, last = _trial_span(out)
     return {"jobs": jobs, "trials": len(specs), "elapsed_s": elapsed, "statuses": statuses,
             "worker_peak_mb": children.ru_maxrss / 1024, "worker_cpu_s": children.ru_utime + children.ru_stime,
+            "parent_cpu_s": parent_cpu,
             "first_start_s": first - began, "last_end_s": last - began}
 
 
@@ -222,20 +228,23 @@ def _trial_span(out: Path) -> tuple[float, float]:
     return (min(stamps), max(stamps)) if stamps else (float("nan"), float("nan"))
 
 
-def measure(specs_file: Path, out: Path, jobs: int) -> dict:
-    """:func:`run_once` in a fresh interpreter (its own RUSAGE_CHILDREN, no warm caches)."""
+def measure(specs_file: Path, out: Path, jobs: int, tree: Path = ROOT) -> dict:
+    """:func:`run_once` in a fresh interpreter (its own RUSAGE_CHILDREN, no warm caches), on the
+    ``pipeline`` of ``tree`` (this one, or a baseline tree: the same measurement on its code)."""
     shutil.rmtree(out, ignore_errors=True)
-    command = [sys.executable, __file__, "--_run", str(specs_file), str(out), str(jobs)]
-    result = subprocess.run(command, capture_output=True, text=True, check=True)
+    command = [sys.executable, __file__, "--_run", str(specs_file), str(out), str(jobs), str(tree)]
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    result = subprocess.run(command, capture_output=True, text=True, check=True, env=env)
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
-def report_batches(runs: dict) -> tuple[float, list[str]]:
+def report_batches(runs: dict, title: str = "this tree") -> tuple[float, list[str]]:
     """Print throughput per worker count (median, min, max over rounds) and where the serial time
     goes; return the median 2-worker speed-up against 1 worker (nan without both) and the problems."""
     problems = []
+    print(f"-- {title}")
     print(f"{'workers':>7} {'wall [s]':>9} {'trials/s (min-max)':>22} {'speed-up':>9} {'to 1st trial':>13} "
-          f"{'after last':>11} {'peak MB/worker':>15} {'workers CPU [s]':>16}")
+          f"{'after last':>11} {'peak MB/worker':>15} {'workers CPU [s]':>16} {'+ batch process':>16}")
     rates = {}
     for jobs, rows in runs.items():
         per = [row["trials"] / row["elapsed_s"] for row in rows]
@@ -246,14 +255,23 @@ def report_batches(runs: dict) -> tuple[float, list[str]]:
         print(f"{jobs:>7} {np.median([r['elapsed_s'] for r in rows]):9.2f} {rates[jobs]:8.2f} ({min(per):.2f}-{max(per):.2f})"
               f"{rates[jobs] / base:>10.2f} {first:12.2f}s {after:10.2f}s {max(r['worker_peak_mb'] for r in rows):15.0f}"
               f"{np.median([r.get('worker_cpu_s', np.nan) for r in rows]):17.2f}"
+              f"{np.median([r.get('worker_cpu_s', np.nan) + r.get('parent_cpu_s', np.nan) for r in rows]):17.2f}"
               f"   {sorted({s for r in rows for s in r['statuses']})}")
         if any(row["statuses"] != ["done"] for row in rows):
             problems.append(f"{jobs} worker(s): statuses {sorted({s for r in rows for s in r['statuses']})}")
     speedup = rates[2] / rates[1] if 1 in rates and 2 in rates else float("nan")
+    if 2 in rates:
+        print(f"2 workers: {rates[2]:.2f} trials/s (goal ≥ {THROUGHPUT_GOAL:g}), {speedup:.2f}x 1 worker (goal ≥ {SCALING_GOAL}x)")
+        if rates[2] < THROUGHPUT_GOAL:
+            problems.append(f"2 workers {rates[2]:.2f} trials/s < {THROUGHPUT_GOAL:g}")
     if 1 in runs and 2 in runs:
         busy = {j: np.median([r["last_end_s"] - r["first_start_s"] for r in runs[j]]) for j in (1, 2)}
         print(f"speed-up of the busy span alone (first trial's start to last trial's end, without the pool start "
               f"and the summary): {busy[1] / busy[2]:.2f}x")
+        serial = np.median([r["first_start_s"] + r["elapsed_s"] - r["last_end_s"] for r in runs[1]])
+        print(f"with 1 worker's serial parts ({serial:.2f} s: pool start incl. the kernels loaded once, summary) and "
+              f"nothing else lost (its busy span halved exactly), 2 workers would reach "
+              f"{(serial + busy[1]) / (serial + busy[1] / 2):.2f}x at most")
     return speedup, problems
 
 
@@ -282,10 +300,12 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=5, help="rounds of the per-stage measurement (median)")
     parser.add_argument("--batch-rounds", type=int, default=3, help="batches per worker count, alternating (median)")
     parser.add_argument("--keep", type=Path, default=None, help="work here and keep the files")
-    parser.add_argument("--_run", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--baseline", type=Path, help="another tree of the repository whose batches run alternately")
+    parser.add_argument("--_run", nargs=4, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args._run:
-        specs_file, out, jobs = args._run
+        specs_file, out, jobs, tree = args._run
+        sys.path.insert(0, tree)  # whose pipeline is measured
         print(json.dumps(run_once(Path(specs_file), Path(out), int(jobs))))
         return
 
@@ -307,12 +327,22 @@ def main() -> None:
     specs_file = work / "cohort.json"
     specs_file.write_text(json.dumps([{k: (str(v) if isinstance(v, Path) else v) for k, v in vars(s).items()} for s in batch]))
     print(f"\nbatch cohort: {len(runnable)} distinct trials × {args.subjects} subjects = {len(batch)} trials")
-    runs = {jobs: [] for jobs in args.jobs}
-    for _ in range(args.batch_rounds):  # worker counts alternate within a round
+    trees = {"this tree": ROOT, **({"baseline": args.baseline.resolve()} if args.baseline else {})}
+    if args.baseline:  # its compiled kernels into its own numba cache first (not measured)
+        measure(specs_file, work / "out_baseline_warm", max(args.jobs), trees["baseline"])
+    runs = {name: {jobs: [] for jobs in args.jobs} for name in trees}
+    for _ in range(args.batch_rounds):  # trees and worker counts alternate within a round
         for jobs in args.jobs:
-            runs[jobs].append(measure(specs_file, work / f"out_j{jobs}", jobs))
-    speedup, problems = report_batches(runs)
+            for name, tree in trees.items():
+                runs[name][jobs].append(measure(specs_file, work / f"out_j{jobs}", jobs, tree))
+    speedup, problems = report_batches(runs["this tree"])
     missed += problems
+    if args.baseline:
+        report_batches(runs["baseline"], "baseline " + str(trees["baseline"]))  # (its goals not checked)
+        for jobs in args.jobs:
+            ratio = (np.median([r["elapsed_s"] for r in runs["baseline"][jobs]])
+                     / np.median([r["elapsed_s"] for r in runs["this tree"][jobs]]))
+            print(f"ratio baseline / this tree, batch wall time with {jobs} worker(s): {ratio:.2f}x")
     if speedup == speedup and speedup < SCALING_GOAL:
         missed.append(f"2-worker speed-up {speedup:.2f}x < {SCALING_GOAL}x")
     print("load average after: %.2f %.2f %.2f" % os.getloadavg())
