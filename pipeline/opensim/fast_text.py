@@ -101,13 +101,18 @@ _EXACT_P10 = np.array([10.0**i for i in range(23)])  # exactly representable pow
 _MAX_SLOW = 4096  # numbers the kernel may leave to Python's float (> 19 digits, halfway cases, subnormals)
 
 _U0 = np.uint64(0)
+_E4 = np.uint64(10**4)
 _E8 = np.uint64(10**8)
+_E16 = np.uint64(10**16)
 _E11 = np.uint64(10**11)
 _E18 = np.uint64(10**18)
 _HIGH_NIBBLES = np.uint64(0xF0F0F0F0F0F0F0F0)
 _SIXES = np.uint64(0x0606060606060606)
 _THREES = np.uint64(0x3333333333333333)
 _ZEROS = np.uint64(0x3030303030303030)
+_SEVENTY_SIXES = np.uint64(0x7676767676767676)
+_HIGH_BITS = np.uint64(0x8080808080808080)
+_POW10_U = np.array([10**i for i in range(20)], dtype=np.uint64)
 _MASK_8 = np.uint64(0x000000FF000000FF)
 _MUL_1 = np.uint64(0x000F424000000064)
 _MUL_2 = np.uint64(0x0000271000000001)
@@ -129,43 +134,74 @@ _U10 = np.uint64(10)
 # --------------------------------------------------------------------------- kernels (plain Python, compiled by numba)
 
 
-def _mul128(a, b):
-    """(hi, lo) 64-bit words of the 128-bit product of two uint64."""
-    a_lo = a & _M32
-    a_hi = a >> _U32
-    b_lo = b & _M32
-    b_hi = b >> _U32
-    p0 = a_lo * b_lo
-    p1 = a_lo * b_hi
-    p2 = a_hi * b_lo
-    p3 = a_hi * b_hi
-    mid = (p0 >> _U32) + (p1 & _M32) + (p2 & _M32)
-    hi = p3 + (p1 >> _U32) + (p2 >> _U32) + (mid >> _U32)
-    lo = (mid << _U32) | (p0 & _M32)
-    return hi, lo
+def _intrinsics() -> dict:
+    """The kernels' machine-level helpers (numba intrinsics, built when numba is first needed):
 
+    - ``_mul128(a, b)``: (hi, lo) 64-bit words of the 128-bit product of two uint64 (one ``mul``);
+    - ``_clz(x)``, ``_ctz(x)``: leading, trailing zero bits of a non-zero uint64, as an int (one instruction);
+    - ``_byte(buf, i)``: the byte ``buf[i]`` of a uint8 array as an int, for 0 <= i < len(buf), the
+      caller's check (no negative-index wrap-around nor bounds check per byte);
+    - ``_load8(buf, i)``: the eight bytes ``buf[i:i + 8]`` as a little-endian uint64, i + 8 <= len(buf)
+      (one unaligned load); ``_store8(buf, i, word)`` its store.
+    """
+    from llvmlite import ir
+    from numba.core import types
+    from numba.extending import intrinsic
 
-def _clz(x):
-    """Leading zero bits of a non-zero uint64."""
-    n = 0
-    if x <= np.uint64(0x00000000FFFFFFFF):
-        n += 32
-        x = x << np.uint64(32)
-    if x <= np.uint64(0x0000FFFFFFFFFFFF):
-        n += 16
-        x = x << np.uint64(16)
-    if x <= np.uint64(0x00FFFFFFFFFFFFFF):
-        n += 8
-        x = x << np.uint64(8)
-    if x <= np.uint64(0x0FFFFFFFFFFFFFFF):
-        n += 4
-        x = x << np.uint64(4)
-    if x <= np.uint64(0x3FFFFFFFFFFFFFFF):
-        n += 2
-        x = x << np.uint64(2)
-    if x <= np.uint64(0x7FFFFFFFFFFFFFFF):
-        n += 1
-    return n
+    i64, i128 = ir.IntType(64), ir.IntType(128)
+
+    @intrinsic
+    def _mul128(typingctx, a, b):
+        def codegen(context, builder, signature, args):
+            product = builder.mul(builder.zext(args[0], i128), builder.zext(args[1], i128))
+            hi = builder.trunc(builder.lshr(product, ir.Constant(i128, 64)), i64)
+            return context.make_tuple(builder, signature.return_type, [hi, builder.trunc(product, i64)])
+
+        return types.UniTuple(types.uint64, 2)(types.uint64, types.uint64), codegen
+
+    @intrinsic
+    def _ctz(typingctx, x):
+        def codegen(context, builder, signature, args):
+            return builder.cttz(args[0], ir.Constant(ir.IntType(1), 0))
+
+        return types.intp(types.uint64), codegen
+
+    @intrinsic
+    def _clz(typingctx, x):
+        def codegen(context, builder, signature, args):
+            return builder.ctlz(args[0], ir.Constant(ir.IntType(1), 0))
+
+        return types.intp(types.uint64), codegen
+
+    def _pointer(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        return builder.gep(array.data, [args[1]])
+
+    @intrinsic
+    def _byte(typingctx, buf, i):
+        def codegen(context, builder, signature, args):
+            return builder.zext(builder.load(_pointer(context, builder, signature, args)), i64)
+
+        return types.intp(buf, types.intp), codegen
+
+    @intrinsic
+    def _load8(typingctx, buf, i):
+        def codegen(context, builder, signature, args):
+            pointer = builder.bitcast(_pointer(context, builder, signature, args), i64.as_pointer())
+            return builder.load(pointer, align=1)
+
+        return types.uint64(buf, types.intp), codegen
+
+    @intrinsic
+    def _store8(typingctx, buf, i, word):
+        def codegen(context, builder, signature, args):
+            pointer = builder.bitcast(_pointer(context, builder, signature, args), i64.as_pointer())
+            builder.store(args[2], pointer, align=1)
+            return context.get_dummy_value()
+
+        return types.none(buf, types.intp, types.uint64), codegen
+
+    return {"_mul128": _mul128, "_clz": _clz, "_ctz": _ctz, "_store8": _store8, "_byte": _byte, "_load8": _load8}
 
 
 def _load8(b0, b1, b2, b3, b4, b5, b6, b7):
@@ -186,6 +222,15 @@ def _parse8(word):
     word = word * _U10 + (word >> np.uint64(8))
     word = (((word & _MASK_8) * _MUL_1) + (((word >> np.uint64(16)) & _MASK_8) * _MUL_2)) >> _U32
     return word & _M32
+
+
+def _digits_in(word):
+    """How many of the eight bytes of ``word`` (little-endian: the first byte lowest) are ASCII digits
+    before the first that is not (SWAR: a byte's flag is exact up to the first non-digit, whose flag
+    is set; carries run only towards later bytes)."""
+    x = word ^ _ZEROS  # a digit's byte becomes 0..9
+    flags = ((x + _SEVENTY_SIXES) | x) & _HIGH_BITS
+    return 8 if flags == _U0 else _ctz(flags) >> 3
 
 
 def _eisel_lemire(man, e10, p5_hi, p5_lo):
@@ -283,13 +328,19 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
                 pos += 1
                 begin = pos
                 while pos + 8 <= n and man < _E11:  # the fraction: eight digits at a time, then one
-                    word = _load8(buf[pos], buf[pos + 1], buf[pos + 2], buf[pos + 3], buf[pos + 4], buf[pos + 5],
-                                  buf[pos + 6], buf[pos + 7])  # (scalars: no array handed to a helper)
-                    if not _eight_digits(word):
-                        break
-                    man = man * _E8 + _parse8(word)
-                    scale -= 8
-                    pos += 8
+                    word = _load8(buf, pos)
+                    count = _digits_in(word)
+                    if count == 8:
+                        man = man * _E8 + _parse8(word)
+                        scale -= 8
+                        pos += 8
+                        continue
+                    if count > 0:  # the last few: shifted to the top, '0's below, as eight digits
+                        man = man * _POW10_U[count] + _parse8((word << np.uint64(64 - 8 * count))
+                                                              | (_ZEROS >> np.uint64(8 * count)))
+                        scale -= count
+                        pos += count
+                    break
                 while pos < n and 48 <= buf[pos] <= 57:
                     if man < _E18:
                         man = man * _U10 + np.uint64(buf[pos] - 48)
@@ -437,17 +488,10 @@ def _digit_gen(w_f, mp_f, mp_e, delta):
 
 
 def _diy_mul(af, ae, bf, be):
-    a = af >> _U32
-    b = af & _M32
-    c = bf >> _U32
-    d = bf & _M32
-    ac = a * c
-    bc = b * c
-    ad = a * d
-    bd = b * d
-    tmp = (bd >> _U32) + (ad & _M32) + (bc & _M32)
-    tmp += np.uint64(1 << 31)
-    return ac + (ad >> _U32) + (bc >> _U32) + (tmp >> _U32), ae + be + 64
+    """Grisu's product of two 64-bit "do-it-yourself" floats: the high word of the 128-bit product,
+    rounded (half up) by the low word's top bit, and the sum of the exponents plus 64."""
+    hi, lo = _mul128(af, bf)
+    return hi + (lo >> _U63), ae + be + 64
 
 
 def _boundaries(bits):
@@ -497,6 +541,17 @@ def _grisu2(f, e, pl_f, pl_e, mi_f, c_f, c_e, big_k):
     return value, length, big_k + k_adj
 
 
+def _eight_ascii(x):
+    """The eight decimal digits of ``x`` < 10^8 (leading zeros included) as ASCII bytes packed
+    little-endian in a uint64, the first digit lowest: two four-digit halves, then two-digit
+    pairs, then digits, each split by a multiplication (exact for these ranges)."""
+    merged = (x // _E4) | ((x % _E4) << _U32)
+    high = ((merged * np.uint64(10486)) >> np.uint64(20)) & np.uint64(0x0000007F0000007F)
+    merged = high | ((merged - high * np.uint64(100)) << np.uint64(16))
+    high = ((merged * np.uint64(103)) >> np.uint64(10)) & np.uint64(0x000F000F000F000F)
+    return (high | ((merged - high * _U10) << np.uint64(8))) + _ZEROS
+
+
 def _format(bits, out, cached_f, cached_e):
     """Rows of doubles (``bits``: their 2-D uint64 view) as tab-separated lines into ``out`` (uint8, at
     least 26 bytes per number), each laid out as Python's repr; returns the number of bytes written.
@@ -523,9 +578,11 @@ def _format(bits, out, cached_f, cached_e):
             f, e, pl_f, pl_e, mi_f = _boundaries(b)
             index = _cached_index(pl_e)
             value, length, k = _grisu2(f, e, pl_f, pl_e, mi_f, cached_f[index], cached_e[index], 348 - index * 8)
-            for q in range(length - 1, -1, -1):
-                digits[q] = np.uint8(48 + int(value % _U10))
-                value = value // _U10
+            # the (at most 17) digits, right-aligned in 24 bytes: digit q at digits[first + q]
+            _store8(digits, 0, _eight_ascii(value // _E16))
+            _store8(digits, 8, _eight_ascii((value // _E8) % _E8))
+            _store8(digits, 16, _eight_ascii(value % _E8))
+            first = 24 - length
             decpt = length + k  # value = 0.d1d2... * 10^decpt
             x = decpt - 1
             if -4 <= x < 16:
@@ -537,11 +594,11 @@ def _format(bits, out, cached_f, cached_e):
                         out[pos] = 48
                         pos += 1
                     for q in range(length):
-                        out[pos] = digits[q]
+                        out[pos] = digits[first + q]
                         pos += 1
                 elif decpt >= length:
                     for q in range(length):
-                        out[pos] = digits[q]
+                        out[pos] = digits[first + q]
                         pos += 1
                     for _ in range(decpt - length):
                         out[pos] = 48
@@ -551,21 +608,21 @@ def _format(bits, out, cached_f, cached_e):
                     pos += 2
                 else:
                     for q in range(decpt):
-                        out[pos] = digits[q]
+                        out[pos] = digits[first + q]
                         pos += 1
                     out[pos] = 46
                     pos += 1
                     for q in range(decpt, length):
-                        out[pos] = digits[q]
+                        out[pos] = digits[first + q]
                         pos += 1
                 continue
-            out[pos] = digits[0]
+            out[pos] = digits[first]
             pos += 1
             if length > 1:
                 out[pos] = 46
                 pos += 1
                 for q in range(1, length):
-                    out[pos] = digits[q]
+                    out[pos] = digits[first + q]
                     pos += 1
             out[pos] = 101
             pos += 1
@@ -643,7 +700,8 @@ def _compiled(name: str):
             jit = numba.njit(cache=True, nogil=True)
             inline = numba.njit(cache=True, nogil=True, inline="always")  # no call (nor array hand-over) per number
             g = globals()
-            for helper in ("_pow10_quotient", "_load8", "_eight_digits", "_parse8", "_mul128", "_clz", "_eisel_lemire",
+            g.update({k: v for k, v in _intrinsics().items() if k in ("_mul128", "_clz", "_ctz", "_load8", "_store8")})
+            for helper in ("_pow10_quotient", "_eight_digits", "_digits_in", "_eight_ascii", "_parse8", "_eisel_lemire",
                            "_pow10", "_count_digits", "_grisu_round", "_digit_gen", "_diy_mul", "_boundaries",
                            "_cached_index", "_grisu2"):
                 if not hasattr(g[helper], "py_func"):
@@ -652,6 +710,66 @@ def _compiled(name: str):
             _KERNELS["parse"] = jit(_parse)
             _KERNELS["format"] = jit(_format)
     return _KERNELS[name]
+
+
+#: A block from which reading or writing it takes a second thread, where :func:`threads_for` allows one.
+PARALLEL_FROM_BYTES = 4 << 20
+
+#: Threads for every block whatever the rule (tests); None: :func:`threads_for` decides.
+THREADS: int | None = None
+
+_POOL = None
+
+
+def threads_for(n_bytes: int) -> int:
+    """Threads to read or write ``n_bytes`` of numbers: two for a large block (:data:`PARALLEL_FROM_BYTES`,
+    a 10,000-frame trial's 600 Hz GRF file is 30 MB) read in the main thread of a process that is not
+    a pool worker (``unloader id`` on a long trial) when the process may use two CPUs and another is
+    idle (load average below CPUs - 1/2); one otherwise: a batch worker has a core of its own, and on
+    a busy machine a second thread only waits for a core — the rule of
+    :func:`pipeline.dynamics.rnea_threads`. The numbers are the same either way (each row is read alone)."""
+    if THREADS is not None:
+        return THREADS
+    if n_bytes < PARALLEL_FROM_BYTES or threading.current_thread() is not threading.main_thread():
+        return 1
+    import multiprocessing
+    import os
+
+    if multiprocessing.parent_process() is not None:  # a batch (or other pool) worker
+        return 1
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cpus = os.cpu_count() or 1
+    return 2 if cpus >= 2 and os.getloadavg()[0] <= cpus - 0.5 else 1
+
+
+def _in_two_threads(first, second):
+    """(first(), second()), ``second`` in the second thread (the kernels release the GIL)."""
+    global _POOL
+    if _POOL is None:
+        with _LOCK:
+            if _POOL is None:
+                from concurrent.futures import ThreadPoolExecutor
+
+                _POOL = ThreadPoolExecutor(1, thread_name_prefix="unloader-text")
+    later = _POOL.submit(second)
+    try:
+        return first(), later.result()
+    finally:
+        later.cancel()
+
+
+def _parse_part(buf, n_columns: int, sep: int):
+    """The kernel on one block (or part of one, cut after a newline): (rows, slow count, lines, values,
+    capacity, row lines, slow numbers); rows = -1 when the block is unusual."""
+    capacity = buf.size // (2 * n_columns) + 2  # a row takes at least one digit and one separator per cell
+    out = np.empty(capacity * n_columns)
+    row_lines = np.empty(capacity, dtype=np.int64)
+    slow = np.empty((min(capacity * n_columns, _MAX_SLOW), 3), dtype=np.int64)
+    rows, n_slow, lines = _compiled("parse")(buf, n_columns, sep, out, out.view(np.uint64), row_lines, slow,
+                                             _EXACT_P10, _P5_HI, _P5_LO)
+    return rows, n_slow, lines, out, capacity, row_lines, slow
 
 
 def parse_block(body, n_columns: int, separator: str | None, offset: int = 0):
@@ -672,21 +790,32 @@ def parse_block(body, n_columns: int, separator: str | None, offset: int = 0):
     """
     buf = np.frombuffer(body, dtype=np.uint8, offset=offset)
     sep = {"\t": 9, ",": 44}.get(separator, 32)
-    capacity = buf.size // (2 * n_columns) + 2  # a row takes at least one digit and one separator per cell
-    out = np.empty(capacity * n_columns)
-    row_lines = np.empty(capacity, dtype=np.int64)
-    slow = np.empty((min(capacity * n_columns, _MAX_SLOW), 3), dtype=np.int64)
-    rows, n_slow, _ = _compiled("parse")(buf, n_columns, sep, out, out.view(np.uint64), row_lines, slow,
-                                         _EXACT_P10, _P5_HI, _P5_LO)
-    if rows < 0:
+    cut = -1
+    if threads_for(buf.size) > 1:  # two halves, the second from the line after the middle
+        cut = body.find(b"\n", offset + buf.size // 2) + 1 - offset
+    if 0 < cut < buf.size:
+        parts = _in_two_threads(lambda: _parse_part(buf[:cut], n_columns, sep),
+                                lambda: _parse_part(buf[cut:], n_columns, sep))
+        starts = (offset, offset + cut)
+    else:
+        parts, starts = (_parse_part(buf, n_columns, sep),), (offset,)
+    if any(part[0] < 0 for part in parts):
         return None
-    for begin, end, slot in slow[:n_slow].tolist():
-        out[slot] = float(body[offset + begin: offset + end])
-    time = out[:rows]
-    data = out[capacity: capacity + rows * (n_columns - 1)].reshape(rows, n_columns - 1)
-    if n_slow and not (np.isfinite(time).all() and np.isfinite(data).all()):
-        return None
-    return time, data, row_lines[:rows]
+    times, datas, lines, line_offset = [], [], [], 0
+    for (rows, n_slow, n_lines, out, capacity, row_lines, slow), start in zip(parts, starts):
+        for begin, end, slot in slow[:n_slow].tolist():
+            out[slot] = float(body[start + begin: start + end])
+        time = out[:rows]
+        data = out[capacity: capacity + rows * (n_columns - 1)].reshape(rows, n_columns - 1)
+        if n_slow and not (np.isfinite(time).all() and np.isfinite(data).all()):
+            return None
+        times.append(time)
+        datas.append(data)
+        lines.append(row_lines[:rows] + line_offset if line_offset else row_lines[:rows])
+        line_offset += n_lines
+    if len(parts) == 1:
+        return times[0], datas[0], lines[0]
+    return np.concatenate(times), np.concatenate(datas), np.concatenate(lines)
 
 
 def format_block(values: np.ndarray) -> bytes:
@@ -700,6 +829,15 @@ def format_block(values: np.ndarray) -> bytes:
     values = np.ascontiguousarray(values, dtype=float)
     if values.ndim != 2:
         raise ValueError("format_block needs a 2-D array")
+    if threads_for(values.size * 18) > 1 and len(values) > 1:  # ~18 bytes a number; two halves of the rows
+        half = len(values) // 2
+        first, second = _in_two_threads(lambda: _format_rows(values[:half]), lambda: _format_rows(values[half:]))
+        return b"".join([first, second])
+    return _format_rows(values).tobytes()
+
+
+def _format_rows(values: np.ndarray) -> np.ndarray:
+    """The kernel's text of C-contiguous rows of doubles, as a uint8 array."""
     out = np.empty(values.size * 26 + values.shape[0] + 1, dtype=np.uint8)
     size = _compiled("format")(values.view(np.uint64), out, _CACHED_F, _CACHED_E)
-    return out[:size].tobytes()
+    return out[:size]

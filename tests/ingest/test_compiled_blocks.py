@@ -22,10 +22,12 @@ from pipeline.paths import data_dir
 pytestmark = pytest.mark.skipif(not fast_text.available(), reason="numba not installed")
 
 
-@pytest.fixture(autouse=True)
-def compiled_whatever_the_size(monkeypatch):
-    """The kernels for every block here (a process's default: only where numba's set-up pays, fast_text.wanted)."""
+@pytest.fixture(autouse=True, params=[1, 2], ids=["1 thread", "2 threads"])
+def compiled_whatever_the_size(monkeypatch, request):
+    """The kernels for every block here (a process's default: only where numba's set-up pays, fast_text.wanted),
+    on one thread and on two (each block cut in two halves, as a large block is on an idle machine)."""
     monkeypatch.setattr(fast_text, "_WARM", True)
+    monkeypatch.setattr(fast_text, "THREADS", request.param)
 
 SHIPPED_STORAGE = sorted(p for p in data_dir("datasets").rglob("*") if p.suffix in (".mot", ".sto"))
 
@@ -227,3 +229,54 @@ def test_a_byte_order_mark_crlf_and_a_non_ascii_head_read_as_without_the_kernel(
     slow = _general(path, monkeypatch, rotational=())
     assert fast.header == slow.header and fast.columns == slow.columns == ["fx", "fy"]
     assert np.array_equal(fast.data, slow.data) and np.array_equal(fast.row_lines, slow.row_lines)
+
+
+def test_two_halves_read_as_one_block(monkeypatch):
+    """A block cut after the newline past its middle: blank lines, CRLF, Python's numbers (> 19 digits) and
+    rows on either side of the cut, the same values and line numbers as read whole; a bad cell in the
+    second half makes the whole block unusual."""
+    rng = np.random.default_rng(11)
+    rows = []
+    for i in range(400):
+        cells = [repr(float(v)) for v in rng.normal(size=4) * 10.0 ** rng.integers(-30, 30, size=4)]
+        if i % 37 == 0:
+            cells[1] = "0.1000000000000000055511151231257827021181583404541015625"  # > 19 digits: Python's
+        rows.append("\t".join(cells) + ("\r\n" if i % 5 == 0 else "\n") + ("\n \t\n" if i % 11 == 0 else ""))
+    text = "".join(rows).encode()
+    results = {}
+    for threads in (1, 2):
+        monkeypatch.setattr(fast_text, "THREADS", threads)
+        results[threads] = fast_text.parse_block(b"head\n" + text, 4, "\t", offset=5)
+    (t1, d1, l1), (t2, d2, l2) = results[1], results[2]
+    assert np.array_equal(t1.view(np.int64), t2.view(np.int64)) and np.array_equal(d1.view(np.int64), d2.view(np.int64))
+    assert np.array_equal(l1, l2) and len(t2) == 400 and d2.flags.c_contiguous
+    expected = np.array([float(c) for c in text.split()]).reshape(-1, 4)
+    assert np.array_equal(np.column_stack([t2, d2]).view(np.int64), expected.view(np.int64))
+    lines = text.decode().split("\n")
+    assert [lines[k - 1].split("\t")[0] for k in l2[[0, 199, 200, 399]]] == [repr(float(t2[k])) for k in (0, 199, 200, 399)]
+    bad = text[: len(text) * 3 // 4] + b"x" + text[len(text) * 3 // 4:]
+    assert fast_text.parse_block(bad, 4, "\t") is None
+
+
+def test_two_threads_write_the_text_of_one(monkeypatch):
+    x = _doubles(np.random.default_rng(13), 3000)
+    x = x[: len(x) // 5 * 5].reshape(-1, 5)
+    texts = {}
+    for threads in (1, 2):
+        monkeypatch.setattr(fast_text, "THREADS", threads)
+        texts[threads] = fast_text.format_block(x)
+    assert texts[1] == texts[2]
+
+
+def test_a_second_thread_only_for_a_large_block_in_the_main_thread(monkeypatch):
+    import threading
+
+    monkeypatch.setattr(fast_text, "THREADS", None)
+    assert fast_text.threads_for(fast_text.PARALLEL_FROM_BYTES - 1) == 1
+    seen = []
+    worker = threading.Thread(target=lambda: seen.append(fast_text.threads_for(10 * fast_text.PARALLEL_FROM_BYTES)))
+    worker.start()
+    worker.join()
+    assert seen == [1]
+    monkeypatch.setattr("os.getloadavg", lambda: (5.0, 5.0, 5.0))  # a busy machine: no core to spare
+    assert fast_text.threads_for(10 * fast_text.PARALLEL_FROM_BYTES) == 1
