@@ -14,10 +14,18 @@ Two kernels, each exact, each with a plain-Python twin elsewhere that stays the 
   and reports anything else (a word, ``nan``, an empty cell, a short row, a non-ASCII byte)
   as "unusual": the general reader then runs and names the problem with its line and column.
 - :func:`format_block` writes rows of doubles as text, tab-separated, one row per line, each
-  number the shortest-digits text Grisu2 finds (Loitsch 2010, as in RapidJSON), laid out as
-  Python's ``repr`` lays it out (``0.001``, ``12.5``, ``1e-05``, ``1.5e+16``). Grisu2's text
-  always reads back to the same double, in at most 17 digits; it is ``repr``'s own text except
-  in rare cases (about one number in 300 of random doubles) where it has more digits than the shortest.
+  number Python's ``repr`` text, byte for byte: the shortest digits that read back to the same
+  double, the closest of them to it (an even last digit on a tie), found by Giulietti's
+  Schubfach algorithm ("The Schubfach way to render doubles", 2020; Java's ``Double.toString``
+  since JDK 19: three 128-bit products with a table of powers of ten, no loop over digits), laid
+  out as ``repr`` lays them out (``0.001``, ``12.5``, ``1e-05``, ``1.5e+16``). A block with a
+  subnormal number (below 2.2e-308, where Schubfach may give a digit more than the shortest) is
+  written by ``repr`` itself.
+
+The machine-level steps (a 128-bit product, leading and trailing zero counts, unaligned 8-byte
+loads and stores) are numba intrinsics (:func:`_intrinsics`), the digits handled eight at a
+time (SWAR). A block of megabytes is read or written in two halves by two threads where a CPU
+is idle (:func:`threads_for`): the same numbers either way.
 
 Both are compiled on first use (cached on disk by numba) and available only when numba is
 (:func:`available`; ``UNLOADER_NUMBA=0`` turns them off); the callers use them where they pay
@@ -66,36 +74,30 @@ def _eisel_lemire_table() -> tuple[np.ndarray, np.ndarray]:
     return np.array(hi, dtype=np.uint64), np.array(lo, dtype=np.uint64)
 
 
-def _grisu_cached_powers() -> tuple[np.ndarray, np.ndarray]:
-    """Normalised 64-bit significands f and binary exponents e of 10^k, k = -348, -340, ..., 340,
-    rounded to nearest (f * 2^e ~ 10^k, 2^63 <= f < 2^64): Grisu's cached powers."""
-    fs, es = [], []
-    for k in range(-348, 341, 8):
-        if k >= 0:
-            n = 10**k
-            shift = n.bit_length() - 64
-            if shift > 0:
-                f = (n + (1 << (shift - 1))) >> shift
-            else:
-                f = n << -shift
-            e = shift
-        else:
-            d = 10**-k
-            b = 63 + d.bit_length()  # 2^b / d in [2^63, 2^64]
-            f = ((1 << b) + d // 2) // d
-            while f < 1 << 63:
-                b += 1
-                f = ((1 << b) + d // 2) // d
-            e = -b
-        if f >= 1 << 64:
-            f, e = (f + 1) >> 1, e + 1
-        fs.append(f)
-        es.append(e)
-    return np.array(fs, dtype=np.uint64), np.array(es, dtype=np.int64)
+_MIN_K, _MAX_K = -324, 292  # Schubfach's powers of ten 10^-k
+
+
+def _flog2_pow10(q: int) -> int:
+    """floor(log2(10^q)), exact for |q| <= 122740."""
+    return (q * 913124641741) >> 38
+
+
+def _schubfach_table() -> tuple[np.ndarray, np.ndarray]:
+    """The 126-bit g of each 10^-k, k in [-324, 292], as (g >> 63, g mod 2^63): 10^-k = beta * 2^r
+    with 2^125 <= beta < 2^126 and g = floor(beta) + 1 (Giulietti, "The Schubfach way to render doubles")."""
+    g1, g0 = [], []
+    for k in range(_MIN_K, _MAX_K + 1):
+        r = _flog2_pow10(-k) - 125
+        num, den = (10 ** -k, 1) if k <= 0 else (1, 10 ** k)
+        num, den = (num, den << r) if r >= 0 else (num << -r, den)
+        g = num // den + 1
+        g1.append(g >> 63)
+        g0.append(g & ((1 << 63) - 1))
+    return np.array(g1, dtype=np.uint64), np.array(g0, dtype=np.uint64)
 
 
 _P5_HI, _P5_LO = _eisel_lemire_table()
-_CACHED_F, _CACHED_E = _grisu_cached_powers()
+_G1, _G0 = _schubfach_table()
 _EXACT_P10 = np.array([10.0**i for i in range(23)])  # exactly representable powers of ten
 
 _MAX_SLOW = 4096  # numbers the kernel may leave to Python's float (> 19 digits, halfway cases, subnormals)
@@ -106,9 +108,6 @@ _E8 = np.uint64(10**8)
 _E16 = np.uint64(10**16)
 _E11 = np.uint64(10**11)
 _E18 = np.uint64(10**18)
-_HIGH_NIBBLES = np.uint64(0xF0F0F0F0F0F0F0F0)
-_SIXES = np.uint64(0x0606060606060606)
-_THREES = np.uint64(0x3333333333333333)
 _ZEROS = np.uint64(0x3030303030303030)
 _SEVENTY_SIXES = np.uint64(0x7676767676767676)
 _HIGH_BITS = np.uint64(0x8080808080808080)
@@ -129,6 +128,7 @@ _U3 = np.uint64(3)
 _U53 = np.uint64(53)
 _U63 = np.uint64(63)
 _U10 = np.uint64(10)
+_M63 = np.uint64((1 << 63) - 1)
 
 
 # --------------------------------------------------------------------------- kernels (plain Python, compiled by numba)
@@ -202,18 +202,6 @@ def _intrinsics() -> dict:
         return types.none(buf, types.intp, types.uint64), codegen
 
     return {"_mul128": _mul128, "_clz": _clz, "_ctz": _ctz, "_store8": _store8, "_byte": _byte, "_load8": _load8}
-
-
-def _load8(b0, b1, b2, b3, b4, b5, b6, b7):
-    """Eight bytes as a little-endian uint64."""
-    return (np.uint64(b0) | (np.uint64(b1) << np.uint64(8)) | (np.uint64(b2) << np.uint64(16))
-            | (np.uint64(b3) << np.uint64(24)) | (np.uint64(b4) << np.uint64(32)) | (np.uint64(b5) << np.uint64(40))
-            | (np.uint64(b6) << np.uint64(48)) | (np.uint64(b7) << np.uint64(56)))
-
-
-def _eight_digits(word):
-    """Are the eight bytes of ``word`` all ASCII digits? (SWAR, as in fast_float.)"""
-    return ((word & _HIGH_NIBBLES) | (((word + _SIXES) & _HIGH_NIBBLES) >> np.uint64(4))) == _THREES
 
 
 def _parse8(word):
@@ -402,143 +390,85 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
     return rows, n_slow, line
 
 
-def _pow10_quotient(p1, k):
-    """p1 // 10^k for k in 0..9, each a division by a constant (a multiplication once compiled)."""
-    if k == 0:
-        return p1
-    if k == 1:
-        return p1 // np.uint64(10)
-    if k == 2:
-        return p1 // np.uint64(100)
-    if k == 3:
-        return p1 // np.uint64(1000)
-    if k == 4:
-        return p1 // np.uint64(10000)
-    if k == 5:
-        return p1 // np.uint64(100000)
-    if k == 6:
-        return p1 // np.uint64(1000000)
-    if k == 7:
-        return p1 // np.uint64(10000000)
-    if k == 8:
-        return p1 // np.uint64(100000000)
-    return p1 // np.uint64(1000000000)
+def _round_to_odd(g1, g0, cp):
+    """Schubfach's rop: (g * cp) / 2^127 (g = g1 * 2^63 + g0) rounded to odd, an upper bound of the
+    scaled boundary whose lowest bit says whether the division was exact."""
+    x1, _ = _mul128(g0, cp)
+    y1, y0 = _mul128(g1, cp)
+    z = (y0 >> _U1) + x1
+    return (y1 + (z >> _U63)) | (((z & _M63) + _M63) >> _U63)
 
 
-def _pow10(k):
-    """10^k as uint64, k in 0..19."""
-    r = _U1
-    for _ in range(k):
-        r = r * _U10
-    return r
+def _schubfach(bits, g1_table, g0_table):
+    """(digits, exponent) of the shortest decimal that reads back to the positive normal double of
+    ``bits`` (digits * 10^exponent, the closest of the shortest, an even last digit on a tie: repr's
+    text), by Giulietti's Schubfach; digits = 0 for a subnormal (not handled: the caller's fallback)."""
+    t = bits & _MASK52
+    bq = int((bits >> np.uint64(52)) & np.uint64(0x7FF))
+    if bq == 0:
+        return _U0, 0
+    mq = 1075 - bq
+    c = _HIDDEN | t
+    if 0 < mq < 53:  # an integer below 2^53: its own digits
+        f = c >> np.uint64(mq)
+        if (f << np.uint64(mq)) == c:
+            return f, 0
+    q = -mq
+    out = c & _U1
+    cb = c << np.uint64(2)
+    cbr = cb + np.uint64(2)
+    if c != _HIDDEN:  # regular spacing of the neighbours
+        cbl = cb - np.uint64(2)
+        k = (q * 661971961083) >> 41
+    else:  # a power of two: the neighbour below is twice as close
+        cbl = cb - _U1
+        k = (q * 661971961083 - 274743187321) >> 41
+    h = np.uint64(q + ((-k * 913124641741) >> 38) + 2)
+    g1 = g1_table[k - _MIN_K]
+    g0 = g0_table[k - _MIN_K]
+    vb = _round_to_odd(g1, g0, cb << h)
+    vbl = _round_to_odd(g1, g0, cbl << h)
+    vbr = _round_to_odd(g1, g0, cbr << h)
+    s = vb >> np.uint64(2)
+    if s >= np.uint64(100):  # one digit fewer, if exactly one of its two candidates is inside
+        sp10 = (s // _U10) * _U10
+        tp10 = sp10 + _U10
+        upin = vbl + out <= (sp10 << np.uint64(2))
+        wpin = (tp10 << np.uint64(2)) + out <= vbr
+        if upin != wpin:
+            return (sp10 if upin else tp10), k
+    t1 = s + _U1
+    uin = vbl + out <= (s << np.uint64(2))
+    win = (t1 << np.uint64(2)) + out <= vbr
+    if uin != win:
+        return (s if uin else t1), k
+    twice = (s + t1) << _U1  # both inside: the closer, the even one on a tie
+    if vb < twice or (vb == twice and (s & _U1) == _U0):
+        return s, k
+    return t1, k
 
 
-def _count_digits(p1):
-    """Decimal digits of p1 (< 10^10), at least 1."""
-    n = 1
-    limit = _U10
-    while n < 10 and p1 >= limit:
-        n += 1
-        limit = limit * _U10
-    return n
+def _without_trailing_zeros(d, e):
+    """(d, e) with d's trailing decimal zeros moved into the exponent (d > 0)."""
+    while d % _E8 == _U0:
+        d = d // _E8
+        e += 8
+    if d % _E4 == _U0:
+        d = d // _E4
+        e += 4
+    if d % np.uint64(100) == _U0:
+        d = d // np.uint64(100)
+        e += 2
+    if d % _U10 == _U0:
+        d = d // _U10
+        e += 1
+    return d, e
 
 
-def _grisu_round(value, delta, rest, ten_kappa, wp_w):
-    """Grisu2's last-digit correction of the digits ``value`` (an integer: its last digit lowered)."""
-    while rest < wp_w and delta - rest >= ten_kappa and (rest + ten_kappa < wp_w or wp_w - rest > rest + ten_kappa - wp_w):
-        value -= _U1
-        rest += ten_kappa
-    return value
-
-
-def _digit_gen(w_f, mp_f, mp_e, delta):
-    """Grisu2's digit generation: (the digits as an integer, their count, the K adjustment)."""
-    shift = np.uint64(-mp_e)
-    one_f = _U1 << shift
-    wp_w = mp_f - w_f
-    p1 = mp_f >> shift
-    p2 = mp_f & (one_f - _U1)
-    kappa = _count_digits(p1)
-    div = _pow10(kappa - 1)
-    value = _U0
-    length = 0
-    while kappa > 0:
-        d = _pow10_quotient(p1, kappa - 1)
-        p1 = p1 - d * div
-        if d != _U0 or length > 0:
-            value = value * _U10 + d
-            length += 1
-        kappa -= 1
-        tmp = (p1 << shift) + p2
-        if tmp <= delta:
-            return _grisu_round(value, delta, tmp, div << shift, wp_w), length, kappa
-        div = div // _U10
-    while True:
-        p2 = p2 * _U10
-        delta = delta * _U10
-        d = p2 >> shift
-        if d != _U0 or length > 0:
-            value = value * _U10 + d
-            length += 1
-        p2 = p2 & (one_f - _U1)
-        kappa -= 1
-        if p2 < delta:
-            index = -kappa
-            return _grisu_round(value, delta, p2, one_f, wp_w * (_pow10(index) if index < 20 else _U0)), length, kappa
-
-
-def _diy_mul(af, ae, bf, be):
-    """Grisu's product of two 64-bit "do-it-yourself" floats: the high word of the 128-bit product,
-    rounded (half up) by the low word's top bit, and the sum of the exponents plus 64."""
-    hi, lo = _mul128(af, bf)
-    return hi + (lo >> _U63), ae + be + 64
-
-
-def _boundaries(bits):
-    """(f, e, m+ f, m+ e, m- f) of the positive finite double of ``bits``: its significand and exponent,
-    and the boundaries halfway to its neighbours, m+ normalised, m- at m+'s exponent."""
-    biased = int((bits >> np.uint64(52)) & np.uint64(0x7FF))
-    significand = bits & _MASK52
-    if biased != 0:
-        f = significand + _HIDDEN
-        e = biased - 1075
-    else:
-        f = significand
-        e = -1074
-    pl_f = (f << _U1) + _U1
-    pl_e = e - 1
-    s = _clz(pl_f)
-    pl_f = pl_f << np.uint64(s)
-    pl_e -= s
-    if f == _HIDDEN:
-        mi_f = (f << np.uint64(2)) - _U1
-        mi_e = e - 2
-    else:
-        mi_f = (f << _U1) - _U1
-        mi_e = e - 1
-    mi_f = mi_f << np.uint64(mi_e - pl_e)
-    return f, e, pl_f, pl_e, mi_f
-
-
-def _cached_index(pl_e):
-    """Index of the cached power of ten bringing m+'s exponent into [-60, -32]."""
-    dk = (-61 - pl_e) * 0.30102999566398114 + 347
-    k = int(dk)
-    if dk - k > 0.0:
-        k += 1
-    return (k >> 3) + 1
-
-
-def _grisu2(f, e, pl_f, pl_e, mi_f, c_f, c_e, big_k):
-    """Grisu2 (scalars only): (digits as an integer, their count, K), the value = digits * 10^K."""
-    s = _clz(f)
-    w_f, _ = _diy_mul(f << np.uint64(s), e - s, c_f, c_e)
-    wp_f, wp_e = _diy_mul(pl_f, pl_e, c_f, c_e)
-    wm_f, _ = _diy_mul(mi_f, pl_e, c_f, c_e)
-    wm_f += _U1
-    wp_f -= _U1
-    value, length, k_adj = _digit_gen(w_f, wp_f, wp_e, wp_f - wm_f)
-    return value, length, big_k + k_adj
+def _decimal_length(d, pow10):
+    """Number of decimal digits of d > 0 (at most 19)."""
+    n = ((64 - _clz(d)) * 1233) >> 12  # floor(log10(2^bits)), one below or the count
+    return n + 1 if d >= pow10[n] else n
 
 
 def _eight_ascii(x):
@@ -552,9 +482,10 @@ def _eight_ascii(x):
     return (high | ((merged - high * _U10) << np.uint64(8))) + _ZEROS
 
 
-def _format(bits, out, cached_f, cached_e):
+def _format(bits, out, g1_table, g0_table, pow10):
     """Rows of doubles (``bits``: their 2-D uint64 view) as tab-separated lines into ``out`` (uint8, at
-    least 26 bytes per number), each laid out as Python's repr; returns the number of bytes written.
+    least 26 bytes per number), each Python's repr text; returns the number of bytes written, or -1
+    at a subnormal number (below 2.2e-308: the caller writes the block with ``repr``).
     (One function body: the helpers it calls take scalars only, no array is handed over per number.)"""
     digits = np.empty(32, dtype=np.uint8)
     pos = 0
@@ -575,9 +506,11 @@ def _format(bits, out, cached_f, cached_e):
                 out[pos + 2] = 48
                 pos += 3
                 continue
-            f, e, pl_f, pl_e, mi_f = _boundaries(b)
-            index = _cached_index(pl_e)
-            value, length, k = _grisu2(f, e, pl_f, pl_e, mi_f, cached_f[index], cached_e[index], 348 - index * 8)
+            value, k = _schubfach(b, g1_table, g0_table)
+            if value == _U0:
+                return -1
+            value, k = _without_trailing_zeros(value, k)
+            length = _decimal_length(value, pow10)
             # the (at most 17) digits, right-aligned in 24 bytes: digit q at digits[first + q]
             _store8(digits, 0, _eight_ascii(value // _E16))
             _store8(digits, 8, _eight_ascii((value // _E8) % _E8))
@@ -700,10 +633,9 @@ def _compiled(name: str):
             jit = numba.njit(cache=True, nogil=True)
             inline = numba.njit(cache=True, nogil=True, inline="always")  # no call (nor array hand-over) per number
             g = globals()
-            g.update({k: v for k, v in _intrinsics().items() if k in ("_mul128", "_clz", "_ctz", "_load8", "_store8")})
-            for helper in ("_pow10_quotient", "_eight_digits", "_digits_in", "_eight_ascii", "_parse8", "_eisel_lemire",
-                           "_pow10", "_count_digits", "_grisu_round", "_digit_gen", "_diy_mul", "_boundaries",
-                           "_cached_index", "_grisu2"):
+            g.update(_intrinsics())
+            for helper in ("_digits_in", "_parse8", "_eisel_lemire", "_round_to_odd", "_schubfach",
+                           "_without_trailing_zeros", "_decimal_length", "_eight_ascii"):
                 if not hasattr(g[helper], "py_func"):
                     g[helper] = inline(g[helper])
 
@@ -717,9 +649,6 @@ PARALLEL_FROM_BYTES = 4 << 20
 
 #: Threads for every block whatever the rule (tests); None: :func:`threads_for` decides.
 THREADS: int | None = None
-
-_POOL = None
-
 
 def threads_for(n_bytes: int) -> int:
     """Threads to read or write ``n_bytes`` of numbers: two for a large block (:data:`PARALLEL_FROM_BYTES`,
@@ -745,19 +674,26 @@ def threads_for(n_bytes: int) -> int:
 
 
 def _in_two_threads(first, second):
-    """(first(), second()), ``second`` in the second thread (the kernels release the GIL)."""
-    global _POOL
-    if _POOL is None:
-        with _LOCK:
-            if _POOL is None:
-                from concurrent.futures import ThreadPoolExecutor
+    """(first(), second()), ``second`` in a second thread (the kernels release the GIL). A thread of
+    its own per call (~0.1 ms, for blocks of megabytes): nothing shared that a fork could leave stale."""
+    result = []
 
-                _POOL = ThreadPoolExecutor(1, thread_name_prefix="unloader-text")
-    later = _POOL.submit(second)
+    def run():
+        try:
+            result.append((True, second()))
+        except BaseException as exc:  # handed to the caller
+            result.append((False, exc))
+
+    worker = threading.Thread(target=run, name="unloader-text")
+    worker.start()
     try:
-        return first(), later.result()
+        done = first()
     finally:
-        later.cancel()
+        worker.join()
+    ok, value = result[0]
+    if not ok:
+        raise value
+    return done, value
 
 
 def _parse_part(buf, n_columns: int, sep: int):
@@ -819,12 +755,13 @@ def parse_block(body, n_columns: int, separator: str | None, offset: int = 0):
 
 
 def format_block(values: np.ndarray) -> bytes:
-    """Rows of finite doubles as text: tab-separated numbers, ``\\n`` after each row.
+    """Rows of finite doubles as text: tab-separated numbers, ``\n`` after each row, each number
+    Python's ``repr`` text (the shortest that reads back to the same double).
 
     Example
     -------
     >>> format_block(np.array([[0.0, 0.1, -2.5e-7], [1e16, 12.0, 123456.789]])).decode()
-    '0.0\\t0.1\\t-2.5e-07\\n1e+16\\t12.0\\t123456.789\\n'
+    '0.0\t0.1\t-2.5e-07\n1e+16\t12.0\t123456.789\n'
     """
     values = np.ascontiguousarray(values, dtype=float)
     if values.ndim != 2:
@@ -833,11 +770,15 @@ def format_block(values: np.ndarray) -> bytes:
         half = len(values) // 2
         first, second = _in_two_threads(lambda: _format_rows(values[:half]), lambda: _format_rows(values[half:]))
         return b"".join([first, second])
-    return _format_rows(values).tobytes()
+    return bytes(_format_rows(values))
 
 
-def _format_rows(values: np.ndarray) -> np.ndarray:
-    """The kernel's text of C-contiguous rows of doubles, as a uint8 array."""
+def _format_rows(values: np.ndarray):
+    """The text of C-contiguous rows of doubles: the kernel's (a uint8 array), or ``repr``'s (bytes)
+    for rows holding a subnormal number, which the kernel leaves to Python."""
     out = np.empty(values.size * 26 + values.shape[0] + 1, dtype=np.uint8)
-    size = _compiled("format")(values.view(np.uint64), out, _CACHED_F, _CACHED_E)
+    size = _compiled("format")(values.view(np.uint64), out, _G1, _G0, _POW10_U)
+    if size < 0:
+        row = "\t".join(["%r"] * values.shape[1])
+        return ("\n".join([row] * len(values)) % tuple(values.ravel().tolist()) + "\n").encode("ascii")
     return out[:size]

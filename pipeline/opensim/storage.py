@@ -700,10 +700,9 @@ def write_storage(path: str | os.PathLike, table: Table, *, name: str | None = N
     """Write ``table`` as an OpenSim 4 ``.sto`` (radians, tab-separated, full precision), atomically.
 
     The header is the storage name, ``version=1``, ``nRows``, ``nColumns`` (time included),
-    ``inDegrees=no`` and ``endheader``; every number is written as text that reads back to the same
-    double (compiled: Grisu2's, :mod:`pipeline.opensim.fast_text`, ``repr``'s shortest text but for
-    rare numbers given with more digits, at most 17; without numba: ``repr``), so read -> write ->
-    read returns identical arrays. The file is written to a temporary file in the same directory
+    ``inDegrees=no`` and ``endheader``; every number is written as ``repr``'s text, the shortest that
+    reads back to the same double (compiled, :mod:`pipeline.opensim.fast_text`, the same bytes; without
+    numba: ``repr``), so read -> write -> read returns identical arrays. The file is written to a temporary file in the same directory
     and renamed over ``path``.
 
     Example
@@ -737,7 +736,7 @@ def write_storage(path: str | os.PathLike, table: Table, *, name: str | None = N
 
 def _number_rows(time: np.ndarray, data: np.ndarray) -> bytes:
     """The data rows' text: time and the columns, tab-separated, each number the shortest text
-    that reads back to the same double (compiled Grisu2 when numba is there, else ``repr``)."""
+    that reads back to the same double, ``repr``'s (compiled when numba is there, else ``repr`` itself)."""
     body = np.column_stack([time, data])
     if not len(body):
         return b""

@@ -2,9 +2,8 @@
 
 Reading: every value the correctly rounded double of its text (what ``float`` gives), in every
 number format a storage file may hold; a block the kernel does not take leaves the general reader
-to name the problem, with the same message as without the kernel. Writing: every number reads
-back to the same double, in at most 17 digits, and the text is ``repr``'s but for rare numbers
-given with more digits than the shortest.
+to name the problem, with the same message as without the kernel. Writing: every number's text is
+``repr``'s, byte for byte (so it reads back to the same double).
 """
 
 from __future__ import annotations
@@ -162,14 +161,25 @@ def test_written_numbers_read_back_to_the_same_doubles():
     cells = [c for line in lines[:-1] for c in line.split("\t")]
     back = np.array([float(c) for c in cells])
     assert np.array_equal(back.view(np.int64), x.ravel().view(np.int64))
-    same = sum(c == repr(float(v)) for c, v in zip(cells, x.ravel()))
-    assert same >= 0.995 * len(cells)  # Grisu2: repr's shortest text but for rare longer ones
-    digits = [len(c.lstrip("-").split("e")[0].replace(".", "").lstrip("0")) for c in cells]
-    assert max(digits) <= 17  # never more digits than a double needs
+    assert cells == [repr(float(v)) for v in x.ravel()]  # repr's text (shortest, closest), byte for byte
+
+
+def test_powers_of_two_integers_and_subnormals_are_written_as_repr():
+    """The boundary cases of the shortest-digits search: powers of two (a neighbour twice as close on one
+    side), integers below and above 2^53, the smallest normal numbers; a block with a subnormal number
+    is written by repr itself (the kernel leaves it)."""
+    x = np.concatenate([2.0 ** np.arange(-1022, 1024), -(2.0 ** np.arange(-1022, 1024, 7)),
+                        np.arange(1, 3000) * 1e15, 2.0 ** 53 + np.arange(-4, 5) * 2, 2.0 ** 63 + np.arange(5) * 2**11,
+                        [2.2250738585072014e-308, np.nextafter(2.2250738585072014e-308, 1.0)]])
+    x = x[: len(x) // 4 * 4].reshape(-1, 4)
+    assert isinstance(fast_text._format_rows(x), np.ndarray)  # the kernel's text, not repr's fallback
+    assert fast_text.format_block(x).decode().split() == [repr(float(v)) for v in x.ravel()]
+    tiny = np.array([[5e-324, 1.0], [8e-323, -1e-310]])
+    assert fast_text.format_block(tiny) == b"5e-324\t1.0\n8e-323\t-1e-310\n"
 
 
 def test_write_storage_text_is_repr_for_gait_numbers(tmp_path, monkeypatch):
-    """A table of numbers of every size: the compiled writer's lines are the repr writer's but for a few."""
+    """A table of numbers of every size: the compiled writer's file is the repr writer's, byte for byte."""
     rng = np.random.default_rng(9)
     time = np.arange(500) / 60.0
     data = rng.normal(size=(500, 23)) * np.array([10.0 ** k for k in range(-3, 20)])[::-1][:23] * 1e-12
@@ -178,12 +188,7 @@ def test_write_storage_text_is_repr_for_gait_numbers(tmp_path, monkeypatch):
     fast = write_columns(tmp_path / "fast.sto", time, [f"c{j}" for j in range(23)], data, name="t").read_bytes()
     monkeypatch.setenv("UNLOADER_NUMBA", "0")
     slow = write_columns(tmp_path / "slow.sto", time, [f"c{j}" for j in range(23)], data, name="t").read_bytes()
-    fast_lines, slow_lines = fast.split(b"\n"), slow.split(b"\n")
-    assert fast_lines[:7] == slow_lines[:7] and len(fast_lines) == len(slow_lines)
-    fast_cells = b"\t".join(fast_lines[7:]).split(b"\t")
-    slow_cells = b"\t".join(slow_lines[7:]).split(b"\t")
-    assert len(fast_cells) == len(slow_cells) == 500 * 24 + 1
-    assert sum(a != b for a, b in zip(fast_cells, slow_cells)) <= 0.005 * len(fast_cells)
+    assert fast == slow and len(slow.split(b"\n")) == 7 + 500 + 1
     back = read_storage(tmp_path / "fast.sto", rotational=())
     assert np.array_equal(back.data.view(np.int64), data.view(np.int64)) and np.array_equal(back.time, time)
 
