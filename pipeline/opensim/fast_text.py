@@ -761,7 +761,7 @@ def format_block(values: np.ndarray) -> bytes:
     Example
     -------
     >>> format_block(np.array([[0.0, 0.1, -2.5e-7], [1e16, 12.0, 123456.789]])).decode()
-    '0.0\t0.1\t-2.5e-07\n1e+16\t12.0\t123456.789\n'
+    '0.0\\t0.1\\t-2.5e-07\\n1e+16\\t12.0\\t123456.789\\n'
     """
     values = np.ascontiguousarray(values, dtype=float)
     if values.ndim != 2:
