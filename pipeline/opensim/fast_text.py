@@ -755,7 +755,7 @@ def parse_block(body, n_columns: int, separator: str | None, offset: int = 0):
 
 
 def format_block(values: np.ndarray) -> bytes:
-    """Rows of finite doubles as text: tab-separated numbers, ``\n`` after each row, each number
+    """Rows of finite doubles as text: tab-separated numbers, ``\\n`` after each row, each number
     Python's ``repr`` text (the shortest that reads back to the same double).
 
     Example
@@ -763,14 +763,19 @@ def format_block(values: np.ndarray) -> bytes:
     >>> format_block(np.array([[0.0, 0.1, -2.5e-7], [1e16, 12.0, 123456.789]])).decode()
     '0.0\\t0.1\\t-2.5e-07\\n1e+16\\t12.0\\t123456.789\\n'
     """
+    return b"".join(format_parts(values))
+
+
+def format_parts(values: np.ndarray) -> list:
+    """:func:`format_block`'s text in consecutive pieces (bytes-like: a file takes them as they are,
+    without joining megabytes first)."""
     values = np.ascontiguousarray(values, dtype=float)
     if values.ndim != 2:
         raise ValueError("format_block needs a 2-D array")
     if threads_for(values.size * 18) > 1 and len(values) > 1:  # ~18 bytes a number; two halves of the rows
         half = len(values) // 2
-        first, second = _in_two_threads(lambda: _format_rows(values[:half]), lambda: _format_rows(values[half:]))
-        return b"".join([first, second])
-    return bytes(_format_rows(values))
+        return list(_in_two_threads(lambda: _format_rows(values[:half]), lambda: _format_rows(values[half:])))
+    return [_format_rows(values)]
 
 
 def _format_rows(values: np.ndarray):

@@ -730,21 +730,22 @@ def write_storage(path: str | os.PathLike, table: Table, *, name: str | None = N
         "\t".join(["time", *table.columns]),
     ]
     head = ("\n".join(lines) + "\n").encode("utf-8")
-    atomic_write_bytes(path, head + _number_rows(time, data))
+    atomic_write_bytes(path, b"".join([head, *_number_rows(time, data)]))  # one copy of the text
     return path
 
 
-def _number_rows(time: np.ndarray, data: np.ndarray) -> bytes:
-    """The data rows' text: time and the columns, tab-separated, each number the shortest text
-    that reads back to the same double, ``repr``'s (compiled when numba is there, else ``repr`` itself)."""
+def _number_rows(time: np.ndarray, data: np.ndarray) -> list:
+    """The data rows' text in pieces (bytes-like): time and the columns, tab-separated, each number the
+    shortest text that reads back to the same double, ``repr``'s (compiled when numba is there, else
+    ``repr`` itself)."""
     body = np.column_stack([time, data])
     if not len(body):
-        return b""
+        return []
     if fast_text.wanted(body.size * 18):  # ~18 bytes a number
-        return fast_text.format_block(body)
+        return fast_text.format_parts(body)
     # one %-format over every number: the same repr text as row by row, without a join per row
     row = "\t".join(["%r"] * body.shape[1])
-    return ("\n".join([row] * len(body)) % tuple(body.ravel().tolist()) + "\n").encode("ascii")
+    return [("\n".join([row] * len(body)) % tuple(body.ravel().tolist()) + "\n").encode("ascii")]
 
 
 def write_columns(
