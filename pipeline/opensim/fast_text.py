@@ -268,51 +268,51 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
         line += 1
         # a blank line (spaces and tabs, then the newline or a carriage return and the newline) is skipped
         p = pos
-        while p < n and (buf[p] == 32 or buf[p] == 9):
+        while p < n and (_byte(buf, p) == 32 or _byte(buf, p) == 9):
             p += 1
-        if p < n and buf[p] == 13 and (p + 1 >= n or buf[p + 1] == 10):
+        if p < n and _byte(buf, p) == 13 and (p + 1 >= n or _byte(buf, p + 1) == 10):
             p += 1
-        if p >= n or buf[p] == 10:
+        if p >= n or _byte(buf, p) == 10:
             pos = p + 1
             continue
         if rows >= capacity:
             return -1, 0, 0
         # the first cell's leading spaces (and tabs, unless tabs separate the cells)
-        while pos < n and (buf[pos] == 32 or (buf[pos] == 9 and sep != 9)):
+        while pos < n and (_byte(buf, pos) == 32 or (_byte(buf, pos) == 9 and sep != 9)):
             pos += 1
         for col in range(n_columns):
             if col > 0:  # the separator, spaces around it
                 if sep == 32:
-                    if pos >= n or not (buf[pos] == 32 or buf[pos] == 9):
+                    if pos >= n or not (_byte(buf, pos) == 32 or _byte(buf, pos) == 9):
                         return -1, 0, 0
-                    while pos < n and (buf[pos] == 32 or buf[pos] == 9):
+                    while pos < n and (_byte(buf, pos) == 32 or _byte(buf, pos) == 9):
                         pos += 1
                 else:
-                    while pos < n and (buf[pos] == 32 or (buf[pos] == 9 and sep != 9)):
+                    while pos < n and (_byte(buf, pos) == 32 or (_byte(buf, pos) == 9 and sep != 9)):
                         pos += 1
-                    if pos >= n or buf[pos] != sep:
+                    if pos >= n or _byte(buf, pos) != sep:
                         return -1, 0, 0
                     pos += 1
-                    while pos < n and (buf[pos] == 32 or (buf[pos] == 9 and sep != 9)):
+                    while pos < n and (_byte(buf, pos) == 32 or (_byte(buf, pos) == 9 and sep != 9)):
                         pos += 1
             start = pos
             negative = False
-            if pos < n and (buf[pos] == 43 or buf[pos] == 45):
-                negative = buf[pos] == 45
+            if pos < n and (_byte(buf, pos) == 43 or _byte(buf, pos) == 45):
+                negative = _byte(buf, pos) == 45
                 pos += 1
             man = _U0  # the digits, while they fit (below 10^19); leading zeros add nothing
             dropped = False  # a digit past what man holds
             scale = 0  # decimal exponent of man's last digit
             begin = pos
-            while pos < n and 48 <= buf[pos] <= 57:  # the integer part (a few digits: one at a time)
+            while pos < n and 48 <= _byte(buf, pos) <= 57:  # the integer part (a few digits: one at a time)
                 if man < _E18:
-                    man = man * _U10 + np.uint64(buf[pos] - 48)
+                    man = man * _U10 + np.uint64(_byte(buf, pos) - 48)
                 else:
                     scale += 1
                     dropped = True
                 pos += 1
             digits = pos - begin
-            if pos < n and buf[pos] == 46:
+            if pos < n and _byte(buf, pos) == 46:
                 pos += 1
                 begin = pos
                 while pos + 8 <= n and man < _E11:  # the fraction: eight digits at a time, then one
@@ -329,9 +329,9 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
                         scale -= count
                         pos += count
                     break
-                while pos < n and 48 <= buf[pos] <= 57:
+                while pos < n and 48 <= _byte(buf, pos) <= 57:
                     if man < _E18:
-                        man = man * _U10 + np.uint64(buf[pos] - 48)
+                        man = man * _U10 + np.uint64(_byte(buf, pos) - 48)
                         scale -= 1
                     else:
                         dropped = True
@@ -340,17 +340,17 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
             if digits == 0:
                 return -1, 0, 0
             exponent = 0
-            if pos < n and (buf[pos] == 101 or buf[pos] == 69):
+            if pos < n and (_byte(buf, pos) == 101 or _byte(buf, pos) == 69):
                 pos += 1
                 exp_negative = False
-                if pos < n and (buf[pos] == 43 or buf[pos] == 45):
-                    exp_negative = buf[pos] == 45
+                if pos < n and (_byte(buf, pos) == 43 or _byte(buf, pos) == 45):
+                    exp_negative = _byte(buf, pos) == 45
                     pos += 1
-                if pos >= n or not (48 <= buf[pos] <= 57):
+                if pos >= n or not (48 <= _byte(buf, pos) <= 57):
                     return -1, 0, 0
-                while pos < n and 48 <= buf[pos] <= 57:
+                while pos < n and 48 <= _byte(buf, pos) <= 57:
                     if exponent < 100000:
-                        exponent = exponent * 10 + (buf[pos] - 48)
+                        exponent = exponent * 10 + (_byte(buf, pos) - 48)
                     pos += 1
                 if exp_negative:
                     exponent = -exponent
@@ -378,11 +378,11 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
                 slow[n_slow, 2] = slot
                 n_slow += 1
         # the end of the row: trailing spaces, tabs and separators, a carriage return, the newline
-        while pos < n and (buf[pos] == 32 or buf[pos] == 9 or buf[pos] == sep):
+        while pos < n and (_byte(buf, pos) == 32 or _byte(buf, pos) == 9 or _byte(buf, pos) == sep):
             pos += 1
-        if pos < n and buf[pos] == 13:
+        if pos < n and _byte(buf, pos) == 13:
             pos += 1
-        if pos < n and buf[pos] != 10:
+        if pos < n and _byte(buf, pos) != 10:
             return -1, 0, 0
         pos += 1
         row_lines[rows] = line
