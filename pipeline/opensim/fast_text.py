@@ -142,7 +142,8 @@ def _intrinsics() -> dict:
     - ``_byte(buf, i)``: the byte ``buf[i]`` of a uint8 array as an int, for 0 <= i < len(buf), the
       caller's check (no negative-index wrap-around nor bounds check per byte);
     - ``_load8(buf, i)``: the eight bytes ``buf[i:i + 8]`` as a little-endian uint64, i + 8 <= len(buf)
-      (one unaligned load); ``_store8(buf, i, word)`` its store.
+      (one unaligned load); ``_store8(buf, i, word)`` its store; ``_put(buf, i, byte)`` one byte's store
+      (0 <= i < len(buf), the caller's check: ``out`` holds 26 bytes a number and a newline a row).
     """
     from llvmlite import ir
     from numba.core import types
@@ -201,7 +202,15 @@ def _intrinsics() -> dict:
 
         return types.none(buf, types.intp, types.uint64), codegen
 
-    return {"_mul128": _mul128, "_clz": _clz, "_ctz": _ctz, "_store8": _store8, "_byte": _byte, "_load8": _load8}
+    @intrinsic
+    def _put(typingctx, buf, i, value):
+        def codegen(context, builder, signature, args):
+            builder.store(builder.trunc(args[2], ir.IntType(8)), _pointer(context, builder, signature, args))
+            return context.get_dummy_value()
+
+        return types.none(buf, types.intp, types.intp), codegen
+
+    return {"_mul128": _mul128, "_clz": _clz, "_ctz": _ctz, "_store8": _store8, "_put": _put, "_byte": _byte, "_load8": _load8}
 
 
 def _parse8(word):
@@ -493,17 +502,17 @@ def _format(bits, out, g1_table, g0_table, pow10):
     for i in range(n_rows):
         for j in range(n_cols):
             if j > 0:
-                out[pos] = 9
+                _put(out, pos, 9)
                 pos += 1
             b = bits[i, j]
             if b & _SIGN:
-                out[pos] = 45
+                _put(out, pos, 45)
                 pos += 1
                 b = b & ~_SIGN
             if b == _U0:
-                out[pos] = 48
-                out[pos + 1] = 46
-                out[pos + 2] = 48
+                _put(out, pos, 48)
+                _put(out, pos + 1, 46)
+                _put(out, pos + 2, 48)
                 pos += 3
                 continue
             value, k = _schubfach(b, g1_table, g0_table)
@@ -520,58 +529,58 @@ def _format(bits, out, g1_table, g0_table, pow10):
             x = decpt - 1
             if -4 <= x < 16:
                 if decpt <= 0:
-                    out[pos] = 48
-                    out[pos + 1] = 46
+                    _put(out, pos, 48)
+                    _put(out, pos + 1, 46)
                     pos += 2
                     for _ in range(-decpt):
-                        out[pos] = 48
+                        _put(out, pos, 48)
                         pos += 1
                     for q in range(length):
-                        out[pos] = digits[first + q]
+                        _put(out, pos, _byte(digits, first + q))
                         pos += 1
                 elif decpt >= length:
                     for q in range(length):
-                        out[pos] = digits[first + q]
+                        _put(out, pos, _byte(digits, first + q))
                         pos += 1
                     for _ in range(decpt - length):
-                        out[pos] = 48
+                        _put(out, pos, 48)
                         pos += 1
-                    out[pos] = 46
-                    out[pos + 1] = 48
+                    _put(out, pos, 46)
+                    _put(out, pos + 1, 48)
                     pos += 2
                 else:
                     for q in range(decpt):
-                        out[pos] = digits[first + q]
+                        _put(out, pos, _byte(digits, first + q))
                         pos += 1
-                    out[pos] = 46
+                    _put(out, pos, 46)
                     pos += 1
                     for q in range(decpt, length):
-                        out[pos] = digits[first + q]
+                        _put(out, pos, _byte(digits, first + q))
                         pos += 1
                 continue
-            out[pos] = digits[first]
+            _put(out, pos, _byte(digits, first))
             pos += 1
             if length > 1:
-                out[pos] = 46
+                _put(out, pos, 46)
                 pos += 1
                 for q in range(1, length):
-                    out[pos] = digits[first + q]
+                    _put(out, pos, _byte(digits, first + q))
                     pos += 1
-            out[pos] = 101
+            _put(out, pos, 101)
             pos += 1
             if x < 0:
-                out[pos] = 45
+                _put(out, pos, 45)
                 x = -x
             else:
-                out[pos] = 43
+                _put(out, pos, 43)
             pos += 1
             if x >= 100:
-                out[pos] = 48 + x // 100
+                _put(out, pos, 48 + x // 100)
                 pos += 1
-            out[pos] = 48 + (x // 10) % 10
-            out[pos + 1] = 48 + x % 10
+            _put(out, pos, 48 + (x // 10) % 10)
+            _put(out, pos + 1, 48 + x % 10)
             pos += 2
-        out[pos] = 10
+        _put(out, pos, 10)
         pos += 1
     return pos
 
