@@ -89,8 +89,8 @@ def check_replaceable(path: str | Path) -> None:
 def publish(temporary: str | Path, path: str | Path) -> Path:
     """Give ``temporary`` ordinary permissions and rename it to ``path`` atomically.
 
-    An earlier file at ``path`` is removed after the rename, by a thread of its own
-    (:func:`_set_aside`): renaming over a file makes the file system free the old file's blocks
+    An earlier file at ``path`` is removed after the rename, by a worker thread
+    (:func:`_set_aside`, :func:`_remove_later`): renaming over a file makes the file system free the old file's blocks
     then and there (4-5 ms for a 6-MB result on ext4, 0.1-0.5 ms for a small one), which a second
     name for the old file moves out of the rename. ``path`` always names a whole file, the old
     or the new one."""
@@ -142,7 +142,6 @@ def _remove_quietly(path: str) -> None:
         os.unlink(path)
     except OSError:
         pass
-
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:

@@ -702,8 +702,8 @@ def write_storage(path: str | os.PathLike, table: Table, *, name: str | None = N
     The header is the storage name, ``version=1``, ``nRows``, ``nColumns`` (time included),
     ``inDegrees=no`` and ``endheader``; every number is written as ``repr``'s text, the shortest that
     reads back to the same double (compiled, :mod:`pipeline.opensim.fast_text`, the same bytes; without
-    numba: ``repr``), so read -> write -> read returns identical arrays. The file is written to a temporary file in the same directory
-    and renamed over ``path``.
+    numba: ``repr``), so read -> write -> read returns identical arrays. The file is written to a
+    temporary file in the same directory and renamed over ``path``.
 
     Example
     -------
