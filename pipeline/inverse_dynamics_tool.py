@@ -25,8 +25,11 @@ from pipeline.errors import UnloaderError
 
 
 def model_mass(kmodel) -> float:
-    """Total mass of the model's bodies, kg."""
-    return float(sum(inertia.mass for inertia in kmodel.model.inertias))
+    """Total mass of the model's bodies, kg (Pinocchio's sum over the bodies, in their order: the value
+    of summing ``model.inertias`` in Python, without a Python object per body)."""
+    import pinocchio as pin
+
+    return float(pin.computeTotalMass(kmodel.model))
 
 
 _RUNS = 0  # run_id calls in this process
