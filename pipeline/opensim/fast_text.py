@@ -14,10 +14,18 @@ Two kernels, each exact, each with a plain-Python twin elsewhere that stays the 
   and reports anything else (a word, ``nan``, an empty cell, a short row, a non-ASCII byte)
   as "unusual": the general reader then runs and names the problem with its line and column.
 - :func:`format_block` writes rows of doubles as text, tab-separated, one row per line, each
-  number the shortest-digits text Grisu2 finds (Loitsch 2010, as in RapidJSON), laid out as
-  Python's ``repr`` lays it out (``0.001``, ``12.5``, ``1e-05``, ``1.5e+16``). Grisu2's text
-  always reads back to the same double, in at most 17 digits; it is ``repr``'s own text except
-  in rare cases (about one number in 300 of random doubles) where it has more digits than the shortest.
+  number Python's ``repr`` text, byte for byte: the shortest digits that read back to the same
+  double, the closest of them to it (an even last digit on a tie), found by Giulietti's
+  Schubfach algorithm ("The Schubfach way to render doubles", 2020; Java's ``Double.toString``
+  since JDK 19: three 128-bit products with a table of powers of ten, no loop over digits), laid
+  out as ``repr`` lays them out (``0.001``, ``12.5``, ``1e-05``, ``1.5e+16``). A block with a
+  subnormal number (below 2.2e-308, where Schubfach may give a digit more than the shortest) is
+  written by ``repr`` itself.
+
+The machine-level steps (a 128-bit product, leading and trailing zero counts, unaligned 8-byte
+loads and stores) are numba intrinsics (:func:`_intrinsics`), the digits handled eight at a
+time (SWAR). A block of megabytes is read or written in two halves by two threads where a CPU
+is idle (:func:`threads_for`): the same numbers either way.
 
 Both are compiled on first use (cached on disk by numba) and available only when numba is
 (:func:`available`; ``UNLOADER_NUMBA=0`` turns them off); the callers use them where they pay
@@ -66,48 +74,44 @@ def _eisel_lemire_table() -> tuple[np.ndarray, np.ndarray]:
     return np.array(hi, dtype=np.uint64), np.array(lo, dtype=np.uint64)
 
 
-def _grisu_cached_powers() -> tuple[np.ndarray, np.ndarray]:
-    """Normalised 64-bit significands f and binary exponents e of 10^k, k = -348, -340, ..., 340,
-    rounded to nearest (f * 2^e ~ 10^k, 2^63 <= f < 2^64): Grisu's cached powers."""
-    fs, es = [], []
-    for k in range(-348, 341, 8):
-        if k >= 0:
-            n = 10**k
-            shift = n.bit_length() - 64
-            if shift > 0:
-                f = (n + (1 << (shift - 1))) >> shift
-            else:
-                f = n << -shift
-            e = shift
-        else:
-            d = 10**-k
-            b = 63 + d.bit_length()  # 2^b / d in [2^63, 2^64]
-            f = ((1 << b) + d // 2) // d
-            while f < 1 << 63:
-                b += 1
-                f = ((1 << b) + d // 2) // d
-            e = -b
-        if f >= 1 << 64:
-            f, e = (f + 1) >> 1, e + 1
-        fs.append(f)
-        es.append(e)
-    return np.array(fs, dtype=np.uint64), np.array(es, dtype=np.int64)
+_MIN_K, _MAX_K = -324, 292  # Schubfach's powers of ten 10^-k
+
+
+def _flog2_pow10(q: int) -> int:
+    """floor(log2(10^q)), exact for |q| <= 122740."""
+    return (q * 913124641741) >> 38
+
+
+def _schubfach_table() -> tuple[np.ndarray, np.ndarray]:
+    """The 126-bit g of each 10^-k, k in [-324, 292], as (g >> 63, g mod 2^63): 10^-k = beta * 2^r
+    with 2^125 <= beta < 2^126 and g = floor(beta) + 1 (Giulietti, "The Schubfach way to render doubles")."""
+    g1, g0 = [], []
+    for k in range(_MIN_K, _MAX_K + 1):
+        r = _flog2_pow10(-k) - 125
+        num, den = (10 ** -k, 1) if k <= 0 else (1, 10 ** k)
+        num, den = (num, den << r) if r >= 0 else (num << -r, den)
+        g = num // den + 1
+        g1.append(g >> 63)
+        g0.append(g & ((1 << 63) - 1))
+    return np.array(g1, dtype=np.uint64), np.array(g0, dtype=np.uint64)
 
 
 _P5_HI, _P5_LO = _eisel_lemire_table()
-_CACHED_F, _CACHED_E = _grisu_cached_powers()
+_G1, _G0 = _schubfach_table()
 _EXACT_P10 = np.array([10.0**i for i in range(23)])  # exactly representable powers of ten
 
 _MAX_SLOW = 4096  # numbers the kernel may leave to Python's float (> 19 digits, halfway cases, subnormals)
 
 _U0 = np.uint64(0)
+_E4 = np.uint64(10**4)
 _E8 = np.uint64(10**8)
+_E16 = np.uint64(10**16)
 _E11 = np.uint64(10**11)
 _E18 = np.uint64(10**18)
-_HIGH_NIBBLES = np.uint64(0xF0F0F0F0F0F0F0F0)
-_SIXES = np.uint64(0x0606060606060606)
-_THREES = np.uint64(0x3333333333333333)
 _ZEROS = np.uint64(0x3030303030303030)
+_SEVENTY_SIXES = np.uint64(0x7676767676767676)
+_HIGH_BITS = np.uint64(0x8080808080808080)
+_POW10_U = np.array([10**i for i in range(20)], dtype=np.uint64)
 _MASK_8 = np.uint64(0x000000FF000000FF)
 _MUL_1 = np.uint64(0x000F424000000064)
 _MUL_2 = np.uint64(0x0000271000000001)
@@ -124,60 +128,89 @@ _U3 = np.uint64(3)
 _U53 = np.uint64(53)
 _U63 = np.uint64(63)
 _U10 = np.uint64(10)
+_M63 = np.uint64((1 << 63) - 1)
 
 
 # --------------------------------------------------------------------------- kernels (plain Python, compiled by numba)
 
 
-def _mul128(a, b):
-    """(hi, lo) 64-bit words of the 128-bit product of two uint64."""
-    a_lo = a & _M32
-    a_hi = a >> _U32
-    b_lo = b & _M32
-    b_hi = b >> _U32
-    p0 = a_lo * b_lo
-    p1 = a_lo * b_hi
-    p2 = a_hi * b_lo
-    p3 = a_hi * b_hi
-    mid = (p0 >> _U32) + (p1 & _M32) + (p2 & _M32)
-    hi = p3 + (p1 >> _U32) + (p2 >> _U32) + (mid >> _U32)
-    lo = (mid << _U32) | (p0 & _M32)
-    return hi, lo
+def _intrinsics() -> dict:
+    """The kernels' machine-level helpers (numba intrinsics, built when numba is first needed):
 
+    - ``_mul128(a, b)``: (hi, lo) 64-bit words of the 128-bit product of two uint64 (one ``mul``);
+    - ``_clz(x)``, ``_ctz(x)``: leading, trailing zero bits of a non-zero uint64, as an int (one instruction);
+    - ``_byte(buf, i)``: the byte ``buf[i]`` of a uint8 array as an int, for 0 <= i < len(buf), the
+      caller's check (no negative-index wrap-around nor bounds check per byte);
+    - ``_load8(buf, i)``: the eight bytes ``buf[i:i + 8]`` as a little-endian uint64, i + 8 <= len(buf)
+      (one unaligned load); ``_store8(buf, i, word)`` its store; ``_put(buf, i, byte)`` one byte's store
+      (0 <= i < len(buf), the caller's check: ``out`` holds 26 bytes a number and a newline a row).
+    """
+    from llvmlite import ir
+    from numba.core import types
+    from numba.extending import intrinsic
 
-def _clz(x):
-    """Leading zero bits of a non-zero uint64."""
-    n = 0
-    if x <= np.uint64(0x00000000FFFFFFFF):
-        n += 32
-        x = x << np.uint64(32)
-    if x <= np.uint64(0x0000FFFFFFFFFFFF):
-        n += 16
-        x = x << np.uint64(16)
-    if x <= np.uint64(0x00FFFFFFFFFFFFFF):
-        n += 8
-        x = x << np.uint64(8)
-    if x <= np.uint64(0x0FFFFFFFFFFFFFFF):
-        n += 4
-        x = x << np.uint64(4)
-    if x <= np.uint64(0x3FFFFFFFFFFFFFFF):
-        n += 2
-        x = x << np.uint64(2)
-    if x <= np.uint64(0x7FFFFFFFFFFFFFFF):
-        n += 1
-    return n
+    i64, i128 = ir.IntType(64), ir.IntType(128)
 
+    @intrinsic
+    def _mul128(typingctx, a, b):
+        def codegen(context, builder, signature, args):
+            product = builder.mul(builder.zext(args[0], i128), builder.zext(args[1], i128))
+            hi = builder.trunc(builder.lshr(product, ir.Constant(i128, 64)), i64)
+            return context.make_tuple(builder, signature.return_type, [hi, builder.trunc(product, i64)])
 
-def _load8(b0, b1, b2, b3, b4, b5, b6, b7):
-    """Eight bytes as a little-endian uint64."""
-    return (np.uint64(b0) | (np.uint64(b1) << np.uint64(8)) | (np.uint64(b2) << np.uint64(16))
-            | (np.uint64(b3) << np.uint64(24)) | (np.uint64(b4) << np.uint64(32)) | (np.uint64(b5) << np.uint64(40))
-            | (np.uint64(b6) << np.uint64(48)) | (np.uint64(b7) << np.uint64(56)))
+        return types.UniTuple(types.uint64, 2)(types.uint64, types.uint64), codegen
 
+    @intrinsic
+    def _ctz(typingctx, x):
+        def codegen(context, builder, signature, args):
+            return builder.cttz(args[0], ir.Constant(ir.IntType(1), 0))
 
-def _eight_digits(word):
-    """Are the eight bytes of ``word`` all ASCII digits? (SWAR, as in fast_float.)"""
-    return ((word & _HIGH_NIBBLES) | (((word + _SIXES) & _HIGH_NIBBLES) >> np.uint64(4))) == _THREES
+        return types.intp(types.uint64), codegen
+
+    @intrinsic
+    def _clz(typingctx, x):
+        def codegen(context, builder, signature, args):
+            return builder.ctlz(args[0], ir.Constant(ir.IntType(1), 0))
+
+        return types.intp(types.uint64), codegen
+
+    def _pointer(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        return builder.gep(array.data, [args[1]])
+
+    @intrinsic
+    def _byte(typingctx, buf, i):
+        def codegen(context, builder, signature, args):
+            return builder.zext(builder.load(_pointer(context, builder, signature, args)), i64)
+
+        return types.intp(buf, types.intp), codegen
+
+    @intrinsic
+    def _load8(typingctx, buf, i):
+        def codegen(context, builder, signature, args):
+            pointer = builder.bitcast(_pointer(context, builder, signature, args), i64.as_pointer())
+            return builder.load(pointer, align=1)
+
+        return types.uint64(buf, types.intp), codegen
+
+    @intrinsic
+    def _store8(typingctx, buf, i, word):
+        def codegen(context, builder, signature, args):
+            pointer = builder.bitcast(_pointer(context, builder, signature, args), i64.as_pointer())
+            builder.store(args[2], pointer, align=1)
+            return context.get_dummy_value()
+
+        return types.none(buf, types.intp, types.uint64), codegen
+
+    @intrinsic
+    def _put(typingctx, buf, i, value):
+        def codegen(context, builder, signature, args):
+            builder.store(builder.trunc(args[2], ir.IntType(8)), _pointer(context, builder, signature, args))
+            return context.get_dummy_value()
+
+        return types.none(buf, types.intp, types.intp), codegen
+
+    return {"_mul128": _mul128, "_clz": _clz, "_ctz": _ctz, "_store8": _store8, "_put": _put, "_byte": _byte, "_load8": _load8}
 
 
 def _parse8(word):
@@ -186,6 +219,15 @@ def _parse8(word):
     word = word * _U10 + (word >> np.uint64(8))
     word = (((word & _MASK_8) * _MUL_1) + (((word >> np.uint64(16)) & _MASK_8) * _MUL_2)) >> _U32
     return word & _M32
+
+
+def _digits_in(word):
+    """How many of the eight bytes of ``word`` (little-endian: the first byte lowest) are ASCII digits
+    before the first that is not (SWAR: a byte's flag is exact up to the first non-digit, whose flag
+    is set; carries run only towards later bytes)."""
+    x = word ^ _ZEROS  # a digit's byte becomes 0..9
+    flags = ((x + _SEVENTY_SIXES) | x) & _HIGH_BITS
+    return 8 if flags == _U0 else _ctz(flags) >> 3
 
 
 def _eisel_lemire(man, e10, p5_hi, p5_lo):
@@ -235,64 +277,70 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
         line += 1
         # a blank line (spaces and tabs, then the newline or a carriage return and the newline) is skipped
         p = pos
-        while p < n and (buf[p] == 32 or buf[p] == 9):
+        while p < n and (_byte(buf, p) == 32 or _byte(buf, p) == 9):
             p += 1
-        if p < n and buf[p] == 13 and (p + 1 >= n or buf[p + 1] == 10):
+        if p < n and _byte(buf, p) == 13 and (p + 1 >= n or _byte(buf, p + 1) == 10):
             p += 1
-        if p >= n or buf[p] == 10:
+        if p >= n or _byte(buf, p) == 10:
             pos = p + 1
             continue
         if rows >= capacity:
             return -1, 0, 0
         # the first cell's leading spaces (and tabs, unless tabs separate the cells)
-        while pos < n and (buf[pos] == 32 or (buf[pos] == 9 and sep != 9)):
+        while pos < n and (_byte(buf, pos) == 32 or (_byte(buf, pos) == 9 and sep != 9)):
             pos += 1
         for col in range(n_columns):
             if col > 0:  # the separator, spaces around it
                 if sep == 32:
-                    if pos >= n or not (buf[pos] == 32 or buf[pos] == 9):
+                    if pos >= n or not (_byte(buf, pos) == 32 or _byte(buf, pos) == 9):
                         return -1, 0, 0
-                    while pos < n and (buf[pos] == 32 or buf[pos] == 9):
+                    while pos < n and (_byte(buf, pos) == 32 or _byte(buf, pos) == 9):
                         pos += 1
                 else:
-                    while pos < n and (buf[pos] == 32 or (buf[pos] == 9 and sep != 9)):
+                    while pos < n and (_byte(buf, pos) == 32 or (_byte(buf, pos) == 9 and sep != 9)):
                         pos += 1
-                    if pos >= n or buf[pos] != sep:
+                    if pos >= n or _byte(buf, pos) != sep:
                         return -1, 0, 0
                     pos += 1
-                    while pos < n and (buf[pos] == 32 or (buf[pos] == 9 and sep != 9)):
+                    while pos < n and (_byte(buf, pos) == 32 or (_byte(buf, pos) == 9 and sep != 9)):
                         pos += 1
             start = pos
             negative = False
-            if pos < n and (buf[pos] == 43 or buf[pos] == 45):
-                negative = buf[pos] == 45
+            if pos < n and (_byte(buf, pos) == 43 or _byte(buf, pos) == 45):
+                negative = _byte(buf, pos) == 45
                 pos += 1
             man = _U0  # the digits, while they fit (below 10^19); leading zeros add nothing
             dropped = False  # a digit past what man holds
             scale = 0  # decimal exponent of man's last digit
             begin = pos
-            while pos < n and 48 <= buf[pos] <= 57:  # the integer part (a few digits: one at a time)
+            while pos < n and 48 <= _byte(buf, pos) <= 57:  # the integer part (a few digits: one at a time)
                 if man < _E18:
-                    man = man * _U10 + np.uint64(buf[pos] - 48)
+                    man = man * _U10 + np.uint64(_byte(buf, pos) - 48)
                 else:
                     scale += 1
                     dropped = True
                 pos += 1
             digits = pos - begin
-            if pos < n and buf[pos] == 46:
+            if pos < n and _byte(buf, pos) == 46:
                 pos += 1
                 begin = pos
                 while pos + 8 <= n and man < _E11:  # the fraction: eight digits at a time, then one
-                    word = _load8(buf[pos], buf[pos + 1], buf[pos + 2], buf[pos + 3], buf[pos + 4], buf[pos + 5],
-                                  buf[pos + 6], buf[pos + 7])  # (scalars: no array handed to a helper)
-                    if not _eight_digits(word):
-                        break
-                    man = man * _E8 + _parse8(word)
-                    scale -= 8
-                    pos += 8
-                while pos < n and 48 <= buf[pos] <= 57:
+                    word = _load8(buf, pos)
+                    count = _digits_in(word)
+                    if count == 8:
+                        man = man * _E8 + _parse8(word)
+                        scale -= 8
+                        pos += 8
+                        continue
+                    if count > 0:  # the last few: shifted to the top, '0's below, as eight digits
+                        man = man * _POW10_U[count] + _parse8((word << np.uint64(64 - 8 * count))
+                                                              | (_ZEROS >> np.uint64(8 * count)))
+                        scale -= count
+                        pos += count
+                    break
+                while pos < n and 48 <= _byte(buf, pos) <= 57:
                     if man < _E18:
-                        man = man * _U10 + np.uint64(buf[pos] - 48)
+                        man = man * _U10 + np.uint64(_byte(buf, pos) - 48)
                         scale -= 1
                     else:
                         dropped = True
@@ -301,17 +349,17 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
             if digits == 0:
                 return -1, 0, 0
             exponent = 0
-            if pos < n and (buf[pos] == 101 or buf[pos] == 69):
+            if pos < n and (_byte(buf, pos) == 101 or _byte(buf, pos) == 69):
                 pos += 1
                 exp_negative = False
-                if pos < n and (buf[pos] == 43 or buf[pos] == 45):
-                    exp_negative = buf[pos] == 45
+                if pos < n and (_byte(buf, pos) == 43 or _byte(buf, pos) == 45):
+                    exp_negative = _byte(buf, pos) == 45
                     pos += 1
-                if pos >= n or not (48 <= buf[pos] <= 57):
+                if pos >= n or not (48 <= _byte(buf, pos) <= 57):
                     return -1, 0, 0
-                while pos < n and 48 <= buf[pos] <= 57:
+                while pos < n and 48 <= _byte(buf, pos) <= 57:
                     if exponent < 100000:
-                        exponent = exponent * 10 + (buf[pos] - 48)
+                        exponent = exponent * 10 + (_byte(buf, pos) - 48)
                     pos += 1
                 if exp_negative:
                     exponent = -exponent
@@ -339,11 +387,11 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
                 slow[n_slow, 2] = slot
                 n_slow += 1
         # the end of the row: trailing spaces, tabs and separators, a carriage return, the newline
-        while pos < n and (buf[pos] == 32 or buf[pos] == 9 or buf[pos] == sep):
+        while pos < n and (_byte(buf, pos) == 32 or _byte(buf, pos) == 9 or _byte(buf, pos) == sep):
             pos += 1
-        if pos < n and buf[pos] == 13:
+        if pos < n and _byte(buf, pos) == 13:
             pos += 1
-        if pos < n and buf[pos] != 10:
+        if pos < n and _byte(buf, pos) != 10:
             return -1, 0, 0
         pos += 1
         row_lines[rows] = line
@@ -351,155 +399,102 @@ def _parse(buf, n_columns, sep, out_f, out_u, row_lines, slow, exact_p10, p5_hi,
     return rows, n_slow, line
 
 
-def _pow10_quotient(p1, k):
-    """p1 // 10^k for k in 0..9, each a division by a constant (a multiplication once compiled)."""
-    if k == 0:
-        return p1
-    if k == 1:
-        return p1 // np.uint64(10)
-    if k == 2:
-        return p1 // np.uint64(100)
-    if k == 3:
-        return p1 // np.uint64(1000)
-    if k == 4:
-        return p1 // np.uint64(10000)
-    if k == 5:
-        return p1 // np.uint64(100000)
-    if k == 6:
-        return p1 // np.uint64(1000000)
-    if k == 7:
-        return p1 // np.uint64(10000000)
-    if k == 8:
-        return p1 // np.uint64(100000000)
-    return p1 // np.uint64(1000000000)
+def _round_to_odd(g1, g0, cp):
+    """Schubfach's rop: (g * cp) / 2^127 (g = g1 * 2^63 + g0) rounded to odd, an upper bound of the
+    scaled boundary whose lowest bit says whether the division was exact."""
+    x1, _ = _mul128(g0, cp)
+    y1, y0 = _mul128(g1, cp)
+    z = (y0 >> _U1) + x1
+    return (y1 + (z >> _U63)) | (((z & _M63) + _M63) >> _U63)
 
 
-def _pow10(k):
-    """10^k as uint64, k in 0..19."""
-    r = _U1
-    for _ in range(k):
-        r = r * _U10
-    return r
+def _schubfach(bits, g1_table, g0_table):
+    """(digits, exponent) of the shortest decimal that reads back to the positive normal double of
+    ``bits`` (digits * 10^exponent, the closest of the shortest, an even last digit on a tie: repr's
+    text), by Giulietti's Schubfach; digits = 0 for a subnormal (not handled: the caller's fallback)."""
+    t = bits & _MASK52
+    bq = int((bits >> np.uint64(52)) & np.uint64(0x7FF))
+    if bq == 0:
+        return _U0, 0
+    mq = 1075 - bq
+    c = _HIDDEN | t
+    if 0 < mq < 53:  # an integer below 2^53: its own digits
+        f = c >> np.uint64(mq)
+        if (f << np.uint64(mq)) == c:
+            return f, 0
+    q = -mq
+    out = c & _U1
+    cb = c << np.uint64(2)
+    cbr = cb + np.uint64(2)
+    if c != _HIDDEN:  # regular spacing of the neighbours
+        cbl = cb - np.uint64(2)
+        k = (q * 661971961083) >> 41
+    else:  # a power of two: the neighbour below is twice as close
+        cbl = cb - _U1
+        k = (q * 661971961083 - 274743187321) >> 41
+    h = np.uint64(q + ((-k * 913124641741) >> 38) + 2)
+    g1 = g1_table[k - _MIN_K]
+    g0 = g0_table[k - _MIN_K]
+    vb = _round_to_odd(g1, g0, cb << h)
+    vbl = _round_to_odd(g1, g0, cbl << h)
+    vbr = _round_to_odd(g1, g0, cbr << h)
+    s = vb >> np.uint64(2)
+    if s >= np.uint64(100):  # one digit fewer, if exactly one of its two candidates is inside
+        sp10 = (s // _U10) * _U10
+        tp10 = sp10 + _U10
+        upin = vbl + out <= (sp10 << np.uint64(2))
+        wpin = (tp10 << np.uint64(2)) + out <= vbr
+        if upin != wpin:
+            return (sp10 if upin else tp10), k
+    t1 = s + _U1
+    uin = vbl + out <= (s << np.uint64(2))
+    win = (t1 << np.uint64(2)) + out <= vbr
+    if uin != win:
+        return (s if uin else t1), k
+    twice = (s + t1) << _U1  # both inside: the closer, the even one on a tie
+    if vb < twice or (vb == twice and (s & _U1) == _U0):
+        return s, k
+    return t1, k
 
 
-def _count_digits(p1):
-    """Decimal digits of p1 (< 10^10), at least 1."""
-    n = 1
-    limit = _U10
-    while n < 10 and p1 >= limit:
-        n += 1
-        limit = limit * _U10
-    return n
+def _without_trailing_zeros(d, e):
+    """(d, e) with d's trailing decimal zeros moved into the exponent (d > 0)."""
+    while d % _E8 == _U0:
+        d = d // _E8
+        e += 8
+    if d % _E4 == _U0:
+        d = d // _E4
+        e += 4
+    if d % np.uint64(100) == _U0:
+        d = d // np.uint64(100)
+        e += 2
+    if d % _U10 == _U0:
+        d = d // _U10
+        e += 1
+    return d, e
 
 
-def _grisu_round(value, delta, rest, ten_kappa, wp_w):
-    """Grisu2's last-digit correction of the digits ``value`` (an integer: its last digit lowered)."""
-    while rest < wp_w and delta - rest >= ten_kappa and (rest + ten_kappa < wp_w or wp_w - rest > rest + ten_kappa - wp_w):
-        value -= _U1
-        rest += ten_kappa
-    return value
+def _decimal_length(d, pow10):
+    """Number of decimal digits of d > 0 (at most 19)."""
+    n = ((64 - _clz(d)) * 1233) >> 12  # floor(log10(2^bits)), one below or the count
+    return n + 1 if d >= pow10[n] else n
 
 
-def _digit_gen(w_f, mp_f, mp_e, delta):
-    """Grisu2's digit generation: (the digits as an integer, their count, the K adjustment)."""
-    shift = np.uint64(-mp_e)
-    one_f = _U1 << shift
-    wp_w = mp_f - w_f
-    p1 = mp_f >> shift
-    p2 = mp_f & (one_f - _U1)
-    kappa = _count_digits(p1)
-    div = _pow10(kappa - 1)
-    value = _U0
-    length = 0
-    while kappa > 0:
-        d = _pow10_quotient(p1, kappa - 1)
-        p1 = p1 - d * div
-        if d != _U0 or length > 0:
-            value = value * _U10 + d
-            length += 1
-        kappa -= 1
-        tmp = (p1 << shift) + p2
-        if tmp <= delta:
-            return _grisu_round(value, delta, tmp, div << shift, wp_w), length, kappa
-        div = div // _U10
-    while True:
-        p2 = p2 * _U10
-        delta = delta * _U10
-        d = p2 >> shift
-        if d != _U0 or length > 0:
-            value = value * _U10 + d
-            length += 1
-        p2 = p2 & (one_f - _U1)
-        kappa -= 1
-        if p2 < delta:
-            index = -kappa
-            return _grisu_round(value, delta, p2, one_f, wp_w * (_pow10(index) if index < 20 else _U0)), length, kappa
+def _eight_ascii(x):
+    """The eight decimal digits of ``x`` < 10^8 (leading zeros included) as ASCII bytes packed
+    little-endian in a uint64, the first digit lowest: two four-digit halves, then two-digit
+    pairs, then digits, each split by a multiplication (exact for these ranges)."""
+    merged = (x // _E4) | ((x % _E4) << _U32)
+    high = ((merged * np.uint64(10486)) >> np.uint64(20)) & np.uint64(0x0000007F0000007F)
+    merged = high | ((merged - high * np.uint64(100)) << np.uint64(16))
+    high = ((merged * np.uint64(103)) >> np.uint64(10)) & np.uint64(0x000F000F000F000F)
+    return (high | ((merged - high * _U10) << np.uint64(8))) + _ZEROS
 
 
-def _diy_mul(af, ae, bf, be):
-    a = af >> _U32
-    b = af & _M32
-    c = bf >> _U32
-    d = bf & _M32
-    ac = a * c
-    bc = b * c
-    ad = a * d
-    bd = b * d
-    tmp = (bd >> _U32) + (ad & _M32) + (bc & _M32)
-    tmp += np.uint64(1 << 31)
-    return ac + (ad >> _U32) + (bc >> _U32) + (tmp >> _U32), ae + be + 64
-
-
-def _boundaries(bits):
-    """(f, e, m+ f, m+ e, m- f) of the positive finite double of ``bits``: its significand and exponent,
-    and the boundaries halfway to its neighbours, m+ normalised, m- at m+'s exponent."""
-    biased = int((bits >> np.uint64(52)) & np.uint64(0x7FF))
-    significand = bits & _MASK52
-    if biased != 0:
-        f = significand + _HIDDEN
-        e = biased - 1075
-    else:
-        f = significand
-        e = -1074
-    pl_f = (f << _U1) + _U1
-    pl_e = e - 1
-    s = _clz(pl_f)
-    pl_f = pl_f << np.uint64(s)
-    pl_e -= s
-    if f == _HIDDEN:
-        mi_f = (f << np.uint64(2)) - _U1
-        mi_e = e - 2
-    else:
-        mi_f = (f << _U1) - _U1
-        mi_e = e - 1
-    mi_f = mi_f << np.uint64(mi_e - pl_e)
-    return f, e, pl_f, pl_e, mi_f
-
-
-def _cached_index(pl_e):
-    """Index of the cached power of ten bringing m+'s exponent into [-60, -32]."""
-    dk = (-61 - pl_e) * 0.30102999566398114 + 347
-    k = int(dk)
-    if dk - k > 0.0:
-        k += 1
-    return (k >> 3) + 1
-
-
-def _grisu2(f, e, pl_f, pl_e, mi_f, c_f, c_e, big_k):
-    """Grisu2 (scalars only): (digits as an integer, their count, K), the value = digits * 10^K."""
-    s = _clz(f)
-    w_f, _ = _diy_mul(f << np.uint64(s), e - s, c_f, c_e)
-    wp_f, wp_e = _diy_mul(pl_f, pl_e, c_f, c_e)
-    wm_f, _ = _diy_mul(mi_f, pl_e, c_f, c_e)
-    wm_f += _U1
-    wp_f -= _U1
-    value, length, k_adj = _digit_gen(w_f, wp_f, wp_e, wp_f - wm_f)
-    return value, length, big_k + k_adj
-
-
-def _format(bits, out, cached_f, cached_e):
+def _format(bits, out, g1_table, g0_table, pow10):
     """Rows of doubles (``bits``: their 2-D uint64 view) as tab-separated lines into ``out`` (uint8, at
-    least 26 bytes per number), each laid out as Python's repr; returns the number of bytes written.
+    least 26 bytes per number), each Python's repr text; returns the number of bytes written, or -1
+    at a subnormal number (below 2.2e-308: the caller writes the block with ``repr``).
     (One function body: the helpers it calls take scalars only, no array is handed over per number.)"""
     digits = np.empty(32, dtype=np.uint8)
     pos = 0
@@ -507,81 +502,85 @@ def _format(bits, out, cached_f, cached_e):
     for i in range(n_rows):
         for j in range(n_cols):
             if j > 0:
-                out[pos] = 9
+                _put(out, pos, 9)
                 pos += 1
             b = bits[i, j]
             if b & _SIGN:
-                out[pos] = 45
+                _put(out, pos, 45)
                 pos += 1
                 b = b & ~_SIGN
             if b == _U0:
-                out[pos] = 48
-                out[pos + 1] = 46
-                out[pos + 2] = 48
+                _put(out, pos, 48)
+                _put(out, pos + 1, 46)
+                _put(out, pos + 2, 48)
                 pos += 3
                 continue
-            f, e, pl_f, pl_e, mi_f = _boundaries(b)
-            index = _cached_index(pl_e)
-            value, length, k = _grisu2(f, e, pl_f, pl_e, mi_f, cached_f[index], cached_e[index], 348 - index * 8)
-            for q in range(length - 1, -1, -1):
-                digits[q] = np.uint8(48 + int(value % _U10))
-                value = value // _U10
+            value, k = _schubfach(b, g1_table, g0_table)
+            if value == _U0:
+                return -1
+            value, k = _without_trailing_zeros(value, k)
+            length = _decimal_length(value, pow10)
+            # the (at most 17) digits, right-aligned in 24 bytes: digit q at digits[first + q]
+            _store8(digits, 0, _eight_ascii(value // _E16))
+            _store8(digits, 8, _eight_ascii((value // _E8) % _E8))
+            _store8(digits, 16, _eight_ascii(value % _E8))
+            first = 24 - length
             decpt = length + k  # value = 0.d1d2... * 10^decpt
             x = decpt - 1
             if -4 <= x < 16:
                 if decpt <= 0:
-                    out[pos] = 48
-                    out[pos + 1] = 46
+                    _put(out, pos, 48)
+                    _put(out, pos + 1, 46)
                     pos += 2
                     for _ in range(-decpt):
-                        out[pos] = 48
+                        _put(out, pos, 48)
                         pos += 1
                     for q in range(length):
-                        out[pos] = digits[q]
+                        _put(out, pos, _byte(digits, first + q))
                         pos += 1
                 elif decpt >= length:
                     for q in range(length):
-                        out[pos] = digits[q]
+                        _put(out, pos, _byte(digits, first + q))
                         pos += 1
                     for _ in range(decpt - length):
-                        out[pos] = 48
+                        _put(out, pos, 48)
                         pos += 1
-                    out[pos] = 46
-                    out[pos + 1] = 48
+                    _put(out, pos, 46)
+                    _put(out, pos + 1, 48)
                     pos += 2
                 else:
                     for q in range(decpt):
-                        out[pos] = digits[q]
+                        _put(out, pos, _byte(digits, first + q))
                         pos += 1
-                    out[pos] = 46
+                    _put(out, pos, 46)
                     pos += 1
                     for q in range(decpt, length):
-                        out[pos] = digits[q]
+                        _put(out, pos, _byte(digits, first + q))
                         pos += 1
                 continue
-            out[pos] = digits[0]
+            _put(out, pos, _byte(digits, first))
             pos += 1
             if length > 1:
-                out[pos] = 46
+                _put(out, pos, 46)
                 pos += 1
                 for q in range(1, length):
-                    out[pos] = digits[q]
+                    _put(out, pos, _byte(digits, first + q))
                     pos += 1
-            out[pos] = 101
+            _put(out, pos, 101)
             pos += 1
             if x < 0:
-                out[pos] = 45
+                _put(out, pos, 45)
                 x = -x
             else:
-                out[pos] = 43
+                _put(out, pos, 43)
             pos += 1
             if x >= 100:
-                out[pos] = 48 + x // 100
+                _put(out, pos, 48 + x // 100)
                 pos += 1
-            out[pos] = 48 + (x // 10) % 10
-            out[pos + 1] = 48 + x % 10
+            _put(out, pos, 48 + (x // 10) % 10)
+            _put(out, pos + 1, 48 + x % 10)
             pos += 2
-        out[pos] = 10
+        _put(out, pos, 10)
         pos += 1
     return pos
 
@@ -643,15 +642,79 @@ def _compiled(name: str):
             jit = numba.njit(cache=True, nogil=True)
             inline = numba.njit(cache=True, nogil=True, inline="always")  # no call (nor array hand-over) per number
             g = globals()
-            for helper in ("_pow10_quotient", "_load8", "_eight_digits", "_parse8", "_mul128", "_clz", "_eisel_lemire",
-                           "_pow10", "_count_digits", "_grisu_round", "_digit_gen", "_diy_mul", "_boundaries",
-                           "_cached_index", "_grisu2"):
+            g.update(_intrinsics())
+            for helper in ("_digits_in", "_parse8", "_eisel_lemire", "_round_to_odd", "_schubfach",
+                           "_without_trailing_zeros", "_decimal_length", "_eight_ascii"):
                 if not hasattr(g[helper], "py_func"):
                     g[helper] = inline(g[helper])
 
             _KERNELS["parse"] = jit(_parse)
             _KERNELS["format"] = jit(_format)
     return _KERNELS[name]
+
+
+#: A block from which reading or writing it takes a second thread, where :func:`threads_for` allows one.
+PARALLEL_FROM_BYTES = 4 << 20
+
+#: Threads for every block whatever the rule (tests); None: :func:`threads_for` decides.
+THREADS: int | None = None
+
+def threads_for(n_bytes: int) -> int:
+    """Threads to read or write ``n_bytes`` of numbers: two for a large block (:data:`PARALLEL_FROM_BYTES`,
+    a 10,000-frame trial's 600 Hz GRF file is 30 MB) read in the main thread of a process that is not
+    a pool worker (``unloader id`` on a long trial) when the process may use two CPUs and another is
+    idle (load average below CPUs - 1/2); one otherwise: a batch worker has a core of its own, and on
+    a busy machine a second thread only waits for a core — the rule of
+    :func:`pipeline.dynamics.rnea_threads`. The numbers are the same either way (each row is read alone)."""
+    if THREADS is not None:
+        return THREADS
+    if n_bytes < PARALLEL_FROM_BYTES or threading.current_thread() is not threading.main_thread():
+        return 1
+    import multiprocessing
+    import os
+
+    if multiprocessing.parent_process() is not None:  # a batch (or other pool) worker
+        return 1
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        cpus = os.cpu_count() or 1
+    return 2 if cpus >= 2 and os.getloadavg()[0] <= cpus - 0.5 else 1
+
+
+def _in_two_threads(first, second):
+    """(first(), second()), ``second`` in a second thread (the kernels release the GIL). A thread of
+    its own per call (~0.1 ms, for blocks of megabytes): nothing shared that a fork could leave stale."""
+    result = []
+
+    def run():
+        try:
+            result.append((True, second()))
+        except BaseException as exc:  # handed to the caller
+            result.append((False, exc))
+
+    worker = threading.Thread(target=run, name="unloader-text")
+    worker.start()
+    try:
+        done = first()
+    finally:
+        worker.join()
+    ok, value = result[0]
+    if not ok:
+        raise value
+    return done, value
+
+
+def _parse_part(buf, n_columns: int, sep: int):
+    """The kernel on one block (or part of one, cut after a newline): (rows, slow count, lines, values,
+    capacity, row lines, slow numbers); rows = -1 when the block is unusual."""
+    capacity = buf.size // (2 * n_columns) + 2  # a row takes at least one digit and one separator per cell
+    out = np.empty(capacity * n_columns)
+    row_lines = np.empty(capacity, dtype=np.int64)
+    slow = np.empty((min(capacity * n_columns, _MAX_SLOW), 3), dtype=np.int64)
+    rows, n_slow, lines = _compiled("parse")(buf, n_columns, sep, out, out.view(np.uint64), row_lines, slow,
+                                             _EXACT_P10, _P5_HI, _P5_LO)
+    return rows, n_slow, lines, out, capacity, row_lines, slow
 
 
 def parse_block(body, n_columns: int, separator: str | None, offset: int = 0):
@@ -672,34 +735,64 @@ def parse_block(body, n_columns: int, separator: str | None, offset: int = 0):
     """
     buf = np.frombuffer(body, dtype=np.uint8, offset=offset)
     sep = {"\t": 9, ",": 44}.get(separator, 32)
-    capacity = buf.size // (2 * n_columns) + 2  # a row takes at least one digit and one separator per cell
-    out = np.empty(capacity * n_columns)
-    row_lines = np.empty(capacity, dtype=np.int64)
-    slow = np.empty((min(capacity * n_columns, _MAX_SLOW), 3), dtype=np.int64)
-    rows, n_slow, _ = _compiled("parse")(buf, n_columns, sep, out, out.view(np.uint64), row_lines, slow,
-                                         _EXACT_P10, _P5_HI, _P5_LO)
-    if rows < 0:
+    cut = -1
+    if threads_for(buf.size) > 1:  # two halves, the second from the line after the middle
+        cut = body.find(b"\n", offset + buf.size // 2) + 1 - offset
+    if 0 < cut < buf.size:
+        parts = _in_two_threads(lambda: _parse_part(buf[:cut], n_columns, sep),
+                                lambda: _parse_part(buf[cut:], n_columns, sep))
+        starts = (offset, offset + cut)
+    else:
+        parts, starts = (_parse_part(buf, n_columns, sep),), (offset,)
+    if any(part[0] < 0 for part in parts):
         return None
-    for begin, end, slot in slow[:n_slow].tolist():
-        out[slot] = float(body[offset + begin: offset + end])
-    time = out[:rows]
-    data = out[capacity: capacity + rows * (n_columns - 1)].reshape(rows, n_columns - 1)
-    if n_slow and not (np.isfinite(time).all() and np.isfinite(data).all()):
-        return None
-    return time, data, row_lines[:rows]
+    times, datas, lines, line_offset = [], [], [], 0
+    for (rows, n_slow, n_lines, out, capacity, row_lines, slow), start in zip(parts, starts):
+        for begin, end, slot in slow[:n_slow].tolist():
+            out[slot] = float(body[start + begin: start + end])
+        time = out[:rows]
+        data = out[capacity: capacity + rows * (n_columns - 1)].reshape(rows, n_columns - 1)
+        if n_slow and not (np.isfinite(time).all() and np.isfinite(data).all()):
+            return None
+        times.append(time)
+        datas.append(data)
+        lines.append(row_lines[:rows] + line_offset if line_offset else row_lines[:rows])
+        line_offset += n_lines
+    if len(parts) == 1:
+        return times[0], datas[0], lines[0]
+    return np.concatenate(times), np.concatenate(datas), np.concatenate(lines)
 
 
 def format_block(values: np.ndarray) -> bytes:
-    """Rows of finite doubles as text: tab-separated numbers, ``\\n`` after each row.
+    """Rows of finite doubles as text: tab-separated numbers, ``\\n`` after each row, each number
+    Python's ``repr`` text (the shortest that reads back to the same double).
 
     Example
     -------
     >>> format_block(np.array([[0.0, 0.1, -2.5e-7], [1e16, 12.0, 123456.789]])).decode()
     '0.0\\t0.1\\t-2.5e-07\\n1e+16\\t12.0\\t123456.789\\n'
     """
+    return b"".join(format_parts(values))
+
+
+def format_parts(values: np.ndarray) -> list:
+    """:func:`format_block`'s text in consecutive pieces (bytes-like: a file takes them as they are,
+    without joining megabytes first)."""
     values = np.ascontiguousarray(values, dtype=float)
     if values.ndim != 2:
         raise ValueError("format_block needs a 2-D array")
+    if threads_for(values.size * 18) > 1 and len(values) > 1:  # ~18 bytes a number; two halves of the rows
+        half = len(values) // 2
+        return list(_in_two_threads(lambda: _format_rows(values[:half]), lambda: _format_rows(values[half:])))
+    return [_format_rows(values)]
+
+
+def _format_rows(values: np.ndarray):
+    """The text of C-contiguous rows of doubles: the kernel's (a uint8 array), or ``repr``'s (bytes)
+    for rows holding a subnormal number, which the kernel leaves to Python."""
     out = np.empty(values.size * 26 + values.shape[0] + 1, dtype=np.uint8)
-    size = _compiled("format")(values.view(np.uint64), out, _CACHED_F, _CACHED_E)
-    return out[:size].tobytes()
+    size = _compiled("format")(values.view(np.uint64), out, _G1, _G0, _POW10_U)
+    if size < 0:
+        row = "\t".join(["%r"] * values.shape[1])
+        return ("\n".join([row] * len(values)) % tuple(values.ravel().tolist()) + "\n").encode("ascii")
+    return out[:size]

@@ -2,9 +2,8 @@
 
 Reading: every value the correctly rounded double of its text (what ``float`` gives), in every
 number format a storage file may hold; a block the kernel does not take leaves the general reader
-to name the problem, with the same message as without the kernel. Writing: every number reads
-back to the same double, in at most 17 digits, and the text is ``repr``'s but for rare numbers
-given with more digits than the shortest.
+to name the problem, with the same message as without the kernel. Writing: every number's text is
+``repr``'s, byte for byte (so it reads back to the same double).
 """
 
 from __future__ import annotations
@@ -22,10 +21,12 @@ from pipeline.paths import data_dir
 pytestmark = pytest.mark.skipif(not fast_text.available(), reason="numba not installed")
 
 
-@pytest.fixture(autouse=True)
-def compiled_whatever_the_size(monkeypatch):
-    """The kernels for every block here (a process's default: only where numba's set-up pays, fast_text.wanted)."""
+@pytest.fixture(autouse=True, params=[1, 2], ids=["1 thread", "2 threads"])
+def compiled_whatever_the_size(monkeypatch, request):
+    """The kernels for every block here (a process's default: only where numba's set-up pays, fast_text.wanted),
+    on one thread and on two (each block cut in two halves, as a large block is on an idle machine)."""
     monkeypatch.setattr(fast_text, "_WARM", True)
+    monkeypatch.setattr(fast_text, "THREADS", request.param)
 
 SHIPPED_STORAGE = sorted(p for p in data_dir("datasets").rglob("*") if p.suffix in (".mot", ".sto"))
 
@@ -160,14 +161,25 @@ def test_written_numbers_read_back_to_the_same_doubles():
     cells = [c for line in lines[:-1] for c in line.split("\t")]
     back = np.array([float(c) for c in cells])
     assert np.array_equal(back.view(np.int64), x.ravel().view(np.int64))
-    same = sum(c == repr(float(v)) for c, v in zip(cells, x.ravel()))
-    assert same >= 0.995 * len(cells)  # Grisu2: repr's shortest text but for rare longer ones
-    digits = [len(c.lstrip("-").split("e")[0].replace(".", "").lstrip("0")) for c in cells]
-    assert max(digits) <= 17  # never more digits than a double needs
+    assert cells == [repr(float(v)) for v in x.ravel()]  # repr's text (shortest, closest), byte for byte
+
+
+def test_powers_of_two_integers_and_subnormals_are_written_as_repr():
+    """The boundary cases of the shortest-digits search: powers of two (a neighbour twice as close on one
+    side), integers below and above 2^53, the smallest normal numbers; a block with a subnormal number
+    is written by repr itself (the kernel leaves it)."""
+    x = np.concatenate([2.0 ** np.arange(-1022, 1024), -(2.0 ** np.arange(-1022, 1024, 7)),
+                        np.arange(1, 3000) * 1e15, 2.0 ** 53 + np.arange(-4, 5) * 2, 2.0 ** 63 + np.arange(5) * 2**11,
+                        [2.2250738585072014e-308, np.nextafter(2.2250738585072014e-308, 1.0)]])
+    x = x[: len(x) // 4 * 4].reshape(-1, 4)
+    assert isinstance(fast_text._format_rows(x), np.ndarray)  # the kernel's text, not repr's fallback
+    assert fast_text.format_block(x).decode().split() == [repr(float(v)) for v in x.ravel()]
+    tiny = np.array([[5e-324, 1.0], [8e-323, -1e-310]])
+    assert fast_text.format_block(tiny) == b"5e-324\t1.0\n8e-323\t-1e-310\n"
 
 
 def test_write_storage_text_is_repr_for_gait_numbers(tmp_path, monkeypatch):
-    """A table of numbers of every size: the compiled writer's lines are the repr writer's but for a few."""
+    """A table of numbers of every size: the compiled writer's file is the repr writer's, byte for byte."""
     rng = np.random.default_rng(9)
     time = np.arange(500) / 60.0
     data = rng.normal(size=(500, 23)) * np.array([10.0 ** k for k in range(-3, 20)])[::-1][:23] * 1e-12
@@ -176,12 +188,7 @@ def test_write_storage_text_is_repr_for_gait_numbers(tmp_path, monkeypatch):
     fast = write_columns(tmp_path / "fast.sto", time, [f"c{j}" for j in range(23)], data, name="t").read_bytes()
     monkeypatch.setenv("UNLOADER_NUMBA", "0")
     slow = write_columns(tmp_path / "slow.sto", time, [f"c{j}" for j in range(23)], data, name="t").read_bytes()
-    fast_lines, slow_lines = fast.split(b"\n"), slow.split(b"\n")
-    assert fast_lines[:7] == slow_lines[:7] and len(fast_lines) == len(slow_lines)
-    fast_cells = b"\t".join(fast_lines[7:]).split(b"\t")
-    slow_cells = b"\t".join(slow_lines[7:]).split(b"\t")
-    assert len(fast_cells) == len(slow_cells) == 500 * 24 + 1
-    assert sum(a != b for a, b in zip(fast_cells, slow_cells)) <= 0.005 * len(fast_cells)
+    assert fast == slow and len(slow.split(b"\n")) == 7 + 500 + 1
     back = read_storage(tmp_path / "fast.sto", rotational=())
     assert np.array_equal(back.data.view(np.int64), data.view(np.int64)) and np.array_equal(back.time, time)
 
@@ -227,3 +234,54 @@ def test_a_byte_order_mark_crlf_and_a_non_ascii_head_read_as_without_the_kernel(
     slow = _general(path, monkeypatch, rotational=())
     assert fast.header == slow.header and fast.columns == slow.columns == ["fx", "fy"]
     assert np.array_equal(fast.data, slow.data) and np.array_equal(fast.row_lines, slow.row_lines)
+
+
+def test_two_halves_read_as_one_block(monkeypatch):
+    """A block cut after the newline past its middle: blank lines, CRLF, Python's numbers (> 19 digits) and
+    rows on either side of the cut, the same values and line numbers as read whole; a bad cell in the
+    second half makes the whole block unusual."""
+    rng = np.random.default_rng(11)
+    rows = []
+    for i in range(400):
+        cells = [repr(float(v)) for v in rng.normal(size=4) * 10.0 ** rng.integers(-30, 30, size=4)]
+        if i % 37 == 0:
+            cells[1] = "0.1000000000000000055511151231257827021181583404541015625"  # > 19 digits: Python's
+        rows.append("\t".join(cells) + ("\r\n" if i % 5 == 0 else "\n") + ("\n \t\n" if i % 11 == 0 else ""))
+    text = "".join(rows).encode()
+    results = {}
+    for threads in (1, 2):
+        monkeypatch.setattr(fast_text, "THREADS", threads)
+        results[threads] = fast_text.parse_block(b"head\n" + text, 4, "\t", offset=5)
+    (t1, d1, l1), (t2, d2, l2) = results[1], results[2]
+    assert np.array_equal(t1.view(np.int64), t2.view(np.int64)) and np.array_equal(d1.view(np.int64), d2.view(np.int64))
+    assert np.array_equal(l1, l2) and len(t2) == 400 and d2.flags.c_contiguous
+    expected = np.array([float(c) for c in text.split()]).reshape(-1, 4)
+    assert np.array_equal(np.column_stack([t2, d2]).view(np.int64), expected.view(np.int64))
+    lines = text.decode().split("\n")
+    assert [lines[k - 1].split("\t")[0] for k in l2[[0, 199, 200, 399]]] == [repr(float(t2[k])) for k in (0, 199, 200, 399)]
+    bad = text[: len(text) * 3 // 4] + b"x" + text[len(text) * 3 // 4:]
+    assert fast_text.parse_block(bad, 4, "\t") is None
+
+
+def test_two_threads_write_the_text_of_one(monkeypatch):
+    x = _doubles(np.random.default_rng(13), 3000)
+    x = x[: len(x) // 5 * 5].reshape(-1, 5)
+    texts = {}
+    for threads in (1, 2):
+        monkeypatch.setattr(fast_text, "THREADS", threads)
+        texts[threads] = fast_text.format_block(x)
+    assert texts[1] == texts[2]
+
+
+def test_a_second_thread_only_for_a_large_block_in_the_main_thread(monkeypatch):
+    import threading
+
+    monkeypatch.setattr(fast_text, "THREADS", None)
+    assert fast_text.threads_for(fast_text.PARALLEL_FROM_BYTES - 1) == 1
+    seen = []
+    worker = threading.Thread(target=lambda: seen.append(fast_text.threads_for(10 * fast_text.PARALLEL_FROM_BYTES)))
+    worker.start()
+    worker.join()
+    assert seen == [1]
+    monkeypatch.setattr("os.getloadavg", lambda: (5.0, 5.0, 5.0))  # a busy machine: no core to spare
+    assert fast_text.threads_for(10 * fast_text.PARALLEL_FROM_BYTES) == 1
