@@ -16,7 +16,6 @@ inside the output directory and moved into place whole (:func:`publish_set`).
 
 from __future__ import annotations
 
-import itertools
 import os
 import re
 import shutil
@@ -87,61 +86,11 @@ def check_replaceable(path: str | Path) -> None:
 
 
 def publish(temporary: str | Path, path: str | Path) -> Path:
-    """Give ``temporary`` ordinary permissions and rename it to ``path`` atomically.
-
-    An earlier file at ``path`` is removed after the rename, by a worker thread
-    (:func:`_set_aside`, :func:`_remove_later`): renaming over a file makes the file system free the old file's blocks
-    then and there (4-5 ms for a 6-MB result on ext4, 0.1-0.5 ms for a small one), which a second
-    name for the old file moves out of the rename. ``path`` always names a whole file, the old
-    or the new one."""
+    """Give ``temporary`` ordinary permissions and rename it to ``path`` atomically."""
     check_replaceable(path)
     os.chmod(temporary, 0o666 & ~_umask())
-    aside = _set_aside(path)
-    try:
-        os.replace(temporary, path)
-    finally:
-        if aside is not None:
-            _remove_later(aside)
+    os.replace(temporary, path)
     return Path(path)
-
-
-_ASIDE_NUMBERS = itertools.count(1)
-
-
-def _set_aside(path: str | Path) -> str | None:
-    """A second name (a hard link in the temporary directory, where the same file system) for the
-    regular file at ``path``, so that replacing ``path`` does not free its blocks; None when there is
-    no such file or it cannot be linked there (another file system, no hard links, not allowed)."""
-    try:
-        if not stat.S_ISREG(os.lstat(path).st_mode):
-            return None
-        aside = os.path.join(tempfile.gettempdir(), f".unloader-replaced-{os.getpid()}-{next(_ASIDE_NUMBERS)}")
-        os.link(path, aside, follow_symlinks=False)
-        return aside
-    except OSError:
-        return None
-
-
-_REMOVER: dict = {"pid": None, "executor": None}
-
-
-def _remove_later(aside: str) -> None:
-    """Remove the name ``aside`` (the replaced file's last) in a worker thread of this process's own
-    (made anew in a forked child); the interpreter waits for its queue at exit, as for any
-    ``ThreadPoolExecutor``, so a finished process leaves no replaced file behind."""
-    if _REMOVER["pid"] != os.getpid():
-        from concurrent.futures import ThreadPoolExecutor
-
-        _REMOVER["executor"] = ThreadPoolExecutor(1, thread_name_prefix="unloader-remove-replaced")
-        _REMOVER["pid"] = os.getpid()
-    _REMOVER["executor"].submit(_remove_quietly, aside)
-
-
-def _remove_quietly(path: str) -> None:
-    try:
-        os.unlink(path)
-    except OSError:
-        pass
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
