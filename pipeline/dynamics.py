@@ -40,6 +40,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dpttrf, dpttrs
 
+from pipeline import banded
 from pipeline.errors import UnloaderError
 from pipeline.filtering import FilterConfig, Kinematics, process_coordinates
 from pipeline.params import param, quantity
@@ -178,38 +179,49 @@ def natural_cubic_rows(time: np.ndarray, rows: np.ndarray, at: np.ndarray) -> np
     n = len(time)
     if n == 1:
         return np.repeat(rows[:, :1], len(at), axis=1)
-    index = np.searchsorted(time, at)
-    on_knot = np.minimum(index, n - 1)
-    if np.array_equal(time[on_knot], at):  # every point is a knot: s(t_k) = y_k exactly
-        return rows[:, on_knot]
+    if _on_knots(time, at):  # every point is a knot: s(t_k) = y_k exactly
+        return rows[:, np.searchsorted(time, at)]
     if n < 4:
         return np.stack([np.interp(at, time, row) for row in rows])
     h = np.diff(time)
     slope = np.diff(rows, axis=1)
     slope /= h
     rhs = np.diff(slope, axis=1)  # m / 6 solves the system with Δslope: the factor 6 goes to the weights below
-    # the interior second derivatives solve h₋ m₋ + 2 (h₋ + h₊) m + h₊ m₊ = 6 Δslope; natural ends: m = 0
-    diag, off, info = dpttrf(2.0 * (h[:-1] + h[1:]), h[1:-1])
-    if info != 0:
-        raise UnloaderError(f"GRF spline: the system is not positive definite (LAPACK dpttrf info={info}): "
-                            "are the GRF time stamps strictly increasing?")
+    diag, off = _spline_factor(h)
     solution, info = dpttrs(diag, off, rhs.T, overwrite_b=1)
     if info != 0:  # pragma: no cover - only for an illegal argument
         raise UnloaderError(f"GRF spline: LAPACK dpttrs info={info}")
     inner = solution.T  # m / 6 at samples 1 … n − 2 (m = 0 at both ends)
-    # s = y_k L/h + y_k+1 R/h + m_k (L³/h − h L)/6 + m_k+1 (R³/h − h R)/6, L = t_k+1 − x, R = x − t_k:
-    # per-point weights (the natural ends' m = 0 folded in), then four products over the series
+    k, (w0, w1, w2, w3), (i2, i3) = _spline_weights(time, h, at)
+    out = rows[:, k] * w0
+    out += rows[:, k + 1] * w1
+    out += inner[:, i2] * w2
+    out += inner[:, i3] * w3
+    return out
+
+
+def _spline_factor(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """L D Lᵀ (LAPACK ``dpttrf``) of the natural cubic spline's system h₋ m₋ + 2 (h₋ + h₊) m + h₊ m₊
+    for the inner knots, ``h`` (M − 1,) the knot steps: (d (M − 2,), e (M − 3,))."""
+    diag, off, info = dpttrf(2.0 * (h[:-1] + h[1:]), h[1:-1])
+    if info != 0:
+        raise UnloaderError(f"GRF spline: the system is not positive definite (LAPACK dpttrf info={info}): "
+                            "are the GRF time stamps strictly increasing?")
+    return diag, off
+
+
+def _spline_weights(time: np.ndarray, h: np.ndarray, at: np.ndarray):
+    """Interval k (P,) of each point of ``at``, the weights of y_k, y_k+1, m_k/6, m_k+1/6 and the indices
+    of m_k, m_k+1 among the inner knots' m (the natural ends' m = 0 folded in as zero weights):
+    s = y_k L/h + y_k+1 R/h + m_k (L³/h − h L)/6 + m_k+1 (R³/h − h R)/6, L = t_k+1 − x, R = x − t_k."""
+    n = len(time)
     k = np.clip(np.searchsorted(time, at, side="right") - 1, 0, n - 2)
     hk = h[k]
     left = time[k + 1] - at
     right = at - time[k]
     w_mk = np.where(k > 0, (left**3 / hk - hk * left), 0.0)
     w_mk1 = np.where(k + 1 < n - 1, (right**3 / hk - hk * right), 0.0)
-    out = rows[:, k] * (left / hk)
-    out += rows[:, k + 1] * (right / hk)
-    out += inner[:, np.maximum(k - 1, 0)] * w_mk
-    out += inner[:, np.minimum(k, n - 3)] * w_mk1
-    return out
+    return k, (left / hk, right / hk, w_mk, w_mk1), (np.maximum(k - 1, 0), np.minimum(k, n - 3))
 
 
 GRF_MARGIN = 40  # GRF samples kept beyond the window, and beyond each block, at each end (see natural_cubic_window)
@@ -235,11 +247,17 @@ def natural_cubic_window(time: np.ndarray, series: list[np.ndarray], at: np.ndar
         return out
     inner_edges = np.arange(int(idx[0]) + GRF_BLOCK, int(idx[-1]) + 1, GRF_BLOCK)  # sample indices where a block ends
     bounds = np.unique(np.concatenate([[0], np.searchsorted(idx, inner_edges), [len(at)]]))
+    blocks = []
     for a0, a1 in zip(bounds[:-1], bounds[1:]):
-        if a0 == a1:
-            continue
-        i0 = max(int(idx[a0]) - GRF_MARGIN, 0)
-        i1 = min(int(idx[a1 - 1]) + GRF_MARGIN, len(time))
+        if a0 < a1:
+            blocks.append((a0, a1, max(int(idx[a0]) - GRF_MARGIN, 0), min(int(idx[a1 - 1]) + GRF_MARGIN, len(time))))
+    if len(time) >= 4 and banded.wanted(len(at)) and not _on_knots(time, at):
+        info = banded.natural_cubic_blocks(time, series, at, np.array(blocks), out)
+        if info != 0:
+            raise UnloaderError(f"GRF spline: the system is not positive definite (dpttrf info={info}): "
+                                "are the GRF time stamps strictly increasing?")
+        return out
+    for a0, a1, i0, i1 in blocks:
         rows = np.empty((width, i1 - i0))
         c = 0
         for x in series:
@@ -247,6 +265,11 @@ def natural_cubic_window(time: np.ndarray, series: list[np.ndarray], at: np.ndar
             c += x.shape[1]
         out[a0:a1] = natural_cubic_rows(time[i0:i1], rows, at[a0:a1]).T
     return out
+
+
+def _on_knots(time: np.ndarray, at: np.ndarray) -> bool:
+    """Whether every point of ``at`` is a knot of ``time`` (the spline's values there: the samples)."""
+    return np.array_equal(time[np.minimum(np.searchsorted(time, at), len(time) - 1)], at)
 
 
 def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline import banded
 from pipeline.errors import UnloaderError
 from pipeline.params import param
 
@@ -169,11 +170,48 @@ def quintic_spline(time: np.ndarray, values: np.ndarray, check_finite: bool = Tr
     >>> round(float(quintic_spline(t, t**2)(0.55)), 12)
     0.3025
     """
+    if np.ndim(values) == 2 and banded.wanted(len(time)):
+        return _quintic_compiled(np.asarray(time, dtype=float), np.asarray(values, dtype=float))
     zero = np.zeros(np.shape(values)[1:])
     natural = [(3, zero), (4, zero)]
     from scipy.interpolate import make_interp_spline  # lazy: scipy.interpolate costs start-up
 
     return make_interp_spline(time, values, k=5, bc_type=(natural, natural), axis=0, check_finite=check_finite)
+
+
+QUINTIC = 5
+
+
+def _quintic_compiled(time: np.ndarray, values: np.ndarray):
+    """:func:`quintic_spline` of the columns of ``values`` (n, C), its collocation system solved by the
+    compiled multi-column ``dgbtrs`` (:func:`pipeline.banded.banded_lu_solve`), equal to scipy's
+    ``make_interp_spline`` to rounding.
+
+    The same system as make_interp_spline's: knots ``x0`` ×5, the samples, ``x_n−1`` ×5; rows
+    the 3rd and 4th derivatives at x0 (= 0), one row per sample (the B-spline values there,
+    de Boor's recurrence), the 3rd and 4th derivatives at x_n−1; LU with partial pivoting of
+    the band (LAPACK ``dgbtrf``), every column solved at once."""
+    from scipy.interpolate import BSpline  # lazy, as quintic_spline
+    from scipy.linalg.lapack import dgbtrf
+
+    k, n = QUINTIC, len(time)
+    knots = np.concatenate([np.full(k, time[0]), time, np.full(k, time[-1])])
+    nt = n + k - 1  # coefficients: n samples + 2 conditions at each end
+    band = np.zeros((3 * k + 1, nt), order="F")  # dgbtrf's layout: kl = ku = k, A[r, c] at row 2k + r − c
+    banded.collocation_rows(time, knots, k, band, 2)  # rows 2 … n + 1: the k + 1 B-splines at each sample
+    eye = np.eye(k + 1)
+    for at, first, edge in ((time[0], 0, knots[: 2 * k + 2]), (time[-1], nt - k - 1, knots[-2 * k - 2 :])):
+        row = 0 if first == 0 else nt - 2
+        basis = BSpline.construct_fast(edge, eye, k)
+        for order in (3, 4):  # the natural ends: q‴ = q⁗ = 0
+            band[2 * k + row - np.arange(first, first + k + 1), np.arange(first, first + k + 1)] = basis(at, order)
+            row += 1
+    lu, piv, info = dgbtrf(band, k, k, overwrite_ab=1)
+    if info != 0:  # pragma: no cover - the collocation matrix of distinct, increasing samples is regular
+        raise UnloaderError(f"quintic spline: the collocation matrix is singular (LAPACK dgbtrf info={info})")
+    rhs = np.zeros((nt, values.shape[1]))
+    rhs[2 : n + 2] = values
+    return BSpline.construct_fast(knots, banded.banded_lu_solve(lu, piv, k, k, rhs), k, axis=0)
 
 
 def opensim_grid(t0: float, t1: float, dt: float) -> np.ndarray:
@@ -317,6 +355,9 @@ def lowpass_iir(values: np.ndarray, dt: float, cutoff_hz: float) -> np.ndarray:
     True
     """
     b, a = butterworth3_coefficients(dt, cutoff_hz)
+    values = np.asarray(values, dtype=float)
+    if values.ndim == 2 and len(a) == 4 and banded.wanted(len(values)):  # compiled, every column of a row at once
+        return banded.iir_pass(b, a, banded.iir_pass(b, a, values), reverse=True)
     forward = _one_pass(b, a, values)
     return _one_pass(b, a, forward[::-1])[::-1]
 

@@ -1,0 +1,279 @@
+"""Banded linear solves of many series at once, compiled (numba): the GRF's natural cubic spline,
+the coordinates' quintic spline and the Butterworth pass of the dynamics stage.
+
+LAPACK's solvers for several right-hand sides (``dpttrs``, ``dgbtrs``, ``dtbtrs``) sweep one
+series after the other: each step waits for the previous one (a multiply and a subtraction,
+~6 ns a sample), and ``dgbtrs`` adds a BLAS call per row. The kernels here sweep every series
+of a row together, C-contiguous time-major (M, C) arrays: independent operations, no copy to
+LAPACK's column-major layout. They do the floating-point operations of the LAPACK routine
+they replace in the same order, except that the spline's sweeps multiply by reciprocals shared by
+every column where LAPACK divides: equal to the LAPACK paths to rounding
+(``tests/dynamics/test_banded.py`` compares them). Measured on a 10,000-frame
+trial (2-core machine): the GRF spline 20 → 5 ms, each quintic fit 8 → 2 ms.
+
+``numba`` is optional (``UNLOADER_NUMBA=0`` turns it off, :func:`pipeline.control.compiled.available`);
+the LAPACK paths stay the reference. :func:`wanted` says when the kernels pay: numba's set-up
+is ~0.3 s once per process, the kernels then load from its disk cache in a few ms.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+
+import numpy as np
+
+#: Frames from which a trial's splines and filter take the kernels even in a process where numba
+#: is not set up yet: a trial this long has force-plate files the compiled reader already reads
+#: (``pipeline.opensim.fast_text.COMPILED_FROM_BYTES``: numba set up), the kernels then cost a
+#: few ms to load against ~4 µs/frame saved. Shorter trials take them once numba is set up anyway
+#: (a batch worker's control kernels, the compiled reader).
+COMPILED_FROM_FRAMES = 2000
+
+_KERNELS: dict = {}
+_LOCK = threading.Lock()
+
+
+def available() -> bool:
+    """True when numba is installed and not turned off (``UNLOADER_NUMBA=0``)."""
+    from pipeline.control.compiled import available as numba_available  # numpy only: no numba imported
+
+    return numba_available()
+
+
+def wanted(frames: int) -> bool:
+    """Whether ``frames`` frames take the compiled kernels: numba :func:`available` and the kernels
+    loaded already, numba set up in this process (another stage's kernels), or at least
+    :data:`COMPILED_FROM_FRAMES` frames."""
+    pays = bool(_KERNELS) or frames >= COMPILED_FROM_FRAMES or ("numba" in sys.modules and _numba_ready())
+    return pays and available()
+
+
+def _numba_ready() -> bool:
+    from pipeline.opensim.fast_text import _numba_ready as ready
+
+    return ready()
+
+
+def _compiled(name: str):
+    kernel = _KERNELS.get(name)
+    if kernel is None:
+        with _LOCK:
+            if not _KERNELS:
+                import numba
+
+                jit = numba.njit(cache=True, nogil=True, error_model="numpy")  # IEEE division: no check per division
+                _KERNELS.update(cubic=jit(_cubic_kernel), iir=jit(_iir_kernel), gb=jit(_gb_solve_kernel),
+                                coloc=jit(_collocation_kernel))
+        kernel = _KERNELS[name]
+    return kernel
+
+
+# --------------------------------------------------------------------------- kernels (plain Python, compiled by numba)
+
+
+def _cubic_kernel(t, ys, at, blocks, out):
+    """Natural cubic splines of every column of the series ``ys`` (a tuple of (M, c) arrays at knots
+    t (M,)) at the sorted points ``at`` (P,), into out (P, Σc), block by block: block
+    (a0, a1, i0, i1) evaluates points a0:a1 with the spline through samples i0:i1 alone.
+
+    Per block: LAPACK ``dpttrf``'s L D Lᵀ of the system h₋ m₋ + 2 (h₋ + h₊) m + h₊ m₊ = Δslope of
+    the inner knots, ``dptts2``'s sweeps (forward B_i −= B_i−1 e_i−1, backward
+    B_i = B_i / d_i − B_i+1 e_i, every column of a row together; slopes and the backward sweep
+    multiply by the reciprocals 1/h, 1/d shared by every column), then natural_cubic_rows'
+    weights s = y_k L/h + y_k+1 R/h + m_k (L³/h − h L)/6 + m_k+1 (R³/h − h R)/6.
+    Returns 0, or the 1-based index of the first non-positive pivot (dpttrf's info)."""
+    width = out.shape[1]
+    for block in range(blocks.shape[0]):
+        a0, a1, i0, i1 = blocks[block, 0], blocks[block, 1], blocks[block, 2], blocks[block, 3]
+        m = i1 - i0
+        n = m - 2
+        h = np.empty(m - 1)
+        rh = np.empty(m - 1)
+        for i in range(m - 1):
+            h[i] = t[i0 + i + 1] - t[i0 + i]
+            rh[i] = 1.0 / h[i]
+        d = np.empty(n)
+        e = np.empty(n)
+        d[0] = 2.0 * (h[0] + h[1])
+        for i in range(n - 1):  # dpttrf
+            if d[i] <= 0.0:
+                return i + 1
+            ei = h[i + 1]
+            e[i] = ei / d[i]
+            d[i + 1] = 2.0 * (h[i + 1] + h[i + 2]) - e[i] * ei
+        if d[n - 1] <= 0.0:
+            return n
+        b = np.empty((n, width))
+        slope = np.empty(width)
+        col = 0
+        for s in range(len(ys)):
+            y = ys[s]
+            for j in range(y.shape[1]):
+                slope[col] = (y[i0 + 1, j] - y[i0, j]) * rh[0]
+                col += 1
+        for i in range(n):
+            r1 = rh[i + 1]
+            ei = e[i - 1] if i > 0 else 0.0
+            col = 0
+            for s in range(len(ys)):
+                y = ys[s]
+                for j in range(y.shape[1]):
+                    s1 = (y[i0 + i + 2, j] - y[i0 + i + 1, j]) * r1
+                    r = s1 - slope[col]
+                    slope[col] = s1
+                    if i > 0:
+                        r = r - b[i - 1, col] * ei
+                    b[i, col] = r
+                    col += 1
+        rd = 1.0 / d[n - 1]
+        for j in range(width):
+            b[n - 1, j] = b[n - 1, j] * rd
+        for i in range(n - 2, -1, -1):
+            rd, ei = 1.0 / d[i], e[i]
+            for j in range(width):
+                b[i, j] = b[i, j] * rd - b[i + 1, j] * ei
+        k = 0
+        for p in range(a0, a1):
+            x = at[p]
+            while k < m - 2 and t[i0 + k + 1] <= x:
+                k += 1
+            hk = h[k]
+            left = t[i0 + k + 1] - x
+            right = x - t[i0 + k]
+            w0, w1 = left / hk, right / hk
+            w2 = left * left * left / hk - hk * left if k > 0 else 0.0
+            w3 = right * right * right / hk - hk * right if k + 1 < m - 1 else 0.0
+            m0, m1 = max(k - 1, 0), min(k, m - 3)
+            col = 0
+            for s in range(len(ys)):
+                y = ys[s]
+                for j in range(y.shape[1]):
+                    v = y[i0 + k, j] * w0
+                    v += y[i0 + k + 1, j] * w1
+                    v += b[m0, col] * w2
+                    v += b[m1, col] * w3
+                    out[p, col] = v
+                    col += 1
+    return 0
+
+
+def _iir_kernel(b, a, x, y, reverse):
+    """One pass of a 3rd-order IIR filter with OpenSim's start-up (y = x on the first three samples),
+    every column at once, into y (n, C); with ``reverse`` the pass runs from the last row to the
+    first (sample i is row n − 1 − i of x and of y). The right-hand side Σ b_q x_i−q (q = 0 … 3 in
+    order), then the unit lower triangular banded solve as ``dtbsv`` does it (the term of y_i−3 first)."""
+    n, c = x.shape
+    b0, b1, b2, b3 = b[0], b[1], b[2], b[3]
+    a1, a2, a3 = a[1], a[2], a[3]
+    step = -1 if reverse else 1
+    first = n - 1 if reverse else 0
+    for i in range(min(3, n)):
+        r0 = first + step * i
+        for j in range(c):
+            y[r0, j] = x[r0, j]
+    for i in range(3, n):
+        r0 = first + step * i
+        r1, r2, r3 = r0 - step, r0 - 2 * step, r0 - 3 * step
+        for j in range(c):
+            r = x[r0, j] * b0
+            r += b1 * x[r1, j]
+            r += b2 * x[r2, j]
+            r += b3 * x[r3, j]
+            r = r - y[r3, j] * a3
+            r = r - y[r2, j] * a2
+            y[r0, j] = r - y[r1, j] * a1
+
+
+def _collocation_kernel(x, t, k, band, offset):
+    """The B-spline values at each sample x_i (the rows ``offset + i`` of the collocation matrix) into
+    ``band``, dgbtrf's layout (A[r, col] at row 2k + r − col; kl = ku = k): de Boor's recurrence
+    (BSPLVB) on the interval [t_l, t_l+1) holding x_i, l = i + k (the last sample: the last interval)."""
+    n = x.shape[0]
+    nt = t.shape[0] - k - 1
+    values = np.empty(k + 1)
+    left = np.empty(k + 1)
+    right = np.empty(k + 1)
+    for i in range(n):
+        xi = x[i]
+        l = min(i + k, nt - 1)
+        values[0] = 1.0
+        for j in range(1, k + 1):
+            left[j] = xi - t[l + 1 - j]
+            right[j] = t[l + j] - xi
+            saved = 0.0
+            for r in range(j):
+                temp = values[r] / (right[r + 1] + left[j - r])
+                values[r] = saved + right[r + 1] * temp
+                saved = left[j - r] * temp
+            values[j] = saved
+        row = offset + i
+        for r in range(k + 1):
+            col = l - k + r
+            band[2 * k + row - col, col] = values[r]
+
+
+def _gb_solve_kernel(lu, piv, kl, ku, rhs):
+    """LAPACK ``dgbtrs`` (no transpose) with ``dgbtrf``'s factor (lu (2kl+ku+1, n), piv 0-based as scipy returns it),
+    every column of rhs (n, C) at once, in place: the row swaps and multipliers of L row by row,
+    then U's back substitution (``dtbsv``: x_j /= u_jj, then x_i −= x_j u_ij above it)."""
+    n, c = rhs.shape
+    kd = kl + ku  # the diagonal's row in lu (0-based)
+    for jrow in range(n - 1):
+        lm = min(kl, n - 1 - jrow)
+        p = piv[jrow]
+        if p != jrow:
+            for j in range(c):
+                tmp = rhs[p, j]
+                rhs[p, j] = rhs[jrow, j]
+                rhs[jrow, j] = tmp
+        for m in range(1, lm + 1):
+            f = lu[kd + m, jrow]
+            for j in range(c):
+                rhs[jrow + m, j] = rhs[jrow + m, j] - f * rhs[jrow, j]
+    kband = kl + ku
+    for jrow in range(n - 1, -1, -1):
+        dj = lu[kd, jrow]
+        for j in range(c):
+            rhs[jrow, j] = rhs[jrow, j] / dj
+        for i in range(jrow - 1, max(0, jrow - kband) - 1, -1):
+            f = lu[kd + i - jrow, jrow]
+            for j in range(c):
+                rhs[i, j] = rhs[i, j] - rhs[jrow, j] * f
+
+
+# --------------------------------------------------------------------------- entry points
+
+
+def natural_cubic_blocks(time: np.ndarray, series, at: np.ndarray, blocks: np.ndarray, out: np.ndarray) -> int:
+    """:func:`pipeline.dynamics.natural_cubic_window`'s blocks in one compiled call: for each row
+    (a0, a1, i0, i1) of ``blocks`` the values at ``at[a0:a1]`` of the natural cubic splines through
+    samples i0:i1 of every column of ``series`` (arrays (M, c) at ``time``) into ``out[a0:a1]``
+    (P, Σc). Every block needs at least 4 samples. Equal to natural_cubic_rows to rounding
+    (reciprocals instead of divisions). Returns 0, or dpttrf's info of a block whose system is
+    not positive definite."""
+    ys = tuple(np.ascontiguousarray(x, dtype=float) for x in series)  # (no copy of a C-contiguous float array)
+    return int(_compiled("cubic")(time, ys, at, np.ascontiguousarray(blocks, dtype=np.int64), out))
+
+
+def iir_pass(b: np.ndarray, a: np.ndarray, x: np.ndarray, reverse: bool = False) -> np.ndarray:
+    """:func:`pipeline.filtering._one_pass` of a 3rd-order filter on the columns of ``x`` (n, C), C-contiguous;
+    with ``reverse`` on the rows in reverse order (``_one_pass(b, a, x[::-1])[::-1]``). Returns (n, C)."""
+    b, a = np.asarray(b, dtype=float), np.asarray(a, dtype=float)
+    if a[0] != 1.0:
+        b, a = b / a[0], a / a[0]
+    y = np.empty(x.shape)
+    _compiled("iir")(b, a, np.ascontiguousarray(x, dtype=float), y, reverse)
+    return y
+
+
+def collocation_rows(x: np.ndarray, knots: np.ndarray, k: int, band: np.ndarray, offset: int) -> None:
+    """Fill the rows ``offset …`` of a collocation band (dgbtrf layout, kl = ku = k) with the B-spline
+    values at the samples ``x`` (knots: x0 ×k, x, x_n−1 ×k); scipy's ``_coloc`` in public terms."""
+    _compiled("coloc")(x, knots, k, band, offset)
+
+
+def banded_lu_solve(lu: np.ndarray, piv: np.ndarray, kl: int, ku: int, rhs: np.ndarray) -> np.ndarray:
+    """``dgbtrs`` on every column of ``rhs`` (n, C), C-contiguous, solved in place and returned."""
+    _compiled("gb")(lu, piv, kl, ku, rhs)
+    return rhs
