@@ -64,7 +64,7 @@ def _compiled(name: str):
 
                 jit = numba.njit(cache=True, nogil=True, error_model="numpy")  # IEEE division: no check per division
                 _KERNELS.update(cubic=jit(_cubic_kernel), iir=jit(_iir_kernel), gb=jit(_gb_solve_kernel),
-                                coloc=jit(_collocation_kernel))
+                                coloc=jit(_collocation_kernel), bspline=jit(_bspline_kernel))
         kernel = _KERNELS[name]
     return kernel
 
@@ -104,28 +104,28 @@ def _cubic_kernel(t, ys, at, blocks, out):
             d[i + 1] = 2.0 * (h[i + 1] + h[i + 2]) - e[i] * ei
         if d[n - 1] <= 0.0:
             return n
-        b = np.empty((n, width))
-        slope = np.empty(width)
-        col = 0
-        for s in range(len(ys)):
-            y = ys[s]
-            for j in range(y.shape[1]):
-                slope[col] = (y[i0 + 1, j] - y[i0, j]) * rh[0]
-                col += 1
-        for i in range(n):
-            r1 = rh[i + 1]
-            ei = e[i - 1] if i > 0 else 0.0
+        y = np.empty((m, width))  # the block's samples, row by row (contiguous: the sweeps below vectorise)
+        for i in range(m):
             col = 0
             for s in range(len(ys)):
-                y = ys[s]
-                for j in range(y.shape[1]):
-                    s1 = (y[i0 + i + 2, j] - y[i0 + i + 1, j]) * r1
-                    r = s1 - slope[col]
-                    slope[col] = s1
-                    if i > 0:
-                        r = r - b[i - 1, col] * ei
-                    b[i, col] = r
+                series = ys[s]
+                for j in range(series.shape[1]):
+                    y[i, col] = series[i0 + i, j]
                     col += 1
+        b = np.empty((n, width))
+        slope = np.empty(width)
+        for j in range(width):
+            slope[j] = (y[1, j] - y[0, j]) * rh[0]
+        for j in range(width):
+            s1 = (y[2, j] - y[1, j]) * rh[1]
+            b[0, j] = s1 - slope[j]
+            slope[j] = s1
+        for i in range(1, n):
+            r1, ei = rh[i + 1], e[i - 1]
+            for j in range(width):
+                s1 = (y[i + 2, j] - y[i + 1, j]) * r1
+                b[i, j] = (s1 - slope[j]) - b[i - 1, j] * ei
+                slope[j] = s1
         rd = 1.0 / d[n - 1]
         for j in range(width):
             b[n - 1, j] = b[n - 1, j] * rd
@@ -145,16 +145,12 @@ def _cubic_kernel(t, ys, at, blocks, out):
             w2 = left * left * left / hk - hk * left if k > 0 else 0.0
             w3 = right * right * right / hk - hk * right if k + 1 < m - 1 else 0.0
             m0, m1 = max(k - 1, 0), min(k, m - 3)
-            col = 0
-            for s in range(len(ys)):
-                y = ys[s]
-                for j in range(y.shape[1]):
-                    v = y[i0 + k, j] * w0
-                    v += y[i0 + k + 1, j] * w1
-                    v += b[m0, col] * w2
-                    v += b[m1, col] * w3
-                    out[p, col] = v
-                    col += 1
+            for j in range(width):
+                v = y[k, j] * w0
+                v += y[k + 1, j] * w1
+                v += b[m0, j] * w2
+                v += b[m1, j] * w3
+                out[p, j] = v
     return 0
 
 
@@ -211,6 +207,62 @@ def _collocation_kernel(x, t, k, band, offset):
         for r in range(k + 1):
             col = l - k + r
             band[2 * k + row - col, col] = values[r]
+
+
+def _bspline_kernel(t, c, k, lo, x, out):
+    """Derivatives lo … hi (hi = lo + len(out) − 1 ≤ k) at x (P,) of the B-spline of degree k with knots
+    t and coefficients c (nt, C), into out (hi − lo + 1, P, C).
+
+    Per point: the interval t_l ≤ x < t_l+1 (l ≤ nt − 1: the last sample in the last interval; a
+    walk from the previous point's, so sorted points take one step each); the k + 1 coefficients
+    acting there and their differences c⁽q⁾_i = (k − q + 1)(c⁽q⁻¹⁾_i − c⁽q⁻¹⁾_i−1) / (t_i+k−q+1 − t_i)
+    (the q-th derivative's B-spline coefficients, scipy's ``splder``); de Boor's recurrence
+    (BSPLVB) raises the B-splines there degree by degree, and at degree k − nu the nu-th
+    derivative is Σ_r N_r c⁽nu⁾ over every column."""
+    nt = t.shape[0] - k - 1
+    width = c.shape[1]
+    hi = lo + out.shape[0] - 1
+    values = np.empty(k + 1)
+    left = np.empty(k + 1)
+    right = np.empty(k + 1)
+    local = np.empty((hi + 1, k + 1, width))
+    l = k
+    for p in range(x.shape[0]):
+        xp = x[p]
+        if xp < t[l]:
+            l = k
+        while l < nt - 1 and t[l + 1] <= xp:
+            l += 1
+        for r in range(k + 1):
+            for j in range(width):
+                local[0, r, j] = c[l - k + r, j]
+        for q in range(1, hi + 1):
+            for r in range(q, k + 1):
+                i = l - k + r
+                factor = (k - q + 1) / (t[i + k - q + 1] - t[i])
+                for j in range(width):
+                    local[q, r, j] = (local[q - 1, r, j] - local[q - 1, r - 1, j]) * factor
+        values[0] = 1.0
+        for deg in range(0, k - lo + 1):
+            if deg > 0:
+                left[deg] = xp - t[l + 1 - deg]
+                right[deg] = t[l + deg] - xp
+                saved = 0.0
+                for r in range(deg):
+                    temp = values[r] / (right[r + 1] + left[deg - r])
+                    values[r] = saved + right[r + 1] * temp
+                    saved = left[deg - r] * temp
+                values[deg] = saved
+            nu = k - deg
+            if nu <= hi:
+                row = out[nu - lo, p]
+                v0 = values[0]
+                for j in range(width):
+                    row[j] = v0 * local[nu, nu, j]
+                for r in range(1, deg + 1):
+                    vr = values[r]
+                    for j in range(width):
+                        row[j] += vr * local[nu, nu + r, j]
 
 
 def _gb_solve_kernel(lu, piv, kl, ku, rhs):
@@ -271,6 +323,17 @@ def collocation_rows(x: np.ndarray, knots: np.ndarray, k: int, band: np.ndarray,
     """Fill the rows ``offset …`` of a collocation band (dgbtrf layout, kl = ku = k) with the B-spline
     values at the samples ``x`` (knots: x0 ×k, x, x_n−1 ×k); scipy's ``_coloc`` in public terms."""
     _compiled("coloc")(x, knots, k, band, offset)
+
+
+def bspline_derivatives(spline, x: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """Derivatives ``lo`` … ``hi`` at the sorted points ``x`` (P,) of a scipy ``BSpline`` with 2-D coefficients
+    (nt, C): (hi − lo + 1, P, C), by the compiled recurrence in one pass over the points; equal to
+    ``spline(x, nu)`` to rounding for every x within the knots."""
+    c = np.ascontiguousarray(spline.c, dtype=float)
+    out = np.empty((hi - lo + 1, len(x), c.shape[1]))
+    _compiled("bspline")(np.asarray(spline.t, dtype=float), c, int(spline.k), int(lo),
+                         np.ascontiguousarray(x, dtype=float), out)
+    return out
 
 
 def banded_lu_solve(lu: np.ndarray, piv: np.ndarray, kl: int, ku: int, rhs: np.ndarray) -> np.ndarray:

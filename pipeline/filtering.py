@@ -214,6 +214,19 @@ def _quintic_compiled(time: np.ndarray, values: np.ndarray):
     return BSpline.construct_fast(knots, banded.banded_lu_solve(lu, piv, k, k, rhs), k, axis=0)
 
 
+def spline_values(spline, at: np.ndarray, lo: int = 0, hi: int | None = None):
+    """Derivatives ``lo`` … ``hi`` (default: ``lo`` alone) of a quintic spline of (n, C) series at the sorted
+    points ``at``: the array of the one derivative, or a tuple of them. Compiled for a long series
+    (:func:`pipeline.banded.bspline_derivatives`, all derivatives in one pass), scipy's evaluation
+    otherwise; equal to rounding."""
+    hi = lo if hi is None else hi
+    if np.ndim(spline.c) == 2 and banded.wanted(len(at)):
+        out = banded.bspline_derivatives(spline, at, lo, hi)
+        return out[0] if hi == lo else tuple(out)
+    out = [spline(at, nu) for nu in range(lo, hi + 1)]
+    return out[0] if hi == lo else tuple(out)
+
+
 def opensim_grid(t0: float, t1: float, dt: float) -> np.ndarray:
     """OpenSim's resampling grid ``for (x = t0; x <= t1; x += dt)``: repeated addition, not t0 + k·dt.
 
@@ -454,7 +467,8 @@ def _filter_for_window(time: np.ndarray, values: np.ndarray, cfg: FilterConfig, 
     k0 = max(int(np.searchsorted(time, part[0])) - SPLINE_MARGIN, 0)
     k1 = min(int(np.searchsorted(time, part[-1])) + SPLINE_MARGIN, len(time))
     if uneven:
-        resampled = quintic_spline(time[k0:k1], padded_rows(original, n_pad, k0, k1), check_finite=False)(part)
+        resampled = spline_values(quintic_spline(time[k0:k1], padded_rows(original, n_pad, k0, k1), check_finite=False),
+                                  part)
     else:
         resampled = padded_rows(original, n_pad, g0, g1 + 1)
     return part, lowpass_iir(resampled, dt, cfg.cutoff_hz), limits
@@ -463,7 +477,7 @@ def _filter_for_window(time: np.ndarray, values: np.ndarray, cfg: FilterConfig, 
 def _filter_resampled(time, values, grid, uneven: bool, dt: float, cfg: FilterConfig):
     """Steps 2–3 of :func:`_filter` on the whole padded series."""
     if uneven:
-        values = quintic_spline(time, values, check_finite=False)(grid)
+        values = spline_values(quintic_spline(time, values, check_finite=False), grid)
     return grid, lowpass_iir(values, dt, cfg.cutoff_hz)
 
 
@@ -521,10 +535,11 @@ def process_coordinates(
     end = min(limits[1], window[1])
     i0, i1 = window_indices(time, start, end)
     t_out = time[i0 : i1 + 1]
+    qd, qdd = spline_values(spline, t_out, 1, 2)
     return Kinematics(
         time=t_out,
         q=values[i0 : i1 + 1].copy(),  # the spline at its knots: the values it interpolates
-        qd=spline(t_out, 1),
-        qdd=spline(t_out, 2),
+        qd=qd,
+        qdd=qdd,
         settings=cfg.as_dict(),
     )
