@@ -19,6 +19,8 @@ For the shipped trial (subject01 walk1, Gait2354, 0.4–1.6 s, 73 frames) and fo
   it runs by default (the bare RNEA on two threads for a long trial outside a batch worker,
   :func:`pipeline.dynamics.rnea_threads`), and ``ours (ID, 1 thread)`` with one thread (as in a
   batch worker): the goals are checked on the one-thread figure, the default one is printed.
+  Long trials (≥ ``pipeline.dynamics_kernels.COMPILED_FROM_FRAMES`` frames, or once numba is set up in the
+  process) take the compiled multi-column spline and filter solves; the report says whether they ran.
 
 The long trial's GRF is sampled at 600 Hz, the shipped force plates' rate: its kinematic frames
 come from OpenSim's resampled grid (repeated addition of the smallest step), 2e-10 s off the GRF
@@ -290,9 +292,13 @@ def report(label: str, frames: int, stats: dict[str, tuple[float, float, float]]
     print(f"\n{label}: {frames} frames (median of rounds [min–max])")
     for name, (med, lo, hi) in stats.items():
         print(f"  {name:20s} {med * 1e3:10.2f} ms [{lo * 1e3:.2f}–{hi * 1e3:.2f}]   {med / frames * 1e6:9.2f} µs/frame")
+    from pipeline import dynamics_kernels as kernels
+
     print("  (ours: the dynamics stage, knee/hip loads included; ours (ID): the generalized forces alone,")
     print(f"   what OpenSim's tool computes, bare RNEA on {rnea_threads(frames)} thread(s) by default here;")
     print("   opensim: tool.run() on a loaded model)")
+    print(f"  compiled spline/filter solves (pipeline/dynamics_kernels.py): {'used' if kernels.wanted(frames) else 'not used'}"
+          f" for {frames} frames (numba {'available' if kernels.available() else 'not available'})")
     want_os, want_floor = GOALS.get(label, (None, None))
     missed = []
     for name in ("ours (ID, 1 thread)", "ours (ID)"):

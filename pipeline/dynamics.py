@@ -40,7 +40,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dpttrf, dpttrs
 
-from pipeline import banded
+from pipeline import dynamics_kernels as kernels
 from pipeline.errors import UnloaderError
 from pipeline.filtering import FilterConfig, Kinematics, process_coordinates
 from pipeline.params import param, quantity
@@ -251,8 +251,8 @@ def natural_cubic_window(time: np.ndarray, series: list[np.ndarray], at: np.ndar
     for a0, a1 in zip(bounds[:-1], bounds[1:]):
         if a0 < a1:
             blocks.append((a0, a1, max(int(idx[a0]) - GRF_MARGIN, 0), min(int(idx[a1 - 1]) + GRF_MARGIN, len(time))))
-    if len(time) >= 4 and banded.wanted(len(at)) and not _on_knots(time, at):
-        info = banded.natural_cubic_blocks(time, series, at, np.array(blocks), out)
+    if len(time) >= 4 and kernels.wanted(len(at)) and not _on_knots(time, at):
+        info = kernels.natural_cubic_blocks(time, series, at, np.array(blocks), out)
         if info != 0:
             raise UnloaderError(f"GRF spline: the system is not positive definite (dpttrf info={info}): "
                                 "are the GRF time stamps strictly increasing?")
@@ -703,6 +703,8 @@ def _ground_load_torques(resources: _Resources, q: np.ndarray, wrenches: list[Gr
     feet's loads once, summed). The axis is a column of the joint's aligned frame before its own
     rotation (a rotation about an axis leaves it in place), so a joint whose frame nothing below
     needs is not rotated; a frame is dropped once its children have it (the arrays stay in cache).
+    On a long trial each joint's step is one compiled pass over the frames
+    (:func:`pipeline.dynamics_kernels.chain_step`, the same operations; equal to rounding).
     """
     n = q.shape[0]
     supports = resources.supports
@@ -719,6 +721,26 @@ def _ground_load_torques(resources: _Resources, q: np.ndarray, wrenches: list[Gr
     tau = np.zeros((resources.model.nv, n))
     frames: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     kept = {}
+    if kernels.wanted(n):  # each joint's dozen array operations in one compiled pass over the frames
+        world = (np.repeat(np.eye(3)[:, :, None], n, axis=2), np.zeros((3, n)))
+        eye, zero = np.eye(3), np.zeros(3)
+        for k in needed:
+            jt = resources.joints[k]
+            R_parent, p_parent = world if jt.parent == 0 else frames[jt.parent]
+            if jt.parent != 0:
+                children[jt.parent] -= 1
+                if children[jt.parent] == 0:
+                    del frames[jt.parent]
+            key = tuple(i for i, w in enumerate(wrenches) if k in supports[w.joint])
+            R, p = kernels.chain_step(R_parent, p_parent, eye if jt.pre is None else jt.pre,
+                                      zero if jt.shift is None else jt.shift, jt.axis_index, jt.kind == "P",
+                                      q[:, jt.idx_q], loads[key] if key else None, tau[jt.idx_v],
+                                      bool(children.get(k)) or k in joints)
+            if children.get(k):
+                frames[k] = (R, p)
+            if k in joints:
+                kept[k] = (_joint_rotation(resources, k, R), p)
+        return tau, kept
     for k in needed:  # parents come first: Pinocchio numbers a joint after its parent
         jt = resources.joints[k]
         R, p = _aligned_frame(jt, None if jt.parent == 0 else frames[jt.parent], n)

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline import banded
+from pipeline import dynamics_kernels as kernels
 from pipeline.errors import UnloaderError
 from pipeline.params import param
 
@@ -157,6 +157,9 @@ def padded_rows(values: np.ndarray, n_pad: int, start: int, stop: int) -> np.nda
     return parts[0].copy() if len(parts) == 1 else np.concatenate(parts)
 
 
+QUINTIC = 5  # the coordinates' spline degree (OpenSim GCVSpline(5, …))
+
+
 def quintic_spline(time: np.ndarray, values: np.ndarray, check_finite: bool = True):
     """Quintic interpolating spline with natural ends (q‴ = q⁗ = 0 at both ends), per column.
 
@@ -170,7 +173,10 @@ def quintic_spline(time: np.ndarray, values: np.ndarray, check_finite: bool = Tr
     >>> round(float(quintic_spline(t, t**2)(0.55)), 12)
     0.3025
     """
-    if np.ndim(values) == 2 and banded.wanted(len(time)):
+    if np.ndim(values) == 2 and len(time) > 2 * QUINTIC and kernels.wanted(len(time)):
+        if check_finite:  # ValueError for NaN or inf, as scipy's check
+            np.asarray_chkfinite(time)
+            np.asarray_chkfinite(values)
         return _quintic_compiled(np.asarray(time, dtype=float), np.asarray(values, dtype=float))
     zero = np.zeros(np.shape(values)[1:])
     natural = [(3, zero), (4, zero)]
@@ -179,12 +185,9 @@ def quintic_spline(time: np.ndarray, values: np.ndarray, check_finite: bool = Tr
     return make_interp_spline(time, values, k=5, bc_type=(natural, natural), axis=0, check_finite=check_finite)
 
 
-QUINTIC = 5
-
-
 def _quintic_compiled(time: np.ndarray, values: np.ndarray):
     """:func:`quintic_spline` of the columns of ``values`` (n, C), its collocation system solved by the
-    compiled multi-column ``dgbtrs`` (:func:`pipeline.banded.banded_lu_solve`), equal to scipy's
+    compiled multi-column ``dgbtrs`` (:func:`pipeline.dynamics_kernels.banded_lu_solve`), equal to scipy's
     ``make_interp_spline`` to rounding.
 
     The same system as make_interp_spline's: knots ``x0`` ×5, the samples, ``x_n−1`` ×5; rows
@@ -198,7 +201,7 @@ def _quintic_compiled(time: np.ndarray, values: np.ndarray):
     knots = np.concatenate([np.full(k, time[0]), time, np.full(k, time[-1])])
     nt = n + k - 1  # coefficients: n samples + 2 conditions at each end
     band = np.zeros((3 * k + 1, nt), order="F")  # dgbtrf's layout: kl = ku = k, A[r, c] at row 2k + r − c
-    banded.collocation_rows(time, knots, k, band, 2)  # rows 2 … n + 1: the k + 1 B-splines at each sample
+    kernels.collocation_rows(time, knots, k, band, 2)  # rows 2 … n + 1: the k + 1 B-splines at each sample
     eye = np.eye(k + 1)
     for at, first, edge in ((time[0], 0, knots[: 2 * k + 2]), (time[-1], nt - k - 1, knots[-2 * k - 2 :])):
         row = 0 if first == 0 else nt - 2
@@ -209,19 +212,20 @@ def _quintic_compiled(time: np.ndarray, values: np.ndarray):
     lu, piv, info = dgbtrf(band, k, k, overwrite_ab=1)
     if info != 0:  # pragma: no cover - the collocation matrix of distinct, increasing samples is regular
         raise UnloaderError(f"quintic spline: the collocation matrix is singular (LAPACK dgbtrf info={info})")
-    rhs = np.zeros((nt, values.shape[1]))
+    rhs = np.empty((nt, values.shape[1]))
+    rhs[[0, 1, -2, -1]] = 0.0  # the end conditions' right-hand sides
     rhs[2 : n + 2] = values
-    return BSpline.construct_fast(knots, banded.banded_lu_solve(lu, piv, k, k, rhs), k, axis=0)
+    return BSpline.construct_fast(knots, kernels.banded_lu_solve(lu, piv, k, k, rhs), k, axis=0)
 
 
 def spline_values(spline, at: np.ndarray, lo: int = 0, hi: int | None = None):
     """Derivatives ``lo`` … ``hi`` (default: ``lo`` alone) of a quintic spline of (n, C) series at the sorted
     points ``at``: the array of the one derivative, or a tuple of them. Compiled for a long series
-    (:func:`pipeline.banded.bspline_derivatives`, all derivatives in one pass), scipy's evaluation
+    (:func:`pipeline.dynamics_kernels.bspline_derivatives`, all derivatives in one pass), scipy's evaluation
     otherwise; equal to rounding."""
     hi = lo if hi is None else hi
-    if np.ndim(spline.c) == 2 and banded.wanted(len(at)):
-        out = banded.bspline_derivatives(spline, at, lo, hi)
+    if np.ndim(spline.c) == 2 and kernels.wanted(len(at)):
+        out = kernels.bspline_derivatives(spline, at, lo, hi)
         return out[0] if hi == lo else tuple(out)
     out = [spline(at, nu) for nu in range(lo, hi + 1)]
     return out[0] if hi == lo else tuple(out)
@@ -369,8 +373,8 @@ def lowpass_iir(values: np.ndarray, dt: float, cutoff_hz: float) -> np.ndarray:
     """
     b, a = butterworth3_coefficients(dt, cutoff_hz)
     values = np.asarray(values, dtype=float)
-    if values.ndim == 2 and len(a) == 4 and banded.wanted(len(values)):  # compiled, every column of a row at once
-        return banded.iir_pass(b, a, banded.iir_pass(b, a, values), reverse=True)
+    if values.ndim == 2 and len(a) == 4 and kernels.wanted(len(values)):  # compiled, every column of a row at once
+        return kernels.iir_pass(b, a, kernels.iir_pass(b, a, values), reverse=True)
     forward = _one_pass(b, a, values)
     return _one_pass(b, a, forward[::-1])[::-1]
 

@@ -1,5 +1,6 @@
-"""Banded linear solves of many series at once, compiled (numba): the GRF's natural cubic spline,
-the coordinates' quintic spline and the Butterworth pass of the dynamics stage.
+"""Compiled (numba) kernels of the dynamics stage on long trials: banded linear solves of many series
+at once — the GRF's natural cubic spline, the coordinates' quintic spline and its derivatives, the
+Butterworth passes — and one step down a loaded chain of the batched kinematics.
 
 LAPACK's solvers for several right-hand sides (``dpttrs``, ``dgbtrs``, ``dtbtrs``) sweep one
 series after the other: each step waits for the previous one (a multiply and a subtraction,
@@ -8,27 +9,31 @@ of a row together, C-contiguous time-major (M, C) arrays: independent operations
 LAPACK's column-major layout. They do the floating-point operations of the LAPACK routine
 they replace in the same order, except that the spline's sweeps multiply by reciprocals shared by
 every column where LAPACK divides: equal to the LAPACK paths to rounding
-(``tests/dynamics/test_banded.py`` compares them). Measured on a 10,000-frame
+(``tests/dynamics/test_dynamics_kernels.py`` compares them). Measured on a 10,000-frame
 trial (2-core machine): the GRF spline 20 → 5 ms, each quintic fit 8 → 2 ms.
 
+The chain step (:func:`chain_step`) fuses the dozen array operations per joint of
+:func:`pipeline.dynamics._ground_load_torques` (placement, axis, Jᵀw torque, joint motion) into one
+pass over the frames, component-first rows as there.
+
 ``numba`` is optional (``UNLOADER_NUMBA=0`` turns it off, :func:`pipeline.control.compiled.available`);
-the LAPACK paths stay the reference. :func:`wanted` says when the kernels pay: numba's set-up
-is ~0.3 s once per process, the kernels then load from its disk cache in a few ms.
+the LAPACK paths stay the reference. :func:`wanted` says when the kernels are used: on long series
+only, whatever else the process has loaded.
 """
 
 from __future__ import annotations
 
-import sys
 import threading
 
 import numpy as np
 
-#: Frames from which a trial's splines and filter take the kernels even in a process where numba
-#: is not set up yet: a trial this long has force-plate files the compiled reader already reads
-#: (``pipeline.opensim.fast_text.COMPILED_FROM_BYTES``: numba set up), the kernels then cost a
-#: few ms to load against ~4 µs/frame saved. Shorter trials take them once numba is set up anyway
-#: (a batch worker's control kernels, the compiled reader).
-COMPILED_FROM_FRAMES = 2000
+#: Frames from which a trial takes the kernels. The choice depends on the trial alone, never on what
+#: ran before in the process, so that a trial's results are the same everywhere (serial, batch
+#: workers, Dask; the kernels equal the LAPACK paths to rounding, not to the bit). A trial this long
+#: saves ~17 ms (4 µs/frame on 10,000 frames: 35 ms); numba's set-up costs ~0.3 s once per
+#: process, which a batch worker (control kernels) or the reader of a file of this many frames of
+#: 600 Hz GRF (``pipeline.opensim.fast_text.COMPILED_FROM_BYTES``) has paid already.
+COMPILED_FROM_FRAMES = 5000
 
 _KERNELS: dict = {}
 _LOCK = threading.Lock()
@@ -42,17 +47,9 @@ def available() -> bool:
 
 
 def wanted(frames: int) -> bool:
-    """Whether ``frames`` frames take the compiled kernels: numba :func:`available` and the kernels
-    loaded already, numba set up in this process (another stage's kernels), or at least
-    :data:`COMPILED_FROM_FRAMES` frames."""
-    pays = bool(_KERNELS) or frames >= COMPILED_FROM_FRAMES or ("numba" in sys.modules and _numba_ready())
-    return pays and available()
-
-
-def _numba_ready() -> bool:
-    from pipeline.opensim.fast_text import _numba_ready as ready
-
-    return ready()
+    """Whether a series of ``frames`` samples takes the compiled kernels: at least
+    :data:`COMPILED_FROM_FRAMES` of them and numba :func:`available`."""
+    return frames >= COMPILED_FROM_FRAMES and available()
 
 
 def _compiled(name: str):
@@ -64,7 +61,8 @@ def _compiled(name: str):
 
                 jit = numba.njit(cache=True, nogil=True, error_model="numpy")  # IEEE division: no check per division
                 _KERNELS.update(cubic=jit(_cubic_kernel), iir=jit(_iir_kernel), gb=jit(_gb_solve_kernel),
-                                coloc=jit(_collocation_kernel), bspline=jit(_bspline_kernel))
+                                coloc=jit(_collocation_kernel), bspline=jit(_bspline_kernel),
+                                chain=jit(_chain_kernel))
         kernel = _KERNELS[name]
     return kernel
 
@@ -265,6 +263,61 @@ def _bspline_kernel(t, c, k, lo, x, out):
                         row[j] += vr * local[nu, nu + r, j]
 
 
+def _chain_kernel(R_parent, p_parent, pre, shift, axis_index, prismatic, theta, cos, sin, F, M, loaded, tau, R_out, p_out,
+                  want_R):
+    """One joint of the batched kinematics for every frame n (component-first: R (3, 3, N), p (3, N)):
+    the aligned frame R′ = R_parent · pre, p = p_parent + R_parent · shift; the axis u = R′[:, i];
+    if ``loaded``, τ_n = u · (M − p × F) (revolute) or u · F (prismatic); a prismatic joint moves p
+    by u θ; with ``want_R`` R_out = R′ · R_i(θ) (revolute: the two other columns mix with cos, sin)
+    or R′ (prismatic). p_out = the joint origin. As pipeline.dynamics' _aligned_frame,
+    _times_rotation and the torque there, one frame at a time."""
+    n = theta.shape[0]
+    i = axis_index
+    j, k = (i + 1) % 3, (i + 2) % 3
+    A = np.empty((3, 3))
+    for f in range(n):
+        px, py, pz = p_parent[0, f], p_parent[1, f], p_parent[2, f]
+        for r in range(3):
+            r0, r1, r2 = R_parent[r, 0, f], R_parent[r, 1, f], R_parent[r, 2, f]
+            if r == 0:
+                px += r0 * shift[0] + r1 * shift[1] + r2 * shift[2]
+            elif r == 1:
+                py += r0 * shift[0] + r1 * shift[1] + r2 * shift[2]
+            else:
+                pz += r0 * shift[0] + r1 * shift[1] + r2 * shift[2]
+            for c in range(3):
+                A[r, c] = r0 * pre[0, c] + r1 * pre[1, c] + r2 * pre[2, c]
+        ux, uy, uz = A[0, i], A[1, i], A[2, i]
+        if loaded:
+            fx, fy, fz = F[0, f], F[1, f], F[2, f]
+            if prismatic:
+                tau[f] = ux * fx + uy * fy + uz * fz
+            else:
+                ax = M[0, f] - (py * fz - pz * fy)
+                ay = M[1, f] - (pz * fx - px * fz)
+                az = M[2, f] - (px * fy - py * fx)
+                tau[f] = ux * ax + uy * ay + uz * az
+        if prismatic:
+            th = theta[f]
+            px += ux * th
+            py += uy * th
+            pz += uz * th
+        p_out[0, f] = px
+        p_out[1, f] = py
+        p_out[2, f] = pz
+        if want_R:
+            if prismatic:
+                for r in range(3):
+                    for c in range(3):
+                        R_out[r, c, f] = A[r, c]
+            else:
+                cf, sf = cos[f], sin[f]
+                for r in range(3):
+                    R_out[r, i, f] = A[r, i]
+                    R_out[r, j, f] = A[r, j] * cf + A[r, k] * sf
+                    R_out[r, k, f] = A[r, k] * cf - A[r, j] * sf
+
+
 def _gb_solve_kernel(lu, piv, kl, ku, rhs):
     """LAPACK ``dgbtrs`` (no transpose) with ``dgbtrf``'s factor (lu (2kl+ku+1, n), piv 0-based as scipy returns it),
     every column of rhs (n, C) at once, in place: the row swaps and multipliers of L row by row,
@@ -334,6 +387,25 @@ def bspline_derivatives(spline, x: np.ndarray, lo: int, hi: int) -> np.ndarray:
     _compiled("bspline")(np.asarray(spline.t, dtype=float), c, int(spline.k), int(lo),
                          np.ascontiguousarray(x, dtype=float), out)
     return out
+
+
+def chain_step(R_parent, p_parent, pre, shift, axis_index: int, prismatic: bool, theta, load, tau_row, want_R: bool):
+    """:func:`_chain_kernel` for one joint: R_parent (3, 3, N) and p_parent (3, N) C-contiguous (the world's:
+    identity and zeros), ``pre`` (3, 3) and ``shift`` (3,) the joint's constant placement in its
+    parent's aligned frame, ``theta`` (N,) its coordinate, ``load`` None or the (F, M) (3, N) on its
+    subtree, τ written into ``tau_row`` (N,). Returns (R (3, 3, N) or None, p (3, N))."""
+    n = len(theta)
+    theta = np.ascontiguousarray(theta, dtype=float)
+    if prismatic:
+        cos = sin = theta
+    else:
+        cos, sin = np.cos(theta), np.sin(theta)
+    F, M = load if load is not None else (p_parent, p_parent)
+    R_out = np.empty((3, 3, n)) if want_R else R_parent
+    p_out = np.empty((3, n))
+    _compiled("chain")(R_parent, p_parent, pre, shift, int(axis_index), bool(prismatic), theta, cos, sin, F, M,
+                       load is not None, tau_row, R_out, p_out, bool(want_R))
+    return (R_out if want_R else None), p_out
 
 
 def banded_lu_solve(lu: np.ndarray, piv: np.ndarray, kl: int, ku: int, rhs: np.ndarray) -> np.ndarray:

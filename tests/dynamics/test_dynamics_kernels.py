@@ -1,4 +1,4 @@
-"""The compiled multi-column solves (pipeline/banded.py) against LAPACK's paths and scipy's splines.
+"""The compiled kernels (pipeline/dynamics_kernels.py) against LAPACK's and numpy's paths and scipy's splines.
 
 Each kernel replaces a LAPACK solve that sweeps one series after another; these tests compare the
 compiled path with the LAPACK path (UNLOADER_NUMBA=0 turns the kernels off) and with scipy's own
@@ -10,16 +10,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline import banded
+from pipeline import dynamics_kernels as kernels
 
-pytestmark = pytest.mark.skipif(not banded.available(), reason="numba not installed")
+pytestmark = pytest.mark.skipif(not kernels.available(), reason="numba not installed")
 
 
 def lapack_path(monkeypatch, fn, *args):
     """``fn(*args)`` with the compiled kernels off."""
     with monkeypatch.context() as m:
         m.setenv("UNLOADER_NUMBA", "0")
-        assert not banded.wanted(10**9)
+        assert not kernels.wanted(10**9)
         return fn(*args)
 
 
@@ -28,15 +28,14 @@ def peak_relative(got, ref, floor: float = 1e-300):
     return float(np.max(np.abs(got - ref) / np.maximum(np.abs(ref).max(axis=0), floor)))
 
 
-def test_wanted_follows_the_switch_and_the_trial_length(monkeypatch):
-    monkeypatch.setattr(banded, "_KERNELS", {})
-    monkeypatch.setattr(banded, "_numba_ready", lambda: False)
-    assert banded.wanted(banded.COMPILED_FROM_FRAMES)
-    assert not banded.wanted(banded.COMPILED_FROM_FRAMES - 1)  # a normal trial: numba not set up for it
-    monkeypatch.setattr(banded, "_numba_ready", lambda: True)
-    assert banded.wanted(10)  # numba set up already (another stage's kernels)
+def test_wanted_follows_the_switch_and_the_series_length_alone(monkeypatch):
+    """The kernels are used on long series only, whatever the process loaded before (a short trial's
+    results are the LAPACK path's in every process: serial, batch worker, Dask)."""
+    assert kernels.wanted(kernels.COMPILED_FROM_FRAMES)
+    kernels._compiled("cubic")  # numba set up, kernels loaded: no difference
+    assert not kernels.wanted(kernels.COMPILED_FROM_FRAMES - 1)
     monkeypatch.setenv("UNLOADER_NUMBA", "0")
-    assert not banded.wanted(10**9)
+    assert not kernels.wanted(10**9)
 
 
 def test_grf_spline_compiled_equals_lapack_and_scipy(monkeypatch):
@@ -52,9 +51,9 @@ def test_grf_spline_compiled_equals_lapack_and_scipy(monkeypatch):
     force = np.cumsum(rng.normal(size=(n, 3)), axis=0) * 10.0 + 700.0
     point = np.sin(t[:, None] * [1.0, 2.0, 3.0])
     torque = rng.normal(size=(n, 3))[:, :2]  # another width
-    at = np.sort(rng.uniform(t[100], t[-100], 3000))
+    at = np.sort(rng.uniform(t[100], t[-100], 6000))
     assert np.searchsorted(t, at[-1]) - np.searchsorted(t, at[0]) > 3 * GRF_BLOCK
-    assert banded.wanted(len(at))
+    assert kernels.wanted(len(at))
     got = natural_cubic_window(t, [force, point, torque], at)
     ref = lapack_path(monkeypatch, natural_cubic_window, t, [force, point, torque], at)
     assert peak_relative(got, ref) < 1e-14
@@ -66,18 +65,20 @@ def test_grf_spline_compiled_refuses_unordered_time_stamps(monkeypatch):
     from pipeline.dynamics import natural_cubic_window
     from pipeline.errors import UnloaderError
 
-    t = np.arange(3000) / 600.0
-    t[1500] = t[1498]  # a repeated stamp: a zero step
-    y = np.ones((3000, 3))
-    with pytest.raises(UnloaderError, match="not positive definite|strictly increasing"):
-        natural_cubic_window(t, [y], np.linspace(t[10], t[-10], 2500))
+    t = np.arange(8000) / 600.0
+    t[4000] = t[3998]  # a stamp out of order
+    y = np.ones((8000, 3))
+    at = np.linspace(t[10], t[-10], 6000)
+    assert kernels.wanted(len(at))
+    with pytest.raises(UnloaderError, match="not positive definite"):
+        natural_cubic_window(t, [y], at)
 
 
 def test_butterworth_compiled_equals_lapack_and_the_recursion(monkeypatch):
     from pipeline.filtering import _one_pass_recursive, butterworth3_coefficients, lowpass_iir
 
     rng = np.random.default_rng(2)
-    x = np.cumsum(rng.normal(size=(5000, 7)), axis=0)
+    x = np.cumsum(rng.normal(size=(6000, 7)), axis=0)
     got = lowpass_iir(x, 0.01, 6.0)
     ref = lapack_path(monkeypatch, lowpass_iir, x, 0.01, 6.0)
     assert peak_relative(got, ref) < 1e-13
@@ -85,7 +86,7 @@ def test_butterworth_compiled_equals_lapack_and_the_recursion(monkeypatch):
     forward = _one_pass_recursive(b, a, x)
     recursion = _one_pass_recursive(b, a, forward[::-1])[::-1]
     assert peak_relative(got, recursion) < 1e-12
-    assert np.array_equal(banded.iir_pass(b, a, x[:2]), x[:2])  # too short to filter: copied
+    assert np.array_equal(kernels.iir_pass(b, a, x[:2]), x[:2])  # too short to filter: copied
 
 
 def test_quintic_spline_compiled_equals_scipys(monkeypatch):
@@ -94,10 +95,10 @@ def test_quintic_spline_compiled_equals_scipys(monkeypatch):
     from pipeline.filtering import quintic_spline
 
     rng = np.random.default_rng(4)
-    n = 4000
+    n = 6000
     t = np.cumsum(rng.uniform(0.8, 1.2, n)) / 100.0
     y = np.column_stack([np.sin(3 * t), np.cos(t) * t, np.cumsum(rng.normal(size=n)) * 1e-3])
-    assert banded.wanted(n)
+    assert kernels.wanted(n)
     got = quintic_spline(t, y)
     ref = lapack_path(monkeypatch, quintic_spline, t, y)
     assert type(ref).__name__ == type(got).__name__ == "BSpline"
@@ -110,15 +111,15 @@ def test_quintic_spline_compiled_equals_scipys(monkeypatch):
 
 
 def test_coordinates_and_generalized_forces_of_a_long_trial_equal_the_lapack_paths(trial, kmodel, monkeypatch):
-    """A 2,190-frame trial (the shipped one ×30, GRF at 600 Hz off the frames): processed coordinates
-    and generalized forces with the kernels equal those of the LAPACK paths (≤ 1e-10 and 1e-9 of
+    """A 5,110-frame trial (the shipped one ×70, GRF at 600 Hz off the frames): processed coordinates,
+    generalized forces and knee/hip loads with the kernels equal those of the LAPACK and numpy paths (≤ 1e-10 and 1e-9 of
     each column's peak; measured 3e-12 for q̈)."""
     from pipeline.filtering import process_coordinates
 
-    from pipeline.dynamics import DynamicsConfig, generalized_forces, natural_cubic
+    from pipeline.dynamics import DynamicsConfig, generalized_forces, inverse_dynamics, natural_cubic
     from pipeline.trial import ExternalLoad, Trial
 
-    reps, per = 30, 10
+    reps, per = 70, 10
     dt = float(np.mean(np.diff(trial.time)))
     n = reps * len(trial.time)
     fine = trial.time[0] + (dt / per) * (np.arange(len(trial.time) * per) + 0.37)
@@ -129,12 +130,15 @@ def test_coordinates_and_generalized_forces_of_a_long_trial_equal_the_lapack_pat
                                   at(load.force), at(load.point), at(load.torque)))
     long = Trial("long", trial.time[0] + dt * np.arange(n), list(trial.coordinate_names),
                  np.tile(trial.coordinates, (reps, 1)), loads, trial.subject_mass, trial.subject_height)
-    assert n >= banded.COMPILED_FROM_FRAMES
+    assert n >= kernels.COMPILED_FROM_FRAMES
     cfg = DynamicsConfig(start_time=float(long.time[5]), end_time=float(long.time[-5]))
     t, names, got, _ = generalized_forces(long, kmodel, cfg)
     t_ref, _, ref, _ = lapack_path(monkeypatch, generalized_forces, long, kmodel, cfg)
     np.testing.assert_array_equal(t, t_ref)
     assert peak_relative(got, ref) < 1e-9
+    full, full_ref = inverse_dynamics(long, kmodel, cfg), lapack_path(monkeypatch, inverse_dynamics, long, kmodel, cfg)
+    for name in ("f_knee_tibia", "n_knee_tibia", "n_hip_ground", "kam", "kfm"):  # the kept placements of the chain step
+        assert peak_relative(getattr(full, name), getattr(full_ref, name)) < 1e-9, name
     window = (float(long.time[5]), float(long.time[-5]))
     kin = process_coordinates(long.time, long.coordinates, cfg.filter, window)
     kin_ref = lapack_path(monkeypatch, process_coordinates, long.time, long.coordinates, cfg.filter, window)
