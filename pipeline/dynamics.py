@@ -386,7 +386,9 @@ def _trial_coordinates(trial, kmodel) -> tuple[np.ndarray, list[str]]:
         column.setdefault(name, k)  # the first column of a name, as list.index finds it
     defaulted = [name for name in kmodel.coordinate_names if name not in column]
     if not defaulted:  # one gather of the columns
-        return np.take(coords, [column[name] for name in kmodel.coordinate_names], axis=1), defaulted
+        index = [column[name] for name in kmodel.coordinate_names]
+        gathered = kernels.take_columns(coords, np.array(index))  # a long trial: compiled
+        return (np.take(coords, index, axis=1) if gathered is None else gathered), defaulted
     out = np.tile(np.asarray(kmodel.defaults, dtype=float), (coords.shape[0], 1))
     for k, name in enumerate(kmodel.coordinate_names):
         if name in column:

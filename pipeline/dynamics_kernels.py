@@ -9,12 +9,17 @@ of a row together, C-contiguous time-major (M, C) arrays: independent operations
 LAPACK's column-major layout. They do the floating-point operations of the LAPACK routine
 they replace in the same order, except that the spline's sweeps multiply by reciprocals shared by
 every column where LAPACK divides: equal to the LAPACK paths to rounding
-(``tests/dynamics/test_dynamics_kernels.py`` compares them). Measured on a 10,000-frame
-trial (2-core machine): the GRF spline 20 → 5 ms, each quintic fit 8 → 2 ms.
+(``tests/dynamics/test_dynamics_kernels.py`` compares them).
 
 The chain step (:func:`chain_step`) fuses the dozen array operations per joint of
 :func:`pipeline.dynamics._ground_load_torques` (placement, axis, Jᵀw torque, joint motion) into one
-pass over the frames, component-first rows as there.
+pass over the frames, component-first rows as there; :func:`take_columns` is numpy's column
+gather of the model's configuration without its per-value cost.
+
+Measured on the 10,000-frame benchmark trial (600 Hz GRF; CPU time per call on the shared 2-core
+machine, medians of 7): GRF resampling 24.8 → 8.2 ms, coordinate filtering and splines
+27.7 → 11.5 ms, the loaded chains' Jᵀw 14.1 → 8.7 ms, the configuration 6.3 → 3.9 ms; the
+generalized forces 116.5 → 76.9 ms, of which Pinocchio's RNEA 37.6.
 
 ``numba`` is optional (``UNLOADER_NUMBA=0`` turns it off, :func:`pipeline.control.compiled.available`);
 the LAPACK paths stay the reference. :func:`wanted` says when the kernels are used: on long series
@@ -62,7 +67,7 @@ def _compiled(name: str):
                 jit = numba.njit(cache=True, nogil=True, error_model="numpy")  # IEEE division: no check per division
                 _KERNELS.update(cubic=jit(_cubic_kernel), iir=jit(_iir_kernel), gb=jit(_gb_solve_kernel),
                                 coloc=jit(_collocation_kernel), bspline=jit(_bspline_kernel),
-                                chain=jit(_chain_kernel))
+                                chain=jit(_chain_kernel), gather=jit(_gather_kernel))
         kernel = _KERNELS[name]
     return kernel
 
@@ -318,6 +323,15 @@ def _chain_kernel(R_parent, p_parent, pre, shift, axis_index, prismatic, theta, 
                     R_out[r, k, f] = A[r, k] * cf - A[r, j] * sf
 
 
+def _gather_kernel(values, source, out):
+    """out[i, j] = values[i, source[j]], or 0 where source[j] is past the last column."""
+    n, width = values.shape
+    for i in range(n):
+        for j in range(source.shape[0]):
+            c = source[j]
+            out[i, j] = values[i, c] if c < width else 0.0
+
+
 def _gb_solve_kernel(lu, piv, kl, ku, rhs):
     """LAPACK ``dgbtrs`` (no transpose) with ``dgbtrf``'s factor (lu (2kl+ku+1, n), piv 0-based as scipy returns it),
     every column of rhs (n, C) at once, in place: the row swaps and multipliers of L row by row,
@@ -406,6 +420,17 @@ def chain_step(R_parent, p_parent, pre, shift, axis_index: int, prismatic: bool,
     _compiled("chain")(R_parent, p_parent, pre, shift, int(axis_index), bool(prismatic), theta, cos, sin, F, M,
                        load is not None, tau_row, R_out, p_out, bool(want_R))
     return (R_out if want_R else None), p_out
+
+
+def take_columns(values: np.ndarray, source: np.ndarray) -> np.ndarray | None:
+    """``np.take(values, source, axis=1)`` (N, len(source)) row-major, with 0 where ``source[j]`` ≥ the number of
+    columns, in one compiled pass (numpy's take on a long (N, ~30) array costs ~4 ns a value); None
+    when the kernels are not :func:`wanted` for N rows (the caller takes numpy's path)."""
+    if values.ndim != 2 or not wanted(values.shape[0]):
+        return None
+    out = np.empty((values.shape[0], len(source)))
+    _compiled("gather")(np.asarray(values, dtype=float), np.asarray(source, dtype=np.int64), out)
+    return out
 
 
 def banded_lu_solve(lu: np.ndarray, piv: np.ndarray, kl: int, ku: int, rhs: np.ndarray) -> np.ndarray:

@@ -76,6 +76,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from pipeline import dynamics_kernels as kernels
 from pipeline.errors import UnloaderError
 from pipeline.model.brace import BraceConfig, brace_parts, brace_visuals
 from pipeline.model.coupling import evaluate, function_from_dict
@@ -273,6 +274,9 @@ class KneeBraceModel:
             source = np.full(self.model.nq, width)  # column `width` of the extended array: zeros
             source[self._dof_index[:width]] = np.arange(width)
             sources[(width, id(self._dof_index))] = source
+        gathered = kernels.take_columns(values, source)  # a long trial: compiled
+        if gathered is not None:
+            return gathered
         extended = np.empty((values.shape[0], width + 1))
         extended[:, :width] = values
         extended[:, width] = 0.0
@@ -292,7 +296,9 @@ class KneeBraceModel:
         if tau.shape[1] != self.model.nv or q.shape != (tau.shape[0], self.model.nq):
             raise UnloaderError(f"tau must be (N, {self.model.nv}) and q (N, {self.model.nq}); "
                                 f"got {tau.shape} and {q.shape}")
-        out = np.take(tau, self._dof_index, axis=1)  # a new, row-major array
+        out = kernels.take_columns(tau, self._dof_index)  # a new, row-major array (compiled on a long trial)
+        if out is None:
+            out = np.take(tau, self._dof_index, axis=1)
         theta = np.take(q, self._dof_index, axis=1) if slopes is None else None
         for k, c in enumerate(self._coupled):
             slope = slopes[:, k] if slopes is not None else c.function.derivative(theta[:, c.coordinate], 1)

@@ -38,6 +38,16 @@ def test_wanted_follows_the_switch_and_the_series_length_alone(monkeypatch):
     assert not kernels.wanted(10**9)
 
 
+def test_take_columns_is_numpys_take_with_zero_columns():
+    rng = np.random.default_rng(1)
+    values = rng.normal(size=(kernels.COMPILED_FROM_FRAMES, 5))
+    source = np.array([3, 5, 0, 0, 4, 7, 1])  # 5 and 7: past the last column → 0
+    got = kernels.take_columns(values, source)
+    ref = np.take(np.hstack([values, np.zeros((len(values), 1))]), np.minimum(source, 5), axis=1)
+    assert np.array_equal(got, ref) and got.flags.c_contiguous
+    assert kernels.take_columns(values[:10], source) is None  # a short series: numpy's path
+
+
 def test_grf_spline_compiled_equals_lapack_and_scipy(monkeypatch):
     """natural_cubic_window on a long uneven 600 Hz record, several blocks: the compiled sweeps equal
     the LAPACK (dpttrs) path to rounding and scipy's natural CubicSpline through every sample."""
