@@ -217,18 +217,18 @@ def _bspline_kernel(t, c, k, lo, x, out):
     t and coefficients c (nt, C), into out (hi − lo + 1, P, C).
 
     Per point: the interval t_l ≤ x < t_l+1 (l ≤ nt − 1: the last sample in the last interval; a
-    walk from the previous point's, so sorted points take one step each); the k + 1 coefficients
-    acting there and their differences c⁽q⁾_i = (k − q + 1)(c⁽q⁻¹⁾_i − c⁽q⁻¹⁾_i−1) / (t_i+k−q+1 − t_i)
-    (the q-th derivative's B-spline coefficients, scipy's ``splder``); de Boor's recurrence
-    (BSPLVB) raises the B-splines there degree by degree, and at degree k − nu the nu-th
-    derivative is Σ_r N_r c⁽nu⁾ over every column."""
+    walk from the previous point's, so sorted points take one step each); de Boor's recurrence
+    (BSPLVB) raises the B-splines there degree by degree, and at degree k − nu their values are
+    turned into the weights of the nu-th derivative of the k + 1 degree-k B-splines, nu times
+    N′_i,d = d (N_i,d−1 / (t_i+d − t_i) − N_i+1,d−1 / (t_i+d+1 − t_i+1)) (de Boor's BSPLVD, as scipy's
+    evaluation); the derivative is then Σ_r w_r c_l−k+r over every column."""
     nt = t.shape[0] - k - 1
     width = c.shape[1]
     hi = lo + out.shape[0] - 1
     values = np.empty(k + 1)
     left = np.empty(k + 1)
     right = np.empty(k + 1)
-    local = np.empty((hi + 1, k + 1, width))
+    w = np.empty(k + 2)
     l = k
     for p in range(x.shape[0]):
         xp = x[p]
@@ -236,15 +236,6 @@ def _bspline_kernel(t, c, k, lo, x, out):
             l = k
         while l < nt - 1 and t[l + 1] <= xp:
             l += 1
-        for r in range(k + 1):
-            for j in range(width):
-                local[0, r, j] = c[l - k + r, j]
-        for q in range(1, hi + 1):
-            for r in range(q, k + 1):
-                i = l - k + r
-                factor = (k - q + 1) / (t[i + k - q + 1] - t[i])
-                for j in range(width):
-                    local[q, r, j] = (local[q - 1, r, j] - local[q - 1, r - 1, j]) * factor
         values[0] = 1.0
         for deg in range(0, k - lo + 1):
             if deg > 0:
@@ -257,15 +248,28 @@ def _bspline_kernel(t, c, k, lo, x, out):
                     saved = left[deg - r] * temp
                 values[deg] = saved
             nu = k - deg
-            if nu <= hi:
-                row = out[nu - lo, p]
-                v0 = values[0]
+            if nu > hi:
+                continue
+            # w[r + 1] ↔ the degree-d B-spline N_l−d+r (w[0] = 0 below the first): raise d from deg to k
+            w[0] = 0.0
+            for r in range(deg + 1):
+                w[r + 1] = values[r]
+            for d in range(deg + 1, k + 1):
+                w[d + 1] = 0.0
+                for r in range(d, -1, -1):  # N_l−d+r,d: from N_l−d+r,d−1 (w[r]) and N_l−d+r+1,d−1 (w[r + 1])
+                    i = l - d + r
+                    a = w[r] / (t[i + d] - t[i]) if r > 0 else 0.0
+                    b = w[r + 1] / (t[i + d + 1] - t[i + 1]) if r < d else 0.0
+                    w[r + 1] = d * (a - b)
+            row = out[nu - lo, p]
+            base = l - k
+            w1 = w[1]
+            for j in range(width):
+                row[j] = w1 * c[base, j]
+            for r in range(1, k + 1):
+                wr = w[r + 1]
                 for j in range(width):
-                    row[j] = v0 * local[nu, nu, j]
-                for r in range(1, deg + 1):
-                    vr = values[r]
-                    for j in range(width):
-                        row[j] += vr * local[nu, nu + r, j]
+                    row[j] += wr * c[base + r, j]
 
 
 def _chain_kernel(R_parent, p_parent, pre, shift, axis_index, prismatic, theta, cos, sin, F, M, loaded, tau, R_out, p_out,

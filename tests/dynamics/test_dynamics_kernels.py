@@ -120,6 +120,23 @@ def test_quintic_spline_compiled_equals_scipys(monkeypatch):
     np.testing.assert_allclose(got(t[[0, -1]], 4), 0.0, atol=1e-6 * np.abs(got(t, 4)).max())
 
 
+def test_bspline_derivatives_equal_scipys_evaluation():
+    """bspline_derivatives (de Boor's BSPLVD, all orders in one pass) against scipy's BSpline(x, nu), at the
+    knots, between them, at both ends, and a little outside (extrapolation)."""
+    from scipy.interpolate import make_interp_spline
+
+    rng = np.random.default_rng(8)
+    t = np.cumsum(rng.uniform(0.5, 1.5, 300)) / 100.0
+    y = np.column_stack([np.sin(5 * t), np.cumsum(rng.normal(size=300))])
+    spline = make_interp_spline(t, y, k=5)
+    x = np.sort(np.concatenate([t, rng.uniform(t[0], t[-1], 400), [t[0] - 0.01, t[-1] + 0.01]]))
+    got = kernels.bspline_derivatives(spline, x, 0, 4)
+    for nu in range(5):
+        ref = spline(x, nu)
+        assert peak_relative(got[nu], ref) < (1e-12 if nu < 3 else 1e-10), nu  # rounding grows with each derivative
+    assert np.array_equal(kernels.bspline_derivatives(spline, x, 2, 2)[0], got[2])  # one order alone: the same numbers
+
+
 def test_coordinates_and_generalized_forces_of_a_long_trial_equal_the_lapack_paths(trial, kmodel, monkeypatch):
     """A 5,110-frame trial (the shipped one ×70, GRF at 600 Hz off the frames): processed coordinates,
     generalized forces and knee/hip loads with the kernels equal those of the LAPACK and numpy paths (≤ 1e-10 and 1e-9 of
