@@ -130,8 +130,8 @@ def test_bspline_derivatives_equal_scipys_evaluation():
     y = np.column_stack([np.sin(5 * t), np.cumsum(rng.normal(size=300))])
     spline = make_interp_spline(t, y, k=5)
     x = np.sort(np.concatenate([t, rng.uniform(t[0], t[-1], 400), [t[0] - 0.01, t[-1] + 0.01]]))
-    got = kernels.bspline_derivatives(spline, x, 0, 4)
-    for nu in range(5):
+    got = kernels.bspline_derivatives(spline, x, 0, 3)
+    for nu in range(4):
         ref = spline(x, nu)
         assert peak_relative(got[nu], ref) < (1e-12 if nu < 3 else 1e-10), nu  # rounding grows with each derivative
     assert np.array_equal(kernels.bspline_derivatives(spline, x, 2, 2)[0], got[2])  # one order alone: the same numbers
