@@ -414,7 +414,7 @@ def chain_step(R_parent, p_parent, pre, shift, axis_index: int, prismatic: bool,
     subtree, τ written into ``tau_row`` (N,). Returns (R (3, 3, N) or None, p (3, N))."""
     n = len(theta)
     theta = np.ascontiguousarray(theta, dtype=float)
-    if prismatic:
+    if prismatic or not want_R:  # the joint's own rotation only where a child or the caller needs it
         cos = sin = theta
     else:
         cos, sin = np.cos(theta), np.sin(theta)
