@@ -4,7 +4,7 @@ Butterworth passes — and one step down a loaded chain of the batched kinematic
 
 LAPACK's solvers for several right-hand sides (``dpttrs``, ``dgbtrs``, ``dtbtrs``) sweep one
 series after the other: each step waits for the previous one (a multiply and a subtraction,
-~6 ns a sample), and ``dgbtrs`` adds a BLAS call per row. The kernels here sweep every series
+~6 ns a sample), and ``dgbtrf``/``dgbtrs`` add BLAS calls per row. The kernels here sweep every series
 of a row together, C-contiguous time-major (M, C) arrays: independent operations, no copy to
 LAPACK's column-major layout. They do the floating-point operations of the LAPACK routine
 they replace in the same order, except that the spline's sweeps multiply by reciprocals shared by
@@ -65,9 +65,10 @@ def _compiled(name: str):
                 import numba
 
                 jit = numba.njit(cache=True, nogil=True, error_model="numpy")  # IEEE division: no check per division
-                _KERNELS.update(cubic=jit(_cubic_kernel), iir=jit(_iir_kernel), gb=jit(_gb_solve_kernel),
+                _KERNELS.update(cubic=jit(_cubic_kernel), iir=jit(_iir_kernel),
                                 coloc=jit(_collocation_kernel), bspline=jit(_bspline_kernel),
-                                chain=jit(_chain_kernel), gather=jit(_gather_kernel))
+                                chain=jit(_chain_kernel), gather=jit(_gather_kernel),
+                                gbsv=jit(_gbsv_kernel))
         kernel = _KERNELS[name]
     return kernel
 
@@ -336,33 +337,63 @@ def _gather_kernel(values, source, out):
             out[i, j] = values[i, c] if c < width else 0.0
 
 
-def _gb_solve_kernel(lu, piv, kl, ku, rhs):
-    """LAPACK ``dgbtrs`` (no transpose) with ``dgbtrf``'s factor (lu (2kl+ku+1, n), piv 0-based as scipy returns it),
-    every column of rhs (n, C) at once, in place: the row swaps and multipliers of L row by row,
-    then U's back substitution (``dtbsv``: x_j /= u_jj, then x_i −= x_j u_ij above it)."""
+def _gbsv_kernel(ab, kl, ku, rhs):
+    """LAPACK ``dgbsv`` (``dgbtf2``'s LU with partial pivoting of the band, then ``dgbtrs``) of every column
+    of rhs (n, C) at once, in place; ab (2kl+ku+1, n) in dgbtrf's layout (A[r, c] at row kl+ku+r−c)
+    is overwritten by the factor. Row j's elimination is applied to the right-hand sides as soon
+    as column j is factored (one pass down the rows), U's back substitution as in ``dgbtrs``.
+    Returns 0, or the 1-based index of a zero pivot."""
     n, c = rhs.shape
-    kd = kl + ku  # the diagonal's row in lu (0-based)
-    for jrow in range(n - 1):
-        lm = min(kl, n - 1 - jrow)
-        p = piv[jrow]
-        if p != jrow:
-            for j in range(c):
-                tmp = rhs[p, j]
-                rhs[p, j] = rhs[jrow, j]
-                rhs[jrow, j] = tmp
-        for m in range(1, lm + 1):
-            f = lu[kd + m, jrow]
-            for j in range(c):
-                rhs[jrow + m, j] = rhs[jrow + m, j] - f * rhs[jrow, j]
-    kband = kl + ku
+    kv = kl + ku
+    for j in range(ku + 1, min(kv, n)):  # dgbtf2: the fill-in rows of the first columns start at zero
+        for i in range(kv - j, kl):
+            ab[i, j] = 0.0
+    ju = 0
+    for j in range(n):
+        if j + kv < n:
+            for i in range(kl):
+                ab[i, j + kv] = 0.0
+        km = min(kl, n - 1 - j)
+        jp = 0
+        best = abs(ab[kv, j])
+        for i in range(1, km + 1):
+            if abs(ab[kv + i, j]) > best:
+                best = abs(ab[kv + i, j])
+                jp = i
+        if ab[kv + jp, j] == 0.0:
+            return j + 1
+        ju = max(ju, min(j + ku + jp, n - 1))
+        if jp != 0:
+            for col in range(j, ju + 1):  # swap rows j and j + jp of A in columns j … ju
+                tmp = ab[kv + jp + j - col, col]
+                ab[kv + jp + j - col, col] = ab[kv + j - col, col]
+                ab[kv + j - col, col] = tmp
+            for k in range(c):
+                tmp = rhs[j + jp, k]
+                rhs[j + jp, k] = rhs[j, k]
+                rhs[j, k] = tmp
+        if km > 0:
+            r = 1.0 / ab[kv, j]
+            for i in range(1, km + 1):
+                ab[kv + i, j] *= r
+            for col in range(j + 1, ju + 1):
+                u = ab[kv + j - col, col]
+                if u != 0.0:
+                    for i in range(1, km + 1):
+                        ab[kv + j + i - col, col] = ab[kv + j + i - col, col] - ab[kv + i, j] * u
+            for i in range(1, km + 1):  # dgbtrs' forward step for row j
+                f = ab[kv + i, j]
+                for k in range(c):
+                    rhs[j + i, k] = rhs[j + i, k] - f * rhs[j, k]
     for jrow in range(n - 1, -1, -1):
-        dj = lu[kd, jrow]
-        for j in range(c):
-            rhs[jrow, j] = rhs[jrow, j] / dj
-        for i in range(jrow - 1, max(0, jrow - kband) - 1, -1):
-            f = lu[kd + i - jrow, jrow]
-            for j in range(c):
-                rhs[i, j] = rhs[i, j] - rhs[jrow, j] * f
+        dj = ab[kv, jrow]
+        for k in range(c):
+            rhs[jrow, k] = rhs[jrow, k] / dj
+        for i in range(jrow - 1, max(0, jrow - kv) - 1, -1):
+            f = ab[kv + i - jrow, jrow]
+            for k in range(c):
+                rhs[i, k] = rhs[i, k] - rhs[jrow, k] * f
+    return 0
 
 
 # --------------------------------------------------------------------------- entry points
@@ -437,7 +468,9 @@ def take_columns(values: np.ndarray, source: np.ndarray) -> np.ndarray | None:
     return out
 
 
-def banded_lu_solve(lu: np.ndarray, piv: np.ndarray, kl: int, ku: int, rhs: np.ndarray) -> np.ndarray:
-    """``dgbtrs`` on every column of ``rhs`` (n, C), C-contiguous, solved in place and returned."""
-    _compiled("gb")(lu, piv, kl, ku, rhs)
-    return rhs
+def banded_solve(ab: np.ndarray, kl: int, ku: int, rhs: np.ndarray) -> int:
+    """``dgbsv`` of every column of ``rhs`` (n, C) C-contiguous, in place (:func:`_gbsv_kernel`); ``ab`` (F or C
+    order, (2kl+ku+1, n)) is overwritten by the factor. Returns 0 or the index of a zero pivot."""
+    return int(_compiled("gbsv")(ab, int(kl), int(ku), rhs))
+
+

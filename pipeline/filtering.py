@@ -187,15 +187,14 @@ def quintic_spline(time: np.ndarray, values: np.ndarray, check_finite: bool = Tr
 
 def _quintic_compiled(time: np.ndarray, values: np.ndarray):
     """:func:`quintic_spline` of the columns of ``values`` (n, C), its collocation system solved by the
-    compiled multi-column ``dgbtrs`` (:func:`pipeline.dynamics_kernels.banded_lu_solve`), equal to scipy's
+    compiled multi-column ``dgbsv`` (:func:`pipeline.dynamics_kernels.banded_solve`), equal to scipy's
     ``make_interp_spline`` to rounding.
 
     The same system as make_interp_spline's: knots ``x0`` ×5, the samples, ``x_n−1`` ×5; rows
     the 3rd and 4th derivatives at x0 (= 0), one row per sample (the B-spline values there,
     de Boor's recurrence), the 3rd and 4th derivatives at x_n−1; LU with partial pivoting of
-    the band (LAPACK ``dgbtrf``), every column solved at once."""
+    the band (as LAPACK's ``dgbtf2``), every column solved at once."""
     from scipy.interpolate import BSpline  # lazy, as quintic_spline
-    from scipy.linalg.lapack import dgbtrf
 
     k, n = QUINTIC, len(time)
     knots = np.concatenate([np.full(k, time[0]), time, np.full(k, time[-1])])
@@ -209,13 +208,13 @@ def _quintic_compiled(time: np.ndarray, values: np.ndarray):
         for order in (3, 4):  # the natural ends: q‴ = q⁗ = 0
             band[2 * k + row - np.arange(first, first + k + 1), np.arange(first, first + k + 1)] = basis(at, order)
             row += 1
-    lu, piv, info = dgbtrf(band, k, k, overwrite_ab=1)
-    if info != 0:  # pragma: no cover - the collocation matrix of distinct, increasing samples is regular
-        raise UnloaderError(f"quintic spline: the collocation matrix is singular (LAPACK dgbtrf info={info})")
     rhs = np.empty((nt, values.shape[1]))
     rhs[[0, 1, -2, -1]] = 0.0  # the end conditions' right-hand sides
     rhs[2 : n + 2] = values
-    return BSpline.construct_fast(knots, kernels.banded_lu_solve(lu, piv, k, k, rhs), k, axis=0)
+    info = kernels.banded_solve(band, k, k, rhs)  # LAPACK dgbsv's LU and solve, every column at once
+    if info != 0:  # pragma: no cover - the collocation matrix of distinct, increasing samples is regular
+        raise UnloaderError(f"quintic spline: the collocation matrix is singular (zero pivot in column {info})")
+    return BSpline.construct_fast(knots, rhs, k, axis=0)
 
 
 def spline_values(spline, at: np.ndarray, lo: int = 0, hi: int | None = None):
