@@ -239,6 +239,9 @@ def natural_cubic_window(time: np.ndarray, series: list[np.ndarray], at: np.ndar
     (tests/dynamics/test_fext.py checks against the spline through every sample): a short
     window of a long GRF record is not solved whole, and a long record is solved block by
     block in cache (a 10,000-frame trial's 600 Hz GRF is 100,000 samples, 14 MB a series set).
+    At ``pipeline.dynamics_kernels.COMPILED_FROM_FRAMES`` points or more, the same blocks are
+    solved in one compiled call (:func:`pipeline.dynamics_kernels.natural_cubic_blocks`: every
+    column of a row at once, equal to rounding).
     """
     idx = np.searchsorted(time, at)
     width = sum(x.shape[1] for x in series)

@@ -17,9 +17,11 @@ pass over the frames, component-first rows as there; :func:`take_columns` is num
 gather of the model's configuration without its per-value cost.
 
 Measured on the 10,000-frame benchmark trial (600 Hz GRF; CPU time per call on the shared 2-core
-machine, medians of 7): GRF resampling 24.8 → 8.2 ms, coordinate filtering and splines
-27.7 → 11.5 ms, the loaded chains' Jᵀw 14.1 → 8.7 ms, the configuration 6.3 → 3.9 ms; the
-generalized forces 116.5 → 76.9 ms, of which Pinocchio's RNEA 37.6.
+machine, load ~3, medians of 7, against the tree before these kernels in the same run): GRF
+resampling 23.6 → 7.4 ms, coordinate filtering and splines 27.0 → 10.8 ms, the loaded chains'
+Jᵀw 13.2 → 8.7 ms, the configuration 5.7 → 3.5 ms; the generalized forces 112.3 → 73.6 ms, of
+which Pinocchio's RNEA 37.4 (``benchmarks/bench_dynamics.py``: 69.7 ms wall on one thread, 1.62×
+the pin.rnea-with-fext floor, 198× OpenSim 4.6).
 
 ``numba`` is optional (``UNLOADER_NUMBA=0`` turns it off, :func:`pipeline.control.compiled.available`);
 the LAPACK paths stay the reference. :func:`wanted` says when the kernels are used: on long series
@@ -34,10 +36,11 @@ import numpy as np
 
 #: Frames from which a trial takes the kernels. The choice depends on the trial alone, never on what
 #: ran before in the process, so that a trial's results are the same everywhere (serial, batch
-#: workers, Dask; the kernels equal the LAPACK paths to rounding, not to the bit). A trial this long
-#: saves ~17 ms (4 µs/frame on 10,000 frames: 35 ms); numba's set-up costs ~0.3 s once per
-#: process, which a batch worker (control kernels) or the reader of a file of this many frames of
-#: 600 Hz GRF (``pipeline.opensim.fast_text.COMPILED_FROM_BYTES``) has paid already.
+#: workers, Dask; the kernels equal the LAPACK paths to rounding, not to the bit). They save ~4 µs
+#: a frame (39 ms on 10,000 frames); numba's set-up costs ~0.3–0.5 s once per process (then the
+#: kernels load from its disk cache in ~0.1 s), which a batch worker (control kernels) or the reader
+#: of a file of this many frames of 600 Hz GRF (``pipeline.opensim.fast_text.COMPILED_FROM_BYTES``)
+#: has paid already; the first run ever compiles them (~10 s, cached afterwards).
 COMPILED_FROM_FRAMES = 5000
 
 _KERNELS: dict = {}
