@@ -40,6 +40,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dpttrf, dpttrs
 
+from pipeline import dynamics_kernels as kernels
 from pipeline.errors import UnloaderError
 from pipeline.filtering import FilterConfig, Kinematics, process_coordinates
 from pipeline.params import param, quantity
@@ -178,38 +179,49 @@ def natural_cubic_rows(time: np.ndarray, rows: np.ndarray, at: np.ndarray) -> np
     n = len(time)
     if n == 1:
         return np.repeat(rows[:, :1], len(at), axis=1)
-    index = np.searchsorted(time, at)
-    on_knot = np.minimum(index, n - 1)
-    if np.array_equal(time[on_knot], at):  # every point is a knot: s(t_k) = y_k exactly
-        return rows[:, on_knot]
+    if _on_knots(time, at):  # every point is a knot: s(t_k) = y_k exactly
+        return rows[:, np.searchsorted(time, at)]
     if n < 4:
         return np.stack([np.interp(at, time, row) for row in rows])
     h = np.diff(time)
     slope = np.diff(rows, axis=1)
     slope /= h
     rhs = np.diff(slope, axis=1)  # m / 6 solves the system with Δslope: the factor 6 goes to the weights below
-    # the interior second derivatives solve h₋ m₋ + 2 (h₋ + h₊) m + h₊ m₊ = 6 Δslope; natural ends: m = 0
-    diag, off, info = dpttrf(2.0 * (h[:-1] + h[1:]), h[1:-1])
-    if info != 0:
-        raise UnloaderError(f"GRF spline: the system is not positive definite (LAPACK dpttrf info={info}): "
-                            "are the GRF time stamps strictly increasing?")
+    diag, off = _spline_factor(h)
     solution, info = dpttrs(diag, off, rhs.T, overwrite_b=1)
     if info != 0:  # pragma: no cover - only for an illegal argument
         raise UnloaderError(f"GRF spline: LAPACK dpttrs info={info}")
     inner = solution.T  # m / 6 at samples 1 … n − 2 (m = 0 at both ends)
-    # s = y_k L/h + y_k+1 R/h + m_k (L³/h − h L)/6 + m_k+1 (R³/h − h R)/6, L = t_k+1 − x, R = x − t_k:
-    # per-point weights (the natural ends' m = 0 folded in), then four products over the series
+    k, (w0, w1, w2, w3), (i2, i3) = _spline_weights(time, h, at)
+    out = rows[:, k] * w0
+    out += rows[:, k + 1] * w1
+    out += inner[:, i2] * w2
+    out += inner[:, i3] * w3
+    return out
+
+
+def _spline_factor(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """L D Lᵀ (LAPACK ``dpttrf``) of the natural cubic spline's system h₋ m₋ + 2 (h₋ + h₊) m + h₊ m₊
+    for the inner knots, ``h`` (M − 1,) the knot steps: (d (M − 2,), e (M − 3,))."""
+    diag, off, info = dpttrf(2.0 * (h[:-1] + h[1:]), h[1:-1])
+    if info != 0:
+        raise UnloaderError(f"GRF spline: the system is not positive definite (LAPACK dpttrf info={info}): "
+                            "are the GRF time stamps strictly increasing?")
+    return diag, off
+
+
+def _spline_weights(time: np.ndarray, h: np.ndarray, at: np.ndarray):
+    """Interval k (P,) of each point of ``at``, the weights of y_k, y_k+1, m_k/6, m_k+1/6 and the indices
+    of m_k, m_k+1 among the inner knots' m (the natural ends' m = 0 folded in as zero weights):
+    s = y_k L/h + y_k+1 R/h + m_k (L³/h − h L)/6 + m_k+1 (R³/h − h R)/6, L = t_k+1 − x, R = x − t_k."""
+    n = len(time)
     k = np.clip(np.searchsorted(time, at, side="right") - 1, 0, n - 2)
     hk = h[k]
     left = time[k + 1] - at
     right = at - time[k]
     w_mk = np.where(k > 0, (left**3 / hk - hk * left), 0.0)
     w_mk1 = np.where(k + 1 < n - 1, (right**3 / hk - hk * right), 0.0)
-    out = rows[:, k] * (left / hk)
-    out += rows[:, k + 1] * (right / hk)
-    out += inner[:, np.maximum(k - 1, 0)] * w_mk
-    out += inner[:, np.minimum(k, n - 3)] * w_mk1
-    return out
+    return k, (left / hk, right / hk, w_mk, w_mk1), (np.maximum(k - 1, 0), np.minimum(k, n - 3))
 
 
 GRF_MARGIN = 40  # GRF samples kept beyond the window, and beyond each block, at each end (see natural_cubic_window)
@@ -227,6 +239,9 @@ def natural_cubic_window(time: np.ndarray, series: list[np.ndarray], at: np.ndar
     (tests/dynamics/test_fext.py checks against the spline through every sample): a short
     window of a long GRF record is not solved whole, and a long record is solved block by
     block in cache (a 10,000-frame trial's 600 Hz GRF is 100,000 samples, 14 MB a series set).
+    At ``pipeline.dynamics_kernels.COMPILED_FROM_FRAMES`` points or more, the same blocks are
+    solved in one compiled call (:func:`pipeline.dynamics_kernels.natural_cubic_blocks`: every
+    column of a row at once, equal to rounding).
     """
     idx = np.searchsorted(time, at)
     width = sum(x.shape[1] for x in series)
@@ -235,11 +250,17 @@ def natural_cubic_window(time: np.ndarray, series: list[np.ndarray], at: np.ndar
         return out
     inner_edges = np.arange(int(idx[0]) + GRF_BLOCK, int(idx[-1]) + 1, GRF_BLOCK)  # sample indices where a block ends
     bounds = np.unique(np.concatenate([[0], np.searchsorted(idx, inner_edges), [len(at)]]))
+    blocks = []
     for a0, a1 in zip(bounds[:-1], bounds[1:]):
-        if a0 == a1:
-            continue
-        i0 = max(int(idx[a0]) - GRF_MARGIN, 0)
-        i1 = min(int(idx[a1 - 1]) + GRF_MARGIN, len(time))
+        if a0 < a1:
+            blocks.append((a0, a1, max(int(idx[a0]) - GRF_MARGIN, 0), min(int(idx[a1 - 1]) + GRF_MARGIN, len(time))))
+    if len(time) >= 4 and kernels.wanted(len(at)) and not _on_knots(time, at):
+        info = kernels.natural_cubic_blocks(time, series, at, np.array(blocks), out)
+        if info != 0:
+            raise UnloaderError(f"GRF spline: the system is not positive definite (dpttrf info={info}): "
+                                "are the GRF time stamps strictly increasing?")
+        return out
+    for a0, a1, i0, i1 in blocks:
         rows = np.empty((width, i1 - i0))
         c = 0
         for x in series:
@@ -247,6 +268,11 @@ def natural_cubic_window(time: np.ndarray, series: list[np.ndarray], at: np.ndar
             c += x.shape[1]
         out[a0:a1] = natural_cubic_rows(time[i0:i1], rows, at[a0:a1]).T
     return out
+
+
+def _on_knots(time: np.ndarray, at: np.ndarray) -> bool:
+    """Whether every point of ``at`` is a knot of ``time`` (the spline's values there: the samples)."""
+    return np.array_equal(time[np.minimum(np.searchsorted(time, at), len(time) - 1)], at)
 
 
 def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
@@ -363,7 +389,9 @@ def _trial_coordinates(trial, kmodel) -> tuple[np.ndarray, list[str]]:
         column.setdefault(name, k)  # the first column of a name, as list.index finds it
     defaulted = [name for name in kmodel.coordinate_names if name not in column]
     if not defaulted:  # one gather of the columns
-        return np.take(coords, [column[name] for name in kmodel.coordinate_names], axis=1), defaulted
+        index = [column[name] for name in kmodel.coordinate_names]
+        gathered = kernels.take_columns(coords, np.array(index))  # a long trial: compiled
+        return (np.take(coords, index, axis=1) if gathered is None else gathered), defaulted
     out = np.tile(np.asarray(kmodel.defaults, dtype=float), (coords.shape[0], 1))
     for k, name in enumerate(kmodel.coordinate_names):
         if name in column:
@@ -689,6 +717,8 @@ def _ground_load_torques(resources: _Resources, q: np.ndarray, wrenches: list[Gr
     feet's loads once, summed). The axis is a column of the joint's aligned frame before its own
     rotation (a rotation about an axis leaves it in place), so a joint whose frame nothing below
     needs is not rotated; a frame is dropped once its children have it (the arrays stay in cache).
+    On a long trial each joint's step is one compiled pass over the frames
+    (:func:`pipeline.dynamics_kernels.chain_step`, the same operations; equal to rounding).
     """
     n = q.shape[0]
     supports = resources.supports
@@ -705,6 +735,26 @@ def _ground_load_torques(resources: _Resources, q: np.ndarray, wrenches: list[Gr
     tau = np.zeros((resources.model.nv, n))
     frames: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     kept = {}
+    if kernels.wanted(n):  # each joint's dozen array operations in one compiled pass over the frames
+        world = (np.repeat(np.eye(3)[:, :, None], n, axis=2), np.zeros((3, n)))
+        eye, zero = np.eye(3), np.zeros(3)
+        for k in needed:
+            jt = resources.joints[k]
+            R_parent, p_parent = world if jt.parent == 0 else frames[jt.parent]
+            if jt.parent != 0:
+                children[jt.parent] -= 1
+                if children[jt.parent] == 0:
+                    del frames[jt.parent]
+            key = tuple(i for i, w in enumerate(wrenches) if k in supports[w.joint])
+            R, p = kernels.chain_step(R_parent, p_parent, eye if jt.pre is None else jt.pre,
+                                      zero if jt.shift is None else jt.shift, jt.axis_index, jt.kind == "P",
+                                      q[:, jt.idx_q], loads[key] if key else None, tau[jt.idx_v],
+                                      bool(children.get(k)) or k in joints)
+            if children.get(k):
+                frames[k] = (R, p)
+            if k in joints:
+                kept[k] = (_joint_rotation(resources, k, R), p)
+        return tau, kept
     for k in needed:  # parents come first: Pinocchio numbers a joint after its parent
         jt = resources.joints[k]
         R, p = _aligned_frame(jt, None if jt.parent == 0 else frames[jt.parent], n)

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline import dynamics_kernels as kernels
 from pipeline.errors import UnloaderError
 from pipeline.params import param
 
@@ -156,6 +157,9 @@ def padded_rows(values: np.ndarray, n_pad: int, start: int, stop: int) -> np.nda
     return parts[0].copy() if len(parts) == 1 else np.concatenate(parts)
 
 
+QUINTIC = 5  # the coordinates' spline degree (OpenSim GCVSpline(5, …))
+
+
 def quintic_spline(time: np.ndarray, values: np.ndarray, check_finite: bool = True):
     """Quintic interpolating spline with natural ends (q‴ = q⁗ = 0 at both ends), per column.
 
@@ -169,11 +173,61 @@ def quintic_spline(time: np.ndarray, values: np.ndarray, check_finite: bool = Tr
     >>> round(float(quintic_spline(t, t**2)(0.55)), 12)
     0.3025
     """
+    if np.ndim(values) == 2 and len(time) > 2 * QUINTIC and kernels.wanted(len(time)):
+        if check_finite:  # ValueError for NaN or inf, as scipy's check
+            np.asarray_chkfinite(time)
+            np.asarray_chkfinite(values)
+        return _quintic_compiled(np.asarray(time, dtype=float), np.asarray(values, dtype=float))
     zero = np.zeros(np.shape(values)[1:])
     natural = [(3, zero), (4, zero)]
     from scipy.interpolate import make_interp_spline  # lazy: scipy.interpolate costs start-up
 
     return make_interp_spline(time, values, k=5, bc_type=(natural, natural), axis=0, check_finite=check_finite)
+
+
+def _quintic_compiled(time: np.ndarray, values: np.ndarray):
+    """:func:`quintic_spline` of the columns of ``values`` (n, C), its collocation system solved by the
+    compiled multi-column ``dgbsv`` (:func:`pipeline.dynamics_kernels.banded_solve`), equal to scipy's
+    ``make_interp_spline`` to rounding.
+
+    The same system as make_interp_spline's: knots ``x0`` ×5, the samples, ``x_n−1`` ×5; rows
+    the 3rd and 4th derivatives at x0 (= 0), one row per sample (the B-spline values there,
+    de Boor's recurrence), the 3rd and 4th derivatives at x_n−1; LU with partial pivoting of
+    the band (as LAPACK's ``dgbtf2``), every column solved at once."""
+    from scipy.interpolate import BSpline  # lazy, as quintic_spline
+
+    k, n = QUINTIC, len(time)
+    knots = np.concatenate([np.full(k, time[0]), time, np.full(k, time[-1])])
+    nt = n + k - 1  # coefficients: n samples + 2 conditions at each end
+    band = np.zeros((3 * k + 1, nt), order="F")  # dgbtrf's layout: kl = ku = k, A[r, c] at row 2k + r − c
+    kernels.collocation_rows(time, knots, k, band, 2)  # rows 2 … n + 1: the k + 1 B-splines at each sample
+    eye = np.eye(k + 1)
+    for at, first, edge in ((time[0], 0, knots[: 2 * k + 2]), (time[-1], nt - k - 1, knots[-2 * k - 2 :])):
+        row = 0 if first == 0 else nt - 2
+        basis = BSpline.construct_fast(edge, eye, k)
+        for order in (3, 4):  # the natural ends: q‴ = q⁗ = 0
+            band[2 * k + row - np.arange(first, first + k + 1), np.arange(first, first + k + 1)] = basis(at, order)
+            row += 1
+    rhs = np.empty((nt, values.shape[1]))
+    rhs[[0, 1, -2, -1]] = 0.0  # the end conditions' right-hand sides
+    rhs[2 : n + 2] = values
+    info = kernels.banded_solve(band, k, k, rhs)  # LAPACK dgbsv's LU and solve, every column at once
+    if info != 0:  # pragma: no cover - the collocation matrix of distinct, increasing samples is regular
+        raise UnloaderError(f"quintic spline: the collocation matrix is singular (zero pivot in column {info})")
+    return BSpline.construct_fast(knots, rhs, k, axis=0)
+
+
+def spline_values(spline, at: np.ndarray, lo: int = 0, hi: int | None = None):
+    """Derivatives ``lo`` … ``hi`` (default: ``lo`` alone) of a quintic spline of (n, C) series at the sorted
+    points ``at``: the array of the one derivative, or a tuple of them. Compiled for a long series
+    (:func:`pipeline.dynamics_kernels.bspline_derivatives`, all derivatives in one pass), scipy's evaluation
+    otherwise; equal to rounding."""
+    hi = lo if hi is None else hi
+    if np.ndim(spline.c) == 2 and kernels.wanted(len(at)):
+        out = kernels.bspline_derivatives(spline, at, lo, hi)
+        return out[0] if hi == lo else tuple(out)
+    out = [spline(at, nu) for nu in range(lo, hi + 1)]
+    return out[0] if hi == lo else tuple(out)
 
 
 def opensim_grid(t0: float, t1: float, dt: float) -> np.ndarray:
@@ -317,6 +371,9 @@ def lowpass_iir(values: np.ndarray, dt: float, cutoff_hz: float) -> np.ndarray:
     True
     """
     b, a = butterworth3_coefficients(dt, cutoff_hz)
+    values = np.asarray(values, dtype=float)
+    if values.ndim == 2 and len(a) == 4 and kernels.wanted(len(values)):  # compiled, every column of a row at once
+        return kernels.iir_pass(b, a, kernels.iir_pass(b, a, values), reverse=True)
     forward = _one_pass(b, a, values)
     return _one_pass(b, a, forward[::-1])[::-1]
 
@@ -413,7 +470,8 @@ def _filter_for_window(time: np.ndarray, values: np.ndarray, cfg: FilterConfig, 
     k0 = max(int(np.searchsorted(time, part[0])) - SPLINE_MARGIN, 0)
     k1 = min(int(np.searchsorted(time, part[-1])) + SPLINE_MARGIN, len(time))
     if uneven:
-        resampled = quintic_spline(time[k0:k1], padded_rows(original, n_pad, k0, k1), check_finite=False)(part)
+        resampled = spline_values(quintic_spline(time[k0:k1], padded_rows(original, n_pad, k0, k1), check_finite=False),
+                                  part)
     else:
         resampled = padded_rows(original, n_pad, g0, g1 + 1)
     return part, lowpass_iir(resampled, dt, cfg.cutoff_hz), limits
@@ -422,7 +480,7 @@ def _filter_for_window(time: np.ndarray, values: np.ndarray, cfg: FilterConfig, 
 def _filter_resampled(time, values, grid, uneven: bool, dt: float, cfg: FilterConfig):
     """Steps 2–3 of :func:`_filter` on the whole padded series."""
     if uneven:
-        values = quintic_spline(time, values, check_finite=False)(grid)
+        values = spline_values(quintic_spline(time, values, check_finite=False), grid)
     return grid, lowpass_iir(values, dt, cfg.cutoff_hz)
 
 
@@ -480,10 +538,11 @@ def process_coordinates(
     end = min(limits[1], window[1])
     i0, i1 = window_indices(time, start, end)
     t_out = time[i0 : i1 + 1]
+    qd, qdd = spline_values(spline, t_out, 1, 2)
     return Kinematics(
         time=t_out,
         q=values[i0 : i1 + 1].copy(),  # the spline at its knots: the values it interpolates
-        qd=spline(t_out, 1),
-        qdd=spline(t_out, 2),
+        qd=qd,
+        qdd=qdd,
         settings=cfg.as_dict(),
     )
