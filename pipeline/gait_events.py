@@ -168,13 +168,20 @@ def contact_intervals(
     strongest = max((peak(run) for g in groups for run in g), default=0.0)
     contacts = []
     for group in groups:
-        strong = [run for run in group if peak(run) >= MIN_PEAK_FRACTION * strongest]
+        strong = [i for i, run in enumerate(group) if peak(run) >= MIN_PEAK_FRACTION * strongest]
         cut_first, cut_last = group[0][0] == 0, group[-1][1] == last
         if not strong and not (cut_first or cut_last):
             continue
-        # its edges: those of the loaded runs, not of noise bridged onto it (the record's edge where cut)
-        first = group[0][0] if cut_first or not strong else strong[0][0]
-        end = group[-1][1] if cut_last or not strong else strong[-1][1]
+        i0, i1 = (strong[0], strong[-1]) if strong else (0, len(group) - 1)
+        # its edges: the loaded runs' and the ripple around the threshold next to them, not noise
+        # bridged onto them from an unloaded plate (the force falls below half the threshold between)
+        ripple = lambda a, b: force[group[a][1] + 1:group[b][0]].min() >= 0.5 * threshold_n  # noqa: E731
+        while i0 > 0 and ripple(i0 - 1, i0):
+            i0 -= 1
+        while i1 < len(group) - 1 and ripple(i1, i1 + 1):
+            i1 += 1
+        first = group[0][0] if cut_first else group[i0][0]
+        end = group[-1][1] if cut_last else group[i1][1]
         contacts.append((int(first), int(end)))
     return contacts
 
