@@ -245,7 +245,8 @@ def discover_cohort(root: str | Path, refused: list | None = None) -> list[Trial
     """
     root = Path(root).resolve()  # rows hold absolute paths: read later relative to nothing
     rows = []
-    for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+    for folder in sorted((p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")),
+                         key=lambda p: _natural_key(p.name)):
         subject_file = folder / "subject.toml"
         trials = _trial_files(folder)
         if subject_file.is_file():
@@ -266,8 +267,18 @@ def discover_cohort(root: str | Path, refused: list | None = None) -> list[Trial
 
 
 def _trial_files(folder: Path) -> list[Path]:
-    """The ``*_ik.mot`` files of a subject folder and of its ``IK/``."""
-    return sorted(folder.glob("*_ik.mot")) + sorted(folder.glob("IK/*_ik.mot"))
+    """The ``*_ik.mot`` files of a subject folder and of its ``IK/``, in natural order of their
+    trial names (walk2 before walk10)."""
+    def by_trial(path: Path) -> list:
+        return _natural_key(_trial_stem(path))
+
+    return sorted(folder.glob("*_ik.mot"), key=by_trial) + sorted(folder.glob("IK/*_ik.mot"), key=by_trial)
+
+
+def _natural_key(name: str) -> list:
+    """Sort key of a name with its numbers by value: ``walk2`` < ``walk10``, ``s2`` < ``s10``."""
+    parts = [(0, int(part), "") if part.isdigit() else (1, 0, part.lower()) for part in re.split(r"(\d+)", name)]
+    return parts + [(2, 0, name)]  # case, then the name itself, decide ties
 
 
 def _first_file(folders, names) -> Path | None:

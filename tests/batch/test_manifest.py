@@ -253,3 +253,18 @@ def test_each_trial_gets_its_own_analyze_tool_joint_reaction(tmp_path):
                      "walk1_2": "walk1_2_so_JointReaction_ReactionLoads.sto",
                      "walk3": None, "walk4": "walk4_JR.sto", "walk5": "walk5_ReactionLoads.sto",
                      "walk6": "walk6_jr_knee_l.sto"}
+
+
+def test_subjects_and_trials_come_in_natural_order(tmp_path):
+    """walk2 before walk10, s2 before s10: the cohort summary lists them as a lab numbers them."""
+    import shutil
+
+    source = ROOT / "datasets" / "subject01"
+    for subject in ("s10", "s2"):
+        folder = tmp_path / "cohort" / subject
+        folder.mkdir(parents=True)
+        for walk in ("walk10", "walk2", "walk1"):
+            shutil.copy(source / "subject01_walk1_ik.mot", folder / f"{walk}_ik.mot")
+        (folder / "subject.toml").write_text('model = "subject01"\n')
+    order = [(spec.subject, spec.trial) for spec in batch.discover_cohort(tmp_path / "cohort")]
+    assert order == [(s, w) for s in ("s2", "s10") for w in ("walk1", "walk2", "walk10")]
