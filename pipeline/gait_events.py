@@ -213,8 +213,8 @@ def foot_events(time: np.ndarray, vertical_force: np.ndarray, gait: GaitEventCon
     """Heel strikes and toe offs (s) of one foot from its vertical GRF (N).
 
     A plate reading more than the threshold while unloaded (not zeroed: :func:`unloaded_level`)
-    would hold the foot in contact throughout; the threshold is then taken above that level,
-    with a warning.
+    would hold the foot in contact throughout, and one reading less than minus half of it would
+    delay every heel strike; the threshold is then taken above that level, with a warning.
 
     Example
     -------
@@ -226,7 +226,7 @@ def foot_events(time: np.ndarray, vertical_force: np.ndarray, gait: GaitEventCon
     force = np.asarray(vertical_force, dtype=float)
     threshold = gait.threshold_n
     floor = unloaded_level(force)
-    if floor is not None and floor >= threshold:
+    if floor is not None and (floor >= threshold or floor <= -0.5 * threshold):
         threshold = floor + gait.threshold_n
         log.warning("the %s foot's vertical GRF reads %.0f N while unloaded (a plate not zeroed): contact is "
                     "taken above %.0f N", {"r": "right", "l": "left"}.get(side, "tracked"), floor, threshold)

@@ -263,6 +263,8 @@ def test_a_plate_not_zeroed_still_gives_the_stances(caplog):
     clean_strikes, clean_offs = foot_events(t, clean, GaitEventConfig())
     assert len(strikes) == 3 and np.abs(strikes - clean_strikes).max() < 0.005 and np.abs(offs - clean_offs).max() < 0.005
     assert any("reads 25 N while unloaded" in r.message for r in caplog.records)
+    strikes, offs = foot_events(t, clean - 25.0, GaitEventConfig(), "l")  # reading below zero: no late heel strike
+    assert np.abs(strikes - clean_strikes).max() < 0.005 and np.abs(offs - clean_offs).max() < 0.005
     stance = (t > 0.4) & (t < 1.05)
     assert unloaded_level(clean[stance] + 30.0) is None and unloaded_level(clean) == 0.0
 
