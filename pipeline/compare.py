@@ -969,7 +969,7 @@ def _one_clear_reading(r: dict, sx: np.ndarray, lo: float, hi: float, dt: float)
 
 
 def _clock_from_zero(run: RunForces, model: dict, sx: np.ndarray, meas: dict, path) -> tuple[float, str]:
-    """The offset (s) of a measured time starting at 0 (or at its first sample period) while the trial
+    """The offset (s) of a measured time starting at 0 (or within its first few sample periods) while the trial
     starts later, and a note; or refused.
 
     Readings of its 0: the trial's clock (offset 0), the trial's first frame (offset = trial
@@ -1072,8 +1072,8 @@ def compare_run(run: RunForces, measured: MeasuredForces, loaded_fraction: float
         else:
             start = run.trial_start if run.trial_start is not None else float(run.time[0])
             step = float(np.median(np.diff(sx)))
-            # a file from 0, or from its first sample period as DAQ exports write it (0.01 s at 100 Hz)
-            if -1e-9 < sx[0] <= 1.5 * step and start > max(1e-6, 2 * step):
+            # a file from 0, or from its first few sample periods as DAQ exports write it (0.01 s at 100 Hz)
+            if -1e-9 < sx[0] <= 3.5 * step and start > max(1e-6, 4 * step):
                 offset, note = _clock_from_zero(run, model, sx, meas, measured.path)
                 sx = sx + offset
                 notes.append(note)

@@ -127,6 +127,7 @@ class GaitEventConfig:
 
 
 MIN_PEAK_FRACTION = 0.2  # a stance loads the foot to ~1-1.2 BW; plate noise in swing reaches tens of N
+MAX_OFFSET_FRACTION = 0.1  # an unloaded plate's offset is tens of N, a stance's load hundreds
 
 
 def contact_intervals(
@@ -140,9 +141,9 @@ def contact_intervals(
     """Index ranges ``(first, last)`` (inclusive) where ``vertical_force`` (N) exceeds ``threshold_n``.
 
     Gaps shorter than ``min_gap_s`` are bridged, then contacts shorter than ``min_contact_s``
-    dropped (s), and contacts whose peak is below ``MIN_PEAK_FRACTION`` of the record's highest
-    (a noisy unloaded plate crossing the threshold in swing: tens of N against a stance's
-    body weight), except a contact cut by the start or end of the record (it may be longer). A
+    dropped (s), and contacts whose peak is below ``MIN_PEAK_FRACTION`` of the highest contact's
+    median load (a noisy unloaded plate crossing the threshold in swing: tens of N against a
+    stance's body weight), except a contact cut by the start or end of the record (it may be longer). A
     contact starts and ends with its loaded crossings: noise bridged onto its edges does not move them.
 
     Example
@@ -165,7 +166,9 @@ def contact_intervals(
     # a contact cut by the start or end of the record is kept whatever its length or load
     groups = [g for g in groups if time[g[-1][1]] - time[g[0][0]] >= min_contact_s or g[0][0] == 0 or g[-1][1] == last]
     peak = lambda run: float(force[run[0]:run[1] + 1].max())  # noqa: E731
-    strongest = max((peak(run) for g in groups for run in g), default=0.0)
+    # the scale: the highest contact's median load (~a body weight for a stance), which one glitch
+    # sample of thousands of newtons does not set
+    strongest = max((float(np.median(force[g[0][0]:g[-1][1] + 1])) for g in groups), default=0.0)
     contacts = []
     for group in groups:
         strong = [i for i, run in enumerate(group) if peak(run) >= MIN_PEAK_FRACTION * strongest]
@@ -197,14 +200,17 @@ def _crossing(time: np.ndarray, force: np.ndarray, below: int, above: int, thres
 
 def unloaded_level(force: np.ndarray) -> float | None:
     """The vertical force (N) a plate reads while the foot is off it, when the record shows one:
-    its lowest tenth of samples flat (spread under 2 % of the peak, or 5 N); None otherwise (a
+    its lowest tenth of samples flat (spread under 2 % of the peak, or 5 N) and small (under
+    ``MAX_OFFSET_FRACTION`` of the peak: a plate both feet share never unloads); None otherwise (a
     stance-only record's lowest samples lie on its steep edges)."""
     force = np.asarray(force, dtype=float)
     if force.size < 20:
         return None
     low = force[force <= np.percentile(force, 10)]
-    if np.std(low) < max(5.0, 0.02 * float(force.max())):
-        return float(np.median(low))
+    level, peak = float(np.median(low)), float(np.percentile(force, 99))
+    # flat, and an offset (tens of N), not a load: both feet on one treadmill plate never unload it
+    if np.std(low) < max(5.0, 0.02 * peak) and abs(level) < MAX_OFFSET_FRACTION * peak:
+        return level
     return None
 
 

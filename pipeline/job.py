@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import json
 import logging
@@ -205,10 +206,22 @@ def config_for(spec: TrialSpec, config: RunConfig) -> RunConfig:
     return config
 
 
+@functools.cache
+def code_digest() -> str:
+    """A hash of the pipeline's own source (every ``pipeline/**/*.py``): results made by other code
+    (an update, a local change at the same version number) are not taken as done."""
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def input_key(spec: TrialSpec, config: RunConfig) -> str:
-    """A hash of everything a trial's results depend on: input bytes, config, version."""
+    """A hash of everything a trial's results depend on: input bytes, config, version, the code."""
     description = {
         "version": __version__,
+        "code": code_digest(),
         "config": config_to_toml(config_for(spec, config), documented=False),
         "spec": {k: str(v) for k, v in dataclasses.asdict(spec).items()},
         "inputs": {role: sha256(path) for role, path in run_input_files(spec, config).items()},
@@ -450,8 +463,17 @@ def _check_cycle_clear_of_filter_edges(spec: TrialSpec, config: RunConfig, trial
     start = max(float(trial.time[0]), config.dynamics.start_time)
     end = min(float(trial.time[-1]), config.dynamics.end_time)
     heel_strike, toe_off = stance_window(events)
-    close = [f"its heel strike {heel_strike - start:+.3f} s from the data's start"] if abs(heel_strike - start) < edge else []
-    close += [f"its toe off {toe_off - end:+.3f} s from the data's end"] if abs(end - toe_off) < edge else []
+
+    def detected(t, events_s) -> bool:  # an event of the GRF, not a cycle estimated from periodicity
+        return bool(np.any(np.abs(np.asarray(events_s, dtype=float) - t) < 1e-9))
+
+    def where(t, edge_t, name) -> str:
+        return f"{abs(t - edge_t):.3f} s {'after' if t >= edge_t else 'before'} the data's {name}"
+
+    close = ([f"its heel strike {where(heel_strike, start, 'start')}"]
+             if abs(heel_strike - start) < edge and detected(heel_strike, events.heel_strikes) else [])
+    close += ([f"its toe off {where(toe_off, end, 'end')}"]
+              if abs(end - toe_off) < edge and detected(toe_off, events.toe_offs) else [])
     if close:
         log.warning("%s: the gait cycle has %s: the %g-Hz low-pass of the coordinates (OpenSim's, with its padding) "
                     "bends the first and last %.2f s of the data, and the stance's loads with them; export %.1f s "

@@ -296,8 +296,9 @@ JR_NAME = re.compile(r"^(?P<tool>.+?)_(?:jr(?:_.*)?|jointreaction.*|reactionload
 
 def _names_trial(tool_name: str, stem: str) -> bool:
     """Whether a file's leading name (``walk1``, ``walk1_static_opt``, ``DM_walk1``) names trial ``stem``:
-    the stem itself, or the stem as a whole ``_``-separated part of it (``walk1`` does not name ``walk10``)."""
-    return f"_{stem}_" in f"_{tool_name}_"
+    the stem itself, or the stem as a whole ``_``-separated part of it (``walk1`` does not name ``walk10``),
+    case aside (``Walk1_JR.sto``)."""
+    return f"_{stem.lower()}_" in f"_{tool_name.lower()}_"
 
 
 def _joint_reaction_file(place: Path, stem: str, stems: list[str]) -> Path | None:

@@ -243,13 +243,13 @@ def test_each_trial_gets_its_own_analyze_tool_joint_reaction(tmp_path):
     ``_JR``, ``_ReactionLoads``, ``_jr_knee_l``. A trial takes the file whose leading name holds its
     name as a whole part, and not a longer trial's: ``walk1`` never gets ``walk10``'s or ``walk1_2``'s."""
     _cohort_of_walks(tmp_path / "cohort", ["walk1", "walk10", "walk1_2", "walk3", "walk4", "walk5", "walk6"],
-                     ["walk1_JointReaction_ReactionLoads.sto", "DM_walk10_JointReaction_ReactionLoads.sto",
+                     ["walk1_JointReaction_ReactionLoads.sto", "DM_Walk10_JointReaction_ReactionLoads.sto",
                       "walk1_2_so_JointReaction_ReactionLoads.sto", "walk4_JR.sto", "walk5_ReactionLoads.sto",
                       "walk6_jr_knee_l.sto", "walk6_so_force.sto", "walk6_states.sto"])
     found = {spec.trial: spec.joint_reaction.name if spec.joint_reaction else None
              for spec in batch.discover_cohort(tmp_path / "cohort")}
     assert found == {"walk1": "walk1_JointReaction_ReactionLoads.sto",
-                     "walk10": "DM_walk10_JointReaction_ReactionLoads.sto",
+                     "walk10": "DM_Walk10_JointReaction_ReactionLoads.sto",
                      "walk1_2": "walk1_2_so_JointReaction_ReactionLoads.sto",
                      "walk3": None, "walk4": "walk4_JR.sto", "walk5": "walk5_ReactionLoads.sto",
                      "walk6": "walk6_jr_knee_l.sto"}

@@ -148,3 +148,17 @@ def test_changing_the_grf_data_file_redoes_the_trial(tmp_path, config):
     _edit_one_number(cohort / "s01" / "walk1_grf.mot")
     todo, _ = batch.pending_trials(specs, config, tmp_path / "out")
     assert todo == specs
+
+
+def test_results_of_other_code_are_redone(tmp_path, config, monkeypatch):
+    """Results a different pipeline made (an update at the same version number, a local change)
+    are run again, not kept as done with the old numbers (the red team's folder from this morning's
+    tree kept its torques)."""
+    from pipeline import job
+
+    cohort = make_cohort(tmp_path / "cohort", broken=False)
+    specs = [s for s in batch.discover_cohort(cohort) if s.subject == "s01"]
+    batch.run_batch(specs, config, tmp_path / "out", jobs=1, progress=False)
+    assert batch.pending_trials(specs, config, tmp_path / "out")[0] == []
+    monkeypatch.setattr(job, "code_digest", lambda: "another pipeline")
+    assert batch.pending_trials(specs, config, tmp_path / "out")[0] == specs

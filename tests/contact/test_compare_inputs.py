@@ -287,11 +287,13 @@ def test_a_time_from_its_first_sample_period_is_read_like_one_from_0(run_file, t
     first frame: read from the first frame as a file from exactly 0 is (on the trial's clock the
     red team's eTibia file scored 0.8 BW RMSE, r 0.41)."""
     step = float(T[1] - T[0])
-    keep = T - 0.5 >= step - 1e-12
-    p = write_csv(tmp_path / "m.csv", ("time", "medial_N"), ((T - 0.5)[keep], (MEDIAL_BW * BW)[keep]))
-    taken = compare_file(run_file, p)
-    assert taken.metrics["medial"].rmse_bw < 1e-6 and taken.metrics["medial"].r > 0.999999
-    assert any(f"starts at {step:g} s, the trial at 0.5 s: read with 0 = the trial's first frame" in n for n in taken.notes)
+    for periods in (1, 2, 3):
+        keep = T - 0.5 >= periods * step - 1e-12
+        p = write_csv(tmp_path / "m.csv", ("time", "medial_N"), ((T - 0.5)[keep], (MEDIAL_BW * BW)[keep]))
+        taken = compare_file(run_file, p)
+        assert taken.metrics["medial"].rmse_bw < 1e-6 and taken.metrics["medial"].r > 0.999999
+        assert any(f"starts at {(T - 0.5)[keep][0]:g} s, the trial at 0.5 s: read with 0 = the trial's first frame" in n
+                   for n in taken.notes), taken.notes
 
 
 def test_medial_and_lateral_exchanged_get_a_note(run_file, tmp_path):

@@ -248,6 +248,24 @@ def test_plate_noise_in_swing_is_no_contact():
     assert len(strikes) == 3 and np.abs(strikes - clean_strikes).max() < 2 / 1200.0
 
 
+def test_one_glitch_sample_does_not_set_the_scale_of_a_stance():
+    """A single 5000-N sample in a stance (a plate glitch): the contacts are still the three stances
+    (judged against the highest contact's median load, not its highest sample), and a treadmill
+    plate both feet share, never unloaded, has no 'unloaded level'."""
+    t = np.arange(0, 3.0, 1 / 1200.0)
+    clean = np.zeros_like(t)
+    for strike in (0.4, 1.5, 2.6):
+        phase = (t - strike) / 0.65
+        inside = (phase > 0) & (phase < 1)
+        clean[inside] = 700.0 * np.sin(np.pi * phase[inside]) ** 0.5
+    glitch = clean.copy()
+    glitch[int(0.7 * 1200)] = 5000.0
+    strikes, _ = foot_events(t, glitch, GaitEventConfig())
+    np.testing.assert_allclose(strikes, foot_events(t, clean, GaitEventConfig())[0])
+    both_feet = 575.0 + 300.0 * np.abs(np.sin(2 * np.pi * t / 1.1))
+    assert unloaded_level(both_feet) is None
+
+
 def test_a_plate_not_zeroed_still_gives_the_stances(caplog):
     """25 N on the unloaded plate (above the 20-N threshold): the foot was 'in contact' all along,
     the cycle taken from periodicity and no first peak. The plate's unloaded level is found and
