@@ -84,13 +84,14 @@ def _try_flock(handle: int, mode: int) -> bool:
 def _wait_flock(handle: int, mode: int, timeout_s: float, out_dir: Path) -> None:
     import fcntl
 
-    deadline = time.monotonic() + timeout_s
+    started = time.monotonic()
+    deadline = started + timeout_s
     who = "batch" if mode == fcntl.LOCK_SH else "run or batch"  # only a batch excludes a run
     waiting = False
     while not _try_flock(handle, mode):
         if time.monotonic() > deadline:
             raise UnloaderError(f"another unloader {who} is writing to this directory", file=out_dir)
-        if not waiting:
+        if not waiting and time.monotonic() - started > 1.0:  # not for another run's publish (ms)
             log.warning("%s: another unloader %s is writing here; waiting up to %g s", out_dir, who, timeout_s)
             waiting = True
         time.sleep(0.1)
