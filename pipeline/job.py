@@ -213,7 +213,10 @@ def code_digest() -> str:
     root = Path(__file__).resolve().parent
     digest = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
-        digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
+        relative = path.relative_to(root)
+        if relative.parts[0] == "_data":  # an installed package's data (its scripts are not the pipeline)
+            continue
+        digest.update(relative.as_posix().encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()[:16]
 
 
