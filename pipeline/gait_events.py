@@ -128,6 +128,7 @@ class GaitEventConfig:
 
 MIN_PEAK_FRACTION = 0.2  # a stance loads the foot to ~1-1.2 BW; plate noise in swing reaches tens of N
 MAX_OFFSET_FRACTION = 0.1  # an unloaded plate's offset is tens of N, a stance's load hundreds
+MAX_RIPPLE_SAMPLES = 2  # a dip under the threshold this short, on a contact's edge, is ripple, not a gap
 
 
 def contact_intervals(
@@ -137,14 +138,19 @@ def contact_intervals(
     *,
     min_contact_s: float = 0.1,
     min_gap_s: float = 0.05,
+    unloaded_n: float = 0.0,
 ) -> list[tuple[int, int]]:
     """Index ranges ``(first, last)`` (inclusive) where ``vertical_force`` (N) exceeds ``threshold_n``.
 
-    Gaps shorter than ``min_gap_s`` are bridged, then contacts shorter than ``min_contact_s``
-    dropped (s), and contacts whose peak is below ``MIN_PEAK_FRACTION`` of the highest contact's
-    median load (a noisy unloaded plate crossing the threshold in swing: tens of N against a
-    stance's body weight), except a contact cut by the start or end of the record (it may be longer). A
-    contact starts and ends with its loaded crossings: noise bridged onto its edges does not move them.
+    1. The runs above the threshold that carry load: peaking at ``MIN_PEAK_FRACTION`` of the most
+       loaded run lasting ``min_contact_s`` (its median: ~a body weight for a stance, which one
+       glitch sample of thousands of newtons does not set), and the runs next to them across a
+       dip of a sample or two that stays above halfway from the plate's unloaded level
+       ``unloaded_n`` (threshold ripple on a contact's edge). Noise of an unloaded plate crossing
+       the threshold (tens of N) is none of them, however often it does.
+       A run cut by the start or end of the record is kept whatever its load.
+    2. Those runs bridged across gaps shorter than ``min_gap_s``, then contacts shorter than
+       ``min_contact_s`` dropped (s), except a contact cut by the start or end of the record.
 
     Example
     -------
@@ -155,38 +161,35 @@ def contact_intervals(
     force = np.asarray(vertical_force, dtype=float)
     on = force > threshold_n
     edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
-    runs = list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1))
-    groups: list[list[tuple[int, int]]] = []  # runs bridged into one contact
-    for first, last in runs:
-        if groups and time[first] - time[groups[-1][-1][1]] < min_gap_s:
-            groups[-1].append((first, last))
-        else:
-            groups.append([(first, last)])
+    runs = list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist()))
+    if not runs:
+        return []
     last = len(on) - 1
-    # a contact cut by the start or end of the record is kept whatever its length or load
-    groups = [g for g in groups if time[g[-1][1]] - time[g[0][0]] >= min_contact_s or g[0][0] == 0 or g[-1][1] == last]
-    peak = lambda run: float(force[run[0]:run[1] + 1].max())  # noqa: E731
-    # the scale: the highest contact's median load (~a body weight for a stance), which one glitch
-    # sample of thousands of newtons does not set
-    strongest = max((float(np.median(force[g[0][0]:g[-1][1] + 1])) for g in groups), default=0.0)
-    contacts = []
-    for group in groups:
-        strong = [i for i, run in enumerate(group) if peak(run) >= MIN_PEAK_FRACTION * strongest]
-        cut_first, cut_last = group[0][0] == 0, group[-1][1] == last
-        if not strong and not (cut_first or cut_last):
+    peaks = [float(force[a:b + 1].max()) for a, b in runs]
+    lasting = [float(np.median(force[a:b + 1])) for a, b in runs if time[b] - time[a] >= min_contact_s]
+    scale = max(lasting) if lasting else max(peaks)
+    # a run cut by the start or end of the record is a contact's visible part, whatever its load
+    loaded = [peak >= MIN_PEAK_FRACTION * scale or a == 0 or b == last for peak, (a, b) in zip(peaks, runs)]
+    halfway = 0.5 * (threshold_n + unloaded_n)
+
+    def ripple(i: int) -> bool:  # the dip between runs i and i + 1: a sample or two, above halfway
+        gap = force[runs[i][1] + 1:runs[i + 1][0]]
+        return len(gap) <= MAX_RIPPLE_SAMPLES and float(gap.min()) >= halfway
+
+    for i in range(len(runs) - 1):  # forward, then backward: ripple next to a loaded run is loaded
+        loaded[i + 1] = loaded[i + 1] or (loaded[i] and ripple(i))
+    for i in range(len(runs) - 2, -1, -1):
+        loaded[i] = loaded[i] or (loaded[i + 1] and ripple(i))
+    merged: list[tuple[int, int]] = []
+    for (first, end), keep in zip(runs, loaded):
+        if not keep:
             continue
-        i0, i1 = (strong[0], strong[-1]) if strong else (0, len(group) - 1)
-        # its edges: the loaded runs' and the ripple around the threshold next to them, not noise
-        # bridged onto them from an unloaded plate (the force falls below half the threshold between)
-        ripple = lambda a, b: force[group[a][1] + 1:group[b][0]].min() >= 0.5 * threshold_n  # noqa: E731
-        while i0 > 0 and ripple(i0 - 1, i0):
-            i0 -= 1
-        while i1 < len(group) - 1 and ripple(i1, i1 + 1):
-            i1 += 1
-        first = group[0][0] if cut_first else group[i0][0]
-        end = group[-1][1] if cut_last else group[i1][1]
-        contacts.append((int(first), int(end)))
-    return contacts
+        if merged and time[first] - time[merged[-1][1]] < min_gap_s:
+            merged[-1] = (merged[-1][0], end)
+        else:
+            merged.append((first, end))
+    # a contact cut by the start or end of the record is kept whatever its length
+    return [(int(a), int(b)) for a, b in merged if time[b] - time[a] >= min_contact_s or a == 0 or b == last]
 
 
 def _crossing(time: np.ndarray, force: np.ndarray, below: int, above: int, threshold: float) -> float:
@@ -200,13 +203,15 @@ def _crossing(time: np.ndarray, force: np.ndarray, below: int, above: int, thres
 
 def unloaded_level(force: np.ndarray) -> float | None:
     """The vertical force (N) a plate reads while the foot is off it, when the record shows one:
-    its lowest tenth of samples flat (spread under 2 % of the peak, or 5 N) and small (under
+    its lowest 30 % of samples flat (spread under 2 % of the peak, or 5 N) and small (under
     ``MAX_OFFSET_FRACTION`` of the peak: a plate both feet share never unloads); None otherwise (a
     stance-only record's lowest samples lie on its steep edges)."""
     force = np.asarray(force, dtype=float)
     if force.size < 20:
         return None
-    low = force[force <= np.percentile(force, 10)]
+    # the lowest 30 %: most of a walking record's unloaded samples (swing is ~40 % of a foot's
+    # cycle), so their median sits near the plate's level, not in its noise's lower tail
+    low = force[force <= np.percentile(force, 30)]
     level, peak = float(np.median(low)), float(np.percentile(force, 99))
     # flat, and an offset (tens of N), not a load: both feet on one treadmill plate never unload it
     if np.std(low) < max(5.0, 0.02 * peak) and abs(level) < MAX_OFFSET_FRACTION * peak:
@@ -218,7 +223,7 @@ def foot_events(time: np.ndarray, vertical_force: np.ndarray, gait: GaitEventCon
                 side: str = "") -> tuple[np.ndarray, np.ndarray]:
     """Heel strikes and toe offs (s) of one foot from its vertical GRF (N).
 
-    A plate reading more than the threshold while unloaded (not zeroed: :func:`unloaded_level`)
+    A plate reading the threshold or more while unloaded (not zeroed: :func:`unloaded_level`)
     would hold the foot in contact throughout, and one reading less than minus half of it would
     delay every heel strike; the threshold is then taken above that level, with a warning.
 
@@ -233,10 +238,13 @@ def foot_events(time: np.ndarray, vertical_force: np.ndarray, gait: GaitEventCon
     threshold = gait.threshold_n
     floor = unloaded_level(force)
     if floor is not None and (floor >= threshold or floor <= -0.5 * threshold):
-        threshold = floor + gait.threshold_n
+        threshold = floor + gait.threshold_n  # the threshold above the plate's own level
         log.warning("the %s foot's vertical GRF reads %.0f N while unloaded (a plate not zeroed): contact is "
                     "taken above %.0f N", {"r": "right", "l": "left"}.get(side, "tracked"), floor, threshold)
-    intervals = contact_intervals(time, force, threshold, min_contact_s=gait.min_contact_s, min_gap_s=gait.min_gap_s)
+    else:
+        floor = 0.0
+    intervals = contact_intervals(time, force, threshold, min_contact_s=gait.min_contact_s, min_gap_s=gait.min_gap_s,
+                                  unloaded_n=floor)
     last = len(force) - 1
     strikes = [_crossing(time, force, a - 1, a, threshold) for a, _ in intervals if a > 0]
     offs = [_crossing(time, force, b + 1, b, threshold) for _, b in intervals if b < last]

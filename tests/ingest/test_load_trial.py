@@ -283,6 +283,10 @@ def test_a_plate_not_zeroed_still_gives_the_stances(caplog):
     assert any("reads 25 N while unloaded" in r.message for r in caplog.records)
     strikes, offs = foot_events(t, clean - 25.0, GaitEventConfig(), "l")  # reading below zero: no late heel strike
     assert np.abs(strikes - clean_strikes).max() < 0.005 and np.abs(offs - clean_offs).max() < 0.005
+    # 15 N of offset with σ 3 N of noise: bursts over 20 N all along, bridged onto the stances
+    noisy = clean + 15.0 + np.random.default_rng(15).normal(0.0, 3.0, t.size)
+    strikes, offs = foot_events(t, noisy, GaitEventConfig(), "l")
+    assert len(strikes) == 3 and np.abs(strikes - clean_strikes).max() < 0.005 and np.abs(offs - clean_offs).max() < 0.005
     stance = (t > 0.4) & (t < 1.05)
     assert unloaded_level(clean[stance] + 30.0) is None and unloaded_level(clean) == 0.0
 
