@@ -107,6 +107,7 @@ LAYOUTS = (("child", "child"), ("child", "ground"), ("child", "parent"), ("paren
 
 _MAKE_LAYOUTS = r'''
 import sys, os, opensim as osim
+osim.Logger.removeFileSink()  # its opensim.log would land in the shipped data folder it changes into
 model_path, coords, loads, joint, t0, t1, out = sys.argv[1:8]
 os.chdir(out)
 for on, frame in %r:
