@@ -31,7 +31,6 @@ Conventions (right knee, OpenSim axes: X anterior, Y superior, Z to the right):
 from __future__ import annotations
 
 import dataclasses
-import os
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -573,26 +572,13 @@ PARALLEL_FROM_FRAMES = 2000  # from this many frames a second thread pays for it
 
 def rnea_threads(frames: int) -> int:
     """Threads for the bare RNEA of ``frames`` frames: two for a long trial (≥ PARALLEL_FROM_FRAMES)
-    computed in the main thread of a process that is not a pool worker (``unloader id`` or
-    ``run`` on one long trial) when the process may use two CPUs and another one is idle (load
-    average below CPUs − ½: on a busy machine a second thread only waits for a core); one
-    otherwise — a batch worker already has a core of its own, and another thread there would
-    take its neighbour's. The torques are the same either way (each frame is computed alone)."""
+    when a second core is idle (:func:`pipeline.threads.second_core_idle`), one otherwise. The
+    torques are the same either way (each frame is computed alone)."""
     if RNEA_THREADS is not None:
         return RNEA_THREADS
-    if frames < PARALLEL_FROM_FRAMES or threading.current_thread() is not threading.main_thread():
-        return 1
-    import multiprocessing  # lazy: only long trials get here
+    from pipeline.threads import second_core_idle
 
-    if multiprocessing.parent_process() is not None:  # a batch (or other pool) worker
-        return 1
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        cpus = os.cpu_count() or 1
-    if cpus < 2 or os.getloadavg()[0] > cpus - 0.5:
-        return 1
-    return 2
+    return 2 if frames >= PARALLEL_FROM_FRAMES and second_core_idle() else 1
 
 
 _local = threading.local()

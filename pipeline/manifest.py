@@ -315,7 +315,7 @@ def _joint_reaction_file(place: Path, stem: str, stems: list[str]) -> Path | Non
         tool = match["tool"]
         owners = [s for s in stems if _names_trial(tool, s)]
         if owners and max(owners, key=len) == stem:
-            mine.append((tool != stem, path.name.lower().endswith("_reactionloads.sto") is False, path))
+            mine.append((tool != stem, not path.name.lower().endswith("_reactionloads.sto"), path))
     return min(mine)[2] if mine else None
 
 

@@ -26,6 +26,7 @@ import threading
 import time
 
 from pipeline.errors import UnloaderError
+from pipeline.threads import available_cores
 
 log = logging.getLogger(__name__)
 
@@ -253,13 +254,6 @@ def _forked_pool(workers: int) -> cf.ProcessPoolExecutor:
     finally:
         gc.unfreeze()
     return pool
-
-
-def available_cores() -> int:
-    """The cores this process may use (its CPU affinity, e.g. under a cluster's cgroup)."""
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return os.cpu_count() or 1
 
 
 def _terminate_workers(pool: cf.ProcessPoolExecutor) -> None:

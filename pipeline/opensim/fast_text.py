@@ -661,25 +661,14 @@ THREADS: int | None = None
 
 def threads_for(n_bytes: int) -> int:
     """Threads to read or write ``n_bytes`` of numbers: two for a large block (:data:`PARALLEL_FROM_BYTES`,
-    a 10,000-frame trial's 600 Hz GRF file is 30 MB) read in the main thread of a process that is not
-    a pool worker (``unloader id`` on a long trial) when the process may use two CPUs and another is
-    idle (load average below CPUs - 1/2); one otherwise: a batch worker has a core of its own, and on
-    a busy machine a second thread only waits for a core — the rule of
-    :func:`pipeline.dynamics.rnea_threads`. The numbers are the same either way (each row is read alone)."""
+    a 10,000-frame trial's 600 Hz GRF file is 30 MB) when a second core is idle
+    (:func:`pipeline.threads.second_core_idle`, the RNEA's rule too), one otherwise. The numbers are
+    the same either way (each row is read alone)."""
     if THREADS is not None:
         return THREADS
-    if n_bytes < PARALLEL_FROM_BYTES or threading.current_thread() is not threading.main_thread():
-        return 1
-    import multiprocessing
-    import os
+    from pipeline.threads import second_core_idle
 
-    if multiprocessing.parent_process() is not None:  # a batch (or other pool) worker
-        return 1
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        cpus = os.cpu_count() or 1
-    return 2 if cpus >= 2 and os.getloadavg()[0] <= cpus - 0.5 else 1
+    return 2 if n_bytes >= PARALLEL_FROM_BYTES and second_core_idle() else 1
 
 
 def _in_two_threads(first, second):

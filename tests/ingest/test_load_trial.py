@@ -228,38 +228,43 @@ def test_contact_hysteresis_bridges_gaps_and_drops_blips():
     assert contact_intervals(t, force, 20.0, min_contact_s=0.1, min_gap_s=0.05) == [(21, 69)]
 
 
+PLATE_HZ = 1200.0  # DM's force plates
+
+
+def _three_stances():
+    """(time s, vertical GRF N) of a clean plate at PLATE_HZ over 3 s: stances of 0.65 s at 0.4,
+    1.5 and 2.6 s (1.1-s strides), each rising to 700 N (~a body weight), exact zeros between."""
+    t = np.arange(0, 3.0, 1 / PLATE_HZ)
+    clean = np.zeros_like(t)
+    for strike in (0.4, 1.5, 2.6):
+        phase = (t - strike) / 0.65
+        inside = (phase > 0) & (phase < 1)
+        clean[inside] = 700.0 * np.sin(np.pi * phase[inside]) ** 0.5
+    return t, clean
+
+
 def test_plate_noise_in_swing_is_no_contact():
     """A raw export's unloaded plate: white noise σ 8 N (+ 3 N of 50-Hz hum) crossing 20 N for
     longer than 0.1 s once bridged (the red team's case gave a 0.49-s "stride" and first peaks of
     0.46 BW). Only the stances, peaking at body weight, are contacts; their heel strikes are the
     clean plate's within two samples (bridged noise no longer moves them 38 ms early)."""
     rng = np.random.default_rng(6)
-    t = np.arange(0, 3.0, 1 / 1200.0)
-    clean = np.zeros_like(t)
-    for strike in (0.4, 1.5, 2.6):  # stances of 0.65 s, 1.1-s strides
-        phase = (t - strike) / 0.65
-        inside = (phase > 0) & (phase < 1)
-        clean[inside] = 700.0 * np.sin(np.pi * phase[inside]) ** 0.5
+    t, clean = _three_stances()
     noisy = clean + rng.normal(0.0, 8.0, t.size) + 3.0 * np.sin(2 * np.pi * 50 * t)
     config = GaitEventConfig()
     assert len(contact_intervals(t, np.abs(noisy), 20.0, min_contact_s=0.1)) == 3
     strikes, _ = foot_events(t, noisy, config)
     clean_strikes, _ = foot_events(t, clean, config)
-    assert len(strikes) == 3 and np.abs(strikes - clean_strikes).max() < 2 / 1200.0
+    assert len(strikes) == 3 and np.abs(strikes - clean_strikes).max() < 2 / PLATE_HZ
 
 
 def test_one_glitch_sample_does_not_set_the_scale_of_a_stance():
     """A single 5000-N sample in a stance (a plate glitch): the contacts are still the three stances
-    (judged against the highest contact's median load, not its highest sample), and a treadmill
+    (judged against the most loaded lasting run's median load, not its highest sample), and a treadmill
     plate both feet share, never unloaded, has no 'unloaded level'."""
-    t = np.arange(0, 3.0, 1 / 1200.0)
-    clean = np.zeros_like(t)
-    for strike in (0.4, 1.5, 2.6):
-        phase = (t - strike) / 0.65
-        inside = (phase > 0) & (phase < 1)
-        clean[inside] = 700.0 * np.sin(np.pi * phase[inside]) ** 0.5
+    t, clean = _three_stances()
     glitch = clean.copy()
-    glitch[int(0.7 * 1200)] = 5000.0
+    glitch[int(0.7 * PLATE_HZ)] = 5000.0
     strikes, _ = foot_events(t, glitch, GaitEventConfig())
     np.testing.assert_allclose(strikes, foot_events(t, clean, GaitEventConfig())[0])
     both_feet = 575.0 + 300.0 * np.abs(np.sin(2 * np.pi * t / 1.1))
@@ -270,12 +275,7 @@ def test_a_plate_not_zeroed_still_gives_the_stances(caplog):
     """25 N on the unloaded plate (above the 20-N threshold): the foot was 'in contact' all along,
     the cycle taken from periodicity and no first peak. The plate's unloaded level is found and
     the threshold taken above it, with a warning; a stance-only record has no such level."""
-    t = np.arange(0, 3.0, 1 / 1200.0)
-    clean = np.zeros_like(t)
-    for strike in (0.4, 1.5, 2.6):
-        phase = (t - strike) / 0.65
-        inside = (phase > 0) & (phase < 1)
-        clean[inside] = 700.0 * np.sin(np.pi * phase[inside]) ** 0.5
+    t, clean = _three_stances()
     with caplog.at_level("WARNING"):
         strikes, offs = foot_events(t, clean + 25.0, GaitEventConfig(), "l")
     clean_strikes, clean_offs = foot_events(t, clean, GaitEventConfig())
