@@ -1038,9 +1038,20 @@ def arms_for_run(kmodel, dynamics, loads, cfg) -> dict:
     sources = dict(loads.sources)
     geometry = None
     if cfg.arms in ("auto", "mesh"):
-        geometry = knee_arm_geometry(kmodel)
-        if geometry is None and (cfg.arms == "mesh" or has_knee_meshes(kmodel)):
-            geometry = arm_geometry(kmodel)  # an in-memory model's geometry, or the error saying what is missing
+        try:
+            geometry = knee_arm_geometry(kmodel)
+            if geometry is None and (cfg.arms == "mesh" or has_knee_meshes(kmodel)):
+                geometry = arm_geometry(kmodel)  # an in-memory model's geometry, or the error saying what is missing
+        except UnloaderError as error:
+            if cfg.arms == "mesh":
+                raise
+            # the surfaces cannot be registered on this knee (e.g. its translations are coordinates held
+            # at their defaults): the arms are a refinement, the fixed split still gives the loads
+            log.warning("%s: knee surfaces not usable for contact arms (%s); using the fixed %g-mm split",
+                        getattr(kmodel, "name", "model"), error.message, cfg.intercondylar_distance_m * 1e3)
+            sources["arms"] = (f"fixed intercondylar split {cfg.intercondylar_distance_m * 1e3:g} mm "
+                               f"(knee surfaces not usable: {error.message})")
+            return {"sources": sources}
     if geometry is None:
         if cfg.arms == "auto":
             sources["arms"] = (f"fixed intercondylar split {cfg.intercondylar_distance_m * 1e3:g} mm "

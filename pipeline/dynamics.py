@@ -274,14 +274,17 @@ def _on_knots(time: np.ndarray, at: np.ndarray) -> bool:
     return np.array_equal(time[np.minimum(np.searchsorted(time, at), len(time) - 1)], at)
 
 
-def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
+def resample_loads(loads, time: np.ndarray, kmodel, q: np.ndarray | None = None) -> list[GroundWrench]:
     """External loads (trial.external_loads) at the kinematic ``time`` (N,), about the ground origin.
 
     Force, point and torque are each interpolated in time (natural cubic spline through
     every GRF sample, like OpenSim's ExternalForce), then combined. Only the GRF samples in
     the window plus ``GRF_MARGIN`` on each side are used (:func:`natural_cubic_window`): a
     cubic spline's dependence on a sample decays by 2 − √3 ≈ 0.27 per knot, so 40 knots
-    change the values by < 1e-22 of the data (below rounding).
+    change the values by < 1e-22 of the data (below rounding). A force (and its torque) or a
+    point expressed in a body is taken to ground with that body's pose at each frame, from the
+    Pinocchio configurations ``q`` (N, nq) of the frames, as OpenSim's ExternalForce does with the
+    state's kinematics (``expressVectorInGround``, ``findStationLocationInGround``).
     """
     groups: list[tuple[np.ndarray, float, list]] = []  # loads sharing one time base share one spline solve
     # OpenSim's resampling grid (uneven, rounded IK time stamps: the smallest step, from the padded
@@ -290,11 +293,8 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
     # tangent there, as we do
     frame_step = float(np.median(np.diff(time))) if len(time) > 1 else 0.0
     for load in loads:
-        if load.force_expressed_in != "ground" or load.point_expressed_in != "ground":
-            raise UnloaderError(
-                f"external load {load.name!r}: only loads expressed in ground are supported "
-                f"(force in {load.force_expressed_in!r}, point in {load.point_expressed_in!r})"
-            )
+        if q is None and (load.force_expressed_in != "ground" or load.point_expressed_in != "ground"):
+            raise UnloaderError(f"external load {load.name!r} is expressed in a body: its frames' configurations are needed")
         lt = np.asarray(load.time, dtype=float)
         group = next((g for g in groups if g[0] is lt or (len(g[0]) == len(lt) and np.array_equal(g[0], lt))), None)
         if group is None:
@@ -317,9 +317,30 @@ def resample_loads(loads, time: np.ndarray, kmodel) -> list[GroundWrench]:
         _extrapolate_linearly(lt, series, time, sampled)
         for k, load in enumerate(members):
             force, point, torque = (sampled[:, 9 * k + 3 * c : 9 * k + 3 * c + 3] for c in range(3))
+            if load.force_expressed_in != "ground":
+                R, _ = body_poses_in_ground(kmodel, q, load.force_expressed_in)
+                force, torque = np.einsum("nij,nj->ni", R, force), np.einsum("nij,nj->ni", R, torque)
+            if load.point_expressed_in != "ground":
+                R, origin = body_poses_in_ground(kmodel, q, load.point_expressed_in)
+                point = np.einsum("nij,nj->ni", R, point) + origin
             joint = kmodel.model.frames[kmodel.body_frame(load.body)].parentJoint
             out.append(GroundWrench(load.body, int(joint), wrench_about_origin(force, point, torque)))
     return out
+
+
+def body_poses_in_ground(kmodel, q: np.ndarray, body: str) -> tuple[np.ndarray, np.ndarray]:
+    """(R (N, 3, 3), origin (N, 3)) of the OpenSim ``body``'s frame in ground at each Pinocchio
+    configuration of ``q`` (N, nq): one forward kinematics per frame (loads expressed in a body are rare)."""
+    if body not in kmodel.body_names:
+        raise UnloaderError(f"an external load is expressed in {body!r}, which is not a body of the model")
+    model, frame = kmodel.model, kmodel.body_frame(body)
+    data = model.createData()
+    R, origin = np.empty((q.shape[0], 3, 3)), np.empty((q.shape[0], 3))
+    for i in range(q.shape[0]):
+        pin.framesForwardKinematics(model, data, q[i])
+        placement = data.oMf[frame]
+        R[i], origin[i] = placement.rotation, placement.translation
+    return R, origin
 
 
 def _extrapolate_linearly(knots: np.ndarray, series: list[np.ndarray], at: np.ndarray, sampled: np.ndarray) -> None:
@@ -886,7 +907,7 @@ def _prepare(trial, kmodel, cfg: DynamicsConfig):
         )
     kin: Kinematics = process_coordinates(trial.time, coords, cfg.filter, window)
     q, v, a, slopes = kmodel.configuration_and_slopes(kin.q, kin.qd, kin.qdd)
-    wrenches = resample_loads(trial.external_loads, kin.time, kmodel)
+    wrenches = resample_loads(trial.external_loads, kin.time, kmodel, q)
     return kin, q, v, a, slopes, wrenches, defaulted
 
 

@@ -296,19 +296,16 @@ def vertical_grf(loads: list[ExternalLoad], side: str) -> tuple[np.ndarray, np.n
     """Time (s) and summed vertical force (N, ground Y) of the loads on ``side``'s bodies (None if none):
     a load's ``side`` from the model's tree when ingest set it, else its body's name.
 
-    Raises UnloaderError when such a force is not expressed in ground (its vertical part
-    would need the body's orientation).
+    A force expressed in a body (an instrumented shoe's) counts with its magnitude: its vertical
+    part would need the body's orientation, and a floor's reaction is mostly vertical (at the
+    20-N contact threshold the shear changes the magnitude by well under a newton).
     """
     chosen = [load for load in loads if (getattr(load, "side", "") or side_of_body(load.body)) == side]
     if not chosen:
         return None
-    for load in chosen:
-        if load.force_expressed_in != "ground":
-            raise UnloaderError(
-                f"ExternalForce {load.name!r} is expressed in {load.force_expressed_in!r}: gait events "
-                "need ground reaction forces expressed in ground"
-            )
-    return chosen[0].time, np.sum([load.force[:, 1] for load in chosen], axis=0)
+    parts = [load.force[:, 1] if load.force_expressed_in == "ground" else np.linalg.norm(load.force, axis=1)
+             for load in chosen]
+    return chosen[0].time, np.sum(parts, axis=0)
 
 
 def detect_gait_events(

@@ -564,14 +564,42 @@ def _check_knee_coordinates(spec: TrialSpec, kmodel, trial) -> None:
 
 
 FOOT_REACH_M = 0.35  # median horizontal COP-to-body distance, m, beyond which a force is not that foot's
+FOOT_REACH_ERROR_M = 2.0  # m: beyond this no foot of the kinematics is near the force: not one frame, or not metres
 FOOT_CHECK_FRAMES = 200  # frames of the analysed window the check looks at, at most
+
+
+def centre_of_pressure(force: np.ndarray, point: np.ndarray, torque: np.ndarray) -> np.ndarray:
+    """(N, 2) m: where the line of action of each ground reaction pierces the floor's plane at the
+    point's height, in ground X and Z (OpenSim is Y-up: the floor is X-Z).
+
+    The force ``F`` applied at ``p`` with the torque ``T`` is the wrench (F, p × F + T) about the
+    origin; on the plane y = p_y only a vertical free moment is left, so the centre of pressure is
+    c_x = (M_z + p_y F_x)/F_y, c_z = (p_y F_z − M_x)/F_y. It is ``p`` itself when ``T`` is vertical
+    (a file with the true centre of pressure and the free moment); it is the true one also when the
+    file gives the plate's origin and the whole moment about it.
+
+    Example
+    -------
+    >>> F, p = np.array([[10.0, 700.0, 5.0]]), np.array([[0.3, 0.0, 0.1]])
+    >>> centre_of_pressure(F, p, np.array([[0.0, 2.0, 0.0]])).round(12).tolist()  # free moment only
+    [[0.3, 0.1]]
+    >>> T = np.cross(p, F)  # the same force given at the origin with its moment
+    >>> centre_of_pressure(F, np.zeros((1, 3)), T).round(12).tolist()
+    [[0.3, 0.1]]
+    """
+    moment = np.cross(point, force) + torque
+    fy = force[:, 1]
+    return np.column_stack([(moment[:, 2] + point[:, 1] * force[:, 0]) / fy,
+                            (point[:, 1] * force[:, 2] - moment[:, 0]) / fy])
 
 
 def _check_loads_on_their_feet(spec: TrialSpec, kmodel, trial, dynamics) -> None:
     """Warn when an ExternalForce's centre of pressure lies far from the body it is applied to while
     it carries load (median horizontal distance over the frames above 50 N > :data:`FOOT_REACH_M`):
     a force plate assigned to the other foot (a copy-paste slip in the ExternalLoads file) runs, but
-    loads the wrong leg. Ground-expressed points only."""
+    loads the wrong leg. Beyond :data:`FOOT_REACH_ERROR_M` no foot is near it: the point columns are
+    not in metres (a CoP in millimetres) or the GRF is in another frame than the kinematics, and the
+    trial is refused. Ground-expressed points only."""
     loads = [load for load in trial.external_loads if load.point_expressed_in == "ground" and load.body in kmodel.body_names]
     if not loads:
         return
@@ -581,13 +609,25 @@ def _check_loads_on_their_feet(spec: TrialSpec, kmodel, trial, dynamics) -> None
     names = list(dict.fromkeys(load.body for load in loads))
     origins = body_origins_of(kmodel, q, names)
     for load in loads:
-        force = np.linalg.norm(np.asarray(load.force, dtype=float), axis=1)
-        loaded = np.interp(t, load.time, force) > 50.0
+        force = np.asarray(load.force, dtype=float)
+        loaded = np.interp(t, load.time, np.linalg.norm(force, axis=1)) > 50.0
         if loaded.sum() < 3:
             continue
-        cop = np.column_stack([np.interp(t[loaded], load.time, np.asarray(load.point, dtype=float)[:, j]) for j in (0, 2)])
-        body = origins[loaded][:, names.index(load.body)][:, [0, 2]]  # ground X-Z: the floor's plane (Y up)
+        at = lambda x: np.column_stack([np.interp(t[loaded], load.time, x[:, j]) for j in range(3)])  # noqa: E731
+        f_at = at(force)
+        vertical = np.abs(f_at[:, 1]) > 0.5 * np.linalg.norm(f_at, axis=1)  # a floor's reaction: mostly vertical
+        if vertical.sum() < 3:
+            continue
+        point = at(np.asarray(load.point, dtype=float))
+        cop = centre_of_pressure(f_at, point, at(np.asarray(load.torque, dtype=float)))[vertical]
+        body = origins[loaded][:, names.index(load.body)][:, [0, 2]][vertical]  # ground X-Z: the floor's plane (Y up)
         reach = float(np.median(np.linalg.norm(cop - body, axis=1)))
+        if reach > FOOT_REACH_ERROR_M:
+            size = float(np.median(np.abs(point[vertical][:, [0, 2]])))
+            why = ("its point columns look like millimetres: OpenSim reads metres" if size > 10.0 * FOOT_REACH_ERROR_M
+                   else "the GRF and the kinematics are not in one frame, or the point columns are not in metres")
+            raise UnloaderError(f"ExternalForce {load.name!r} acts {reach:.3g} m (median, while loaded) from {load.body}, "
+                                f"the body it is applied to: {why}", file=spec.external_loads)
         if reach > FOOT_REACH_M:
             log.warning("%s: ExternalForce %r acts %.2f m (median, while loaded) from %s, the body it is applied to: is it "
                         "the other foot's force plate?", spec.external_loads, load.name, reach, load.body)

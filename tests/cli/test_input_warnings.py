@@ -9,6 +9,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 SUBJECT01 = ROOT / "datasets" / "subject01"
@@ -107,3 +108,59 @@ def test_a_force_plate_assigned_to_the_other_foot_is_said(tmp_path, caplog):
     with caplog.at_level(logging.WARNING, logger="pipeline.job"):
         assert run(gait2392 / "subject01_walk1_grf.xml", tmp_path / "b") == 0
     assert not any("other foot's force plate" in r.message for r in caplog.records)
+
+
+def _grf_variant(tmp_path, name: str, change) -> Path:
+    """subject01's GRF with ``change(columns, data)`` applied, beside a copy of its ExternalLoads file."""
+    import dataclasses
+
+    from pipeline.opensim.storage import read_storage, write_storage
+
+    grf = read_storage(SUBJECT01 / "subject01_walk1_grf.mot")
+    data = grf.data.copy()
+    change(list(grf.columns), data)
+    folder = tmp_path / name
+    folder.mkdir()
+    shutil.copy(SUBJECT01 / "subject01_walk1_grf.xml", folder / "subject01_walk1_grf.xml")
+    write_storage(folder / "subject01_walk1_grf.mot", dataclasses.replace(grf, data=data))
+    return folder / "subject01_walk1_grf.xml"
+
+
+def _columns(columns: list[str], prefix: str, kind: str) -> list[int]:
+    return [columns.index(f"{prefix}ground_{kind}{axis}") for axis in "xyz"]
+
+
+def test_a_centre_of_pressure_in_millimetres_is_refused(tmp_path, capsys):
+    def millimetres(columns, data):
+        for prefix in ("", "1_"):
+            data[:, _columns(columns, prefix, "force_p")] *= 1000.0
+
+    loads = _grf_variant(tmp_path, "mm", millimetres)
+    assert _run(tmp_path, loads=loads) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "subject01_walk1_grf.xml" in err[0] and "look like millimetres" in err[0], err
+    assert not (tmp_path / "out" / "me").exists()  # nothing written
+
+
+def test_a_wrench_about_the_plates_origin_is_read_as_the_same_loads(tmp_path, caplog):
+    """Some exports give each plate's force at the plate's fixed origin with the whole moment about it
+    (T' = T + (p − p0) × F): the same loads, and no "other foot's plate" warning."""
+    origin = {"": np.array([1.2, 0.0, 0.5]), "1_": np.array([1.2, 0.0, -0.5])}  # ~1 m from the feet
+
+    def plate_origin(columns, data):
+        for prefix, p0 in origin.items():
+            F, p, T = (_columns(columns, prefix, kind) for kind in ("force_v", "force_p", "torque_"))
+            data[:, T] = data[:, T] + np.cross(data[:, p] - p0, data[:, F])
+            data[:, p] = p0
+
+    loads = _grf_variant(tmp_path, "plate", plate_origin)
+    with caplog.at_level(logging.WARNING, logger="pipeline.job"):
+        assert _run(tmp_path / "a", loads=loads) == 0
+    assert not any("other foot's force plate" in r.message for r in caplog.records)
+    assert _run(tmp_path / "b") == 0
+    import h5py
+
+    with h5py.File(tmp_path / "a" / "out" / "me" / "subject01_walk1.h5", "r") as a, \
+            h5py.File(tmp_path / "b" / "out" / "me" / "subject01_walk1.h5", "r") as b:
+        for key in ("peak_mcf_bw", "peak_lcf_bw", "required_torque_nm"):
+            assert a["summary"].attrs[key] == pytest.approx(b["summary"].attrs[key], rel=1e-6), key

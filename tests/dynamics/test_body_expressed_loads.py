@@ -1,0 +1,78 @@
+"""External forces whose point, or force and torque, an ExternalLoads file expresses in a body.
+
+OpenSim's ExternalForce takes them to ground with the body's pose at each frame
+(``point_expressed_in_body``, ``force_expressed_in_body``); instrumented shoes and some exports
+write them so. They used to be refused. Expected values: OpenSim 4.6's InverseDynamicsTool on
+the same files, run here (subject01 walk1 with the left plate's columns declared in ``calcn_l``:
+the same numbers read in the foot's frame, different loads, the same for both tools).
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+
+import pytest
+
+from pipeline.datasets import trial_files
+from pipeline.inverse_dynamics_tool import run_id
+from pipeline.opensim.storage import read_storage
+from _opensim import worst_error_percent
+
+WINDOW_S = (0.4, 1.6)
+
+
+def _declare_left_in_foot(xml: str, force_too: bool) -> str:
+    """The ExternalLoads text with the left plate's point (and force) expressed in calcn_l."""
+    start = xml.index('<ExternalForce name="left">')
+    left = xml[start:]
+    left = re.sub(r"<point_expressed_in_body>\s*ground\s*<", "<point_expressed_in_body> calcn_l <", left, count=1)
+    if force_too:
+        left = re.sub(r"<force_expressed_in_body>\s*ground\s*<", "<force_expressed_in_body> calcn_l <", left, count=1)
+    return xml[:start] + left
+
+
+@pytest.fixture(params=[False, True], ids=["point in calcn_l", "force, point and torque in calcn_l"])
+def in_foot(request, tmp_path):
+    files = trial_files("subject01_walk1")
+    folder = files.kinematics.parent
+    shutil.copy(folder / "subject01_walk1_grf.mot", tmp_path / "subject01_walk1_grf.mot")
+    xml = (folder / "subject01_walk1_grf.xml").read_text()
+    (tmp_path / "walk_grf.xml").write_text(_declare_left_in_foot(xml, force_too=request.param))
+    shutil.copy(folder / "subject01_walk1_ik.mot", tmp_path / "walk_ik.mot")
+    shutil.copy(folder / "subject01_simbody.osim", tmp_path / "model.osim")
+    return tmp_path
+
+
+def test_loads_expressed_in_a_body_are_taken_to_ground_as_opensim_does(in_foot, osim, monkeypatch):
+    monkeypatch.chdir(in_foot)  # OpenSim may write its log beside the working directory
+    ours = read_storage(run_id(in_foot / "model.osim", in_foot / "walk_ik.mot", in_foot / "walk_grf.xml",
+                               in_foot / "ours.sto", cutoff_hz=6.0, start=WINDOW_S[0], end=WINDOW_S[1]))
+    model = osim.Model(str(in_foot / "model.osim"))  # kept referenced: the tool does not own it
+    tool = osim.InverseDynamicsTool()
+    tool.setModel(model)
+    tool.setCoordinatesFileName(str(in_foot / "walk_ik.mot"))
+    tool.setExternalLoadsFileName(str(in_foot / "walk_grf.xml"))
+    tool.setLowpassCutoffFrequency(6.0)
+    excluded = osim.ArrayStr()
+    excluded.append("Muscles")
+    tool.setExcludedForces(excluded)
+    tool.setStartTime(WINDOW_S[0])
+    tool.setEndTime(WINDOW_S[1])
+    tool.setResultsDir(str(in_foot))
+    tool.setOutputGenForceFileName("opensim.sto")
+    assert tool.run()
+    reference = read_storage(in_foot / "opensim.sto")
+    plain = read_storage(trial_files("subject01_walk1").inverse_dynamics)
+    assert worst_error_percent(plain, reference) > 5.0  # the foot-frame reading changes the loads
+    assert worst_error_percent(ours, reference) < 1e-4
+
+
+def test_a_trial_with_its_loads_in_the_foot_frame_runs(in_foot, tmp_path):
+    """Gait events from a foot-frame force use its magnitude (a floor's reaction is mostly vertical)."""
+    from pipeline.cli import main
+
+    code = main(["-q", "run", "--model", str(in_foot / "model.osim"), "--kinematics", str(in_foot / "walk_ik.mot"),
+                 "--loads", str(in_foot / "walk_grf.xml"), "--mass", "72.6", "--side", "l",
+                 "-o", str(tmp_path / "out"), "--no-html", "--no-plots"])
+    assert code == 0
