@@ -204,7 +204,7 @@ def _own_trial(args: argparse.Namespace):
         stray = [flag for flag, value in own_only.items() if value is not None]
         stray += ["--model"] * (args.model != "subject01")
         if stray:
-            raise UnloaderError(f"{', '.join(stray)} describe your own trial: give --kinematics and --loads too")
+            raise UnloaderError(f"{', '.join(stray)} {'describes' if len(stray) == 1 else 'describe'} your own trial: give --kinematics and --loads too")
         return None
     if not all(given):
         missing = "--loads EXTERNAL_LOADS.xml" if args.kinematics else "--kinematics IK.mot"
@@ -498,7 +498,7 @@ def build_parser() -> argparse.ArgumentParser:
     own.add_argument("--mass", type=float, default=None, help="subject mass, kg [default: the model's total mass]")
     own.add_argument("--height", type=float, default=None, help="subject height, m (optional: stored, used by nothing)")
     own.add_argument("--side", type=_side, choices=("r", "l"), default=None, help="braced knee: r or l [default: r, or the shipped trial's]; the knee is found in the model's structure (override: [model] knee_joint_<side>)")
-    own.add_argument("--joint-reaction", type=Path, default=None, help="OpenSim JointReaction .sto (knee on tibia, in tibia)")
+    own.add_argument("--joint-reaction", type=Path, default=None, help="OpenSim JointReaction .sto (any of its layouts: in ground, tibia or femur; on the tibia or the femur)")
     own.add_argument("--muscle-forces", type=Path, default=None, help="muscle forces .sto (e.g. static optimization)")
     own.add_argument("--inverse-dynamics", type=Path, default=None, help="OpenSim ID .sto, kept for comparison")
     own.add_argument("--subject", default=None, help="subject name [default: the kinematics' folder, or the one above a generic IK/, Kinematics/, OpenSimData/]")
@@ -519,9 +519,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="run a cohort (manifest or directory tree) in parallel, resumably",
         description=(
             "Run every trial of a cohort. COHORT is a manifest (.toml or .csv: subject, trial, model, "
-            "kinematics, external_loads, mass, height, optional joint_reaction, muscle_forces, "
-            "oa_fraction) or a directory of <subject>/subject.toml folders with <trial>_ik.mot and "
-            "<trial>_grf.xml files. Finished trials whose inputs and config are unchanged are skipped; "
+            "kinematics, external_loads, mass, height, optional side, joint_reaction, inverse_dynamics, "
+            "muscle_forces, oa_fraction) or a directory of subject folders (a subject.toml with the trials' "
+            "IK and ExternalLoads files beside it, or AddBiomechanics' IK/, ID/ and Models/; the README's "
+            "'Cohorts' section lists the file names found). Finished trials whose inputs and config are unchanged are skipped; "
             "a failing trial is reported and does not stop the others (exit status 1 if any failed)."
         ),
     )

@@ -111,7 +111,7 @@ class ContactConfig:
         "error without it) or 'estimate' (the estimate, also when the trial has a JointReaction file)",
         "docs/compressive_force.md: a JointReaction of the subject's own model is the user's best knowledge of "
         "the muscles (instrumented-implant data: 0.34/0.29 BW medial/lateral RMSE with it, 0.35/0.47 without, "
-        "issue #13); static optimisation of a generic model runs high (subject01 4.39 vs 3.94 BW estimate)",
+        "issue #13); static optimisation of a generic model runs high (subject01 4.39 vs 4.07 BW estimate)",
     )
     estimate: str = param(
         "muscle_groups", "", "the no-JointReaction F_axial: 'muscle_groups' (gastrocnemius, hamstrings, rectus "

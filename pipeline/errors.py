@@ -91,7 +91,7 @@ def check_input_file(path: str | PathLike, kind: str, limit: int = MAX_INPUT_BYT
         raise UnloaderError(f"is {_kind_of_special(info.st_mode)}, not {kind}", file=path)
     if info.st_size > limit:
         raise UnloaderError(
-            f"is {info.st_size / 1e6:.0f} MB, larger than the {limit / 1e6:.0f} MB accepted for {kind}", file=path
+            f"is {info.st_size / 2**20:.0f} MiB, larger than the {limit / 2**20:.0f} MiB accepted for {kind}", file=path
         )
     return info.st_size
 
@@ -127,7 +127,7 @@ def read_input_bytes(path: str | PathLike, kind: str, limit: int = MAX_INPUT_BYT
         if not stat.S_ISREG(info.st_mode):
             raise UnloaderError(f"is {_kind_of_special(info.st_mode)}, not {kind}", file=path)
         if info.st_size > limit:
-            raise UnloaderError(f"is larger than the {limit / 1e6:.0f} MB accepted for {kind}", file=path)
+            raise UnloaderError(f"is larger than the {limit / 2**20:.0f} MiB accepted for {kind}", file=path)
         # the size the open file has, in one read (no joining of chunks); then whatever it grew by
         first = os.read(handle, info.st_size + 1) if info.st_size else b""
         more = os.read(handle, 1 << 20) if first else b""
@@ -135,7 +135,7 @@ def read_input_bytes(path: str | PathLike, kind: str, limit: int = MAX_INPUT_BYT
             return first
         chunks, total = [first, more], len(first) + len(more)
         if total > limit:
-            raise UnloaderError(f"is larger than the {limit / 1e6:.0f} MB accepted for {kind}", file=path)
+            raise UnloaderError(f"is larger than the {limit / 2**20:.0f} MiB accepted for {kind}", file=path)
         while True:
             chunk = os.read(handle, 1 << 20)
             if not chunk:
@@ -143,7 +143,7 @@ def read_input_bytes(path: str | PathLike, kind: str, limit: int = MAX_INPUT_BYT
             chunks.append(chunk)
             total += len(chunk)
             if total > limit:
-                raise UnloaderError(f"is larger than the {limit / 1e6:.0f} MB accepted for {kind}", file=path)
+                raise UnloaderError(f"is larger than the {limit / 2**20:.0f} MiB accepted for {kind}", file=path)
         return b"".join(chunks)
     except OSError as exc:
         raise UnloaderError(f"cannot read the file: {exc.strerror}", file=path) from None

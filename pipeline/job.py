@@ -146,6 +146,8 @@ class TrialSummary:
     cycle_end_s: float = float("nan")  # ... and the next heel strike (measured or estimated), s
     peak_tissue_moment_nm: float = float("nan")  # frontal moment the collateral soft tissue carries at lift-off, in stance
     lift_off_fraction: float = float("nan")  # stance frames (braced foot loaded) with one condyle lifted off
+    lateral_lift_off_fraction: float = float("nan")  # stance frames with the lateral condyle lifted off
+    medial_lift_off_fraction: float = float("nan")  # stance frames with the medial condyle lifted off
     axial_source: str = ""  # where F_axial came from: "joint_reaction" (the trial's file) or "estimate" (IK + GRF)
     peak_total_bw: float = float("nan")  # unbraced peak compressive force F_axial
     peak_estimate_bw: float = float("nan")  # the IK + GRF estimate's peak, also when F_axial is a JointReaction's
@@ -896,6 +898,8 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         cycle_end_s=float(events.cycle_end),
         peak_tissue_moment_nm=_zero_below(float(np.max(np.abs(contact.tissue_moment[stance]), initial=0.0)), 1e-9),
         lift_off_fraction=float(np.mean((contact.lift_off_lateral | contact.lift_off_medial)[stance])) if stance.any() else 0.0,
+        lateral_lift_off_fraction=float(np.mean(contact.lift_off_lateral[stance])) if stance.any() else 0.0,
+        medial_lift_off_fraction=float(np.mean(contact.lift_off_medial[stance])) if stance.any() else 0.0,
         axial_source="joint_reaction" if contact.sources.get("F_axial", "").startswith("OpenSim JointReaction") else "estimate",
         peak_total_bw=peak(contact.F_axial) / body_weight,
         peak_estimate_bw=_peak_estimate_bw(contact, body_weight, cycle),
@@ -1010,7 +1014,8 @@ def _summary_table(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep
         f"correction (peak separation angle)   {row.correction_deg:.2f} deg",
         f"required brace torque (smallest T_max tracking the correction against the knee's contact moment)   "
         f"{row.required_torque_nm:.1f} N·m",
-        f"condylar lift-off   {100 * row.lift_off_fraction:.0f} % of stance frames; soft tissue carries up to "
+        f"condylar lift-off   lateral {100 * row.lateral_lift_off_fraction:.0f} %, medial {100 * row.medial_lift_off_fraction:.0f} % "
+        f"of the loaded stance frames (braced foot's GRF > 20 N); soft tissue carries up to "
         f"{row.peak_tissue_moment_nm:.1f} N·m of the frontal moment at lift-off",
         _axial_source_line(row),
     ]

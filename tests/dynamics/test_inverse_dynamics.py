@@ -1,7 +1,9 @@
 """Inverse dynamics of subject01 walk1 (Gait2354) against OpenSim 4.6's InverseDynamicsTool.
 
-Acceptance: every generalized force's RMS difference over 0.4–1.6 s is within 0.1 % of the
-column's peak magnitude (a peak under 5 N·m, or N, is judged against 5).
+Acceptance: every generalized force's RMS difference over 0.4–1.6 s is within 2e-7 % of the
+column's peak magnitude (a peak under 5 N·m, or N, is judged against 5); measured 6.1e-8 %
+against OpenSim's output written at full precision (tests/dynamics/reference). The shipped
+datasets/subject01 file has eight significant digits: 3e-6 % against it.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import pytest
 
 from pipeline.dynamics import write_id_sto
 
-TOLERANCE = 1e-3  # of the peak
+TOLERANCE = 2e-9  # of the peak (README: 6.1e-8 % measured)
 PEAK_FLOOR = 5.0  # N·m or N
 
 
