@@ -62,9 +62,10 @@ def read_manifest(path: str | Path, refused: list | None = None) -> list[TrialSp
 
     TOML: a ``[[trial]]`` array of tables with the :class:`TrialSpec` fields, and optional
     ``[subject.NAME]`` tables of per-subject overrides (``mass``, ``height``,
-    ``oa_fraction``, ``model``, ``side``) applied to that subject's trials. CSV (UTF-8, an
-    Excel byte-order mark is accepted): one row per trial, columns named as the TrialSpec
-    fields.
+    ``oa_fraction``, ``model``, ``side``) applied to that subject's trials. CSV or TSV (UTF-8, an
+    Excel byte-order mark is accepted; cells separated by ``,``, ``;`` or tabs, told by the header
+    line, :func:`csv_delimiter`): one row per trial, columns named as the TrialSpec fields; in a
+    ``;`` or tab file a number may have a decimal comma (``72,6``, as a European Excel saves it).
 
     Example
     -------
@@ -84,7 +85,7 @@ def read_manifest(path: str | Path, refused: list | None = None) -> list[TrialSp
         external_loads = "s01/walk1_grf.xml"
     """
     path = Path(path)
-    if path.suffix.lower() == ".csv":
+    if path.suffix.lower() in (".csv", ".tsv"):
         rows = _csv_rows(path)
         subjects: dict = {}
     else:
@@ -129,19 +130,45 @@ def _read_rows(rows: list[tuple], refused: list | None) -> list[TrialSpec]:
     return specs
 
 
+def csv_delimiter(header: str) -> str:
+    """The cell separator of a manifest from its header line: ``,``, ``;`` (a European Excel's
+    "CSV") or a tab, whichever splits the header most (no column name holds one); ``,`` for a
+    one-column header.
+
+    >>> csv_delimiter("subject;trial;mass"), csv_delimiter("subject\\ttrial"), csv_delimiter("a,b;c,d")
+    (';', '\\t', ',')
+    """
+    counts = {delimiter: header.count(delimiter) for delimiter in (",", ";", "\t")}
+    best = max(counts, key=counts.get)  # a tie: the first, ","
+    return best if counts[best] else ","
+
+
+_DECIMAL_COMMA = re.compile(r"^\s*[+-]?(\d+,\d*|,\d+)\s*$")
+
+
+def _decimal_points(row: dict) -> dict:
+    """``row`` with its number cells' decimal commas (``72,6``) as points; in a file whose cells are
+    separated by ``;`` or tabs, a comma in a mass, height or OA fraction can only be a decimal one."""
+    return {k: (v.replace(",", ".") if isinstance(v, str) and field_name(k) in _NUMBER_KEYS
+                and _DECIMAL_COMMA.match(v) else v) for k, v in row.items()}
+
+
 def _csv_rows(path: Path) -> list[tuple[int, dict]]:
-    """(line, row) of a CSV manifest; more cells than header columns is an error."""
+    """(line, row) of a CSV/TSV manifest (separator from the header, :func:`csv_delimiter`); more
+    cells than header columns is an error."""
     try:
         text = read_input_bytes(path, "a CSV manifest", MAX_TEXT_CONFIG_BYTES).decode("utf-8-sig")
     except UnicodeDecodeError:
         raise UnloaderError("not a CSV manifest: not UTF-8 text", file=path) from None
-    reader = csv.DictReader(text.splitlines())
+    lines = text.splitlines()
+    delimiter = csv_delimiter(lines[0] if lines else "")
+    reader = csv.DictReader(lines, delimiter=delimiter)
     rows = []
     try:
         for row in reader:
             if None in row:
                 raise UnloaderError("more cells than header columns", file=path, line=reader.line_num)
-            rows.append((reader.line_num, row))
+            rows.append((reader.line_num, row if delimiter == "," else _decimal_points(row)))
     except csv.Error as exc:
         raise UnloaderError(f"not a CSV manifest: {exc}", file=path, line=reader.line_num) from None
     if reader.fieldnames is not None and any(name is None or not name.strip() for name in reader.fieldnames):
@@ -204,8 +231,15 @@ def _number(value, key: str, manifest: Path, line: int | None) -> float:
 # them (AddBiomechanics: <subject>/IK/<trial>_ik.mot; OpenCap: <session>/OpenSimData/Kinematics/<trial>.mot).
 GENERIC_FOLDERS = frozenset({"ik", "kinematics", "ikresults", "ik_results", "inverse_kinematics", "results",
                              "opensimdata", "opensim", "motion", "motions", "mot", "id", "grf"})
-# ExternalLoads beside a trial: ours, OpenSim's examples', AddBiomechanics'.
-LOADS_NAMES = ("{stem}_grf.xml", "{stem}_external_loads.xml", "{stem}_external_forces.xml")
+# A trial's kinematics: <trial>_ik.mot or <trial>_ik.sto, case aside (OpenSim's examples write
+# subject01_walk_IK.mot); OpenSim's IK reports beside them are no trial.
+IK_NAME = re.compile(r"^(?P<stem>.+)_ik\.(?:mot|sto)$", re.IGNORECASE)
+IK_REPORTS = re.compile(r"_ik_(?:marker_errors|model_marker_locations)\.sto$", re.IGNORECASE)
+# A trial's ExternalLoads: <trial> then one of these, case aside (ours and OpenSim's examples' _grf and
+# _external_loads, JAM's _ext_loads, AddBiomechanics' _external_forces); failing those, the one
+# ExternalLoads .xml whose name holds the trial's name as a whole _-part (:func:`_loads_file`).
+LOADS_SUFFIXES = ("_grf", "_external_loads", "_external_forces", "_ext_loads", "_externalloads", "_grf_loads")
+LOADS_NAMES = tuple(f"{{stem}}{suffix}.xml" for suffix in LOADS_SUFFIXES)
 # A subject folder's own model when it has no subject.toml: AddBiomechanics' names, best first.
 MODEL_NAMES = ("match_markers_and_physics.osim", "final.osim", "optimized_scale_and_markers.osim",
                "match_markers_but_ignore_physics.osim", "unscaled_generic.osim")
@@ -234,14 +268,18 @@ def discover_cohort(root: str | Path, refused: list | None = None) -> list[Trial
     and a model under ``Models/`` (one of :data:`MODEL_NAMES`, or the only ``.osim``).
     ``subject.toml`` gives ``model`` (a shipped model name or a path relative to the folder)
     and optionally ``mass`` (kg; default the model's total mass), ``height`` (m), ``oa_fraction``
-    and ``side`` (the braced knee, r or l). Each ``<trial>_ik.mot`` in the folder or its ``IK/``
-    is a trial; beside it, in the folder or in ``ID/``, its ExternalLoads (required:
-    ``<trial>_grf.xml``, ``<trial>_external_loads.xml`` as OpenSim's examples name it, or
-    ``<trial>_external_forces.xml`` as AddBiomechanics does), its JointReaction (``<t>_jr*.sto``,
-    ``<t>_JR.sto``, ``<t>_ReactionLoads.sto`` or OpenSim's AnalyzeTool name
+    and ``side`` (the braced knee, r or l). Each ``<trial>_ik.mot`` or ``<trial>_ik.sto`` (case
+    aside: ``walk_IK.mot``) in the folder or its ``IK/`` is a trial (another ``.mot``/``.sto``
+    named as kinematics, ``ik_walk1.mot``, is skipped with a warning); beside it, in the folder or
+    in ``ID/``, its ExternalLoads (required: ``<trial>`` then one of :data:`LOADS_SUFFIXES` and
+    ``.xml``, case aside, or else the one ExternalLoads file whose name holds the trial's name as a
+    ``_``-part; none: the trial is refused, naming the names tried and the ``.xml`` files there);
+    its JointReaction, there or in any subfolder of the subject folder (``Results/``, ``JR/``)
+    (``<t>_jr*.sto``, ``<t>_JR.sto``, ``<t>_ReactionLoads.sto`` or OpenSim's AnalyzeTool name
     ``<t>_JointReaction_ReactionLoads.sto``, where ``<t>`` has the trial's name as a
-    ``_``-separated part: ``walk1``, ``DM_walk1``, ``walk1_so``, not ``walk10``) and
-    ``<trial>_so_force.sto`` (muscle forces).
+    ``_``-separated part: ``walk1``, ``DM_walk1``, ``walk1_so``, not ``walk10``; a
+    JointReaction-looking file that no trial takes is warned about) and ``<trial>_so_force.sto``
+    (muscle forces).
     """
     root = Path(root).resolve()  # rows hold absolute paths: read later relative to nothing
     rows = []
@@ -257,22 +295,74 @@ def discover_cohort(root: str | Path, refused: list | None = None) -> list[Trial
                 continue
         else:
             continue
-        stems = [_trial_stem(ik) for ik in trials]
-        for ik in trials:
-            rows.append((_trial_row(folder, ik, subject, stems), {}, subject_file, None))
-    if not rows:
+        rows.extend((row, {}, subject_file, None) for row in _subject_rows(folder, trials, subject, refused))
+    if not rows and not refused:
         raise UnloaderError("no subject folders found: each needs a subject.toml beside its *_ik.mot trials "
                             "(or, as AddBiomechanics writes them, IK/*_ik.mot and Models/*.osim)", file=root)
     return _read_rows(rows, refused)
 
 
+def _subject_rows(folder: Path, trials: list[Path], subject: dict, refused: list | None) -> list[dict]:
+    """The manifest rows of a subject folder's trials; a trial without ExternalLoads raised, or
+    kept in ``refused``; one warning naming the JointReaction-looking files no trial took."""
+    stems = [_trial_stem(ik) for ik in trials]
+    rows = []
+    for ik in trials:
+        try:
+            rows.append(_trial_row(folder, ik, subject, stems))
+        except UnloaderError as error:
+            if refused is None:
+                raise
+            refused.append(RefusedTrial(folder.name, _trial_stem(ik), str(error)))
+    without = [row["trial"] for row in rows if "joint_reaction" not in row]
+    taken = {Path(row["joint_reaction"]) for row in rows if "joint_reaction" in row}
+    unused = [path for path in _joint_reaction_looking(folder) if path not in taken]
+    if without and unused:
+        log.warning("%s: JointReaction-looking file(s) %s go with no trial (looked for <t>_jr*.sto, "
+                    "<t>_JointReaction_ReactionLoads.sto, ... with the trial's name as a whole _-part of <t>, in the "
+                    "folder and its subfolders, one level down): %s run(s) on the estimated knee force", folder,
+                    ", ".join(p.relative_to(folder).as_posix() for p in unused[:5])
+                    + (f" and {len(unused) - 5} more" if len(unused) > 5 else ""), ", ".join(without))
+    return rows
+
+
 def _trial_files(folder: Path) -> list[Path]:
-    """The ``*_ik.mot`` files of a subject folder and of its ``IK/``, in natural order of their
-    trial names (walk2 before walk10)."""
+    """The trials' kinematics (:data:`IK_NAME`) of a subject folder and of its ``IK/``, in
+    natural order of their trial names (walk2 before walk10)."""
     def by_trial(path: Path) -> list:
         return _natural_key(_trial_stem(path))
 
-    return sorted(folder.glob("*_ik.mot"), key=by_trial) + sorted(folder.glob("IK/*_ik.mot"), key=by_trial)
+    return sorted(_kinematics_in(folder), key=by_trial) + sorted(_kinematics_in(folder / "IK"), key=by_trial)
+
+
+def _kinematics_in(place: Path) -> list[Path]:
+    """The files of ``place`` named as a trial's kinematics, one per trial (``.mot`` before ``.sto``,
+    ``_ik`` before ``_IK``; the other skipped with a warning); a ``.mot``/``.sto`` that looks like
+    kinematics (``ik`` a part of its name, or anything in ``IK/``) but is no trial name is warned about."""
+    if not place.is_dir():
+        return []
+    chosen: dict[str, Path] = {}
+    files = (p for p in place.iterdir() if p.is_file() and not p.name.startswith("."))
+    for path in sorted(files, key=lambda p: (p.suffix.lower() != ".mot", "_ik." not in p.name, p.name)):
+        match = IK_NAME.match(path.name)
+        if match is None:
+            if _looks_like_kinematics(path):
+                log.warning("%s: not a trial name (<trial>_ik.mot or <trial>_ik.sto): skipped", path)
+            continue
+        key = match["stem"].lower()
+        if key in chosen:
+            log.warning("%s: trial %r is %s already: skipped", path, match["stem"], chosen[key].name)
+            continue
+        chosen[key] = path
+    return list(chosen.values())
+
+
+def _looks_like_kinematics(path: Path) -> bool:
+    """A ``.mot``/``.sto`` in an ``IK/`` folder or with ``ik`` as a part of its name (``ik_walk1.mot``,
+    ``walk1_ik_filtered.mot``, ``walk1-IK.mot``), other than OpenSim's IK reports (:data:`IK_REPORTS`)."""
+    if path.suffix.lower() not in (".mot", ".sto") or IK_REPORTS.search(path.name):
+        return False
+    return path.parent.name == "IK" or "ik" in re.split(r"[_\-. ]+", path.stem.lower())
 
 
 def _natural_key(name: str) -> list:
@@ -286,7 +376,60 @@ def _first_file(folders, names) -> Path | None:
 
 
 def _trial_stem(ik: Path) -> str:
-    return ik.name[: -len("_ik.mot")]
+    return IK_NAME.match(ik.name)["stem"]
+
+
+def _xml_files(place: Path) -> list[Path]:
+    if not place.is_dir():
+        return []
+    return sorted((p for p in place.iterdir() if p.suffix.lower() == ".xml" and p.is_file()), key=lambda p: p.name)
+
+
+def _is_external_loads(path: Path) -> bool:
+    """Whether an ``.xml`` holds an OpenSim ``<ExternalLoads>`` (its first 64 kB)."""
+    try:
+        with path.open("rb") as file:
+            return re.search(rb"<ExternalLoads[\s>]", file.read(65536)) is not None
+    except OSError:
+        return False
+
+
+def _loads_file(folder: Path, places: list[Path], stem: str, stems: list[str]) -> Path:
+    """A trial's ExternalLoads in ``places``: the first of :data:`LOADS_NAMES` (case aside), else the
+    one ExternalLoads ``.xml`` whose name names the trial (:func:`_names_trial`) and no longer-named
+    trial of the subject. UnloaderError naming the names tried and the ``.xml`` files there."""
+    xmls = {place: _xml_files(place) for place in places}
+    for name in LOADS_NAMES:
+        wanted = name.format(stem=stem).lower()
+        for place in places:
+            found = [p for p in xmls[place] if p.name.lower() == wanted]
+            if found:
+                return min(found, key=lambda p: (p.name != name.format(stem=stem), p.name))
+    mine = []
+    for place in places:
+        for path in xmls[place]:
+            owners = [s for s in stems if _names_trial(path.stem, s)]
+            if owners and max(owners, key=len) == stem and _is_external_loads(path):
+                mine.append(path)
+    if len(mine) == 1:
+        return mine[0]
+    where = ", ".join(_shown(folder.parent, p) + "/" for p in places if p.is_dir())
+    if mine:
+        raise UnloaderError(f"trial {stem!r}: {len(mine)} ExternalLoads files name it "
+                            f"({', '.join(_shown(folder, p) for p in mine)}): name it {stem}_grf.xml", file=folder)
+    present = list(dict.fromkeys(p for place in places for p in xmls[place]))
+    listed = ", ".join(_shown(folder, p) for p in present[:10]) + (f" and {len(present) - 10} more" if len(present) > 10 else "")
+    raise UnloaderError(f"trial {stem!r} has no ExternalLoads file: tried {', '.join(n.format(stem=stem) for n in LOADS_NAMES)} "
+                        f"(any case) and an ExternalLoads .xml naming {stem!r} in {where}; "
+                        f".xml files there: {listed or 'none'}", file=folder)
+
+
+def _shown(folder: Path, path: Path) -> str:
+    """``path`` relative to the subject folder (``.`` for the folder itself)."""
+    try:
+        return path.relative_to(folder).as_posix()
+    except ValueError:
+        return str(path)
 
 
 # A JointReaction file's name: the trial's (or OpenSim AnalyzeTool's tool) name, then one of these
@@ -319,25 +462,43 @@ def _joint_reaction_file(place: Path, stem: str, stems: list[str]) -> Path | Non
     return min(mine)[2] if mine else None
 
 
+def _joint_reaction_places(folder: Path, places: list[Path]) -> list[Path]:
+    """Where a trial's JointReaction file may be: ``places`` (beside its IK, the subject folder,
+    ``ID/``), then every subfolder of the subject folder in natural order (AnalyzeTool's
+    ``Results/``, a lab's ``JR/``); one level down only."""
+    subfolders = sorted((p for p in folder.iterdir() if p.is_dir() and not p.name.startswith(".")),
+                        key=lambda p: _natural_key(p.name))
+    return list(dict.fromkeys([*places, *subfolders]))
+
+
+def _joint_reaction_looking(folder: Path) -> list[Path]:
+    """Every ``.sto`` under the subject folder (any depth, hidden folders aside) named as :data:`JR_NAME`."""
+    found = [p for p in folder.rglob("*.sto") if JR_NAME.match(p.name) and p.is_file()
+             and not any(part.startswith(".") for part in p.relative_to(folder).parts)]
+    return sorted(found, key=lambda p: _natural_key(p.relative_to(folder).as_posix()))
+
+
 def _trial_row(folder: Path, ik: Path, subject: dict, stems: list[str] | None = None) -> dict:
     """A manifest row of one trial (absolute paths) from the files found beside its IK; ``stems``:
-    the subject's trials (to tell whose an AnalyzeTool JointReaction file is)."""
+    the subject's trials (to tell whose an AnalyzeTool JointReaction file is). UnloaderError when
+    no ExternalLoads file is found."""
     stem = _trial_stem(ik)
     stems = stems or [stem]
     places = list(dict.fromkeys([ik.parent, folder, folder / "ID"]))
-    loads = _first_file(places, [n.format(stem=stem) for n in LOADS_NAMES])
     row = {
         "subject": folder.name,
         "trial": stem,
         "kinematics": str(ik),
-        "external_loads": str(loads or ik.parent / LOADS_NAMES[0].format(stem=stem)),  # none: the trial fails naming it
+        "external_loads": str(_loads_file(folder, places, stem, stems)),
         **subject,
     }
-    for place in places:
-        jr = _joint_reaction_file(place, stem, stems)
-        if jr is not None:
-            row["joint_reaction"] = str(jr)
-            break
+    found = [jr for place in _joint_reaction_places(folder, places)
+             if (jr := _joint_reaction_file(place, stem, stems)) is not None]
+    if found:
+        row["joint_reaction"] = str(found[0])
+        if len(found) > 1:
+            log.warning("%s/%s: JointReaction files %s: using %s", folder.name, stem,
+                        ", ".join(_shown(folder, p) for p in found), _shown(folder, found[0]))
     so = _first_file(places, [f"{stem}_so_force.sto"])
     if so is not None:
         row["muscle_forces"] = str(so)
@@ -357,7 +518,7 @@ def _subject_without_toml(folder: Path, trials: list[Path], refused: list | None
            "name one in a subject.toml (model = \"Models/....osim\")")
     if refused is None:
         raise UnloaderError(why)
-    refused.extend(RefusedTrial(folder.name, ik.name[: -len("_ik.mot")], why) for ik in trials)
+    refused.extend(RefusedTrial(folder.name, _trial_stem(ik), why) for ik in trials)
     return None
 
 

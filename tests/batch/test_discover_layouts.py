@@ -99,3 +99,103 @@ def test_batch_and_run_name_results_by_subject_not_by_ik(tmp_path):
         assert main(["run", "--model", str(cohort / subject / "Models" / "final.osim"), "--kinematics", str(ik),
                      "--loads", str(loads), "-o", str(tmp_path / "runs"), "--no-plots", "--no-html", "-q"]) == 0
     assert sorted(p.parent.name for p in (tmp_path / "runs").glob("*/walking1.h5")) == ["S01", "S02"]
+
+
+def opensim_named_subject(root: Path, trials: dict, subject: str = "S1") -> Path:
+    """``root/<subject>/`` with ``subject.toml`` and the shipped subject01 walk1 copied once per entry
+    of ``trials``: {IK file name: ExternalLoads file name (None: no ExternalLoads)}; every
+    ExternalLoads names the one GRF data file beside them."""
+    files = trial_files("subject01_walk1")
+    folder = root / subject
+    folder.mkdir(parents=True)
+    (folder / "subject.toml").write_text('model = "subject01"\n')
+    shutil.copy(files.external_loads.parent / "subject01_walk1_grf.mot", folder / "subject01_walk1_grf.mot")
+    for ik, loads in trials.items():
+        (folder / ik).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(files.kinematics, folder / ik)
+        if loads is not None:
+            shutil.copy(files.external_loads, folder / loads)
+    return folder
+
+
+def test_trials_and_loads_named_as_opensim_and_jam_name_them(tmp_path, caplog):
+    """``walk_IK.mot`` (OpenSim's Gait10dof18musc), ``_ik.sto``; ExternalLoads ``_ext_loads.xml`` (JAM),
+    ``_ExternalLoads.xml``, and one named otherwise but naming the trial (``ExternalLoads_walk5.xml``,
+    found by its content, and never walk50's for walk5): each trial found with its loads. On 240033b
+    walk2/walk4 were skipped unsaid and walk3/walk5 failed as ``walk3_grf.xml: file not found``."""
+    import logging
+
+    opensim_named_subject(tmp_path, {"walk1_ik.mot": "walk1_grf.xml", "walk2_IK.mot": "walk2_grf.xml",
+                                     "walk3_ik.mot": "walk3_ext_loads.xml", "walk4_ik.sto": "walk4_GRF.xml",
+                                     "walk5_Ik.MOT": "ExternalLoads_walk5.xml",
+                                     "walk50_ik.mot": "walk50_external_loads.xml",
+                                     "walk6_ik.mot": "walk6_ExternalLoads.xml",
+                                     "ik_walk7.mot": None, "IK/walk8.mot": None})
+    with caplog.at_level(logging.WARNING, logger="pipeline.manifest"):
+        specs = discover_cohort(tmp_path)
+    found = {s.trial: (s.kinematics.name, s.external_loads.name) for s in specs}
+    assert found == {"walk1": ("walk1_ik.mot", "walk1_grf.xml"), "walk2": ("walk2_IK.mot", "walk2_grf.xml"),
+                     "walk3": ("walk3_ik.mot", "walk3_ext_loads.xml"), "walk4": ("walk4_ik.sto", "walk4_GRF.xml"),
+                     "walk5": ("walk5_Ik.MOT", "ExternalLoads_walk5.xml"),
+                     "walk6": ("walk6_ik.mot", "walk6_ExternalLoads.xml"),
+                     "walk50": ("walk50_ik.mot", "walk50_external_loads.xml")}
+    assert [s.trial for s in specs] == ["walk1", "walk2", "walk3", "walk4", "walk5", "walk6", "walk50"]
+    skipped = [r.message for r in caplog.records if "not a trial name" in r.message]
+    assert len(skipped) == 2 and "ik_walk7.mot" in skipped[0] + skipped[1] and "walk8.mot" in skipped[0] + skipped[1]
+
+
+def test_a_trial_without_loads_is_refused_naming_what_was_tried(tmp_path):
+    """No ExternalLoads for walk2 (only an ID setup naming it, and walk20's loads): walk2 is refused
+    alone with one line naming the names tried and the .xml files present; a second ``.sto`` of
+    walk1 beside its ``.mot`` is skipped, not a second trial."""
+    folder = opensim_named_subject(tmp_path, {"walk1_ik.mot": "walk1_grf.xml", "walk1_ik.sto": None,
+                                              "walk2_ik.mot": None, "walk20_ik.mot": "walk20_grf.xml"})
+    (folder / "walk2_setup_ID.xml").write_text("<OpenSimDocument><InverseDynamicsTool name=\"walk2\">"
+                                               "<external_loads_file>walk2_grf.xml</external_loads_file>"
+                                               "</InverseDynamicsTool></OpenSimDocument>\n")
+    refused: list[RefusedTrial] = []
+    specs = discover_cohort(tmp_path, refused)
+    assert [(s.trial, s.kinematics.name, s.external_loads.name) for s in specs] == [
+        ("walk1", "walk1_ik.mot", "walk1_grf.xml"), ("walk20", "walk20_ik.mot", "walk20_grf.xml")]
+    (why,) = refused
+    assert (why.subject, why.trial) == ("S1", "walk2") and "\n" not in why.error
+    for fragment in ("walk2_grf.xml", "walk2_ext_loads.xml", "walk2_external_forces.xml",
+                     "files there: walk1_grf.xml, walk20_grf.xml, walk2_setup_ID.xml"):
+        assert fragment in why.error
+    with pytest.raises(UnloaderError, match="trial 'walk2' has no ExternalLoads file"):
+        discover_cohort(tmp_path)
+
+
+def test_joint_reaction_in_a_results_subfolder_is_found(tmp_path, caplog):
+    """AnalyzeTool's ``Results/``, a lab's ``JR/``: a trial's JointReaction file there is found (never
+    walk10's for walk1); one two folders down is not taken, and a warning names it. On 240033b walk1
+    and walk2 ran on the estimate without a word."""
+    import logging
+
+    folder = opensim_named_subject(tmp_path, {f"{w}_ik.mot": f"{w}_grf.xml" for w in ("walk1", "walk2", "walk3", "walk10")})
+    jr = trial_files("subject01_walk1").joint_reaction
+    for name in ("Results/walk10_JointReaction_ReactionLoads.sto", "Results/walk1_JointReaction_ReactionLoads.sto",
+                 "JR/walk2_jr.sto", "Results/old/walk3_jr.sto"):
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(jr, folder / name)
+    with caplog.at_level(logging.WARNING, logger="pipeline.manifest"):
+        specs = discover_cohort(tmp_path)
+    found = {s.trial: s.joint_reaction and s.joint_reaction.relative_to(folder).as_posix() for s in specs}
+    assert found == {"walk1": "Results/walk1_JointReaction_ReactionLoads.sto", "walk2": "JR/walk2_jr.sto",
+                     "walk3": None, "walk10": "Results/walk10_JointReaction_ReactionLoads.sto"}
+    (said,) = [r.message for r in caplog.records if "JointReaction-looking" in r.message]
+    assert "Results/old/walk3_jr.sto" in said and "walk3 run(s) on the estimate" in said
+
+
+def test_a_batch_of_such_a_folder_runs_every_trial(tmp_path):
+    """``unloader batch`` of a subject folder with ``walk_IK.mot`` + ``walk_ext_loads.xml`` and its
+    JointReaction file in ``Results/``: done, on the JointReaction file."""
+    from pipeline import batch
+    from pipeline.cli import main
+
+    folder = opensim_named_subject(tmp_path / "cohort", {"walk_IK.mot": "walk_ext_loads.xml"})
+    (folder / "Results").mkdir()
+    shutil.copy(trial_files("subject01_walk1").joint_reaction, folder / "Results" / "walk_JointReaction_ReactionLoads.sto")
+    assert main(["-q", "batch", str(tmp_path / "cohort"), "-o", str(tmp_path / "out"), "-j", "1", "--no-plots"]) == 0
+    (row,) = batch.read_summary_csv(tmp_path / "out" / batch.SUMMARY_NAME)
+    assert (row["trial"], row["status"], row["axial_source"]) == ("walk", "done", "joint_reaction")

@@ -111,6 +111,7 @@ def test_side_is_read_from_the_manifest_and_the_subject_file(tmp_path):
     folder = tmp_path / "tree" / "s01"
     folder.mkdir(parents=True)
     (folder / "walk1_ik.mot").write_text("")
+    (folder / "walk1_grf.xml").write_text("")
     (folder / "subject.toml").write_text('mass = 70\nheight = 1.7\nside = "l"\n')
     assert [s.side for s in batch.discover_cohort(tmp_path / "tree")] == ["l"]
     (folder / "subject.toml").write_text('mass = 70\nheight = 1.7\nside = "Left"\n')
@@ -265,6 +266,34 @@ def test_subjects_and_trials_come_in_natural_order(tmp_path):
         folder.mkdir(parents=True)
         for walk in ("walk10", "walk2", "walk1"):
             shutil.copy(source / "subject01_walk1_ik.mot", folder / f"{walk}_ik.mot")
+            shutil.copy(source / "subject01_walk1_grf.xml", folder / f"{walk}_grf.xml")
         (folder / "subject.toml").write_text('model = "subject01"\n')
     order = [(spec.subject, spec.trial) for spec in batch.discover_cohort(tmp_path / "cohort")]
     assert order == [(s, w) for s in ("s2", "s10") for w in ("walk1", "walk2", "walk10")]
+
+
+@pytest.mark.parametrize("name, separator", [("sheet.csv", ";"), ("sheet.tsv", "\t"), ("sheet.csv", "\t")])
+def test_semicolon_and_tab_separated_manifests_are_read(tmp_path, name, separator):
+    """A European Excel's "CSV" (``;``, decimal commas: mass ``72,6``) and a tab-separated sheet read as
+    the comma-separated one. On 240033b: "trial '?' lacks 'subject'" and, for .tsv, "not valid TOML"."""
+    rows = [("Subject", "Trial", "Kinematics", "External Loads", "Mass", "Height", "OA_fraction", "Side"),
+            ("a", "t1", "t1_ik.mot", "t1_grf.xml", "72.6", "1.80", "0.6", "L"),
+            ("b", "t2", "t2_ik.mot", "t2_grf.xml", "80", "1.75", "0.75", "r")]
+    comma = tmp_path / "comma" / "sheet.csv"
+    comma.parent.mkdir()
+    comma.write_text("\n".join(",".join(row) for row in rows) + "\n")
+    other = tmp_path / "other" / name
+    other.parent.mkdir()
+    decimal = "," if separator == ";" else "."  # a ; file: decimal commas
+    other.write_text("\ufeff" + "\r\n".join(separator.join(cell.replace(".", decimal) if cell[0].isdigit() else cell
+                                                            for cell in row) for row in rows) + "\r\n")
+    expected = [dataclasses.replace(s, kinematics=other.parent / s.kinematics.name,
+                                    external_loads=other.parent / s.external_loads.name)
+                for s in batch.read_manifest(comma)]
+    specs = batch.read_manifest(other)
+    assert specs == expected
+    assert [(s.mass, s.height, s.oa_fraction, s.side) for s in specs] == [(72.6, 1.80, 0.6, "l"), (80.0, 1.75, 0.75, "r")]
+    comma.write_text(comma.read_text().replace("72.6", '"72,6"'))  # in a comma-separated file: not read as 72.6
+    with pytest.raises(UnloaderError, match=r"sheet.csv:2: 'mass' must be a number, not '72,6'"):
+        batch.read_manifest(comma)
+
