@@ -518,7 +518,7 @@ def build_parser() -> argparse.ArgumentParser:
         "batch",
         help="run a cohort (manifest or directory tree) in parallel, resumably",
         description=(
-            "Run every trial of a cohort. COHORT is a manifest (.toml or .csv: subject, trial, model, "
+            "Run every trial of a cohort. COHORT is a manifest (.toml, .csv or .tsv/.txt: subject, trial, model, "
             "kinematics, external_loads, mass, height, optional joint_reaction, muscle_forces, "
             "oa_fraction) or a directory of <subject>/subject.toml folders with <trial>_ik.mot and "
             "<trial>_grf.xml files. Finished trials whose inputs and config are unchanged are skipped; "

@@ -62,8 +62,9 @@ def read_manifest(path: str | Path, refused: list | None = None) -> list[TrialSp
 
     TOML: a ``[[trial]]`` array of tables with the :class:`TrialSpec` fields, and optional
     ``[subject.NAME]`` tables of per-subject overrides (``mass``, ``height``,
-    ``oa_fraction``, ``model``, ``side``) applied to that subject's trials. CSV or TSV (UTF-8, an
-    Excel byte-order mark is accepted; cells separated by ``,``, ``;`` or tabs, told by the header
+    ``oa_fraction``, ``model``, ``side``) applied to that subject's trials. CSV or TSV (``.csv``,
+    ``.tsv`` or Excel's tab-delimited ``.txt``; UTF-8, an
+    Excel byte-order mark is accepted, or UTF-16 with its byte-order mark as Excel's "Unicode Text"; cells separated by ``,``, ``;`` or tabs, told by the header
     line, :func:`csv_delimiter`): one row per trial, columns named as the TrialSpec fields; in a
     ``;`` or tab file a number may have a decimal comma (``72,6``, as a European Excel saves it).
 
@@ -85,7 +86,7 @@ def read_manifest(path: str | Path, refused: list | None = None) -> list[TrialSp
         external_loads = "s01/walk1_grf.xml"
     """
     path = Path(path)
-    if path.suffix.lower() in (".csv", ".tsv"):
+    if path.suffix.lower() in (".csv", ".tsv", ".txt"):  # .txt: Excel's "Text (Tab delimited)"
         rows = _csv_rows(path)
         subjects: dict = {}
     else:
@@ -156,10 +157,12 @@ def _decimal_points(row: dict) -> dict:
 def _csv_rows(path: Path) -> list[tuple[int, dict]]:
     """(line, row) of a CSV/TSV manifest (separator from the header, :func:`csv_delimiter`); more
     cells than header columns is an error."""
+    data = read_input_bytes(path, "a CSV manifest", MAX_TEXT_CONFIG_BYTES)
+    utf16 = data.startswith((b"\xff\xfe", b"\xfe\xff"))  # Excel's "Unicode Text": UTF-16 with its byte-order mark
     try:
-        text = read_input_bytes(path, "a CSV manifest", MAX_TEXT_CONFIG_BYTES).decode("utf-8-sig")
+        text = data.decode("utf-16" if utf16 else "utf-8-sig")
     except UnicodeDecodeError:
-        raise UnloaderError("not a CSV manifest: not UTF-8 text", file=path) from None
+        raise UnloaderError(f"not a CSV manifest: not {'UTF-16' if utf16 else 'UTF-8'} text", file=path) from None
     lines = text.splitlines()
     delimiter = csv_delimiter(lines[0] if lines else "")
     reader = csv.DictReader(lines, delimiter=delimiter)
@@ -294,6 +297,10 @@ def discover_cohort(root: str | Path, refused: list | None = None) -> list[Trial
             if subject is None:
                 continue
         else:
+            if trials:
+                log.warning("%s: trial(s) %s but no subject.toml (nor IK/ and Models/, as AddBiomechanics "
+                            "writes them): skipped", folder, ", ".join(ik.name for ik in trials[:5])
+                            + (f" and {len(trials) - 5} more" if len(trials) > 5 else ""))
             continue
         rows.extend((row, {}, subject_file, None) for row in _subject_rows(folder, trials, subject, refused))
     if not rows and not refused:
@@ -342,7 +349,7 @@ def _kinematics_in(place: Path) -> list[Path]:
     if not place.is_dir():
         return []
     chosen: dict[str, Path] = {}
-    files = (p for p in place.iterdir() if p.is_file() and not p.name.startswith("."))
+    files = (p for p in place.iterdir() if not p.is_dir() and not p.name.startswith("."))  # a FIFO fails as a trial
     for path in sorted(files, key=lambda p: (p.suffix.lower() != ".mot", "_ik." not in p.name, p.name)):
         match = IK_NAME.match(path.name)
         if match is None:
@@ -416,7 +423,7 @@ def _loads_file(folder: Path, places: list[Path], stem: str, stems: list[str]) -
     where = ", ".join(_shown(folder.parent, p) + "/" for p in places if p.is_dir())
     if mine:
         raise UnloaderError(f"trial {stem!r}: {len(mine)} ExternalLoads files name it "
-                            f"({', '.join(_shown(folder, p) for p in mine)}): name it {stem}_grf.xml", file=folder)
+                            f"({', '.join(_shown(folder, p) for p in mine)}): rename the trial's own {stem}_grf.xml", file=folder)
     present = list(dict.fromkeys(p for place in places for p in xmls[place]))
     listed = ", ".join(_shown(folder, p) for p in present[:10]) + (f" and {len(present) - 10} more" if len(present) > 10 else "")
     raise UnloaderError(f"trial {stem!r} has no ExternalLoads file: tried {', '.join(n.format(stem=stem) for n in LOADS_NAMES)} "

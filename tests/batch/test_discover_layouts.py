@@ -144,24 +144,35 @@ def test_trials_and_loads_named_as_opensim_and_jam_name_them(tmp_path, caplog):
     assert len(skipped) == 2 and "ik_walk7.mot" in skipped[0] + skipped[1] and "walk8.mot" in skipped[0] + skipped[1]
 
 
-def test_a_trial_without_loads_is_refused_naming_what_was_tried(tmp_path):
+def test_a_trial_without_loads_is_refused_naming_what_was_tried(tmp_path, caplog):
     """No ExternalLoads for walk2 (only an ID setup naming it, and walk20's loads): walk2 is refused
     alone with one line naming the names tried and the .xml files present; a second ``.sto`` of
-    walk1 beside its ``.mot`` is skipped, not a second trial."""
+    walk1 beside its ``.mot`` is skipped, not a second trial, and so is a folder of trials without
+    a subject.toml, each with a warning."""
+    import logging
+
+    (opensim_named_subject(tmp_path, {"walk1_ik.mot": "walk1_grf.xml"}, subject="S2") / "subject.toml").unlink()
     folder = opensim_named_subject(tmp_path, {"walk1_ik.mot": "walk1_grf.xml", "walk1_ik.sto": None,
-                                              "walk2_ik.mot": None, "walk20_ik.mot": "walk20_grf.xml"})
+                                              "walk2_ik.mot": None, "walk20_ik.mot": "walk20_grf.xml",
+                                              "walk3_ik.mot": "walk3_loads_a.xml"})
+    shutil.copy(folder / "walk3_loads_a.xml", folder / "walk3_loads_b.xml")
     (folder / "walk2_setup_ID.xml").write_text("<OpenSimDocument><InverseDynamicsTool name=\"walk2\">"
                                                "<external_loads_file>walk2_grf.xml</external_loads_file>"
                                                "</InverseDynamicsTool></OpenSimDocument>\n")
     refused: list[RefusedTrial] = []
-    specs = discover_cohort(tmp_path, refused)
-    assert [(s.trial, s.kinematics.name, s.external_loads.name) for s in specs] == [
-        ("walk1", "walk1_ik.mot", "walk1_grf.xml"), ("walk20", "walk20_ik.mot", "walk20_grf.xml")]
-    (why,) = refused
+    with caplog.at_level(logging.WARNING, logger="pipeline.manifest"):
+        specs = discover_cohort(tmp_path, refused)
+    said = [r.message for r in caplog.records]
+    assert any("S2: trial(s) walk1_ik.mot but no subject.toml" in m for m in said)
+    assert any("walk1_ik.sto: trial 'walk1' is walk1_ik.mot already: skipped" in m for m in said)
+    assert [(s.subject, s.trial, s.kinematics.name, s.external_loads.name) for s in specs] == [
+        ("S1", "walk1", "walk1_ik.mot", "walk1_grf.xml"), ("S1", "walk20", "walk20_ik.mot", "walk20_grf.xml")]
+    why, two = refused
     assert (why.subject, why.trial) == ("S1", "walk2") and "\n" not in why.error
     for fragment in ("walk2_grf.xml", "walk2_ext_loads.xml", "walk2_external_forces.xml",
-                     "files there: walk1_grf.xml, walk20_grf.xml, walk2_setup_ID.xml"):
+                     "files there: walk1_grf.xml, walk20_grf.xml, walk2_setup_ID.xml, walk3_loads_a.xml"):
         assert fragment in why.error
+    assert two.trial == "walk3" and "2 ExternalLoads files name it (walk3_loads_a.xml, walk3_loads_b.xml)" in two.error
     with pytest.raises(UnloaderError, match="trial 'walk2' has no ExternalLoads file"):
         discover_cohort(tmp_path)
 

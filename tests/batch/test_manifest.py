@@ -272,10 +272,12 @@ def test_subjects_and_trials_come_in_natural_order(tmp_path):
     assert order == [(s, w) for s in ("s2", "s10") for w in ("walk1", "walk2", "walk10")]
 
 
-@pytest.mark.parametrize("name, separator", [("sheet.csv", ";"), ("sheet.tsv", "\t"), ("sheet.csv", "\t")])
-def test_semicolon_and_tab_separated_manifests_are_read(tmp_path, name, separator):
-    """A European Excel's "CSV" (``;``, decimal commas: mass ``72,6``) and a tab-separated sheet read as
-    the comma-separated one. On 240033b: "trial '?' lacks 'subject'" and, for .tsv, "not valid TOML"."""
+@pytest.mark.parametrize("name, separator, encoding", [("sheet.csv", ";", "utf-8"), ("sheet.tsv", "\t", "utf-8"),
+                                                     ("sheet.csv", "\t", "utf-8"), ("sheet.txt", "\t", "utf-16")])
+def test_semicolon_and_tab_separated_manifests_are_read(tmp_path, name, separator, encoding):
+    """A European Excel's "CSV" (``;``, decimal commas: mass ``72,6``), a tab-separated sheet and Excel's
+    "Unicode Text" (.txt, UTF-16) read as the comma-separated one. On 240033b: "trial '?' lacks
+    'subject'" and, for .tsv, "not valid TOML"."""
     rows = [("Subject", "Trial", "Kinematics", "External Loads", "Mass", "Height", "OA_fraction", "Side"),
             ("a", "t1", "t1_ik.mot", "t1_grf.xml", "72.6", "1.80", "0.6", "L"),
             ("b", "t2", "t2_ik.mot", "t2_grf.xml", "80", "1.75", "0.75", "r")]
@@ -286,7 +288,8 @@ def test_semicolon_and_tab_separated_manifests_are_read(tmp_path, name, separato
     other.parent.mkdir()
     decimal = "," if separator == ";" else "."  # a ; file: decimal commas
     other.write_text("\ufeff" + "\r\n".join(separator.join(cell.replace(".", decimal) if cell[0].isdigit() else cell
-                                                            for cell in row) for row in rows) + "\r\n")
+                                                            for cell in row) for row in rows) + "\r\n",
+                     encoding="utf-16-le" if encoding == "utf-16" else encoding)  # with its byte-order mark, as Excel
     expected = [dataclasses.replace(s, kinematics=other.parent / s.kinematics.name,
                                     external_loads=other.parent / s.external_loads.name)
                 for s in batch.read_manifest(comma)]
