@@ -518,7 +518,7 @@ def build_parser() -> argparse.ArgumentParser:
         "batch",
         help="run a cohort (manifest or directory tree) in parallel, resumably",
         description=(
-            "Run every trial of a cohort. COHORT is a manifest (.toml or .csv: subject, trial, model, "
+            "Run every trial of a cohort. COHORT is a manifest (.toml, .csv or .tsv/.txt: subject, trial, model, "
             "kinematics, external_loads, mass, height, optional side, joint_reaction, inverse_dynamics, "
             "muscle_forces, oa_fraction) or a directory of subject folders (a subject.toml with the trials' "
             "IK and ExternalLoads files beside it, or AddBiomechanics' IK/, ID/ and Models/; the README's "
