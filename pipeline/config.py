@@ -190,6 +190,15 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def _field_default(f: dataclasses.Field):
+    """A dataclass field's default value (``dataclasses.MISSING`` when it has none)."""
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:  # type: ignore[misc]
+        return f.default_factory()  # type: ignore[misc]
+    return dataclasses.MISSING
+
+
 def config_to_toml(config: RunConfig, *, documented: bool = True) -> str:
     """TOML text of ``config``; with ``documented`` each key is preceded by its unit, meaning and source."""
     lines: list[str] = []
@@ -205,8 +214,6 @@ def config_to_toml(config: RunConfig, *, documented: bool = True) -> str:
             if dataclasses.is_dataclass(value):
                 nested.append((value, f"{table}.{f.name}"))
                 continue
-            if value is None:
-                continue  # TOML has no null: an absent key keeps the default
             if documented:
                 meta = f.metadata
                 text = " ".join(str(meta.get("doc", "")).split())
@@ -214,8 +221,17 @@ def config_to_toml(config: RunConfig, *, documented: bool = True) -> str:
                 comment = f"{text} [{unit}]" if unit else text
                 if comment:
                     lines.append(f"# {comment}")
-                if meta.get("source"):
-                    lines.append(f"#   source: {' '.join(str(meta['source']).split())}")
+                source = " ".join(str(meta.get("source", "")).split())
+                default = _field_default(f)
+                if default is not dataclasses.MISSING and value != default:
+                    lines.append(f"#   set by the configuration (default {_plain(default)!r}"
+                                 + (f", source: {source})" if source else ")"))
+                elif source:
+                    lines.append(f"#   source: {source}")
+            if value is None:  # TOML has no null: an absent key keeps the default
+                if documented:
+                    lines.append(f"# {f.name} = (unset)")
+                continue
             lines.append(tomli_w.dumps({f.name: _plain(value)}).strip())
         lines.append("")
         for value, name in nested:

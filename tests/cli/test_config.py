@@ -93,3 +93,22 @@ def test_cli_help_lists_every_subcommand(capsys):
     text = capsys.readouterr().out
     for command in ("run", "inspect", "config"):
         assert command in text
+
+
+def test_an_overridden_value_is_not_credited_to_the_defaults_source(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text("[contact]\noa_fraction = 0.5\n")
+    text = config_to_toml(load_config(path))
+    block = text[: text.index("oa_fraction = 0.5")].splitlines()[-2:]
+    assert block[-1].startswith("#   set by the configuration (default 0.75"), block
+    default = config_to_toml(default_config())
+    assert "#   source: paper §3, 75 % KOA\noa_fraction = 0.75" in default
+
+
+def test_a_parameter_left_unset_is_listed():
+    """h_s1_m (None: derived from the OA fraction) has no TOML value but is printed with its meaning."""
+    text = config_to_toml(default_config())
+    assert "# h_s1_m = (unset)" in text
+    import tomllib
+
+    assert "h_s1_m" not in tomllib.loads(text)["contact"]
