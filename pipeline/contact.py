@@ -540,6 +540,7 @@ def knee_loads_from_trial(
     joint_name: str | None = None,
     tibia_body: str | None = None,
     leg_senses: dict[str, float] | None = None,
+    leg_columns: dict[str, str | None] | None = None,
 ) -> KneeLoads:
     """The knee's F_axial (N) and M_add (N·m) for the contact stage, recording their source.
 
@@ -557,7 +558,8 @@ def knee_loads_from_trial(
     (``moment_source`` defaults to ``cfg.moment_source``, or to the table's own moment when it is
     given alone, without ``dynamics`` or ``knee_adduction_moment``). Everything is on the JointReaction
     time (its frames inside the analysed window) when its force is used, else on ``time``
-    (``dynamics.time``). ``leg_senses``: :func:`pipeline.knee_compression.leg_coordinate_senses`.
+    (``dynamics.time``). ``leg_senses``: :func:`pipeline.knee_compression.leg_coordinate_senses`;
+    ``leg_columns``: :func:`pipeline.knee_compression.leg_moment_columns` (None: by their names).
 
     Example
     -------
@@ -591,7 +593,7 @@ def knee_loads_from_trial(
         jr = None
     estimate = None
     if dynamics is not None and cfg.estimate == "muscle_groups":
-        estimate = compression_from_dynamics(dynamics, side, cfg.compression, leg_senses)
+        estimate = compression_from_dynamics(dynamics, side, cfg.compression, leg_senses, leg_columns)
     if jr is not None and jr_axial:
         loads = _loads_from_joint_reaction_force(jr, table, cfg, moment_source, time, knee_adduction_moment, dynamics, estimate)
         mine = loads.from_file if loads.from_file is not None else np.ones(loads.F_axial.shape, bool)

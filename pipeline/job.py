@@ -325,9 +325,10 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
 
     # the estimate's hip and ankle moments with coupled coordinates (the patella) as constrained
     loads_dynamics, _ = with_consistent_couplers(dynamics, kmodel, coupler_constraints(spec.model))
-    senses = None
-    if config.contact.estimate == "muscle_groups":  # the model's own sense of its hip and ankle coordinates
-        senses = leg_coordinate_senses(kmodel, spec.side, leg_moment_columns(loads_dynamics, spec.side))
+    senses = columns = None
+    if config.contact.estimate == "muscle_groups":  # the hip and ankle coordinates of the model's tree, their sense
+        columns = leg_moment_columns(loads_dynamics, spec.side, kmodel, spec.model)
+        senses = leg_coordinate_senses(kmodel, spec.side, columns)
     if getattr(trial, "joint_reaction", None) is not None:  # OpenSim's other layouts (ground, the femur) → the tibia's
         trial = dataclasses.replace(trial, joint_reaction=knee_reaction_in_tibia(trial.joint_reaction, kmodel, dynamics, spec.side))
     loads = knee_loads_from_trial(
@@ -338,6 +339,7 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
         joint_name=getattr(kmodel.knee, "joint_name", f"knee_{spec.side}"),
         tibia_body=kmodel.knee.tibia_body,
         leg_senses=senses,
+        leg_columns=columns,
     )
     arms = arms_for_run(kmodel, dynamics, loads, config.contact)
     return contact_stage(loads.time, loads.F_axial, loads.M_add, config.contact, M_muscle=loads.M_muscle,

@@ -52,15 +52,17 @@ band 30 mm lateral; the residual knee-flexion demand (step 4) is shared by all k
 cross-section, 3.4 mm medial.
 
 Sign conventions (SI: N, N·m): ``M_ke`` is the dynamics stage's ``kfm`` (+ = internal
-extensor moment); the hip flexion, hip adduction and ankle coordinates' generalized forces
-are taken from the OpenSim ID column names (``hip_flexion_r_moment``, ``hip_flex_r_moment``;
-``hip_adduction_r_moment``, ``hip_add_r_moment``; ``ankle_angle_r_moment``,
-``ankle_flex_r_moment``), + = hip flexor, + = hip adductor, + = ankle dorsiflexor, as
-in Gait2354/2392 and Rajagopal models on both legs; a model that turns a coordinate the other
-way (JAM's lenhart2015 and DM: ``hip_add_l`` + abducts) is read with the sense its own
-kinematics give (:func:`leg_coordinate_senses`). A model without a hip adduction coordinate (a
-planar model) gets no iliotibial-band force. The intersegmental axial force
-is ``−fy`` of the femur's force on the tibia in the tibia frame (Y proximal), so swing-phase
+extensor moment); the hip flexion, hip adduction and ankle coordinates are found in the
+model's tree (:func:`leg_coordinates`: the hip above the knee's thigh, the ankle below its
+shank, each coordinate by its rotation axis), whatever they are called, and their generalized
+forces taken from those ID columns (``hip_flexion_r_moment``, JAM's ``hip_flex_r_moment``,
+``hip_flexion_left_moment``, ...; without the model, by the OpenSim names ``hip_flex*_<s>``,
+``hip_add*_<s>``, ``ankle_angle*_<s>``/``ankle_flex*_<s>``), + = hip flexor, + = hip adductor,
++ = ankle dorsiflexor, as in Gait2354/2392 and Rajagopal models on both legs; a model that
+turns a coordinate the other way (JAM's lenhart2015 and DM: ``hip_add_l`` + abducts) is read
+with the sense its own kinematics give (:func:`leg_coordinate_senses`). A model without a hip
+adduction coordinate (a planar model) gets no iliotibial-band force. The intersegmental axial
+force is ``−fy`` of the femur's force on the tibia in the tibia frame (Y proximal), so swing-phase
 distraction counts negative.
 
 Parameters and their literature sources are the :class:`CompressionConfig` fields; the
@@ -344,27 +346,19 @@ def muscle_group_forces(
     return MuscleGroupForces(total, f_inter, gas, ham, rf, vasti, flexors, co_ext + co_flex, itb, frontal)
 
 
-def _moment_column(force_names, pattern: str, what: str) -> str:
-    names = [n for n in force_names if re.fullmatch(pattern, n)]
-    if len(names) != 1:
-        raise UnloaderError(
-            f"the inverse dynamics need exactly one {what} column matching {pattern!r} for the "
-            f"compressive-force estimate; found {names or 'none'}"
-        )
-    return names[0]
-
-
-def leg_moments(dynamics, side: str) -> dict[str, np.ndarray]:
+def leg_moments(dynamics, side: str, columns: dict[str, str | None] | None = None) -> dict[str, np.ndarray]:
     """The side's internal hip flexor, hip adductor and ankle dorsiflexor moments, N·m, from the ID columns.
 
+    ``columns``: {"hip_flex", "hip_add", "ankle_dorsi"} → ID column, as :func:`leg_moment_columns`
+    finds them in the model's tree; None: by the OpenSim names (``hip_flex*_<s>``, ``hip_add*_<s>``,
+    ``ankle_angle*_<s>`` / ``ankle_flex*_<s>``), for a caller without the model.
     ``hip_add`` is None when the model has no hip adduction coordinate (a planar model).
     """
     if side not in ("r", "l"):
         raise UnloaderError(f"side must be 'r' or 'l', not {side!r}")
-    hip = _moment_column(dynamics.force_names, rf"hip_flex\w*_{side}_(moment|force)", "hip flexion")
-    ankle = _moment_column(dynamics.force_names, rf"ankle_(angle|flex)\w*_{side}_(moment|force)", "ankle flexion")
-    adduction = [n for n in dynamics.force_names if re.fullmatch(rf"hip_add\w*_{side}_(moment|force)", n)]
-    hip_add = _moment_column(dynamics.force_names, rf"hip_add\w*_{side}_(moment|force)", "hip adduction") if adduction else None
+    if columns is None:
+        columns = _columns_by_name(dynamics.force_names, side)
+    hip, ankle, hip_add = columns["hip_flex"], columns["ankle_dorsi"], columns.get("hip_add")
     return {
         "hip_flex": dynamics.force(hip),
         "ankle_dorsi": dynamics.force(ankle),
@@ -372,6 +366,158 @@ def leg_moments(dynamics, side: str) -> dict[str, np.ndarray]:
         "columns": (hip, ankle),
         "hip_add_column": hip_add,
     }
+
+
+_WHAT = {"hip_flex": "hip flexion", "hip_add": "hip adduction", "ankle_dorsi": "ankle flexion"}
+_BY_NAME = {  # the OpenSim names (Gait2354/2392, Rajagopal, JAM): the leg's ID columns without the model's tree
+    "hip_flex": r"hip_flex\w*_{s}_(moment|force)",
+    "hip_add": r"hip_add\w*_{s}_(moment|force)",
+    "ankle_dorsi": r"ankle_(angle|flex)\w*_{s}_(moment|force)",
+}
+
+
+def _column_by_name(force_names, side: str, key: str) -> str | None:
+    """The one ID column named like :data:`_BY_NAME` [key], None when there is none; several are an error."""
+    pattern = _BY_NAME[key].format(s=side)
+    names = [n for n in force_names if re.fullmatch(pattern, n)]
+    if len(names) > 1:
+        raise UnloaderError(f"the inverse dynamics need exactly one {_WHAT[key]} column matching {pattern!r} for the "
+                            f"compressive-force estimate; found {names}")
+    return names[0] if names else None
+
+
+def _columns_by_name(force_names, side: str) -> dict[str, str | None]:
+    """The leg's ID columns by their OpenSim names (:data:`_BY_NAME`): for a caller without the model's tree."""
+    columns = {key: _column_by_name(force_names, side, key) for key in _BY_NAME}
+    for key in ("hip_flex", "ankle_dorsi"):
+        if columns[key] is None:
+            raise UnloaderError(f"the inverse dynamics need exactly one {_WHAT[key]} column matching "
+                                f"{_BY_NAME[key].format(s=side)!r} for the compressive-force estimate; found none")
+    return columns
+
+
+# --------------------------------------------------------------------------- the leg's coordinates by structure
+
+AXIS_WITHIN_DEG = 45.0  # a coordinate's rotation axis lies within this of the anatomical axis it stands for
+
+
+def leg_coordinates(kmodel, side: str) -> dict[str, str | None] | None:
+    """The leg's hip flexion, hip adduction and ankle coordinates found from the model's tree, whatever
+    they are called (``hip_flexion_r``, JAM's ``hip_flex_r``, ``hip_flexion_left``, ``LeftHipFlexion``).
+
+    The knee (found by structure, :mod:`pipeline.model.knee`) gives the thigh (its parent body) and
+    the shank (its child). The hip is the first moving joint above the thigh, the ankle the moving
+    joint below the shank on the way to the foot (the lowest body at the default pose); bodies
+    welded on (lenhart2015's ``femur_distal_r``/``tibia_proximal_r``, implant segments) belong to
+    their segment. Each coordinate-driven rotation axis of those joints is taken in the pelvis (the
+    hip's parent body) at the default pose, after the joint's preceding rotations (a CustomJoint's
+    body-fixed order); the pelvis axes are OpenSim's x anterior, y up, z to the right. Hip flexion:
+    the hip rotation closest to z (medio-lateral); hip adduction: another one closest to x
+    (antero-posterior); ankle: the ankle rotation closest to z (Gait2392's ankle axis is oblique,
+    12° off z). Each must lie within :data:`AXIS_WITHIN_DEG` of its axis, else it is None (a planar
+    model's hip has no adduction).
+
+    Returns {"hip_flex", "hip_add", "ankle_dorsi"} → coordinate name or None, or None when the model
+    has no tree or no knee on that side.
+
+    Example
+    -------
+    >>> from pipeline.model.loader import load_model
+    >>> leg_coordinates(load_model("lenhart2015", geometry=False), "l")
+    {'hip_flex': 'hip_flex_l', 'hip_add': 'hip_add_l', 'ankle_dorsi': 'ankle_flex_l'}
+    """
+    found = _leg_coordinates(kmodel, side)
+    return found[0] if found else None
+
+
+def _leg_coordinates(kmodel, side: str) -> tuple[dict[str, str | None], dict[str, str]] | None:
+    """:func:`leg_coordinates`, and for each coordinate not found what was looked at."""
+    from pipeline.model import knee as tree
+
+    sidecar = getattr(kmodel, "sidecar", None) or {}
+    knee = (getattr(kmodel, "knees", None) or {}).get(side)
+    joints = sidecar.get("joints")
+    if not joints or knee is None:
+        return None
+    leg = "right" if side == "r" else "left"
+    within = f"within {AXIS_WITHIN_DEG:g}° of the"
+    by_child = {j["child"]: j for j in joints}
+    hip = by_child.get(knee.femur_body)
+    while hip is not None and not tree._moves(hip):  # welded thigh segments
+        hip = by_child.get(hip["parent"])
+    values = tree.default_values(sidecar)
+    poses = tree.body_poses(joints, values)
+    pelvis = poses.get(hip["parent"] if hip else "", (np.eye(3), np.zeros(3)))[0]
+    lateral, anterior = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    if hip is None:
+        hip_axes, at_hip = [], f"no moving joint above the {leg} thigh {knee.femur_body!r} (knee {knee.joint_name!r}'s parent body)"
+    else:
+        hip_axes, at_hip = _rotation_axes_in(pelvis, hip, poses, values), f"the {leg} hip joint {hip['name']!r} has no coordinate rotating"
+    flexion = _closest(hip_axes, lateral)
+    adduction = _closest([(c, a) for c, a in hip_axes if c != flexion], anterior)
+    ankle_joint = _ankle_joint(joints, knee.tibia_body, poses, sidecar)
+    ankle = _closest(_rotation_axes_in(pelvis, ankle_joint, poses, values), lateral) if ankle_joint else None
+    at_ankle = (f"the {leg} ankle joint {ankle_joint['name']!r} (below the shank {knee.tibia_body!r}) has no coordinate rotating"
+                if ankle_joint else f"no moving joint below the {leg} shank {knee.tibia_body!r} (knee {knee.joint_name!r}'s child body)")
+    found = {"hip_flex": flexion, "hip_add": adduction, "ankle_dorsi": ankle}
+    reasons = {
+        "hip_flex": f"{at_hip} {within} medio-lateral axis" if hip else at_hip,
+        "hip_add": f"{at_hip} {within} antero-posterior axis besides its flexion" if hip else at_hip,
+        "ankle_dorsi": f"{at_ankle} {within} medio-lateral axis" if ankle_joint else at_ankle,
+    }
+    return found, {k: v for k, v in reasons.items() if found[k] is None}
+
+
+def _rotation_axes_in(R_frame: np.ndarray, joint: dict, poses: dict, values: dict) -> list[tuple[str, np.ndarray]]:
+    """(coordinate, unit axis in the frame whose ground rotation is ``R_frame``) of each rotation of
+    ``joint`` driven by one coordinate, at the coordinate ``values`` (the preceding rotations applied:
+    a CustomJoint's rotations are body-fixed, in listed order, :func:`pipeline.model.knee.joint_motion`)."""
+    from pipeline.model import knee as tree
+
+    R_parent = poses.get(joint["parent"], (np.eye(3), np.zeros(3)))[0]
+    R = R_frame.T @ R_parent @ np.asarray(joint["parent_frame"]["rotation"], dtype=float)
+    out = []
+    for axis in joint["axes"]:
+        if axis["kind"] != "rotation":
+            continue
+        direction = np.asarray(axis["axis"], dtype=float)
+        if len(axis["coordinates"]) == 1:
+            out.append((axis["coordinates"][0], R @ direction / np.linalg.norm(direction)))
+        R = R @ tree._rot(direction, tree._axis_value(axis, values))
+    return out
+
+
+def _closest(axes: list[tuple[str, np.ndarray]], target: np.ndarray) -> str | None:
+    """The coordinate whose axis is closest to ±``target``, if within :data:`AXIS_WITHIN_DEG`; else None."""
+    if not axes:
+        return None
+    name, axis = max(axes, key=lambda item: abs(float(item[1] @ target)))
+    return name if abs(float(axis @ target)) >= np.cos(np.radians(AXIS_WITHIN_DEG)) else None
+
+
+def _ankle_joint(joints: list[dict], shank: str, poses: dict, sidecar: dict) -> dict | None:
+    """The moving joint below the ``shank`` segment (the shank and the bodies welded below it) whose
+    branch reaches lowest at the default pose (along −gravity): the ankle, on the way to the foot."""
+    from pipeline.model import knee as tree
+
+    children: dict[str, list[dict]] = {}
+    for joint in joints:
+        children.setdefault(joint["parent"], []).append(joint)
+    gravity = np.asarray(sidecar.get("gravity", [0.0, -9.80665, 0.0]), dtype=float)
+    up = -gravity / np.linalg.norm(gravity) if np.linalg.norm(gravity) > 0 else np.array([0.0, 1.0, 0.0])
+
+    def lowest(body: str) -> float:
+        height = float(poses[body][1] @ up) if body in poses else np.inf
+        return min([height] + [lowest(j["child"]) for j in children.get(body, [])])
+
+    candidates, segment = [], [shank]
+    while segment:
+        for joint in children.get(segment.pop(), []):
+            if tree._moves(joint):
+                candidates.append(joint)
+            else:  # welded on: the same segment
+                segment.append(joint["child"])
+    return min(candidates, key=lambda j: lowest(j["child"])) if candidates else None
 
 
 def leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], delta_rad: float = 1e-3) -> dict[str, float]:
@@ -461,8 +607,12 @@ def body_poses(kmodel, coords) -> tuple[np.ndarray, np.ndarray, list[str]]:
 
 def compression_from_dynamics(
     dynamics, side: str, cfg: CompressionConfig | None = None, senses: dict[str, float] | None = None,
+    columns: dict[str, str | None] | None = None,
 ) -> tuple[MuscleGroupForces, str]:
     """The muscle-group estimate on a :class:`~pipeline.dynamics.DynamicsResult`, and its source line.
+
+    ``columns`` (:func:`leg_moment_columns`): the leg's hip and ankle ID columns found in the
+    model's tree; None: by their OpenSim names.
 
     ``senses`` (:func:`leg_coordinate_senses`): ±1 per leg moment (``hip_flex``, ``hip_add``,
     ``ankle_dorsi``) turning the model's generalized forces into anatomical moments; default +1
@@ -470,7 +620,7 @@ def compression_from_dynamics(
     """
     cfg = cfg or CompressionConfig()
     senses = {"hip_flex": 1.0, "hip_add": 1.0, "ankle_dorsi": 1.0, **(senses or {})}
-    legs = leg_moments(dynamics, side)
+    legs = leg_moments(dynamics, side, columns)
     hip_add = senses["hip_add"] * legs["hip_add"] if legs["hip_add"] is not None else 0.0
     forces = muscle_group_forces(
         -np.asarray(dynamics.f_knee_tibia)[:, 1], dynamics.kfm, senses["hip_flex"] * legs["hip_flex"],
@@ -497,11 +647,35 @@ def _hamstring_source(cfg: CompressionConfig) -> str:
     return "from hip extension and the knee's need by minimal squared stress"
 
 
-def leg_moment_columns(dynamics, side: str) -> dict[str, str | None]:
-    """The ID columns of the side's hip flexion, hip adduction and ankle moments (for :func:`leg_coordinate_senses`)."""
-    legs = leg_moments(dynamics, side)
-    hip, ankle = legs["columns"]
-    return {"hip_flex": hip, "hip_add": legs["hip_add_column"], "ankle_dorsi": ankle}
+def leg_moment_columns(dynamics, side: str, kmodel=None, model_file=None) -> dict[str, str | None]:
+    """The ID columns of the side's hip flexion, hip adduction and ankle moments (for :func:`leg_moments`
+    and :func:`leg_coordinate_senses`): those of the coordinates :func:`leg_coordinates` finds in
+    ``kmodel``'s tree. A coordinate the tree does not show (no model, a model without its tree, an
+    ankle joint turning about no medio-lateral axis) is looked for by its OpenSim name (warned when
+    the tree was there); found neither way, the hip flexion or the ankle is an UnloaderError naming
+    ``model_file`` and what is missing, the hip adduction is None (a planar model: no iliotibial band).
+    """
+    tree = _leg_coordinates(kmodel, side) if kmodel is not None else None
+    if tree is None:
+        return _columns_by_name(dynamics.force_names, side)
+    coordinates, reasons = tree
+    names = list(dynamics.force_names)
+    columns = {}
+    for key, coordinate in coordinates.items():
+        column = next((c for c in (f"{coordinate}_moment", f"{coordinate}_force") if c in names), None) if coordinate else None
+        if coordinate is None:
+            column = _column_by_name(names, side, key)
+            if column is not None:
+                log.warning("%s: %s; the %s column %r is taken by its name", model_file or kmodel.name, reasons[key], _WHAT[key], column)
+            elif key != "hip_add":
+                raise UnloaderError(f"the compressive-force estimate needs the {_WHAT[key]} coordinate of the braced leg: "
+                                    f"{reasons[key]} (and no column is named like {_BY_NAME[key].format(s=side)!r})",
+                                    file=model_file or kmodel.name)
+        elif column is None:
+            raise UnloaderError(f"the inverse dynamics have no column of the model's {_WHAT[key]} coordinate "
+                                f"{coordinate!r} for the compressive-force estimate", file=model_file or kmodel.name)
+        columns[key] = column
+    return columns
 
 
 # --------------------------------------------------------------------------- coupled coordinates
