@@ -147,7 +147,9 @@ def _results_file(path: Path) -> Path:
 
 def _model_argument(model: str) -> str:
     """A model given as a file (.osim/.urdf) is checked as an input file; an .osim's numbers too."""
-    if str(model).endswith((".osim", ".urdf")):
+    from pipeline.model.loader import SHIPPED
+
+    if str(model).endswith((".osim", ".urdf")) or (str(model) not in SHIPPED and Path(model).exists()):  # a path
         _input_file(model, "a model file")
     if str(model).endswith(".osim"):
         check_osim_numbers(model)

@@ -225,7 +225,9 @@ def compare_forces(model_x, model_curves: dict, measured_x, measured_curves: dic
         notes.append(f"{int((~in_scored).sum())} of {len(sx)} measured samples outside the run's {over} "
                      f"({scored[0]:.4g}-{scored[1]:.4g} {X_UNITS[x_kind]}) were left out (--over chooses what is scored)")
     if not in_run[in_scored].all():
-        notes.append(f"{int((~in_run & in_scored).sum())} measured samples outside the run's window were left out")
+        left_out = int((~in_run & in_scored).sum())
+        notes.append(f"{left_out} measured sample{'s' if left_out != 1 else ''} outside the run's window were left out"
+                     if left_out != 1 else "1 measured sample outside the run's window was left out")
     metrics = {}
     for k in common:
         ok = np.isfinite(measured[k])
@@ -533,6 +535,9 @@ def _side_of(name: str) -> str | None:
     return None
 
 
+_BRACED_WORDS = re.compile(r"corrected|braced|after|with_brace|desired", re.IGNORECASE)  # a curve with the brace
+
+
 def _find_columns(names: list[str], x_name: str, side: str | None, path: Path,
                   chosen: dict[str, str]) -> tuple[dict[str, str], list[str]]:
     """Compartment → column by name; notes on choices among several (the run's knee, the surer name)."""
@@ -561,6 +566,11 @@ def _find_columns(names: list[str], x_name: str, side: str | None, path: Path,
             if len(top) == 1:
                 notes.append(f"{key}: {top[0]} rather than {', '.join(n for n in pool if n != top[0])}")
                 pool = top
+        if len(pool) > 1:
+            plain = [n for n in pool if not _BRACED_WORDS.search(bases[n])]
+            if len(plain) == 1:  # the unbraced curve beside its braced ones (unloader's own _knee_loads.sto)
+                notes.append(f"{key}: {plain[0]}, the unbraced curve, rather than {', '.join(n for n in pool if n != plain[0])}")
+                pool = plain
         if len(pool) > 1:
             raise UnloaderError(f"several {key} columns ({', '.join(pool)}): choose one with --columns {key}=NAME", file=path)
         out[key] = pool[0]

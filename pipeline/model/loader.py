@@ -322,6 +322,10 @@ def _resolve(name_or_path) -> Path:
             raise UnloaderError(f"shipped model {name_or_path!r} is missing its URDF", file=urdf)
         return urdf
     path = Path(name_or_path)
+    if path.exists() and not path.is_file():
+        from pipeline.errors import check_input_file
+
+        check_input_file(path, "a model file")  # a FIFO, device or folder: said as such
     if not path.is_file():
         known = ", ".join(SHIPPED)
         raise UnloaderError(f"no such model file or shipped model (shipped: {known})", file=path)

@@ -165,5 +165,5 @@ def write_cohort_page(out_dir: str | Path, summary_rows: Iterable, *, title: str
     target = out_dir / COHORT_PAGE if path is None else Path(path)
     payload = cohort_page_html(out_dir, summary_rows, title=title or out_dir.resolve().name).encode("utf-8")
     atomic_write_bytes(target, payload)
-    log.info("wrote %s (%.0f kB)", target, len(payload) / 1e3)
+    log.debug("wrote %s (%.0f kB)", target, len(payload) / 1e3)
     return target, len(payload)

@@ -355,7 +355,7 @@ def write_trial_report(h5_path: str | Path, out_path: str | Path | None = None, 
     out = h5_path.with_suffix(".html") if out_path is None else Path(out_path)
     payload = trial_page_html(h5_path, brace_model=brace_model, playback=playback).encode("utf-8")
     atomic_write_bytes(out, payload)
-    log.info("wrote %s (%.0f kB)", out, len(payload) / 1e3)
+    log.debug("wrote %s (%.0f kB)", out, len(payload) / 1e3)
     return out, len(payload)
 
 

@@ -105,7 +105,7 @@ def test_reader_errors_are_one_line_user_errors(tmp_path):
     with pytest.raises(UnloaderError, match="no medial, lateral or total"):
         read_measured(write(tmp_path / "a.csv", "time,force\n0,1\n1,2\n"))
     with pytest.raises(UnloaderError, match="several medial"):
-        read_measured(write(tmp_path / "b.csv", "time,MCF,MCF_corrected\n0,1,1\n1,2,2\n"))
+        read_measured(write(tmp_path / "b.csv", "time,MCF_trial1,MCF_trial2\n0,1,1\n1,2,2\n"))
     with pytest.raises(UnloaderError, match="increase"):
         read_measured(write(tmp_path / "c.csv", "time,MCF\n1,1\n0,2\n"))
     with pytest.raises(UnloaderError, match="not a number") as err:

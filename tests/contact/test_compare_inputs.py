@@ -472,3 +472,14 @@ def test_an_empty_column_is_left_out_the_others_compared(run_file, tmp_path):
     result = compare_file(run_file, p)
     assert_identical(result, ("medial", "lateral"))
     assert "total column 'total_N' has no numbers: left out" in result.notes
+
+
+def test_the_runs_own_knee_loads_file_is_read_with_its_unbraced_curves(run_file, tmp_path):
+    """unloader's ``_knee_loads.sto`` holds MCF_N beside MCF_corrected_N: the unbraced curve is
+    taken (with a note), not refused as ambiguous (red team 8, M2)."""
+    path = write_csv(tmp_path / "walk_knee_loads.csv", ["time", "MCF_N", "LCF_N", "F_axial_N", "MCF_corrected_N",
+                                                        "LCF_corrected_N"],
+                     [T, MEDIAL_BW * BW, LATERAL_BW * BW, TOTAL_BW * BW, 0.5 * MEDIAL_BW * BW, 1.5 * LATERAL_BW * BW])
+    result = compare_file(run_file, path)
+    assert_identical(result)
+    assert any("MCF_N, the unbraced curve" in n for n in result.notes)

@@ -124,6 +124,8 @@ def _run_case(name: str, d: Path) -> tuple[list, list[str]]:
         ),
         "output is a file": lambda: (own_trial_args(trial, (d / "file").write_text("x") and d / "file"), ["file", "not a directory"]),
         "model file missing": lambda: (own_trial_args(trial, out, "--model", d / "none.osim"), ["none.osim", "file not found"]),
+        "model is /dev/null": lambda: (own_trial_args(trial, out, "--model", "/dev/null"), ["/dev/null", "character device, not a model file"]),
+        "model is a directory": lambda: (own_trial_args(trial, out, "--model", trial), ["is a directory, not a model file"]),
         "subject name is only dots": lambda: (own_trial_args(trial, out, "--subject", "../.."), ["subject", "no usable file name"]),
         "trial name is only slashes": lambda: (own_trial_args(trial, out, "--name", "///"), ["trial", "no usable file name"]),
     }
@@ -131,7 +133,8 @@ def _run_case(name: str, d: Path) -> tuple[list, list[str]]:
 
 
 RUN_CASES = ["mass 1e308", "mass nan", "mass negative", "height inf", "kinematics is /dev/zero", "loads is a directory",
-             "kinematics over the size limit", "output is a file", "model file missing", "subject name is only dots",
+             "kinematics over the size limit", "output is a file", "model file missing", "model is /dev/null",
+             "model is a directory", "subject name is only dots",
              "trial name is only slashes"]
 
 
