@@ -518,9 +518,31 @@ def _check_subject_and_loads(spec: TrialSpec, trial, kmodel) -> None:
     if vertical:
         up, down = max(float(np.max(v)) for v in vertical), -min(float(np.min(v)) for v in vertical)
         if down > 0.5 * weight and down > 2.0 * max(up, 0.0):
-            log.warning("%s: the vertical ground reaction is mostly downward (down to %.0f N, up to %.0f N): OpenSim wants the "
-                        "force of the ground on the foot, +Y up; is the force plates' sign flipped?", spec.external_loads,
-                        -down, up)
+            raise UnloaderError(f"the vertical ground reaction is mostly downward (down to {-down:.0f} N, up to {max(up, 0.0):.0f} N): "
+                                "OpenSim wants the force of the ground on the foot, +Y up; the force plates' sign is flipped "
+                                "(the force on the plate)", file=spec.external_loads)
+    _check_vertical_axis(spec, trial, weight)
+
+
+def _check_vertical_axis(spec: TrialSpec, trial, weight: float) -> None:
+    """Refuse ground reactions that lie mostly along ground X or Z: OpenSim's ground is Y-up (a
+    Z-up lab's GRF not rotated gives knee loads of 10+ BW). Judged on the samples where the summed
+    ground-expressed reaction exceeds half the body weight (stance): there a floor's reaction is
+    mostly vertical in any gait."""
+    forces = [np.asarray(load.force, dtype=float) for load in trial.external_loads
+              if load.force_expressed_in == "ground" and len(load.force)]
+    if not forces or any(f.shape != forces[0].shape for f in forces):
+        return
+    total = np.sum(forces, axis=0)
+    loaded = np.linalg.norm(total, axis=1) > 0.5 * weight
+    if loaded.sum() < 3:
+        return
+    mean = np.mean(np.abs(total[loaded]), axis=0)
+    axis = int(np.argmax(mean))
+    if axis != 1 and mean[1] < 0.5 * mean[axis]:
+        raise UnloaderError(f"the ground reaction lies mostly along ground {'XYZ'[axis]} (mean {mean[axis]:.0f} N in stance "
+                            f"against {mean[1]:.0f} N along Y): OpenSim's ground is Y-up; rotate the lab's GRF (and its "
+                            "points and torques) to it", file=spec.external_loads)
 
 
 def _unloading_text(bw: float) -> str:

@@ -34,7 +34,7 @@ def test_a_mass_far_from_the_models_is_said(tmp_path, caplog):
     assert not any("differs from the model's" in r.message for r in caplog.records)
 
 
-def test_a_downward_vertical_ground_reaction_is_said(tmp_path, caplog):
+def test_a_downward_vertical_ground_reaction_is_refused(tmp_path, capsys):
     from pipeline.opensim.storage import read_storage, write_storage
 
     grf = read_storage(SUBJECT01 / "subject01_walk1_grf.mot")
@@ -49,10 +49,22 @@ def test_a_downward_vertical_ground_reaction_is_said(tmp_path, caplog):
     import dataclasses
 
     write_storage(folder / "subject01_walk1_grf.mot", dataclasses.replace(grf, data=data))
-    with caplog.at_level(logging.WARNING, logger="pipeline.job"):
-        code = _run(tmp_path, loads=folder / "subject01_walk1_grf.xml")
-    assert code in (0, 2)  # whatever follows, a one-line answer, not a traceback
-    assert any("vertical ground reaction is mostly downward" in r.message for r in caplog.records)
+    assert _run(tmp_path, loads=folder / "subject01_walk1_grf.xml") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "vertical ground reaction is mostly downward" in err[0] and "sign is flipped" in err[0], err
+
+
+def test_a_ground_reaction_along_z_is_refused(tmp_path, capsys):
+    """A Z-up lab's GRF written without the rotation to OpenSim's Y-up (red team 8: 13 BW, exit 0)."""
+    def z_up(columns, data):
+        for prefix in ("", "1_"):
+            for kind in ("force_v", "force_p", "torque_"):
+                y, z = _columns(columns, prefix, kind)[1:]
+                data[:, [y, z]] = data[:, [z, y]]
+
+    assert _run(tmp_path, loads=_grf_variant(tmp_path, "zup", z_up)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "lies mostly along ground Z" in err[0] and "Y-up" in err[0], err
 
 
 def test_a_torque_that_leaves_more_medial_load_is_not_printed_as_negative_unloading():
