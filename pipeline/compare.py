@@ -414,7 +414,7 @@ def read_table(path: Path) -> Table:
         if header_at:
             notes.append(f"{header_at} line(s) before the column line (line {rows[header_at][0]}) skipped")
     delimiter = _delimiter(header)
-    split = (lambda s: next(csv.reader([s], delimiter=delimiter))) if delimiter else str.split
+    split = _splitter(delimiter)
     if header_at is None:
         names = [str(i + 1) for i in range(len(split(header)))]
     else:
@@ -448,15 +448,23 @@ def _delimiter(line: str) -> str | None:
 
 
 def _is_numeric_row(line: str) -> bool:
-    """A line of numbers (blank/NaN cells allowed; decimal commas too)."""
-    tokens = [t for t in re.split(r"[\s,;]+", line.strip()) if t]
+    """A line of numbers (blank/NaN cells allowed; decimal commas too; each may be quoted, ``"1.25"``,
+    as csv's QUOTE_ALL writes them)."""
+    tokens = [t.strip('"') for t in re.split(r"[\s,;]+", line.strip()) if t]
     return any(_is_number(t) for t in tokens) and all(_is_number(t) or t.lower() in _MISSING for t in tokens)
+
+
+def _splitter(delimiter: str | None):
+    """A line's cells as the csv module reads them (quotes removed) for a delimiter; runs of white space
+    (quoted cells unquoted) without one."""
+    if delimiter:
+        return lambda s: next(csv.reader([s], delimiter=delimiter))
+    return lambda s: next(csv.reader([s.strip()], delimiter=" ", skipinitialspace=True)) if '"' in s else s.split()
 
 
 def _looks_like_units(line: str, above: str) -> bool:
     """A row under the column line with as many cells, one of them a unit we know, none a force's name."""
-    d = _delimiter(above)
-    split = (lambda s: next(csv.reader([s], delimiter=d))) if d else str.split
+    split = _splitter(_delimiter(above))
     cells, names = [c.strip() for c in split(line)], split(above)
     if len(cells) != len(names):
         return False

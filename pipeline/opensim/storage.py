@@ -28,11 +28,16 @@ InverseDynamicsTool; checked against ``opensim.Storage`` in ``tests/ingest/test_
 * version 2 and later (read by OpenSim's STOFileAdapter): ``nRows`` and ``nColumns`` are
   ignored; the column line and the rows decide.
 * versions 0 and 1 (OpenSim's legacy reader, which reads ``nRows`` rows of ``nColumns``
-  numbers): a header with neither ``nRows`` nor ``nColumns`` is refused (OpenSim: "Failed to
-  parse headers"), and so are a missing ``nColumns`` (OpenSim crashes), a missing ``nRows``
-  (OpenSim reads no row), an ``nColumns`` that disagrees with the column line and an ``nRows``
-  below the number of rows (OpenSim would misread or drop rows); an ``nRows`` above it is
-  tolerated (OpenSim reads the rows there are).
+  numbers, time included): the counts are read under the keys ``Storage::parseHeaders`` takes,
+  with their exact case (:data:`COUNT_KEYS`): ``nRows``/``nColumns`` (OpenSim 3-4),
+  ``datarows``/``datacolumns`` (the SIMM / OpenSim 1-2 header, whose ``name <file>`` line names
+  the storage and whose ``range a b`` line OpenSim ignores when there is a time column) or
+  ``nr``/``nc``, written ``key=value`` or ``key value``. A header with neither count is refused
+  (OpenSim: "Failed to parse headers"; a case variant such as ``nrows`` is not a count for
+  OpenSim and the message says so), and so are a missing column count (OpenSim crashes), a
+  missing row count (OpenSim reads no row), a column count that disagrees with the column line
+  and a row count below the number of rows (OpenSim would misread or drop rows); a row count
+  above it is tolerated (OpenSim reads the rows there are). A count given twice is refused.
 
 Every problem in a file raises :class:`~pipeline.errors.UnloaderError` naming the file, the
 line and (for a cell) the column number; nothing else escapes for a malformed file.
@@ -64,6 +69,14 @@ from pipeline.trial import Table
 
 #: Header keys OpenSim writes; they may be written ``key=value`` or ``key value``.
 KNOWN_HEADER_KEYS = ("version", "nRows", "nColumns", "inDegrees", "DataType", "OpenSimVersion")
+
+#: The keys under which OpenSim's legacy reader (``Storage::parseHeaders``, case-sensitive) takes
+#: the row and the column count (time included) of a version 0/1 file: ``nRows``/``nColumns``
+#: (OpenSim 3-4), ``datarows``/``datacolumns`` (SIMM and OpenSim 1-2), ``nr``/``nc``. Both are
+#: kept in the header under ``nRows``/``nColumns`` whatever the spelling.
+COUNT_KEYS = {"nRows": ("nRows", "datarows", "nr"), "nColumns": ("nColumns", "datacolumns", "nc")}
+_COUNT_OF = {spelling: key for key, spellings in COUNT_KEYS.items() for spelling in spellings}
+_COUNT_WORD = {"nRows": "row count", "nColumns": "column count"}
 
 #: ``_``-separated name tokens (lower case) that mark a column as *not* an angle: translations
 #: (``pelvis_tx``, ``pf_tx_r``), force/point/torque components of GRF and joint-reaction files
@@ -209,7 +222,7 @@ def read_storage(
     if lines is None:
         lines = _split_lines(text)
     end = _endheader_index(lines, path)
-    header, key_lines = _parse_header(lines[:end], path)
+    header, key_lines, spelling = _parse_header(lines[:end], path)
     column_index = _column_line_index(lines, end, path)
     separator = _separator_of(lines[column_index])
     raw_names = _split_fields(lines[column_index], separator)
@@ -234,7 +247,7 @@ def read_storage(
         values = _parse_numbers(rows, separator, names, path, allow_nan)
         row_lines = np.array([number for number, _ in rows], dtype=int)
         time, data = values[:, 0].copy(), values[:, 1:].copy()
-    _check_counts(header, key_lines, len(row_lines), len(names), path, column_index + 1)
+    _check_counts(header, key_lines, spelling, len(row_lines), len(names), path, column_index + 1)
     if len(row_lines) < min_rows:
         raise UnloaderError(
             f"only {len(row_lines)} data row(s); at least {min_rows} needed", file=path, line=column_index + 1
@@ -404,33 +417,61 @@ def _strip_header_line(line: str) -> str:
     return line.strip().rstrip(",\t ").strip()
 
 
-def _parse_header(lines: list[str], path: Path) -> tuple[dict[str, str], dict[str, int]]:
-    """Header entries (original key spelling) and the line number of each known key."""
+def _parse_header(lines: list[str], path: Path) -> tuple[dict[str, str], dict[str, int], dict[str, str]]:
+    """Header entries (original key spelling; the counts under ``nRows``/``nColumns``), the line
+    number of each known key (lower case) and the spelling each count was written with
+    (``{"nRows": "datarows"}``; a case variant OpenSim does not read under ``"?<key>"``)."""
     header: dict[str, str] = {}
     key_lines: dict[str, int] = {}
+    spelling: dict[str, str] = {}
     comments: list[str] = []
-    known = {k.lower(): k for k in KNOWN_HEADER_KEYS}
+    known = {k.lower(): k for k in KNOWN_HEADER_KEYS if k not in COUNT_KEYS}
+    entry_keys = known | {k.lower(): k for k in _COUNT_OF}
     for number, line in enumerate(lines, 1):
         text = _strip_header_line(line)
         if not text:
             continue
-        key, value = _header_entry(text, known)
+        key, value = _header_entry(text, entry_keys)
         if key is None:
-            if number == 1:
-                header["name"] = text
+            if number == 1 or (text.split()[0] == "name" and "name" not in header):
+                header["name"] = text[4:].strip() if text.split()[0] == "name" else text  # OpenSim: "name <file>"
             else:
                 comments.append(text)
             continue
+        if key in _COUNT_OF:
+            _take_count(_COUNT_OF[key], key, value, number, header, key_lines, spelling, path)
+            continue
+        if key.lower() in entry_keys and key.lower() not in known:  # nrows, DataColumns: not a count for OpenSim
+            spelling.setdefault(f"?{_COUNT_OF[entry_keys[key.lower()]]}", f"{key!r} on line {number}")
         if key.lower() in known:
             if key.lower() in key_lines:
                 raise UnloaderError(f"header key {key!r} appears twice", file=path, line=number)
-            key = known[key.lower()]  # one spelling (nrows -> nRows) for every reader
+            key = known[key.lower()]  # one spelling (version, indegrees -> inDegrees) for every reader
             key_lines[key.lower()] = number
         header[key] = value
     if comments:
         header["comments"] = "\n".join(comments)
     _check_header_values(header, key_lines, path)
-    return header, key_lines
+    return header, key_lines, spelling
+
+
+def _take_count(key: str, written: str, value: str, number: int, header: dict[str, str], key_lines: dict[str, int],
+                spelling: dict[str, str], path: Path) -> None:
+    """Record a row or column count (``key`` nRows/nColumns) written as ``written``. A key given twice is
+    refused; the same count under two spellings (``nRows=5`` and ``datarows 5``) is taken, two different
+    ones are refused (OpenSim takes the last)."""
+    if key.lower() in key_lines:
+        first = spelling[key]
+        if first == written:
+            raise UnloaderError(f"header key {written!r} appears twice", file=path, line=number)
+        if header[key] == value:
+            return
+        raise UnloaderError(
+            f"the {_COUNT_WORD[key]} is given twice: {first}={header[key]} on line {key_lines[key.lower()]}, "
+            f"{written}={value} here (keep one)", file=path, line=number)
+    header[key] = value
+    key_lines[key.lower()] = number
+    spelling[key] = written
 
 
 def _header_entry(text: str, known: dict[str, str]) -> tuple[str | None, str]:
@@ -453,11 +494,12 @@ def _header_value(header: dict[str, str], key: str) -> str | None:
 
 
 def _check_header_values(header: dict[str, str], key_lines: dict[str, int], path: Path) -> None:
-    for key in ("version", "nrows", "ncolumns"):
-        value = _header_value(header, key)
+    for key in ("version", "nRows", "nColumns"):
+        value = _header_value(header, key) if key == "version" else header.get(key)
         if value is not None and not re.fullmatch(r"\d+", value):
             raise UnloaderError(
-                f"header {key} must be a non-negative integer, not {value!r}", file=path, line=key_lines[key]
+                f"header {key.lower()} must be a non-negative integer, not {value!r}", file=path,
+                line=key_lines[key.lower()],
             )
     value = _header_value(header, "inDegrees")
     if value is not None and value.lower() not in ("yes", "no", "true", "false"):
@@ -636,45 +678,53 @@ def _number(cell: str, path: Path, line: int, column: int, name: str, allow_nan:
 
 
 def _check_counts(
-    header: dict[str, str], key_lines: dict[str, int], n_rows: int, n_columns: int, path: Path, column_line: int
+    header: dict[str, str], key_lines: dict[str, int], spelling: dict[str, str], n_rows: int, n_columns: int,
+    path: Path, column_line: int
 ) -> None:
-    """The legacy (version 0/1) header counts OpenSim's reader relies on; later versions ignore them."""
+    """The legacy (version 0/1) header counts OpenSim's reader relies on; later versions ignore them.
+
+    ``spelling``: how each count was written (``datarows``, ``nRows``, ...), from :func:`_parse_header`.
+    """
     if header_version(header) >= 2:
         return  # OpenSim's STOFileAdapter ignores nRows and nColumns
-    declared_rows = _header_value(header, "nRows")
-    declared_columns = _header_value(header, "nColumns")
+    declared_rows = header.get("nRows")
+    declared_columns = header.get("nColumns")
+    rows_key, columns_key = spelling.get("nRows", "nRows"), spelling.get("nColumns", "nColumns")
     legacy = "a version 0/1 header (OpenSim's legacy reader)"
+    variants = [v for k, v in spelling.items() if k.startswith("?") and k[1:] not in header]  # in the file's order
+    hint = f"; {' and '.join(variants)} not read: OpenSim's header keys are case-sensitive" if variants else ""
     if declared_rows is None and declared_columns is None:
         raise UnloaderError(
-            f"no nRows and no nColumns in {legacy}: OpenSim 4.6 refuses it (add nRows=N and nColumns=M, time "
-            "included, or version=3)",
+            f"no row or column count (nRows/nColumns, or datarows/datacolumns) in {legacy}: OpenSim 4.6 refuses "
+            f"it{hint} (add nRows={n_rows} and nColumns={n_columns}, time included, or version=3)",
             file=path,
             line=column_line - 1,
         )
     if declared_columns is None:
         raise UnloaderError(
-            f"no nColumns in {legacy}: OpenSim 4.6 cannot read it (add nColumns={n_columns}, time included)",
+            f"no column count (nColumns or datacolumns) in {legacy}: OpenSim 4.6 cannot read it{hint} "
+            f"(add nColumns={n_columns}, time included)",
             file=path,
             line=key_lines["nrows"],
         )
     if declared_rows is None:
         raise UnloaderError(
-            f"no nRows in {legacy}: OpenSim 4.6 would read no row (add nRows={n_rows})",
+            f"no row count (nRows or datarows) in {legacy}: OpenSim 4.6 would read no row{hint} (add nRows={n_rows})",
             file=path,
             line=key_lines["ncolumns"],
         )
     if int(declared_columns) != n_columns:
         raise UnloaderError(
-            f"header declares nColumns={declared_columns} but line {column_line} names "
-            f"{n_columns} column(s) (time included): OpenSim 4.6 reads nColumns numbers per row and "
-            f"would misread this version 0/1 file (write nColumns={n_columns}, or version=3)",
+            f"header declares {columns_key}={declared_columns} but line {column_line} names "
+            f"{n_columns} column(s) (time included): OpenSim 4.6 reads {columns_key} numbers per row and "
+            f"would misread this version 0/1 file (write {columns_key}={n_columns}, or version=3)",
             file=path,
             line=key_lines["ncolumns"],
         )
     if int(declared_rows) < n_rows:
         raise UnloaderError(
-            f"header declares nRows={declared_rows} but the file has {n_rows} data row(s): OpenSim 4.6 would "
-            f"read only the first {declared_rows} (write nRows={n_rows})",
+            f"header declares {rows_key}={declared_rows} but the file has {n_rows} data row(s): OpenSim 4.6 would "
+            f"read only the first {declared_rows} (write {rows_key}={n_rows})",
             file=path,
             line=key_lines["nrows"],
         )

@@ -239,6 +239,30 @@ def test_decimal_commas_with_semicolons(run_file, tmp_path):
     assert result.metrics["medial"].rmse_bw < 1e-6 and "decimal commas read as points" in result.notes
 
 
+@pytest.mark.parametrize("delimiter, decimal", [(",", "."), (";", ","), ("\t", "."), (" ", ".")])
+def test_every_field_quoted_as_csv_quote_all_writes_it(run_file, tmp_path, delimiter, decimal):
+    """A file written by the csv module with QUOTE_ALL (every cell "1.2500", as pandas/MATLAB/DAQ exports
+    can write): read as the csv module reads it back, the run's own curves again; a quoted word is still refused."""
+    import csv
+
+    path = tmp_path / "quoted.csv"
+    rows = [[f"{v:.10g}".replace(".", decimal) for v in row] for row in zip(T, MEDIAL_BW * BW, LATERAL_BW * BW)]
+    with path.open("w", newline="") as f:
+        writer = csv.writer(f, delimiter=delimiter, quoting=csv.QUOTE_ALL)
+        writer.writerows([["Time (s)", "Medial force (N)", "Lateral force (N)"], *rows])
+    assert path.read_text().splitlines()[1].startswith('"0' + decimal + '5"' + delimiter)
+    read_back = np.array([[float(c.replace(",", ".")) for c in r] for r in list(csv.reader(path.open(), delimiter=delimiter))[1:]])
+    measured = read_measured(path, body_weight_n=BW, side="l")
+    np.testing.assert_array_equal(measured.x, read_back[:, 0])
+    np.testing.assert_array_equal(measured.curves["medial"], read_back[:, 1])
+    assert_identical(compare_file(run_file, path), ("medial", "lateral"))
+    text = path.read_text().splitlines()
+    text[30] = text[30].replace(text[30].split(delimiter)[1], '"n.a"', 1)
+    path.write_text("\n".join(text) + "\n")
+    with pytest.raises(UnloaderError, match=r"quoted\.csv:31:column Medial force \(N\): not a number: 'n\.a'"):
+        compare_file(run_file, path)
+
+
 # --------------------------------------------------------------------------- time base
 
 

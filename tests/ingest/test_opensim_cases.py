@@ -134,6 +134,114 @@ def test_legacy_headers_opensim_refuses_are_refused(name, line):
         osim.Storage(str(DATA / name))
 
 
+# --------------------------------------------------------------------------- SIMM / OpenSim 1-2 headers
+
+GAIT2392 = DATASETS / "gait2392"
+SIMM_SOURCES = ["subject01_walk1_grf.mot", "subject01_walk1_ik.mot", "subject01_walk1_jr_knee_l_in_tibia.sto"]
+
+
+def simm_header(form: str, name: str, n_rows: int, n_columns: int, t0: float, t1: float) -> list[str]:
+    """The header lines of one legacy form: SIMM's (``name``/``datacolumns``/``datarows``/``range``), the
+    same after a bare name line and ``version=1`` (OpenSim 1-2), or the short ``nr``/``nc`` keys."""
+    counts = [f"datacolumns {n_columns}", f"datarows {n_rows}", f"range {t0:g} {t1:g}"]
+    return {
+        "simm": [f"name {name}", *counts],
+        "simm_v1": [name, "version=1", *counts],
+        "nr_nc": [name, f"nr={n_rows}", f"nc={n_columns}"],
+    }[form]
+
+
+def with_header(source: Path, folder: Path, header: list[str]) -> Path:
+    """``source`` (its column line and rows unchanged) under another header, written in ``folder``."""
+    lines = source.read_text().splitlines()
+    end = next(i for i, line in enumerate(lines) if line.strip() == "endheader")
+    folder.mkdir(exist_ok=True)
+    path = folder / source.name
+    path.write_text("\n".join([*header, "endheader", *lines[end + 1:]]) + "\n")
+    return path
+
+
+def as_form(source: Path, folder: Path, form: str) -> Path:
+    original = read_storage(source, rotational=FILE_NUMBERS)
+    header = simm_header(form, source.name, len(original.time), len(original.columns) + 1,
+                         float(original.time[0]), float(original.time[-1]))
+    return with_header(source, folder, header)
+
+
+@pytest.mark.parametrize("form", ["simm", "simm_v1", "nr_nc"])
+@pytest.mark.parametrize("name", SIMM_SOURCES)
+def test_simm_and_opensim_2_headers_read_like_opensim(tmp_path, form, name):
+    """``datarows``/``datacolumns`` (time included; ``range`` ignored) or ``nr``/``nc``: the rows and columns
+    opensim.Storage reads, the numbers of the nRows/nColumns original; the unit rule applies as ever (no
+    version line: a .mot in degrees)."""
+    path = as_form(GAIT2392 / name, tmp_path, form)
+    ours = assert_reads_like_opensim(path)
+    original = read_storage(GAIT2392 / name, rotational=FILE_NUMBERS)
+    assert ours.raw_columns == original.raw_columns
+    np.testing.assert_array_equal(ours.time, original.time)
+    np.testing.assert_array_equal(ours.data, original.data)
+    assert ours.header["nRows"] == str(len(original.time)) and ours.header["name"] == name
+    assert ours.in_degrees is (form != "simm_v1" and name.endswith(".mot"))  # version 0 .mot: degrees
+
+
+def test_simm_headers_give_the_inverse_dynamics_of_the_originals(tmp_path):
+    """`unloader id` on the IK and GRF with SIMM headers writes the file it writes for the originals."""
+    from pipeline.cli import main
+
+    simm = tmp_path / "simm"
+    as_form(GAIT2392 / "subject01_walk1_ik.mot", simm, "simm")
+    as_form(GAIT2392 / "subject01_walk1_grf.mot", simm, "simm_v1")
+    shutil.copy(GAIT2392 / "subject01_walk1_grf.xml", simm)
+    model = str(GAIT2392 / "subject01_gait2392.osim")
+    outputs = []
+    for folder in (GAIT2392, simm):
+        outputs.append(tmp_path / f"{folder.name}_id.sto")
+        args = [str(folder / "subject01_walk1_ik.mot"), str(folder / "subject01_walk1_grf.xml"), "-o", str(outputs[-1])]
+        assert main(["-q", "id", model, *args]) == 0
+    assert outputs[0].read_bytes() == outputs[1].read_bytes()
+
+
+def test_inspect_reads_a_simm_header(tmp_path):
+    text = describe(as_form(GAIT2392 / "subject01_walk1_grf.mot", tmp_path, "simm"))
+    assert "rows: 1501   columns: 18 (+ time)" in text and "ground reaction forces" in text
+
+
+@pytest.mark.parametrize(
+    ("header", "line", "words"),
+    [
+        (["walk", "version=1", "nrows=5", "ncolumns=3"], 5, "'nrows' on line 3 and 'ncolumns' on line 4 not read"),
+        (["walk", "DataColumns 3", "DataRows 5"], 4, "'DataColumns' on line 2 and 'DataRows' on line 3 not read"),
+        (["name walk", "range 0 0.04"], 3, "no row or column count"),
+    ],
+)
+def test_headers_without_a_count_opensim_reads_are_refused(tmp_path, header, line, words):
+    """Storage::parseHeaders takes nRows/datarows/nr and nColumns/datacolumns/nc with their case only."""
+    path = with_header(DATA / "valid_v1.mot", tmp_path, header)
+    with pytest.raises(UnloaderError) as info:
+        read_storage(path)
+    assert info.value.line == line and words in str(info.value) and "OpenSim 4.6 refuses it" in str(info.value)
+    with pytest.raises(Exception):
+        osim.Storage(str(path))
+
+
+def test_a_datacolumns_without_time_opensim_misreads_is_refused_naming_its_key(tmp_path):
+    path = with_header(DATA / "valid_v1.mot", tmp_path, ["name walk", "datacolumns 2", "datarows 5"])
+    with pytest.raises(UnloaderError) as info:
+        read_storage(path)
+    assert info.value.line == 2 and "declares datacolumns=2" in str(info.value) and "write datacolumns=3" in str(info.value)
+    time, _, _, _ = opensim_storage(path)
+    assert not np.array_equal(time, read_storage(DATA / "valid_v1.mot").time)  # OpenSim reads numbers as times
+
+
+def test_a_count_given_twice_is_taken_once_when_the_same_and_refused_when_not(tmp_path):
+    same = with_header(DATA / "valid_v1.mot", tmp_path / "same", ["walk", "nRows=5", "datarows 5", "nColumns=3"])
+    assert assert_reads_like_opensim(same).data.shape == (5, 2)
+    two = with_header(DATA / "valid_v1.mot", tmp_path / "two", ["walk", "nRows=4", "datarows 5", "nColumns=3"])
+    with pytest.raises(UnloaderError) as info:
+        read_storage(two)
+    assert info.value.line == 3 and "nRows=4 on line 2, datarows=5 here" in str(info.value)
+
+
 # --------------------------------------------------------------------------- columns, paths, windows
 
 
