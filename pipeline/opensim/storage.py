@@ -37,7 +37,8 @@ InverseDynamicsTool; checked against ``opensim.Storage`` in ``tests/ingest/test_
   OpenSim and the message says so), and so are a missing column count (OpenSim crashes), a
   missing row count (OpenSim reads no row), a column count that disagrees with the column line
   and a row count below the number of rows (OpenSim would misread or drop rows); a row count
-  above it is tolerated (OpenSim reads the rows there are). A count given twice is refused.
+  above it is tolerated (OpenSim reads the rows there are). A key given twice, or a count given
+  twice with two values (OpenSim would take the last), is refused.
 
 Every problem in a file raises :class:`~pipeline.errors.UnloaderError` naming the file, the
 line and (for a cell) the column number; nothing else escapes for a malformed file.
