@@ -362,7 +362,7 @@ def load_geometry(
     shown = {}
     for index, geometry in enumerate(visual_model.geometryObjects):
         mesh = display_mesh(geometry, max_faces)
-        if mesh is None:
+        if mesh is None or len(mesh.vertices) == 0 or len(mesh.faces) == 0:
             log.warning("geometry %r has no displayable shape; skipped", geometry.name)
             continue
         color, opacity = _color(geometry.meshColor)

@@ -119,3 +119,14 @@ def test_mesh_arms_asked_for_are_still_refused_on_such_a_knee(coupler_inputs, tm
     mesh.write_text('[contact]\narms = "mesh"\n')
     assert _run(model, kinematics, tmp_path / "o", "--config", str(mesh)) == 2
     assert "straddle" in capsys.readouterr().err
+
+
+def test_its_report_page_is_written(coupler_inputs, tmp_path):
+    """The knee surfaces that did not fit leave empty display meshes: skipped, not a TypeError in the scene's bounds."""
+    from pipeline.cli import main
+
+    model, kinematics = coupler_inputs
+    code = main(["-q", "run", "--model", str(model), "--kinematics", str(kinematics),
+                 "--loads", str(GAIT2392 / "subject01_walk1_grf.xml"), "--mass", "72.6", "--side", "l",
+                 "--subject", "s", "--name", "walk", "-o", str(tmp_path), "--no-plots"])
+    assert code == 0 and (tmp_path / "s" / "walk.html").stat().st_size > 100_000
