@@ -405,7 +405,7 @@ def frontal_moment_sign(side: str) -> float:
 
 
 def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | None = None, tibia_body: str | None = None,
-                                   need_moment: bool = True) -> KneeLoads:
+                                   need_moment: bool = True, axial_axis=None) -> KneeLoads:
     """F_axial and M_add from an OpenSim JointReaction table (knee reaction on the tibia, in the tibia).
 
     Columns ``<joint>_on_<tibia>_in_<tibia>_fy`` and ``..._mx``, with the joint and child body
@@ -416,7 +416,9 @@ def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | Non
     adduction). A table expressed in ground (``..._in_ground_``) is refused with the fix: its
     components need the tibia's orientation (a run re-expresses it with the model's kinematics
     first: :mod:`pipeline.joint_reaction_frames`). ``need_moment=False``: only ``fy`` is needed
-    (M_add comes from elsewhere) and a table without ``mx`` gives M_add = NaN.
+    (M_add comes from elsewhere) and a table without ``mx`` gives M_add = NaN. ``axial_axis``: the knee
+    frame's proximal axis η in the tibia frame (``kmodel.knee.axes[1]``): F_axial = −(fx, fy, fz)·η, for a
+    tibia body whose y is not the knee's axis (the same as −fy for OpenSim's models, whose η is y).
     ``table`` has ``time``, ``columns`` and ``column(name)``.
 
     Example
@@ -454,6 +456,10 @@ def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | Non
             file=file,
         )
     F_axial = -np.asarray(table.column(prefix + "fy"), dtype=float)
+    eta = None if axial_axis is None else np.asarray(axial_axis, dtype=float)
+    if eta is not None and not np.array_equal(eta, [0.0, 1.0, 0.0]) and all(prefix + c in table.columns for c in ("fx", "fz")):
+        force = np.column_stack([np.asarray(table.column(prefix + c), dtype=float) for c in ("fx", "fy", "fz")])
+        F_axial = -(force @ eta)
     if prefix + "mx" in table.columns:
         M_add = sign * np.asarray(table.column(prefix + "mx"), dtype=float)
     else:
@@ -541,6 +547,7 @@ def knee_loads_from_trial(
     tibia_body: str | None = None,
     leg_senses: dict[str, float] | None = None,
     leg_columns: dict[str, str | None] | None = None,
+    axial_axis=None,
 ) -> KneeLoads:
     """The knee's F_axial (N) and M_add (N·m) for the contact stage, recording their source.
 
@@ -559,7 +566,8 @@ def knee_loads_from_trial(
     given alone, without ``dynamics`` or ``knee_adduction_moment``). Everything is on the JointReaction
     time (its frames inside the analysed window) when its force is used, else on ``time``
     (``dynamics.time``). ``leg_senses``: :func:`pipeline.knee_compression.leg_coordinate_senses`;
-    ``leg_columns``: :func:`pipeline.knee_compression.leg_moment_columns` (None: by their names).
+    ``leg_columns``: :func:`pipeline.knee_compression.leg_moment_columns` (None: by their names);
+    ``axial_axis``: the knee's proximal axis η in the tibia frame, for a JointReaction file's force.
 
     Example
     -------
@@ -588,7 +596,8 @@ def knee_loads_from_trial(
     elif table is not None and cfg.axial_source == "estimate":
         log.info("contact.axial_source = 'estimate': the JointReaction file's force is not used (archived with the results)")
     if table is not None and (jr_axial or moment_source == "joint_reaction"):
-        jr = knee_loads_from_joint_reaction(table, side, joint_name, tibia_body, need_moment=moment_source == "joint_reaction")
+        jr = knee_loads_from_joint_reaction(table, side, joint_name, tibia_body, need_moment=moment_source == "joint_reaction",
+                                            axial_axis=axial_axis)
     else:
         jr = None
     estimate = None
@@ -620,7 +629,9 @@ def knee_loads_from_trial(
         M_muscle = forces.frontal_moment if cfg.muscle_frontal_moment else None
     else:
         if dynamics is not None:
-            intersegmental_axial_force = -np.asarray(dynamics.f_knee_tibia)[:, 1]
+            from pipeline.dynamics import knee_axial_force
+
+            intersegmental_axial_force = knee_axial_force(dynamics)
             knee_flexion_moment = dynamics.kfm
         if intersegmental_axial_force is None or knee_flexion_moment is None:
             raise UnloaderError("the single-muscle estimate needs intersegmental_axial_force and knee_flexion_moment")

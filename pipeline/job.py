@@ -342,6 +342,7 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
         tibia_body=kmodel.knee.tibia_body,
         leg_senses=senses,
         leg_columns=columns,
+        axial_axis=np.asarray(kmodel.knee.axes, dtype=float)[1],
     )
     arms = arms_for_run(kmodel, dynamics, loads, config.contact)
     return contact_stage(loads.time, loads.F_axial, loads.M_add, config.contact, M_muscle=loads.M_muscle,

@@ -620,10 +620,12 @@ def compression_from_dynamics(
     """
     cfg = cfg or CompressionConfig()
     senses = {"hip_flex": 1.0, "hip_add": 1.0, "ankle_dorsi": 1.0, **(senses or {})}
+    from pipeline.dynamics import knee_axial_force
+
     legs = leg_moments(dynamics, side, columns)
     hip_add = senses["hip_add"] * legs["hip_add"] if legs["hip_add"] is not None else 0.0
     forces = muscle_group_forces(
-        -np.asarray(dynamics.f_knee_tibia)[:, 1], dynamics.kfm, senses["hip_flex"] * legs["hip_flex"],
+        knee_axial_force(dynamics), dynamics.kfm, senses["hip_flex"] * legs["hip_flex"],
         senses["ankle_dorsi"] * legs["ankle_dorsi"], cfg, M_hip_add=hip_add,
     )
     hip, ankle = legs["columns"]

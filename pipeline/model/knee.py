@@ -257,20 +257,48 @@ def _in_tibia(sidecar: dict, joint: dict, tibia: str) -> tuple[np.ndarray, np.nd
     return Rt.T @ Rc @ RM, Rt.T @ (pc + Rc @ pM - pt)
 
 
-def anatomical_axes(R_joint_in_tibia: np.ndarray) -> np.ndarray:
+def anatomical_axes(R_joint_in_tibia: np.ndarray, R_tibia: np.ndarray | None = None,
+                    up: np.ndarray | None = None, right: np.ndarray | None = None) -> np.ndarray:
     """Rows ζ, η, ξ in the tibia frame: the joint frame's axes assigned to the anatomical roles.
 
-    ξ = the joint axis closest to the tibia's z (to the subject's right), η = the remaining one
-    closest to its y (proximal), each signed to point that way; ζ = η × ξ (anterior).
+    ξ = the joint axis closest to the subject's right, η = the remaining one closest to up
+    (proximal), each signed to point that way; ζ = η × ξ (anterior). The directions are judged
+    in ground with the tibia's orientation ``R_tibia`` at the model's default pose (standing):
+    ``up`` against gravity, ``right`` the pelvis's z (OpenSim's convention), so a tibia body
+    frame oriented otherwise (a converted model) gives the same knee axes. Without ``R_tibia``
+    the tibia's own axes stand for them (y up, z right), as in OpenSim's models.
+
+    Example
+    -------
+    >>> anatomical_axes(np.eye(3)).tolist()
+    [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    >>> R = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # a tibia frame turned 90° about x
+    >>> bool(np.allclose(anatomical_axes(R.T, R_tibia=R), R))  # ground x, y, z in that frame
+    True
     """
+    R_tibia = np.eye(3) if R_tibia is None else np.asarray(R_tibia, float)
+    up = np.array([0.0, 1.0, 0.0]) if up is None else np.asarray(up, float)
+    right = np.array([0.0, 0.0, 1.0]) if right is None else np.asarray(right, float)
     columns = [np.asarray(R_joint_in_tibia[:, k], float) for k in range(3)]
-    k_xi = int(np.argmax([abs(c[2]) for c in columns]))
-    xi = columns[k_xi] * np.sign(columns[k_xi][2])
-    rest = [c for k, c in enumerate(columns) if k != k_xi]
-    eta = max(rest, key=lambda c: abs(c[1]))
-    eta = eta * np.sign(eta[1])
+    in_ground = [R_tibia @ c for c in columns]
+    k_xi = int(np.argmax([abs(g @ right) for g in in_ground]))
+    xi = columns[k_xi] * np.sign(in_ground[k_xi] @ right)
+    k_eta = max((k for k in range(3) if k != k_xi), key=lambda k: abs(in_ground[k] @ up))
+    eta = columns[k_eta] * np.sign(in_ground[k_eta] @ up)
     zeta = np.cross(eta, xi)
     return np.vstack([zeta, eta, xi])
+
+
+def _standing_directions(sidecar: dict, poses: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(up, right) unit vectors in ground at the default pose: against gravity, and the pelvis's z
+    (the root body's) made perpendicular to up; ground z where the model has no root body."""
+    gravity = np.asarray(sidecar.get("gravity", [0, -9.80665, 0]), float)
+    up = -gravity / np.linalg.norm(gravity) if np.linalg.norm(gravity) > 0 else np.array([0.0, 1.0, 0.0])
+    root = next((j for j in sidecar["joints"] if j["parent"] == GROUND), None)
+    right = poses[root["child"]][0][:, 2] if root is not None and root["child"] in poses else np.array([0.0, 0.0, 1.0])
+    right = right - (right @ up) * up
+    norm = np.linalg.norm(right)
+    return up, (right / norm if norm > 1e-9 else np.array([0.0, 0.0, 1.0]))
 
 
 def _rotation_axes_in_tibia(joint: dict, R_M: np.ndarray, values: dict) -> list[tuple[dict, np.ndarray]]:
@@ -292,7 +320,8 @@ def _rotation_axes_in_tibia(joint: dict, R_M: np.ndarray, values: dict) -> list[
 def knee_spec(sidecar: dict, joint: dict, side: str, *, femur: str, tibia: str) -> dict:
     """The knee section of one knee joint (tibia frame, SI units): see the module docstring."""
     R_M, point = _in_tibia(sidecar, joint, tibia)
-    axes = anatomical_axes(R_M)
+    poses = body_poses(sidecar["joints"], default_values(sidecar))
+    axes = anatomical_axes(R_M, poses[tibia][0], *_standing_directions(sidecar, poses))
     zero_flexion = {c: 0.0 for c in joint["coordinates"]}
     rotations = _rotation_axes_in_tibia(joint, R_M, zero_flexion)
     if not rotations:
