@@ -64,7 +64,7 @@ def run_id(
     """
     from pipeline.dynamics import generalized_forces
     from pipeline.ingest import load_trial
-    from pipeline.model import load_model
+    from pipeline.model.checked import load_checked_model
 
     global _RUNS
     _RUNS += 1
@@ -75,7 +75,7 @@ def run_id(
     config = config or _default_config()
     from pipeline.model.kinematics import opensim_coordinate_order
 
-    kmodel = load_model(str(model), brace=False, geometry=False)  # kept per process, per file state
+    kmodel = load_checked_model(str(model), brace=False, geometry=False)  # kept per process, per file state
     trial = load_trial(
         coordinates_file,
         external_loads_file,

@@ -6,11 +6,13 @@ axes, as in the .osim), whatever the joints and bodies are called: ``knee_r``,
 ``walker_knee_l``, a 6-DOF JAM knee, a CustomJoint with spline-coupled axes.
 
 How a knee is found (per side)
-    1. The pelvis is the child of the joint from ground; the pelvis *segment* is the pelvis and
-       every body welded to it.
+    1. The pelvis is the child of the joint from ground whose subtree holds the legs (a platform
+       or treadmill welded to ground is not it, wherever listed); the pelvis *segment* is the
+       pelvis and every body welded to it. The joints are walked in tree order (parents first,
+       :func:`tree_order`), whatever order the .osim lists them in.
     2. Legs: the moving joints from the pelvis segment whose lowest descendant body (at the
        default pose, along −gravity) is well below the pelvis (more than half-way from the
-       pelvis to the lowest body of the model): the hips. The trunk, arms and head never reach
+       pelvis to the lowest body below it): the hips. The trunk, arms and head never reach
        that low; the feet are the lowest bodies of a standing model.
     3. Side: from the hip's location in the pelvis (OpenSim: +z points to the subject's right),
        from the name suffix ``_r``/``_l`` when the hip lies within 1 mm of the mid-plane.
@@ -50,6 +52,7 @@ Example
 
 from __future__ import annotations
 
+import heapq
 from collections import defaultdict
 from dataclasses import dataclass
 
@@ -116,12 +119,27 @@ def joint_motion(joint: dict, values: dict) -> tuple[np.ndarray, np.ndarray]:
     return R, p
 
 
+def tree_order(joints: list[dict]) -> list[dict]:
+    """The joints with every joint after the joint of its parent body (listed order kept where
+    it allows), those not connected to ground left out. The importer writes them so; a sidecar
+    written otherwise (an .osim's JointSet out of order) is walked the same."""
+    below = defaultdict(list)
+    for k, joint in enumerate(joints):
+        below[joint["parent"]].append(k)
+    ready, ordered = list(below[GROUND]), []
+    heapq.heapify(ready)
+    while ready:
+        k = heapq.heappop(ready)
+        ordered.append(joints[k])
+        for child in below.pop(joints[k]["child"], []):
+            heapq.heappush(ready, child)
+    return ordered
+
+
 def body_poses(joints: list[dict], values: dict) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Pose (R, p) in ground of every body for coordinate values (joints in tree order)."""
+    """Pose (R, p) in ground of every body for coordinate values (joints in any order)."""
     poses = {GROUND: (np.eye(3), np.zeros(3))}
-    for joint in joints:
-        if joint["parent"] not in poses:
-            continue
+    for joint in tree_order(joints):
         Rp, pp = poses[joint["parent"]]
         RF, pF = _frame(joint["parent_frame"])
         Rm, pm = joint_motion(joint, values)
@@ -138,26 +156,34 @@ def default_values(sidecar: dict) -> dict[str, float]:
 
 # -- finding the knees -------------------------------------------------------------------
 def _legs(sidecar: dict) -> dict[str, list[dict]]:
-    """side → the joints from the hip to the foot (lowest body), by the model's structure."""
-    joints = sidecar["joints"]
+    """side → the joints from the hip to the foot (lowest body), by the model's structure.
+
+    The pelvis is the child of the joint from ground whose subtree holds the legs (the most, if
+    several joints leave ground): a treadmill or force platform welded to ground, listed first or
+    not, is not the pelvis."""
+    joints = tree_order(sidecar["joints"])
     children = defaultdict(list)
     for joint in joints:
         children[joint["parent"]].append(joint)
-    root = next((j for j in joints if j["parent"] == GROUND), None)
-    if root is None:
-        return {}
+    gravity = np.asarray(sidecar.get("gravity", [0, -9.80665, 0]), float)
+    up = -gravity / np.linalg.norm(gravity) if np.linalg.norm(gravity) > 0 else np.array([0.0, 1.0, 0.0])
+    poses = body_poses(joints, default_values(sidecar))
+    height = {b: float(p @ up) for b, (_, p) in poses.items() if b != GROUND}
+    legs: dict[str, list[dict]] = {}
+    for root in children[GROUND]:
+        found = _legs_below(root, children, height)
+        if len(found) > len(legs):
+            legs = found
+    return legs
+
+
+def _legs_below(root: dict, children: dict, height: dict) -> dict[str, list[dict]]:
+    """side → hip-to-foot joints of the subtree of ``root`` (a joint from ground), its child the pelvis."""
     pelvis_segment, stack = set(), [root["child"]]
     while stack:  # the pelvis and every body welded to it
         body = stack.pop()
         pelvis_segment.add(body)
         stack += [j["child"] for j in children[body] if j["type"] == "WeldJoint"]
-    gravity = np.asarray(sidecar.get("gravity", [0, -9.80665, 0]), float)
-    up = -gravity / np.linalg.norm(gravity) if np.linalg.norm(gravity) > 0 else np.array([0.0, 1.0, 0.0])
-    poses = body_poses(joints, default_values(sidecar))
-    height = {b: float(p @ up) for b, (_, p) in poses.items() if b != GROUND}
-    if not height:
-        return {}
-    pelvis_height, lowest = height[root["child"]], min(height.values())
 
     def paths(body):  # every path of joints from ``body`` down to a leaf body
         below = children[body]
@@ -165,6 +191,11 @@ def _legs(sidecar: dict) -> dict[str, list[dict]]:
             return [[]]
         return [[j] + rest for j in below for rest in paths(j["child"])]
 
+    subtree, stack = [], [root["child"]]
+    while stack:  # every body below ground through ``root``
+        subtree.append(stack.pop())
+        stack += [j["child"] for j in children[subtree[-1]]]
+    pelvis_height, lowest = height[root["child"]], min(height[b] for b in subtree)
     legs: dict[str, list[dict]] = {}
     for hip in (j for b in pelvis_segment for j in children[b] if j["type"] != "WeldJoint"):
         path = [hip] + min(paths(hip["child"]), key=lambda p: height[p[-1]["child"]] if p else height[hip["child"]])

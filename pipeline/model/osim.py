@@ -9,7 +9,12 @@ Both file generations are read:
 
 - OpenSim 4 (document ``Version`` ≥ 30500): ``<JointSet>`` of joints whose
   ``socket_parent_frame`` / ``socket_child_frame`` name a body, ground, or a
-  ``PhysicalOffsetFrame`` (translation + body-fixed X-Y-Z orientation in its parent).
+  ``PhysicalOffsetFrame`` (translation + body-fixed X-Y-Z orientation in its parent) anywhere in
+  the model: a joint's ``<frames>``, a body's ``<components>``, the model's ``<ComponentSet>``,
+  parented to a body or to another offset frame. Socket paths are resolved as OpenSim does:
+  absolute from the model (``/bodyset/femur_l/knee_frame``, ``/jointset/hip_l/femur_l_offset``),
+  relative from the socket's owner (``femur_l_offset`` in a joint, ``..`` in a body's frame,
+  ``../../bodyset/tibia_l/knee_frame``).
 - OpenSim 3: each ``<Body>`` holds ``<Joint><CustomJoint>`` with ``parent_body``,
   ``location_in_parent``, ``orientation_in_parent`` (the parent-side frame) and
   ``location``, ``orientation`` (the child-side frame), coordinates in a ``CoordinateSet``.
@@ -17,6 +22,9 @@ Both file generations are read:
 Joints: CustomJoint (its SpatialTransform), WeldJoint, PinJoint, SliderJoint, UniversalJoint,
 and BallJoint, GimbalJoint, FreeJoint, PlanarJoint as the CustomJoint OpenSim 4.6 builds for
 them (``_STANDARD_AXES``); EllipsoidJoint and the shoulder/scapula plug-ins are refused.
+
+The joints come in tree order (every joint after its parent body's joint, the file's order where
+that allows: :func:`_tree_order`); the coordinates in OpenSim's CoordinateSet order (the file's).
 
 A joint's pose is X_G_child = X_G_parent · X_parent_F · X_FM(q) · X_child_M⁻¹, with F and M the
 joint's frames on parent and child. Poses are (R, p) pairs: R (3, 3), p (3,) in metres.
@@ -175,13 +183,18 @@ class OsimModel:
     name: str
     gravity: np.ndarray
     bodies: list[Body]
-    joints: list[Joint]
+    joints: list[Joint]  # tree order: every joint after its parent body's joint
     source: Path | None = None
+    listed: list[str] = field(default_factory=list)  # the joints' names in the file's order
 
     @property
     def coordinates(self) -> list[Coordinate]:
-        """All coordinates in OpenSim's CoordinateSet order (joint order, then listed order)."""
-        return [c for j in self.joints for c in j.coordinates]
+        """All coordinates in OpenSim's CoordinateSet order (the file's joint order, then each
+        joint's listed order), whatever order :attr:`joints` is in."""
+        by_name = {j.name: j for j in self.joints}
+        order = [by_name[n] for n in self.listed if n in by_name]
+        order += [j for j in self.joints if j.name not in set(self.listed)]
+        return [c for j in order for c in j.coordinates]
 
     def body(self, name: str) -> Body:
         for b in self.bodies:
@@ -228,7 +241,8 @@ def read_osim(path: str | Path) -> OsimModel:
         joints = _read_joints_v4(model, joint_set, path)
     else:
         joints = _read_joints_v3(model, path)
-    return OsimModel(model.get("name") or path.stem, gravity, bodies, _tree_order(joints, path), path)
+    return OsimModel(model.get("name") or path.stem, gravity, bodies, _tree_order(joints, path), path,
+                     [j.name for j in joints])
 
 
 def _read_body(element, path) -> Body:
@@ -260,28 +274,97 @@ def _offset_pose(frame, path) -> Pose:
                 _vec(frame, "translation", [0, 0, 0], file=path))
 
 
-def _collect_offset_frames(model) -> dict[str, object]:
-    """Every PhysicalOffsetFrame in the model, keyed by name (joint-owned frames are
-    resolved first in :func:`_resolve_frame`)."""
-    return {f.get("name"): f for f in model.iter("PhysicalOffsetFrame")}
+_SET_NAMES = {"BodySet": "bodyset", "JointSet": "jointset", "ComponentSet": "componentset", "ForceSet": "forceset",
+              "ConstraintSet": "constraintset", "MarkerSet": "markerset", "ContactGeometrySet": "contactgeometryset",
+              "ControllerSet": "controllerset", "ProbeSet": "probeset"}
 
 
-def _resolve_frame(ref: str, local: dict, offsets: dict, path, depth: int = 0) -> tuple[str, Pose]:
-    """(body name, pose of the frame in that body) for a socket path."""
+@dataclass
+class _Frames:
+    """The model's frames by OpenSim component path ('/bodyset/femur_l', '/jointset/knee_l/femur_l_offset',
+    '/bodyset/femur_l/knee_frame_f', '/componentset/frame', '/ground'): a body's or ground's name, or the
+    PhysicalOffsetFrame element; ``by_name`` the offset frames by name (a path that finds nothing)."""
+
+    paths: dict[str, object]
+    by_name: dict[str, list[str]]
+
+
+def _collect_frames(model) -> _Frames:
+    """Every Body, Ground and PhysicalOffsetFrame of the model, keyed by its component path.
+
+    OpenSim's path of a component is the names of its owners from the model down (the model
+    itself is ``/``); property containers (``<objects>``, ``<components>``, a joint's ``<frames>``)
+    carry no name and add nothing, a Set without a name attribute has its default name."""
+    paths: dict[str, object] = {}
+    by_name: dict[str, list[str]] = {}
+
+    def walk(element, path: tuple[str, ...]) -> None:
+        for child in element:
+            name = child.get("name") or _SET_NAMES.get(child.tag)
+            here = path + (name,) if name else path
+            if child.tag in ("Body", "Ground") and name:
+                paths["/" + "/".join(here)] = GROUND if child.tag == "Ground" else name
+            elif child.tag == "PhysicalOffsetFrame" and name:
+                paths["/" + "/".join(here)] = child
+                by_name.setdefault(name, []).append("/" + "/".join(here))
+            walk(child, here)
+
+    walk(model, ())
+    paths.setdefault("/ground", GROUND)
+    return _Frames(paths, by_name)
+
+
+def _join_path(ref: str, owner: str) -> str:
+    """The absolute component path of socket path ``ref`` of the component at ``owner`` (OpenSim:
+    an absolute path from the model, a relative one from the socket's owner, '..' its owner)."""
+    parts = [] if ref.startswith("/") else owner.strip("/").split("/")
+    for part in ref.split("/"):
+        if part in ("", "."):
+            continue
+        if part == "..":
+            if parts:
+                parts.pop()
+        else:
+            parts.append(part)
+    return "/" + "/".join(p for p in parts if p)
+
+
+def _resolve_frame(ref: str, owner: str, frames: _Frames, path, depth: int = 0) -> tuple[str, Pose]:
+    """(body name, pose of the frame in that body) for socket path ``ref`` of the component at
+    component path ``owner`` (see :func:`_join_path`); an offset frame's own parent path is
+    resolved from the frame.
+
+    A path that names no frame of the model is taken by its last name, as files written before
+    socket paths did (``../bodyset/pelvis``, ``pelvis``): a body for a path through ``bodyset``,
+    else the offset frame of that name (one of the owner's own if several), else a body name
+    (checked by :func:`_tree_order`)."""
     if depth > 20:
         raise UnloaderError(f"frame {ref!r} nests too deeply (cycle?)", file=path)
     ref = ref.strip()
+    target = _join_path(ref, owner)
+    found = frames.paths.get(target)
     last = ref.rstrip("/").split("/")[-1]
-    if last in ("ground", "") and (ref.startswith("/ground") or ref in ("ground", "..", "/ground")):
+    if found is None and ref in ("ground", "..", "/ground"):
         return GROUND, Pose.identity()
-    if "/bodyset/" in ref or ref.startswith("bodyset/"):
-        return last, Pose.identity()
-    frame = local.get(last) or offsets.get(last)
-    if frame is None:
+    if found is None and "bodyset" not in ref.split("/"):
+        target = _frame_by_name(last, owner, frames)
+        found = frames.paths.get(target) if target else None
+    if found is None:
         return last, Pose.identity()  # a bare body name (checked by _tree_order)
-    parent_ref = frame.findtext("socket_parent") or ""
-    body, pose = _resolve_frame(parent_ref, local, offsets, path, depth + 1)
-    return body, pose @ _offset_pose(frame, path)
+    if isinstance(found, str):
+        return found, Pose.identity()
+    body, pose = _resolve_frame(found.findtext("socket_parent") or "", target, frames, path, depth + 1)
+    return body, pose @ _offset_pose(found, path)
+
+
+def _frame_by_name(name: str, owner: str, frames: _Frames) -> str | None:
+    """Path of the offset frame called ``name``: the only one, or the only one within the owner's
+    joint or body (its first two path names)."""
+    paths = frames.by_name.get(name, [])
+    if len(paths) > 1:
+        top = owner.strip("/").split("/")[:2]
+        paths = [p for p in paths if p.strip("/").split("/")[:2] == top]
+    return paths[0] if len(paths) == 1 else None
 
 
 def _read_coordinates(holder, joint_name: str, path) -> list[Coordinate]:
@@ -394,14 +477,15 @@ def _motion_type(name: str, axes: list[TransformAxis], declared: str) -> str:
 
 
 def _read_joints_v4(model, joint_set, path) -> list[Joint]:
-    offsets = _collect_offset_frames(model)
+    frames = _collect_frames(model)
+    set_name = model.find("JointSet").get("name") or "jointset"
     joints = []
     for j in joint_set:
         if j.tag not in _JOINT_TYPES:
             raise UnloaderError(f"joint {j.get('name')!r}: unsupported joint type <{j.tag}>", file=path)
-        local = {f.get("name"): f for f in j.iter("PhysicalOffsetFrame")}
-        parent, parent_offset = _resolve_frame(j.findtext("socket_parent_frame") or "", local, offsets, path)
-        child, child_offset = _resolve_frame(j.findtext("socket_child_frame") or "", local, offsets, path)
+        owner = f"/{set_name}/{j.get('name')}"
+        parent, parent_offset = _resolve_frame(j.findtext("socket_parent_frame") or "", owner, frames, path)
+        child, child_offset = _resolve_frame(j.findtext("socket_child_frame") or "", owner, frames, path)
         coords = _read_coordinates(j.find("coordinates"), j.get("name"), path)
         joints.append(_finish_joint(j.get("name"), j.tag, parent, child, parent_offset, child_offset,
                                     coords, _read_axes(j, path), path))
@@ -431,7 +515,13 @@ def _read_joints_v3(model, path) -> list[Joint]:
 
 
 def _tree_order(joints: list[Joint], path) -> list[Joint]:
-    """Check the joints form a tree rooted at ground; keep OpenSim's listed order."""
+    """The joints in tree order: every joint after the joint of its parent body (OpenSim accepts
+    any order in the file: a JointSet edited by a script, an OpenSim 3 BodySet out of order).
+
+    Stable: a joint comes as early as its listed place allows, so a file already in tree order
+    keeps its order. Checks the joints form a tree rooted at ground."""
+    import heapq
+
     children = [j.child for j in joints]
     if len(set(children)) != len(children):
         raise UnloaderError("a body is the child of two joints (closed loop): not supported", file=path)
@@ -439,4 +529,18 @@ def _tree_order(joints: list[Joint], path) -> list[Joint]:
     for j in joints:
         if j.parent not in known:
             raise UnloaderError(f"joint {j.name!r}: parent frame {j.parent!r} is not a body", file=path)
-    return joints
+    below: dict[str, list[int]] = {}
+    for k, j in enumerate(joints):
+        below.setdefault(j.parent, []).append(k)
+    ready = list(below.get(GROUND, []))
+    heapq.heapify(ready)
+    ordered = []
+    while ready:
+        k = heapq.heappop(ready)
+        ordered.append(joints[k])
+        for child in below.get(joints[k].child, []):
+            heapq.heappush(ready, child)
+    if len(ordered) != len(joints):
+        cut = sorted({j.name for j in joints} - {j.name for j in ordered})
+        raise UnloaderError(f"joints {', '.join(cut)} are not connected to ground (a loop of bodies)", file=path)
+    return ordered

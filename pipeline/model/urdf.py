@@ -414,7 +414,19 @@ def import_osim(osim_path: str | Path, out_dir: str | Path, *, name: str | None 
     mirrored for a left knee, registered at the knee joint frame and scaled to the femur length
     (:func:`pipeline.model.meshes.knee_mesh_geometry`): the collision surfaces the mesh contact
     arms use. Returns the URDF path.
+
+    An unexpected exception while building (a KeyError, ValueError, ... of a model this code does
+    not foresee) becomes one UnloaderError naming the file, as ``unloader run`` says it.
     """
+    try:
+        return _import_osim(osim_path, out_dir, name=name, geometry_dirs=geometry_dirs, knee_meshes=knee_meshes)
+    except (KeyError, IndexError, TypeError, ValueError, RuntimeError, AttributeError) as exc:
+        reason = f"{type(exc).__name__} {exc}" if isinstance(exc, (KeyError, IndexError)) else str(exc)
+        raise UnloaderError(f"cannot build the model: {reason.splitlines()[0] if reason else type(exc).__name__}",
+                            file=osim_path) from None
+
+
+def _import_osim(osim_path, out_dir, *, name, geometry_dirs, knee_meshes) -> Path:
     model = read_osim(osim_path)
     out_dir = Path(out_dir)
     name = model_file_stem(name or model.name)
