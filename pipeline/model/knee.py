@@ -52,7 +52,6 @@ Example
 
 from __future__ import annotations
 
-import heapq
 from collections import defaultdict
 from dataclasses import dataclass
 
@@ -60,6 +59,7 @@ import numpy as np
 
 from pipeline.errors import UnloaderError
 from pipeline.model.coupling import function_from_dict, is_identity, is_negation
+from pipeline.model.osim import tree_order_indices
 from pipeline.params import param
 
 GROUND = "ground"
@@ -123,17 +123,7 @@ def tree_order(joints: list[dict]) -> list[dict]:
     """The joints with every joint after the joint of its parent body (listed order kept where
     it allows), those not connected to ground left out. The importer writes them so; a sidecar
     written otherwise (an .osim's JointSet out of order) is walked the same."""
-    below = defaultdict(list)
-    for k, joint in enumerate(joints):
-        below[joint["parent"]].append(k)
-    ready, ordered = list(below[GROUND]), []
-    heapq.heapify(ready)
-    while ready:
-        k = heapq.heappop(ready)
-        ordered.append(joints[k])
-        for child in below.pop(joints[k]["child"], []):
-            heapq.heappush(ready, child)
-    return ordered
+    return [joints[k] for k in tree_order_indices([(j["parent"], j["child"]) for j in joints])]
 
 
 def body_poses(joints: list[dict], values: dict) -> dict[str, tuple[np.ndarray, np.ndarray]]:

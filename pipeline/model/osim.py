@@ -191,9 +191,8 @@ class OsimModel:
     def coordinates(self) -> list[Coordinate]:
         """All coordinates in OpenSim's CoordinateSet order (the file's joint order, then each
         joint's listed order), whatever order :attr:`joints` is in."""
-        by_name = {j.name: j for j in self.joints}
-        order = [by_name[n] for n in self.listed if n in by_name]
-        order += [j for j in self.joints if j.name not in set(self.listed)]
+        by_name, listed = {j.name: j for j in self.joints}, set(self.listed)
+        order = [by_name[n] for n in self.listed if n in by_name] + [j for j in self.joints if j.name not in listed]
         return [c for j in order for c in j.coordinates]
 
     def body(self, name: str) -> Body:
@@ -341,6 +340,8 @@ def _resolve_frame(ref: str, owner: str, frames: _Frames, path, depth: int = 0) 
     if depth > 20:
         raise UnloaderError(f"frame {ref!r} nests too deeply (cycle?)", file=path)
     ref = ref.strip()
+    if not ref:
+        return "", Pose.identity()  # no parent named (refused by _tree_order)
     target = _join_path(ref, owner)
     found = frames.paths.get(target)
     last = ref.rstrip("/").split("/")[-1]
@@ -520,8 +521,6 @@ def _tree_order(joints: list[Joint], path) -> list[Joint]:
 
     Stable: a joint comes as early as its listed place allows, so a file already in tree order
     keeps its order. Checks the joints form a tree rooted at ground."""
-    import heapq
-
     children = [j.child for j in joints]
     if len(set(children)) != len(children):
         raise UnloaderError("a body is the child of two joints (closed loop): not supported", file=path)
@@ -529,18 +528,34 @@ def _tree_order(joints: list[Joint], path) -> list[Joint]:
     for j in joints:
         if j.parent not in known:
             raise UnloaderError(f"joint {j.name!r}: parent frame {j.parent!r} is not a body", file=path)
+    ordered = [joints[k] for k in tree_order_indices([(j.parent, j.child) for j in joints])]
+    if len(ordered) != len(joints):
+        cut = sorted({j.name for j in joints} - {j.name for j in ordered})
+        raise UnloaderError(f"joints {', '.join(cut)} are not connected to ground (a loop of bodies)", file=path)
+    return ordered
+
+
+def tree_order_indices(links: list[tuple[str, str]]) -> list[int]:
+    """Indices of the (parent body, child body) ``links`` in tree order from ground: each after
+    the link whose child is its parent, otherwise in listed order (the earliest listed link whose
+    parent is placed comes next). Links not connected to ground are left out.
+
+    Example
+    -------
+    >>> tree_order_indices([("femur", "tibia"), ("ground", "pelvis"), ("pelvis", "femur"), ("pelvis", "torso")])
+    [1, 2, 0, 3]
+    """
+    import heapq
+
     below: dict[str, list[int]] = {}
-    for k, j in enumerate(joints):
-        below.setdefault(j.parent, []).append(k)
-    ready = list(below.get(GROUND, []))
+    for k, (parent, _) in enumerate(links):
+        below.setdefault(parent, []).append(k)
+    ready = list(below.pop(GROUND, []))
     heapq.heapify(ready)
     ordered = []
     while ready:
         k = heapq.heappop(ready)
-        ordered.append(joints[k])
-        for child in below.get(joints[k].child, []):
+        ordered.append(k)
+        for child in below.pop(links[k][1], []):
             heapq.heappush(ready, child)
-    if len(ordered) != len(joints):
-        cut = sorted({j.name for j in joints} - {j.name for j in ordered})
-        raise UnloaderError(f"joints {', '.join(cut)} are not connected to ground (a loop of bodies)", file=path)
     return ordered

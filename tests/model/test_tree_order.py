@@ -93,6 +93,13 @@ def _poses_of(path, values=None):
     return tree_body_poses(sidecar["joints"], default_values(sidecar) if values is None else values)
 
 
+def _assert_tree_order(joints) -> None:
+    placed = {"ground"}
+    for joint in joints:
+        assert joint.parent in placed, f"{joint.name} before its parent's joint"
+        placed.add(joint.child)
+
+
 @pytest.mark.parametrize("kind", VARIANTS)
 def test_read_osim_gives_the_original_joint_tree(variants, kind):
     """The reader resolves every frame to the original's body and pose, puts the joints in tree
@@ -105,10 +112,7 @@ def test_read_osim_gives_the_original_joint_tree(variants, kind):
         for a, b in ((mine.parent_offset, joint.parent_offset), (mine.child_offset, joint.child_offset)):
             np.testing.assert_array_equal(a.R, b.R, err_msg=joint.name)
             np.testing.assert_array_equal(a.p, b.p, err_msg=joint.name)
-    placed = {"ground"}
-    for joint in variant.joints:
-        assert joint.parent in placed, f"{joint.name} before its parent's joint"
-        placed.add(joint.child)
+    _assert_tree_order(variant.joints)
     in_file = [c.get("name") for c in ET.parse(variants[kind]).iter("Coordinate")]
     assert [c.name for c in variant.coordinates] == in_file
     rng = random.Random(3)
@@ -262,3 +266,30 @@ def test_an_unexpected_error_building_the_model_is_one_line(command, trial, tmp_
     assert "Traceback" not in err
     lines = [line for line in err.splitlines() if line.startswith("unloader: error:")]
     assert lines == [f"unloader: error: {model}: cannot build the model: KeyError 'toes_l'"]
+
+
+def test_opensim3_bodyset_out_of_tree_order_is_the_original(tmp_path):
+    """OpenSim 3 files nest each joint in its child body, so the BodySet's order is the joint order:
+    walk_armless (Version 30000) with its bodies after ground listed in reverse reads as the
+    original (every body's pose at random coordinates; the coordinates in the file's order)."""
+    source = MODEL.parents[1] / "walk_armless" / "subject_walk_armless_18musc.osim"
+    tree = ET.parse(source)
+    bodies = tree.getroot().find("Model/BodySet/objects")
+    items = list(bodies)
+    ground = [b for b in items if b.get("name") == "ground"]
+    rest = [b for b in items if b.get("name") != "ground"][::-1]
+    for item in items:
+        bodies.remove(item)
+    bodies.extend(ground + rest)
+    reversed_model = tmp_path / "armless_bodies_reversed.osim"
+    tree.write(reversed_model, encoding="utf-8", xml_declaration=True)
+    _assert_tree_order(read_osim(reversed_model).joints)
+    rng = random.Random(5)
+    values = {c.name: rng.uniform(-0.6, 0.6) for c in read_osim(source).coordinates}
+    reference, poses = _poses_of(source, values), _poses_of(reversed_model, values)
+    assert len(reference) == 15
+    for body, (R, p) in reference.items():
+        np.testing.assert_array_equal(poses[body][0], R, err_msg=body)
+        np.testing.assert_array_equal(poses[body][1], p, err_msg=body)
+    in_file = [c.get("name") for c in ET.parse(reversed_model).iter("Coordinate")]
+    assert [c.name for c in read_osim(reversed_model).coordinates] == in_file
