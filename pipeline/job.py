@@ -519,7 +519,7 @@ def _check_subject_and_loads(spec: TrialSpec, trial, kmodel) -> None:
     if vertical:
         up, down = max(float(np.max(v)) for v in vertical), -min(float(np.min(v)) for v in vertical)
         if down > 0.5 * weight and down > 2.0 * max(up, 0.0):
-            raise UnloaderError(f"the vertical ground reaction is mostly downward (down to {-down:.0f} N, up to {max(up, 0.0):.0f} N): "
+            raise UnloaderError(f"the vertical ground reaction is mostly downward (down to {-down:.0f} N, up to {up if up > 0 else 0.0:.0f} N): "
                                 "OpenSim wants the force of the ground on the foot, +Y up; the force plates' sign is flipped "
                                 "(the force on the plate)", file=spec.external_loads)
     _check_vertical_axis(spec, trial, weight)
