@@ -48,3 +48,28 @@ def worst_error_percent(ours, reference, columns=None) -> float:
         peak = max(float(np.abs(ref).max()), 5.0)
         worst = max(worst, float(np.sqrt(np.mean((mine - ref) ** 2))) / peak * 100.0)
     return worst
+
+
+def opensim_inverse_dynamics(osim, model_file, kinematics, external_loads, out_dir, name: str, *, window, cutoff_hz: float):
+    """OpenSim 4.6's InverseDynamicsTool on the files, muscles excluded (the rigid-body model, as the
+    datasets' setups run it), ``window`` (s) and ``cutoff_hz`` (−1: unfiltered); its ``.sto`` read back.
+    Run from a working directory of the caller's: OpenSim may write its log beside it."""
+    from pathlib import Path
+
+    from pipeline.opensim.storage import read_storage
+
+    model = osim.Model(str(model_file))  # kept alive: the tool holds a bare pointer to it
+    tool = osim.InverseDynamicsTool()
+    tool.setModel(model)
+    tool.setCoordinatesFileName(str(kinematics))
+    tool.setExternalLoadsFileName(str(external_loads))
+    tool.setStartTime(window[0])
+    tool.setEndTime(window[1])
+    tool.setLowpassCutoffFrequency(cutoff_hz)
+    excluded = osim.ArrayStr()
+    excluded.append("Muscles")
+    tool.setExcludedForces(excluded)
+    tool.setResultsDir(str(out_dir))
+    tool.setOutputGenForceFileName(name)
+    assert tool.run()
+    return read_storage(Path(out_dir) / name)

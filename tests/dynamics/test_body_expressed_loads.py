@@ -17,7 +17,7 @@ import pytest
 from pipeline.datasets import trial_files
 from pipeline.inverse_dynamics_tool import run_id
 from pipeline.opensim.storage import read_storage
-from _opensim import worst_error_percent
+from _opensim import opensim_inverse_dynamics, worst_error_percent
 
 WINDOW_S = (0.4, 1.6)
 
@@ -48,21 +48,8 @@ def test_loads_expressed_in_a_body_are_taken_to_ground_as_opensim_does(in_foot, 
     monkeypatch.chdir(in_foot)  # OpenSim may write its log beside the working directory
     ours = read_storage(run_id(in_foot / "model.osim", in_foot / "walk_ik.mot", in_foot / "walk_grf.xml",
                                in_foot / "ours.sto", cutoff_hz=6.0, start=WINDOW_S[0], end=WINDOW_S[1]))
-    model = osim.Model(str(in_foot / "model.osim"))  # kept referenced: the tool does not own it
-    tool = osim.InverseDynamicsTool()
-    tool.setModel(model)
-    tool.setCoordinatesFileName(str(in_foot / "walk_ik.mot"))
-    tool.setExternalLoadsFileName(str(in_foot / "walk_grf.xml"))
-    tool.setLowpassCutoffFrequency(6.0)
-    excluded = osim.ArrayStr()
-    excluded.append("Muscles")
-    tool.setExcludedForces(excluded)
-    tool.setStartTime(WINDOW_S[0])
-    tool.setEndTime(WINDOW_S[1])
-    tool.setResultsDir(str(in_foot))
-    tool.setOutputGenForceFileName("opensim.sto")
-    assert tool.run()
-    reference = read_storage(in_foot / "opensim.sto")
+    reference = opensim_inverse_dynamics(osim, in_foot / "model.osim", in_foot / "walk_ik.mot", in_foot / "walk_grf.xml",
+                                         in_foot, "opensim.sto", window=WINDOW_S, cutoff_hz=6.0)
     plain = read_storage(trial_files("subject01_walk1").inverse_dynamics)
     assert worst_error_percent(plain, reference) > 5.0  # the foot-frame reading changes the loads
     assert worst_error_percent(ours, reference) < 1e-4

@@ -17,7 +17,7 @@ import pytest
 from pipeline.datasets import trial_files
 from pipeline.inverse_dynamics_tool import run_id
 from pipeline.opensim.storage import read_storage
-from _opensim import worst_error_percent
+from _opensim import opensim_inverse_dynamics, worst_error_percent
 
 WINDOW_S = (0.5, 1.5)
 
@@ -56,21 +56,8 @@ def test_a_stride_cropped_with_rounded_times_runs_as_opensim_runs_it(cropped, os
                                cropped / "ours.sto", cutoff_hz=6.0, start=WINDOW_S[0], end=WINDOW_S[1]))
     assert ours.time[0] < WINDOW_S[0]  # OpenSim's grid: a fraction of a frame before the data
 
-    model = osim.Model(str(cropped / "model.osim"))  # kept referenced: the tool does not own it
-    tool = osim.InverseDynamicsTool()
-    tool.setModel(model)
-    tool.setCoordinatesFileName(str(cropped / "walk_ik.mot"))
-    tool.setExternalLoadsFileName(str(cropped / "walk_grf.xml"))
-    tool.setLowpassCutoffFrequency(6.0)
-    excluded = osim.ArrayStr()
-    excluded.append("Muscles")
-    tool.setExcludedForces(excluded)
-    tool.setStartTime(WINDOW_S[0])  # the setup's time_range: the data's own
-    tool.setEndTime(WINDOW_S[1])
-    tool.setResultsDir(str(cropped))
-    tool.setOutputGenForceFileName("opensim.sto")
-    assert tool.run()
-    reference = read_storage(cropped / "opensim.sto")
+    reference = opensim_inverse_dynamics(osim, cropped / "model.osim", cropped / "walk_ik.mot", cropped / "walk_grf.xml",
+                                         cropped, "opensim.sto", window=WINDOW_S, cutoff_hz=6.0)  # the data's own window
     assert ours.time[0] == pytest.approx(reference.time[0], abs=1e-6) and len(ours.time) == len(reference.time)
     assert worst_error_percent(ours, reference) < 0.1
 

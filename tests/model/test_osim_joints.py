@@ -198,22 +198,11 @@ def trial_copy(tmp_path):
 
 def _opensim_id(model_file: Path, folder: Path, monkeypatch):
     """OpenSim 4.6's InverseDynamicsTool on subject01 walk 1, 0.4-1.6 s, unfiltered, muscles excluded."""
+    from _opensim import opensim_inverse_dynamics
+
     monkeypatch.chdir(folder)  # the ExternalLoads file names its data file relative to it
-    model = osim.Model(str(model_file))  # kept alive: the tool holds a bare pointer to it
-    tool = osim.InverseDynamicsTool()
-    tool.setModel(model)
-    tool.setCoordinatesFileName(str(folder / "subject01_walk1_ik.mot"))
-    tool.setExternalLoadsFileName(str(folder / "subject01_walk1_grf.xml"))
-    tool.setStartTime(0.4)
-    tool.setEndTime(1.6)
-    tool.setLowpassCutoffFrequency(-1.0)
-    excluded = osim.ArrayStr()
-    excluded.append("Muscles")  # as subject01_Setup_InverseDynamics.xml: the rigid-body model
-    tool.setExcludedForces(excluded)
-    tool.setResultsDir(str(folder / "opensim"))
-    tool.setOutputGenForceFileName(f"{model_file.stem}.sto")
-    assert tool.run()
-    return read_storage(folder / "opensim" / f"{model_file.stem}.sto")
+    return opensim_inverse_dynamics(osim, model_file, folder / "subject01_walk1_ik.mot", folder / "subject01_walk1_grf.xml",
+                                    folder / "opensim", f"{model_file.stem}.sto", window=(0.4, 1.6), cutoff_hz=-1.0)
 
 
 def _unloader_id(model_file: Path, folder: Path):

@@ -189,22 +189,11 @@ def test_unloader_id_is_the_originals(variants, kind, trial, original_id, own_ca
 
 def _opensim_id(osim, model_file, folder, monkeypatch):
     """OpenSim 4.6's InverseDynamicsTool on the walk, 6 Hz, muscles excluded (as the dataset's setup)."""
+    from _opensim import opensim_inverse_dynamics
+
     monkeypatch.chdir(folder)
-    model = osim.Model(str(model_file))
-    tool = osim.InverseDynamicsTool()
-    tool.setModel(model)
-    tool.setCoordinatesFileName(str(folder / "subject01_walk1_ik.mot"))
-    tool.setExternalLoadsFileName(str(folder / "subject01_walk1_grf.xml"))
-    tool.setStartTime(0.5)
-    tool.setEndTime(1.5)
-    tool.setLowpassCutoffFrequency(6.0)
-    excluded = osim.ArrayStr()
-    excluded.append("Muscles")
-    tool.setExcludedForces(excluded)
-    tool.setResultsDir(str(folder / "opensim"))
-    tool.setOutputGenForceFileName(f"{model_file.stem}.sto")
-    assert tool.run()
-    return read_storage(folder / "opensim" / f"{model_file.stem}.sto")
+    return opensim_inverse_dynamics(osim, model_file, folder / "subject01_walk1_ik.mot", folder / "subject01_walk1_grf.xml",
+                                    folder / "opensim", f"{model_file.stem}.sto", window=(0.5, 1.5), cutoff_hz=6.0)
 
 
 def test_unloader_id_columns_are_opensims_for_a_reordered_joint_set(variants, trial, osim, own_cache, monkeypatch):
