@@ -417,8 +417,8 @@ def knee_loads_from_joint_reaction(table, side: str = "r", joint_name: str | Non
     components need the tibia's orientation (a run re-expresses it with the model's kinematics
     first: :mod:`pipeline.joint_reaction_frames`). ``need_moment=False``: only ``fy`` is needed
     (M_add comes from elsewhere) and a table without ``mx`` gives M_add = NaN. ``axial_axis``: the knee
-    frame's proximal axis η in the tibia frame (``kmodel.knee.axes[1]``): F_axial = −(fx, fy, fz)·η, for a
-    tibia body whose y is not the knee's axis (the same as −fy for OpenSim's models, whose η is y).
+    axial direction in the tibia frame (``kmodel.knee.axial``): F_axial = −(fx, fy, fz)·axis, for a tibia
+    body frame oriented otherwise than OpenSim's (for OpenSim's models the axis is y: −fy).
     ``table`` has ``time``, ``columns`` and ``column(name)``.
 
     Example
@@ -567,7 +567,7 @@ def knee_loads_from_trial(
     time (its frames inside the analysed window) when its force is used, else on ``time``
     (``dynamics.time``). ``leg_senses``: :func:`pipeline.knee_compression.leg_coordinate_senses`;
     ``leg_columns``: :func:`pipeline.knee_compression.leg_moment_columns` (None: by their names);
-    ``axial_axis``: the knee's proximal axis η in the tibia frame, for a JointReaction file's force.
+    ``axial_axis``: the knee's axial direction in the tibia frame, for a JointReaction file's force.
 
     Example
     -------

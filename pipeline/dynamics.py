@@ -95,7 +95,8 @@ class DynamicsResult:
     subject_mass: float = quantity("kg", "subject mass")
     settings: dict = field(default_factory=dict)
     f_knee_axial: np.ndarray | None = quantity(
-        "N", "intersegmental axial force, −f_knee·η along the knee frame's proximal axis (+ compresses)", frame="knee",
+        "N", "intersegmental axial force, −f_knee along the knee's axial direction (+ compresses): the tibia's y in "
+        "OpenSim's models (pipeline.model.knee.axial_axis_in_tibia)", frame="knee",
         default=None)
 
 
@@ -106,8 +107,8 @@ class DynamicsResult:
 
 
 def knee_axial_force(dynamics) -> np.ndarray:
-    """−f_knee·η (N, + compresses) of a dynamics result: its ``f_knee_axial``, or along the tibia's y
-    for a result without it (written before it was stored; the knee frame's η in OpenSim's models)."""
+    """The intersegmental axial force (N, + compresses) of a dynamics result: its ``f_knee_axial``, or −f_knee
+    along the tibia's y for a result without it (written before it was stored; the axial direction of OpenSim's models)."""
     axial = getattr(dynamics, "f_knee_axial", None)
     return np.asarray(axial, dtype=float) if axial is not None else -np.asarray(dynamics.f_knee_tibia)[:, 1]
 
@@ -961,7 +962,7 @@ def inverse_dynamics(trial, kmodel, cfg: DynamicsConfig = DynamicsConfig()) -> D
     f_kt, n_kt, f_kg, n_kg = _body_wrench(kmodel, f_joint[knee_joint], oMi[knee_joint], knee_body)
     f_ht, n_ht, f_hg, n_hg = _body_wrench(kmodel, f_joint[hip_joint], oMi[hip_joint], hip_body)
     kam, kfm = knee_moments(knee, n_kt, f_kt, lateral)
-    eta = np.array([0.0, 1.0, 0.0]) if knee is None else np.asarray(knee.axes, dtype=float)[1]  # proximal, tibia frame
+    axial = np.array([0.0, 1.0, 0.0]) if knee is None else np.asarray(getattr(knee, "axial", (0.0, 1.0, 0.0)), dtype=float)
     mass = float(trial.subject_mass)
     settings = {
         "filter": kin.settings,
@@ -981,7 +982,7 @@ def inverse_dynamics(trial, kmodel, cfg: DynamicsConfig = DynamicsConfig()) -> D
         generalized_forces=gen,
         force_names=_generalized_force_names(kmodel),
         f_knee_tibia=f_kt,
-        f_knee_axial=-(f_kt @ eta),
+        f_knee_axial=-(f_kt @ axial),  # along the knee's axial direction, tibia frame
         n_knee_tibia=n_kt,
         f_knee_ground=f_kg,
         n_knee_ground=n_kg,

@@ -342,7 +342,7 @@ def _contact(spec: TrialSpec, config: RunConfig, kmodel, trial, dynamics):
         tibia_body=kmodel.knee.tibia_body,
         leg_senses=senses,
         leg_columns=columns,
-        axial_axis=np.asarray(kmodel.knee.axes, dtype=float)[1],
+        axial_axis=np.asarray(kmodel.knee.axial, dtype=float),
     )
     arms = arms_for_run(kmodel, dynamics, loads, config.contact)
     return contact_stage(loads.time, loads.F_axial, loads.M_add, config.contact, M_muscle=loads.M_muscle,
@@ -507,7 +507,8 @@ def _check_subject_and_loads(spec: TrialSpec, trial, kmodel) -> None:
     if model_mass > 0 and abs(spec.mass - model_mass) > MASS_MISMATCH * model_mass:
         log.warning("%s: the subject's mass %.1f kg differs from the model's %.1f kg by %.0f %%: the BW figures use %.1f kg "
                     "(--mass)", spec.kinematics, spec.mass, model_mass, 100 * abs(spec.mass - model_mass) / model_mass, spec.mass)
-    vertical = [np.asarray(load.force, dtype=float)[:, 1] for load in trial.external_loads
+    up = model_up(kmodel)
+    vertical = [np.asarray(load.force, dtype=float) @ up for load in trial.external_loads
                 if load.force_expressed_in == "ground" and len(load.force)]
     weight = spec.mass * STANDARD_GRAVITY
     if vertical and all(len(v) == len(vertical[0]) for v in vertical):
@@ -516,20 +517,29 @@ def _check_subject_and_loads(spec: TrialSpec, trial, kmodel) -> None:
             log.warning("%s: the vertical ground reaction peaks at %.2f body weights of %.1f kg (walking: 1.0-1.3, running "
                         "2-3): is that the subject's mass (--mass, or the model's when none is given)?",
                         spec.external_loads, peak, spec.mass)
+    _check_vertical_axis(spec, trial, weight, up)
     if vertical:
-        up, down = max(float(np.max(v)) for v in vertical), -min(float(np.min(v)) for v in vertical)
-        if down > 0.5 * weight and down > 2.0 * max(up, 0.0):
-            raise UnloaderError(f"the vertical ground reaction is mostly downward (down to {-down:.0f} N, up to {up if up > 0 else 0.0:.0f} N): "
-                                "OpenSim wants the force of the ground on the foot, +Y up; the force plates' sign is flipped "
-                                "(the force on the plate)", file=spec.external_loads)
-    _check_vertical_axis(spec, trial, weight)
+        rising, down = max(float(np.max(v)) for v in vertical), -min(float(np.min(v)) for v in vertical)
+        if down > 0.5 * weight and down > 2.0 * max(rising, 0.0):
+            raise UnloaderError(f"the vertical ground reaction is mostly downward (down to {-down:.0f} N, up to "
+                                f"{rising if rising > 0 else 0.0:.0f} N): OpenSim wants the force of the ground on the foot, "
+                                "up against gravity; the force plates' sign is flipped (the force on the plate)",
+                                file=spec.external_loads)
 
 
-def _check_vertical_axis(spec: TrialSpec, trial, weight: float) -> None:
-    """Refuse ground reactions that lie mostly along ground X or Z: OpenSim's ground is Y-up (a
-    Z-up lab's GRF not rotated gives knee loads of 10+ BW). Judged on the samples where the summed
-    ground-expressed reaction exceeds half the body weight (stance): there a floor's reaction is
-    mostly vertical in any gait."""
+def model_up(kmodel) -> np.ndarray:
+    """Up in ground (unit): against the model's gravity (OpenSim's models: +Y)."""
+    gravity = np.asarray(getattr(getattr(getattr(kmodel, "model", None), "gravity", None), "linear", (0.0, -9.80665, 0.0)),
+                         dtype=float)
+    norm = float(np.linalg.norm(gravity))
+    return -gravity / norm if norm > 0 else np.array([0.0, 1.0, 0.0])
+
+
+def _check_vertical_axis(spec: TrialSpec, trial, weight: float, up: np.ndarray) -> None:
+    """Refuse ground reactions that lie mostly level, across the model's gravity (``up``; OpenSim's
+    models: Y): a Z-up lab's GRF not rotated to a Y-up model gives knee loads of 10+ BW. Judged on the
+    samples where the summed ground-expressed reaction exceeds half the body weight (stance): there a
+    floor's reaction is mostly vertical in any gait."""
     forces = [np.asarray(load.force, dtype=float) for load in trial.external_loads
               if load.force_expressed_in == "ground" and len(load.force)]
     if not forces or any(f.shape != forces[0].shape for f in forces):
@@ -538,12 +548,18 @@ def _check_vertical_axis(spec: TrialSpec, trial, weight: float) -> None:
     loaded = np.linalg.norm(total, axis=1) > 0.5 * weight
     if loaded.sum() < 3:
         return
+    along_up = float(np.mean(np.abs(total[loaded] @ up)))
     mean = np.mean(np.abs(total[loaded]), axis=0)
     axis = int(np.argmax(mean))
-    if axis != 1 and mean[1] < 0.5 * mean[axis]:
+    if along_up < 0.5 * float(mean[axis]):
         raise UnloaderError(f"the ground reaction lies mostly along ground {'XYZ'[axis]} (mean {mean[axis]:.0f} N in stance "
-                            f"against {mean[1]:.0f} N along Y): OpenSim's ground is Y-up; rotate the lab's GRF (and its "
-                            "points and torques) to it", file=spec.external_loads)
+                            f"against {along_up:.0f} N against gravity, ground {_axis_words(up)}): rotate the lab's GRF "
+                            "(and its points and torques) to the model's ground", file=spec.external_loads)
+
+
+def _axis_words(up: np.ndarray) -> str:
+    k = int(np.argmax(np.abs(up)))
+    return f"{'+' if up[k] > 0 else '-'}{'XYZ'[k]} up" if abs(up[k]) > 0.999 else "up " + np.array2string(up, precision=2)
 
 
 def _unloading_text(bw: float) -> str:
@@ -591,7 +607,7 @@ def _check_knee_coordinates(spec: TrialSpec, kmodel, trial) -> None:
 
 
 FOOT_REACH_M = 0.35  # median horizontal COP-to-body distance, m, beyond which a force is not that foot's
-FOOT_REACH_ERROR_M = 2.0  # m: beyond this no foot of the kinematics is near the force: not one frame, or not metres
+NO_FOOT_NEAR_M = 1.0  # m: no loaded body of the trial this near the force: not one frame, or not metres
 FOOT_CHECK_FRAMES = 200  # frames of the analysed window the check looks at, at most
 
 
@@ -620,44 +636,99 @@ def centre_of_pressure(force: np.ndarray, point: np.ndarray, torque: np.ndarray)
                             (point[:, 1] * force[:, 2] - moment[:, 0]) / fy])
 
 
+def _loads_in_ground(load, t: np.ndarray, poses: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(force, point, torque) of an external load at the times ``t``, in ground: a force or point the
+    file expresses in a body taken to ground with that body's poses ``poses[body] = (R (N, 3, 3), o (N, 3))``."""
+    at = lambda x: np.column_stack([np.interp(t, load.time, np.asarray(x, dtype=float)[:, j]) for j in range(3)])  # noqa: E731
+    force, point, torque = at(load.force), at(load.point), at(load.torque)
+    if load.force_expressed_in != "ground":
+        R, _ = poses[load.force_expressed_in]
+        force, torque = np.einsum("nij,nj->ni", R, force), np.einsum("nij,nj->ni", R, torque)
+    if load.point_expressed_in != "ground":
+        R, origin = poses[load.point_expressed_in]
+        point = np.einsum("nij,nj->ni", R, point) + origin
+    return force, point, torque
+
+
 def _check_loads_on_their_feet(spec: TrialSpec, kmodel, trial, dynamics) -> None:
     """Warn when an ExternalForce's centre of pressure lies far from the body it is applied to while
     it carries load (median horizontal distance over the frames above 50 N > :data:`FOOT_REACH_M`):
     a force plate assigned to the other foot (a copy-paste slip in the ExternalLoads file) runs, but
-    loads the wrong leg. Beyond :data:`FOOT_REACH_ERROR_M` no foot is near it: the point columns are
-    not in metres (a CoP in millimetres) or the GRF is in another frame than the kinematics, and the
-    trial is refused. Ground-expressed points only."""
-    loads = [load for load in trial.external_loads if load.point_expressed_in == "ground" and load.body in kmodel.body_names]
+    loads the wrong leg. When no loaded body of the trial is within :data:`NO_FOOT_NEAR_M` of it, the
+    point columns are not in metres (a CoP in millimetres), the GRF is in another frame than the
+    kinematics, or a point the file expresses in a body is not in that body's frame: the trial is
+    refused. Loads expressed in a body are taken to ground first. For models whose ground is Y-up."""
+    if abs(model_up(kmodel)[1]) < 0.999:
+        return  # the centre of pressure below is on a level X-Z floor
+    loads = [load for load in trial.external_loads if load.body in kmodel.body_names
+             and {load.force_expressed_in, load.point_expressed_in} <= {"ground", *kmodel.body_names}]
     if not loads:
         return
     t = np.asarray(dynamics.time, dtype=float)
     every = max(1, t.size // FOOT_CHECK_FRAMES)  # a median needs no more: the body poses of a long trial stay cheap
     t, q = t[::every], np.asarray(dynamics.q)[::every]
-    names = list(dict.fromkeys(load.body for load in loads))
-    origins = body_origins_of(kmodel, q, names)
+    names = list(dict.fromkeys([load.body for load in loads] + [b for load in loads for b in
+                                (load.force_expressed_in, load.point_expressed_in) if b != "ground"]))
+    origins, rotations = body_poses_of(kmodel, q, names)
+    poses = {name: (rotations[:, k], origins[:, k]) for k, name in enumerate(names)}
+    feet = list(dict.fromkeys(load.body for load in loads))
     for load in loads:
-        force = np.asarray(load.force, dtype=float)
-        loaded = np.interp(t, load.time, np.linalg.norm(force, axis=1)) > 50.0
-        if loaded.sum() < 3:
-            continue
-        at = lambda x: np.column_stack([np.interp(t[loaded], load.time, x[:, j]) for j in range(3)])  # noqa: E731
-        f_at = at(force)
-        vertical = np.abs(f_at[:, 1]) > 0.5 * np.linalg.norm(f_at, axis=1)  # a floor's reaction: mostly vertical
+        _check_body_point(spec, load, t)
+        force, point, torque = _loads_in_ground(load, t, poses)
+        loaded = np.linalg.norm(force, axis=1) > 50.0
+        vertical = loaded & (np.abs(force[:, 1]) > 0.5 * np.linalg.norm(force, axis=1))  # a floor's reaction
         if vertical.sum() < 3:
             continue
-        point = at(np.asarray(load.point, dtype=float))
-        cop = centre_of_pressure(f_at, point, at(np.asarray(load.torque, dtype=float)))[vertical]
-        body = origins[loaded][:, names.index(load.body)][:, [0, 2]][vertical]  # ground X-Z: the floor's plane (Y up)
-        reach = float(np.median(np.linalg.norm(cop - body, axis=1)))
-        if reach > FOOT_REACH_ERROR_M:
+        cop = centre_of_pressure(force[vertical], point[vertical], torque[vertical])
+        reach = {body: float(np.median(np.linalg.norm(cop - poses[body][1][vertical][:, [0, 2]], axis=1))) for body in feet}
+        nearest = min(reach.values())
+        if nearest > NO_FOOT_NEAR_M:
             size = float(np.median(np.abs(point[vertical][:, [0, 2]])))
-            why = ("its point columns look like millimetres: OpenSim reads metres" if size > 10.0 * FOOT_REACH_ERROR_M
-                   else "the GRF and the kinematics are not in one frame, or the point columns are not in metres")
-            raise UnloaderError(f"ExternalForce {load.name!r} acts {reach:.3g} m (median, while loaded) from {load.body}, "
-                                f"the body it is applied to: {why}", file=spec.external_loads)
-        if reach > FOOT_REACH_M:
+            why = ("its point columns look like millimetres: OpenSim reads metres" if size > 20.0
+                   else "the GRF and the kinematics are not in one frame, or a point is not in the frame the file says")
+            raise UnloaderError(f"ExternalForce {load.name!r} acts {reach[load.body]:.3g} m (median, while loaded) from "
+                                f"{load.body}, the body it is applied to, and no loaded body is within {NO_FOOT_NEAR_M:g} m "
+                                f"of it: {why}", file=spec.external_loads)
+        if reach[load.body] > FOOT_REACH_M:
             log.warning("%s: ExternalForce %r acts %.2f m (median, while loaded) from %s, the body it is applied to: is it "
-                        "the other foot's force plate?", spec.external_loads, load.name, reach, load.body)
+                        "the other foot's force plate?", spec.external_loads, load.name, reach[load.body], load.body)
+
+
+def _check_body_point(spec: TrialSpec, load, t: np.ndarray) -> None:
+    """Refuse a point the ExternalLoads file expresses in a body that lies farther from that body's
+    origin than :data:`FOOT_REACH_M` while loaded (median): no foot is that long; such columns are
+    typically the ground's centre of pressure with ``point_expressed_in_body`` mistyped."""
+    if load.point_expressed_in == "ground":
+        return
+    force = np.linalg.norm(np.asarray(load.force, dtype=float), axis=1)
+    loaded = np.interp(t, load.time, force) > 50.0
+    if loaded.sum() < 3:
+        return
+    point = np.column_stack([np.interp(t[loaded], load.time, np.asarray(load.point, dtype=float)[:, j]) for j in range(3)])
+    distance = float(np.median(np.linalg.norm(point, axis=1)))
+    if distance > FOOT_REACH_M:
+        raise UnloaderError(f"ExternalForce {load.name!r}: its point, which the file expresses in {load.point_expressed_in} "
+                            f"(point_expressed_in_body), lies {distance:.2f} m from that body's origin (median, while "
+                            f"loaded): no foot is that long; if the columns are ground coordinates, write "
+                            f"point_expressed_in_body = ground", file=spec.external_loads)
+
+
+def body_poses_of(kmodel, coords, bodies: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """(origins (N, B, 3) m, rotations (N, B, 3, 3)) in ground of the OpenSim ``bodies`` for each frame of ``coords``."""
+    import pinocchio as pin
+
+    from pipeline.control.plant import scratch_data
+
+    q, _, _ = kmodel.configuration(coords)
+    frames = [kmodel.body_frame(name) for name in bodies]
+    model, data = kmodel.model, scratch_data(kmodel)
+    origins, rotations = np.empty((q.shape[0], len(frames), 3)), np.empty((q.shape[0], len(frames), 3, 3))
+    for k in range(q.shape[0]):
+        pin.forwardKinematics(model, data, q[k])
+        for b, frame in enumerate(frames):
+            placement = pin.updateFramePlacement(model, data, frame)
+            origins[k, b], rotations[k, b] = placement.translation, placement.rotation
+    return origins, rotations
 
 
 def body_origins_of(kmodel, coords, bodies: list[str]) -> np.ndarray:
@@ -666,19 +737,7 @@ def body_origins_of(kmodel, coords, bodies: list[str]) -> np.ndarray:
     The numbers of :func:`pipeline.model.kinematics.body_origins` for those bodies alone (the same
     Pinocchio operations: forward kinematics, then each body frame's oMi[parent] · placement),
     on the thread's scratch data instead of a new one, without every other body's pose."""
-    import pinocchio as pin
-
-    from pipeline.control.plant import scratch_data
-
-    q, _, _ = kmodel.configuration(coords)
-    frames = [kmodel.body_frame(name) for name in bodies]
-    model, data = kmodel.model, scratch_data(kmodel)
-    out = np.empty((q.shape[0], len(frames), 3))
-    for k in range(q.shape[0]):
-        pin.forwardKinematics(model, data, q[k])
-        for b, frame in enumerate(frames):
-            out[k, b] = pin.updateFramePlacement(model, data, frame).translation
-    return out
+    return body_poses_of(kmodel, coords, bodies)[0]
 
 
 ID_DISAGREEMENT = 0.10  # RMS difference / peak of the braced knee's flexion moment that earns a warning

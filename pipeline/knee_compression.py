@@ -445,18 +445,19 @@ def _leg_coordinates(kmodel, side: str) -> tuple[dict[str, str | None], dict[str
     hip = by_child.get(knee.femur_body)
     while hip is not None and not tree._moves(hip):  # welded thigh segments
         hip = by_child.get(hip["parent"])
-    values = tree.default_values(sidecar)
+    values = tree.zero_values(sidecar)  # the reference pose (standing), not the model's defaults
     poses = tree.body_poses(joints, values)
-    pelvis = poses.get(hip["parent"] if hip else "", (np.eye(3), np.zeros(3)))[0]
-    lateral, anterior = np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])
+    up, lateral = tree.standing_directions(sidecar, poses)
+    anterior = np.cross(up, lateral)
+    ground = np.eye(3)  # the axes judged in ground, standing: whatever the pelvis frame's orientation
     if hip is None:
         hip_axes, at_hip = [], f"no moving joint above the {leg} thigh {knee.femur_body!r} (knee {knee.joint_name!r}'s parent body)"
     else:
-        hip_axes, at_hip = _rotation_axes_in(pelvis, hip, poses, values), f"the {leg} hip joint {hip['name']!r} has no coordinate rotating"
+        hip_axes, at_hip = _rotation_axes_in(ground, hip, poses, values), f"the {leg} hip joint {hip['name']!r} has no coordinate rotating"
     flexion = _closest(hip_axes, lateral)
     adduction = _closest([(c, a) for c, a in hip_axes if c != flexion], anterior)
     ankle_joint = _ankle_joint(joints, knee.tibia_body, poses, sidecar)
-    ankle = _closest(_rotation_axes_in(pelvis, ankle_joint, poses, values), lateral) if ankle_joint else None
+    ankle = _closest(_rotation_axes_in(ground, ankle_joint, poses, values), lateral) if ankle_joint else None
     at_ankle = (f"the {leg} ankle joint {ankle_joint['name']!r} (below the shank {knee.tibia_body!r}) has no coordinate rotating"
                 if ankle_joint else f"no moving joint below the {leg} shank {knee.tibia_body!r} (knee {knee.joint_name!r}'s child body)")
     found = {"hip_flex": flexion, "hip_add": adduction, "ankle_dorsi": ankle}
@@ -526,7 +527,8 @@ def leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], del
     Most OpenSim models give the left leg's coordinates the right leg's anatomical sense (+ hip
     flexion, + adduction, + dorsiflexion), but not all: JAM's lenhart2015 and DM turn
     ``hip_add_l`` about +X, so + abducts the left hip. The sense is read off the model itself,
-    by forward kinematics from the default pose (OpenSim ground: X anterior, Y up, Z right):
+    by forward kinematics from the reference pose (every coordinate 0; up against gravity, right and
+    anterior of :func:`pipeline.model.knee.standing_directions`; OpenSim: Y up, Z right, X anterior):
     +δ of the hip flexion coordinate moves the knee anteriorly, of the hip adduction
     coordinate medially (−Z right, +Z left), of the ankle coordinate tilts the foot's anterior
     axis up. ``columns``: {"hip_flex", "hip_add", "ankle_dorsi"} → ID column (None: no such
@@ -559,8 +561,14 @@ def _leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], de
     knee = kmodel.knees.get(side) if getattr(kmodel, "knees", None) else None
     tibia = getattr(knee, "tibia_body", None) or f"tibia_{side}"
     bodies = kmodel.body_names
-    medial = np.array([0.0, 0.0, -1.0 if side == "r" else 1.0])
-    base = np.asarray(kmodel.defaults, dtype=float)[None, :]
+    from pipeline.model import knee as tree
+
+    sidecar = getattr(kmodel, "sidecar", None) or {}
+    up, right = tree.standing_directions(sidecar) if sidecar.get("joints") else (np.array([0.0, 1.0, 0.0]),
+                                                                                  np.array([0.0, 0.0, 1.0]))
+    anterior = np.cross(up, right)
+    medial = -right if side == "r" else right
+    base = np.zeros((1, len(names)))  # the reference pose (standing), whatever the model's defaults
     origins0, rotations0, _ = body_poses(kmodel, base)
     senses = {}
     for key, column in columns.items():
@@ -573,10 +581,15 @@ def _leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], de
         origins, rotations, _ = body_poses(kmodel, moved)
         if key == "ankle_dorsi":
             turned = [b for b in range(len(bodies)) if not np.allclose(rotations[0, b], rotations0[0, b], atol=1e-12)]
-            change = rotations[0, turned[0], 1, 0] - rotations0[0, turned[0], 1, 0] if turned else 0.0  # anterior axis' Y
+            if turned:  # the foot's axis nearest anterior tilts up (dorsiflexion) or down
+                R0, R1 = rotations0[0, turned[0]], rotations[0, turned[0]]
+                k = int(np.argmax(np.abs(R0.T @ anterior)))
+                change = float((R1[:, k] - R0[:, k]) @ up) * np.sign(R0[:, k] @ anterior)
+            else:
+                change = 0.0
         elif tibia in bodies:
             shift = origins[0, bodies.index(tibia)] - origins0[0, bodies.index(tibia)]
-            change = shift[0] if key == "hip_flex" else float(shift @ medial)
+            change = float(shift @ anterior) if key == "hip_flex" else float(shift @ medial)
         else:
             change = 0.0
         senses[key] = -1.0 if change < 0 else 1.0

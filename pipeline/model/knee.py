@@ -144,6 +144,42 @@ def default_values(sidecar: dict) -> dict[str, float]:
     return {c["name"]: float(c["default"]) for c in sidecar["coordinates"]}
 
 
+def zero_values(sidecar: dict) -> dict[str, float]:
+    """Every coordinate at 0: OpenSim's reference pose (standing, facing ground +x), whatever the
+    model's default values (a scaled model's default may be a seated or flexed pose)."""
+    return {c["name"]: 0.0 for c in sidecar["coordinates"]}
+
+
+def standing_directions(sidecar: dict, poses: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(up, right) unit vectors in ground for the subject standing at the reference pose
+    (:func:`zero_values`): up against the model's gravity; right ground z (OpenSim's convention: the
+    subject faces +x at the reference pose, however its body frames are oriented) when it is level,
+    else (a model built with z up) the z axis of the largest body tree's root (its pelvis) made level."""
+    gravity = np.asarray(sidecar.get("gravity", [0, -9.80665, 0]), float)
+    up = -gravity / np.linalg.norm(gravity) if np.linalg.norm(gravity) > 0 else np.array([0.0, 1.0, 0.0])
+    right = np.array([0.0, 0.0, 1.0])
+    if abs(right @ up) > 0.5:
+        poses = body_poses(sidecar["joints"], zero_values(sidecar)) if poses is None else poses
+        roots = [j for j in sidecar["joints"] if j["parent"] == GROUND]
+        sizes = {j["child"]: _subtree_size(j["child"], sidecar["joints"]) for j in roots}
+        if sizes:
+            right = poses[max(sizes, key=sizes.get)][0][:, 2]
+    right = right - (right @ up) * up
+    norm = np.linalg.norm(right)
+    return up, (right / norm if norm > 1e-9 else np.array([0.0, 0.0, 1.0]))
+
+
+def _subtree_size(body: str, joints: list[dict]) -> int:
+    children = defaultdict(list)
+    for joint in joints:
+        children[joint["parent"]].append(joint["child"])
+    count, stack = 0, [body]
+    while stack:
+        count += 1
+        stack += children[stack.pop()]
+    return count
+
+
 # -- finding the knees -------------------------------------------------------------------
 def _legs(sidecar: dict) -> dict[str, list[dict]]:
     """side → the joints from the hip to the foot (lowest body), by the model's structure.
@@ -159,15 +195,17 @@ def _legs(sidecar: dict) -> dict[str, list[dict]]:
     up = -gravity / np.linalg.norm(gravity) if np.linalg.norm(gravity) > 0 else np.array([0.0, 1.0, 0.0])
     poses = body_poses(joints, default_values(sidecar))
     height = {b: float(p @ up) for b, (_, p) in poses.items() if b != GROUND}
+    standing = body_poses(joints, zero_values(sidecar))
+    _, right = standing_directions(sidecar, standing)
     legs: dict[str, list[dict]] = {}
     for root in children[GROUND]:
-        found = _legs_below(root, children, height)
+        found = _legs_below(root, children, height, lambda hip: _side_of_hip(hip, standing, right))
         if len(found) > len(legs):
             legs = found
     return legs
 
 
-def _legs_below(root: dict, children: dict, height: dict) -> dict[str, list[dict]]:
+def _legs_below(root: dict, children: dict, height: dict, side_of=None) -> dict[str, list[dict]]:
     """side → hip-to-foot joints of the subtree of ``root`` (a joint from ground), its child the pelvis."""
     pelvis_segment, stack = set(), [root["child"]]
     while stack:  # the pelvis and every body welded to it
@@ -192,7 +230,7 @@ def _legs_below(root: dict, children: dict, height: dict) -> dict[str, list[dict
         foot = path[-1]["child"]
         if height[foot] > pelvis_height - 0.5 * (pelvis_height - lowest):
             continue  # trunk, head, arms
-        side = _side_of_hip(hip)
+        side = side_of(hip) if side_of is not None else _side_of_hip(hip)
         if side in legs:
             raise UnloaderError(f"two legs on the {_SIDE_WORD[side]} side (hips {legs[side][0]['name']!r} and "
                                 f"{hip['name']!r}): name the knee in [model] knee_joint_{side}")
@@ -200,8 +238,13 @@ def _legs_below(root: dict, children: dict, height: dict) -> dict[str, list[dict
     return legs
 
 
-def _side_of_hip(hip: dict) -> str:
-    z = float(np.asarray(hip["parent_frame"]["translation"], float)[2])
+def _side_of_hip(hip: dict, standing: dict | None = None, right: np.ndarray | None = None) -> str:
+    """'r' or 'l': the hip's place to the right or left of its pelvis at the reference pose (``standing``
+    poses, ``right`` of :func:`standing_directions`), else along the pelvis frame's z, else its name."""
+    if standing is not None and right is not None and hip["child"] in standing and hip["parent"] in standing:
+        z = float((standing[hip["child"]][1] - standing[hip["parent"]][1]) @ right)
+    else:
+        z = float(np.asarray(hip["parent_frame"]["translation"], float)[2])
     if abs(z) > 1e-3:
         return "r" if z > 0 else "l"
     for name in (hip["name"], hip["child"]):
@@ -284,9 +327,9 @@ def anatomical_axes(R_joint_in_tibia: np.ndarray, R_tibia: np.ndarray | None = N
 
     ξ = the joint axis closest to the subject's right, η = the remaining one closest to up
     (proximal), each signed to point that way; ζ = η × ξ (anterior). The directions are judged
-    in ground with the tibia's orientation ``R_tibia`` at the model's default pose (standing):
-    ``up`` against gravity, ``right`` the pelvis's z (OpenSim's convention), so a tibia body
-    frame oriented otherwise (a converted model) gives the same knee axes. Without ``R_tibia``
+    in ground with the tibia's orientation ``R_tibia`` at the reference pose (standing, every
+    coordinate 0): ``up`` and ``right`` of :func:`standing_directions`, so a tibia body frame oriented
+    otherwise (a converted model) gives the same knee axes. Without ``R_tibia``
     the tibia's own axes stand for them (y up, z right), as in OpenSim's models.
 
     Example
@@ -310,16 +353,18 @@ def anatomical_axes(R_joint_in_tibia: np.ndarray, R_tibia: np.ndarray | None = N
     return np.vstack([zeta, eta, xi])
 
 
-def _standing_directions(sidecar: dict, poses: dict) -> tuple[np.ndarray, np.ndarray]:
-    """(up, right) unit vectors in ground at the default pose: against gravity, and the pelvis's z
-    (the root body's) made perpendicular to up; ground z where the model has no root body."""
-    gravity = np.asarray(sidecar.get("gravity", [0, -9.80665, 0]), float)
-    up = -gravity / np.linalg.norm(gravity) if np.linalg.norm(gravity) > 0 else np.array([0.0, 1.0, 0.0])
-    root = next((j for j in sidecar["joints"] if j["parent"] == GROUND), None)
-    right = poses[root["child"]][0][:, 2] if root is not None and root["child"] in poses else np.array([0.0, 0.0, 1.0])
-    right = right - (right @ up) * up
-    norm = np.linalg.norm(right)
-    return up, (right / norm if norm > 1e-9 else np.array([0.0, 0.0, 1.0]))
+AXIAL_WITHIN_DEG = 30.0  # a tibia frame whose y is this close to up standing is OpenSim's: its y is the axial axis
+
+
+def axial_axis_in_tibia(R_tibia: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """The knee's axial (proximal) direction in the tibia frame: the tibia's y, as OpenSim's models and
+    their JointReaction ``fy`` take it, when that is within :data:`AXIAL_WITHIN_DEG` of up standing
+    (``R_tibia`` the tibia's orientation at the reference pose); else up itself in the tibia frame
+    (a tibia body frame oriented otherwise)."""
+    up_in_tibia = np.asarray(R_tibia, float).T @ up
+    if up_in_tibia[1] >= np.cos(np.radians(AXIAL_WITHIN_DEG)):
+        return np.array([0.0, 1.0, 0.0])
+    return up_in_tibia / np.linalg.norm(up_in_tibia)
 
 
 def _rotation_axes_in_tibia(joint: dict, R_M: np.ndarray, values: dict) -> list[tuple[dict, np.ndarray]]:
@@ -341,8 +386,10 @@ def _rotation_axes_in_tibia(joint: dict, R_M: np.ndarray, values: dict) -> list[
 def knee_spec(sidecar: dict, joint: dict, side: str, *, femur: str, tibia: str) -> dict:
     """The knee section of one knee joint (tibia frame, SI units): see the module docstring."""
     R_M, point = _in_tibia(sidecar, joint, tibia)
-    poses = body_poses(sidecar["joints"], default_values(sidecar))
-    axes = anatomical_axes(R_M, poses[tibia][0], *_standing_directions(sidecar, poses))
+    standing = body_poses(sidecar["joints"], zero_values(sidecar))
+    up, right = standing_directions(sidecar, standing)
+    axes = anatomical_axes(R_M, standing[tibia][0], up, right)
+    axial = axial_axis_in_tibia(standing[tibia][0], up)
     zero_flexion = {c: 0.0 for c in joint["coordinates"]}
     rotations = _rotation_axes_in_tibia(joint, R_M, zero_flexion)
     if not rotations:
@@ -364,7 +411,8 @@ def knee_spec(sidecar: dict, joint: dict, side: str, *, femur: str, tibia: str) 
     return {
         "side": side, "joint_name": joint["name"], "femur_body": femur, "tibia_body": tibia,
         "flexion_coordinate": flexion, "frontal_dof": frontal,
-        "reference_point_in_tibia": point.tolist(), "axes_in_tibia": axes.tolist(), "lateral_sign": sign,
+        "reference_point_in_tibia": point.tolist(), "axes_in_tibia": axes.tolist(), "axial_in_tibia": axial.tolist(),
+        "lateral_sign": sign,
         "contact_points_in_tibia": {"medial": (point - half).tolist(), "lateral": (point + half).tolist()},
         "source": f"joint {joint['name']!r}: reference point and axes of its frame in {tibia}",
     }

@@ -108,6 +108,7 @@ class KneeFrame:
     lateral_sign: float = 1.0
     joint_name: str = ""
     side: str = "r"
+    axial: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))  # the axial force's direction
 
     @property
     def intercondylar_distance(self) -> float:
@@ -424,7 +425,7 @@ def _knee_frame(spec: dict | None) -> KneeFrame | None:
         axes=np.asarray(spec["axes_in_tibia"], float),
         medial_point=np.asarray(points["medial"], float), lateral_point=np.asarray(points["lateral"], float),
         lateral_sign=float(spec.get("lateral_sign", 1.0)), joint_name=spec.get("joint_name", ""),
-        side=spec.get("side", "r"),
+        side=spec.get("side", "r"), axial=np.asarray(spec.get("axial_in_tibia", [0.0, 1.0, 0.0]), float),
     )
 
 

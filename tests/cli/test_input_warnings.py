@@ -64,7 +64,7 @@ def test_a_ground_reaction_along_z_is_refused(tmp_path, capsys):
 
     assert _run(tmp_path, loads=_grf_variant(tmp_path, "zup", z_up)) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "lies mostly along ground Z" in err[0] and "Y-up" in err[0], err
+    assert len(err) == 1 and "lies mostly along ground Z" in err[0] and "ground +Y up" in err[0], err
 
 
 def test_a_torque_that_leaves_more_medial_load_is_not_printed_as_negative_unloading():
@@ -176,3 +176,15 @@ def test_a_wrench_about_the_plates_origin_is_read_as_the_same_loads(tmp_path, ca
             h5py.File(tmp_path / "b" / "out" / "me" / "subject01_walk1.h5", "r") as b:
         for key in ("peak_mcf_bw", "peak_lcf_bw", "required_torque_nm"):
             assert a["summary"].attrs[key] == pytest.approx(b["summary"].attrs[key], rel=1e-6), key
+
+
+def test_a_centre_of_pressure_near_no_foot_is_refused(tmp_path, capsys):
+    """Both plates' CoP 1.5 m off the kinematics (a treadmill's origin not aligned): far from either foot,
+    so no plate assignment explains it (red team 9: 45 BW, exit 0 with "other foot's plate?" warnings)."""
+    def shifted(columns, data):
+        for prefix in ("", "1_"):
+            data[:, columns.index(f"{prefix}ground_force_px")] += 1.5
+
+    assert _run(tmp_path, loads=_grf_variant(tmp_path, "offset", shifted)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no loaded body is within 1 m" in err[0] and "not in one frame" in err[0], err

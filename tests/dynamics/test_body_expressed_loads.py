@@ -55,11 +55,39 @@ def test_loads_expressed_in_a_body_are_taken_to_ground_as_opensim_does(in_foot, 
     assert worst_error_percent(ours, reference) < 1e-4
 
 
-def test_a_trial_with_its_loads_in_the_foot_frame_runs(in_foot, tmp_path):
-    """Gait events from a foot-frame force use its magnitude (a floor's reaction is mostly vertical)."""
+def _foot_point_variant(folder, tmp_path):
+    """The left plate's point replaced by a fixed place under the foot, (0.1, -0.02, 0) m in calcn_l, as an
+    instrumented shoe gives it; the xml of ``folder`` (point, maybe force, in calcn_l)."""
+    import dataclasses
+
+    from pipeline.opensim.storage import write_storage
+
+    grf = read_storage(folder / "subject01_walk1_grf.mot")
+    data = grf.data.copy()
+    for axis, value in zip("xyz", (0.1, -0.02, 0.0)):
+        data[:, grf.columns.index(f"1_ground_force_p{axis}")] = value
+    out = tmp_path / "shoe"
+    out.mkdir()
+    write_storage(out / "subject01_walk1_grf.mot", dataclasses.replace(grf, data=data))
+    shutil.copy(folder / "walk_grf.xml", out / "walk_grf.xml")
+    return out / "walk_grf.xml"
+
+
+def _run(in_foot, loads, out):
     from pipeline.cli import main
 
-    code = main(["-q", "run", "--model", str(in_foot / "model.osim"), "--kinematics", str(in_foot / "walk_ik.mot"),
-                 "--loads", str(in_foot / "walk_grf.xml"), "--mass", "72.6", "--side", "l",
-                 "-o", str(tmp_path / "out"), "--no-html", "--no-plots"])
-    assert code == 0
+    return main(["-q", "run", "--model", str(in_foot / "model.osim"), "--kinematics", str(in_foot / "walk_ik.mot"),
+                 "--loads", str(loads), "--mass", "72.6", "--side", "l", "-o", str(out), "--no-html", "--no-plots"])
+
+
+def test_a_trial_with_its_loads_in_the_foot_frame_runs(in_foot, tmp_path):
+    """Gait events from a foot-frame force use its magnitude (a floor's reaction is mostly vertical)."""
+    assert _run(in_foot, _foot_point_variant(in_foot, tmp_path), tmp_path / "out") == 0
+
+
+def test_ground_coordinates_declared_in_the_foot_are_refused(in_foot, tmp_path, capsys):
+    """The ground's centre of pressure with ``point_expressed_in_body`` mistyped as the foot: 0.4–0.8 m from
+    the calcaneus, longer than any foot (red team 9: 15 BW and 633 N·m with exit 0)."""
+    assert _run(in_foot, in_foot / "walk_grf.xml", tmp_path / "out") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "expresses in calcn_l" in err[0] and "no foot is that long" in err[0], err
