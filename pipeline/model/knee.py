@@ -353,18 +353,15 @@ def anatomical_axes(R_joint_in_tibia: np.ndarray, R_tibia: np.ndarray | None = N
     return np.vstack([zeta, eta, xi])
 
 
-AXIAL_WITHIN_DEG = 30.0  # a tibia frame whose y is this close to up standing is OpenSim's: its y is the axial axis
-
-
 def axial_axis_in_tibia(R_tibia: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """The knee's axial (proximal) direction in the tibia frame: the tibia's y, as OpenSim's models and
-    their JointReaction ``fy`` take it, when that is within :data:`AXIAL_WITHIN_DEG` of up standing
-    (``R_tibia`` the tibia's orientation at the reference pose); else up itself in the tibia frame
-    (a tibia body frame oriented otherwise)."""
+    """The knee's axial (proximal) direction in the tibia frame: up standing (``R_tibia`` the tibia's
+    orientation at the reference pose), which is the tibia's y in OpenSim's models (then y itself, as their
+    JointReaction ``fy`` takes it) and stays the same physical direction in a tibia frame oriented otherwise."""
     up_in_tibia = np.asarray(R_tibia, float).T @ up
-    if up_in_tibia[1] >= np.cos(np.radians(AXIAL_WITHIN_DEG)):
+    up_in_tibia = up_in_tibia / np.linalg.norm(up_in_tibia)
+    if abs(up_in_tibia[0]) < 1e-9 and abs(up_in_tibia[2]) < 1e-9 and up_in_tibia[1] > 0:
         return np.array([0.0, 1.0, 0.0])
-    return up_in_tibia / np.linalg.norm(up_in_tibia)
+    return up_in_tibia
 
 
 def _rotation_axes_in_tibia(joint: dict, R_M: np.ndarray, values: dict) -> list[tuple[dict, np.ndarray]]:
