@@ -29,7 +29,8 @@ def param(default: Any, unit: str = "", doc: str = "", source: str = "") -> Any:
     return dataclasses.field(default=default, metadata=metadata)
 
 
-def quantity(unit: str, doc: str = "", frame: str = "", default: Any = dataclasses.MISSING) -> Any:
+def quantity(unit: str, doc: str = "", frame: str = "", default: Any = dataclasses.MISSING,
+             default_factory: Any = dataclasses.MISSING) -> Any:
     """A dataclass field for a stage output array, with its unit (and frame) as metadata.
 
     The results file copies ``unit`` and ``frame`` into the HDF5 dataset's attributes.
@@ -43,4 +44,5 @@ def quantity(unit: str, doc: str = "", frame: str = "", default: Any = dataclass
     >>> dataclasses.fields(Out)[0].metadata["frame"]
     'tibia_r'
     """
-    return dataclasses.field(default=default, metadata={"unit": unit, "doc": doc, "frame": frame})
+    return dataclasses.field(default=default, default_factory=default_factory,
+                             metadata={"unit": unit, "doc": doc, "frame": frame})

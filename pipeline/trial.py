@@ -96,8 +96,8 @@ class GaitEvents:
     cycle_end: float = float("nan")  # s, its end (next heel strike, or the estimate, see cycle_rule)
     cycle_rule: str = ""  # the cycle's source: pipeline.gait_events.CYCLE_SOURCES
     cycle_anchor: str = "heel strike"  # what placed cycle_start: "heel strike", "toe off", ...
-    other_heel_strikes: np.ndarray = field(default_factory=lambda: np.array([]))  # s, the other foot's
-    other_toe_offs: np.ndarray = field(default_factory=lambda: np.array([]))  # s, the other foot's
+    other_heel_strikes: np.ndarray = quantity("s", "heel strikes of the other foot", default_factory=lambda: np.array([]))
+    other_toe_offs: np.ndarray = quantity("s", "toe offs of the other foot", default_factory=lambda: np.array([]))
 
     @property
     def cycle_source(self) -> str:
@@ -131,7 +131,8 @@ class Trial:
     joint_reaction: Table | None = None  # OpenSim JointReaction loads, when given
     muscle_forces: Table | None = None  # muscle forces (e.g. static optimization), when given
     sources: dict[str, Path] = field(default_factory=dict)  # role -> input file
-    window: tuple[float, float] | None = None  # s: the analysed time range (ingest: within the kinematics and GRF)
+    window: tuple[float, float] | None = quantity("s", "the analysed time range (ingest: within the kinematics and GRF)",
+                                                  default=None)
 
     def coordinate(self, name: str) -> np.ndarray:
         return self.coordinates[:, self.coordinate_names.index(name)]
