@@ -180,7 +180,7 @@ def _inertia_from_knee_model(kmodel) -> BraceInertia:
 
     i_zeta, i_eta, i_xi = frontal_inertia(kmodel)
     model, data = kmodel.model, scratch_data(kmodel)
-    pin.framesForwardKinematics(model, data, kmodel.default_configuration())
+    pin.framesForwardKinematics(model, data, kmodel.extended_configuration())
     knee = data.oMf[kmodel.knee_frame_id]
     femur_joint = model.frames[kmodel.body_frame(kmodel.knee.femur_body)].parentJoint
     body = knee.actInv(data.oMi[femur_joint].act(model.inertias[femur_joint]))  # in the knee frame

@@ -98,8 +98,8 @@ def frontal_inertia(kmodel, q=None) -> tuple[float, float, float]:
     welded femur_distal_r); the brace parts are those of ``kmodel.brace`` (BraceConfig
     defaults if the model was loaded without a brace), added once whether or not
     ``include_mass`` put them into the model. Axes are the knee frame's (ζ antero-posterior,
-    η axial, ξ medio-lateral) at configuration ``q`` (default: the OpenSim default pose,
-    knee extended), by the parallel-axis theorem. These are the I_bζ, I_bη of paper Eq. 10.
+    η axial, ξ medio-lateral) at configuration ``q`` (default: the model's default pose with the
+    knee extended, :meth:`extended_configuration`), by the parallel-axis theorem. These are the I_bζ, I_bη of paper Eq. 10.
 
     Example
     -------
@@ -112,7 +112,7 @@ def frontal_inertia(kmodel, q=None) -> tuple[float, float, float]:
 
     model = kmodel.model
     data = kmodel.data()
-    pin.framesForwardKinematics(model, data, kmodel.default_configuration() if q is None else np.asarray(q, float))
+    pin.framesForwardKinematics(model, data, kmodel.extended_configuration() if q is None else np.asarray(q, float))
     knee = data.oMf[kmodel.knee_frame_id]
     femur_joint = model.frames[kmodel.body_frame(kmodel.knee.femur_body)].parentJoint
     total = data.oMi[femur_joint].act(model.inertias[femur_joint])  # in world, about world origin

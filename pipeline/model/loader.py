@@ -313,6 +313,15 @@ class KneeBraceModel:
         """
         return self.configuration(self.defaults[None, :])[0][0]
 
+    def extended_configuration(self) -> np.ndarray:
+        """(nq,) q of the default pose with the braced knee extended (its flexion coordinate 0): where the
+        brace's inertia about the knee is taken, whatever flexion a model's default values hold."""
+        values = np.array(self.defaults, dtype=float)
+        knee = getattr(self, "knee", None)
+        if knee is not None and knee.flexion_coordinate in self.coordinate_names:
+            values[list(self.coordinate_names).index(knee.flexion_coordinate)] = 0.0
+        return self.configuration(values[None, :])[0][0]
+
 
 # -- loading -------------------------------------------------------------------------------
 def _resolve(name_or_path) -> Path:

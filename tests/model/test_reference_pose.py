@@ -56,6 +56,8 @@ def test_a_flexed_default_pose_changes_no_knee_load(original, tmp_path, defaults
     ours = _run(_with_defaults(tmp_path, defaults), tmp_path / "out")
     for key in KNEE_LOADS:
         assert ours[key] == pytest.approx(original[key], rel=1e-9), key
+    # the brace's inertia about the knee is taken with the knee extended, not at a flexed default
+    assert ours["required_torque_nm"] == pytest.approx(original["required_torque_nm"], rel=1e-6)
 
 
 def _z_up(tmp_path: Path) -> tuple[Path, Path]:
