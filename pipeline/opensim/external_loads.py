@@ -111,7 +111,7 @@ def _read_datafile(loads: XmlNode, xml_path: Path, *, min_rows: int) -> Table:
     datafile = _datafile(loads, xml_path)
     if datafile is None:
         raise UnloaderError("no <datafile> names the GRF storage file", file=xml_path, line=loads.line_of("datafile"))
-    if not datafile.is_file():
+    if not datafile.exists():  # a FIFO or device there is refused as such by read_storage, before it is opened
         beside = xml_path.parent / datafile.name
         hint = f"; a file of that name is beside the xml: write <datafile>{datafile.name}</datafile>" if beside.is_file() else ""
         raise UnloaderError(

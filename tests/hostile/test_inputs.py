@@ -307,3 +307,15 @@ def test_a_grf_coarser_than_the_kinematics_warns(tmp_path, capsys, caplog):
     warnings = [r.getMessage() for r in caplog.records if "below the kinematics" in r.getMessage()]
     assert warnings and "7.5 Hz" in warnings[0] and "60 Hz" in warnings[0], [r.getMessage() for r in caplog.records]
     assert "Traceback" not in outcome.stderr
+
+
+def test_a_grf_datafile_that_is_a_fifo_is_said_to_be_one(tmp_path):
+    """The ExternalLoads file names its GRF ``.mot``; a FIFO there is refused as a FIFO, without blocking,
+    not as "not found" (it exists)."""
+    trial = copy_trial(tmp_path / "t")
+    (trial / "subject01_walk1_grf.mot").unlink()
+    os.mkfifo(trial / "subject01_walk1_grf.mot")
+    started = time.monotonic()
+    assert_refused(run_subprocess(*own_trial_args(trial, tmp_path / "out"), timeout=REFUSAL_TIMEOUT_S),
+                   "subject01_walk1_grf.mot", "FIFO")
+    assert time.monotonic() - started < REFUSAL_TIMEOUT_S
