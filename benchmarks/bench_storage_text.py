@@ -84,6 +84,13 @@ def with_threads(threads: int, fn):
     return run
 
 
+def print_rates(title: str, stats: dict, numbers: int) -> None:
+    """Medians [min-max] of each timed way, and its cost per number."""
+    print(f"\n{title}")
+    for name, (median, low, high) in stats.items():
+        print(f"  {name:16s} {1e3 * median:8.2f} ms [{1e3 * low:.2f}-{1e3 * high:.2f}]  {1e9 * median / numbers:6.1f} ns/number")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5)
@@ -109,11 +116,8 @@ def main(argv=None) -> None:
             assert np.array_equal(np.column_stack(with_threads(2, kernel)()[:2]).view(np.int64), expected.view(np.int64))
             stats = timed({"ours": ours, "ours, 2 threads": with_threads(2, kernel),
                            "pandas": lambda raw=raw, o=offset: pandas_block(raw[o:])}, args.rounds)
-            numbers = expected.size
-            print(f"\nread {path.name}: {expected.shape[0]} rows x {n_columns}, {len(raw) / 1e6:.1f} MB")
-            for name, (median, low, high) in stats.items():
-                print(f"  {name:16s} {1e3 * median:8.2f} ms [{1e3 * low:.2f}-{1e3 * high:.2f}]"
-                      f"  {1e9 * median / numbers:6.1f} ns/number")
+            print_rates(f"read {path.name}: {expected.shape[0]} rows x {n_columns}, {len(raw) / 1e6:.1f} MB", stats,
+                        expected.size)
             ratio = stats["pandas"][0] / stats["ours"][0]
             print(f"  pandas / ours = {ratio:.1f}x (goal >= {GOALS['read']:g}x)")
             if ratio < GOALS["read"]:
@@ -125,10 +129,7 @@ def main(argv=None) -> None:
         assert ours() == both() == repr_block(values)
         stats = timed({"ours": ours, "ours, 2 threads": both, "repr": lambda: repr_block(values)},
                       args.rounds)
-        print(f"\nwrite {values.shape[0]} rows x {values.shape[1]}")
-        for name, (median, low, high) in stats.items():
-            print(f"  {name:16s} {1e3 * median:8.2f} ms [{1e3 * low:.2f}-{1e3 * high:.2f}]"
-                  f"  {1e9 * median / values.size:6.1f} ns/number")
+        print_rates(f"write {values.shape[0]} rows x {values.shape[1]}", stats, values.size)
         ratio = stats["repr"][0] / stats["ours"][0]
         print(f"  repr / ours = {ratio:.1f}x (goal >= {GOALS['write']:g}x)")
         if ratio < GOALS["write"]:

@@ -328,16 +328,26 @@ def resample_loads(loads, time: np.ndarray, kmodel, q: np.ndarray | None = None)
         sampled = natural_cubic_window(lt, series, np.clip(time, lt[0], lt[-1]))
         _extrapolate_linearly(lt, series, time, sampled)
         for k, load in enumerate(members):
-            force, point, torque = (sampled[:, 9 * k + 3 * c : 9 * k + 3 * c + 3] for c in range(3))
-            if load.force_expressed_in != "ground":
-                R, _ = body_poses_in_ground(kmodel, q, load.force_expressed_in)
-                force, torque = np.einsum("nij,nj->ni", R, force), np.einsum("nij,nj->ni", R, torque)
-            if load.point_expressed_in != "ground":
-                R, origin = body_poses_in_ground(kmodel, q, load.point_expressed_in)
-                point = np.einsum("nij,nj->ni", R, point) + origin
+            force, point, torque = expressed_in_ground(
+                load, *(sampled[:, 9 * k + 3 * c : 9 * k + 3 * c + 3] for c in range(3)),
+                lambda body: body_poses_in_ground(kmodel, q, body))
             joint = kmodel.model.frames[kmodel.body_frame(load.body)].parentJoint
             out.append(GroundWrench(load.body, int(joint), wrench_about_origin(force, point, torque)))
     return out
+
+
+def expressed_in_ground(load, force: np.ndarray, point: np.ndarray, torque: np.ndarray, pose_of):
+    """(force, point, torque) (N, 3) of ``load`` in ground: a force and its torque, or a point, that the
+    ExternalLoads file expresses in a body taken to ground with ``pose_of(body)`` = (R (N, 3, 3), origin
+    (N, 3)), the body's pose at each sample (OpenSim's ``expressVectorInGround``,
+    ``findStationLocationInGround``); ground-expressed ones as they are."""
+    if load.force_expressed_in != "ground":
+        R, _ = pose_of(load.force_expressed_in)
+        force, torque = np.einsum("nij,nj->ni", R, force), np.einsum("nij,nj->ni", R, torque)
+    if load.point_expressed_in != "ground":
+        R, origin = pose_of(load.point_expressed_in)
+        point = np.einsum("nij,nj->ni", R, point) + origin
+    return force, point, torque
 
 
 def body_poses_in_ground(kmodel, q: np.ndarray, body: str) -> tuple[np.ndarray, np.ndarray]:

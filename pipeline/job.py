@@ -640,14 +640,9 @@ def _loads_in_ground(load, t: np.ndarray, poses: dict) -> tuple[np.ndarray, np.n
     """(force, point, torque) of an external load at the times ``t``, in ground: a force or point the
     file expresses in a body taken to ground with that body's poses ``poses[body] = (R (N, 3, 3), o (N, 3))``."""
     at = lambda x: np.column_stack([np.interp(t, load.time, np.asarray(x, dtype=float)[:, j]) for j in range(3)])  # noqa: E731
-    force, point, torque = at(load.force), at(load.point), at(load.torque)
-    if load.force_expressed_in != "ground":
-        R, _ = poses[load.force_expressed_in]
-        force, torque = np.einsum("nij,nj->ni", R, force), np.einsum("nij,nj->ni", R, torque)
-    if load.point_expressed_in != "ground":
-        R, origin = poses[load.point_expressed_in]
-        point = np.einsum("nij,nj->ni", R, point) + origin
-    return force, point, torque
+    from pipeline.dynamics import expressed_in_ground
+
+    return expressed_in_ground(load, at(load.force), at(load.point), at(load.torque), poses.__getitem__)
 
 
 def _check_loads_on_their_feet(spec: TrialSpec, kmodel, trial, dynamics) -> None:
@@ -669,7 +664,10 @@ def _check_loads_on_their_feet(spec: TrialSpec, kmodel, trial, dynamics) -> None
     t, q = t[::every], np.asarray(dynamics.q)[::every]
     names = list(dict.fromkeys([load.body for load in loads] + [b for load in loads for b in
                                 (load.force_expressed_in, load.point_expressed_in) if b != "ground"]))
-    origins, rotations = body_poses_of(kmodel, q, names)
+    from pipeline.control.plant import scratch_data
+    from pipeline.model.kinematics import body_poses
+
+    origins, rotations, _ = body_poses(kmodel, q, names, data=scratch_data(kmodel))
     poses = {name: (rotations[:, k], origins[:, k]) for k, name in enumerate(names)}
     feet = list(dict.fromkeys(load.body for load in loads))
     for load in loads:
@@ -711,33 +709,6 @@ def _check_body_point(spec: TrialSpec, load, t: np.ndarray) -> None:
                             f"(point_expressed_in_body), lies {distance:.2f} m from that body's origin (median, while "
                             f"loaded): no foot is that long; if the columns are ground coordinates, write "
                             f"point_expressed_in_body = ground", file=spec.external_loads)
-
-
-def body_poses_of(kmodel, coords, bodies: list[str]) -> tuple[np.ndarray, np.ndarray]:
-    """(origins (N, B, 3) m, rotations (N, B, 3, 3)) in ground of the OpenSim ``bodies`` for each frame of ``coords``."""
-    import pinocchio as pin
-
-    from pipeline.control.plant import scratch_data
-
-    q, _, _ = kmodel.configuration(coords)
-    frames = [kmodel.body_frame(name) for name in bodies]
-    model, data = kmodel.model, scratch_data(kmodel)
-    origins, rotations = np.empty((q.shape[0], len(frames), 3)), np.empty((q.shape[0], len(frames), 3, 3))
-    for k in range(q.shape[0]):
-        pin.forwardKinematics(model, data, q[k])
-        for b, frame in enumerate(frames):
-            placement = pin.updateFramePlacement(model, data, frame)
-            origins[k, b], rotations[k, b] = placement.translation, placement.rotation
-    return origins, rotations
-
-
-def body_origins_of(kmodel, coords, bodies: list[str]) -> np.ndarray:
-    """(N, len(bodies), 3) m: the origins in ground of the OpenSim ``bodies`` for each frame of ``coords``.
-
-    The numbers of :func:`pipeline.model.kinematics.body_origins` for those bodies alone (the same
-    Pinocchio operations: forward kinematics, then each body frame's oMi[parent] · placement),
-    on the thread's scratch data instead of a new one, without every other body's pose."""
-    return body_poses_of(kmodel, coords, bodies)[0]
 
 
 ID_DISAGREEMENT = 0.10  # RMS difference / peak of the braced knee's flexion moment that earns a warning

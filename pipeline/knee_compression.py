@@ -597,25 +597,12 @@ def _leg_coordinate_senses(kmodel, side: str, columns: dict[str, str | None], de
 
 
 def body_poses(kmodel, coords) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """:func:`pipeline.model.kinematics.body_poses` (origins (N, B, 3) m, rotations (N, B, 3, 3), names) on
-    the thread's scratch ``pin.Data`` instead of a new one (7 ms for a full-body model): the same
-    Pinocchio calls, the same numbers."""
-    import pinocchio as pin
-
+    """:func:`pipeline.model.kinematics.body_poses` of every body on the thread's scratch ``pin.Data``
+    (:func:`pipeline.control.plant.scratch_data`) instead of a new one: the same numbers."""
     from pipeline.control.plant import scratch_data
+    from pipeline.model.kinematics import body_poses as poses
 
-    q, _, _ = kmodel.configuration(coords)
-    names = kmodel.body_names
-    frames = [kmodel.body_frame(n) for n in names]
-    model, data = kmodel.model, scratch_data(kmodel)
-    origins = np.zeros((q.shape[0], len(names), 3))
-    rotations = np.zeros((q.shape[0], len(names), 3, 3))
-    for k in range(q.shape[0]):
-        pin.framesForwardKinematics(model, data, q[k])
-        for b, fid in enumerate(frames):
-            origins[k, b] = data.oMf[fid].translation
-            rotations[k, b] = data.oMf[fid].rotation
-    return origins, rotations, names
+    return poses(kmodel, coords, data=scratch_data(kmodel))
 
 
 def compression_from_dynamics(

@@ -26,15 +26,18 @@ from pipeline.errors import UnloaderError
 from pipeline.files import atomic_write_text
 
 
-def body_poses(kmodel, coords) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Origins (N, B, 3) m and rotations (N, B, 3, 3) of every OpenSim body in ground.
+def body_poses(kmodel, coords, bodies: list[str] | None = None, data=None) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Origins (N, B, 3) m and rotations (N, B, 3, 3) of the OpenSim ``bodies`` in ground (default: every
+    body, in BodySet order), and their names.
 
-    ``coords`` as for ``KneeBraceModel.configuration`` (rad, m). Bodies in BodySet order.
+    ``coords`` as for ``KneeBraceModel.configuration`` (rad, m). ``data``: a ``pin.Data`` of the model to
+    reuse (e.g. :func:`pipeline.control.plant.scratch_data`; a full-body model's takes ~7 ms to create);
+    default a new one. The same numbers either way.
     """
     q, _, _ = kmodel.configuration(coords)
-    names = kmodel.body_names
+    names = list(kmodel.body_names) if bodies is None else list(bodies)
     frames = [kmodel.body_frame(n) for n in names]
-    data = kmodel.data()
+    data = kmodel.data() if data is None else data
     origins = np.zeros((q.shape[0], len(names), 3))
     rotations = np.zeros((q.shape[0], len(names), 3, 3))
     for k in range(q.shape[0]):

@@ -205,7 +205,7 @@ def _legs(sidecar: dict) -> dict[str, list[dict]]:
     return legs
 
 
-def _legs_below(root: dict, children: dict, height: dict, side_of=None) -> dict[str, list[dict]]:
+def _legs_below(root: dict, children: dict, height: dict, side_of) -> dict[str, list[dict]]:
     """side → hip-to-foot joints of the subtree of ``root`` (a joint from ground), its child the pelvis."""
     pelvis_segment, stack = set(), [root["child"]]
     while stack:  # the pelvis and every body welded to it
@@ -230,7 +230,7 @@ def _legs_below(root: dict, children: dict, height: dict, side_of=None) -> dict[
         foot = path[-1]["child"]
         if height[foot] > pelvis_height - 0.5 * (pelvis_height - lowest):
             continue  # trunk, head, arms
-        side = side_of(hip) if side_of is not None else _side_of_hip(hip)
+        side = side_of(hip)
         if side in legs:
             raise UnloaderError(f"two legs on the {_SIDE_WORD[side]} side (hips {legs[side][0]['name']!r} and "
                                 f"{hip['name']!r}): name the knee in [model] knee_joint_{side}")

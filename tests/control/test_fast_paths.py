@@ -291,14 +291,14 @@ def test_a_second_load_of_a_model_reuses_its_inertia_senses_and_scratch_data(mon
 def test_the_foot_checks_body_origins_are_body_origins():
     """The loads-on-their-feet check places only the loaded bodies, on the scratch data: the same
     numbers as every body's origins of pipeline.model.kinematics."""
-    from pipeline.job import body_origins_of
+    from pipeline.control.plant import scratch_data
     from pipeline.model import load_model
-    from pipeline.model.kinematics import body_origins
+    from pipeline.model.kinematics import body_origins, body_poses
 
     kmodel = load_model("subject01", geometry=False)
     rng = np.random.default_rng(3)
     coords = kmodel.defaults[None, :] + rng.normal(0.0, 0.2, (7, len(kmodel.coordinate_names)))
     every, names = body_origins(kmodel, coords)
     wanted = ["calcn_l", "calcn_r", "tibia_r"]
-    mine = body_origins_of(kmodel, coords, wanted)
+    mine = body_poses(kmodel, coords, wanted, data=scratch_data(kmodel))[0]
     assert np.array_equal(mine, every[:, [names.index(n) for n in wanted]]) and np.ptp(mine[:, 0, 0]) > 1e-3
