@@ -44,7 +44,8 @@ from pipeline.cohort_summary import (  # noqa: F401 - the batch API
 from pipeline.config import RunConfig
 from pipeline.errors import UnloaderError
 from pipeline.files import check_writable_dir, inside_output
-from pipeline.job import TrialSpec, TrialSummary, input_key, result_path, run_spec, stored_input_key
+from pipeline.job import TrialSpec, input_key, result_path, run_spec, stored_input_key
+from pipeline.trial_summary import TrialSummary
 from pipeline.manifest import check_cohort, discover_cohort, read_manifest  # noqa: F401 - the batch API
 from pipeline.output_lock import LOCK_NAME, output_lock  # noqa: F401 - the batch API
 from pipeline.output_lock import remove_stale_partials as _remove_stale

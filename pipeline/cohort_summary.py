@@ -1,6 +1,6 @@
 """The cohort summary table: one row per trial, as CSV (and Parquet when pyarrow is installed).
 
-The table: every :class:`pipeline.job.TrialSummary` field and, from the trial specs, the
+The table: every :class:`pipeline.trial_summary.TrialSummary` field and, from the trial specs, the
 subject's ``height_m``, ``oa_fraction`` and braced ``side`` after ``mass_kg``. The batch writes
 the CSV with the ``csv`` module (the text pandas' ``to_csv`` writes, without importing pandas
 after the last trial); :func:`summary_table` is the same table as a pandas DataFrame (the
@@ -17,7 +17,8 @@ from pathlib import Path
 
 from pipeline.errors import read_input_bytes
 from pipeline.files import publish, temporary_beside
-from pipeline.job import TrialSpec, TrialSummary
+from pipeline.job import TrialSpec
+from pipeline.trial_summary import TrialSummary
 
 SUMMARY_NAME = "cohort_summary.csv"
 PARQUET_NAME = "cohort_summary.parquet"

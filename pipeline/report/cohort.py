@@ -1,7 +1,7 @@
 """The cohort page: one sortable row per trial, failures with their reason, mean ± SD curves,
 the distributions of the required torque and the correction, links to each trial's page.
 
-:func:`write_cohort_page` takes the batch's summary rows (``pipeline.job.TrialSummary``
+:func:`write_cohort_page` takes the batch's summary rows (``pipeline.trial_summary.TrialSummary``
 objects or dicts with the same keys) and reads each finished trial's ``/gait_cycle`` group
 from its results file (contact forces in BW = mass × 9.80665 m/s², moments in N·m/kg,
 angles in degrees, torque in N·m, all on 0–100 % of the gait cycle). A trial whose file is

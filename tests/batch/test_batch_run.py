@@ -11,7 +11,7 @@ import pytest
 from batch_cohort import BROKEN_TRIALS, GOOD_TRIALS, SUBJECTS
 from batch_helpers import assert_same_datasets, by_trial, comparable, is_complete_result
 from pipeline import batch
-from pipeline.job import TrialSummary
+from pipeline.trial_summary import TrialSummary
 
 
 def test_parallel_results_equal_serial(serial_run, parallel_run):

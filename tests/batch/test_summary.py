@@ -117,7 +117,7 @@ def test_a_row_refused_before_it_ran_points_to_no_log(serial_run):
     """A manifest row refused as written (a mass of -5 kg) never ran, so it has no log to point to."""
     import dataclasses
 
-    from pipeline.job import TrialSummary
+    from pipeline.trial_summary import TrialSummary
 
     report, out = serial_run
     refused = TrialSummary(subject="bad", trial="negmass", status="failed",

@@ -72,13 +72,13 @@ def test_a_torque_that_leaves_more_medial_load_is_not_printed_as_negative_unload
     (walk_armless' left knee at the paper's 27.6 N·m: MCF 2127 N against 2114 N)."""
     from types import SimpleNamespace
 
-    from pipeline.job import _paper_torque_line
+    from pipeline.run_text import paper_torque_line
 
-    worse = _paper_torque_line(SimpleNamespace(paper_t_max_nm=27.6, paper_t_max_medial_unloading_bw=-0.13,
+    worse = paper_torque_line(SimpleNamespace(paper_t_max_nm=27.6, paper_t_max_medial_unloading_bw=-0.13,
                                                half_required_medial_unloading_bw=0.2))
     assert "-0.13" not in worse and "no medial unloading (0.13 BW more medial load than unbraced)" in worse
     assert "0.20 BW of medial unloading" in worse and "rings" in worse
-    better = _paper_torque_line(SimpleNamespace(paper_t_max_nm=27.6, paper_t_max_medial_unloading_bw=0.58,
+    better = paper_torque_line(SimpleNamespace(paper_t_max_nm=27.6, paper_t_max_medial_unloading_bw=0.58,
                                                 half_required_medial_unloading_bw=-0.001))
     assert "0.58 BW of medial unloading" in better and "0.00 BW of medial unloading" in better and "rings" not in better
 

@@ -14,7 +14,8 @@ import pytest
 
 from pipeline.config import default_config
 from pipeline.datasets import shipped_trials
-from pipeline.job import compute_stages, shipped_spec, summarise
+from pipeline.job import compute_stages, shipped_spec
+from pipeline.trial_summary import summarise
 
 
 @pytest.fixture(scope="module", params=shipped_trials())

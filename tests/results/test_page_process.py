@@ -1,4 +1,4 @@
-"""The run's page process (pipeline.job._PageProcess): it writes the page write_trial_report writes,
+"""The run's page process (pipeline.side_processes.PageProcess): it writes the page write_trial_report writes,
 and a failure in it leaves the page to the run's own process."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import re
 
 import pytest
 
-from pipeline.job import _PageProcess
+from pipeline.side_processes import PageProcess
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,7 @@ def test_the_child_writes_the_page_this_process_writes(results, tmp_path):
     from pipeline.report import write_trial_report
 
     spec, h5 = results
-    pager = _PageProcess(spec.model, spec.side)
+    pager = PageProcess(spec.model, spec.side)
     assert pager.process is not None and pager.process.pid != os.getpid()
     assert pager.write(h5)
     written = pager.wait()
@@ -48,14 +48,14 @@ def test_the_child_writes_the_page_this_process_writes(results, tmp_path):
 
 
 def test_a_failure_in_the_child_leaves_the_page_to_this_process(tmp_path):
-    pager = _PageProcess("subject01", "r")
+    pager = PageProcess("subject01", "r")
     assert pager.write(tmp_path / "missing.h5")  # no such results file
     assert pager.wait() is None  # the caller writes the page itself (and raises its error)
     assert pager.process is None
 
 
 def test_stopped_before_it_is_sent_anything(tmp_path):
-    pager = _PageProcess("no such model", "r")  # its warm-up fails quietly
+    pager = PageProcess("no such model", "r")  # its warm-up fails quietly
     pid = pager.process.pid
     pager.stop()
     with pytest.raises(ProcessLookupError):

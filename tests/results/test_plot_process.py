@@ -1,4 +1,4 @@
-"""The run's plotting process (pipeline.job._PlotProcess): forked before the trial is computed,
+"""The run's plotting process (pipeline.side_processes.PlotProcess): forked before the trial is computed,
 it draws the stages it is sent, reports its failures, and is stopped when the run stops first."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import os
 import pytest
 
 from pipeline.errors import UnloaderError
-from pipeline.job import _PlotProcess
+from pipeline.side_processes import PlotProcess
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +29,7 @@ def _gone(pid: int) -> bool:
 
 
 def test_the_child_draws_every_plot(stages, tmp_path):
-    plotter = _PlotProcess()
+    plotter = PlotProcess()
     assert plotter.process is not None and plotter.process.pid != os.getpid()  # a process of its own
     pid = plotter.process.pid
     plotter.draw(stages, tmp_path / "plots")
@@ -61,7 +61,7 @@ def test_figures_drawn_as_the_stages_come_have_the_pixels_of_one_plain_plot_all(
 
     from pipeline import plots
 
-    plotter = _PlotProcess()
+    plotter = PlotProcess()
     groups = [("ingest", "dynamics"), ("contact", "unloading"), ("control",), ("control_sweep",), ("brace_unloading",)]
     for names in groups:
         plotter.send_stages({name: stages[name] for name in names}, tmp_path / "plots")
@@ -91,7 +91,7 @@ def test_the_run_sends_each_group_of_stages_once_computed():
 
 
 def test_a_failure_in_the_child_is_an_unloader_error(stages, tmp_path):
-    plotter = _PlotProcess()
+    plotter = PlotProcess()
     broken = {k: v for k, v in stages.items() if k != "ingest"}  # the gait events are missing
     plotter.draw(broken, tmp_path / "plots")
     with pytest.raises(UnloaderError, match="plots in .*KeyError"):
@@ -100,7 +100,7 @@ def test_a_failure_in_the_child_is_an_unloader_error(stages, tmp_path):
 
 
 def test_stopped_before_the_stages_arrive_it_draws_nothing(tmp_path):
-    plotter = _PlotProcess()
+    plotter = PlotProcess()
     pid = plotter.process.pid
     plotter.stop()  # the computation failed: the run ends
     assert _gone(pid) and plotter.process is None
@@ -108,7 +108,7 @@ def test_stopped_before_the_stages_arrive_it_draws_nothing(tmp_path):
 
 
 def test_stages_that_cannot_be_pickled_are_drawn_here(stages, tmp_path):
-    plotter = _PlotProcess()
+    plotter = PlotProcess()
     pid = plotter.process.pid
     plotter.draw({**stages, "note": lambda: None}, tmp_path / "plots")  # a lambda does not pickle
     assert plotter.process is None and _gone(pid)

@@ -181,7 +181,7 @@ def test_cli_report(subject01_page, tmp_path, capsys):
 
 
 def _cohort_rows(runs):
-    from pipeline.job import TrialSummary
+    from pipeline.trial_summary import TrialSummary
 
     _, made = runs
     rows = [row for _, row in made.values()]

@@ -18,7 +18,8 @@ ROOT = Path(__file__).resolve().parents[2]
 @pytest.fixture(scope="module")
 def gait2392_right(tmp_path_factory):
     from pipeline.config import default_config
-    from pipeline.job import compute_stages, config_for, shipped_spec, summarise
+    from pipeline.job import compute_stages, config_for, shipped_spec
+    from pipeline.trial_summary import summarise
 
     spec = dataclasses.replace(shipped_spec("gait2392_walk1"), side="r", joint_reaction=None)
     outputs = compute_stages(spec, config_for(spec, default_config()))
