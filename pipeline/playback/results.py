@@ -3,7 +3,8 @@
 :func:`read_trial` reads what the playback shows from a results file (layout in README
 "Results file layout"): time (s) and coordinates (rad, m) from ``dynamics`` (``time``,
 ``coordinate_names``, ``q``) when present, else ``ingest`` (``coordinates``); the model
-name; the ground reactions ``ingest/external_loads/<k>`` (force N, point m, ground frame);
+name; the ground reactions ``ingest/external_loads/<k>`` (force N, point m, as the ExternalLoads file
+expresses them: a body-expressed one is taken to ground with that body's pose at each frame);
 the knee contact forces ``contact`` MCF/LCF (N, unbraced) and those of the unloading
 stage's chosen correction (``unloading/chosen``, else ``unloading/medial_minimum``); and,
 with a ``control`` group, the closed-loop adduction angle (rad) and the commanded brace
@@ -118,23 +119,57 @@ def frame_placements(model: pin.Model, q: np.ndarray, frames: list[int]) -> list
     return out
 
 
-def grf_arrows(loads: list[dict], time: np.ndarray) -> dict:
+def grf_arrows(loads: list[dict], time: np.ndarray, pose_of=None) -> dict:
     """{"grf_<name>": (centre of pressure (N, 3) m, force (N, 3) N)} on ``time``, ground frame.
 
-    A load expressed in a body frame is left out (it would need the body's pose); outside
-    its record the force is zero (no arrow).
+    A force or point the ExternalLoads file expresses in a body is taken to ground with
+    ``pose_of(body)`` = (R (N, 3, 3), origin (N, 3)) at ``time``, as the dynamics stage takes it
+    (OpenSim's ExternalForce); without ``pose_of`` (or for a body it does not know) such a load is
+    left out. Outside its record the force is zero (no arrow).
     """
     arrows = {}
     for load in loads:
-        if load["force_expressed_in"] != "ground" or load["point_expressed_in"] != "ground":
-            log.info("external load %s is expressed in a body frame; not drawn", load["name"])
-            continue
         t = load["time"]
         inside = (time >= t[0]) & (time <= t[-1])
         force = np.where(inside[:, None], scene.resample_vectors(t, np.nan_to_num(load["force"]), time), 0.0)
         point = scene.resample_vectors(t, np.nan_to_num(load["point"]), time)
+        try:
+            force, point = _in_ground(load, force, point, pose_of)
+        except KeyError:
+            log.info("external load %s is expressed in a body the playback cannot place; not drawn", load["name"])
+            continue
         arrows[f"grf_{scene.node_name(load['name'])}"] = (point, force)
     return arrows
+
+
+def _in_ground(load: dict, force: np.ndarray, point: np.ndarray, pose_of) -> tuple[np.ndarray, np.ndarray]:
+    """``force`` and ``point`` of ``load`` in ground (KeyError: a body frame and no pose for it)."""
+    frames = (load["force_expressed_in"], load["point_expressed_in"])
+    if frames == ("ground", "ground"):
+        return force, point
+    if pose_of is None:
+        raise KeyError(frames)
+    if frames[0] != "ground":
+        force = np.einsum("nij,nj->ni", pose_of(frames[0])[0], force)
+    if frames[1] != "ground":
+        R, origin = pose_of(frames[1])
+        point = np.einsum("nij,nj->ni", R, point) + origin
+    return force, point
+
+
+def body_pose_lookup(brace_model, q: np.ndarray):
+    """``pose_of(body)`` = (R (N, 3, 3), origin (N, 3)) of an OpenSim body of ``brace_model`` at the
+    configurations ``q``, computed once per body; KeyError for a name that is not a body."""
+    cache: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+
+    def pose_of(body: str):
+        if body not in cache:
+            if body not in getattr(brace_model, "body_names", ()):
+                raise KeyError(body)
+            cache[body] = frame_placements(brace_model.model, q, [brace_model.body_frame(body)])[0]
+        return cache[body]
+
+    return pose_of
 
 
 # --------------------------------------------------------------------------- the results file
@@ -288,7 +323,7 @@ def trial_arrows(brace_model, trial: dict, q: np.ndarray, t: np.ndarray | None =
     def at(values):  # a series on the trial's time, at t
         return np.interp(t, time, values) if len(time) > 1 else np.full(len(t), values[0])
 
-    arrows = grf_arrows(trial["external_loads"], t)
+    arrows = grf_arrows(trial["external_loads"], t, body_pose_lookup(brace_model, q))
     knee = getattr(brace_model, "knee", None)
     if knee is not None:
         tibia = frame_placements(brace_model.model, q, [brace_model.body_frame(knee.tibia_body)])[0]

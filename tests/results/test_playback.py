@@ -27,6 +27,7 @@ from pipeline import viewer
 from pipeline.errors import UnloaderError
 from pipeline.playback import meshes, page, scene, server
 from pipeline.playback import results as playback_results
+from pipeline.model.kinematics import body_poses
 MODEL_RGBA = (1.0, 0.0, 1.0, 1.0)  # magenta: no pixel of meshcat's sky-blue background has r > g
 FPS = 30
 
@@ -469,6 +470,45 @@ def test_knee_contact_arrows_sit_on_the_tibial_plateau(subject01):
     assert np.allclose(medial[0], -800.0 * tibia.rotation @ np.asarray(knee.axes)[1])  # distal, 800 N
     assert np.allclose(np.linalg.norm(lateral, axis=1), [200.0, 0.0, 100.0])  # lift-off: no arrow
     assert np.allclose(medial[1:], 0.0)  # zero and NaN: no arrow
+
+
+def _foot_load(frames: tuple[str, str], force, point, time) -> dict:
+    return {"name": "left", "time": time, "force": force, "point": point,
+            "force_expressed_in": frames[0], "point_expressed_in": frames[1]}
+
+
+def test_a_ground_reaction_expressed_in_a_body_is_drawn_in_ground():
+    """Closed form: a foot turned 90° about up (Y) at (1, 0, 2) m; the file's force (0, 700, 100) N and
+    point (0.1, -0.02, 0) m in the foot are (100, 700, 0) N at (1, -0.02, 1.9) m in ground."""
+    time = np.linspace(0.0, 1.0, 5)
+    turn = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # R_y(+90°): foot x -> ground -z
+    poses = {"calcn_l": (np.repeat(turn[None], 5, axis=0), np.tile([1.0, 0.0, 2.0], (5, 1)))}
+    force, point = np.tile([0.0, 700.0, 100.0], (5, 1)), np.tile([0.1, -0.02, 0.0], (5, 1))
+    load = _foot_load(("calcn_l", "calcn_l"), force, point, time)
+    (at, along), = playback_results.grf_arrows([load], time, poses.__getitem__).values()
+    assert np.allclose(along, [100.0, 700.0, 0.0]) and np.allclose(at, [1.0, -0.02, 1.9])
+    only_point = _foot_load(("ground", "calcn_l"), force, point, time)
+    (at, along), = playback_results.grf_arrows([only_point], time, poses.__getitem__).values()
+    assert np.allclose(along, force) and np.allclose(at, [1.0, -0.02, 1.9])
+    assert playback_results.grf_arrows([load], time) == {}  # no poses: not drawn rather than drawn wrong
+    assert playback_results.grf_arrows([_foot_load(("talus_l", "talus_l"), force, point, time)], time,
+                                       poses.__getitem__) == {}
+
+
+def test_a_foot_expressed_ground_reaction_is_drawn_under_that_foot(subject01):
+    """On the shipped model, a point fixed in calcn_l (an instrumented shoe's) is drawn at that point of
+    the foot whatever the pose: 0.102 m from calcn_l's origin, which moves with the hip."""
+    n = 7
+    names = list(subject01.coordinate_names)
+    coordinates = np.zeros((n, len(names)))
+    coordinates[:, names.index("hip_flexion_l")] = np.linspace(-0.4, 0.4, n)
+    q, _, _ = subject01.configuration(coordinates)
+    time = np.linspace(0.0, 1.0, n)
+    load = _foot_load(("ground", "calcn_l"), np.tile([0.0, 700.0, 0.0], (n, 1)), np.tile([0.1, -0.02, 0.0], (n, 1)), time)
+    (at, _), = playback_results.grf_arrows([load], time, playback_results.body_pose_lookup(subject01, q)).values()
+    origins, _, _ = body_poses(subject01, coordinates, ["calcn_l"])
+    assert np.allclose(np.linalg.norm(at - origins[:, 0], axis=1), np.hypot(0.1, 0.02))
+    assert np.ptp(at[:, 0]) > 0.2  # it moves with the leg: not a fixed ground point
 
 
 def test_playback_of_the_shipped_model_with_contact_arrows(subject01, tmp_path, monkeypatch):
