@@ -42,6 +42,7 @@ from scipy.linalg.lapack import dpttrf, dpttrs
 from pipeline import dynamics_kernels as kernels
 from pipeline.errors import UnloaderError
 from pipeline.filtering import FilterConfig, Kinematics, process_coordinates
+from pipeline.model.simbody_term import simbody_extra_accelerations
 from pipeline.params import param, quantity
 
 
@@ -61,6 +62,17 @@ class DynamicsConfig:
     knee_body: str = param("", "", "the knee's child body (distal segment); '' = the model's knee (tibia)",
                            "model sidecar knee")
     hip_body: str = param("", "", "the hip's child body; '' = femur_<side of the knee>, else the knee's parent body", "Gait2354 hip_r")
+    rotation_accelerations: str = param(
+        "opensim", "", "a one-coordinate CustomJoint whose three rotations move with its coordinate (a walker knee): "
+        "'opensim' adds Simbody's extra angular acceleration ω₃ × ω₂, as OpenSim's ID and JointReaction compute "
+        "it; 'derivative' takes the exact time derivative of the kinematics (0.7–1.7 % of peak apart on the "
+        "walker-knee models)", "pipeline/model/simbody_term.py; tests/dynamics/test_walker_knee.py",
+    )
+
+    def __post_init__(self):
+        if self.rotation_accelerations not in ("opensim", "derivative"):
+            raise UnloaderError("dynamics.rotation_accelerations must be 'opensim' or 'derivative', not "
+                                f"{self.rotation_accelerations!r}")
 
 
 @dataclass
@@ -929,6 +941,8 @@ def _prepare(trial, kmodel, cfg: DynamicsConfig):
         )
     kin: Kinematics = process_coordinates(trial.time, coords, cfg.filter, window)
     q, v, a, slopes = kmodel.configuration_and_slopes(kin.q, kin.qd, kin.qdd)
+    if cfg.rotation_accelerations == "opensim":
+        a = a + simbody_extra_accelerations(kmodel, q, v)  # walker knees: Simbody's ω₃ × ω₂ (zero for others)
     wrenches = resample_loads(trial.external_loads, kin.time, kmodel, q)
     return kin, q, v, a, slopes, wrenches, defaulted
 

@@ -1,11 +1,12 @@
 """Walker-knee models (OpenSim's example3DWalking and the armless 18-muscle subject) against OpenSim 4.6.
 
-Our ID differs from OpenSim's InverseDynamicsTool by up to 0.7 % (rajagopal_walk) and 1.7 %
-(walk_armless) of a column's peak, on the legs and pelvis. The cause is in Simbody: its
-CustomJoint (``MobilizedBody::FunctionBased``) adds to the knee's angular acceleration the
-spare term δα = ω₃ × ω₂ when one coordinate drives rotations 2 and 3 (tests/dynamics/
-simbody_hdot.py explains it from Simbody's ``buildHdot``). Evidence, none of it from our
-dynamics:
+The exact derivative of the kinematics gives an ID that differs from OpenSim's InverseDynamicsTool by
+up to 0.7 % (rajagopal_walk) and 1.7 % (walk_armless) of a column's peak, on the legs and pelvis. The
+cause is in Simbody: its CustomJoint (``MobilizedBody::FunctionBased``) adds to the knee's angular
+acceleration the spare term δα = ω₃ × ω₂ when one coordinate drives rotations 2 and 3
+(pipeline/model/simbody_term.py explains it from Simbody's ``buildHdot``). The pipeline adds the
+term by default (``[dynamics] rotation_accelerations = "opensim"``) and then equals OpenSim's ID;
+``"derivative"`` leaves it out. Evidence that it is Simbody's, none of it from our dynamics:
 
 1. OpenSim's own tibia angular acceleration (``calcBodyAccelerationFromUDot``) is not the
    time derivative of OpenSim's own tibia angular velocity (central differences, h = 1e-5 s),
@@ -20,16 +21,13 @@ References: reference/<family>_fd_kinematics.npz and <family>_id46_6hz.sto
 
 from __future__ import annotations
 
-import dataclasses
-import sys
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from simbody_hdot import simbody_generalized_force_shift, spline_rotation_pairs  # noqa: E402
+from pipeline.model.simbody_term import spline_rotation_joints
 
 ROOT = Path(__file__).resolve().parents[2]
 REFERENCE = Path(__file__).resolve().parent / "reference"
@@ -83,7 +81,7 @@ def _pinocchio_motion(km, ref, body):
                                dict(zip(ref["coordinate_names"], ref["udot"].T)))
     data = km.data()
     frame = km.body_frame(body)
-    pairs = dict((j3, j2) for j2, j3 in spline_rotation_pairs(km))
+    pairs = dict((j3, j2) for _, j2, j3 in spline_rotation_joints(km))
     omega, alpha, excess = [], [], []
     for qi, vi, ai in zip(q, v, a):
         pin.forwardKinematics(km.model, data, qi, vi, ai)
@@ -137,6 +135,8 @@ def read_coordinates(path: Path, km):
 
 @pytest.fixture(scope="module")
 def trial_id(family, sto_reader):
+    """The family's ID as the pipeline computes it by default (Simbody's term added, as OpenSim) and
+    with the exact derivative of the kinematics, and OpenSim 4.6's."""
     from pipeline.dynamics import DynamicsConfig, inverse_dynamics
     from pipeline.filtering import FilterConfig
     from pipeline.opensim.external_loads import read_external_loads
@@ -148,11 +148,10 @@ def trial_id(family, sto_reader):
     trial = Trial(name=name, time=time, coordinate_names=names, coordinates=values,
                   external_loads=read_external_loads(ROOT / "datasets" / loads), subject_mass=70.0,
                   subject_height=float("nan"))
-    result = inverse_dynamics(trial, km, DynamicsConfig(filter=FilterConfig(cutoff_hz=6.0)))
-    q, v, _ = km.configuration(result.q, result.qd, result.qdd)
-    shift = km.coordinate_forces(simbody_generalized_force_shift(km, q, v), q)
-    emulated = dataclasses.replace(result, generalized_forces=result.generalized_forces + shift)
-    return name, result, emulated, sto_reader(REFERENCE / f"{name}_id46_6hz.sto")
+    as_opensim = inverse_dynamics(trial, km, DynamicsConfig(filter=FilterConfig(cutoff_hz=6.0)))
+    derivative = inverse_dynamics(trial, km, DynamicsConfig(filter=FilterConfig(cutoff_hz=6.0),
+                                                            rotation_accelerations="derivative"))
+    return name, derivative, as_opensim, sto_reader(REFERENCE / f"{name}_id46_6hz.sto")
 
 
 def percent_of_peak(result, reference):
@@ -168,6 +167,8 @@ MEASURED_RAW = {"rajagopal_walk": 0.71, "walk_armless": 1.74}  # % of peak, wors
 
 
 def test_id_differs_from_opensim_by_the_simbody_term_only(trial_id):
+    """The exact derivative differs from OpenSim by up to 1.7 % of a peak; with Simbody's term (the
+    default) the pipeline's ID is OpenSim's (measured 5.2e-7 % on rajagopal_walk)."""
     name, result, emulated, reference = trial_id
     raw = percent_of_peak(result, reference)
     worst = max(raw, key=raw.get)
@@ -196,13 +197,12 @@ def test_lenhart2015_left_leg_difference_is_the_same_term(case, sto_reader):
     km = load_model("lenhart2015", geometry=False)
     trial = load_shipped_trial("lenhart2015_overground17",
                                model_coordinates=dict(zip(km.coordinate_names, map(bool, km.rotational))))
-    cfg = DynamicsConfig(filter=FilterConfig(cutoff_hz=6.0 if case == "6hz" else -1.0), start_time=1.26, end_time=2.32)
-    result = inverse_dynamics(trial, km, cfg)
-    q, v, _ = km.configuration(result.q, result.qd, result.qdd)
-    shift = km.coordinate_forces(simbody_generalized_force_shift(km, q, v), q)
-    emulated = dataclasses.replace(result, generalized_forces=result.generalized_forces + shift)
+    filtered = FilterConfig(cutoff_hz=6.0 if case == "6hz" else -1.0)
+    as_opensim = inverse_dynamics(trial, km, DynamicsConfig(filter=filtered, start_time=1.26, end_time=2.32))
+    derivative = inverse_dynamics(trial, km, DynamicsConfig(filter=filtered, start_time=1.26, end_time=2.32,
+                                                            rotation_accelerations="derivative"))
     reference = sto_reader(REFERENCE / f"lenhart2015_id46_{case}.sto")
-    raw, fixed = percent_of_peak(result, reference), percent_of_peak(emulated, reference)
+    raw, fixed = percent_of_peak(derivative, reference), percent_of_peak(as_opensim, reference)
     assert max(raw.values()) > 0.1
     worst = max(fixed, key=fixed.get)
     assert fixed[worst] < 1e-3, f"{worst}: {fixed[worst]:.2e} %"

@@ -7,15 +7,13 @@ the family's IK trial (rajagopal_walk: every 10th frame), and ``<family>_inverse
 
 One abstract case, one subclass per family. Walker-knee models (rajagopal_walk,
 walk_armless) are compared with OpenSim *after* adding Simbody's spare acceleration term of
-their knees (tests/dynamics/simbody_hdot.py; tests/dynamics/test_walker_knee.py shows with
+their knees (pipeline/model/simbody_term.py, the dynamics stage's default; tests/dynamics/test_walker_knee.py shows with
 finite differences of OpenSim's own velocities that OpenSim, not Pinocchio, departs from the
 derivative of the kinematics); without it they differ, which is asserted too.
 """
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -24,8 +22,7 @@ from _model_refs import ROOT, reference
 
 from pipeline.model import body_poses, load_model
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "dynamics"))
-from simbody_hdot import simbody_generalized_force_shift  # noqa: E402
+from pipeline.model.simbody_term import simbody_extra_accelerations
 
 FK_TOL = 1e-4  # m (0.1 mm) on every body origin, every frame
 ROT_TOL = 1e-9
@@ -77,7 +74,9 @@ class FamilyCase:
             raw = np.abs(ours - ref["tau"]).max() / scale
             if self.coupled_speeds_random:
                 assert raw > 1e-4, "OpenSim's walker knee was expected to differ by Simbody's Hdot term"
-            ours = ours + km.coordinate_forces(simbody_generalized_force_shift(km, q, v), q)
+            extra = simbody_extra_accelerations(km, q, v)  # the pipeline's default: as OpenSim
+            tau = np.array([pin.rnea(km.model, data, q[k], v[k], a[k] + extra[k]) for k in range(len(q))])
+            ours = km.coordinate_forces(tau, q)
         err = np.abs(ours - ref["tau"]).max() / scale
         assert err < self.id_tol, f"{self.name}: ID off by {100 * err:.2e} % of the largest force"
 
