@@ -47,19 +47,39 @@ def spline_rotation_joints(kmodel) -> list[tuple[int, int, int]]:
         if not all(model.existJointName(n) for n in names):
             continue
         ids = [model.getJointId(n) for n in names]
-        if all(_is_revolute(model.joints[k]) for k in ids) and ids[0] in model.supports[ids[2]]:
+        if all(_revolute_axis(model.joints[k]) is not None for k in ids) and ids[0] in model.supports[ids[2]]:
             found.append(tuple(ids))
     return found
 
 
-def _is_revolute(joint) -> bool:
-    return joint.nv == 1 and joint.shortname().startswith(("JointModelR", "JointModelRevolute"))
+_AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
+
+
+def _revolute_axis(joint) -> np.ndarray | None:
+    """The unit axis of a one-angle revolute joint in its own frame; None for other joint types."""
+    name = joint.shortname()
+    if name in _AXES:
+        return np.array(_AXES[name])
+    if name == "JointModelRevoluteUnaligned":
+        return np.asarray(joint.extract().axis, dtype=float)
+    return None
+
+
+def _rotations(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotations by ``angle`` (N,) rad about the unit ``axis`` (Rodrigues)."""
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    c, s = np.cos(angle)[:, None, None], np.sin(angle)[:, None, None]
+    return c * np.eye(3) + s * k + (1.0 - c) * np.outer(axis, axis)
 
 
 def simbody_extra_accelerations(kmodel, q: np.ndarray, v: np.ndarray, joints=None) -> np.ndarray:
     """(N, nv) joint accelerations δa that give each joint of :func:`spline_rotation_joints` the
     child angular acceleration δα = ω₃ × ω₂ (rad/s²) with no linear acceleration of its origin;
     ``q`` (N, nq), ``v`` (N, nv) Pinocchio configurations and velocities. Zero for other models.
+
+    Everything in the frame of rotation 1 (after its own turn), where the three axes are a₁,
+    P₂a₂ and P₂R(a₂, q₂)P₃a₃ (P: the joints' fixed placements): only rotation 2's angle enters,
+    and δα is the same vector in any frame's components once the axes are.
 
     Example
     -------
@@ -69,18 +89,16 @@ def simbody_extra_accelerations(kmodel, q: np.ndarray, v: np.ndarray, joints=Non
     >>> float(np.abs(simbody_extra_accelerations(km, q, v + 1.0)).max())
     0.0
     """
-    joints = spline_rotation_joints(kmodel) if joints is None else joints
-    extra = np.zeros((len(q), kmodel.model.nv))
-    if not joints:
-        return extra
     model = kmodel.model
-    data = model.createData()
-    world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    columns = [[model.idx_vs[k] for k in ids] for ids in joints]
-    for i in range(len(q)):
-        pin.computeJointJacobians(model, data, q[i])
-        for ids, cols in zip(joints, columns):
-            axes = pin.getJointJacobian(model, data, ids[2], world)[3:, cols]  # rotation axes in ground
-            omega2, omega3 = axes[:, 1] * v[i, cols[1]], axes[:, 2] * v[i, cols[2]]
-            extra[i, cols] += np.linalg.solve(axes, np.cross(omega3, omega2))
+    joints = spline_rotation_joints(kmodel) if joints is None else joints
+    extra = np.zeros((len(q), model.nv))
+    for r1, r2, r3 in joints:
+        a1, a2, a3 = (_revolute_axis(model.joints[k]) for k in (r1, r2, r3))
+        p2, p3 = model.jointPlacements[r2].rotation, model.jointPlacements[r3].rotation
+        column2 = p2 @ a2
+        column3 = np.einsum("ij,njk,k->ni", p2, _rotations(a2, q[:, model.idx_qs[r2]]), p3 @ a3)
+        cols = [model.idx_vs[k] for k in (r1, r2, r3)]
+        omega2, omega3 = column2[None] * v[:, [cols[1]]], column3 * v[:, [cols[2]]]
+        axes = np.stack([np.broadcast_to(a1, column3.shape), np.broadcast_to(column2, column3.shape), column3], axis=2)
+        extra[:, cols] += np.linalg.solve(axes, np.cross(omega3, omega2)[..., None])[..., 0]
     return extra
