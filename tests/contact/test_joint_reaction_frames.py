@@ -103,7 +103,8 @@ def test_run_with_a_jointreaction_file_in_ground_uses_it(tmp_path, capsys):
     np.testing.assert_allclose(ground.MCF, tibia.MCF, rtol=0, atol=1e-6 * np.max(tibia.MCF))
 
 
-LAYOUTS = (("child", "child"), ("child", "ground"), ("child", "parent"), ("parent", "parent"), ("parent", "ground"))
+LAYOUTS = (("child", "child"), ("child", "ground"), ("child", "parent"), ("parent", "parent"), ("parent", "ground"),
+           ("child", "pelvis"), ("parent", "calcn_r"))  # express_in_frame takes any body
 
 _MAKE_LAYOUTS = r'''
 import sys, os, opensim as osim
@@ -132,7 +133,7 @@ for on, frame in %r:
 @pytest.fixture(scope="module")
 def walker_knee_layouts(tmp_path_factory):
     """OpenSim 4.6's JointReaction of walk_armless's walker_knee_r (0.3-1.5 s: more than half of its
-    gait cycle) in five layouts, made without a forces file (the muscles' default states)."""
+    gait cycle) in seven layouts, made without a forces file (the muscles' default states)."""
     from tests._opensim import require_opensim
 
     require_opensim()
