@@ -25,7 +25,9 @@ log = logging.getLogger(__name__)
 
 _SPEC_KEYS = {f.name for f in dataclasses.fields(TrialSpec)}
 _ALIASES = {"loads": "external_loads", "ik": "kinematics", "jr": "joint_reaction", "so_forces": "muscle_forces",
-            "id": "inverse_dynamics"}  # the CLI's and OpenSim's short names
+            "id": "inverse_dynamics",  # the CLI's and OpenSim's short names
+            "knee": "side", "braced_knee": "side", "leg": "side", "body_mass": "mass", "mass_kg": "mass",
+            "height_m": "height"}  # as labs name them
 
 
 def field_name(column) -> str:
@@ -105,7 +107,27 @@ def read_manifest(path: str | Path, refused: list | None = None) -> list[TrialSp
     if unknown:
         log.warning("%s: column(s) %s are no trial field: ignored (fields: %s)", path, ", ".join(sorted(unknown)),
                     ", ".join(sorted(_SPEC_KEYS)))
+    _warn_without_side(path, [{**subjects.get(str(row.get("subject", "")), {}), **row} for _, row in rows])
     return _read_rows([(row, subjects.get(str(row.get("subject", "")), {}), path, line) for line, row in rows], refused)
+
+
+def _warn_without_side(source: Path, rows: list[dict]) -> None:
+    """One warning when trials give no braced side: they run the right knee (the default)."""
+    unsided = [row for row in rows if row.get("side") in (None, "")]
+    if unsided:
+        log.warning("%s: %d trial(s) give no side: the right knee is braced (side = \"l\" for the left)", source,
+                    len(unsided))
+
+
+def _subject_settings(subject_file: Path) -> dict:
+    """A subject.toml's values under their field names; keys that are no trial field warned about."""
+    subject = _normalised(read_toml(subject_file, "a subject.toml", MAX_TEXT_CONFIG_BYTES))
+    unknown = _unknown_columns([subject])
+    if unknown:
+        log.warning("%s: key(s) %s are no trial field: ignored (fields: %s)", subject_file, ", ".join(sorted(unknown)),
+                    ", ".join(sorted(_SPEC_KEYS)))
+    _warn_without_side(subject_file, [subject])
+    return subject
 
 
 @dataclasses.dataclass(frozen=True)
@@ -265,13 +287,15 @@ def subject_from_path(kinematics: str | Path) -> str:
 
 
 def discover_cohort(root: str | Path, refused: list | None = None) -> list[TrialSpec]:
-    """Trials in a directory tree, one folder per subject: ``ROOT/<subject>/``.
+    """Trials in a directory tree, one folder per subject: ``ROOT/<subject>/`` (or ``ROOT`` itself
+    when it holds a ``subject.toml``: a cohort of one subject).
 
     A subject folder holds a ``subject.toml`` or, as AddBiomechanics writes it, an ``IK/`` folder
     and a model under ``Models/`` (one of :data:`MODEL_NAMES`, or the only ``.osim``).
     ``subject.toml`` gives ``model`` (a shipped model name or a path relative to the folder)
     and optionally ``mass`` (kg; default the model's total mass), ``height`` (m), ``oa_fraction``
-    and ``side`` (the braced knee, r or l). Each ``<trial>_ik.mot`` or ``<trial>_ik.sto`` (case
+    and ``side`` (the braced knee, r or l; ``knee`` or ``leg`` are read as ``side``; without one the
+    right knee, with a warning; keys that are no trial field are warned about). Each ``<trial>_ik.mot`` or ``<trial>_ik.sto`` (case
     aside: ``walk_IK.mot``) in the folder or its ``IK/`` is a trial (another ``.mot``/``.sto``
     named as kinematics, ``ik_walk1.mot``, is skipped with a warning); beside it, in the folder or
     in ``ID/``, its ExternalLoads (required: ``<trial>`` then one of :data:`LOADS_SUFFIXES` and
@@ -286,12 +310,14 @@ def discover_cohort(root: str | Path, refused: list | None = None) -> list[Trial
     """
     root = Path(root).resolve()  # rows hold absolute paths: read later relative to nothing
     rows = []
-    for folder in sorted((p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")),
-                         key=lambda p: _natural_key(p.name)):
+    folders = sorted((p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")), key=lambda p: _natural_key(p.name))
+    if (root / "subject.toml").is_file():  # the folder given is itself a subject's: a cohort of one
+        folders = [root]
+    for folder in folders:
         subject_file = folder / "subject.toml"
         trials = _trial_files(folder)
         if subject_file.is_file():
-            subject = read_toml(subject_file, "a subject.toml", MAX_TEXT_CONFIG_BYTES)
+            subject = _subject_settings(subject_file)
         elif (folder / "IK").is_dir() and trials:
             subject = _subject_without_toml(folder, trials, refused)
             if subject is None:
@@ -519,6 +545,7 @@ def _subject_without_toml(folder: Path, trials: list[Path], refused: list | None
     by_name = {m.name: m for m in models}
     chosen = next((by_name[n] for n in MODEL_NAMES if n in by_name), models[0] if len(models) == 1 else None)
     if chosen is not None:
+        _warn_without_side(folder, [{}])
         return {"model": str(chosen)}
     why = (f"{folder}: no subject.toml and no model in Models/" if not models else
            f"{folder}: no subject.toml, and Models/ holds {len(models)} models ({', '.join(by_name)}): "

@@ -210,3 +210,38 @@ def test_a_batch_of_such_a_folder_runs_every_trial(tmp_path):
     assert main(["-q", "batch", str(tmp_path / "cohort"), "-o", str(tmp_path / "out"), "-j", "1", "--no-plots"]) == 0
     (row,) = batch.read_summary_csv(tmp_path / "out" / batch.SUMMARY_NAME)
     assert (row["trial"], row["status"], row["axial_source"]) == ("walk", "done", "joint_reaction")
+
+
+# --------------------------------------------------------------------------- subject.toml as labs write it
+
+
+def test_the_braced_knee_as_labs_name_it_in_subject_toml(tmp_path, caplog):
+    """``knee = "left"`` (red team 10: once silently the right knee) and ``leg``/``body_mass`` are read;
+    a key that is no field is warned about, naming it and the fields."""
+    folder = addbiomechanics_subject(tmp_path, "S01")
+    (folder / "subject.toml").write_text('model = "Models/final.osim"\nknee = "left"\nbody_mass = 70.0\nage = 63\n')
+    with caplog.at_level("WARNING", logger="pipeline.manifest"):
+        (spec,) = discover_cohort(tmp_path)
+    assert (spec.side, spec.mass) == ("l", 70.0)
+    said = [r.getMessage() for r in caplog.records]
+    assert any("age" in m and "no trial field" in m and "side" in m for m in said), said
+    (folder / "subject.toml").write_text('model = "Models/final.osim"\nleg = "R"\n')
+    assert discover_cohort(tmp_path)[0].side == "r"
+
+
+def test_a_subject_without_a_side_runs_the_right_knee_and_says_so(tmp_path, caplog):
+    folder = addbiomechanics_subject(tmp_path, "S01")
+    (folder / "subject.toml").write_text('model = "Models/final.osim"\n')
+    with caplog.at_level("WARNING", logger="pipeline.manifest"):
+        (spec,) = discover_cohort(tmp_path)
+    assert spec.side == "r"
+    assert any("give no side" in r.getMessage() and "right knee" in r.getMessage() for r in caplog.records)
+
+
+def test_the_subject_folder_itself_is_a_cohort_of_one(tmp_path):
+    """``unloader batch S01`` where S01 holds the subject.toml: its trials, as from the parent folder."""
+    folder = addbiomechanics_subject(tmp_path, "S01")
+    (folder / "subject.toml").write_text('model = "Models/final.osim"\nside = "r"\n')
+    from_parent, from_itself = discover_cohort(tmp_path), discover_cohort(folder)
+    assert [(s.subject, s.trial, s.kinematics) for s in from_itself] == [(s.subject, s.trial, s.kinematics) for s in from_parent]
+    assert [s.subject for s in from_itself] == ["S01"]
