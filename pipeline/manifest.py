@@ -115,8 +115,8 @@ def _warn_without_side(source: Path, rows: list[dict]) -> None:
     """One warning when trials give no braced side: they run the right knee (the default)."""
     unsided = [row for row in rows if row.get("side") in (None, "")]
     if unsided:
-        log.warning("%s: %d trial(s) give no side: the right knee is braced (side = \"l\" for the left)", source,
-                    len(unsided))
+        which = f"{len(unsided)} of {len(rows)} trials give" if len(rows) > 1 else "gives"
+        log.warning("%s %s no side: the right knee is braced (side = \"l\" for the left)", source, which)
 
 
 def _subject_settings(subject_file: Path) -> dict:

@@ -235,7 +235,7 @@ def test_a_subject_without_a_side_runs_the_right_knee_and_says_so(tmp_path, capl
     with caplog.at_level("WARNING", logger="pipeline.manifest"):
         (spec,) = discover_cohort(tmp_path)
     assert spec.side == "r"
-    assert any("give no side" in r.getMessage() and "right knee" in r.getMessage() for r in caplog.records)
+    assert any("no side" in r.getMessage() and "right knee" in r.getMessage() for r in caplog.records)
 
 
 def test_the_subject_folder_itself_is_a_cohort_of_one(tmp_path):
