@@ -606,10 +606,16 @@ def knee_loads_from_trial(
     if jr is not None and jr_axial:
         loads = _loads_from_joint_reaction_force(jr, table, cfg, moment_source, time, knee_adduction_moment, dynamics, estimate)
         mine = loads.from_file if loads.from_file is not None else np.ones(loads.F_axial.shape, bool)
-        reason = implausible_joint_reaction(loads.F_axial[mine], loads.F_estimate[mine]) if loads.F_estimate is not None else ""
-        if not reason:
-            return loads
+        reason = (implausible_joint_reaction(loads.F_axial[mine], loads.F_estimate[mine], loads.time[mine])
+                  if loads.F_estimate is not None else "")
         where = f"{table.path}: " if getattr(table, "path", None) else ""
+        if not reason:
+            r = shape_correlation(loads.F_axial[mine], loads.F_estimate[mine]) if loads.F_estimate is not None else 1.0
+            if r < MIN_SHAPE_CORRELATION:
+                log.warning("%sthe JointReaction file's compressive force follows the IK + GRF estimate's course loosely "
+                            "(r = %.2f over its frames; static optimisation of the shipped models gives 0.9 or more), on "
+                            "no other clock: it is used; check the optimisation's residuals", where, r)
+            return loads
         if cfg.axial_source == "joint_reaction":
             log.warning("%sthe JointReaction file is used as asked (axial_source = 'joint_reaction'), but %s", where, reason)
             return loads
@@ -730,10 +736,21 @@ def _near_file_frames(time, file_time, step: float) -> np.ndarray:
 IMPLAUSIBLE_JR_RATIO = 2.5  # JointReaction peak / estimate peak: SO of generic models runs 1.0-1.3x (subject01 1.11, Gait2392 1.05)
 MIN_SHAPE_CORRELATION = 0.3  # JointReaction vs estimate over the same frames: SO files give 0.96-0.97 (subject01, Gait2392)
 MIN_FRAMES_FOR_SHAPE = 10
+CLOCK_MAX_SHIFT_S = 0.5  # s: the shifts of a JointReaction file's clock looked at (under half a stride)
+CLOCK_MIN_SHIFT_S = 0.05  # s: a best shift this large or more means another clock
+CLOCK_R = 0.8  # r of the force with the estimate at that shift: a clear match
 IMPLAUSIBLY_LOW_JR_RATIO = 0.4  # below it, a file in body weights or kN, or without the muscles: in vivo is ~0.6-0.8x the estimate
 
 
-def implausible_joint_reaction(jr_force, estimate_force) -> str:
+def shape_correlation(jr_force, estimate_force) -> float:
+    """Pearson r of a JointReaction force and the estimate on the same frames (1 when too few or flat)."""
+    jr, est = np.asarray(jr_force, dtype=float), np.asarray(estimate_force, dtype=float)
+    if jr.size < MIN_FRAMES_FOR_SHAPE or np.std(jr) == 0 or np.std(est) == 0:
+        return 1.0
+    return float(np.corrcoef(jr, est)[0, 1])
+
+
+def implausible_joint_reaction(jr_force, estimate_force, time=None) -> str:
     """Why a JointReaction file's compressive force cannot be the knee's (empty when it can).
 
     Static optimisation's JointReaction runs at most ~30 % above the muscle-group estimate on the
@@ -743,7 +760,10 @@ def implausible_joint_reaction(jr_force, estimate_force) -> str:
     0.4 times it: the load of the bones and muscles is at least the estimate's ~60 % that
     instrumented implants measure (2.2-2.6 BW against 3-4 BW), and a file divided by the body
     weight or written in kN peaks at a thousandth. A force whose course does not follow the
-    estimate's (Pearson r < 0.3; SO files give 0.96-0.97) is on another clock or of another trial.
+    estimate's (Pearson r < 0.3; SO files give 0.96-0.97) is on another clock when, with its frames'
+    ``time`` (s), it follows it well (r ≥ 0.8) moved by 0.05 s or more, and of another trial, or
+    sign, when it runs against it (r < 0); one that follows it loosely, on no other clock, is a
+    poor optimisation but the user's own (the caller warns).
 
     Example
     -------
@@ -765,12 +785,19 @@ def implausible_joint_reaction(jr_force, estimate_force) -> str:
     if est_peak > 0 and jr_peak < IMPLAUSIBLY_LOW_JR_RATIO * est_peak:
         return (f"its compressive peak is {jr_peak / est_peak:.2g} times the IK + GRF estimate "
                 f"({jr_peak:.2g} N against {est_peak:.0f} N): a file in body weights or kN, or a failed optimisation?")
-    jr, est = np.asarray(jr_force, dtype=float), np.asarray(estimate_force, dtype=float)
-    if jr.size >= MIN_FRAMES_FOR_SHAPE and np.std(jr) > 0 and np.std(est) > 0:
-        r = float(np.corrcoef(jr, est)[0, 1])
-        if r < MIN_SHAPE_CORRELATION:
-            return (f"its compressive force does not follow the IK + GRF estimate's course over the gait cycle "
-                    f"(r = {r:.2f}; static optimisation gives 0.9 or more): on another clock than the kinematics?")
+    r = shape_correlation(jr_force, estimate_force)
+    if r >= MIN_SHAPE_CORRELATION:
+        return ""
+    if time is not None and len(time) >= MIN_FRAMES_FOR_SHAPE:
+        from pipeline.compare import best_lag
+
+        shift, moved, _ = best_lag(time, estimate_force, jr_force, CLOCK_MAX_SHIFT_S)
+        if moved >= CLOCK_R and abs(shift) >= CLOCK_MIN_SHIFT_S:
+            return (f"its compressive force follows the IK + GRF estimate's course only {abs(shift):.3f} s apart (r = "
+                    f"{moved:.2f} there, {r:.2f} as it stands): on another clock than the kinematics?")
+    if r < 0:
+        return (f"its compressive force runs against the IK + GRF estimate's course (r = {r:.2f}; static optimisation "
+                f"gives 0.9 or more): of another trial or leg?")
     return ""
 
 

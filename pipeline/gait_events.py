@@ -17,8 +17,11 @@ Gait cycle (for :func:`normalise_to_gait_cycle` and every later stage), from wha
 in this order of preference (``GaitEvents.cycle_source`` says which one was used):
 
     1. ``"stride"``: two heel strikes of the braced foot; of several strides, the one
-       overlapping the analysed window the most — or the stride time they measure, from the first
-       or last of them, when the window covers that cycle's stance more.
+       overlapping the analysed window the most (to the millisecond) — of those, the one a
+       JointReaction file covers the most, then the first clear of the data's edges by
+       :data:`EDGE_CLEARANCE_S` (the low-pass bends the first and last frames), then the first —
+       or the stride time they measure, from the first or last of them, when the window covers
+       that cycle's stance more. The summary says which stride of how many.
     2. ``"contralateral stride"``: one heel strike of the braced foot, and the other foot's
        stride time (median time between its heel strikes); left and right stride times of
        steady walking agree within a few percent.
@@ -73,6 +76,10 @@ TOE_OFF_PHASE = 0.62
 EDGE_EVENT_FRACTION = 0.10
 
 CYCLE_SOURCES = ("stride", "contralateral stride", "stride_time", "event ratios", "periodicity", "window")
+
+#: s: a stride starting or ending nearer than this to the analysed data's edge is passed over for one
+#: inside: the coordinates' low-pass bends its frames (half a period of 6 Hz is 83 ms).
+EDGE_CLEARANCE_S = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -315,12 +322,14 @@ def detect_gait_events(
     window: tuple[float, float] | None = None,
     xml_path: str | os.PathLike | None = None,
     kinematics: Table | None = None,
+    prefer: tuple[float, float] | None = None,
 ) -> GaitEvents:
     """Heel strikes, toe offs and the gait cycle of ``gait.side`` from the external loads.
 
     ``window``: the analysed time range (s), to choose the cycle (see the module docstring);
-    None uses the whole GRF record. ``kinematics``: the trial's coordinates, for the
-    periodicity rule. ``xml_path`` only names the file in errors.
+    None uses the whole GRF record. ``prefer``: the time range (s) of a record the cycle should
+    lie in among equally covered strides (a JointReaction file's). ``kinematics``: the trial's
+    coordinates, for the periodicity rule. ``xml_path`` only names the file in errors.
 
     Example
     -------
@@ -348,7 +357,8 @@ def detect_gait_events(
     if window is None:
         window = (float(time[0]), float(time[-1]))
     cycle = build_gait_cycle(
-        FootEvents(strikes, offs), FootEvents(other_strikes, other_offs), window, gait, kinematics=kinematics
+        FootEvents(strikes, offs), FootEvents(other_strikes, other_offs), window, gait, kinematics=kinematics,
+        prefer=prefer,
     )
     return GaitEvents(
         side=gait.side,
@@ -389,6 +399,20 @@ class GaitCycle:
         return self.end - self.start
 
 
+def _stride_rank(stride: tuple[float, float], window: tuple[float, float], prefer) -> tuple:
+    """How well a stride (s) suits as the cycle: the share of it the analysed window covers, then the
+    preferred record inside it, to 0.1 % (so that sampling rates and strides a millisecond longer do
+    not break ties), then whether it is clear of the window's edges by :data:`EDGE_CLEARANCE_S`
+    (``max`` takes the first best)."""
+    def overlap(a: float, b: float) -> float:
+        return round(max(0.0, min(stride[1], b) - max(stride[0], a)) / (stride[1] - stride[0]), 3)
+
+    a, b = window
+    preferred = overlap(max(a, prefer[0]), min(b, prefer[1])) if prefer is not None else 0.0
+    clear = stride[0] - a >= EDGE_CLEARANCE_S and b - stride[1] >= EDGE_CLEARANCE_S
+    return overlap(a, b), preferred, clear
+
+
 def build_gait_cycle(
     braced: FootEvents,
     other: FootEvents,
@@ -396,8 +420,10 @@ def build_gait_cycle(
     gait: GaitEventConfig = GaitEventConfig(),
     *,
     kinematics: Table | None = None,
+    prefer: tuple[float, float] | None = None,
 ) -> GaitCycle:
-    """The gait cycle of the braced foot by the rules of the module docstring.
+    """The gait cycle of the braced foot by the rules of the module docstring (``prefer``: as
+    :func:`detect_gait_events`'s).
 
     Example
     -------
@@ -412,8 +438,11 @@ def build_gait_cycle(
 
     strikes = np.asarray(braced.heel_strikes, dtype=float)
     def coverage(c) -> tuple[float, float]:
-        # how much of the cycle's stance the window covers, then of the whole cycle
-        return (round(overlap(c[0], c[0] + TOE_OFF_PHASE * (c[1] - c[0])), 6), round(overlap(c[0], c[1]), 6))
+        # how much of the cycle's stance the window covers, then of the whole cycle (shares, to 0.1 %:
+        # a cycle a millisecond longer is not better covered)
+        duration = c[1] - c[0]
+        return (round(overlap(c[0], c[0] + TOE_OFF_PHASE * duration) / (TOE_OFF_PHASE * duration), 3),
+                round(overlap(c[0], c[1]) / duration, 3))
 
     def best_cycle(fits, source: str) -> GaitCycle:
         # each (heel strike, duration) gives the cycle starting there and the one ending there; the
@@ -424,7 +453,7 @@ def build_gait_cycle(
 
     strides = [(float(s), float(e)) for s, e in zip(strikes[:-1], strikes[1:])]
     if strides:
-        start, end = max(strides, key=lambda c: overlap(*c))
+        start, end = max(strides, key=lambda c: _stride_rank(c, window, prefer))
         _warn_if_stated_differs(end - start, gait)
         # the measured stride time from its first or last heel strike, when the window covers that
         # cycle's stance better (a GRF record starting at a heel strike well before the kinematics)

@@ -134,8 +134,10 @@ def load_trial(
     }
     tables = {role: _read_output(p, kinematics_table, gait, analysed, allow_nan=role == "joint_reaction")
               for role, p in outputs.items()}
-    events = (detect_gait_events(loads, gait, window=analysed, xml_path=xml_path, kinematics=kinematics_table)
-              if gait_events else None)
+    jr = tables["joint_reaction"]
+    prefer = (float(jr.time[0]), float(jr.time[-1])) if jr is not None and len(jr.time) else None  # the stride it covers
+    events = (detect_gait_events(loads, gait, window=analysed, xml_path=xml_path, kinematics=kinematics_table,
+                                 prefer=prefer) if gait_events else None)
     sources = {"kinematics": Path(kinematics), "external_loads": xml_path}
     if grf.path is not None:
         sources["grf"] = grf.path

@@ -355,6 +355,34 @@ def cycle_coverage_pct(trial, time) -> float:
     return float(end - start)
 
 
+STANCE_EDGE_S = 0.05  # s of the braced stance's ends a JointReaction file may leave to the estimate (the load is low there)
+
+
+def stance_not_covered(events, analysed: tuple[float, float], record: tuple[float, float]) -> str:
+    """What part of the braced stance (heel strike to toe off, inside the ``analysed`` time, s) the
+    ``record`` (a JointReaction file's first and last time, s) leaves out by more than
+    :data:`STANCE_EDGE_S` at either end, in words; "" when it covers it.
+
+    >>> from pipeline.trial import GaitEvents
+    >>> ev = GaitEvents("l", np.array([2.406, 3.554]), np.array([3.13]), 20.0, 2.406, 3.554, "stride")
+    >>> stance_not_covered(ev, (2.0, 4.0), (2.70, 3.90))
+    'the stance 2.406-3.130 s (its first 0.294 s)'
+    >>> stance_not_covered(ev, (2.0, 4.0), (2.43, 3.90)), stance_not_covered(ev, (2.5, 4.0), (2.52, 3.90))
+    ('', '')
+    """
+    from pipeline.gait_events import stance_window
+
+    if events is None or not np.isfinite(events.cycle_start):
+        return ""
+    start, end = stance_window(events)
+    start, end = max(start, analysed[0]), min(end, analysed[1])
+    if end <= start:
+        return ""
+    early, late = record[0] - start, end - record[1]
+    gaps = ([f"its first {early:.3f} s"] if early > STANCE_EDGE_S else []) + ([f"its last {late:.3f} s"] if late > STANCE_EDGE_S else [])
+    return f"the stance {start:.3f}-{end:.3f} s ({' and '.join(gaps)})" if gaps else ""
+
+
 def analysed_time(trial, config: RunConfig) -> np.ndarray:
     """The kinematics' time stamps inside the configured analysis window (the dynamics stage's)."""
     t = np.asarray(trial.time)

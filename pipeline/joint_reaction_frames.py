@@ -100,14 +100,15 @@ def preferred_layout(layouts, tibia: str, femur: str) -> tuple[str, str] | None:
     """The layout to convert from: on the tibia before on the femur (its moment is about the
     tibia's joint frame), in the tibia before ground before the femur before any other body
     (OpenSim's ``express_in_frame`` takes any body: the pelvis, a foot); None without either body.
+    Any frame of the model is re-expressed exactly; the tibia first only keeps the moment.
 
     Example
     -------
     >>> preferred_layout([("tibia_l", "pelvis"), ("femur_l", "ground")], "tibia_l", "femur_l")
     ('tibia_l', 'pelvis')
     """
-    order = [(tibia, tibia), (tibia, "ground"), (tibia, femur), (femur, femur), (femur, "ground"), (femur, tibia)]
-    order += [pair for pair in layouts if pair[0] == tibia] + [pair for pair in layouts if pair[0] == femur]
+    order = [(tibia, tibia), (tibia, "ground"), (tibia, femur), *[pair for pair in layouts if pair[0] == tibia],
+             (femur, femur), (femur, "ground"), (femur, tibia), *[pair for pair in layouts if pair[0] == femur]]
     return next((pair for pair in order if pair in layouts), None)
 
 

@@ -477,12 +477,12 @@ def _names_trial(tool_name: str, stem: str) -> bool:
     return f"_{stem.lower()}_" in f"_{tool_name.lower()}_"
 
 
-def _joint_reaction_file(place: Path, stem: str, stems: list[str]) -> Path | None:
-    """The trial's JointReaction file in ``place``: a ``.sto`` named as :data:`JR_NAME` whose leading
-    name names the trial (:func:`_names_trial`) and no other trial of the subject with a longer name
-    (``walk1_2``'s file goes to trial ``walk1_2``, not ``walk1``); the trial's own name first."""
+def _joint_reaction_files(place: Path, stem: str, stems: list[str]) -> list[Path]:
+    """The trial's JointReaction files in ``place``, best first: each a ``.sto`` named as :data:`JR_NAME`
+    whose leading name names the trial (:func:`_names_trial`) and no other trial of the subject with a
+    longer name (``walk1_2``'s file goes to trial ``walk1_2``, not ``walk1``); the trial's own name first."""
     if not place.is_dir():
-        return None
+        return []
     mine = []
     for path in sorted(place.glob("*.sto"), key=lambda p: p.name):
         match = JR_NAME.match(path.name)
@@ -492,7 +492,7 @@ def _joint_reaction_file(place: Path, stem: str, stems: list[str]) -> Path | Non
         owners = [s for s in stems if _names_trial(tool, s)]
         if owners and max(owners, key=len) == stem:
             mine.append((tool != stem, not path.name.lower().endswith("_reactionloads.sto"), path))
-    return min(mine)[2] if mine else None
+    return [path for *_, path in sorted(mine)]
 
 
 def _joint_reaction_places(folder: Path, places: list[Path]) -> list[Path]:
@@ -525,8 +525,7 @@ def _trial_row(folder: Path, ik: Path, subject: dict, stems: list[str] | None = 
         "external_loads": str(_loads_file(folder, places, stem, stems)),
         **subject,
     }
-    found = [jr for place in _joint_reaction_places(folder, places)
-             if (jr := _joint_reaction_file(place, stem, stems)) is not None]
+    found = [jr for place in _joint_reaction_places(folder, places) for jr in _joint_reaction_files(place, stem, stems)]
     if found:
         row["joint_reaction"] = str(found[0])
         if len(found) > 1:

@@ -52,7 +52,7 @@ def summary_text(spec: TrialSpec, row: TrialSummary, table1: list[dict], sweep=N
         f"peak LCF        {row.peak_lcf_n:8.0f} N ({row.peak_lcf_bw:4.2f} BW)  {row.peak_lcf_after_n:8.0f} N ({row.peak_lcf_after_bw:4.2f} BW)",
         _stance_peaks_line(row),
         f"gait cycle   {row.cycle_start_s:.3f}-{row.cycle_end_s:.3f} s (stride {row.cycle_end_s - row.cycle_start_s:.3f} s, "
-        f"from {row.gait_cycle_source})",
+        f"from {f'the measured stride {row.gait_cycle_stride}' if row.gait_cycle_stride else row.gait_cycle_source})",
         f"correction (peak separation angle)   {row.correction_deg:.2f} deg",
         f"required brace torque (smallest T_max tracking the correction against the knee's contact moment)   "
         f"{row.required_torque_nm:.1f} N·m",

@@ -105,6 +105,20 @@ class GaitEvents:
         return self.cycle_rule
 
     @property
+    def stride_number(self) -> tuple[int, int] | None:
+        """(k, n): the cycle is the k-th of the n strides measured between the braced foot's heel
+        strikes (1-based); None when it is not one of them (an estimated cycle).
+
+        >>> GaitEvents("r", np.array([0.1, 1.3, 2.5]), np.array([]), 20.0, 1.3, 2.5, "stride").stride_number
+        (2, 2)
+        """
+        strikes = np.asarray(self.heel_strikes, dtype=float)
+        if self.cycle_rule != "stride" or strikes.size < 2:
+            return None
+        k = np.flatnonzero(np.abs(strikes[:-1] - self.cycle_start) < 1e-9)
+        return (int(k[0]) + 1, strikes.size - 1) if k.size else None
+
+    @property
     def heel_strike(self) -> float:
         """Start of the gait cycle (s): the braced heel strike it begins with."""
         return float(self.cycle_start)

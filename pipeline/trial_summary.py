@@ -42,6 +42,7 @@ class TrialSummary:
     required_torque_nm: float = float("nan")
     elapsed_s: float = float("nan")
     gait_cycle_source: str = ""  # how the gait cycle was found (pipeline.gait_events.CYCLE_SOURCES)
+    gait_cycle_stride: str = ""  # "k of n": which of the trial's measured strides is the cycle ("" for an estimated one)
     cycle_start_s: float = float("nan")  # the braced foot's gait cycle: its heel strike, s (trial clock)
     cycle_end_s: float = float("nan")  # ... and the next heel strike (measured or estimated), s
     peak_tissue_moment_nm: float = float("nan")  # frontal moment the collateral soft tissue carries at lift-off, in stance
@@ -118,6 +119,7 @@ def summarise(spec: TrialSpec, outputs: TrialOutputs, path: Path, elapsed_s: flo
         required_torque_nm=float(sweep.smallest_t_max_nm),
         elapsed_s=elapsed_s,
         gait_cycle_source=events.cycle_source,
+        gait_cycle_stride="{} of {}".format(*events.stride_number) if events.stride_number else "",
         cycle_start_s=float(events.cycle_start),
         cycle_end_s=float(events.cycle_end),
         peak_tissue_moment_nm=_zero_below(float(np.max(np.abs(contact.tissue_moment[stance]), initial=0.0)), 1e-9),
@@ -158,7 +160,22 @@ def _summary_note(spec: TrialSpec, outputs: TrialOutputs) -> str:
     if spec.joint_reaction is not None and not outputs.stages["contact"].sources.get("F_axial", "").startswith("OpenSim"):
         said = [line for line in lines if "set aside" in line] or [line for line in lines if "JointReaction" in line]
         notes.append(said[0] if said else "the JointReaction file was not used (axial_source = 'estimate')")
+    elif spec.joint_reaction is not None:
+        notes += _spliced_note(outputs)
     return "; ".join(notes)
+
+
+def _spliced_note(outputs: TrialOutputs) -> list[str]:
+    """The note of a JointReaction file that leaves part of the gait cycle (its swing) to the estimate."""
+    table, events = getattr(outputs.stages["ingest"], "joint_reaction", None), outputs.stages["ingest"].events
+    if table is None or len(table.time) < 2 or events is None:
+        return []
+    first, last = float(table.time[0]), float(table.time[-1])
+    step = float(np.median(np.diff(table.time)))
+    if first <= events.cycle_start + step and last >= events.cycle_end - step:
+        return []
+    return [f"F_axial from the JointReaction file over {max(first, events.cycle_start):.3f}-{min(last, events.cycle_end):.3f} s "
+            f"of the gait cycle {events.cycle_start:.3f}-{events.cycle_end:.3f} s, the IK + GRF estimate outside it"]
 
 
 def _stance_frames(contact, trial, side: str, threshold_n: float = 20.0) -> np.ndarray:

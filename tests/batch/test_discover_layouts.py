@@ -245,3 +245,19 @@ def test_the_subject_folder_itself_is_a_cohort_of_one(tmp_path):
     from_parent, from_itself = discover_cohort(tmp_path), discover_cohort(folder)
     assert [(s.subject, s.trial, s.kinematics) for s in from_itself] == [(s.subject, s.trial, s.kinematics) for s in from_parent]
     assert [s.subject for s in from_itself] == ["S01"]
+
+
+def test_every_jointreaction_file_of_a_trial_is_named_when_there_are_several(tmp_path, caplog):
+    """Two in the subject folder and one in Results/: the warning names the three and the one used."""
+    folder = opensim_named_subject(tmp_path / "cohort", {"walk1_IK.mot": "walk1_ext_loads.xml"})
+    (folder / "Results").mkdir()
+    jr = trial_files("subject01_walk1").joint_reaction
+    for name in ("walk1_JointReaction_ReactionLoads.sto", "walk1_jr_JointReaction_ReactionLoads.sto",
+                 "Results/walk1_JointReaction_ReactionLoads.sto"):
+        shutil.copy(jr, folder / name)
+    with caplog.at_level("WARNING", logger="pipeline.manifest"):
+        (spec,) = discover_cohort(tmp_path / "cohort")
+    (said,) = [r.getMessage() for r in caplog.records if "JointReaction files" in r.getMessage()]
+    for name in ("walk1_JointReaction_ReactionLoads.sto", "walk1_jr_JointReaction_ReactionLoads.sto", "Results/walk1_"):
+        assert name in said, said
+    assert spec.joint_reaction == folder / "walk1_JointReaction_ReactionLoads.sto"

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import re
 from pathlib import Path
 
 import numpy as np
@@ -114,11 +115,11 @@ def test_a_file_far_below_the_estimate_is_set_aside(tmp_path, caplog):
 
 
 def test_frames_the_file_does_not_cover_get_the_estimate(tmp_path, caplog):
-    """subject01's IK starts at 0.4 s, its JointReaction file at 0.5 s; cut the file at 1.3 s too.
-    Every analysed frame keeps its loads: the file's force where it has frames (the same as the
-    whole file's there), the IK + GRF estimate elsewhere."""
+    """The file cut at 1.40 s, at the toe off (1.409 s): every analysed frame keeps its loads, the
+    file's force where it has frames (the same as the whole file's there), the IK + GRF estimate in
+    the swing after it."""
     table = read_storage(JR)
-    part = table.time <= 1.3
+    part = table.time <= 1.40
     path = _write(tmp_path, "part.sto", dataclasses.replace(table, time=table.time[part], data=table.data[part], row_lines=None))
     _, whole = _run(tmp_path, JR, name="whole")
     with caplog.at_level(logging.WARNING):
@@ -128,10 +129,30 @@ def test_frames_the_file_does_not_cover_get_the_estimate(tmp_path, caplog):
     ik = read_storage(SUBJECT01 / "subject01_walk1_ik.mot")
     assert cut.time[0] == pytest.approx(ik.time[0]) and cut.time[-1] == pytest.approx(ik.time[-1])
     np.testing.assert_array_equal(cut.time, whole.time)
-    in_file = (cut.time >= table.time[0] - 1e-9) & (cut.time <= 1.3 + 1e-9)
+    in_file = (cut.time >= table.time[0] - 1e-9) & (cut.time <= 1.40 + 1e-9)
     np.testing.assert_allclose(cut.F_axial[in_file], whole.F_axial[in_file], rtol=0, atol=1e-9)
     np.testing.assert_allclose(cut.F_axial[~in_file], cut.F_estimate[~in_file], rtol=0, atol=1e-9)
     assert (~in_file).sum() > 10 and "the muscle-group estimate outside" in cut.sources["F_axial"]
+    import h5py
+
+    with h5py.File(tmp_path / "cut" / "me" / "subject01_walk1.h5", "r") as h5:  # the cohort summary's note says it
+        assert "F_axial from the JointReaction file over 0.618-1.400 s of the gait cycle 0.618-1.852 s" in h5["summary"].attrs["note"]
+
+
+@pytest.mark.parametrize("keep", [(0.4, 1.3), (0.8, 1.6)], ids=["ends mid-stance", "starts mid-stance"])
+def test_a_file_that_leaves_part_of_the_stance_out_is_set_aside_or_refused(tmp_path, caplog, keep):
+    """Red team 10: a file from mid-stance on covered 74 % of the cycle: its first peak came from the
+    estimate, with a 650-N step where the file began, all labelled JointReaction. The braced stance
+    (0.618-1.409 s) must be covered, to 0.05 s at each end."""
+    table = read_storage(JR)
+    part = (table.time >= keep[0]) & (table.time <= keep[1])
+    path = _write(tmp_path, "part.sto", dataclasses.replace(table, time=table.time[part], data=table.data[part], row_lines=None))
+    with caplog.at_level(logging.WARNING):
+        code, contact = _run(tmp_path, path, name="auto")
+    assert code == 0 and contact.sources["F_axial"].startswith("muscle-group estimate")
+    assert any("not the stance 0.618-1.409 s" in r.message for r in caplog.records)
+    code, _ = _run(tmp_path, path, "-c", _config(tmp_path, '[contact]\naxial_source = "joint_reaction"\n'), name="asked")
+    assert code == 2
 
 
 def _with_cells(tmp_path, name: str, edits: list[tuple[str, int, str]]) -> Path:
@@ -174,17 +195,38 @@ def test_a_nan_in_another_joints_column_does_not_matter(tmp_path, caplog):
 
 
 def test_a_file_on_another_clock_is_set_aside(tmp_path, caplog):
-    """The file's time shifted by a quarter of a stride (its 0 at the trial's 0.3 s, say): its force
-    no longer follows the IK + GRF estimate's course (r < 0.3; the true file gives 0.96)."""
+    """The file's rows a quarter of a stride late against its time column (0.3 s: another clock, the rows
+    still spanning the stance): its force no longer follows the IK + GRF estimate's course as it stands
+    (r < 0.3; the true file gives 0.96), but does 0.3 s apart: set aside, the shift named."""
     table = read_storage(JR)
-    path = _write(tmp_path, "shifted.sto", dataclasses.replace(table, time=table.time + 0.3, row_lines=None))
+    late = int(round(0.3 / float(np.median(np.diff(table.time)))))
+    path = _write(tmp_path, "shifted.sto", dataclasses.replace(table, data=np.roll(table.data, late, axis=0), row_lines=None))
     _, true = _run(tmp_path, JR, name="true")
     inside = (true.time >= table.time[0]) & (true.time <= table.time[-1])
     assert np.corrcoef(true.F_axial[inside], true.F_estimate[inside])[0, 1] > 0.9
     with caplog.at_level(logging.WARNING):
         code, contact = _run(tmp_path, path, name="shifted")
     assert code == 0 and contact.sources["F_axial"].startswith("muscle-group estimate")
-    assert any("does not follow the IK + GRF estimate" in r.message for r in caplog.records)
+    said = " ".join(r.message for r in caplog.records)
+    shift = re.search(r"only (\d+\.\d+) s apart", said)
+    assert "on another clock" in said and shift and 0.25 < float(shift.group(1)) < 0.35, said
+
+
+def test_a_loosely_following_file_on_the_right_clock_is_kept():
+    """Red team 10: the same OpenSim file was set aside cut to the stance (r 0.29) and used whole (r 0.61):
+    the verdict hung on how much swing it held. Closed-form curves: one that follows the estimate loosely
+    on its clock is kept (the caller warns); the same moved by 0.3 s, or running against it, is not."""
+    from pipeline.contact import implausible_joint_reaction, shape_correlation
+
+    t = np.arange(0.0, 0.8, 0.01)
+    estimate = 2000.0 + 1000.0 * np.sin(2 * np.pi * t / 0.8)
+    loose = estimate + 4000.0 * np.sin(2 * np.pi * t / 0.06)  # its own poor optimisation, on the trial's clock
+    assert 0.0 < shape_correlation(loose, estimate) < 0.3
+    assert implausible_joint_reaction(loose, estimate, t) == ""
+    assert implausible_joint_reaction(2000.0 + 1000.0 * np.sin(2 * np.pi * (t - 0.3) / 0.8), estimate, t).endswith(
+        "on another clock than the kinematics?")
+    rising = np.linspace(1000.0, 3000.0, t.size)
+    assert "runs against" in implausible_joint_reaction(rising[::-1], rising, t)
 
 
 def test_a_long_gap_of_failed_rows_gets_the_estimate(tmp_path, caplog):

@@ -203,3 +203,37 @@ def test_a_stride_before_the_kinematics_lends_its_time_to_the_heel_strike_they_c
     assert events.heel_strikes == pytest.approx([0.0, 1.2453], abs=2e-3)
     assert events.cycle_rule == "stride" and events.cycle_anchor == "heel strike"
     assert (events.cycle_start, events.cycle_end) == pytest.approx((1.2453, 2 * 1.2453), abs=3e-3)
+
+
+# --------------------------------------------------------------------------- which of several strides
+
+
+def _strides(strikes, window, prefer=None):
+    none = np.array([])
+    return build_gait_cycle(FootEvents(np.asarray(strikes), none), FootEvents(none, none), window, prefer=prefer)
+
+
+def test_of_equal_strides_the_first_clear_of_the_data_edges_whatever_the_sampling():
+    """Treadmill-like: heel strikes every 1.214 s from the data's first sample (red team 10: the first, edge,
+    stride at 200 Hz and the second at 100 Hz, by a rounding tie). A stride 1 ms longer does not win."""
+    for strikes in ([0.0, 1.214, 2.4275, 3.641], [0.0, 1.2145, 2.427, 3.6415], [0.0, 1.2135, 2.428, 3.641]):
+        cycle = _strides(strikes, (0.0, 4.85))
+        assert (cycle.start, cycle.source) == (strikes[1], "stride"), strikes
+    inside = _strides([0.3, 1.514, 2.728], (0.0, 4.0))  # the first stride is clear of the edges: it is taken
+    assert inside.start == 0.3
+
+
+def test_a_jointreaction_file_draws_the_cycle_to_the_stride_it_covers():
+    strikes = [0.0, 1.214, 2.427, 3.641]
+    assert _strides(strikes, (0.3, 4.85), prefer=(2.415, 3.649)).start == 2.427
+    assert _strides(strikes, (0.3, 4.85), prefer=(1.2, 2.43)).start == 1.214
+    # the analysed window still rules: a file over a stride the window cuts does not move the cycle off a whole one
+    assert _strides(strikes, (0.3, 3.0), prefer=(2.415, 3.649)).start == 1.214
+
+
+def test_the_summary_names_the_stride_of_the_trial():
+    from pipeline.trial import GaitEvents
+
+    events = GaitEvents("l", np.array([0.0, 1.214, 2.427, 3.641]), np.array([]), 20.0, 1.214, 2.427, "stride")
+    assert events.stride_number == (2, 3)
+    assert GaitEvents("l", np.array([1.0]), np.array([]), 20.0, 1.0, 2.2, "event ratios").stride_number is None
