@@ -17,10 +17,13 @@ Metrics per compartment (closed forms in tests/contact/test_compare.py and test_
   (:func:`peak_pair`); ``*_peak_error_bw`` = model peak − measured peak,
   ``*_peak_dt`` = model peak position − measured peak position (s or % cycle).
 
-Reading (tests/contact/test_compare_inputs.py): units from labels or, without any, the one
-reading plausible for the run's body weight (else refused); dropouts (NaN, blank) left out per
-compartment; a measured x not on the run's (fractions, ms, a clock starting at 0 that does not
-span the cycle on the trial's clock) converted or refused, never compared silently.
+Reading (tests/contact/test_compare_inputs.py, test_compare_refusals.py): units from labels or,
+without any, the one reading plausible for the run's body weight (refused when another, kN
+included, is plausible too); a medial and a lateral column summing to 100 (shares of the total in
+%) refused; dropouts (NaN, blank) left out per compartment; a measured x not on the run's
+(fractions, ms, a clock starting at 0 that does not span the cycle on the trial's clock)
+converted or refused, never compared silently; a folder or a non-HDF5 file given as the results
+refused in one line (:func:`read_run`).
 
 Computation (:func:`compare_curves`, :func:`compare_forces`) is apart from the I/O
 (:func:`read_measured`, :func:`read_run`, :func:`plot_comparison`).
@@ -298,7 +301,10 @@ _NOT_FORCE = {"sd", "std", "stdev", "stddev", "se", "sem", "ci", "var", "min", "
 # a walking knee's peak tibiofemoral forces (BW): total 1-6 (in vivo 2-3.5, models up to 4.5),
 # each compartment up to the total; used only to read a file without unit labels
 PLAUSIBLE_PEAK_BW = {"total": (1.0, 6.0), "medial": (0.5, 5.0), "lateral": (0.05, 3.5)}
-GUESSED_UNITS = ("BW", "%BW", "N", "lbf")  # kN and kgf are read from labels only
+GUESSED_UNITS = ("BW", "%BW", "N", "lbf")  # assumed when the only plausible reading; kgf is read from labels only
+# kN is never assumed either, but a plausible kN reading makes an unlabelled file ambiguous: for a ~70 kg
+# subject 1 kN = 1.46 BW, so a file in kN and one in BW both give a walking knee's peaks
+CHECKED_UNITS = (*GUESSED_UNITS, "kN")
 _MASS_RANGE_KG = (30.0, 200.0)  # body mass range assumed when the run's is not known
 _MISSING = {"", "na", "n/a", "#n/a", "nan", "null", "none", "-", "--"}
 _ACCEPTED = "N, kN, lbf, kgf (or kg), BW, %BW"
@@ -624,13 +630,25 @@ def _x_column(names: list[str]) -> str:
 
 
 def _unit_from_peaks(peaks: dict[str, float], body_weight_n: float | None) -> tuple[str | None, list[str]]:
-    """The one reading (of ``GUESSED_UNITS``) putting every peak in ``PLAUSIBLE_PEAK_BW``, and all plausible ones.
+    """The one reading putting every peak in ``PLAUSIBLE_PEAK_BW``, and all plausible ones.
 
-    Newton-family readings need a body weight: the run's, else any of 30-200 kg.
+    Every reading of ``CHECKED_UNITS`` is tried; the unit is the only plausible one when that is
+    one of ``GUESSED_UNITS`` (a lone kN reading is not assumed), else None. Newton-family
+    readings need a body weight: the run's, else any of 30-200 kg.
+
+    Example
+    -------
+    A total peaking at 3.2 for a 72.6 kg subject (712 N) is 3.2 BW or 3.2 kN = 4.5 BW: both
+    plausible; for 50 kg (490 N) 3.2 kN = 6.5 BW is too high, and 3.2 is BW:
+
+    >>> _unit_from_peaks({"total": 3.2}, 72.6 * STANDARD_GRAVITY)
+    (None, ['BW', 'kN'])
+    >>> _unit_from_peaks({"total": 3.2}, 50.0 * STANDARD_GRAVITY)
+    ('BW', ['BW'])
     """
     weights = (body_weight_n, body_weight_n) if body_weight_n else tuple(m * STANDARD_GRAVITY for m in _MASS_RANGE_KG)
     plausible = []
-    for unit in GUESSED_UNITS:
+    for unit in CHECKED_UNITS:
         family, factor = FORCE_UNITS[unit]
         if family == "BW":
             ok = all(PLAUSIBLE_PEAK_BW[k][0] <= p * factor <= PLAUSIBLE_PEAK_BW[k][1] for k, p in peaks.items())
@@ -640,7 +658,7 @@ def _unit_from_peaks(peaks: dict[str, float], body_weight_n: float | None) -> tu
             ok = w_lo <= w_hi
         if ok:
             plausible.append(unit)
-    return (plausible[0] if len(plausible) == 1 else None), plausible
+    return (plausible[0] if len(plausible) == 1 and plausible[0] in GUESSED_UNITS else None), plausible
 
 
 def _reading(peaks: dict[str, float], unit: str, body_weight_n: float | None) -> str:
@@ -688,16 +706,59 @@ def _column_units(table: Table, found: dict[str, str], curves: dict[str, np.ndar
     peaks = {k: float(np.nanmax(v)) for k, v in curves.items()}
     unit, plausible = _unit_from_peaks(peaks, body_weight_n)
     weight = f"{body_weight_n:.0f} N body weight" if body_weight_n else "a 30-200 kg body"
-    if unit is None and plausible:
+    if unit is None and len(plausible) > 1:
         readings = "; ".join(f"as {u}: {_reading(peaks, u, body_weight_n)}" for u in plausible)
         raise UnloaderError(f"no unit label and the peaks read plausibly in more than one unit for {weight} ({readings}): "
                             f"declare one with --unit ({'/'.join(plausible)}) or label the columns (e.g. medial_N)", file=path)
+    if unit is None and plausible:  # kN alone: never assumed
+        raise UnloaderError(f"no unit label and the peaks read plausibly only as {plausible[0]} for {weight} "
+                            f"({_reading(peaks, plausible[0], body_weight_n)}), a unit never assumed: declare it with "
+                            f"--unit {plausible[0]} or label the columns (e.g. medial_{plausible[0]})", file=path)
     if unit is None:
-        readings = "; ".join(f"as {u}: {_reading(peaks, u, body_weight_n)}" for u in GUESSED_UNITS)
+        readings = "; ".join(f"as {u}: {_reading(peaks, u, body_weight_n)}" for u in CHECKED_UNITS)
         raise UnloaderError(f"no unit label and no unit gives a walking knee's peaks (total 1-6 BW) for {weight} "
                             f"({readings}): declare one with --unit", file=path)
-    return {k: unit for k in found}, (f"{unit} (assumed from the values: the only one of {'/'.join(GUESSED_UNITS)} giving "
+    return {k: unit for k in found}, (f"{unit} (assumed from the values: the only one of {'/'.join(CHECKED_UNITS)} giving "
                                       f"plausible peaks for {weight}: {_reading(peaks, unit, body_weight_n)})")
+
+
+SHARE_TOLERANCE = 1.0  # percentage points: shares rounded to whole % still sum to 100 within it
+
+
+def _refuse_shares(curves: dict[str, np.ndarray], found: dict[str, str], path: Path) -> None:
+    """Refuse a medial and a lateral column that sum to 100 on every loaded row: each compartment's
+    share of the total in %, not a force (``Medial (%)``, ``Lateral (%)``; a bare % reads as %BW).
+
+    Two forces in %BW never do: their sum is the total, 30-300 %BW over a cycle. Loaded rows are
+    those with both numbers whose total column (when there is one) exceeds 20 % of its peak,
+    else whose medial + lateral is not 0 (a share file may write 0 and 0 in swing); at least
+    ``MIN_SAMPLES_IN_CYCLE`` of them, each within ``SHARE_TOLERANCE`` of 100.
+
+    Example
+    -------
+    >>> medial = np.array([70.0, 65.0, 60.0, 55.0, 50.0] * 2 + [0.0])
+    >>> _refuse_shares({"medial": medial, "lateral": np.r_[100.0 - medial[:-1], 0.0]},
+    ...                {"medial": "Medial (%)", "lateral": "Lateral (%)"}, Path("m.csv"))
+    Traceback (most recent call last):
+    ...
+    pipeline.errors.UnloaderError: m.csv: the medial 'Medial (%)' and lateral 'Lateral (%)' columns sum to 100 on every loaded row (10 rows): shares of the total, not forces; give the forces or --unit
+    """
+    if not {"medial", "lateral"} <= set(curves):
+        return
+    medial, lateral = curves["medial"], curves["lateral"]
+    loaded = np.isfinite(medial) & np.isfinite(lateral)
+    total = curves.get("total")
+    if total is not None and np.isfinite(total[loaded]).any():
+        with np.errstate(invalid="ignore"):
+            loaded &= total > 0.2 * np.nanmax(total[loaded])
+    else:
+        loaded &= (medial + lateral) != 0
+    if loaded.sum() < MIN_SAMPLES_IN_CYCLE:
+        return
+    if np.all(np.abs(medial[loaded] + lateral[loaded] - 100.0) <= SHARE_TOLERANCE):
+        raise UnloaderError(
+            f"the medial {found['medial']!r} and lateral {found['lateral']!r} columns sum to 100 on every loaded row "
+            f"({int(loaded.sum())} rows): shares of the total, not forces; give the forces or --unit", file=path)
 
 
 @dataclass
@@ -809,6 +870,8 @@ def read_measured(path, columns: dict[str, str] | None = None, unit: str | None 
             values = -values
             notes.append(f"{name!r} is negative in compression: sign flipped")
         curves[key] = values
+    if unit is None:
+        _refuse_shares(curves, found, path)
     units, how = _column_units(table, found, curves, unit, body_weight_n, path)
     column_units = {}
     for key in found:
@@ -854,6 +917,7 @@ def read_run(path) -> RunForces:
     import h5py
 
     path = Path(path)
+    _check_results_path(path)
     try:
         with h5py.File(path, "r") as h5:
             contact, ingest = h5["contact"], h5["ingest"]
@@ -874,6 +938,49 @@ def read_run(path) -> RunForces:
             )
     except (OSError, KeyError) as error:
         raise UnloaderError(f"not a complete results file of `unloader run` ({error})", file=path) from None
+
+
+def _is_results_file(path: Path) -> bool:
+    """Whether ``path`` is an HDF5 file with the ``contact`` and ``ingest`` groups ``unloader run`` writes."""
+    import h5py
+
+    try:
+        if not h5py.is_hdf5(path):
+            return False
+        with h5py.File(path, "r") as h5:
+            return "contact" in h5 and "ingest" in h5
+    except OSError:
+        return False
+
+
+def _results_files(folder: Path, recursive: bool, at_most: int = 2) -> list[Path]:
+    """Up to ``at_most`` results files of ``unloader run`` in ``folder`` (and its subfolders when ``recursive``)."""
+    found = []
+    for candidate in sorted(folder.rglob("*.h5") if recursive else folder.glob("*.h5")):
+        if candidate.is_file() and _is_results_file(candidate):
+            found.append(candidate)
+            if len(found) == at_most:
+                break
+    return found
+
+
+def _check_results_path(path: Path) -> None:
+    """One-line refusals of a results path that is a folder (naming the one results .h5 in it, if
+    there is exactly one: a run's -o folder), missing, not a regular file or not HDF5 (naming the
+    results .h5 beside it when there is one: a run's ``_knee_loads.sto`` given instead)."""
+    import h5py
+
+    from pipeline.errors import check_input_file
+
+    if path.is_dir():
+        inside = _results_files(path, recursive=True)
+        which = f": {inside[0]}" if len(inside) == 1 else (" (it holds several)" if inside else " (it holds none)")
+        raise UnloaderError(f"is a folder: give the results file (.h5) inside it{which}", file=path)
+    check_input_file(path, "a results file of `unloader run` (.h5)")
+    if not h5py.is_hdf5(path):
+        beside = _results_files(path.parent, recursive=False)
+        hint = f" (the one beside it is {beside[0]})" if len(beside) == 1 else ""
+        raise UnloaderError(f"not an HDF5 results file of `unloader run`{hint}", file=path)
 
 
 # a measured peak above this (BW), or all of them below the floor, mean a wrong unit, not a knee
