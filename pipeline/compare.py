@@ -18,8 +18,8 @@ Metrics per compartment (closed forms in tests/contact/test_compare.py and test_
   ``*_peak_dt`` = model peak position − measured peak position (s or % cycle).
 
 Reading (tests/contact/test_compare_inputs.py, test_compare_refusals.py): units from labels or,
-without any, the one reading plausible for the run's body weight (refused when another, kN
-included, is plausible too); a medial and a lateral column summing to 100 (shares of the total in
+without any, the one reading plausible for the run's body weight (BW over kN, with a note naming
+the kN reading; refused when two others are plausible); a medial and a lateral column summing to 100 (shares of the total in
 %) refused; dropouts (NaN, blank) left out per compartment; a measured x not on the run's
 (fractions, ms, a clock starting at 0 that does not span the cycle on the trial's clock)
 converted or refused, never compared silently; a folder or a non-HDF5 file given as the results
@@ -633,16 +633,17 @@ def _unit_from_peaks(peaks: dict[str, float], body_weight_n: float | None) -> tu
     """The one reading putting every peak in ``PLAUSIBLE_PEAK_BW``, and all plausible ones.
 
     Every reading of ``CHECKED_UNITS`` is tried; the unit is the only plausible one when that is
-    one of ``GUESSED_UNITS`` (a lone kN reading is not assumed), else None. Newton-family
-    readings need a body weight: the run's, else any of 30-200 kg.
+    one of ``GUESSED_UNITS`` (a lone kN reading is not assumed), BW when BW and kN both are (the
+    caller's note names the kN reading and ``--unit kN``), else None. Newton-family readings need a
+    body weight: the run's, else any of 30-200 kg.
 
     Example
     -------
     A total peaking at 3.2 for a 72.6 kg subject (712 N) is 3.2 BW or 3.2 kN = 4.5 BW: both
     plausible; for 50 kg (490 N) 3.2 kN = 6.5 BW is too high, and 3.2 is BW:
 
-    >>> _unit_from_peaks({"total": 3.2}, 72.6 * STANDARD_GRAVITY)
-    (None, ['BW', 'kN'])
+    >>> _unit_from_peaks({"total": 3.2}, 72.6 * STANDARD_GRAVITY)  # BW taken, kN said in the note
+    ('BW', ['BW', 'kN'])
     >>> _unit_from_peaks({"total": 3.2}, 50.0 * STANDARD_GRAVITY)
     ('BW', ['BW'])
     """
@@ -658,6 +659,8 @@ def _unit_from_peaks(peaks: dict[str, float], body_weight_n: float | None) -> tu
             ok = w_lo <= w_hi
         if ok:
             plausible.append(unit)
+    if plausible == ["BW", "kN"]:  # BW, the unit implant data are normalised to, over kN; the note names kN
+        return "BW", plausible
     return (plausible[0] if len(plausible) == 1 and plausible[0] in GUESSED_UNITS else None), plausible
 
 
@@ -718,6 +721,10 @@ def _column_units(table: Table, found: dict[str, str], curves: dict[str, np.ndar
         readings = "; ".join(f"as {u}: {_reading(peaks, u, body_weight_n)}" for u in CHECKED_UNITS)
         raise UnloaderError(f"no unit label and no unit gives a walking knee's peaks (total 1-6 BW) for {weight} "
                             f"({readings}): declare one with --unit", file=path)
+    if len(plausible) > 1:  # BW over kN
+        return {k: unit for k in found}, (
+            f"{unit} (assumed from the values for {weight}: {_reading(peaks, unit, body_weight_n)}; in kN they would read "
+            f"{_reading(peaks, 'kN', body_weight_n)}, plausible too: give --unit kN if the file is in kN, or label the columns)")
     return {k: unit for k in found}, (f"{unit} (assumed from the values: the only one of {'/'.join(CHECKED_UNITS)} giving "
                                       f"plausible peaks for {weight}: {_reading(peaks, unit, body_weight_n)})")
 

@@ -41,13 +41,12 @@ def run_file(tmp_path):
     return make_run(tmp_path / "run.h5")
 
 
-def make_run(path, side="l", trial_start=0.5, mass=MASS):
-    weight = mass * STANDARD_GRAVITY
+def make_run(path, side="l", trial_start=0.5):
     with h5py.File(path, "w") as f:
         c = f.create_group("contact")
-        c["time"], c["MCF"], c["LCF"], c["F_axial"] = T, MEDIAL_BW * weight, LATERAL_BW * weight, TOTAL_BW * weight
+        c["time"], c["MCF"], c["LCF"], c["F_axial"] = T, MEDIAL_BW * BW, LATERAL_BW * BW, TOTAL_BW * BW
         ingest = f.create_group("ingest")
-        ingest.attrs["subject_mass"] = mass
+        ingest.attrs["subject_mass"] = MASS
         ingest["time"] = np.linspace(trial_start, 4.0, 211)
         events = ingest.create_group("events")
         events.attrs.update({"cycle_start": CYCLE[0], "cycle_end": CYCLE[1], "side": side})
@@ -129,19 +128,13 @@ def test_units_row_and_storage_header(run_file, tmp_path):
 
 
 def test_unlabelled_units_inferred_only_when_one_reading_is_plausible(run_file, tmp_path):
-    """No labels: N is the only reading giving a walking knee's peaks for 72.6 kg; the run in BW
-    (total 3.15) reads as 3.15 BW or, in kN, 4.42 BW: refused; for 50 kg kN gives 6.4 BW (over 6) and BW
-    is the only reading. %BW peaks (100-600) read as 1-6 BW in %BW and as 1.6-9 BW·0.62 in lbf: refused,
-    with --unit as the way out."""
-    light = make_run(tmp_path / "light.h5", mass=50.0)
-    for k, unit, run in ((BW, "N", run_file), (1.0, "BW", light)):
+    """No labels: N and BW are each the only reading giving a walking knee's peaks for 72.6 kg;
+    %BW peaks (100-600) read as 1-6 BW in %BW and as 1.6-9 BW·0.62 in lbf: refused, with --unit as the way out."""
+    for k, unit in ((BW, "N"), (1.0, "BW")):
         p = write_csv(tmp_path / f"{unit}.csv", ("time", "medial", "lateral", "total"), (T, MEDIAL_BW * k, LATERAL_BW * k, TOTAL_BW * k))
-        result = compare_file(run, p)
+        result = compare_file(run_file, p)
         assert_identical(result)
         assert any(f"unit: {unit} (assumed from the values" in n for n in result.notes)
-    with pytest.raises(UnloaderError, match=r"more than one unit for 712 N .*as BW: .*total 3\.15 BW; as kN: .*total 4\.42 BW"
-                                            r".*--unit \(BW/kN\)"):
-        compare_file(run_file, tmp_path / "BW.csv")
     pct = write_csv(tmp_path / "pct.csv", ("percent", "medial", "lateral", "total"),
                     (100 * np.linspace(0, 1, 101), *(100 * np.interp(CYCLE[0] + np.linspace(0, 1, 101) * (CYCLE[1] - CYCLE[0]), T, c)
                                                      for c in (MEDIAL_BW, LATERAL_BW, TOTAL_BW))))

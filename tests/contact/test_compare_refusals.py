@@ -66,23 +66,22 @@ def assert_identical(result):
 # --------------------------------------------------------------------------- E: unlabelled kN
 
 
-def test_an_unlabelled_kn_file_is_refused_as_kn_or_bw(shipped, tmp_path):
+def test_an_unlabelled_file_plausible_in_bw_and_kn_is_read_as_bw_and_says_kn(shipped, tmp_path):
     """The run's own forces in kN without a label: for 62 kg (608 N) the total's 2.55 reads as 2.55 BW
-    or 4.19 BW, both a walking knee's; read as BW (as before) it scored RMSE > 0 for the run itself."""
+    or 4.19 BW, both a walking knee's. BW is read (implant data are normalised to body weight far more
+    often than written in kN) and the note names the kN reading and --unit kN, which scores it exactly."""
     results, t, mcf, lcf = shipped
     p = write_csv(tmp_path / "kn.csv", ("time", "medial", "lateral", "total"), (t, mcf / 1000, lcf / 1000, (mcf + lcf) / 1000))
-    with pytest.raises(UnloaderError) as err:
-        compare_file(results, p)
-    text = str(err.value)
-    assert "\n" not in text and "kn.csv" in text
-    assert "as BW: " in text and "as kN: " in text and "--unit (BW/kN)" in text
-    assert f"total {(mcf + lcf).max() / 1000:.2f} BW" in text and f"total {(mcf + lcf).max() / BW:.2f} BW" in text
+    result = compare_file(results, p)
+    (note,) = [n for n in result.notes if n.startswith("unit: BW (assumed")]
+    assert f"total {(mcf + lcf).max() / 1000:.2f} BW" in note and f"total {(mcf + lcf).max() / BW:.2f} BW" in note
+    assert "--unit kN" in note
     assert_identical(compare_file(results, p, unit="kN"))
 
 
 def test_an_unlabelled_bw_file_reads_when_kn_would_be_too_high(shipped, tmp_path):
     """The same run in BW: its total 4.19 read as kN would be 6.9 BW (over 6), its medial 3.28 5.4 BW
-    (over 5): BW is the only plausible reading and is taken, RMSE 0."""
+    (over 5): BW is the only plausible reading and is taken, RMSE 0, with no word of kN."""
     results, t, mcf, lcf = shipped
     p = write_csv(tmp_path / "bw.csv", ("time", "medial", "lateral", "total"), (t, mcf / BW, lcf / BW, (mcf + lcf) / BW))
     result = compare_file(results, p)
@@ -90,15 +89,15 @@ def test_an_unlabelled_bw_file_reads_when_kn_would_be_too_high(shipped, tmp_path
     assert any(n.startswith("unit: BW (assumed from the values: the only one of BW/%BW/N/lbf/kN") for n in result.notes)
 
 
-def test_an_unlabelled_bw_file_that_reads_as_kn_too_is_refused(shipped, tmp_path):
-    """The run's curves at 0.6 of their size in BW (total 2.5 BW) read as kN give 4.1 BW: refused, naming both."""
+def test_an_unlabelled_bw_file_that_reads_as_kn_too_is_read_as_bw(shipped, tmp_path):
+    """The run's curves at 0.6 of their size in BW (total 2.5 BW; as kN 4.1 BW): read as BW, as written."""
     results, t, mcf, lcf = shipped
     k = 0.6 / BW
     p = write_csv(tmp_path / "bw.csv", ("time", "medial", "lateral", "total"), (t, k * mcf, k * lcf, k * (mcf + lcf)))
-    with pytest.raises(UnloaderError, match=r"more than one unit .*as BW: .*as kN: .*--unit \(BW/kN\)"):
-        compare_file(results, p)
-    result = compare_file(results, p, unit="BW")
-    assert result.metrics["total"].r == pytest.approx(1.0) and result.metrics["total"].rmse_bw > 0.5
+    result = compare_file(results, p)
+    assert result.metrics["total"].r == pytest.approx(1.0)
+    model, measured = result.metrics["total"].model_peaks_bw, result.metrics["total"].measured_peaks_bw
+    assert np.allclose(measured, 0.6 * np.asarray(model), rtol=1e-6)  # read as BW: 0.6 of the run's, not 0.6 × 1.65
 
 
 def test_a_file_plausible_only_in_kn_is_not_assumed_kn(shipped, tmp_path):
@@ -112,14 +111,13 @@ def test_a_file_plausible_only_in_kn_is_not_assumed_kn(shipped, tmp_path):
     assert "\n" not in str(err.value)
 
 
-def test_the_command_refuses_the_kn_file_in_one_line(shipped, tmp_path, capsys):
+def test_the_command_says_the_kn_reading_of_an_unlabelled_file(shipped, tmp_path, capsys):
     from pipeline.cli import main
 
     results, t, mcf, lcf = shipped
     p = write_csv(tmp_path / "kn.csv", ("time", "medial", "lateral"), (t, mcf / 1000, lcf / 1000))
-    assert main(["compare", str(results), str(p), "--no-plot"]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--unit (BW/kN)" in err and "Traceback" not in err
+    assert main(["compare", str(results), str(p), "--no-plot"]) == 0
+    assert "give --unit kN if the file is in kN" in capsys.readouterr().out
     assert main(["compare", str(results), str(p), "--no-plot", "--unit", "kN"]) == 0
     assert "unit: kN (declared)" in capsys.readouterr().out
 
