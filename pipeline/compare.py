@@ -730,6 +730,25 @@ def _column_units(table: Table, found: dict[str, str], curves: dict[str, np.ndar
 
 
 SHARE_TOLERANCE = 1.0  # percentage points: shares rounded to whole % still sum to 100 within it
+_SHARE_WORDS = {"share", "ratio", "fraction", "proportion"}
+
+
+def _refuse_share_names(found: dict[str, str], chosen: dict[str, str], path: Path) -> None:
+    """Refuse a compartment column found by name that is named as a share of the total (``medial_ratio``,
+    ``Medial share (%)``, ``medial_fraction``): a share is no force, whatever its unit (``--columns``
+    names a column deliberately and is not second-guessed).
+
+    >>> _refuse_share_names({"medial": "medial_ratio", "total": "total_N"}, {}, Path("m.csv"))
+    Traceback (most recent call last):
+    ...
+    pipeline.errors.UnloaderError: m.csv: the medial column 'medial_ratio' is named as a share of the total, not a force: give the compartment forces (N or BW), or name the column with --columns
+    """
+    for key, name in found.items():
+        if key in chosen or key == "total":
+            continue
+        if _SHARE_WORDS & set(_tokens(name)):
+            raise UnloaderError(f"the {key} column {name!r} is named as a share of the total, not a force: give the "
+                                "compartment forces (N or BW), or name the column with --columns", file=path)
 
 
 def _refuse_shares(curves: dict[str, np.ndarray], found: dict[str, str], path: Path) -> None:
@@ -748,7 +767,7 @@ def _refuse_shares(curves: dict[str, np.ndarray], found: dict[str, str], path: P
     ...                {"medial": "Medial (%)", "lateral": "Lateral (%)"}, Path("m.csv"))
     Traceback (most recent call last):
     ...
-    pipeline.errors.UnloaderError: m.csv: the medial 'Medial (%)' and lateral 'Lateral (%)' columns sum to 100 on every loaded row (10 rows): shares of the total, not forces; give the forces or --unit
+    pipeline.errors.UnloaderError: m.csv: the medial 'Medial (%)' and lateral 'Lateral (%)' columns sum to 100 on every loaded row (10 rows): shares of the total, not forces; give the compartment forces (N or BW)
     """
     if not {"medial", "lateral"} <= set(curves):
         return
@@ -762,10 +781,12 @@ def _refuse_shares(curves: dict[str, np.ndarray], found: dict[str, str], path: P
         loaded &= (medial + lateral) != 0
     if loaded.sum() < MIN_SAMPLES_IN_CYCLE:
         return
-    if np.all(np.abs(medial[loaded] + lateral[loaded] - 100.0) <= SHARE_TOLERANCE):
-        raise UnloaderError(
-            f"the medial {found['medial']!r} and lateral {found['lateral']!r} columns sum to 100 on every loaded row "
-            f"({int(loaded.sum())} rows): shares of the total, not forces; give the forces or --unit", file=path)
+    for whole, unit in ((100.0, "100"), (1.0, "1")):
+        if np.all(np.abs(medial[loaded] + lateral[loaded] - whole) <= SHARE_TOLERANCE * whole / 100.0):
+            raise UnloaderError(
+                f"the medial {found['medial']!r} and lateral {found['lateral']!r} columns sum to {unit} on every loaded "
+                f"row ({int(loaded.sum())} rows): shares of the total, not forces; give the compartment forces (N or BW)",
+                file=path)
 
 
 @dataclass
@@ -879,6 +900,7 @@ def read_measured(path, columns: dict[str, str] | None = None, unit: str | None 
         curves[key] = values
     if unit is None:
         _refuse_shares(curves, found, path)
+    _refuse_share_names(found, chosen, path)
     units, how = _column_units(table, found, curves, unit, body_weight_n, path)
     column_units = {}
     for key in found:

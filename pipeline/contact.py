@@ -613,8 +613,8 @@ def knee_loads_from_trial(
             r = shape_correlation(loads.F_axial[mine], loads.F_estimate[mine]) if loads.F_estimate is not None else 1.0
             if r < MIN_SHAPE_CORRELATION:
                 log.warning("%sthe JointReaction file's compressive force follows the IK + GRF estimate's course loosely "
-                            "(r = %.2f over its frames; static optimisation of the shipped models gives 0.9 or more), on "
-                            "no other clock: it is used; check the optimisation's residuals", where, r)
+                            "(r = %.2f over its frames; static optimisation of the shipped models gives 0.9 or more), and "
+                            "no shift of its clock makes it follow well: it is used; check the optimisation's residuals", where, r)
             return loads
         if cfg.axial_source == "joint_reaction":
             log.warning("%sthe JointReaction file is used as asked (axial_source = 'joint_reaction'), but %s", where, reason)
@@ -737,8 +737,10 @@ IMPLAUSIBLE_JR_RATIO = 2.5  # JointReaction peak / estimate peak: SO of generic 
 MIN_SHAPE_CORRELATION = 0.3  # JointReaction vs estimate over the same frames: SO files give 0.96-0.97 (subject01, Gait2392)
 MIN_FRAMES_FOR_SHAPE = 10
 CLOCK_MAX_SHIFT_S = 0.5  # s: the shifts of a JointReaction file's clock looked at (under half a stride)
-CLOCK_MIN_SHIFT_S = 0.05  # s: a best shift this large or more means another clock
-CLOCK_R = 0.8  # r of the force with the estimate at that shift: a clear match
+CLOCK_MIN_SHIFT_S = 0.06  # s: a best shift this large or more means another clock (OpenSim SO files: 0.034 s at most)
+CLOCK_R = 0.9  # r of the force with the estimate at that shift: a clear match ...
+CLOCK_GAIN = 0.15  # ... and this much better than as it stands (Gait2392's file 0.1 s late: 0.78 -> 0.98; DM's
+# own poor optimisation, on its clock: 0.64 -> 0.82 at 0.23 s, kept)
 IMPLAUSIBLY_LOW_JR_RATIO = 0.4  # below it, a file in body weights or kN, or without the muscles: in vivo is ~0.6-0.8x the estimate
 
 
@@ -760,10 +762,11 @@ def implausible_joint_reaction(jr_force, estimate_force, time=None) -> str:
     0.4 times it: the load of the bones and muscles is at least the estimate's ~60 % that
     instrumented implants measure (2.2-2.6 BW against 3-4 BW), and a file divided by the body
     weight or written in kN peaks at a thousandth. A force whose course does not follow the
-    estimate's (Pearson r < 0.3; SO files give 0.96-0.97) is on another clock when, with its frames'
-    ``time`` (s), it follows it well (r ≥ 0.8) moved by 0.05 s or more, and of another trial, or
-    sign, when it runs against it (r < 0); one that follows it loosely, on no other clock, is a
-    poor optimisation but the user's own (the caller warns).
+    estimate's is on another clock when, with its frames' ``time`` (s), it follows it best moved by
+    0.06 s or more (r ≥ 0.9 there and 0.15 above its r as it stands; OpenSim's SO files of the shipped
+    and red-team models: best within 0.034 s, DM's poor one 0.82 at 0.23 s), and of another trial or leg when it runs against it
+    (r < 0); one that follows it loosely (r < 0.3; SO files give 0.96-0.97) on the trial's clock is
+    a poor optimisation but the user's own (the caller warns).
 
     Example
     -------
@@ -786,15 +789,15 @@ def implausible_joint_reaction(jr_force, estimate_force, time=None) -> str:
         return (f"its compressive peak is {jr_peak / est_peak:.2g} times the IK + GRF estimate "
                 f"({jr_peak:.2g} N against {est_peak:.0f} N): a file in body weights or kN, or a failed optimisation?")
     r = shape_correlation(jr_force, estimate_force)
-    if r >= MIN_SHAPE_CORRELATION:
-        return ""
-    if time is not None and len(time) >= MIN_FRAMES_FOR_SHAPE:
+    if time is not None and len(time) >= MIN_FRAMES_FOR_SHAPE and r < 1.0:
         from pipeline.compare import best_lag
 
         shift, moved, _ = best_lag(time, estimate_force, jr_force, CLOCK_MAX_SHIFT_S)
-        if moved >= CLOCK_R and abs(shift) >= CLOCK_MIN_SHIFT_S:
-            return (f"its compressive force follows the IK + GRF estimate's course only {abs(shift):.3f} s apart (r = "
+        if moved >= CLOCK_R and abs(shift) >= CLOCK_MIN_SHIFT_S and moved - r >= CLOCK_GAIN:
+            return (f"its compressive force follows the IK + GRF estimate's course best {abs(shift):.3f} s apart (r = "
                     f"{moved:.2f} there, {r:.2f} as it stands): on another clock than the kinematics?")
+    if r >= MIN_SHAPE_CORRELATION:
+        return ""
     if r < 0:
         return (f"its compressive force runs against the IK + GRF estimate's course (r = {r:.2f}; static optimisation "
                 f"gives 0.9 or more): of another trial or leg?")

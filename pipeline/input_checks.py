@@ -355,32 +355,39 @@ def cycle_coverage_pct(trial, time) -> float:
     return float(end - start)
 
 
-STANCE_EDGE_S = 0.05  # s of the braced stance's ends a JointReaction file may leave to the estimate (the load is low there)
-
-
-def stance_not_covered(events, analysed: tuple[float, float], record: tuple[float, float]) -> str:
-    """What part of the braced stance (heel strike to toe off, inside the ``analysed`` time, s) the
-    ``record`` (a JointReaction file's first and last time, s) leaves out by more than
-    :data:`STANCE_EDGE_S` at either end, in words; "" when it covers it.
+def stance_peaks_not_covered(events, analysed: tuple[float, float], record_time, vertical_grf) -> str:
+    """Which peak of the braced stance a record (a JointReaction file's times, s) does not span, in
+    words; "" when it spans both. The peaks are the braced foot's vertical GRF's highest in the first
+    and second half of its stance (heel strike to toe off), inside the ``analysed`` time (s): a file
+    ending before one (or starting after it) would leave that peak's load to the estimate. Rows
+    missing inside the span (failed optimisation frames) are bridged by the contact stage, matched
+    to the file at both edges.
 
     >>> from pipeline.trial import GaitEvents
     >>> ev = GaitEvents("l", np.array([2.406, 3.554]), np.array([3.13]), 20.0, 2.406, 3.554, "stride")
-    >>> stance_not_covered(ev, (2.0, 4.0), (2.70, 3.90))
-    'the stance 2.406-3.130 s (its first 0.294 s)'
-    >>> stance_not_covered(ev, (2.0, 4.0), (2.43, 3.90)), stance_not_covered(ev, (2.5, 4.0), (2.52, 3.90))
-    ('', '')
+    >>> t = np.linspace(2.3, 3.3, 1001); grf = (t, 800 * np.exp(-((t - 2.55) / 0.05) ** 2) + 700 * np.exp(-((t - 2.95) / 0.05) ** 2))
+    >>> stance_peaks_not_covered(ev, (2.0, 4.0), np.arange(2.70, 3.90, 0.01), grf)
+    'the first peak of stance (2.550 s)'
+    >>> stance_peaks_not_covered(ev, (2.0, 4.0), np.arange(2.43, 3.0, 0.01), grf)  # ends before the toe off, after the peaks
+    ''
     """
     from pipeline.gait_events import stance_window
 
-    if events is None or not np.isfinite(events.cycle_start):
+    if events is None or vertical_grf is None or not np.isfinite(events.cycle_start) or len(record_time) < 2:
         return ""
     start, end = stance_window(events)
     start, end = max(start, analysed[0]), min(end, analysed[1])
-    if end <= start:
-        return ""
-    early, late = record[0] - start, end - record[1]
-    gaps = ([f"its first {early:.3f} s"] if early > STANCE_EDGE_S else []) + ([f"its last {late:.3f} s"] if late > STANCE_EDGE_S else [])
-    return f"the stance {start:.3f}-{end:.3f} s ({' and '.join(gaps)})" if gaps else ""
+    t, force = (np.asarray(x, dtype=float) for x in vertical_grf)
+    first, last = float(np.min(record_time)), float(np.max(record_time))
+    missed = []
+    for name, (a, b) in (("first", (start, 0.5 * (start + end))), ("second", (0.5 * (start + end), end))):
+        inside = (t >= a) & (t <= b)
+        if b <= a or inside.sum() < 3:
+            continue
+        peak = float(t[inside][np.argmax(force[inside])])
+        if not first <= peak <= last:
+            missed.append(f"the {name} peak of stance ({peak:.3f} s)")
+    return " and ".join(missed)
 
 
 def analysed_time(trial, config: RunConfig) -> np.ndarray:

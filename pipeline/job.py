@@ -306,17 +306,21 @@ def _contact_config_for_jointreaction_coverage(spec: TrialSpec, config: RunConfi
     spanned = t[(t >= table.time[0] - 1e-9) & (t <= table.time[-1] + 1e-9)]
     covered = checks.cycle_coverage_pct(trial, spanned)
     needed = config.unloading.min_cycle_coverage_pct
-    missed = checks.stance_not_covered(trial.events, (float(t[0]), float(t[-1])), (float(table.time[0]), float(table.time[-1])))
+    from pipeline.gait_events import vertical_grf
+
+    missed = checks.stance_peaks_not_covered(trial.events, (float(t[0]), float(t[-1])), table.time,
+                                             vertical_grf(trial.external_loads, spec.side))
     if covered >= needed and not missed:
         return cfg
     where = (f"the JointReaction file covers {table.time[0]:.3f}-{table.time[-1]:.3f} s, {covered:.0f} % of the "
              f"{spec.side} gait cycle ({trial.events.cycle_start:.3f}-{trial.events.cycle_end:.3f} s); {needed:g} % is needed"
-             if covered < needed else f"the JointReaction file covers {table.time[0]:.3f}-{table.time[-1]:.3f} s, not {missed}: "
-             "the loads of that stance would be half one model's, half another's; export the JointReaction over the "
-             "whole stance")
+             if covered < needed else
+             f"the JointReaction file ({table.time[0]:.3f}-{table.time[-1]:.3f} s) does not reach {missed}, the braced "
+             "foot's vertical GRF peak: that peak's load would be the estimate's, the other's the file's; export the "
+             "JointReaction over the whole stance")
     path = getattr(table, "path", None) or spec.joint_reaction
     if cfg.axial_source == "joint_reaction":
-        raise UnloaderError(f"{where} (unloading.min_cycle_coverage_pct)", file=path)
+        raise UnloaderError(where + (" (unloading.min_cycle_coverage_pct)" if covered < needed else ""), file=path)
     log.warning("%s: %s: F_axial from the muscle-group estimate (IK + GRF) instead", path, where)
     return dataclasses.replace(cfg, axial_source="estimate")
 

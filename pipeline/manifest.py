@@ -25,9 +25,11 @@ log = logging.getLogger(__name__)
 
 _SPEC_KEYS = {f.name for f in dataclasses.fields(TrialSpec)}
 _ALIASES = {"loads": "external_loads", "ik": "kinematics", "jr": "joint_reaction", "so_forces": "muscle_forces",
-            "id": "inverse_dynamics",  # the CLI's and OpenSim's short names
-            "knee": "side", "braced_knee": "side", "leg": "side", "body_mass": "mass", "mass_kg": "mass",
-            "height_m": "height"}  # as labs name them
+            "id": "inverse_dynamics"}  # the CLI's and OpenSim's short names
+# As labs name the fields: taken only when the field itself is not given (else the column is no field, and
+# said so), and a side only when it reads as one (a lab's "knee" column may hold "OA" or "TKA").
+_LAB_NAMES = {"knee": "side", "braced_knee": "side", "leg": "side", "body_mass": "mass", "mass_kg": "mass",
+              "height_m": "height"}
 
 
 def field_name(column) -> str:
@@ -42,8 +44,27 @@ def field_name(column) -> str:
 
 
 def _normalised(row: dict) -> dict:
-    """``row`` with its TrialSpec columns under their field names; other columns as they are."""
-    return {(field_name(k) if field_name(k) in _SPEC_KEYS else k): v for k, v in row.items()}
+    """``row`` with its TrialSpec columns under their field names, a lab's name of a field (``knee``,
+    ``body_mass``: :data:`_LAB_NAMES`) for one the row does not give; other columns as they are.
+
+    >>> _normalised({"Side": "l", "knee": "OA", "mass_kg": 70})
+    {'side': 'l', 'knee': 'OA', 'mass': 70}
+    >>> _normalised({"knee": "left"}), _normalised({"knee": "TKA"})
+    ({'side': 'left'}, {'knee': 'TKA'})
+    """
+    out = {(field_name(k) if field_name(k) in _SPEC_KEYS else k): v for k, v in row.items()}
+    given = {k for k, v in out.items() if v not in ("", None)}  # a CSV's empty cell gives nothing
+    for key in list(out):
+        target = _LAB_NAMES.get(field_name(key))
+        if target is None or target in given or (target == "side" and not _reads_as_side(out[key])):
+            continue
+        out[target] = out.pop(key)
+        given.add(target)  # one lab name per field: a second is no field, and said so
+    return out
+
+
+def _reads_as_side(value) -> bool:
+    return isinstance(value, str) and side_from_text(value) in ("r", "l")
 
 
 def _unknown_columns(rows) -> set[str]:
@@ -288,7 +309,7 @@ def subject_from_path(kinematics: str | Path) -> str:
 
 def discover_cohort(root: str | Path, refused: list | None = None) -> list[TrialSpec]:
     """Trials in a directory tree, one folder per subject: ``ROOT/<subject>/`` (or ``ROOT`` itself
-    when it holds a ``subject.toml``: a cohort of one subject).
+    when it is a subject folder with trials of its own: a cohort of one subject).
 
     A subject folder holds a ``subject.toml`` or, as AddBiomechanics writes it, an ``IK/`` folder
     and a model under ``Models/`` (one of :data:`MODEL_NAMES`, or the only ``.osim``).
@@ -311,7 +332,7 @@ def discover_cohort(root: str | Path, refused: list | None = None) -> list[Trial
     root = Path(root).resolve()  # rows hold absolute paths: read later relative to nothing
     rows = []
     folders = sorted((p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")), key=lambda p: _natural_key(p.name))
-    if (root / "subject.toml").is_file():  # the folder given is itself a subject's: a cohort of one
+    if _is_subject_folder(root):  # the folder given is itself a subject's: a cohort of one
         folders = [root]
     for folder in folders:
         subject_file = folder / "subject.toml"
@@ -333,6 +354,11 @@ def discover_cohort(root: str | Path, refused: list | None = None) -> list[Trial
         raise UnloaderError("no subject folders found: each needs a subject.toml beside its *_ik.mot trials "
                             "(or, as AddBiomechanics writes them, IK/*_ik.mot and Models/*.osim)", file=root)
     return _read_rows(rows, refused)
+
+
+def _is_subject_folder(folder: Path) -> bool:
+    """A folder holding trials of its own with a ``subject.toml``, or an AddBiomechanics ``IK/``."""
+    return ((folder / "subject.toml").is_file() or (folder / "IK").is_dir()) and bool(_trial_files(folder))
 
 
 def _subject_rows(folder: Path, trials: list[Path], subject: dict, refused: list | None) -> list[dict]:

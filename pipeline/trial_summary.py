@@ -162,6 +162,7 @@ def _summary_note(spec: TrialSpec, outputs: TrialOutputs) -> str:
         notes.append(said[0] if said else "the JointReaction file was not used (axial_source = 'estimate')")
     elif spec.joint_reaction is not None:
         notes += _spliced_note(outputs)
+        notes += [line for line in lines if "follows the IK + GRF estimate's course loosely" in line][:1]
     return "; ".join(notes)
 
 

@@ -261,3 +261,28 @@ def test_every_jointreaction_file_of_a_trial_is_named_when_there_are_several(tmp
     for name in ("walk1_JointReaction_ReactionLoads.sto", "walk1_jr_JointReaction_ReactionLoads.sto", "Results/walk1_"):
         assert name in said, said
     assert spec.joint_reaction == folder / "walk1_JointReaction_ReactionLoads.sto"
+
+
+def test_a_lab_name_never_overrides_the_field_itself(tmp_path, caplog):
+    """Red team 11: ``knee`` beside ``side`` (the knee's condition, or a disagreeing side) and ``mass_kg`` beside
+    ``mass`` replaced the field, whichever came last. The field rules; the other column is no field, and said so."""
+    from pipeline.manifest import read_manifest
+
+    manifest = tmp_path / "m.csv"
+    manifest.write_text("subject,trial,kinematics,external_loads,side,knee,mass,mass_kg\n"
+                        "a,t1,k,e,l,OA,69.98,80\na,t2,k,e,l,r,69.98,\na,t3,k,e,,left,,70\n")
+    with caplog.at_level("WARNING", logger="pipeline.manifest"):
+        specs = read_manifest(manifest)
+    assert [(s.side, s.mass) for s in specs] == [("l", 69.98), ("l", 69.98), ("l", 70.0)]
+    assert any("knee" in r.getMessage() and "mass_kg" in r.getMessage() and "no trial field" in r.getMessage()
+               for r in caplog.records)
+
+
+def test_a_cohort_folder_with_a_subject_toml_of_its_own_still_holds_its_subjects(tmp_path):
+    """Red team 11: a cohort root with a subject.toml (shared settings) and subject folders was refused as
+    a subject without trials; an AddBiomechanics subject folder given itself (IK/, ID/, Models/) is one subject."""
+    for name in ("S01", "S02"):
+        addbiomechanics_subject(tmp_path, name)
+    (tmp_path / "subject.toml").write_text('side = "r"\n')
+    assert [s.subject for s in discover_cohort(tmp_path)] == ["S01", "S02"]
+    assert [(s.subject, s.trial) for s in discover_cohort(tmp_path / "S02")] == [("S02", "walking1")]

@@ -141,7 +141,7 @@ def test_medial_and_lateral_shares_in_percent_are_refused(shipped, tmp_path):
         compare_file(results, p)
     text = str(err.value)
     assert "\n" not in text and "share.csv" in text and "'Medial (%)'" in text and "'Lateral (%)'" in text
-    assert "sum to 100 on every loaded row" in text and "shares of the total, not forces; give the forces or --unit" in text
+    assert "sum to 100 on every loaded row" in text and "shares of the total, not forces; give the compartment forces (N or BW)" in text
 
 
 def test_shares_without_a_total_and_zero_in_swing_are_refused_unless_a_unit_is_given(shipped, tmp_path):
@@ -219,3 +219,19 @@ def test_a_file_that_is_not_hdf5_is_named_so(shipped, tmp_path):
     assert str(err.value) == f"{other}: not an HDF5 results file of `unloader run`"
     with pytest.raises(UnloaderError, match="file not found"):
         read_run(tmp_path / "missing.h5")
+
+
+def test_shares_as_fractions_and_columns_named_as_shares_are_refused(shipped, tmp_path):
+    """Red team 11: fractions summing to 1 were read as BW, a lone `Medial share (%)` beside `Total (N)` as
+    %BW and `medial_fraction` beside `total_N` as newtons: each scored a share against a force."""
+    results, t, mcf, lcf = shipped
+    medial, lateral = (s / 100 for s in shares(mcf, lcf))
+    fractions = write_csv(tmp_path / "f.csv", ("time", "medial", "lateral"), (t, medial, lateral))
+    with pytest.raises(UnloaderError, match="sum to 1 on every loaded row"):
+        compare_file(results, fractions)
+    for names in (("Time (s)", "Total (N)", "Medial share (%)"), ("time", "total_N", "medial_fraction"),
+                  ("time", "medial_ratio", "lateral_ratio")):
+        p = write_csv(tmp_path / "s.csv", names, (t, mcf + lcf, 100 * medial) if len(names) == 3 and "Total" in names[1]
+                      else (t, mcf + lcf, medial) if "total" in names[1] else (t, medial, lateral))
+        with pytest.raises(UnloaderError, match="(is named as a share|shares) of the total, not (a force|forces)"):
+            compare_file(results, p)

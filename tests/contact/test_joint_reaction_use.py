@@ -139,18 +139,23 @@ def test_frames_the_file_does_not_cover_get_the_estimate(tmp_path, caplog):
         assert "F_axial from the JointReaction file over 0.618-1.400 s of the gait cycle 0.618-1.852 s" in h5["summary"].attrs["note"]
 
 
-@pytest.mark.parametrize("keep", [(0.4, 1.3), (0.8, 1.6)], ids=["ends mid-stance", "starts mid-stance"])
-def test_a_file_that_leaves_part_of_the_stance_out_is_set_aside_or_refused(tmp_path, caplog, keep):
+def test_a_file_that_leaves_a_peak_of_stance_out_is_set_aside_or_refused(tmp_path, caplog):
     """Red team 10: a file from mid-stance on covered 74 % of the cycle: its first peak came from the
-    estimate, with a 650-N step where the file began, all labelled JointReaction. The braced stance
-    (0.618-1.409 s) must be covered, to 0.05 s at each end."""
+    estimate, with a 650-N step where the file began, all labelled JointReaction. It must span both
+    peaks of the braced foot's vertical GRF in stance (0.812 s, 1.233 s); a file ending after the second
+    (the previous test, 1.40 s) or starting a few frames after the heel strike (red team 11: 3 frames at
+    60 Hz set a file aside under an earlier rule) is used."""
     table = read_storage(JR)
-    part = (table.time >= keep[0]) & (table.time <= keep[1])
+    late = (table.time >= 0.67) & (table.time <= 1.6)
+    path = _write(tmp_path, "late.sto", dataclasses.replace(table, time=table.time[late], data=table.data[late], row_lines=None))
+    code, contact = _run(tmp_path, path, name="late")
+    assert code == 0 and contact.sources["F_axial"].startswith("OpenSim JointReaction")
+    part = (table.time >= 0.9) & (table.time <= 1.6)  # 57 % of the cycle, from after the first peak
     path = _write(tmp_path, "part.sto", dataclasses.replace(table, time=table.time[part], data=table.data[part], row_lines=None))
     with caplog.at_level(logging.WARNING):
         code, contact = _run(tmp_path, path, name="auto")
     assert code == 0 and contact.sources["F_axial"].startswith("muscle-group estimate")
-    assert any("not the stance 0.618-1.409 s" in r.message for r in caplog.records)
+    assert any("does not reach the first peak of stance (0.812 s)" in r.message for r in caplog.records)
     code, _ = _run(tmp_path, path, "-c", _config(tmp_path, '[contact]\naxial_source = "joint_reaction"\n'), name="asked")
     assert code == 2
 
@@ -208,7 +213,7 @@ def test_a_file_on_another_clock_is_set_aside(tmp_path, caplog):
         code, contact = _run(tmp_path, path, name="shifted")
     assert code == 0 and contact.sources["F_axial"].startswith("muscle-group estimate")
     said = " ".join(r.message for r in caplog.records)
-    shift = re.search(r"only (\d+\.\d+) s apart", said)
+    shift = re.search(r"best (\d+\.\d+) s apart", said)
     assert "on another clock" in said and shift and 0.25 < float(shift.group(1)) < 0.35, said
 
 
