@@ -390,6 +390,19 @@ def stance_peaks_not_covered(events, analysed: tuple[float, float], record_time,
     return " and ".join(missed)
 
 
+def check_joint_reaction_clock(spec: TrialSpec, trial) -> None:
+    """Warn when the JointReaction file's clock looks re-zeroed: it starts at 0 s and lasts as long as
+    the kinematics (within 5 %), which start 0.2 s or more later (an export that reset the time)."""
+    table = getattr(trial, "joint_reaction", None)
+    if table is None or len(table.time) < 2 or len(trial.time) < 2:
+        return
+    jr0, jr1, ik0, ik1 = float(table.time[0]), float(table.time[-1]), float(trial.time[0]), float(trial.time[-1])
+    if abs(jr0) < 1e-6 and ik0 >= 0.2 and abs((jr1 - jr0) - (ik1 - ik0)) <= 0.05 * (ik1 - ik0):
+        log.warning("%s: the JointReaction file starts at 0 s and lasts %.3f s, as the kinematics do, which start at "
+                    "%.3f s: re-zeroed? Its times must be the kinematics' (add %.3f s)",
+                    getattr(table, "path", None) or spec.joint_reaction, jr1 - jr0, ik0, ik0)
+
+
 def analysed_time(trial, config: RunConfig) -> np.ndarray:
     """The kinematics' time stamps inside the configured analysis window (the dynamics stage's)."""
     t = np.asarray(trial.time)

@@ -450,6 +450,7 @@ def _compute_stages(spec: TrialSpec, config: RunConfig, on_stages) -> TrialOutpu
     checks.check_subject_and_loads(spec, trial, kmodel)
     checks.check_knee_coordinates(spec, kmodel, trial)
     checks.check_wild_angles(spec, config, kmodel, trial)
+    checks.check_joint_reaction_clock(spec, trial)
     coverage = checks.check_cycle_coverage(spec, config, trial, checks.analysed_time(trial, config))  # before the costly stages
     dynamics = inverse_dynamics(trial, kmodel, config.dynamics)
     id_check = checks.check_against_your_inverse_dynamics(spec, kmodel, trial, dynamics)

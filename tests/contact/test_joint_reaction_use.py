@@ -291,3 +291,15 @@ def test_a_file_of_three_rows_is_set_aside_not_refused(tmp_path, caplog):
         code, contact = _run(tmp_path, path, name="three")
     assert code == 0 and contact.sources["F_axial"].startswith("muscle-group estimate")
     assert any("% is needed: F_axial from the muscle-group estimate" in r.message for r in caplog.records)
+
+
+def test_a_re_zeroed_file_is_named_as_such(tmp_path, caplog):
+    """Red team 11: a JointReaction file whose times were reset to start at 0 (the kinematics start at 0.4 s)
+    was only set aside as "of another trial or leg?": the warning names the likely slip and the fix."""
+    table = read_storage(JR)
+    path = _write(tmp_path, "zero.sto", dataclasses.replace(table, time=table.time - table.time[0], row_lines=None))
+    with caplog.at_level(logging.WARNING):
+        code, _ = _run(tmp_path, path, name="zero")
+    assert code == 0
+    assert any("starts at 0 s" in r.message and "re-zeroed?" in r.message and "add 0.400 s" in r.message
+               for r in caplog.records)
