@@ -581,6 +581,7 @@ class _Resources:
         self.data = self.model.createData()
         self.pools: dict[int, pin.ModelPool] = {}  # threads → a ModelPool of that many datas
         self.supports = [list(s) for s in self.model.supports]
+        self._ancestors: dict[int, np.ndarray] = {}
         self.joints: list[_Joint | None] = [None] * self.model.njoints
         frames: list = [None] * self.model.njoints  # each joint's P (None: identity)
         for k in range(1, self.model.njoints):  # parents come first: Pinocchio numbers a joint after its parent
@@ -590,6 +591,13 @@ class _Resources:
             found = _one_dof_joint(self.model, k, frames[parent])
             if found is not None:
                 self.joints[k], frames[k] = found
+
+    def ancestor_columns(self, joint: int) -> np.ndarray:
+        """:func:`ancestor_columns` of the model, kept per joint (the model's vectors are copied on every access)."""
+        cols = self._ancestors.get(joint)
+        if cols is None:
+            cols = self._ancestors[joint] = ancestor_columns(self.model, joint)
+        return cols
 
     def covers(self, joints) -> bool:
         """Whether every joint between the world and each of ``joints`` is a one-DOF joint covered here."""
@@ -766,6 +774,7 @@ def _ground_load_torques(resources: _Resources, q: np.ndarray, wrenches: list[Gr
     kept = {}
     if kernels.wanted(n):  # each joint's dozen array operations in one compiled pass over the frames
         world = (np.repeat(np.eye(3)[:, :, None], n, axis=2), np.zeros((3, n)))
+        q_rows = np.ascontiguousarray(q.T)  # each coordinate a contiguous row: one transposition, not a gather per joint
         eye, zero = np.eye(3), np.zeros(3)
         for k in needed:
             jt = resources.joints[k]
@@ -777,7 +786,7 @@ def _ground_load_torques(resources: _Resources, q: np.ndarray, wrenches: list[Gr
             key = tuple(i for i, w in enumerate(wrenches) if k in supports[w.joint])
             R, p = kernels.chain_step(R_parent, p_parent, eye if jt.pre is None else jt.pre,
                                       zero if jt.shift is None else jt.shift, jt.axis_index, jt.kind == "P",
-                                      q[:, jt.idx_q], loads[key] if key else None, tau[jt.idx_v],
+                                      q_rows[jt.idx_q], loads[key] if key else None, tau[jt.idx_v],
                                       bool(children.get(k)) or k in joints)
             if children.get(k):
                 frames[k] = (R, p)
@@ -861,30 +870,35 @@ def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list
 def run_rnea_per_frame(kmodel, q, v, a, wrenches: list[GroundWrench], joints: list[int]):
     """:func:`run_rnea` with one RNEA and one joint-Jacobian call per frame (any joint type)."""
     model = kmodel.model
-    data = _data_for(model)
+    resources = _resources_for(model)
+    data = resources.data
     n = q.shape[0]
-    tau = np.empty((n, model.nv))
     J = np.empty((n, 6, model.nv))
     f_out = {j: np.empty((n, 6)) for j in joints}
     M_out = {j: np.empty((n, 4, 4)) for j in joints}
     rnea, jacobians = pin.rnea, pin.computeJointJacobians
     f_data, oMi = data.f, data.oMi  # views into data: refreshed by every call below
     slots = [(j, f_out[j], M_out[j]) for j in joints]
-    for i in range(n):
-        qi = q[i]
-        tau[i] = rnea(model, data, qi, v[i], a[i])
-        J[i] = jacobians(model, data, qi)  # also the placements data.oMi
-        for j, f_j, M_j in slots:
-            f_j[i] = f_data[j].vector  # joint frame, from parent onto child
-            M_j[i] = oMi[j].np  # 4×4 homogeneous placement in ground
-    supports = {w.joint: list(model.supports[w.joint]) for w in wrenches}  # one copy per call
+    tau = None if joints else resources.rnea_batch(q, v, a)  # no data.f wanted: the bare RNEA of every frame in one call
+    if tau is None:
+        tau = np.empty((n, model.nv))
+        for i in range(n):
+            qi = q[i]
+            tau[i] = rnea(model, data, qi, v[i], a[i])
+            J[i] = jacobians(model, data, qi)  # also the placements data.oMi
+            for j, f_j, M_j in slots:
+                f_j[i] = f_data[j].vector  # joint frame, from parent onto child
+                M_j[i] = oMi[j].np  # 4×4 homogeneous placement in ground
+    else:
+        for i in range(n):
+            J[i] = jacobians(model, data, q[i])
     for w in wrenches:
-        cols = ancestor_columns(model, w.joint)
+        cols = resources.ancestor_columns(w.joint)
         tau[:, cols] -= np.matmul(w.wrench[:, None, :], J[:, :, cols])[:, 0]  # −J_bᵀ w_b
     placements = {j: (M_out[j][:, :3, :3], M_out[j][:, :3, 3]) for j in joints}
     for j in joints:
         for w in wrenches:
-            if j in supports[w.joint]:  # the load acts on j's subtree
+            if j in resources.supports[w.joint]:  # the load acts on j's subtree
                 f_out[j] -= force_in_joint_frame(*placements[j], w.wrench)  # ground → joint frame
     return tau, f_out, placements
 

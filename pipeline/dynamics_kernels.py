@@ -409,7 +409,12 @@ def natural_cubic_blocks(time: np.ndarray, series, at: np.ndarray, blocks: np.nd
     (P, Σc). Every block needs at least 4 samples. Equal to natural_cubic_rows to rounding
     (reciprocals instead of divisions). Returns 0, or dpttrf's info of a block whose system is
     not positive definite."""
-    ys = tuple(np.ascontiguousarray(x, dtype=float) for x in series)  # (no copy of a C-contiguous float array)
+    ys = tuple(np.asarray(x, dtype=float) for x in series)
+    if len({(y.ndim, y.flags.c_contiguous, y.flags.f_contiguous) for y in ys}) > 1:
+        # one array type for the kernel's tuple (numba types a strided view and a contiguous array apart)
+        ys = tuple(np.ascontiguousarray(y) for y in ys)
+    # the series as they are otherwise: a GRF table's column views are read in place, block by block
+    # (the kernel copies each block's samples anyway), not copied whole first (~15 MB for 600 Hz, 10,000 frames)
     return int(_compiled("cubic")(time, ys, at, np.ascontiguousarray(blocks, dtype=np.int64), out))
 
 

@@ -4,7 +4,8 @@ Every output is written to a temporary file in its own directory and renamed int
 only when complete (``os.replace`` is atomic on POSIX): an interrupted run never leaves a
 truncated file and never destroys an earlier good one. Temporary files are created
 owner-only (0600) by :mod:`tempfile`; :func:`publish` gives the finished file the mode an
-ordinary ``open()`` would (0666 less the umask) so colleagues and cluster workers can read it.
+ordinary ``open()`` would (0666 less the umask) so colleagues and cluster workers can read it
+(:func:`atomic_write_bytes` creates its temporary file with that mode directly).
 
 The file-name policy: a name taken from an input's content (a model's name in its .osim, a
 trial or subject name, an ID setup's output name) becomes one plain path component
@@ -93,8 +94,13 @@ def publish(temporary: str | Path, path: str | Path) -> Path:
     return Path(path)
 
 
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically.
+def atomic_write_bytes(path: str | Path, data) -> Path:
+    """Write ``data`` (bytes, or a list of bytes-like pieces written one after the other, e.g. a header and
+    numpy text blocks, without joining them first) to ``path`` atomically.
+
+    The temporary file is created beside ``path`` with an ordinary ``open()``'s mode (0666, the kernel
+    applies the umask: no ``chmod`` afterwards), written through its descriptor and renamed over
+    ``path`` once complete (:func:`publish`'s checks: never over a directory, device or FIFO).
 
     Example
     -------
@@ -102,14 +108,51 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     >>> p = atomic_write_bytes(os.path.join(tempfile.mkdtemp(), "a.txt"), b"hi")
     >>> p.read_bytes(), oct(stat.S_IMODE(p.stat().st_mode)) == oct(0o666 & ~_umask())
     (b'hi', True)
+    >>> atomic_write_bytes(p, [b"h", memoryview(b"o")]).read_bytes()
+    b'ho'
     """
-    temporary = temporary_beside(path)
+    path = Path(path)
+    handle, temporary = _open_beside(path)
     try:
-        temporary.write_bytes(data)
-        return publish(temporary, path)
+        try:
+            write_pieces(handle, [data] if isinstance(data, (bytes, bytearray, memoryview)) else data)
+        finally:
+            os.close(handle)
+        check_replaceable(path)
+        os.replace(temporary, path)
+        return path
     except BaseException:
-        temporary.unlink(missing_ok=True)
+        try:
+            os.unlink(temporary)
+        except FileNotFoundError:
+            pass
         raise
+
+
+def write_pieces(handle: int, pieces) -> None:
+    """Write every bytes-like piece of ``pieces`` to the open descriptor ``handle``, in order and whole."""
+    for piece in pieces:
+        view = memoryview(piece).cast("B")
+        while view:
+            view = view[os.write(handle, view):]
+
+
+_NEW_FILE = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+
+
+def _open_beside(path: Path, suffix: str = ".partial") -> tuple[int, str]:
+    """(descriptor, name) of a new file open for writing in ``path``'s directory (created if needed),
+    named ``.<name>.<random>.partial`` like :func:`temporary_beside`'s, mode 0666 less the umask."""
+    directory = str(path.parent)
+    for _ in range(100):
+        name = os.path.join(directory, f".{path.name}.{os.urandom(6).hex()}{suffix}")
+        try:
+            return os.open(name, _NEW_FILE, 0o666), name
+        except FileExistsError:
+            continue
+        except FileNotFoundError:  # the directory: made once, then the name tried again
+            path.parent.mkdir(parents=True, exist_ok=True)
+    raise FileExistsError(f"no unused temporary name beside {path}")
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:

@@ -59,8 +59,12 @@ def load_checked_model(model: str, **options):
         raise UnloaderError(f"cannot build the model: {reason.splitlines()[0] if reason else type(exc).__name__}", file=model) from None
     if kmodel.model.njoints < 2:
         raise UnloaderError("the model has no joints: nothing moves", file=model)
+    memo = getattr(kmodel, "_memo", {})
+    if memo.get("inertias_checked"):  # this load's inertias passed already (a cached load's copy: the same ones)
+        return kmodel
     for name, inertia in zip(kmodel.model.names, kmodel.model.inertias):
         values = np.concatenate([[inertia.mass], inertia.lever, inertia.inertia.ravel()])
         if not np.isfinite(values).all() or inertia.mass < 0:
             raise UnloaderError(f"body of joint {name!r} has a non-finite or negative mass or inertia", file=model)
+    memo["inertias_checked"] = True
     return kmodel

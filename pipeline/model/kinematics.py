@@ -131,6 +131,18 @@ def opensim_coordinate_order(kmodel) -> list[str]:
     >>> opensim_coordinate_order(load_model("subject01", geometry=False))[9:12]
     ['hip_flexion_l', 'hip_adduction_l', 'hip_rotation_l']
     """
+    memo = getattr(kmodel, "_memo", None)
+    key = ("opensim_coordinate_order", tuple(kmodel.coordinate_names))
+    if memo is not None and key in memo:  # once per load (the model's tree and sidecar do not change)
+        return list(memo[key])
+    order = _opensim_coordinate_order(kmodel)
+    if memo is not None:
+        memo[key] = tuple(order)
+    return order
+
+
+def _opensim_coordinate_order(kmodel) -> list[str]:
+    """:func:`opensim_coordinate_order` computed."""
     model = kmodel.model
     body_links = {entry["link"] for entry in kmodel.sidecar.get("bodies", {}).values()}
     frames = list(model.frames)  # one copy: indexing model.frames copies a Frame each time

@@ -144,6 +144,9 @@ class KneeBraceModel:
     _dof_index: np.ndarray = field(default=None, repr=False)
     _coupled: list[_Coupled] = field(default_factory=list, repr=False)
     _frame_ids: dict = field(default_factory=dict, repr=False)  # body_frame's answers (frames are only ever appended)
+    #: answers that depend only on what every copy of a cached load shares (its structure, sidecar and
+    #: inertias as loaded): kept once for all copies (copy.copy shares the dict), e.g. OpenSim's coordinate order
+    _memo: dict = field(default_factory=dict, repr=False)
 
     # -- basic access -------------------------------------------------------------------
     def data(self) -> pin.Data:

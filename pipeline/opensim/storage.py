@@ -781,7 +781,7 @@ def write_storage(path: str | os.PathLike, table: Table, *, name: str | None = N
         "\t".join(["time", *table.columns]),
     ]
     head = ("\n".join(lines) + "\n").encode("utf-8")
-    atomic_write_bytes(path, b"".join([head, *_number_rows(time, data)]))  # one copy of the text
+    atomic_write_bytes(path, [head, *_number_rows(time, data)])  # the pieces written as they are, not joined
     return path
 
 

@@ -51,16 +51,19 @@ def _leftovers(out: Path) -> list[Path]:
 def test_disk_full_leaves_the_previous_set_intact(fail_at, previous_set, tmp_path, capsys, monkeypatch):
     trial, out, config = _fresh_copy(previous_set, tmp_path)
     before = snapshot(out)
-    real_write, calls = Path.write_bytes, []
+    import pipeline.files
 
-    def full_disk(self, data):
-        calls.append(self)
+    real_write, calls = pipeline.files.write_pieces, []
+
+    def full_disk(handle, pieces):  # every atomic write's bytes go through write_pieces
+        calls.append(handle)
         if len(calls) == fail_at:
-            real_write(self, data[: len(data) // 2])
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self))
-        return real_write(self, data)
+            data = b"".join(bytes(memoryview(p).cast("B")) for p in pieces)
+            real_write(handle, [data[: len(data) // 2]])
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_write(handle, pieces)
 
-    monkeypatch.setattr(Path, "write_bytes", full_disk)
+    monkeypatch.setattr(pipeline.files, "write_pieces", full_disk)
     outcome = run_inprocess(capsys, *own_trial_args(trial, out, "-c", config))
     assert len(calls) >= fail_at, "the simulated disk was never full"
     assert_refused(outcome, "No space left on device", "earlier results are intact")
