@@ -178,11 +178,64 @@ def quintic_spline(time: np.ndarray, values: np.ndarray, check_finite: bool = Tr
             np.asarray_chkfinite(time)
             np.asarray_chkfinite(values)
         return _quintic_compiled(np.asarray(time, dtype=float), np.asarray(values, dtype=float))
+    if check_finite:  # ValueError for NaN or inf, as scipy's check
+        np.asarray_chkfinite(time)
+        np.asarray_chkfinite(values)
+    spline = _quintic_lapack(time, values)
+    if spline is not None:
+        return spline
     zero = np.zeros(np.shape(values)[1:])
     natural = [(3, zero), (4, zero)]
     from scipy.interpolate import make_interp_spline  # lazy: scipy.interpolate costs start-up
 
-    return make_interp_spline(time, values, k=5, bc_type=(natural, natural), axis=0, check_finite=check_finite)
+    return make_interp_spline(time, values, k=5, bc_type=(natural, natural), axis=0, check_finite=False)
+
+
+_SCIPY_SPLINE_PARTS: list = []  # (BSpline, _coloc, _handle_lhs_derivatives, dgbsv) once imported, or [None]
+
+
+def _quintic_lapack(time, values):
+    """``make_interp_spline(time, values, k=5, bc_type=(natural, natural), axis=0)`` by the very steps
+    scipy takes (its knots, its collocation routine ``_coloc`` and derivative rows
+    ``_handle_lhs_derivatives``, LAPACK ``dgbsv``), without its argument handling (aliases, array
+    namespaces, boundary-condition parsing, a LAPACK lookup per call): the same coefficients to
+    the bit (tests/dynamics/test_filtering.py). None where this scipy lacks those routines or the
+    input is not plain (the caller then takes make_interp_spline itself)."""
+    if not _SCIPY_SPLINE_PARTS:
+        try:
+            from scipy.interpolate import BSpline, _dierckx
+            from scipy.interpolate._bsplines import _handle_lhs_derivatives
+            from scipy.linalg import get_lapack_funcs
+
+            parts = (BSpline, _dierckx._coloc, _handle_lhs_derivatives,
+                     get_lapack_funcs(("gbsv",), (np.zeros((1, 1)), np.zeros((1, 1))))[0])
+        except (ImportError, AttributeError):  # pragma: no cover - another scipy: its public routine
+            parts = None
+        _SCIPY_SPLINE_PARTS.append(parts)
+    parts = _SCIPY_SPLINE_PARTS[0]
+    x = np.ascontiguousarray(time, dtype=float)
+    y = np.ascontiguousarray(values, dtype=float)
+    k = QUINTIC
+    if parts is None or x.ndim != 1 or y.ndim not in (1, 2) or y.shape[0] != x.size or x.size < k + 1 \
+            or np.any(x[1:] <= x[:-1]):
+        return None  # make_interp_spline decides (and names what is wrong)
+    BSpline, coloc, lhs_derivatives, gbsv = parts
+    t = np.r_[(x[0],) * k, x, (x[-1],) * k]  # scipy's _augknt
+    nt = t.size - k - 1
+    ab = np.zeros((3 * k + 1, nt), dtype=np.float64, order="F")
+    coloc(x, t, k, ab.T, 2)  # the samples' rows after the two rows of the left end
+    orders = np.array([3, 4])  # the natural ends: q‴ = q⁗ = 0
+    lhs_derivatives(t, k, x[0], ab, k, k, orders)
+    lhs_derivatives(t, k, x[-1], ab, k, k, orders, offset=nt - 2)
+    width = int(np.prod(y.shape[1:]))
+    rhs = np.empty((nt, width), dtype=float)
+    rhs[:2] = 0.0
+    rhs[2 : nt - 2] = y.reshape(-1, width)
+    rhs[nt - 2 :] = 0.0
+    _, _, c, info = gbsv(k, k, ab, rhs, overwrite_ab=True, overwrite_b=True)
+    if info != 0:
+        return None  # singular or illegal: make_interp_spline raises its own error
+    return BSpline.construct_fast(t, np.ascontiguousarray(c.reshape((nt,) + y.shape[1:])), k, axis=0)
 
 
 def _quintic_compiled(time: np.ndarray, values: np.ndarray):

@@ -147,3 +147,33 @@ def test_non_finite_coordinates_are_refused_once_and_q_is_the_spline_at_its_knot
     k = process_coordinates(t, values, FilterConfig(cutoff_hz=-1))
     np.testing.assert_array_equal(k.q, values)
     np.testing.assert_allclose(quintic_spline(t, values)(t), k.q, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("columns", [None, 1, 23])
+def test_quintic_spline_is_scipys_to_the_bit(columns):
+    """quintic_spline takes make_interp_spline's own steps without its argument handling: the same
+    knots and coefficients, bit for bit, on uneven samples (as the resampling sees them) and even ones."""
+    from scipy.interpolate import make_interp_spline
+
+    from pipeline.filtering import quintic_spline
+
+    rng = np.random.default_rng(7)
+    for time in (np.cumsum(rng.uniform(0.005, 0.02, 120)), np.arange(90) / 60.0):
+        values = rng.normal(size=(len(time),) if columns is None else (len(time), columns)) * 30.0
+        zero = np.zeros(values.shape[1:])
+        ours = quintic_spline(time, values)
+        scipy = make_interp_spline(time, values, k=5, bc_type=([(3, zero), (4, zero)],) * 2, axis=0)
+        assert np.array_equal(ours.t, scipy.t) and ours.k == scipy.k == 5
+        assert ours.c.shape == scipy.c.shape and np.array_equal(ours.c.view(np.uint64), scipy.c.view(np.uint64))
+        at = np.linspace(time[0], time[-1], 301)
+        for nu in range(3):
+            assert np.array_equal(ours(at, nu), scipy(at, nu))
+
+
+def test_quintic_spline_refuses_what_scipy_refuses():
+    from pipeline.filtering import quintic_spline
+
+    with pytest.raises(ValueError):
+        quintic_spline(np.array([0.0, 1.0, 2.0, np.nan, 4.0, 5.0, 6.0]), np.zeros(7))
+    with pytest.raises(ValueError):  # not increasing: make_interp_spline's own error
+        quintic_spline(np.array([0.0, 1.0, 1.0, 2.0, 3.0, 4.0, 5.0]), np.zeros(7))
