@@ -67,6 +67,7 @@ import copy
 import hashlib
 import json
 import os
+import stat
 import shutil
 import tempfile
 from collections.abc import Mapping
@@ -514,13 +515,21 @@ def _model_cache_key(name_or_path, brace, geometry, side, knee):
     files = [source]
     if source.suffix.lower() == ".urdf":
         files.append(sidecar_path(source))
-    try:
-        stats = tuple((str(f.resolve()), f.stat().st_size, f.stat().st_mtime_ns) for f in files if f.exists())
-    except OSError:
-        return None
-    if not stats or not source.is_file():
-        return None
-    return stats, repr(brace), bool(geometry), side, repr(knee)
+    stats = []
+    for k, f in enumerate(files):  # one stat per file (an absent or unreadable one is left out, as exists() would)
+        try:
+            status = os.stat(f)
+        except (OSError, ValueError):
+            if k == 0:
+                return None  # the model file itself: the loader says why
+            continue
+        if k == 0 and not stat.S_ISREG(status.st_mode):
+            return None
+        try:
+            stats.append((os.path.realpath(f), status.st_size, status.st_mtime_ns))
+        except OSError:
+            return None
+    return tuple(stats), repr(brace), bool(geometry), side, repr(knee)
 
 
 def clear_model_cache() -> None:

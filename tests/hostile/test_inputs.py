@@ -281,10 +281,12 @@ def test_disk_full_in_a_batch_is_that_trials_failure(tmp_path, capsys, monkeypat
     folder = copy_trial(tmp_path / "s01")
     (folder / "subject.toml").write_text("mass = 70\nheight = 1.8\n")
 
-    def full_disk(self, data):
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self))
+    import pipeline.files
 
-    monkeypatch.setattr(Path, "write_bytes", full_disk)
+    def full_disk(handle, pieces):  # every atomic write's bytes go through write_pieces
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(pipeline.files, "write_pieces", full_disk)
     outcome = run_inprocess(capsys, "-q", "batch", tmp_path, "-o", tmp_path / "out", "-j", "1", "--no-plots")
     assert outcome.status == 1
     failed = [line for line in outcome.stdout.splitlines() if line.startswith("FAILED")]
