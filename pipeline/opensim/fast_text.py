@@ -491,6 +491,18 @@ def _eight_ascii(x):
     return (high | ((merged - high * _U10) << np.uint64(8))) + _ZEROS
 
 
+def _copy_digits(out, pos, digits, first, count):
+    """``digits[first:first + count]`` into ``out`` at ``pos``, eight bytes at a time; returns pos + count.
+    It stores up to seven bytes past the copy, which the text written next overwrites (the writer goes
+    on from the returned position) or which lie past the end of the text: ``digits`` holds 32 bytes
+    (loads stay inside), ``out`` 8 bytes of slack at its end (stores too)."""
+    done = 0
+    while done < count:
+        _store8(out, pos + done, _load8(digits, first + done))
+        done += 8
+    return pos + count
+
+
 def _format(bits, out, g1_table, g0_table, pow10):
     """Rows of doubles (``bits``: their 2-D uint64 view) as tab-separated lines into ``out`` (uint8, at
     least 26 bytes per number), each Python's repr text; returns the number of bytes written, or -1
@@ -535,13 +547,9 @@ def _format(bits, out, g1_table, g0_table, pow10):
                     for _ in range(-decpt):
                         _put(out, pos, 48)
                         pos += 1
-                    for q in range(length):
-                        _put(out, pos, _byte(digits, first + q))
-                        pos += 1
+                    pos = _copy_digits(out, pos, digits, first, length)
                 elif decpt >= length:
-                    for q in range(length):
-                        _put(out, pos, _byte(digits, first + q))
-                        pos += 1
+                    pos = _copy_digits(out, pos, digits, first, length)
                     for _ in range(decpt - length):
                         _put(out, pos, 48)
                         pos += 1
@@ -549,23 +557,15 @@ def _format(bits, out, g1_table, g0_table, pow10):
                     _put(out, pos + 1, 48)
                     pos += 2
                 else:
-                    for q in range(decpt):
-                        _put(out, pos, _byte(digits, first + q))
-                        pos += 1
+                    pos = _copy_digits(out, pos, digits, first, decpt)
                     _put(out, pos, 46)
-                    pos += 1
-                    for q in range(decpt, length):
-                        _put(out, pos, _byte(digits, first + q))
-                        pos += 1
+                    pos = _copy_digits(out, pos + 1, digits, first + decpt, length - decpt)
                 continue
             _put(out, pos, _byte(digits, first))
             pos += 1
             if length > 1:
                 _put(out, pos, 46)
-                pos += 1
-                for q in range(1, length):
-                    _put(out, pos, _byte(digits, first + q))
-                    pos += 1
+                pos = _copy_digits(out, pos + 1, digits, first + 1, length - 1)
             _put(out, pos, 101)
             pos += 1
             if x < 0:
@@ -644,7 +644,7 @@ def _compiled(name: str):
             g = globals()
             g.update(_intrinsics())
             for helper in ("_digits_in", "_parse8", "_eisel_lemire", "_round_to_odd", "_schubfach",
-                           "_without_trailing_zeros", "_decimal_length", "_eight_ascii"):
+                           "_without_trailing_zeros", "_decimal_length", "_eight_ascii", "_copy_digits"):
                 if not hasattr(g[helper], "py_func"):
                     g[helper] = inline(g[helper])
 
@@ -779,7 +779,7 @@ def format_parts(values: np.ndarray) -> list:
 def _format_rows(values: np.ndarray):
     """The text of C-contiguous rows of doubles: the kernel's (a uint8 array), or ``repr``'s (bytes)
     for rows holding a subnormal number, which the kernel leaves to Python."""
-    out = np.empty(values.size * 26 + values.shape[0] + 1, dtype=np.uint8)
+    out = np.empty(values.size * 26 + values.shape[0] + 1 + 8, dtype=np.uint8)  # + 8: _copy_digits' slack
     size = _compiled("format")(values.view(np.uint64), out, _G1, _G0, _POW10_U)
     if size < 0:
         row = "\t".join(["%r"] * values.shape[1])
