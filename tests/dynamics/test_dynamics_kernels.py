@@ -71,6 +71,27 @@ def test_grf_spline_compiled_equals_lapack_and_scipy(monkeypatch):
     assert peak_relative(got, whole) < 1e-12
 
 
+def test_grf_spline_reads_a_tables_column_views_in_place():
+    """A GRF table's force, point and torque are column views of one array: the kernel reads them as
+    they are (no copies first), with the same values as from contiguous copies, and a mix of views
+    and contiguous arrays (a point of zeros, a gathered column set) gives them too."""
+    from pipeline.dynamics import natural_cubic_window
+
+    rng = np.random.default_rng(5)
+    n = 12_000
+    t = np.cumsum(rng.uniform(0.9, 1.1, n)) / 600.0
+    table = np.cumsum(rng.normal(size=(n, 18)), axis=0)
+    views = [table[:, 3 * k: 3 * k + 3] for k in range(6)]
+    assert not any(v.flags.c_contiguous for v in views)
+    at = np.sort(rng.uniform(t[50], t[-50], kernels.COMPILED_FROM_FRAMES))
+    got = natural_cubic_window(t, views, at)
+    copies = natural_cubic_window(t, [np.ascontiguousarray(v) for v in views], at)
+    assert np.array_equal(got, copies)
+    mixed = [views[0], np.zeros((n, 3)), np.column_stack([table[:, 8], table[:, 6], table[:, 7]]), *views[3:]]
+    ref = natural_cubic_window(t, [np.ascontiguousarray(x) for x in mixed], at)
+    assert np.array_equal(natural_cubic_window(t, mixed, at), ref)
+
+
 def test_grf_spline_compiled_refuses_unordered_time_stamps(monkeypatch):
     from pipeline.dynamics import natural_cubic_window
     from pipeline.errors import UnloaderError

@@ -117,3 +117,34 @@ def test_rerun_replaces_the_set_whole_and_cleans_stale_staging(previous_set, tmp
                        f"{stem}_unloading_per_torque.sto"}, changed
     assert results.with_name(f"{stem}_inverse_dynamics.sto").is_file()
     assert "oa_fraction = 0.6" in results.with_suffix(".config.toml").read_text()
+
+
+def test_atomic_write_of_pieces_leaves_nothing_half_written(tmp_path, monkeypatch):
+    """atomic_write_bytes writes its pieces (a header and numpy text blocks) through the descriptor of
+    a new file beside the target, mode 0666 less the umask; a failure part-way leaves the earlier
+    file as it was and no temporary file; a folder the target needs is made."""
+    import stat as stat_
+
+    import numpy as np
+
+    import pipeline.files
+    from pipeline.files import atomic_write_bytes
+
+    target = tmp_path / "new" / "out.sto"
+    atomic_write_bytes(target, [b"head\n", np.frombuffer(b"1.5\t2\n", dtype=np.uint8), memoryview(b"end\n")])
+    assert target.read_bytes() == b"head\n1.5\t2\nend\n"
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat_.S_IMODE(target.stat().st_mode) == 0o666 & ~umask
+    real_write, calls = pipeline.files.write_pieces, []
+
+    def failing(handle, pieces):
+        calls.append(handle)
+        real_write(handle, [b"half"])
+        raise OSError(errno.EIO, os.strerror(errno.EIO))
+
+    monkeypatch.setattr(pipeline.files, "write_pieces", failing)
+    with pytest.raises(OSError):
+        atomic_write_bytes(target, b"the new text")
+    assert calls and target.read_bytes() == b"head\n1.5\t2\nend\n"
+    assert sorted(p.name for p in target.parent.iterdir()) == ["out.sto"]
