@@ -823,7 +823,7 @@ def _check_writable(time: np.ndarray, columns: list[str], data: np.ndarray) -> N
     if time.size > 1 and not (np.diff(time) > 0).all():
         raise ValueError("time must be strictly increasing")
     for column in columns:
-        if not column or any(c in column for c in "\t\n\r") or column != column.strip():
+        if not column or "\t" in column or "\n" in column or "\r" in column or column != column.strip():
             raise ValueError(f"column name {column!r} cannot be written to a tab-separated file")
     if len(set(columns)) != len(columns) or "time" in columns:
         raise ValueError("column names must be unique and not 'time'")
