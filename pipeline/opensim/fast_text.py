@@ -694,10 +694,24 @@ def _in_two_threads(first, second):
     return done, value
 
 
-def _parse_part(buf, n_columns: int, sep: int):
+def _parse_part(buf, n_columns: int, sep: int, rows_hint: int | None = None):
     """The kernel on one block (or part of one, cut after a newline): (rows, slow count, lines, values,
-    capacity, row lines, slow numbers); rows = -1 when the block is unusual."""
-    capacity = buf.size // (2 * n_columns) + 2  # a row takes at least one digit and one separator per cell
+    capacity, row lines, slow numbers); rows = -1 when the block is unusual.
+
+    ``rows_hint``: the rows the block is expected to hold (a header's nRows), room for which is made
+    first: the values then take what they need rather than room for the most rows the bytes could hold
+    (a row of one digit and one separator per cell: ~8x more, which a large file gets as fresh pages
+    from the system on every read). A block holding more rows than that is read again with that room."""
+    most = buf.size // (2 * n_columns) + 2  # a row takes at least one digit and one separator per cell
+    if rows_hint is not None and 0 <= rows_hint + 1 < most:
+        part = _parse_part_with(buf, n_columns, sep, rows_hint + 1)
+        if part[0] >= 0:
+            return part
+    return _parse_part_with(buf, n_columns, sep, most)
+
+
+def _parse_part_with(buf, n_columns: int, sep: int, capacity: int):
+    """:func:`_parse_part` with room for ``capacity`` rows (rows = -1 also when the block holds more)."""
     out = np.empty(capacity * n_columns)
     row_lines = np.empty(capacity, dtype=np.int64)
     slow = np.empty((min(capacity * n_columns, _MAX_SLOW), 3), dtype=np.int64)
@@ -706,10 +720,12 @@ def _parse_part(buf, n_columns: int, sep: int):
     return rows, n_slow, lines, out, capacity, row_lines, slow
 
 
-def parse_block(body, n_columns: int, separator: str | None, offset: int = 0):
+def parse_block(body, n_columns: int, separator: str | None, offset: int = 0, rows: int | None = None):
     """(first column (rows,), other columns (rows, n_columns - 1), 1-based line of each row within the
     block) of a plain block of numbers (``body[offset:]``, bytes), or None when the block is anything
     else (the general reader decides). Both arrays are C-contiguous, ready for a Table's time and data.
+    ``rows``: how many rows the block should hold (its header's nRows; a wrong count costs a second
+    pass, never a different result).
 
     ``separator``: the column line's, ``"\\t"``, ``","`` or None (runs of spaces). Values are the
     correctly rounded doubles of their text; a non-finite value (``1e999``) makes the block unusual.
@@ -728,11 +744,14 @@ def parse_block(body, n_columns: int, separator: str | None, offset: int = 0):
     if threads_for(buf.size) > 1:  # two halves, the second from the line after the middle
         cut = body.find(b"\n", offset + buf.size // 2) + 1 - offset
     if 0 < cut < buf.size:
-        parts = _in_two_threads(lambda: _parse_part(buf[:cut], n_columns, sep),
-                                lambda: _parse_part(buf[cut:], n_columns, sep))
+        # each half's share of the rows, with a margin (rows differ in length)
+        hints = (None, None) if rows is None else \
+            tuple(int(rows * share * 1.05) + 64 for share in (cut / buf.size, 1.0 - cut / buf.size))
+        parts = _in_two_threads(lambda: _parse_part(buf[:cut], n_columns, sep, hints[0]),
+                                lambda: _parse_part(buf[cut:], n_columns, sep, hints[1]))
         starts = (offset, offset + cut)
     else:
-        parts, starts = (_parse_part(buf, n_columns, sep),), (offset,)
+        parts, starts = (_parse_part(buf, n_columns, sep, rows),), (offset,)
     if any(part[0] < 0 for part in parts):
         return None
     times, datas, lines, line_offset = [], [], [], 0

@@ -230,7 +230,9 @@ def read_storage(
     names = _column_names(raw_names, path, column_index + 1)
     time = data = None
     if offset is not None:  # a plain block, by the compiled kernel (None: anything unusual)
-        fast = fast_text.parse_block(raw, len(names), separator, offset)
+        declared = header.get("nRows")  # room for the rows the header declares (validated digits), if any
+        fast = fast_text.parse_block(raw, len(names), separator, offset,
+                                     rows=int(declared) if declared is not None and len(declared) < 12 else None)
         if fast is not None:
             time, data, block_lines = fast
             row_lines = block_lines + (column_index + 1)

@@ -51,7 +51,7 @@ def _general(path, monkeypatch, **kwargs):
 @pytest.mark.parametrize("path", SHIPPED_STORAGE, ids=lambda p: p.name)
 def test_shipped_files_read_bit_for_bit_as_the_general_path(path, monkeypatch):
     calls, original = [], fast_text.parse_block
-    monkeypatch.setattr(fast_text, "parse_block", lambda *a: calls.append(original(*a)) or calls[-1])
+    monkeypatch.setattr(fast_text, "parse_block", lambda *a, **k: calls.append(original(*a, **k)) or calls[-1])
     fast = read_storage(path, rotational=())
     assert calls and calls[0] is not None  # the kernel read it
     slow = _general(path, monkeypatch, rotational=())
@@ -228,7 +228,7 @@ def test_a_byte_order_mark_crlf_and_a_non_ascii_head_read_as_without_the_kernel(
     path = tmp_path / "grf.mot"
     path.write_bytes((head + "endheader\r\n\r\ntime\tfx\tfy\r\n0\t1.5\t-2\r\n0.01\t1e-3\t4\r\n0.02\t7\t8\r\n").encode("utf-8"))
     calls, original = [], fast_text.parse_block
-    monkeypatch.setattr(fast_text, "parse_block", lambda *a: calls.append(original(*a)) or calls[-1])
+    monkeypatch.setattr(fast_text, "parse_block", lambda *a, **k: calls.append(original(*a, **k)) or calls[-1])
     fast = read_storage(path, rotational=())
     assert calls and calls[0] is not None
     slow = _general(path, monkeypatch, rotational=())
@@ -261,6 +261,22 @@ def test_two_halves_read_as_one_block(monkeypatch):
     assert [lines[k - 1].split("\t")[0] for k in l2[[0, 199, 200, 399]]] == [repr(float(t2[k])) for k in (0, 199, 200, 399)]
     bad = text[: len(text) * 3 // 4] + b"x" + text[len(text) * 3 // 4:]
     assert fast_text.parse_block(bad, 4, "\t") is None
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_row_count_hint_makes_room_not_results(threads, monkeypatch):
+    """parse_block(rows=): room for the declared rows (a header's nRows) first; a count too small (the
+    block read again with room for the most rows), too large or absurd gives the same values and lines."""
+    rng = np.random.default_rng(4)
+    text = "".join("\t".join(repr(float(v)) for v in rng.normal(size=5) * 100.0) + ("\n\n" if i % 9 == 0 else "\n")
+                   for i in range(3000)).encode()
+    monkeypatch.setattr(fast_text, "THREADS", threads)
+    reference = fast_text.parse_block(text, 5, "\t")
+    for rows in (3000, 0, 10, 2999, 3001, 40_000, 10**11):
+        got = fast_text.parse_block(text, 5, "\t", rows=rows)
+        assert all(np.array_equal(a, b) for a, b in zip(got, reference)), rows
+        assert len(got[0]) == 3000 and got[1].flags.c_contiguous
+    assert fast_text.parse_block(text + b"1\t2\n", 5, "\t", rows=3000) is None  # a short row: unusual either way
 
 
 def test_two_threads_write_the_text_of_one(monkeypatch):
