@@ -652,11 +652,6 @@ def _resources_for(model: pin.Model) -> _Resources:
     return entry
 
 
-def _data_for(model: pin.Model) -> pin.Data:
-    """A pin.Data for ``model`` (reused per thread and model content)."""
-    return _resources_for(model).data
-
-
 # The batched kinematics keeps each frame-dependent quantity component-first — R (3, 3, N),
 # p (3, N) — so that every operation below runs over contiguous rows of N frames.
 
@@ -868,7 +863,9 @@ def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list
 
 
 def run_rnea_per_frame(kmodel, q, v, a, wrenches: list[GroundWrench], joints: list[int]):
-    """:func:`run_rnea` with one RNEA and one joint-Jacobian call per frame (any joint type)."""
+    """:func:`run_rnea` with one RNEA and one joint-Jacobian call per frame (any joint type); without
+    ``joints`` (no transmitted wrench wanted) the bare RNEA of every frame in one call (``rneaInParallel``
+    on one thread: the same torques as ``pin.rnea`` frame by frame) and a Jacobian call per frame."""
     model = kmodel.model
     resources = _resources_for(model)
     data = resources.data
