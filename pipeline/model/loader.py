@@ -147,7 +147,7 @@ class KneeBraceModel:
     _frame_ids: dict = field(default_factory=dict, repr=False)  # body_frame's answers (frames are only ever appended)
     #: answers that depend only on what every copy of a cached load shares (its structure, sidecar and
     #: inertias as loaded): kept once for all copies (copy.copy shares the dict), e.g. OpenSim's coordinate order
-    _memo: dict = field(default_factory=dict, repr=False)
+    _memo: dict = field(default_factory=dict, repr=False, compare=False)
 
     # -- basic access -------------------------------------------------------------------
     def data(self) -> pin.Data:
