@@ -226,7 +226,7 @@ def _spline_weights(time: np.ndarray, h: np.ndarray, at: np.ndarray):
     of m_k, m_k+1 among the inner knots' m (the natural ends' m = 0 folded in as zero weights):
     s = y_k L/h + y_k+1 R/h + m_k (L³/h − h L)/6 + m_k+1 (R³/h − h R)/6, L = t_k+1 − x, R = x − t_k."""
     n = len(time)
-    k = np.clip(np.searchsorted(time, at, side="right") - 1, 0, n - 2)
+    k = np.minimum(np.maximum(np.searchsorted(time, at, side="right") - 1, 0), n - 2)  # np.clip's value, without its checks
     hk = h[k]
     left = time[k + 1] - at
     right = at - time[k]
@@ -325,7 +325,7 @@ def resample_loads(loads, time: np.ndarray, kmodel, q: np.ndarray | None = None)
     for lt, _, members in groups:
         # one tridiagonal solve for all series (each interpolated on its own)
         series = [x for ld in members for x in (ld.force, ld.point, ld.torque)]
-        sampled = natural_cubic_window(lt, series, np.clip(time, lt[0], lt[-1]))
+        sampled = natural_cubic_window(lt, series, np.minimum(np.maximum(time, lt[0]), lt[-1]))  # np.clip's values
         _extrapolate_linearly(lt, series, time, sampled)
         for k, load in enumerate(members):
             force, point, torque = expressed_in_ground(

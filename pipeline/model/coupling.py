@@ -151,7 +151,7 @@ class PiecewiseLinearFunction:
         _check_knots(self.x, self.y)
 
     def _segment(self, x):
-        return np.clip(np.searchsorted(self.x, x, side="right") - 1, 0, len(self.x) - 2)
+        return np.minimum(np.maximum(np.searchsorted(self.x, x, side="right") - 1, 0), len(self.x) - 2)  # np.clip's value, without its checks
 
     def value(self, x):
         x = np.asarray(x, dtype=float)
@@ -200,7 +200,7 @@ class SimmSpline:
         self.b, self.c, self.d = _simm_coefficients(self.x, self.y)
 
     def _segment(self, x):
-        return np.clip(np.searchsorted(self.x, x, side="right") - 1, 0, len(self.x) - 2)
+        return np.minimum(np.maximum(np.searchsorted(self.x, x, side="right") - 1, 0), len(self.x) - 2)  # np.clip's value, without its checks
 
     def value(self, x):
         x = np.asarray(x, dtype=float)
