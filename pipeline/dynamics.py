@@ -298,24 +298,23 @@ def resample_loads(loads, time: np.ndarray, kmodel, q: np.ndarray | None = None)
     Pinocchio configurations ``q`` (N, nq) of the frames, as OpenSim's ExternalForce does with the
     state's kinematics (``expressVectorInGround``, ``findStationLocationInGround``).
     """
-    groups: list[tuple[np.ndarray, float, list]] = []  # loads sharing one time base share one spline solve
+    groups: list[tuple[np.ndarray, None, list]] = []  # loads sharing one time base share one spline solve
     # OpenSim's resampling grid (uneven, rounded IK time stamps: the smallest step, from the padded
     # start) may put the first or last frame up to one kinematic step outside the IK's own samples,
     # and so outside a GRF cut to the same window; OpenSim continues the GRF's spline along its end
-    # tangent there, as we do
-    frame_step = float(np.median(np.diff(time))) if len(time) > 1 else 0.0
+    # tangent there, as we do (see _beyond)
     for load in loads:
         if q is None and (load.force_expressed_in != "ground" or load.point_expressed_in != "ground"):
             raise UnloaderError(f"external load {load.name!r} is expressed in a body: its frames' configurations are needed")
         lt = np.asarray(load.time, dtype=float)
         group = next((g for g in groups if g[0] is lt or (len(g[0]) == len(lt) and np.array_equal(g[0], lt))), None)
         if group is None:
-            # a fraction of a GRF sample, or one frame (the spline continued along its end tangent)
-            tol = max(1e-6, 0.1 * float(np.median(np.diff(lt))) if len(lt) > 1 else 1e-6, 1.01 * frame_step)
-            group = (lt, tol, [])
+            group = (lt, None, [])
             groups.append(group)
-        lt, tol, members = group
-        if time[0] < lt[0] - tol or time[-1] > lt[-1] + tol:
+        lt, _, members = group
+        # beyond the record by more than a fraction of a GRF sample, or one frame (the spline continued
+        # along its end tangent); the tolerance (a median over the record) only where a frame lies outside it
+        if (time[0] < lt[0] or time[-1] > lt[-1]) and _beyond(lt, time):
             raise UnloaderError(
                 f"external load {load.name!r} covers {lt[0]:g}–{lt[-1]:g} s, "
                 f"not the analysed {time[0]:g}–{time[-1]:g} s"
@@ -334,6 +333,14 @@ def resample_loads(loads, time: np.ndarray, kmodel, q: np.ndarray | None = None)
             joint = kmodel.model.frames[kmodel.body_frame(load.body)].parentJoint
             out.append(GroundWrench(load.body, int(joint), wrench_about_origin(force, point, torque)))
     return out
+
+
+def _beyond(lt: np.ndarray, time: np.ndarray) -> bool:
+    """Whether the frames ``time`` reach beyond the GRF record ``lt`` by more than the tolerance: a tenth of
+    its median step (at least 1e-6 s) or 1.01 median kinematic steps."""
+    frame_step = float(np.median(np.diff(time))) if len(time) > 1 else 0.0
+    tol = max(1e-6, 0.1 * float(np.median(np.diff(lt))) if len(lt) > 1 else 1e-6, 1.01 * frame_step)
+    return bool(time[0] < lt[0] - tol or time[-1] > lt[-1] + tol)
 
 
 def expressed_in_ground(load, force: np.ndarray, point: np.ndarray, torque: np.ndarray, pose_of):
