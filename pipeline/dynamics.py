@@ -238,7 +238,7 @@ def _spline_weights(time: np.ndarray, h: np.ndarray, at: np.ndarray):
     of m_k, m_k+1 among the inner knots' m (the natural ends' m = 0 folded in as zero weights):
     s = y_k L/h + y_k+1 R/h + m_k (L³/h − h L)/6 + m_k+1 (R³/h − h R)/6, L = t_k+1 − x, R = x − t_k."""
     n = len(time)
-    k = np.clip(np.searchsorted(time, at, side="right") - 1, 0, n - 2)
+    k = np.minimum(np.maximum(np.searchsorted(time, at, side="right") - 1, 0), n - 2)  # np.clip's value, without its checks
     hk = h[k]
     left = time[k + 1] - at
     right = at - time[k]
@@ -310,24 +310,23 @@ def resample_loads(loads, time: np.ndarray, kmodel, q: np.ndarray | None = None)
     Pinocchio configurations ``q`` (N, nq) of the frames, as OpenSim's ExternalForce does with the
     state's kinematics (``expressVectorInGround``, ``findStationLocationInGround``).
     """
-    groups: list[tuple[np.ndarray, float, list]] = []  # loads sharing one time base share one spline solve
+    groups: list[tuple[np.ndarray, None, list]] = []  # loads sharing one time base share one spline solve
     # OpenSim's resampling grid (uneven, rounded IK time stamps: the smallest step, from the padded
     # start) may put the first or last frame up to one kinematic step outside the IK's own samples,
     # and so outside a GRF cut to the same window; OpenSim continues the GRF's spline along its end
-    # tangent there, as we do
-    frame_step = float(np.median(np.diff(time))) if len(time) > 1 else 0.0
+    # tangent there, as we do (see _beyond)
     for load in loads:
         if q is None and (load.force_expressed_in != "ground" or load.point_expressed_in != "ground"):
             raise UnloaderError(f"external load {load.name!r} is expressed in a body: its frames' configurations are needed")
         lt = np.asarray(load.time, dtype=float)
         group = next((g for g in groups if g[0] is lt or (len(g[0]) == len(lt) and np.array_equal(g[0], lt))), None)
         if group is None:
-            # a fraction of a GRF sample, or one frame (the spline continued along its end tangent)
-            tol = max(1e-6, 0.1 * float(np.median(np.diff(lt))) if len(lt) > 1 else 1e-6, 1.01 * frame_step)
-            group = (lt, tol, [])
+            group = (lt, None, [])
             groups.append(group)
-        lt, tol, members = group
-        if time[0] < lt[0] - tol or time[-1] > lt[-1] + tol:
+        lt, _, members = group
+        # beyond the record by more than a fraction of a GRF sample, or one frame (the spline continued
+        # along its end tangent); the tolerance (a median over the record) only where a frame lies outside it
+        if (time[0] < lt[0] or time[-1] > lt[-1]) and _beyond(lt, time):
             raise UnloaderError(
                 f"external load {load.name!r} covers {lt[0]:g}–{lt[-1]:g} s, "
                 f"not the analysed {time[0]:g}–{time[-1]:g} s"
@@ -337,7 +336,7 @@ def resample_loads(loads, time: np.ndarray, kmodel, q: np.ndarray | None = None)
     for lt, _, members in groups:
         # one tridiagonal solve for all series (each interpolated on its own)
         series = [x for ld in members for x in (ld.force, ld.point, ld.torque)]
-        sampled = natural_cubic_window(lt, series, np.clip(time, lt[0], lt[-1]))
+        sampled = natural_cubic_window(lt, series, np.minimum(np.maximum(time, lt[0]), lt[-1]))  # np.clip's values
         _extrapolate_linearly(lt, series, time, sampled)
         for k, load in enumerate(members):
             force, point, torque = expressed_in_ground(
@@ -346,6 +345,14 @@ def resample_loads(loads, time: np.ndarray, kmodel, q: np.ndarray | None = None)
             joint = kmodel.model.frames[kmodel.body_frame(load.body)].parentJoint
             out.append(GroundWrench(load.body, int(joint), wrench_about_origin(force, point, torque)))
     return out
+
+
+def _beyond(lt: np.ndarray, time: np.ndarray) -> bool:
+    """Whether the frames ``time`` reach beyond the GRF record ``lt`` by more than the tolerance: a tenth of
+    its median step (at least 1e-6 s) or 1.01 median kinematic steps."""
+    frame_step = float(np.median(np.diff(time))) if len(time) > 1 else 0.0
+    tol = max(1e-6, 0.1 * float(np.median(np.diff(lt))) if len(lt) > 1 else 1e-6, 1.01 * frame_step)
+    return bool(time[0] < lt[0] - tol or time[-1] > lt[-1] + tol)
 
 
 def expressed_in_ground(load, force: np.ndarray, point: np.ndarray, torque: np.ndarray, pose_of):
@@ -593,6 +600,7 @@ class _Resources:
         self.data = self.model.createData()
         self.pools: dict[int, pin.ModelPool] = {}  # threads → a ModelPool of that many datas
         self.supports = [list(s) for s in self.model.supports]
+        self._ancestors: dict[int, np.ndarray] = {}
         self.joints: list[_Joint | None] = [None] * self.model.njoints
         frames: list = [None] * self.model.njoints  # each joint's P (None: identity)
         for k in range(1, self.model.njoints):  # parents come first: Pinocchio numbers a joint after its parent
@@ -602,6 +610,13 @@ class _Resources:
             found = _one_dof_joint(self.model, k, frames[parent])
             if found is not None:
                 self.joints[k], frames[k] = found
+
+    def ancestor_columns(self, joint: int) -> np.ndarray:
+        """:func:`ancestor_columns` of the model, kept per joint (the model's vectors are copied on every access)."""
+        cols = self._ancestors.get(joint)
+        if cols is None:
+            cols = self._ancestors[joint] = ancestor_columns(self.model, joint)
+        return cols
 
     def covers(self, joints) -> bool:
         """Whether every joint between the world and each of ``joints`` is a one-DOF joint covered here."""
@@ -654,11 +669,6 @@ def _resources_for(model: pin.Model) -> _Resources:
     cache.insert(0, entry)
     del cache[_RESOURCES_PER_THREAD:]
     return entry
-
-
-def _data_for(model: pin.Model) -> pin.Data:
-    """A pin.Data for ``model`` (reused per thread and model content)."""
-    return _resources_for(model).data
 
 
 # The batched kinematics keeps each frame-dependent quantity component-first — R (3, 3, N),
@@ -778,6 +788,7 @@ def _ground_load_torques(resources: _Resources, q: np.ndarray, wrenches: list[Gr
     kept = {}
     if kernels.wanted(n):  # each joint's dozen array operations in one compiled pass over the frames
         world = (np.repeat(np.eye(3)[:, :, None], n, axis=2), np.zeros((3, n)))
+        q_rows = np.ascontiguousarray(q.T)  # each coordinate a contiguous row: one transposition, not a gather per joint
         eye, zero = np.eye(3), np.zeros(3)
         for k in needed:
             jt = resources.joints[k]
@@ -789,7 +800,7 @@ def _ground_load_torques(resources: _Resources, q: np.ndarray, wrenches: list[Gr
             key = tuple(i for i, w in enumerate(wrenches) if k in supports[w.joint])
             R, p = kernels.chain_step(R_parent, p_parent, eye if jt.pre is None else jt.pre,
                                       zero if jt.shift is None else jt.shift, jt.axis_index, jt.kind == "P",
-                                      q[:, jt.idx_q], loads[key] if key else None, tau[jt.idx_v],
+                                      q_rows[jt.idx_q], loads[key] if key else None, tau[jt.idx_v],
                                       bool(children.get(k)) or k in joints)
             if children.get(k):
                 frames[k] = (R, p)
@@ -871,32 +882,39 @@ def run_rnea(kmodel, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: list
 
 
 def run_rnea_per_frame(kmodel, q, v, a, wrenches: list[GroundWrench], joints: list[int]):
-    """:func:`run_rnea` with one RNEA and one joint-Jacobian call per frame (any joint type)."""
+    """:func:`run_rnea` with one RNEA and one joint-Jacobian call per frame (any joint type); without
+    ``joints`` (no transmitted wrench wanted) the bare RNEA of every frame in one call (``rneaInParallel``
+    on one thread: the same torques as ``pin.rnea`` frame by frame) and a Jacobian call per frame."""
     model = kmodel.model
-    data = _data_for(model)
+    resources = _resources_for(model)
+    data = resources.data
     n = q.shape[0]
-    tau = np.empty((n, model.nv))
     J = np.empty((n, 6, model.nv))
     f_out = {j: np.empty((n, 6)) for j in joints}
     M_out = {j: np.empty((n, 4, 4)) for j in joints}
     rnea, jacobians = pin.rnea, pin.computeJointJacobians
     f_data, oMi = data.f, data.oMi  # views into data: refreshed by every call below
     slots = [(j, f_out[j], M_out[j]) for j in joints]
-    for i in range(n):
-        qi = q[i]
-        tau[i] = rnea(model, data, qi, v[i], a[i])
-        J[i] = jacobians(model, data, qi)  # also the placements data.oMi
-        for j, f_j, M_j in slots:
-            f_j[i] = f_data[j].vector  # joint frame, from parent onto child
-            M_j[i] = oMi[j].np  # 4×4 homogeneous placement in ground
-    supports = {w.joint: list(model.supports[w.joint]) for w in wrenches}  # one copy per call
+    tau = None if joints else resources.rnea_batch(q, v, a)  # no data.f wanted: the bare RNEA of every frame in one call
+    if tau is None:
+        tau = np.empty((n, model.nv))
+        for i in range(n):
+            qi = q[i]
+            tau[i] = rnea(model, data, qi, v[i], a[i])
+            J[i] = jacobians(model, data, qi)  # also the placements data.oMi
+            for j, f_j, M_j in slots:
+                f_j[i] = f_data[j].vector  # joint frame, from parent onto child
+                M_j[i] = oMi[j].np  # 4×4 homogeneous placement in ground
+    else:
+        for i in range(n):
+            J[i] = jacobians(model, data, q[i])
     for w in wrenches:
-        cols = ancestor_columns(model, w.joint)
+        cols = resources.ancestor_columns(w.joint)
         tau[:, cols] -= np.matmul(w.wrench[:, None, :], J[:, :, cols])[:, 0]  # −J_bᵀ w_b
     placements = {j: (M_out[j][:, :3, :3], M_out[j][:, :3, 3]) for j in joints}
     for j in joints:
         for w in wrenches:
-            if j in supports[w.joint]:  # the load acts on j's subtree
+            if j in resources.supports[w.joint]:  # the load acts on j's subtree
                 f_out[j] -= force_in_joint_frame(*placements[j], w.wrench)  # ground → joint frame
     return tau, f_out, placements
 

@@ -491,6 +491,18 @@ def _eight_ascii(x):
     return (high | ((merged - high * _U10) << np.uint64(8))) + _ZEROS
 
 
+def _copy_digits(out, pos, digits, first, count):
+    """``digits[first:first + count]`` into ``out`` at ``pos``, eight bytes at a time; returns pos + count.
+    It stores up to seven bytes past the copy, which the text written next overwrites (the writer goes
+    on from the returned position) or which lie past the end of the text: ``digits`` holds 32 bytes
+    (loads stay inside), ``out`` 8 bytes of slack at its end (stores too)."""
+    done = 0
+    while done < count:
+        _store8(out, pos + done, _load8(digits, first + done))
+        done += 8
+    return pos + count
+
+
 def _format(bits, out, g1_table, g0_table, pow10):
     """Rows of doubles (``bits``: their 2-D uint64 view) as tab-separated lines into ``out`` (uint8, at
     least 26 bytes per number), each Python's repr text; returns the number of bytes written, or -1
@@ -535,13 +547,9 @@ def _format(bits, out, g1_table, g0_table, pow10):
                     for _ in range(-decpt):
                         _put(out, pos, 48)
                         pos += 1
-                    for q in range(length):
-                        _put(out, pos, _byte(digits, first + q))
-                        pos += 1
+                    pos = _copy_digits(out, pos, digits, first, length)
                 elif decpt >= length:
-                    for q in range(length):
-                        _put(out, pos, _byte(digits, first + q))
-                        pos += 1
+                    pos = _copy_digits(out, pos, digits, first, length)
                     for _ in range(decpt - length):
                         _put(out, pos, 48)
                         pos += 1
@@ -549,23 +557,15 @@ def _format(bits, out, g1_table, g0_table, pow10):
                     _put(out, pos + 1, 48)
                     pos += 2
                 else:
-                    for q in range(decpt):
-                        _put(out, pos, _byte(digits, first + q))
-                        pos += 1
+                    pos = _copy_digits(out, pos, digits, first, decpt)
                     _put(out, pos, 46)
-                    pos += 1
-                    for q in range(decpt, length):
-                        _put(out, pos, _byte(digits, first + q))
-                        pos += 1
+                    pos = _copy_digits(out, pos + 1, digits, first + decpt, length - decpt)
                 continue
             _put(out, pos, _byte(digits, first))
             pos += 1
             if length > 1:
                 _put(out, pos, 46)
-                pos += 1
-                for q in range(1, length):
-                    _put(out, pos, _byte(digits, first + q))
-                    pos += 1
+                pos = _copy_digits(out, pos + 1, digits, first + 1, length - 1)
             _put(out, pos, 101)
             pos += 1
             if x < 0:
@@ -644,7 +644,7 @@ def _compiled(name: str):
             g = globals()
             g.update(_intrinsics())
             for helper in ("_digits_in", "_parse8", "_eisel_lemire", "_round_to_odd", "_schubfach",
-                           "_without_trailing_zeros", "_decimal_length", "_eight_ascii"):
+                           "_without_trailing_zeros", "_decimal_length", "_eight_ascii", "_copy_digits"):
                 if not hasattr(g[helper], "py_func"):
                     g[helper] = inline(g[helper])
 
@@ -694,10 +694,24 @@ def _in_two_threads(first, second):
     return done, value
 
 
-def _parse_part(buf, n_columns: int, sep: int):
+def _parse_part(buf, n_columns: int, sep: int, rows_hint: int | None = None):
     """The kernel on one block (or part of one, cut after a newline): (rows, slow count, lines, values,
-    capacity, row lines, slow numbers); rows = -1 when the block is unusual."""
-    capacity = buf.size // (2 * n_columns) + 2  # a row takes at least one digit and one separator per cell
+    capacity, row lines, slow numbers); rows = -1 when the block is unusual.
+
+    ``rows_hint``: the rows the block is expected to hold (a header's nRows), room for which is made
+    first: the values then take what they need rather than room for the most rows the bytes could hold
+    (a row of one digit and one separator per cell: ~8x more, which a large file gets as fresh pages
+    from the system on every read). A block holding more rows than that is read again with that room."""
+    most = buf.size // (2 * n_columns) + 2  # a row takes at least one digit and one separator per cell
+    if rows_hint is not None and 0 <= rows_hint + 1 < most:
+        part = _parse_part_with(buf, n_columns, sep, rows_hint + 1)
+        if part[0] >= 0:
+            return part
+    return _parse_part_with(buf, n_columns, sep, most)
+
+
+def _parse_part_with(buf, n_columns: int, sep: int, capacity: int):
+    """:func:`_parse_part` with room for ``capacity`` rows (rows = -1 also when the block holds more)."""
     out = np.empty(capacity * n_columns)
     row_lines = np.empty(capacity, dtype=np.int64)
     slow = np.empty((min(capacity * n_columns, _MAX_SLOW), 3), dtype=np.int64)
@@ -706,10 +720,12 @@ def _parse_part(buf, n_columns: int, sep: int):
     return rows, n_slow, lines, out, capacity, row_lines, slow
 
 
-def parse_block(body, n_columns: int, separator: str | None, offset: int = 0):
+def parse_block(body, n_columns: int, separator: str | None, offset: int = 0, rows: int | None = None):
     """(first column (rows,), other columns (rows, n_columns - 1), 1-based line of each row within the
     block) of a plain block of numbers (``body[offset:]``, bytes), or None when the block is anything
     else (the general reader decides). Both arrays are C-contiguous, ready for a Table's time and data.
+    ``rows``: how many rows the block should hold (its header's nRows; a wrong count costs a second
+    pass, never a different result).
 
     ``separator``: the column line's, ``"\\t"``, ``","`` or None (runs of spaces). Values are the
     correctly rounded doubles of their text; a non-finite value (``1e999``) makes the block unusual.
@@ -728,11 +744,14 @@ def parse_block(body, n_columns: int, separator: str | None, offset: int = 0):
     if threads_for(buf.size) > 1:  # two halves, the second from the line after the middle
         cut = body.find(b"\n", offset + buf.size // 2) + 1 - offset
     if 0 < cut < buf.size:
-        parts = _in_two_threads(lambda: _parse_part(buf[:cut], n_columns, sep),
-                                lambda: _parse_part(buf[cut:], n_columns, sep))
+        # each half's share of the rows, with a margin (rows differ in length)
+        hints = (None, None) if rows is None else \
+            tuple(int(rows * share * 1.05) + 64 for share in (cut / buf.size, 1.0 - cut / buf.size))
+        parts = _in_two_threads(lambda: _parse_part(buf[:cut], n_columns, sep, hints[0]),
+                                lambda: _parse_part(buf[cut:], n_columns, sep, hints[1]))
         starts = (offset, offset + cut)
     else:
-        parts, starts = (_parse_part(buf, n_columns, sep),), (offset,)
+        parts, starts = (_parse_part(buf, n_columns, sep, rows),), (offset,)
     if any(part[0] < 0 for part in parts):
         return None
     times, datas, lines, line_offset = [], [], [], 0
@@ -779,7 +798,7 @@ def format_parts(values: np.ndarray) -> list:
 def _format_rows(values: np.ndarray):
     """The text of C-contiguous rows of doubles: the kernel's (a uint8 array), or ``repr``'s (bytes)
     for rows holding a subnormal number, which the kernel leaves to Python."""
-    out = np.empty(values.size * 26 + values.shape[0] + 1, dtype=np.uint8)
+    out = np.empty(values.size * 26 + values.shape[0] + 1 + 8, dtype=np.uint8)  # + 8: _copy_digits' slack
     size = _compiled("format")(values.view(np.uint64), out, _G1, _G0, _POW10_U)
     if size < 0:
         row = "\t".join(["%r"] * values.shape[1])

@@ -230,7 +230,9 @@ def read_storage(
     names = _column_names(raw_names, path, column_index + 1)
     time = data = None
     if offset is not None:  # a plain block, by the compiled kernel (None: anything unusual)
-        fast = fast_text.parse_block(raw, len(names), separator, offset)
+        declared = header.get("nRows")  # room for the rows the header declares (validated digits), if any
+        fast = fast_text.parse_block(raw, len(names), separator, offset,
+                                     rows=int(declared) if declared is not None and len(declared) < 12 else None)
         if fast is not None:
             time, data, block_lines = fast
             row_lines = block_lines + (column_index + 1)
@@ -781,7 +783,7 @@ def write_storage(path: str | os.PathLike, table: Table, *, name: str | None = N
         "\t".join(["time", *table.columns]),
     ]
     head = ("\n".join(lines) + "\n").encode("utf-8")
-    atomic_write_bytes(path, b"".join([head, *_number_rows(time, data)]))  # one copy of the text
+    atomic_write_bytes(path, [head, *_number_rows(time, data)])  # the pieces written as they are, not joined
     return path
 
 
@@ -823,7 +825,7 @@ def _check_writable(time: np.ndarray, columns: list[str], data: np.ndarray) -> N
     if time.size > 1 and not (np.diff(time) > 0).all():
         raise ValueError("time must be strictly increasing")
     for column in columns:
-        if not column or any(c in column for c in "\t\n\r") or column != column.strip():
+        if not column or "\t" in column or "\n" in column or "\r" in column or column != column.strip():
             raise ValueError(f"column name {column!r} cannot be written to a tab-separated file")
     if len(set(columns)) != len(columns) or "time" in columns:
         raise ValueError("column names must be unique and not 'time'")

@@ -51,16 +51,19 @@ def _leftovers(out: Path) -> list[Path]:
 def test_disk_full_leaves_the_previous_set_intact(fail_at, previous_set, tmp_path, capsys, monkeypatch):
     trial, out, config = _fresh_copy(previous_set, tmp_path)
     before = snapshot(out)
-    real_write, calls = Path.write_bytes, []
+    import pipeline.files
 
-    def full_disk(self, data):
-        calls.append(self)
+    real_write, calls = pipeline.files.write_pieces, []
+
+    def full_disk(handle, pieces):  # every atomic write's bytes go through write_pieces
+        calls.append(handle)
         if len(calls) == fail_at:
-            real_write(self, data[: len(data) // 2])
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(self))
-        return real_write(self, data)
+            data = b"".join(bytes(memoryview(p).cast("B")) for p in pieces)
+            real_write(handle, [data[: len(data) // 2]])
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_write(handle, pieces)
 
-    monkeypatch.setattr(Path, "write_bytes", full_disk)
+    monkeypatch.setattr(pipeline.files, "write_pieces", full_disk)
     outcome = run_inprocess(capsys, *own_trial_args(trial, out, "-c", config))
     assert len(calls) >= fail_at, "the simulated disk was never full"
     assert_refused(outcome, "No space left on device", "earlier results are intact")
@@ -114,3 +117,34 @@ def test_rerun_replaces_the_set_whole_and_cleans_stale_staging(previous_set, tmp
                        f"{stem}_unloading_per_torque.sto"}, changed
     assert results.with_name(f"{stem}_inverse_dynamics.sto").is_file()
     assert "oa_fraction = 0.6" in results.with_suffix(".config.toml").read_text()
+
+
+def test_atomic_write_of_pieces_leaves_nothing_half_written(tmp_path, monkeypatch):
+    """atomic_write_bytes writes its pieces (a header and numpy text blocks) through the descriptor of
+    a new file beside the target, mode 0666 less the umask; a failure part-way leaves the earlier
+    file as it was and no temporary file; a folder the target needs is made."""
+    import stat as stat_
+
+    import numpy as np
+
+    import pipeline.files
+    from pipeline.files import atomic_write_bytes
+
+    target = tmp_path / "new" / "out.sto"
+    atomic_write_bytes(target, [b"head\n", np.frombuffer(b"1.5\t2\n", dtype=np.uint8), memoryview(b"end\n")])
+    assert target.read_bytes() == b"head\n1.5\t2\nend\n"
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat_.S_IMODE(target.stat().st_mode) == 0o666 & ~umask
+    real_write, calls = pipeline.files.write_pieces, []
+
+    def failing(handle, pieces):
+        calls.append(handle)
+        real_write(handle, [b"half"])
+        raise OSError(errno.EIO, os.strerror(errno.EIO))
+
+    monkeypatch.setattr(pipeline.files, "write_pieces", failing)
+    with pytest.raises(OSError):
+        atomic_write_bytes(target, b"the new text")
+    assert calls and target.read_bytes() == b"head\n1.5\t2\nend\n"
+    assert sorted(p.name for p in target.parent.iterdir()) == ["out.sto"]
