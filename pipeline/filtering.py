@@ -212,6 +212,8 @@ def _quintic_lapack(time, values):
         except (ImportError, AttributeError):  # pragma: no cover - another scipy: its public routine
             parts = None
         _SCIPY_SPLINE_PARTS.append(parts)
+        if parts is not None and not _private_steps_agree():  # a scipy whose private routines changed
+            _SCIPY_SPLINE_PARTS[0] = None
     parts = _SCIPY_SPLINE_PARTS[0]
     x = np.ascontiguousarray(time, dtype=float)
     y = np.ascontiguousarray(values, dtype=float)
@@ -236,6 +238,23 @@ def _quintic_lapack(time, values):
     if info != 0:
         return None  # singular or illegal: make_interp_spline raises its own error
     return BSpline.construct_fast(t, np.ascontiguousarray(c.reshape((nt,) + y.shape[1:])), k, axis=0)
+
+
+def _private_steps_agree() -> bool:
+    """Once per process: :func:`_quintic_lapack` gives make_interp_spline's coefficients to the bit on
+    a small uneven problem (scipy's private routines are not a promise; any difference, or an error
+    from a changed signature, and the public routine is used from then on)."""
+    from scipy.interpolate import make_interp_spline
+
+    x = np.cumsum(np.linspace(0.01, 0.02, 12))
+    y = np.column_stack([np.sin(7 * x), np.cos(3 * x) + x ** 2])
+    try:
+        ours = _quintic_lapack(x, y)
+    except Exception:  # noqa: BLE001 - whatever a changed private routine raises
+        return False
+    natural = [(3, np.zeros(2)), (4, np.zeros(2))]
+    reference = make_interp_spline(x, y, k=QUINTIC, bc_type=(natural, natural), axis=0)
+    return ours is not None and np.array_equal(ours.c, reference.c) and np.array_equal(ours.t, reference.t)
 
 
 def _quintic_compiled(time: np.ndarray, values: np.ndarray):
