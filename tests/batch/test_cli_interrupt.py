@@ -100,7 +100,12 @@ def test_sigkilled_batch_resumes_without_losing_results(tmp_path, config):
 
 
 def test_ctrl_c_stops_promptly_with_exit_status_130(tmp_path):
+    import shutil
+
     cohort, out = make_cohort(tmp_path / "cohort", broken=False), tmp_path / "out"
+    first = sorted(p for p in cohort.iterdir() if p.is_dir())[0]
+    for n in range(5, 17):  # a trial takes ~0.2 s now: enough still to run when the first result is there
+        shutil.copytree(first, cohort / f"s{n:02d}")
     command = cli_command("batch", cohort, "-o", out, "-j", "2", "--no-plots")
     with open(tmp_path / "stderr.log", "w") as errors:
         process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=errors, start_new_session=True)
@@ -113,7 +118,7 @@ def test_ctrl_c_stops_promptly_with_exit_status_130(tmp_path):
     stderr = (tmp_path / "stderr.log").read_text()
 
     assert process.returncode == 130, stderr
-    assert stopped_after_s < 5.0  # a trial takes ~1.5 s; the batch must not wait for the queue
+    assert stopped_after_s < 5.0  # the batch must not wait for the queue (12 trials still to run)
     assert "Traceback" not in stderr
     assert "interrupted:" in stderr and "rerun the same command" in stderr
     assert _wait_gone(workers) == []
