@@ -108,7 +108,9 @@ def test_ctrl_c_stops_promptly_with_exit_status_130(tmp_path):
         shutil.copytree(first, cohort / f"s{n:02d}")
     command = cli_command("batch", cohort, "-o", out, "-j", "2", "--no-plots")
     with open(tmp_path / "stderr.log", "w") as errors:
-        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=errors, start_new_session=True)
+        # SIGINT at its default, as a terminal's foreground job has it, whatever this test process inherited
+        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=errors, start_new_session=True,
+                                   preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         _wait_for_first_result(out, process)
         workers = [child.pid for child in psutil.Process(process.pid).children()]
         sent = time.monotonic()
