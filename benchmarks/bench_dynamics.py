@@ -46,6 +46,7 @@ import pinocchio as pin
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))  # the OpenSim tool set up as the tests set it up
 
 from pipeline.dynamics import DynamicsConfig, inverse_dynamics, natural_cubic  # noqa: E402
 from pipeline.filtering import process_coordinates  # noqa: E402
@@ -53,6 +54,7 @@ from pipeline.ingest import load_trial  # noqa: E402
 from pipeline.opensim.storage import read_storage, write_columns  # noqa: E402
 from pipeline.paths import shipped_file  # noqa: E402
 from pipeline.trial import ExternalLoad, Trial  # noqa: E402
+from _opensim import inverse_dynamics_tool  # noqa: E402
 
 DATA = "subject01/"
 WINDOW = (0.4, 1.6)
@@ -214,21 +216,9 @@ def opensim_runner(osim, ik: Path, grf_xml: Path, window, cutoff: float, out: Pa
     """A callable running InverseDynamicsTool once (model loaded beforehand, like our stage)."""
     model = osim.Model(str(shipped_file("datasets", DATA + "subject01_simbody.osim")))
     osim.Logger.removeFileSink()  # again: the sink may be opened lazily, in the tool's working dir
-    excluded = osim.ArrayStr()
-    excluded.append("Muscles")
 
     def run():
-        tool = osim.InverseDynamicsTool()
-        tool.setModel(model)
-        tool.setCoordinatesFileName(str(ik))
-        tool.setExternalLoadsFileName(str(grf_xml))
-        tool.setStartTime(window[0])
-        tool.setEndTime(window[1])
-        tool.setLowpassCutoffFrequency(cutoff)
-        tool.setExcludedForces(excluded)
-        tool.setResultsDir(str(out))
-        tool.setOutputGenForceFileName("id.sto")
-        assert tool.run()
+        assert inverse_dynamics_tool(osim, model, ik, grf_xml, out, "id.sto", window=window, cutoff_hz=cutoff).run()
 
     return run
 
@@ -239,25 +229,13 @@ def user_runners(osim, ik: Path, grf_xml: Path, window, out: Path) -> dict:
     from pipeline.inverse_dynamics_tool import run_id
 
     model_file = shipped_file("datasets", DATA + "subject01_simbody.osim")
-    excluded = osim.ArrayStr()
-    excluded.append("Muscles")
 
     def ours():
         run_id(model_file, ik, grf_xml, out / "ours_id.sto", cutoff_hz=6.0, start=window[0], end=window[1])
 
     def opensim():
         model = osim.Model(str(model_file))
-        tool = osim.InverseDynamicsTool()
-        tool.setModel(model)
-        tool.setCoordinatesFileName(str(ik))
-        tool.setExternalLoadsFileName(str(grf_xml))
-        tool.setStartTime(window[0])
-        tool.setEndTime(window[1])
-        tool.setLowpassCutoffFrequency(6.0)
-        tool.setExcludedForces(excluded)
-        tool.setResultsDir(str(out))
-        tool.setOutputGenForceFileName("user_id.sto")
-        assert tool.run()
+        assert inverse_dynamics_tool(osim, model, ik, grf_xml, out, "user_id.sto", window=window, cutoff_hz=6.0).run()
 
     return {"ours (user)": ours, "opensim (user)": opensim}
 

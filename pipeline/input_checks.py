@@ -357,8 +357,9 @@ def cycle_coverage_pct(trial, time) -> float:
 
 def stance_peaks_not_covered(events, analysed: tuple[float, float], record_time, vertical_grf) -> str:
     """Which peak of the braced stance a record (a JointReaction file's times, s) does not span, in
-    words; "" when it spans both. The peaks are the braced foot's vertical GRF's highest in the first
-    and second half of its stance (heel strike to toe off), inside the ``analysed`` time (s): a file
+    words; "" when it spans both. The peaks are the braced foot's vertical GRF's in the first and
+    second half of its stance (heel strike to toe off; :func:`pipeline.load_shift.stance_peaks`, the
+    unloading stage's rule), inside the ``analysed`` time (s): a file
     ending before one (or starting after it) would leave that peak's load to the estimate. Rows
     missing inside the span (failed optimisation frames) are bridged by the contact stage, matched
     to the file at both edges.
@@ -372,20 +373,21 @@ def stance_peaks_not_covered(events, analysed: tuple[float, float], record_time,
     ''
     """
     from pipeline.gait_events import stance_window
+    from pipeline.load_shift import stance_peaks
 
     if events is None or vertical_grf is None or not np.isfinite(events.cycle_start) or len(record_time) < 2:
         return ""
     start, end = stance_window(events)
     start, end = max(start, analysed[0]), min(end, analysed[1])
+    if end <= start:
+        return ""
     t, force = (np.asarray(x, dtype=float) for x in vertical_grf)
+    inside = (t >= start - 1e-9) & (t <= end + 1e-9)
     first, last = float(np.min(record_time)), float(np.max(record_time))
     missed = []
-    for name, (a, b) in (("first", (start, 0.5 * (start + end))), ("second", (0.5 * (start + end), end))):
-        inside = (t >= a) & (t <= b)
-        if b <= a or inside.sum() < 3:
-            continue
-        peak = float(t[inside][np.argmax(force[inside])])
-        if not first <= peak <= last:
+    for name, k in zip(("first", "second"), stance_peaks(t[inside], force[inside], (start, end))):
+        peak = float(t[inside][k]) if k >= 0 else None
+        if peak is not None and not first <= peak <= last:
             missed.append(f"the {name} peak of stance ({peak:.3f} s)")
     return " and ".join(missed)
 

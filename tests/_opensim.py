@@ -50,15 +50,10 @@ def worst_error_percent(ours, reference, columns=None) -> float:
     return worst
 
 
-def opensim_inverse_dynamics(osim, model_file, kinematics, external_loads, out_dir, name: str, *, window, cutoff_hz: float):
-    """OpenSim 4.6's InverseDynamicsTool on the files, muscles excluded (the rigid-body model, as the
-    datasets' setups run it), ``window`` (s) and ``cutoff_hz`` (−1: unfiltered); its ``.sto`` read back.
-    Run from a working directory of the caller's: OpenSim may write its log beside it."""
-    from pathlib import Path
-
-    from pipeline.opensim.storage import read_storage
-
-    model = osim.Model(str(model_file))  # kept alive: the tool holds a bare pointer to it
+def inverse_dynamics_tool(osim, model, kinematics, external_loads, out_dir, name: str, *, window, cutoff_hz: float):
+    """OpenSim 4.6's InverseDynamicsTool set up on a loaded ``model`` (the caller keeps it alive: the
+    tool holds a bare pointer to it), muscles excluded (the rigid-body model, as the datasets' setups
+    run it), ``window`` (s), ``cutoff_hz`` (−1: unfiltered), writing ``out_dir/name`` when run."""
     tool = osim.InverseDynamicsTool()
     tool.setModel(model)
     tool.setCoordinatesFileName(str(kinematics))
@@ -71,5 +66,31 @@ def opensim_inverse_dynamics(osim, model_file, kinematics, external_loads, out_d
     tool.setExcludedForces(excluded)
     tool.setResultsDir(str(out_dir))
     tool.setOutputGenForceFileName(name)
+    return tool
+
+
+def opensim_inverse_dynamics(osim, model_file, kinematics, external_loads, out_dir, name: str, *, window, cutoff_hz: float):
+    """:func:`inverse_dynamics_tool` on ``model_file``, run, its ``.sto`` read back. Run from a working
+    directory of the caller's: OpenSim may write its log beside it."""
+    from pathlib import Path
+
+    from pipeline.opensim.storage import read_storage
+
+    model = osim.Model(str(model_file))
+    tool = inverse_dynamics_tool(osim, model, kinematics, external_loads, out_dir, name, window=window, cutoff_hz=cutoff_hz)
     assert tool.run()
     return read_storage(Path(out_dir) / name)
+
+
+def ours_and_opensims_inverse_dynamics(osim, folder, *, window, cutoff_hz: float = 6.0):
+    """(``unloader id``'s table, OpenSim 4.6's) on ``folder``'s ``model.osim``, ``walk_ik.mot`` and
+    ``walk_grf.xml``, both written into ``folder`` (run from there: OpenSim may write its log beside it)."""
+    from pathlib import Path
+
+    from pipeline.inverse_dynamics_tool import run_id
+    from pipeline.opensim.storage import read_storage
+
+    folder = Path(folder)
+    files = folder / "model.osim", folder / "walk_ik.mot", folder / "walk_grf.xml"
+    ours = read_storage(run_id(*files, folder / "ours.sto", cutoff_hz=cutoff_hz, start=window[0], end=window[1]))
+    return ours, opensim_inverse_dynamics(osim, *files, folder, "opensim.sto", window=window, cutoff_hz=cutoff_hz)

@@ -143,17 +143,18 @@ def grf_arrows(loads: list[dict], time: np.ndarray, pose_of=None) -> dict:
 
 
 def _in_ground(load: dict, force: np.ndarray, point: np.ndarray, pose_of) -> tuple[np.ndarray, np.ndarray]:
-    """``force`` and ``point`` of ``load`` in ground (KeyError: a body frame and no pose for it)."""
-    frames = (load["force_expressed_in"], load["point_expressed_in"])
-    if frames == ("ground", "ground"):
+    """``force`` and ``point`` of ``load`` in ground, by the dynamics stage's own transform
+    (:func:`pipeline.dynamics.expressed_in_ground`; KeyError: a body frame and no pose for it)."""
+    if (load["force_expressed_in"], load["point_expressed_in"]) == ("ground", "ground"):
         return force, point
     if pose_of is None:
-        raise KeyError(frames)
-    if frames[0] != "ground":
-        force = np.einsum("nij,nj->ni", pose_of(frames[0])[0], force)
-    if frames[1] != "ground":
-        R, origin = pose_of(frames[1])
-        point = np.einsum("nij,nj->ni", R, point) + origin
+        raise KeyError(load["name"])
+    from types import SimpleNamespace
+
+    from pipeline.dynamics import expressed_in_ground  # only for a body-expressed load
+
+    frames = SimpleNamespace(force_expressed_in=load["force_expressed_in"], point_expressed_in=load["point_expressed_in"])
+    force, point, _ = expressed_in_ground(frames, force, point, np.zeros_like(force), pose_of)
     return force, point
 
 

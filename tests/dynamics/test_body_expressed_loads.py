@@ -15,9 +15,8 @@ import shutil
 import pytest
 
 from pipeline.datasets import trial_files
-from pipeline.inverse_dynamics_tool import run_id
 from pipeline.opensim.storage import read_storage
-from _opensim import opensim_inverse_dynamics, worst_error_percent
+from _opensim import ours_and_opensims_inverse_dynamics, worst_error_percent
 
 WINDOW_S = (0.4, 1.6)
 
@@ -46,10 +45,7 @@ def in_foot(request, tmp_path):
 
 def test_loads_expressed_in_a_body_are_taken_to_ground_as_opensim_does(in_foot, osim, monkeypatch):
     monkeypatch.chdir(in_foot)  # OpenSim may write its log beside the working directory
-    ours = read_storage(run_id(in_foot / "model.osim", in_foot / "walk_ik.mot", in_foot / "walk_grf.xml",
-                               in_foot / "ours.sto", cutoff_hz=6.0, start=WINDOW_S[0], end=WINDOW_S[1]))
-    reference = opensim_inverse_dynamics(osim, in_foot / "model.osim", in_foot / "walk_ik.mot", in_foot / "walk_grf.xml",
-                                         in_foot, "opensim.sto", window=WINDOW_S, cutoff_hz=6.0)
+    ours, reference = ours_and_opensims_inverse_dynamics(osim, in_foot, window=WINDOW_S)
     plain = read_storage(trial_files("subject01_walk1").inverse_dynamics)
     assert worst_error_percent(plain, reference) > 5.0  # the foot-frame reading changes the loads
     assert worst_error_percent(ours, reference) < 1e-4

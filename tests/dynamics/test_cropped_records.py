@@ -15,9 +15,7 @@ import shutil
 import pytest
 
 from pipeline.datasets import trial_files
-from pipeline.inverse_dynamics_tool import run_id
-from pipeline.opensim.storage import read_storage
-from _opensim import opensim_inverse_dynamics, worst_error_percent
+from _opensim import ours_and_opensims_inverse_dynamics, worst_error_percent
 
 WINDOW_S = (0.5, 1.5)
 
@@ -52,12 +50,8 @@ def cropped(tmp_path):
 
 def test_a_stride_cropped_with_rounded_times_runs_as_opensim_runs_it(cropped, osim, monkeypatch):
     monkeypatch.chdir(cropped)  # OpenSim may write its log beside the working directory
-    ours = read_storage(run_id(cropped / "model.osim", cropped / "walk_ik.mot", cropped / "walk_grf.xml",
-                               cropped / "ours.sto", cutoff_hz=6.0, start=WINDOW_S[0], end=WINDOW_S[1]))
+    ours, reference = ours_and_opensims_inverse_dynamics(osim, cropped, window=WINDOW_S)  # the data's own window
     assert ours.time[0] < WINDOW_S[0]  # OpenSim's grid: a fraction of a frame before the data
-
-    reference = opensim_inverse_dynamics(osim, cropped / "model.osim", cropped / "walk_ik.mot", cropped / "walk_grf.xml",
-                                         cropped, "opensim.sto", window=WINDOW_S, cutoff_hz=6.0)  # the data's own window
     assert ours.time[0] == pytest.approx(reference.time[0], abs=1e-6) and len(ours.time) == len(reference.time)
     assert worst_error_percent(ours, reference) < 0.1
 
